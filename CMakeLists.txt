@@ -1,0 +1,66 @@
+cmake_minimum_required(VERSION 3.22)
+project(Tensegrity VERSION 0.1.0 LANGUAGES CXX)
+
+# ---- Options ----------------------------------------------------------------------------------
+set(is_top_level OFF)
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(is_top_level ON)
+endif()
+option(TENSEGRITY_BUILD_TESTS "Build the GoogleTest suites" ${is_top_level})
+option(TENSEGRITY_BUILD_BENCHMARKS "Build the benchmark binaries in bench/" ${is_top_level})
+option(TENSEGRITY_BUILD_EXAMPLES "Build the programs in examples/" ${is_top_level})
+option(TENSEGRITY_BUILD_CLI "Build the 'tensegrity' command-line program" ON)
+option(TENSEGRITY_WITH_CERES "Build the Ceres equilibrium solver" ON)
+option(TENSEGRITY_WITH_NLOPT "Build the NLopt search strategies" ON)
+option(TENSEGRITY_WITH_IPOPT "Build the Ipopt search strategy" ON)
+option(TENSEGRITY_WITH_PAGMO "Build the pagmo2 CMA-ES search strategy" ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+
+include(GNUInstallDirs)
+include(TensegrityHelpers)
+
+# ---- Dependencies -----------------------------------------------------------------------------
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(Threads REQUIRED)
+
+# ---- Libraries --------------------------------------------------------------------------------
+add_subdirectory(src/formfind)
+add_subdirectory(src/optim)
+add_subdirectory(src/search)
+if(TENSEGRITY_BUILD_CLI)
+  add_subdirectory(src/cli)
+endif()
+
+if(TENSEGRITY_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(TENSEGRITY_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
+if(TENSEGRITY_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+
+# ---- Package export ---------------------------------------------------------------------------
+include(CMakePackageConfigHelpers)
+install(EXPORT TensegrityTargets NAMESPACE Tensegrity::
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/Tensegrity)
+configure_package_config_file(cmake/TensegrityConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/TensegrityConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/Tensegrity)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/TensegrityConfigVersion.cmake
+  COMPATIBILITY SameMajorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/TensegrityConfig.cmake
+              ${PROJECT_BINARY_DIR}/TensegrityConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/Tensegrity)

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Installs the Debian packages the toolkit needs (idempotent: only missing ones are fetched).
+# Usage: scripts/install-deps.sh [--with-figures]   (figures need python3-matplotlib; installed by default)
+set -euo pipefail
+packages=(
+  build-essential cmake pkg-config
+  libeigen3-dev libceres-dev libnlopt-cxx-dev coinor-libipopt-dev libsuitesparse-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libyaml-cpp-dev
+  libpagmo-dev libtbb-dev python3-matplotlib
+)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages present"
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

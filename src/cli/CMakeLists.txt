@@ -1,0 +1,15 @@
+# The 'tensegrity' command-line front end: flags -> options structs; no physics here.
+file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+if(NOT cli_sources)
+  return()
+endif()
+find_package(CLI11 REQUIRED)
+add_executable(tensegrity ${cli_sources})
+add_executable(tensegrity_cli ALIAS tensegrity)
+target_include_directories(tensegrity PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(tensegrity PRIVATE Tensegrity::formfind Tensegrity::search
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(tensegrity PRIVATE
+  TENSEGRITY_VERSION="${PROJECT_VERSION}"
+  TENSEGRITY_FIGURES_SCRIPT="${PROJECT_SOURCE_DIR}/scripts/figures.py")
+install(TARGETS tensegrity RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

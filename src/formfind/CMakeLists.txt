@@ -1,0 +1,7 @@
+# Structure model, loaders, dynamic relaxation, evaluation. Eigen and file formats only:
+# this library must never need Ceres, NLopt or Ipopt.
+file(GLOB formfind_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+tensegrity_add_library(formfind
+  SOURCES ${formfind_sources}
+  PUBLIC_DEPS Eigen3::Eigen
+  PRIVATE_DEPS yaml-cpp nlohmann_json::nlohmann_json)

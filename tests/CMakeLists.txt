@@ -1,0 +1,33 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test binary per module: tests/<module>/*_test.cc, mirroring src/<module>/ file for file.
+function(tensegrity_add_test_suite module)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cc)
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(${module}_tests ${sources})
+  target_link_libraries(${module}_tests PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${module}_tests PRIVATE
+    TENSEGRITY_SHARED_MODELS_DIR="${TENSEGRITY_SHARED_MODELS_DIR}"
+    TENSEGRITY_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  gtest_discover_tests(${module}_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endfunction()
+
+# The NTRT model files: ../shared/models/ntrt when this checkout sits beside shared/, else the
+# copies under tests/data/ntrt.
+if(NOT TENSEGRITY_SHARED_MODELS_DIR)
+  set(TENSEGRITY_SHARED_MODELS_DIR ${CMAKE_CURRENT_SOURCE_DIR}/data/ntrt)
+endif()
+
+tensegrity_add_test_suite(formfind Tensegrity::formfind nlohmann_json::nlohmann_json)
+if(TARGET Tensegrity::optim)
+  tensegrity_add_test_suite(optim Tensegrity::optim Tensegrity::formfind)
+endif()
+if(TARGET Tensegrity::search)
+  tensegrity_add_test_suite(search Tensegrity::search Tensegrity::formfind)
+endif()
+if(TARGET tensegrity_cli)
+  add_subdirectory(cli)
+endif()
