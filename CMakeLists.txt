@@ -14,6 +14,10 @@ option(TENSEGRITY_WITH_CERES "Build the Ceres equilibrium solver" ON)
 option(TENSEGRITY_WITH_NLOPT "Build the NLopt search strategies" ON)
 option(TENSEGRITY_WITH_IPOPT "Build the Ipopt search strategy" ON)
 option(TENSEGRITY_WITH_PAGMO "Build the pagmo2 CMA-ES search strategy" ON)
+option(TENSEGRITY_BUILD_FUZZERS
+  "Build the libFuzzer targets in tests/fuzz/ (clang only; instruments every target for coverage)" OFF)
+set(TENSEGRITY_SANITIZE "" CACHE STRING
+  "Sanitizers for every target, a list such as \"address;undefined\" (empty: none)")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -32,6 +36,21 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
+
+# ---- Sanitizers and fuzzing instrumentation (before any target, so every target gets them) -------
+if(TENSEGRITY_SANITIZE)
+  list(JOIN TENSEGRITY_SANITIZE "," tensegrity_sanitizers)
+  add_compile_options(-fsanitize=${tensegrity_sanitizers} -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${tensegrity_sanitizers})
+endif()
+if(TENSEGRITY_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "TENSEGRITY_BUILD_FUZZERS needs clang (libFuzzer); configure with "
+                        "-DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # ---- Libraries --------------------------------------------------------------------------------
 add_subdirectory(src/formfind)

@@ -1,0 +1,16 @@
+# Benchmark binaries: each bench/*.cc is one executable, linked against every library built.
+find_package(benchmark REQUIRED)
+file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+set(bench_libs Tensegrity::formfind nlohmann_json::nlohmann_json benchmark::benchmark)
+foreach(lib optim search)
+  if(TARGET Tensegrity::${lib})
+    list(APPEND bench_libs Tensegrity::${lib})
+  endif()
+endforeach()
+foreach(source ${bench_sources})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE ${bench_libs})
+  target_compile_definitions(${name} PRIVATE
+    TENSEGRITY_SHARED_MODELS_DIR="${PROJECT_SOURCE_DIR}/tests/data/ntrt")
+endforeach()

@@ -7,6 +7,7 @@ packages=(
   libeigen3-dev libceres-dev libnlopt-cxx-dev coinor-libipopt-dev libsuitesparse-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libyaml-cpp-dev
   libpagmo-dev libtbb-dev python3-matplotlib
+  clang-14 libclang-rt-14-dev  # scripts/fuzz.sh (libFuzzer) and scripts/sanitizers.sh with clang
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -31,3 +31,11 @@ endif()
 if(TARGET tensegrity_cli)
   add_subdirectory(cli)
 endif()
+
+add_test(NAME InstalledPackage.BuildsAndRunsExamplesWithFindPackage
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install_consumer_test.sh
+                 ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(InstalledPackage.BuildsAndRunsExamplesWithFindPackage PROPERTIES TIMEOUT 600)
+if(TENSEGRITY_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
+endif()

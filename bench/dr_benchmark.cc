@@ -1,0 +1,146 @@
+// Dynamic relaxation (formfind/dynamic_relaxation.h) on the six-strut ball from the regular
+// icosahedron, Table 1's parameters, under a fixed set of random actuation forces uniform in
+// [0, 45]^24 (the paper's first generation). Before any timing counts, every answer is solved once
+// and checked: converged, residual below the tolerance, rods at their length (0.14 %, the
+// paper's figure, for its rod force; rounding level for the projection); a failure stops the
+// benchmark with an error.
+//
+// Each benchmark iteration is one equilibrium (the force vectors taken in turn). Counters:
+//   median_us      median wall time of one equilibrium, µs (the solver's own clock)
+//   iterations     mean DR iterations per equilibrium; iterations_median likewise the median
+//   ns_per_iter    total time / total iterations, ns
+//   peaks          mean kinetic-energy peaks per equilibrium
+//   vs_baseline    median_us / that of the baseline (projection, no back-step, tolerance 1e-4 N),
+//                  measured in the same process
+//
+// Usage: dr_benchmark [--benchmark_filter=...] [--benchmark_repetitions=N] ...
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "formfind/dynamic_relaxation.h"
+#include "formfind/statics.h"
+#include "formfind/structure.h"
+
+namespace tensegrity {
+namespace {
+
+constexpr int kNumForceVectors = 64;
+
+const Structure& Ball() {
+  static const Structure ball = SixStrutBall();
+  return ball;
+}
+
+const std::vector<Eigen::VectorXd>& Forces() {
+  static const std::vector<Eigen::VectorXd> forces = [] {
+    std::mt19937 rng(20190101);
+    std::uniform_real_distribution<double> uniform(0.0, 45.0);
+    std::vector<Eigen::VectorXd> all;
+    for (int k = 0; k < kNumForceVectors; ++k) {
+      Eigen::VectorXd f(Ball().num_cables());
+      for (int c = 0; c < f.size(); ++c) f[c] = uniform(rng);
+      all.push_back(f);
+    }
+    return all;
+  }();
+  return forces;
+}
+
+// Empty when every force vector converges to a valid equilibrium; else what went wrong.
+std::string Check(const DynamicRelaxation& dr) {
+  const double rod_limit = dr.options().rod_constraint == RodConstraint::kPaper ? 0.0014 : 1e-14;
+  for (int k = 0; k < kNumForceVectors; ++k) {
+    const EquilibriumResult r = dr.Solve(Ball(), Forces()[k]);
+    const double residual = MaxResidualForce(Ball(), r.positions, Forces()[k]);
+    if (!r.converged() || !(residual < dr.options().force_tolerance) ||
+        !(r.max_rod_length_error_during_run < rod_limit)) {
+      return "force vector " + std::to_string(k) + ": " + r.BriefReport();
+    }
+  }
+  return "";
+}
+
+double Median(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  const size_t n = values.size();
+  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+}
+
+// Median wall time (µs) of one equilibrium for the baseline, over three passes of the forces.
+double BaselineMedianMicroseconds() {
+  static const double median = [] {
+    const DynamicRelaxation dr;
+    std::vector<double> times;
+    for (int pass = 0; pass < 3; ++pass) {
+      for (const Eigen::VectorXd& f : Forces()) times.push_back(dr.Solve(Ball(), f).wall_time_s);
+    }
+    return 1e6 * Median(times);
+  }();
+  return median;
+}
+
+void RunDynamicRelaxation(benchmark::State& state, const DynamicRelaxationOptions& options) {
+  const DynamicRelaxation dr(options);
+  if (const std::string failure = Check(dr); !failure.empty()) {
+    state.SkipWithError(failure.c_str());
+    return;
+  }
+  const double baseline_us = BaselineMedianMicroseconds();
+  std::vector<double> times, iterations;
+  double peaks = 0;
+  int k = 0;
+  for (auto _ : state) {
+    const EquilibriumResult r = dr.Solve(Ball(), Forces()[k]);
+    benchmark::DoNotOptimize(r.positions.data());
+    times.push_back(r.wall_time_s);
+    iterations.push_back(r.iterations);
+    peaks += r.energy_peaks;
+    k = (k + 1) % kNumForceVectors;
+  }
+  const double solves = static_cast<double>(times.size());
+  double total_time = 0, total_iterations = 0;
+  for (double t : times) total_time += t;
+  for (double i : iterations) total_iterations += i;
+  state.counters["median_us"] = 1e6 * Median(times);
+  state.counters["iterations"] = total_iterations / solves;
+  state.counters["iterations_median"] = Median(iterations);
+  state.counters["ns_per_iter"] = 1e9 * total_time / total_iterations;
+  state.counters["peaks"] = peaks / solves;
+  state.counters["vs_baseline"] = 1e6 * Median(times) / baseline_us;
+}
+
+void BM_Projection(benchmark::State& state) { RunDynamicRelaxation(state, {}); }
+void BM_ProjectionBackStep(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.back_step = true});
+}
+void BM_PaperRodForce(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.rod_constraint = RodConstraint::kPaper});
+}
+void BM_PaperRodForceBackStep(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.back_step = true, .rod_constraint = RodConstraint::kPaper});
+}
+// The force tolerance's cost: argument = −log10(tolerance in N).
+void BM_ProjectionTolerance(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.force_tolerance = std::pow(10.0, -static_cast<double>(state.range(0)))});
+}
+// Only Δt²/m shapes the path: a larger time step than Table 1's (argument = Δt in ms).
+void BM_ProjectionTimeStep(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.time_step = 1e-3 * static_cast<double>(state.range(0))});
+}
+
+BENCHMARK(BM_Projection)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ProjectionBackStep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PaperRodForce)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PaperRodForceBackStep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ProjectionTolerance)->Arg(3)->Arg(4)->Arg(6)->Arg(8)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ProjectionTimeStep)->Arg(1)->Arg(5)->Arg(10)->Arg(20)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace tensegrity
+
+BENCHMARK_MAIN();

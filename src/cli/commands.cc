@@ -1,0 +1,373 @@
+#include "cli/commands.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "cli/json_output.h"
+#include "formfind/atomic_file.h"
+#include "formfind/dynamic_relaxation.h"
+#include "formfind/evaluation.h"
+#include "formfind/model_json.h"
+#include "formfind/model_spec.h"
+#include "optim/equilibrium_solvers.h"
+#include "search/strategy_registry.h"
+
+namespace tensegrity::cli {
+namespace {
+
+using nlohmann::json;
+
+Structure WithRodRadius(const Structure& structure, double radius) {
+  if (!(std::isfinite(radius) && radius >= 0)) {
+    throw std::invalid_argument("--rod-radius = " + std::to_string(radius) +
+                                " m; must be finite and >= 0");
+  }
+  std::vector<Rod> rods = structure.rods();
+  for (Rod& rod : rods) rod.radius = radius;
+  return Structure(structure.node_names(), structure.initial_positions(), rods, structure.cables());
+}
+
+std::shared_ptr<const Structure> LoadStructure(const ModelArgs& args) {
+  ModelLoadOptions options;
+  options.ntrt.length_scale = args.length_scale;
+  Structure structure = LoadModel(args.spec, options);
+  if (args.rod_radius) structure = WithRodRadius(structure, *args.rod_radius);
+  return std::make_shared<const Structure>(std::move(structure));
+}
+
+// --tolerance and --max-iterations apply to whichever solver is chosen.
+void SetTolerance(EquilibriumSolverOptions* options, double tolerance) {
+  options->dr.force_tolerance = tolerance;
+  options->newton.residual_tolerance = tolerance;
+  options->ceres.residual_tolerance = tolerance;
+  options->ceres.polish_residual = std::max(options->ceres.polish_residual, tolerance);
+}
+
+void SetMaxIterations(EquilibriumSolverOptions* options, int max_iterations) {
+  options->dr.max_iterations = max_iterations;
+  options->newton.max_iterations = max_iterations;
+  options->ceres.max_polish_iterations = max_iterations;
+}
+
+json SolverOptionsJson(const std::string& name, const EquilibriumSolverOptions& options) {
+  if (name == "dr") {
+    return {{"time_step", options.dr.time_step},
+            {"nodal_mass", options.dr.nodal_mass},
+            {"force_tolerance", options.dr.force_tolerance},
+            {"max_iterations", options.dr.max_iterations},
+            {"back_step", options.dr.back_step},
+            {"rod_constraint", ToString(options.dr.rod_constraint)}};
+  }
+  if (name == "newton") {
+    return {{"residual_tolerance", options.newton.residual_tolerance},
+            {"max_iterations", options.newton.max_iterations}};
+  }
+  if (name == "ceres") {
+    return {{"residual_tolerance", options.ceres.residual_tolerance},
+            {"polish_residual", options.ceres.polish_residual},
+            {"max_energy_iterations", options.ceres.max_energy_iterations},
+            {"max_polish_iterations", options.ceres.max_polish_iterations}};
+  }
+  return json::object();
+}
+
+json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) {
+  if (name == "evolution") {
+    return {{"generations", config.evolution.generations},
+            {"samples", config.evolution.samples},
+            {"delta_force", config.evolution.delta_force},
+            {"center", ToString(config.evolution.center)}};
+  }
+  return json::object();
+}
+
+EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
+  EquilibriumSolverOptions options;
+  options.dr.time_step = args.time_step;
+  options.dr.nodal_mass = args.nodal_mass;
+  options.dr.back_step = args.back_step;
+  options.dr.rod_constraint = RodConstraintFromString(args.rod_constraint);
+  if (args.tolerance) SetTolerance(&options, *args.tolerance);
+  if (args.max_iterations) SetMaxIterations(&options, *args.max_iterations);
+  return options;
+}
+
+json SolverJson(const SolverArgs& args, const EquilibriumSolverOptions& options) {
+  return {{"name", args.name}, {"options", SolverOptionsJson(args.name, options)}};
+}
+
+EvaluationOptions Objective(const ObjectiveArgs& args) {
+  EvaluationOptions objective;
+  objective.support_face = args.support_face;
+  objective.target_edge = args.target_edge;
+  return objective;
+}
+
+SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structure> structure,
+                           std::shared_ptr<const EquilibriumSolver> solver) {
+  SearchProblem problem;
+  problem.structure = std::move(structure);
+  problem.solver = std::move(solver);
+  problem.force_min = args.force_min;
+  problem.force_max = args.force_max;
+  problem.objective = Objective(args.objective);
+  problem.validity.check_rod_clearance = !args.no_rod_check;
+  problem.validity.min_rod_clearance = args.min_rod_clearance;
+  if (args.min_cable_length) problem.validity.min_cable_length = *args.min_cable_length;
+  if (args.max_cable_length) problem.validity.max_cable_length = *args.max_cable_length;
+  std::string why;
+  if (!problem.IsValid(&why)) throw std::invalid_argument(why);
+  return problem;
+}
+
+StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
+  StrategyConfig config;
+  config.evolution.generations = args.generations;
+  config.evolution.samples = args.samples;
+  config.evolution.delta_force = args.delta_force;
+  config.evolution.center = EvolutionCenterFromString(args.center);
+  return config;
+}
+
+json ProblemJson(const SearchProblem& problem) {
+  json out;
+  out["force_min"] = problem.force_min;
+  out["force_max"] = problem.force_max;
+  out["actuated_cables"] = problem.actuated_cables;
+  out["support_face"] = problem.objective.support_face ? json(*problem.objective.support_face) : json(nullptr);
+  out["target_edge"] = problem.objective.target_edge ? json(*problem.objective.target_edge) : json(nullptr);
+  out["check_rod_clearance"] = problem.validity.check_rod_clearance;
+  out["min_rod_clearance"] = problem.validity.min_rod_clearance;
+  out["min_cable_length"] = Number(problem.validity.min_cable_length);
+  out["max_cable_length"] = Number(problem.validity.max_cable_length);
+  return out;
+}
+
+RunOptions MakeRunOptions(const SearchArgs& args, bool quiet) {
+  RunOptions options;
+  options.seed = args.seed;
+  options.threads = args.threads;
+  options.max_evaluations = args.max_evaluations;
+  if (!quiet) {
+    options.progress = [](const SearchProgress& p) {
+      std::ostringstream os;
+      os << "\r  generation " << p.generation;
+      if (p.total_generations > 0) os << " of " << p.total_generations;
+      os << ": best so far ";
+      if (std::isfinite(p.best_score)) {
+        os << std::fixed << std::setprecision(5) << p.best_score << " m";
+      } else {
+        os << "(none valid)";
+      }
+      os << std::setprecision(0) << ", " << p.evaluations / std::max(p.elapsed_s, 1e-9)
+         << " samples/s   ";
+      std::cerr << os.str() << std::flush;
+    };
+  }
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  return options;
+}
+
+json Header(const std::string& command_line) {
+  return {{"version", TENSEGRITY_VERSION}, {"command", command_line}};
+}
+
+struct SearchRun {
+  std::shared_ptr<const Structure> structure;
+  std::shared_ptr<const EquilibriumSolver> solver;
+  SearchProblem problem;
+  SearchResult result;
+  json document;
+};
+
+// Validates everything, runs the search and builds the result document (no file written yet).
+SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::string& command_line,
+                            bool record_best_trace) {
+  SearchRun run;
+  run.structure = LoadStructure(args.model);
+  const EquilibriumSolverOptions solver_options = SolverOptions(args.solver);
+  run.solver = MakeEquilibriumSolver(args.solver.name, solver_options);
+  run.problem = BuildProblem(args, run.structure, run.solver);
+  const StrategyConfig config = StrategyConfigFromArgs(args);
+  std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
+  const RunOptions run_options = MakeRunOptions(args, quiet);
+  run.result = strategy->Run(run.problem, run_options);
+  if (!quiet) std::cerr << "\n";
+  if (record_best_trace && run.result.found()) {
+    // Re-solve the best forces with the trace on: the paper's Fig. 2 for the best sample.
+    SolveOptions solve_options;
+    solve_options.record_trace = true;
+    run.result.best.equilibrium = run.solver->Solve(
+        *run.structure, run.problem.FullActuation(run.result.best.forces), solve_options);
+  }
+  run.document = Header(command_line);
+  run.document["model"] = ModelJson(*run.structure, args.model.spec);
+  run.document["solver"] = SolverJson(args.solver, solver_options);
+  run.document["strategy_options"] = StrategyOptionsJson(args.strategy, config);
+  run.document["problem"] = ProblemJson(run.problem);
+  run.document.update(SearchResultJson(*run.structure, run.problem, run.result));
+  return run;
+}
+
+void PrintTable(const SearchResult& result, std::ostream& os) {
+  os << "generation      min score [m]     mean score [m]   not converged   invalid\n";
+  for (size_t k = 0; k < result.generations.size(); ++k) {
+    const GenerationLog& g = result.generations[k];
+    os << std::setw(10) << k + 1 << std::setw(19) << std::fixed << std::setprecision(5) << g.min
+       << std::setw(19) << g.mean << std::setw(16) << g.failures << std::setw(10) << g.invalid
+       << "\n";
+  }
+  os.unsetf(std::ios::floatfield);
+}
+
+}  // namespace
+
+std::string SolverNamesHelp() {
+  std::string names;
+  for (const std::string& name : EquilibriumSolverNames()) names += (names.empty() ? "" : ", ") + name;
+  return names;
+}
+
+std::string CommandLine(int argc, char** argv) {
+  std::string line;
+  for (int i = 0; i < argc; ++i) line += (i ? " " : "") + std::string(argv[i]);
+  return line;
+}
+
+void AddSearchOptions(CLI::App* app, SearchArgs* args) {
+  std::string strategies;
+  for (const std::string& name : StrategyNames()) strategies += (strategies.empty() ? "" : ", ") + name;
+  app->add_option("--strategy", args->strategy, "search strategy: " + strategies)->capture_default_str();
+  app->add_option("--generations", args->generations, "evolution: generations (paper: 20)")->capture_default_str();
+  app->add_option("--samples", args->samples, "evolution: samples per generation (paper: 100)")->capture_default_str();
+  app->add_option("--delta-force", args->delta_force, "evolution: half-width of the sampling box, N (paper: 5)")->capture_default_str();
+  app->add_option("--center", args->center,
+                  "evolution: sample around previous_generation_best (paper) or best_so_far")
+      ->capture_default_str();
+  app->add_option("--seed", args->seed, "random seed (same seed, same result)")->capture_default_str();
+  app->add_option("--threads", args->threads, "worker threads (results do not depend on it)")->capture_default_str();
+  app->add_option("--max-evaluations", args->max_evaluations,
+                  "budget in equilibrium solves (0: the strategy's own)")->capture_default_str();
+  app->add_option("--starts", args->starts, "multi-start count for local optimisers")->capture_default_str();
+  app->add_option("--force-min", args->force_min, "f_min, N (Table 1: 0)")->capture_default_str();
+  app->add_option("--force-max", args->force_max, "f_max, N (Table 1: 45)")->capture_default_str();
+  app->add_option("--target-face", args->objective.support_face,
+                  "step from this closed face only (index in model.closed_faces)");
+  app->add_option("--target-edge", args->objective.target_edge,
+                  "with --target-face: tip over this edge only (0..2)");
+  app->add_flag("--no-rod-check", args->no_rod_check,
+                "accept shapes whose rods pass through each other (the paper's model)");
+  app->add_option("--min-rod-clearance", args->min_rod_clearance,
+                  "required gap between rod surfaces, m")->capture_default_str();
+  app->add_option("--min-cable-length", args->min_cable_length, "actuator stroke: shortest cable, m");
+  app->add_option("--max-cable-length", args->max_cable_length, "actuator stroke: longest cable, m");
+}
+
+int RunSolve(const SolveArgs& args, bool quiet) {
+  auto structure = LoadStructure(args.model);
+  const EquilibriumSolverOptions solver_options = SolverOptions(args.solver);
+  auto solver = MakeEquilibriumSolver(args.solver.name, solver_options);
+  Eigen::VectorXd forces;
+  if (args.forces == "zero") {
+    forces = Eigen::VectorXd::Zero(structure->num_cables());
+  } else {
+    forces = LoadForcesJson(args.forces, structure->num_cables());
+  }
+  const EvaluationOptions objective = Objective(args.objective);
+  std::string why;
+  if (!objective.IsValid(*structure, &why)) throw std::invalid_argument(why);
+  SolveOptions options;
+  options.record_trace = args.trace;
+  const EquilibriumResult equilibrium = solver->Solve(*structure, forces, options);
+  std::optional<Evaluation> evaluation;
+  RodClearance clearance;
+  if (equilibrium.converged() && !structure->closed_faces().empty()) {
+    evaluation = Evaluate(*structure, equilibrium.positions, objective);
+  }
+  if (equilibrium.converged()) clearance = MinimumRodClearance(*structure, equilibrium.positions);
+  json document = Header("tensegrity solve");
+  document["model"] = ModelJson(*structure, args.model.spec);
+  document["solver"] = SolverJson(args.solver, solver_options);
+  document.update(EquilibriumJson(*structure, forces, equilibrium,
+                                  evaluation ? &*evaluation : nullptr, &clearance));
+  WriteFileAtomically(args.out, Dump(document));
+  if (!quiet) {
+    std::cerr << args.solver.name << ": " << equilibrium.BriefReport() << "\n";
+    if (evaluation) {
+      std::cerr << "score " << evaluation->score << " m (face " << evaluation->face << ", edge "
+                << evaluation->edge << "); wrote " << args.out << "\n";
+    }
+  }
+  if (!equilibrium.converged()) {
+    std::cerr << "tensegrity: the solve did not converge (" << ToString(equilibrium.termination)
+              << "); the result in " << args.out << " says so\n";
+    return 3;
+  }
+  return 0;
+}
+
+int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_line) {
+  SearchRun run = RunSearchDocument(args, quiet, command_line, /*record_best_trace=*/false);
+  WriteFileAtomically(args.out, Dump(run.document));
+  if (!quiet) std::cerr << run.result.BriefReport() << "\nwrote " << args.out << "\n";
+  return run.result.found() ? 0 : 3;
+}
+
+int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& command_line) {
+  SearchArgs search = args.search;
+  search.model.spec = "six-strut";
+  namespace fs = std::filesystem;
+  if (!quiet) {
+    std::cerr << "Reproducing Sect. 5: " << search.generations << " generations x " << search.samples
+              << " samples on the six-strut ball (Table 1), strategy " << search.strategy
+              << ", seed " << search.seed << ", " << search.threads << " thread(s)\n";
+  }
+  SearchRun run = RunSearchDocument(search, quiet, command_line, /*record_best_trace=*/true);
+  PrintTable(run.result, std::cout);
+  std::cout << run.result.BriefReport() << "\n";
+  fs::create_directories(args.out);
+  const std::string result_path = (fs::path(args.out) / "result.json").string();
+  WriteFileAtomically(result_path, Dump(run.document));
+  WriteFileAtomically((fs::path(args.out) / "samples.csv").string(), SamplesCsv(run.result));
+  std::cout << "wrote " << result_path << " and samples.csv\n";
+  if (!args.no_figures) {
+    const char* env = std::getenv("TENSEGRITY_FIGURES_SCRIPT");
+    const std::string script = env ? env : TENSEGRITY_FIGURES_SCRIPT;
+    if (!fs::exists(script)) {
+      std::cerr << "tensegrity: figures skipped: script " << script << " not found\n";
+      return 4;
+    }
+    const std::string command = "python3 '" + script + "' '" + args.out +
+                                "' --generations '" + args.figure_generations + "'";
+    if (std::system(command.c_str()) != 0) {
+      std::cerr << "tensegrity: the figure script failed (needs python3-matplotlib): " << command
+                << "\n";
+      return 4;
+    }
+  }
+  return run.result.found() ? 0 : 3;
+}
+
+int RunList() {
+  std::cout << "equilibrium solvers (--solver):\n";
+  for (const std::string& name : EquilibriumSolverNames()) std::cout << "  " << name << "\n";
+  std::cout << "search strategies (--strategy):\n";
+  for (const std::string& name : StrategyNames()) {
+    std::cout << "  " << std::left << std::setw(16) << name << StrategyDescription(name) << "\n";
+  }
+  return 0;
+}
+
+}  // namespace tensegrity::cli

@@ -1,0 +1,85 @@
+// The subcommands of the `tensegrity` program. Each takes a plain struct filled from the flags.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+
+namespace CLI {
+class App;
+}
+
+namespace tensegrity::cli {
+
+struct ModelArgs {
+  std::string spec = "six-strut";  // six-strut, prism:N, file.yaml, file.json
+  double length_scale = 1.0;       // NTRT YAML only
+  std::optional<double> rod_radius;  // override of every rod's radius, m
+};
+
+struct SolverArgs {
+  std::string name = "dr";
+  std::string rod_constraint = "projection";
+  double time_step = 0.001;
+  double nodal_mass = 1.0;
+  std::optional<double> tolerance;
+  std::optional<int> max_iterations;
+  bool back_step = false;
+};
+
+struct ObjectiveArgs {
+  std::optional<int> support_face;
+  std::optional<int> target_edge;
+};
+
+struct SolveArgs {
+  ModelArgs model;
+  SolverArgs solver;
+  ObjectiveArgs objective;
+  std::string forces = "zero";
+  bool trace = false;
+  std::string out;
+};
+
+struct SearchArgs {
+  ModelArgs model;
+  SolverArgs solver;
+  ObjectiveArgs objective;
+  std::string strategy = "evolution";
+  int generations = 20;
+  int samples = 100;
+  double delta_force = 5.0;
+  std::string center = "previous_generation_best";
+  std::uint64_t seed = 1;
+  int threads = 1;
+  int max_evaluations = 0;
+  int starts = 1;
+  double force_min = 0.0;
+  double force_max = 45.0;
+  bool no_rod_check = false;
+  double min_rod_clearance = 0.0;
+  std::optional<double> min_cable_length;
+  std::optional<double> max_cable_length;
+  std::string out;
+};
+
+struct ReproduceArgs {
+  SearchArgs search;
+  std::string out = "results";
+  std::string figure_generations = "1,5,10,19";
+  bool no_figures = false;
+};
+
+// Adds the search flags (strategy, generations, samples, seed, threads, bounds, validity...).
+void AddSearchOptions(CLI::App* app, SearchArgs* args);
+std::string SolverNamesHelp();
+std::string CommandLine(int argc, char** argv);
+
+// Each returns the process exit status. Throws std::invalid_argument for bad input (the caller
+// prints it and exits 2) and std::runtime_error for I/O failures.
+int RunSolve(const SolveArgs& args, bool quiet);
+int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_line);
+int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& command_line);
+int RunList();
+
+}  // namespace tensegrity::cli

@@ -1,0 +1,408 @@
+#include "formfind/model_json.h"
+
+#include <cmath>
+#include <map>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "formfind/atomic_file.h"
+
+namespace tensegrity {
+namespace {
+
+using Json = nlohmann::json;
+
+constexpr const char* kFormat = "tensegrity-model";
+constexpr int kVersion = 1;
+
+std::string Fmt(double v) {
+  std::ostringstream os;
+  os.precision(10);
+  os << v;
+  return os.str();
+}
+
+// Appends j's compact text (as j.dump() writes it) to `out`, stopping once `out` is longer than
+// `limit`. Unlike j.dump() it neither copies all of a huge value nor recurses once per nesting
+// level of the whole value (a stack overflow on deeply nested input, found by fuzzing): each
+// level adds a bracket first, so the recursion is at most `limit` + 1 deep.
+void AppendShortText(const Json& j, std::size_t limit, std::string* out) {
+  if (!j.is_structured()) {
+    *out += j.dump();
+    return;
+  }
+  *out += j.is_array() ? '[' : '{';
+  bool first = true;
+  for (auto it = j.begin(); it != j.end() && out->size() <= limit; ++it) {
+    if (!first) *out += ',';
+    first = false;
+    if (j.is_object()) *out += Json(it.key()).dump() + ':';
+    AppendShortText(it.value(), limit, out);
+  }
+  if (out->size() <= limit) *out += j.is_array() ? ']' : '}';
+}
+
+// A JSON value for messages: its text (shortened) and its type.
+std::string Describe(const Json& j) {
+  std::string text;
+  AppendShortText(j, 40, &text);
+  if (text.size() > 40) text = text.substr(0, 37) + "...";
+  return text + " (" + j.type_name() + ")";
+}
+
+// Parses JSON, refusing duplicate keys (nlohmann would silently keep the last one).
+// `prefix` starts every message ("model file 'x.json'").
+Json ParseJson(const std::string& text, const std::string& prefix) {
+  std::vector<std::set<std::string>> keys_in_open_objects;
+  auto callback = [&](int /*depth*/, Json::parse_event_t event, Json& parsed) {
+    switch (event) {
+      case Json::parse_event_t::object_start:
+        keys_in_open_objects.emplace_back();
+        break;
+      case Json::parse_event_t::object_end:
+        keys_in_open_objects.pop_back();
+        break;
+      case Json::parse_event_t::key: {
+        const std::string key = parsed.get<std::string>();
+        if (!keys_in_open_objects.back().insert(key).second) {
+          throw std::invalid_argument(prefix + ": key '" + key +
+                                      "' appears twice in one object; keys must be unique");
+        }
+        break;
+      }
+      default:
+        break;
+    }
+    return true;
+  };
+  try {
+    return Json::parse(text, callback);
+  } catch (const Json::exception& e) {  // parse_error; out_of_range for a number like 1e999
+    std::string what = e.what();
+    if (const std::size_t end = what.find("] "); what.rfind("[json.exception", 0) == 0 && end != std::string::npos) {
+      what = what.substr(end + 2);
+    }
+    throw std::invalid_argument(prefix + ": invalid JSON: " + what);
+  }
+}
+
+class ModelReader {
+ public:
+  explicit ModelReader(std::string source) : prefix_("model file '" + std::move(source) + "'") {}
+
+  Structure Read(const std::string& text);
+
+ private:
+  [[noreturn]] void Fail(const std::string& message) const {
+    throw std::invalid_argument(prefix_ + ": " + message);
+  }
+  [[noreturn]] void FailAt(const std::string& key, std::size_t index, const std::string& message) const {
+    Fail("key '" + key + "', index " + std::to_string(index) + ": " + message);
+  }
+
+  const Json& Array(const std::string& key, const std::string& rule) const {
+    const Json& j = root_->at(key);
+    if (!j.is_array()) Fail("key '" + key + "': " + Describe(j) + "; must be " + rule);
+    return j;
+  }
+  // A list of `expected` finite numbers; `unit` and `rule` for messages.
+  std::vector<double> Numbers(const std::string& key, std::size_t expected, const std::string& per,
+                              const std::string& unit) const {
+    const Json& j = Array(key, "a list of numbers, one per " + per);
+    if (j.size() != expected) {
+      Fail("key '" + key + "': " + std::to_string(j.size()) + " values for " + std::to_string(expected) +
+           " " + per + "s; must be one per " + per);
+    }
+    std::vector<double> values;
+    for (std::size_t i = 0; i < j.size(); ++i) {
+      if (!j[i].is_number()) FailAt(key, i, Describe(j[i]) + "; must be a number (" + unit + ")");
+      const double v = j[i].get<double>();
+      if (!std::isfinite(v)) FailAt(key, i, Fmt(v) + " " + unit + "; must be finite");
+      values.push_back(v);
+    }
+    return values;
+  }
+  int NodeRef(const std::string& key, std::size_t index, const Json& ref) const;
+  std::vector<std::pair<int, int>> Pairs(const std::string& key) const;
+
+  std::string prefix_;
+  const Json* root_ = nullptr;
+  std::vector<std::string> names_;
+  std::map<std::string, int> index_of_name_;
+  int num_nodes_ = 0;
+};
+
+int ModelReader::NodeRef(const std::string& key, std::size_t index, const Json& ref) const {
+  if (ref.is_number_integer()) {
+    const auto i = ref.get<long long>();
+    if (i < 0 || i >= num_nodes_) {
+      FailAt(key, index, "node index " + std::to_string(i) + " out of range; must be in [0, " +
+                             std::to_string(num_nodes_ - 1) + "] or a node name");
+    }
+    return static_cast<int>(i);
+  }
+  if (ref.is_string()) {
+    const auto it = index_of_name_.find(ref.get<std::string>());
+    if (it == index_of_name_.end()) {
+      FailAt(key, index, "unknown node '" + ref.get<std::string>() +
+                             "'; node names must be those of 'node_names' (default n0, n1, ...)");
+    }
+    return it->second;
+  }
+  FailAt(key, index, "end " + Describe(ref) + "; must be an integer node index or a node name");
+}
+
+std::vector<std::pair<int, int>> ModelReader::Pairs(const std::string& key) const {
+  const Json& j = Array(key, "a list of [a, b] node pairs");
+  std::vector<std::pair<int, int>> pairs;
+  for (std::size_t i = 0; i < j.size(); ++i) {
+    if (!j[i].is_array() || j[i].size() != 2) {
+      FailAt(key, i, Describe(j[i]) + "; must be a pair [a, b] of node indices or names");
+    }
+    pairs.emplace_back(NodeRef(key, i, j[i][0]), NodeRef(key, i, j[i][1]));
+  }
+  return pairs;
+}
+
+Structure ModelReader::Read(const std::string& text) {
+  const Json root = ParseJson(text, prefix_);
+  root_ = &root;
+  if (!root.is_object()) Fail("the top level is " + Describe(root) + "; must be an object");
+
+  static const std::set<std::string> required = {"format", "version", "nodes", "rods",
+                                                 "cables", "rest_lengths", "stiffness"};
+  static const std::set<std::string> optional = {"node_names", "rod_lengths", "rod_masses", "rod_radii"};
+  auto accepted = [&] {
+    std::string list;
+    for (const char* k : {"format", "version", "node_names", "nodes", "rods", "rod_lengths", "rod_masses",
+                          "rod_radii", "cables", "rest_lengths", "stiffness"}) {
+      list += (list.empty() ? "" : ", ") + std::string(k);
+    }
+    return list;
+  };
+  for (const auto& [key, value] : root.items()) {
+    if (!required.count(key) && !optional.count(key)) {
+      Fail("unknown key '" + key + "'; the accepted keys are " + accepted());
+    }
+  }
+  for (const char* key : {"format", "version", "nodes", "rods", "cables", "rest_lengths", "stiffness"}) {
+    if (!root.contains(key)) Fail(std::string("no key '") + key + "'; a model needs " + "format, version, nodes, rods, cables, rest_lengths and stiffness");
+  }
+  const Json& format = root.at("format");
+  if (!format.is_string() || format.get<std::string>() != kFormat) {
+    Fail("key 'format': " + Describe(format) + "; must be \"" + kFormat + "\"");
+  }
+  const Json& version = root.at("version");
+  if (!version.is_number_integer() || version.get<long long>() != kVersion) {
+    Fail("key 'version': " + Describe(version) + "; must be " + std::to_string(kVersion) +
+         " (this toolkit reads version " + std::to_string(kVersion) + ")");
+  }
+
+  // Nodes.
+  const Json& nodes = Array("nodes", "a list of [x, y, z] positions");
+  num_nodes_ = static_cast<int>(nodes.size());
+  if (num_nodes_ < 2) Fail("key 'nodes': " + std::to_string(num_nodes_) + " nodes; a structure needs at least 2");
+  Positions x(3, num_nodes_);
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    const Json& p = nodes[i];
+    if (!p.is_array() || p.size() != 3) FailAt("nodes", i, Describe(p) + "; must be [x, y, z]");
+    for (int d = 0; d < 3; ++d) {
+      if (!p[d].is_number()) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + Describe(p[d]) + "; must be a number (m)");
+      const double v = p[d].get<double>();
+      if (!std::isfinite(v)) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + Fmt(v) + "; must be finite");
+      x(d, static_cast<int>(i)) = v;
+    }
+  }
+  if (root.contains("node_names")) {
+    const Json& names = Array("node_names", "a list of strings, one per node");
+    if (names.size() != nodes.size()) {
+      Fail("key 'node_names': " + std::to_string(names.size()) + " names for " + std::to_string(nodes.size()) +
+           " nodes; must be one per node");
+    }
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (!names[i].is_string() || names[i].get<std::string>().empty()) {
+        FailAt("node_names", i, Describe(names[i]) + "; must be a non-empty string");
+      }
+      const std::string name = names[i].get<std::string>();
+      if (!index_of_name_.emplace(name, static_cast<int>(i)).second) {
+        FailAt("node_names", i, "'" + name + "' is a duplicate; node names must be unique");
+      }
+      names_.push_back(name);
+    }
+  } else {
+    for (int i = 0; i < num_nodes_; ++i) {
+      names_.push_back("n" + std::to_string(i));
+      index_of_name_.emplace(names_.back(), i);
+    }
+  }
+
+  // Rods.
+  const std::vector<std::pair<int, int>> rod_pairs = Pairs("rods");
+  const std::size_t num_rods = rod_pairs.size();
+  std::vector<Rod> rods(num_rods);
+  const Rod default_rod;
+  for (std::size_t r = 0; r < num_rods; ++r) {
+    rods[r].node_a = rod_pairs[r].first;
+    rods[r].node_b = rod_pairs[r].second;
+    rods[r].length = (x.col(rods[r].node_b) - x.col(rods[r].node_a)).norm();
+    rods[r].mass = default_rod.mass;
+    rods[r].radius = default_rod.radius;
+  }
+  if (root.contains("rod_lengths")) {
+    const auto v = Numbers("rod_lengths", num_rods, "rod", "m");
+    for (std::size_t r = 0; r < num_rods; ++r) rods[r].length = v[r];
+  }
+  if (root.contains("rod_masses")) {
+    const auto v = Numbers("rod_masses", num_rods, "rod", "kg");
+    for (std::size_t r = 0; r < num_rods; ++r) rods[r].mass = v[r];
+  }
+  if (root.contains("rod_radii")) {
+    const auto v = Numbers("rod_radii", num_rods, "rod", "m");
+    for (std::size_t r = 0; r < num_rods; ++r) rods[r].radius = v[r];
+  }
+
+  // Cables.
+  const std::vector<std::pair<int, int>> cable_pairs = Pairs("cables");
+  const std::size_t num_cables = cable_pairs.size();
+  const auto rest_lengths = Numbers("rest_lengths", num_cables, "cable", "m");
+  const auto stiffness = Numbers("stiffness", num_cables, "cable", "N/m");
+  std::vector<Cable> cables(num_cables);
+  for (std::size_t c = 0; c < num_cables; ++c) {
+    cables[c] = {.node_a = cable_pairs[c].first, .node_b = cable_pairs[c].second,
+                 .rest_length = rest_lengths[c], .stiffness = stiffness[c]};
+  }
+
+  try {
+    return Structure(names_, std::move(x), std::move(rods), std::move(cables));
+  } catch (const std::invalid_argument& e) {
+    Fail(e.what());
+  }
+}
+
+// Compact JSON text of one value (shortest round-trip doubles, escaped strings).
+template <typename T>
+std::string Text(const T& value) {
+  return Json(value).dump();
+}
+
+std::string NumberList(const std::vector<double>& values) {
+  std::string out = "[";
+  for (std::size_t i = 0; i < values.size(); ++i) out += (i ? ", " : "") + Text(values[i]);
+  return out + "]";
+}
+
+[[noreturn]] void FailWith(const std::string& prefix, const std::string& message) {
+  throw std::invalid_argument(prefix + ": " + message);
+}
+
+}  // namespace
+
+std::string ModelToJson(const Structure& s) {
+  std::string out = "{\n";
+  out += "  \"format\": " + Text(kFormat) + ",\n";
+  out += "  \"version\": " + Text(kVersion) + ",\n";
+  try {
+    out += "  \"node_names\": " + Json(s.node_names()).dump() + ",\n";
+  } catch (const Json::type_error& e) {  // 316: a name that is not valid UTF-8
+    std::string what = e.what();
+    if (const std::size_t end = what.find("] "); end != std::string::npos) what = what.substr(end + 2);
+    throw std::invalid_argument("model: a node name cannot be written to JSON: " + what +
+                                "; node names must be UTF-8 text");
+  }
+  out += "  \"nodes\": [\n";
+  for (int i = 0; i < s.num_nodes(); ++i) {
+    const auto& p = s.initial_positions().col(i);
+    out += "    [" + Text(p.x()) + ", " + Text(p.y()) + ", " + Text(p.z()) + "]" +
+           (i + 1 < s.num_nodes() ? ",\n" : "\n");
+  }
+  out += "  ],\n";
+  auto pair_list = [&](const char* key, const auto& items) {
+    out += std::string("  \"") + key + "\": [";
+    for (std::size_t i = 0; i < items.size(); ++i) {
+      out += (i ? ", " : "") + std::string("[") + std::to_string(items[i].node_a) + ", " +
+             std::to_string(items[i].node_b) + "]";
+    }
+    out += "],\n";
+  };
+  std::vector<double> lengths, masses, radii, rest_lengths, stiffness;
+  for (const Rod& rod : s.rods()) {
+    lengths.push_back(rod.length);
+    masses.push_back(rod.mass);
+    radii.push_back(rod.radius);
+  }
+  for (const Cable& cable : s.cables()) {
+    rest_lengths.push_back(cable.rest_length);
+    stiffness.push_back(cable.stiffness);
+  }
+  pair_list("rods", s.rods());
+  out += "  \"rod_lengths\": " + NumberList(lengths) + ",\n";
+  out += "  \"rod_masses\": " + NumberList(masses) + ",\n";
+  out += "  \"rod_radii\": " + NumberList(radii) + ",\n";
+  pair_list("cables", s.cables());
+  out += "  \"rest_lengths\": " + NumberList(rest_lengths) + ",\n";
+  out += "  \"stiffness\": " + NumberList(stiffness) + "\n";
+  out += "}\n";
+  return out;
+}
+
+Structure ModelFromJson(const std::string& text, const std::string& source_name) {
+  return ModelReader(source_name).Read(text);
+}
+
+Structure LoadModelJson(const std::string& path) { return ModelFromJson(ReadFile(path), path); }
+
+void SaveModelJson(const std::string& path, const Structure& structure) {
+  WriteFileAtomically(path, ModelToJson(structure));
+}
+
+std::string ForcesToJson(const Eigen::VectorXd& forces) {
+  return "{\"forces\": " + NumberList(std::vector<double>(forces.data(), forces.data() + forces.size())) +
+         "}\n";
+}
+
+Eigen::VectorXd ForcesFromJson(const std::string& text, int expected_size, const std::string& source_name) {
+  const std::string prefix = "forces file '" + source_name + "'";
+  const Json root = ParseJson(text, prefix);
+  const std::string rule = "a forces file is {\"forces\": [...]} or a search result with "
+                           "{\"best\": {\"forces\": [...]}}";
+  if (!root.is_object()) FailWith(prefix, "the top level is " + Describe(root) + "; " + rule);
+  const Json* list = nullptr;
+  std::string key = "forces";
+  if (root.contains("forces")) {
+    list = &root.at("forces");
+  } else if (root.contains("best") && root.at("best").is_object() && root.at("best").contains("forces")) {
+    list = &root.at("best").at("forces");
+    key = "best.forces";
+  } else {
+    FailWith(prefix, "no 'forces' list; " + rule);
+  }
+  if (!list->is_array()) FailWith(prefix, "key '" + key + "': " + Describe(*list) + "; must be a list of numbers (N)");
+  if (expected_size >= 0 && static_cast<int>(list->size()) != expected_size) {
+    FailWith(prefix, std::to_string(list->size()) + " values; the model has " + std::to_string(expected_size) +
+         " cables in its cable order, and a forces file needs one value per cable");
+  }
+  Eigen::VectorXd forces(static_cast<Eigen::Index>(list->size()));
+  for (std::size_t i = 0; i < list->size(); ++i) {
+    const Json& v = (*list)[i];
+    if (!v.is_number()) {
+      FailWith(prefix, "key '" + key + "', index " + std::to_string(i) + ": " + Describe(v) + "; must be a number (N)");
+    }
+    const double f = v.get<double>();
+    if (!std::isfinite(f)) {
+      FailWith(prefix, "key '" + key + "', index " + std::to_string(i) + ": " + Fmt(f) + " N; must be finite");
+    }
+    forces[static_cast<Eigen::Index>(i)] = f;
+  }
+  return forces;
+}
+
+Eigen::VectorXd LoadForcesJson(const std::string& path, int expected_size) {
+  return ForcesFromJson(ReadFile(path), expected_size, path);
+}
+
+}  // namespace tensegrity

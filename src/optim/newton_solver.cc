@@ -1,0 +1,199 @@
+#include "optim/newton_solver.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "formfind/statics.h"
+
+namespace tensegrity {
+namespace {
+
+std::string Fmt(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+// Stability at a configuration, with an existing ReducedHessian.
+Stability ClassifyStability(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const RodConfiguration& configuration, double tolerance,
+                            ReducedHessian* hessian) {
+  const Positions positions = NodePositions(structure, configuration);
+  Positions node_gradient;
+  EnergyAndNodeGradient(structure, actuation, positions, &node_gradient);
+  const TangentSpace tangent(structure, configuration);
+  if (tangent.reduced_dimension() == 0) return Stability::kNotComputed;
+  hessian->Assemble(structure, actuation, positions, node_gradient, configuration, tangent);
+  if (!hessian->FactorizeLdlt()) return Stability::kNotComputed;
+  return StabilityFromPivots(hessian->LdltPivots(), tolerance);
+}
+
+}  // namespace
+
+bool NewtonSolverOptions::IsValid(std::string* why) const {
+  auto bad = [&](const std::string& m) {
+    if (why) *why = "newton: " + m;
+    return false;
+  };
+  if (!(std::isfinite(residual_tolerance) && residual_tolerance > 0)) {
+    return bad("residual_tolerance = " + Fmt(residual_tolerance) + " N; must be finite and > 0");
+  }
+  if (max_iterations < 1) return bad("max_iterations = " + std::to_string(max_iterations) + "; must be >= 1");
+  if (dense_max_dimension < 0) {
+    return bad("dense_max_dimension = " + std::to_string(dense_max_dimension) + "; must be >= 0");
+  }
+  if (!(armijo > 0 && armijo < 0.5)) return bad("armijo = " + Fmt(armijo) + "; must be in (0, 0.5)");
+  if (max_line_search_steps < 1) {
+    return bad("max_line_search_steps = " + std::to_string(max_line_search_steps) + "; must be >= 1");
+  }
+  if (!(std::isfinite(max_step) && max_step > 0)) return bad("max_step = " + Fmt(max_step) + "; must be finite and > 0");
+  if (!(std::isfinite(initial_damping) && initial_damping > 0)) {
+    return bad("initial_damping = " + Fmt(initial_damping) + "; must be finite and > 0");
+  }
+  if (!(std::isfinite(max_damping) && max_damping > initial_damping)) {
+    return bad("max_damping = " + Fmt(max_damping) + "; must be finite and > initial_damping");
+  }
+  if (!(stability_tolerance >= 0 && stability_tolerance < 1)) {
+    return bad("stability_tolerance = " + Fmt(stability_tolerance) + "; must be in [0, 1)");
+  }
+  return true;
+}
+
+NewtonSolver::NewtonSolver(const NewtonSolverOptions& options) : options_(options) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument(why);
+}
+
+EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
+                                        const Eigen::VectorXd& actuation, const Positions& start,
+                                        bool /*record_trace*/) const {
+  const NewtonSolverOptions& o = options_;
+  EquilibriumResult result;
+  RodConfiguration configuration = RodConfigurationFromPositions(structure, start);
+  Positions positions = NodePositions(structure, configuration);
+  Positions node_gradient;
+  double energy = EnergyAndNodeGradient(structure, actuation, positions, &node_gradient);
+  double residual = MaxResidualFromNodeGradient(structure, configuration, node_gradient);
+
+  const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
+  ReducedHessian hessian(UseSparse(o.linear_solver, o.dense_max_dimension, reduced_dimension));
+  double mean_rod_length = 0;
+  for (const Rod& rod : structure.rods()) mean_rod_length += rod.length / structure.num_rods();
+
+  Positions trial_positions, trial_gradient;
+  int iteration = 0;
+  double last_damping = 0;  // relative damping of the previous step (warm start)
+  result.termination = EquilibriumTermination::kMaxIterations;
+  for (;; ++iteration) {
+    if (!std::isfinite(energy) || !std::isfinite(residual)) {
+      result.termination = EquilibriumTermination::kDiverged;
+      result.message = "non-finite energy or force after " + std::to_string(iteration) + " steps";
+      break;
+    }
+    if (residual <= o.residual_tolerance) {
+      result.termination = EquilibriumTermination::kConverged;
+      break;
+    }
+    if (iteration >= o.max_iterations) {
+      result.message = "residual " + Fmt(residual) + " N after " + std::to_string(iteration) +
+                       " Newton steps (tolerance " + Fmt(o.residual_tolerance) + " N)";
+      break;
+    }
+    const TangentSpace tangent(structure, configuration);
+    const Eigen::VectorXd gradient = tangent.Reduce(tangent.PullBack(structure, node_gradient));
+    hessian.Assemble(structure, actuation, positions, node_gradient, configuration, tangent);
+    const double scale = std::max(hessian.MaxAbsDiagonal(), 1e-300);
+
+    // Damped Cholesky: undamped first; else from the last damping (or the initial one), ×10.
+    double damping = 0;
+    bool factored = hessian.FactorizeCholesky(0.0);
+    if (!factored) {
+      damping = std::max(o.initial_damping, 0.1 * last_damping);
+      while (!(factored = hessian.FactorizeCholesky(damping * scale)) && damping <= o.max_damping) {
+        damping *= 10;
+      }
+    }
+    if (!factored) {
+      result.termination = EquilibriumTermination::kFailed;
+      result.message = "the damped Hessian stayed indefinite up to damping " + Fmt(o.max_damping);
+      break;
+    }
+    last_damping = damping;
+    const Eigen::VectorXd step = -hessian.Solve(gradient);
+    const double slope = gradient.dot(step);  // < 0: a descent direction
+    Eigen::VectorXd full_step = tangent.Expand(step);
+    double largest = 0;
+    for (int r = 0; r < structure.num_rods(); ++r) {
+      largest = std::max(largest, full_step.segment<3>(5 * r).norm() / mean_rod_length);
+      largest = std::max(largest, full_step.segment<2>(5 * r + 3).norm());
+    }
+    if (!std::isfinite(largest) || !(slope < 0)) {
+      result.termination = EquilibriumTermination::kFailed;
+      result.message = "the Newton step is not a descent direction (linear solve failed)";
+      break;
+    }
+    double alpha = largest > o.max_step ? o.max_step / largest : 1.0;
+
+    // Backtracking line search on E; near convergence E changes below its rounding noise, and
+    // a step is then accepted when it lowers the residual force.
+    const double noise = 1e-13 * (std::abs(energy) + 1e-12);
+    bool accepted = false;
+    RodConfiguration trial;
+    double trial_energy = 0, trial_residual = 0;
+    for (int k = 0; k < o.max_line_search_steps; ++k, alpha *= 0.5) {
+      trial = tangent.Retract(configuration, alpha * full_step);
+      NodePositions(structure, trial, &trial_positions);
+      trial_energy = EnergyAndNodeGradient(structure, actuation, trial_positions, &trial_gradient);
+      if (!std::isfinite(trial_energy)) continue;
+      if (trial_energy <= energy + o.armijo * alpha * slope) {
+        accepted = true;
+      } else if (trial_energy <= energy + noise) {
+        trial_residual = MaxResidualFromNodeGradient(structure, trial, trial_gradient);
+        accepted = trial_residual < residual;
+      }
+      if (accepted) break;
+    }
+    if (!accepted) {
+      result.termination = EquilibriumTermination::kFailed;
+      result.message = "line search found no decrease at residual " + Fmt(residual) + " N";
+      break;
+    }
+    configuration = std::move(trial);
+    std::swap(positions, trial_positions);
+    std::swap(node_gradient, trial_gradient);
+    energy = trial_energy;
+    residual = MaxResidualFromNodeGradient(structure, configuration, node_gradient);
+  }
+
+  result.iterations = iteration;
+  result.positions = NodePositions(structure, configuration);
+  if (result.converged() && o.compute_stability) {
+    result.stability =
+        ClassifyStability(structure, actuation, configuration, o.stability_tolerance, &hessian);
+  }
+  if (result.message.empty()) {
+    result.message = std::string(ToString(result.termination)) + " in " +
+                     std::to_string(iteration) + " Newton steps (" +
+                     (hessian.sparse() ? "sparse" : "dense") + ")";
+  }
+  return result;
+}
+
+Stability EquilibriumStability(const Structure& structure, const Eigen::VectorXd& actuation,
+                               const Positions& positions, double relative_tolerance,
+                               LinearSolverType linear_solver, int dense_max_dimension) {
+  ValidateActuation(structure, actuation);
+  if (positions.cols() != structure.num_nodes() || !positions.allFinite()) {
+    throw std::invalid_argument("stability: positions must be 3 × " +
+                                std::to_string(structure.num_nodes()) + " and finite");
+  }
+  const RodConfiguration configuration = RodConfigurationFromPositions(structure, positions);
+  const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
+  ReducedHessian hessian(UseSparse(linear_solver, dense_max_dimension, reduced_dimension));
+  return ClassifyStability(structure, actuation, configuration, relative_tolerance, &hessian);
+}
+
+}  // namespace tensegrity

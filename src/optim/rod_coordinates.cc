@@ -1,0 +1,459 @@
+#include "optim/rod_coordinates.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <utility>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+#include <Eigen/CholmodSupport>
+#include <Eigen/SparseCholesky>
+
+namespace tensegrity {
+namespace {
+
+using Matrix35 = Eigen::Matrix<double, 3, 5>;
+using Matrix55 = Eigen::Matrix<double, 5, 5>;
+
+// Half the rod length and the sign of a node along its rod (−1 at node_a, +1 at node_b).
+double NodeSign(const Rod& rod, int node) { return node == rod.node_b ? 1.0 : -1.0; }
+
+// Stiffness of one cable with respect to its end-to-end vector d = x_b − x_a: the gradient
+// t n and the Hessian K = t' n nᵀ + t/l (I − n nᵀ). Returns false when the ends coincide.
+bool CableStiffness(const Cable& cable, const Eigen::Vector3d& delta, double actuation,
+                    Eigen::Matrix3d* stiffness) {
+  const double length = delta.norm();
+  if (!(length > 0)) return false;
+  const Eigen::Vector3d n = delta / length;
+  const double stretch = length - cable.rest_length;
+  const double tension = actuation + (stretch > 0 ? cable.stiffness * stretch : 0.0);
+  const double slope = stretch > 0 ? cable.stiffness : 0.0;
+  const Eigen::Matrix3d nn = n * n.transpose();
+  *stiffness = slope * nn + (tension / length) * (Eigen::Matrix3d::Identity() - nn);
+  return true;
+}
+
+// Adds the reduced Hessian's entries through add(i, j, value) (reduced indices; both triangles).
+// With `keep_zeros` every cable block is visited even when its stiffness is zero or undefined.
+template <typename Add>
+void AssembleReducedHessian(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const Positions& positions, const Positions& node_gradient,
+                            const RodConfiguration& configuration, const TangentSpace& tangent,
+                            bool keep_zeros, Add add) {
+  const std::vector<int>& index = tangent.reduced_index();
+  auto add_block = [&](int rod_i, int rod_j, const Matrix55& block) {
+    for (int a = 0; a < 5; ++a) {
+      const int i = index[5 * rod_i + a];
+      if (i < 0) continue;
+      for (int b = 0; b < 5; ++b) {
+        const int j = index[5 * rod_j + b];
+        if (j < 0) continue;
+        add(i, j, block(a, b));
+      }
+    }
+  };
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    const int ra = structure.RodOfNode(cable.node_a);
+    const int rb = structure.RodOfNode(cable.node_b);
+    Eigen::Matrix3d k;
+    const bool has_stiffness =
+        CableStiffness(cable, positions.col(cable.node_b) - positions.col(cable.node_a),
+                       actuation[c], &k);
+    if (!has_stiffness) {
+      if (!keep_zeros) continue;
+      k.setZero();
+    }
+    const Matrix35 ja = tangent.NodeJacobian(structure, cable.node_a);
+    const Matrix35 jb = tangent.NodeJacobian(structure, cable.node_b);
+    const Eigen::Matrix<double, 3, 5> kja = k * ja;
+    const Eigen::Matrix<double, 3, 5> kjb = k * jb;
+    add_block(ra, ra, ja.transpose() * kja);
+    add_block(rb, rb, jb.transpose() * kjb);
+    const Matrix55 cross = -(ja.transpose() * kjb);
+    add_block(ra, rb, cross);
+    add_block(rb, ra, cross.transpose());
+  }
+  // Curvature of the sphere constraint: −(u · ∂E/∂u) on each direction block.
+  for (int r = 0; r < structure.num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
+    const double h = 0.5 * rod.length;
+    const Eigen::Vector3d grad_u = h * (node_gradient.col(rod.node_b) - node_gradient.col(rod.node_a));
+    const double curvature = -configuration.directions.col(r).dot(grad_u);
+    for (int a = 3; a < 5; ++a) {
+      const int i = index[5 * r + a];
+      if (i >= 0) add(i, i, curvature);
+    }
+  }
+}
+
+}  // namespace
+
+RodConfiguration RodConfigurationFromPositions(const Structure& structure,
+                                               const Positions& positions) {
+  RodConfiguration configuration;
+  configuration.centers.resize(3, structure.num_rods());
+  configuration.directions.resize(3, structure.num_rods());
+  for (int r = 0; r < structure.num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
+    const Eigen::Vector3d a = positions.col(rod.node_a);
+    const Eigen::Vector3d b = positions.col(rod.node_b);
+    configuration.centers.col(r) = 0.5 * (a + b);
+    configuration.directions.col(r) = (b - a).normalized();
+  }
+  return configuration;
+}
+
+void NodePositions(const Structure& structure, const RodConfiguration& configuration,
+                   Positions* positions) {
+  positions->resize(3, structure.num_nodes());
+  for (int r = 0; r < structure.num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
+    const Eigen::Vector3d offset = (0.5 * rod.length) * configuration.directions.col(r);
+    positions->col(rod.node_a) = configuration.centers.col(r) - offset;
+    positions->col(rod.node_b) = configuration.centers.col(r) + offset;
+  }
+}
+
+Positions NodePositions(const Structure& structure, const RodConfiguration& configuration) {
+  Positions positions;
+  NodePositions(structure, configuration, &positions);
+  return positions;
+}
+
+Eigen::Matrix<double, 3, 2> TangentBasis(const Eigen::Vector3d& u) {
+  // Cross with the coordinate axis least aligned with u.
+  int axis = 0;
+  u.cwiseAbs().minCoeff(&axis);
+  const Eigen::Vector3d e1 = u.cross(Eigen::Vector3d::Unit(axis)).normalized();
+  Eigen::Matrix<double, 3, 2> basis;
+  basis.col(0) = e1;
+  basis.col(1) = u.cross(e1);
+  return basis;
+}
+
+TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& configuration) {
+  const int rods = structure.num_rods();
+  center_frames_.assign(rods, Eigen::Matrix3d::Identity());
+  direction_bases_.resize(rods);
+  for (int r = 0; r < rods; ++r) direction_bases_[r] = TangentBasis(configuration.directions.col(r));
+  reduced_index_.assign(5 * rods, 0);
+  if (rods == 0) return;
+  // Pin rod 0's centre and direction.
+  for (int a = 0; a < 5; ++a) reduced_index_[a] = -1;
+  // The gauge rod: centre farthest from rod 0's axis; pin its centre along u_0 × (c_r − c_0).
+  const Eigen::Vector3d c0 = configuration.centers.col(0);
+  const Eigen::Vector3d u0 = configuration.directions.col(0);
+  int gauge_rod = -1;
+  double best = 0;
+  for (int r = 1; r < rods; ++r) {
+    const double lever = u0.cross(configuration.centers.col(r) - c0).norm();
+    if (lever > best) {
+      best = lever;
+      gauge_rod = r;
+    }
+  }
+  const double scale = structure.rod(0).length;
+  if (gauge_rod >= 0 && best > 1e-9 * scale) {
+    const Eigen::Vector3d w = u0.cross(configuration.centers.col(gauge_rod) - c0).normalized();
+    Eigen::Matrix3d frame;
+    frame.col(0) = w;
+    frame.rightCols<2>() = TangentBasis(w);
+    center_frames_[gauge_rod] = frame;
+    reduced_index_[5 * gauge_rod] = -1;
+  }
+  int next = 0;
+  for (int& i : reduced_index_) {
+    if (i >= 0) i = next++;
+  }
+  reduced_dimension_ = next;
+}
+
+Eigen::Matrix<double, 3, 5> TangentSpace::NodeJacobian(const Structure& structure,
+                                                       int node) const {
+  const int r = structure.RodOfNode(node);
+  const Rod& rod = structure.rod(r);
+  Eigen::Matrix<double, 3, 5> jacobian;
+  jacobian.leftCols<3>() = center_frames_[r];
+  jacobian.rightCols<2>() = (NodeSign(rod, node) * 0.5 * rod.length) * direction_bases_[r];
+  return jacobian;
+}
+
+RodConfiguration TangentSpace::Retract(const RodConfiguration& configuration,
+                                       const Eigen::VectorXd& step) const {
+  RodConfiguration moved = configuration;
+  for (int r = 0; r < num_rods(); ++r) {
+    moved.centers.col(r) += center_frames_[r] * step.segment<3>(5 * r);
+    moved.directions.col(r) =
+        (configuration.directions.col(r) + direction_bases_[r] * step.segment<2>(5 * r + 3))
+            .normalized();
+  }
+  return moved;
+}
+
+Eigen::VectorXd TangentSpace::PullBack(const Structure& structure,
+                                       const Positions& node_gradient) const {
+  Eigen::VectorXd gradient(dimension());
+  for (int r = 0; r < num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
+    const Eigen::Vector3d ga = node_gradient.col(rod.node_a);
+    const Eigen::Vector3d gb = node_gradient.col(rod.node_b);
+    gradient.segment<3>(5 * r) = center_frames_[r].transpose() * (ga + gb);
+    gradient.segment<2>(5 * r + 3) = direction_bases_[r].transpose() * ((0.5 * rod.length) * (gb - ga));
+  }
+  return gradient;
+}
+
+Eigen::MatrixXd TangentSpace::RigidMotions(const Structure& structure,
+                                           const RodConfiguration& configuration) const {
+  (void)structure;
+  Eigen::MatrixXd motions = Eigen::MatrixXd::Zero(dimension(), 6);
+  if (num_rods() == 0) return motions;
+  const Eigen::Vector3d c0 = configuration.centers.col(0);
+  for (int k = 0; k < 3; ++k) {
+    const Eigen::Vector3d axis = Eigen::Vector3d::Unit(k);
+    for (int r = 0; r < num_rods(); ++r) {
+      motions.block<3, 1>(5 * r, k) = center_frames_[r].transpose() * axis;
+      const Eigen::Vector3d dc = axis.cross(configuration.centers.col(r) - c0);
+      const Eigen::Vector3d du = axis.cross(configuration.directions.col(r));
+      motions.block<3, 1>(5 * r, 3 + k) = center_frames_[r].transpose() * dc;
+      motions.block<2, 1>(5 * r + 3, 3 + k) = direction_bases_[r].transpose() * du;
+    }
+  }
+  return motions;
+}
+
+Eigen::VectorXd TangentSpace::Reduce(const Eigen::VectorXd& full) const {
+  Eigen::VectorXd reduced(reduced_dimension_);
+  for (int i = 0; i < dimension(); ++i) {
+    if (reduced_index_[i] >= 0) reduced[reduced_index_[i]] = full[i];
+  }
+  return reduced;
+}
+
+Eigen::VectorXd TangentSpace::Expand(const Eigen::VectorXd& reduced) const {
+  Eigen::VectorXd full = Eigen::VectorXd::Zero(dimension());
+  for (int i = 0; i < dimension(); ++i) {
+    if (reduced_index_[i] >= 0) full[i] = reduced[reduced_index_[i]];
+  }
+  return full;
+}
+
+double EnergyAndNodeGradient(const Structure& structure, const Eigen::VectorXd& actuation,
+                             const Positions& positions, Positions* node_gradient) {
+  node_gradient->setZero(3, structure.num_nodes());
+  double energy = 0;
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    const Eigen::Vector3d delta = positions.col(cable.node_b) - positions.col(cable.node_a);
+    const double length = delta.norm();
+    const double stretch = length - cable.rest_length;
+    const double taut = stretch > 0 ? stretch : 0.0;
+    energy += actuation[c] * length + 0.5 * cable.stiffness * taut * taut;
+    if (!(length > 0)) continue;
+    const Eigen::Vector3d g = ((actuation[c] + cable.stiffness * taut) / length) * delta;
+    node_gradient->col(cable.node_b) += g;
+    node_gradient->col(cable.node_a) -= g;
+  }
+  return energy;
+}
+
+double MaxResidualFromNodeGradient(const Structure& structure,
+                                   const RodConfiguration& configuration,
+                                   const Positions& node_gradient) {
+  double worst_squared = 0;
+  for (int r = 0; r < structure.num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
+    const Eigen::Vector3d d = configuration.directions.col(r);
+    // Forces are minus the gradient; the compression C = −(F_b − F_a)·d / 2 (statics.cc).
+    const Eigen::Vector3d fa = -node_gradient.col(rod.node_a);
+    const Eigen::Vector3d fb = -node_gradient.col(rod.node_b);
+    const double compression = -0.5 * (fb - fa).dot(d);
+    worst_squared = std::max(worst_squared, (fa - compression * d).squaredNorm());
+    worst_squared = std::max(worst_squared, (fb + compression * d).squaredNorm());
+  }
+  return std::sqrt(worst_squared);
+}
+
+Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::VectorXd& actuation,
+                                    const Positions& positions, const Positions& node_gradient,
+                                    const RodConfiguration& configuration,
+                                    const TangentSpace& tangent) {
+  Eigen::MatrixXd hessian =
+      Eigen::MatrixXd::Zero(tangent.reduced_dimension(), tangent.reduced_dimension());
+  AssembleReducedHessian(structure, actuation, positions, node_gradient, configuration, tangent,
+                         /*keep_zeros=*/false,
+                         [&](int i, int j, double v) { hessian(i, j) += v; });
+  return hessian;
+}
+
+Eigen::SparseMatrix<double> ReducedHessianSparse(const Structure& structure,
+                                                 const Eigen::VectorXd& actuation,
+                                                 const Positions& positions,
+                                                 const Positions& node_gradient,
+                                                 const RodConfiguration& configuration,
+                                                 const TangentSpace& tangent) {
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(100 * structure.num_cables() + 2 * structure.num_rods());
+  AssembleReducedHessian(structure, actuation, positions, node_gradient, configuration, tangent,
+                         /*keep_zeros=*/true,
+                         [&](int i, int j, double v) { triplets.emplace_back(i, j, v); });
+  Eigen::SparseMatrix<double> hessian(tangent.reduced_dimension(), tangent.reduced_dimension());
+  hessian.setFromTriplets(triplets.begin(), triplets.end());
+  return hessian;
+}
+
+const char* ToString(LinearSolverType type) {
+  switch (type) {
+    case LinearSolverType::kAuto: return "auto";
+    case LinearSolverType::kDense: return "dense";
+    case LinearSolverType::kSparse: return "sparse";
+  }
+  return "unknown";
+}
+
+LinearSolverType LinearSolverTypeFromString(const std::string& name) {
+  for (auto t : {LinearSolverType::kAuto, LinearSolverType::kDense, LinearSolverType::kSparse}) {
+    if (name == ToString(t)) return t;
+  }
+  throw std::invalid_argument("linear solver '" + name + "': unknown; must be auto, dense or sparse");
+}
+
+bool UseSparse(LinearSolverType type, int dense_max_dimension, int dimension) {
+  switch (type) {
+    case LinearSolverType::kDense: return false;
+    case LinearSolverType::kSparse: return true;
+    case LinearSolverType::kAuto: return dimension > dense_max_dimension;
+  }
+  return false;
+}
+
+// ---- ReducedHessian ------------------------------------------------------------------------------
+
+struct ReducedHessian::Factors {
+  enum class Kind { kNone, kCholesky, kLdlt } kind = Kind::kNone;
+  Eigen::LLT<Eigen::MatrixXd> dense_llt;
+  Eigen::LDLT<Eigen::MatrixXd> dense_ldlt;
+  Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> cholmod;
+  bool cholmod_analysed = false;
+  std::vector<int> analysed_index;  // the gauge (reduced_index) the CHOLMOD analysis was made for
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> sparse_ldlt;
+  Eigen::MatrixXd shifted;  // dense H + shift I (kept to avoid reallocation)
+};
+
+ReducedHessian::ReducedHessian(bool sparse) : sparse_(sparse), factors_(std::make_unique<Factors>()) {
+  if (sparse_) {
+    // LLᵀ always: CHOLMOD's simplicial default is LDLᵀ, which factorises indefinite
+    // matrices without complaint, and the damped Newton step needs a definiteness test.
+    factors_->cholmod.setMode(Eigen::CholmodSimplicialLLt);
+    factors_->cholmod.cholmod().print = 0;  // not-positive-definite is an expected answer here
+  }
+}
+
+ReducedHessian::~ReducedHessian() = default;
+
+int ReducedHessian::dimension() const {
+  return sparse_ ? static_cast<int>(sparse_matrix_.rows()) : static_cast<int>(dense_.rows());
+}
+
+void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd& actuation,
+                              const Positions& positions, const Positions& node_gradient,
+                              const RodConfiguration& configuration, const TangentSpace& tangent) {
+  factors_->kind = Factors::Kind::kNone;
+  if (sparse_) {
+    sparse_matrix_ = ReducedHessianSparse(structure, actuation, positions, node_gradient,
+                                          configuration, tangent);
+    // The pattern depends only on the structure and the gauge: re-analyse when the gauge moved.
+    if (!factors_->cholmod_analysed || factors_->analysed_index != tangent.reduced_index()) {
+      factors_->cholmod_analysed = false;
+      factors_->analysed_index = tangent.reduced_index();
+    }
+  } else {
+    dense_ = ReducedHessianDense(structure, actuation, positions, node_gradient, configuration,
+                                 tangent);
+  }
+}
+
+double ReducedHessian::MaxAbsDiagonal() const {
+  if (dimension() == 0) return 0;
+  return sparse_ ? sparse_matrix_.diagonal().cwiseAbs().maxCoeff()
+                 : dense_.diagonal().cwiseAbs().maxCoeff();
+}
+
+bool ReducedHessian::FactorizeCholesky(double shift) {
+  factors_->kind = Factors::Kind::kNone;
+  bool ok = false;
+  if (sparse_) {
+    if (!factors_->cholmod_analysed) {
+      factors_->cholmod.analyzePattern(sparse_matrix_);
+      factors_->cholmod_analysed = true;
+    }
+    factors_->cholmod.setShift(shift);
+    factors_->cholmod.factorize(sparse_matrix_);
+    ok = factors_->cholmod.info() == Eigen::Success;
+  } else {
+    factors_->shifted = dense_;
+    factors_->shifted.diagonal().array() += shift;
+    factors_->dense_llt.compute(factors_->shifted);
+    ok = factors_->dense_llt.info() == Eigen::Success;
+  }
+  if (ok) factors_->kind = Factors::Kind::kCholesky;
+  return ok;
+}
+
+bool ReducedHessian::FactorizeLdlt() {
+  factors_->kind = Factors::Kind::kNone;
+  bool ok = false;
+  if (sparse_) {
+    factors_->sparse_ldlt.compute(sparse_matrix_);
+    ok = factors_->sparse_ldlt.info() == Eigen::Success;
+  } else {
+    factors_->dense_ldlt.compute(dense_);
+    ok = factors_->dense_ldlt.info() == Eigen::Success;
+  }
+  if (ok) factors_->kind = Factors::Kind::kLdlt;
+  return ok;
+}
+
+Eigen::VectorXd ReducedHessian::LdltPivots() const {
+  if (factors_->kind != Factors::Kind::kLdlt) return Eigen::VectorXd();
+  return sparse_ ? Eigen::VectorXd(factors_->sparse_ldlt.vectorD())
+                 : Eigen::VectorXd(factors_->dense_ldlt.vectorD());
+}
+
+Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
+  switch (factors_->kind) {
+    case Factors::Kind::kCholesky:
+      return sparse_ ? Eigen::VectorXd(factors_->cholmod.solve(rhs))
+                     : Eigen::VectorXd(factors_->dense_llt.solve(rhs));
+    case Factors::Kind::kLdlt:
+      return sparse_ ? Eigen::VectorXd(factors_->sparse_ldlt.solve(rhs))
+                     : Eigen::VectorXd(factors_->dense_ldlt.solve(rhs));
+    case Factors::Kind::kNone: break;
+  }
+  return Eigen::VectorXd::Constant(rhs.size(), std::numeric_limits<double>::quiet_NaN());
+}
+
+Eigen::MatrixXd ReducedHessian::Solve(const Eigen::MatrixXd& rhs) const {
+  switch (factors_->kind) {
+    case Factors::Kind::kCholesky:
+      return sparse_ ? Eigen::MatrixXd(factors_->cholmod.solve(rhs))
+                     : Eigen::MatrixXd(factors_->dense_llt.solve(rhs));
+    case Factors::Kind::kLdlt:
+      return sparse_ ? Eigen::MatrixXd(factors_->sparse_ldlt.solve(rhs))
+                     : Eigen::MatrixXd(factors_->dense_ldlt.solve(rhs));
+    case Factors::Kind::kNone: break;
+  }
+  return Eigen::MatrixXd::Constant(rhs.rows(), rhs.cols(), std::numeric_limits<double>::quiet_NaN());
+}
+
+Stability StabilityFromPivots(const Eigen::VectorXd& pivots, double relative_tolerance) {
+  if (pivots.size() == 0) return Stability::kNotComputed;
+  const double scale = pivots.cwiseAbs().maxCoeff();
+  if (!(scale > 0)) return Stability::kUnstable;
+  return pivots.minCoeff() > relative_tolerance * scale ? Stability::kStable : Stability::kUnstable;
+}
+
+}  // namespace tensegrity

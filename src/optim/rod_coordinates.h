@@ -1,0 +1,189 @@
+// Rods as centre + unit direction: the configuration manifold (R³ × S²)^#rods on which the Newton
+// solver, the Ceres solver and the implicit gradients work, with the exact gradient and Riemannian
+// Hessian of the potential energy E(x) = Σ_c [F^a_c l_c + k_c/2 max(l_c − l0_c, 0)²]
+// (NOTES.md, "Statics"), and a gauge that removes the six rigid-body motions.
+//
+// Rod r has centre c_r and unit direction u_r (from node_a to node_b); its nodes are
+// x_a = c_r − h_r u_r and x_b = c_r + h_r u_r with h_r = R0_r / 2, so every rod keeps its length
+// exactly. Tangent coordinates: rod r owns the five coordinates 5r .. 5r+4, three for its centre
+// (in an orthonormal frame C_r, the identity except for the gauge rod below) and two for its
+// direction (in an orthonormal basis B_r of the tangent plane at u_r).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+#include "formfind/equilibrium.h"
+#include "formfind/structure.h"
+
+namespace tensegrity {
+
+// The rods' configuration, one column per rod.
+struct RodConfiguration {
+  Eigen::Matrix3Xd centers;     // c_r, 3 × #rods, m
+  Eigen::Matrix3Xd directions;  // u_r, 3 × #rods, unit vectors from node_a to node_b
+};
+
+// The configuration of `positions` (3 × #nodes): rod midpoints and normalised directions. The
+// rods' current lengths are ignored (NodePositions puts the nodes back at R0_r apart).
+RodConfiguration RodConfigurationFromPositions(const Structure& structure,
+                                               const Positions& positions);
+
+// Node positions (3 × #nodes) of a rod configuration: c_r ∓ (R0_r / 2) u_r.
+Positions NodePositions(const Structure& structure, const RodConfiguration& configuration);
+void NodePositions(const Structure& structure, const RodConfiguration& configuration,
+                   Positions* positions);
+
+// An orthonormal basis (3 × 2) of the plane perpendicular to the unit vector u.
+Eigen::Matrix<double, 3, 2> TangentBasis(const Eigen::Vector3d& u);
+
+// The tangent space of the rod manifold at one configuration, with the gauge: six tangent
+// coordinates are pinned (held at zero) so that the rigid motions, a 6-dimensional null space of
+// the energy, are removed. Pinned: the centre (3) and direction (2) of rod 0, and the centre of the
+// gauge rod r* (the rod whose centre lies farthest from rod 0's axis) along w = u_0 × (c_r* − c_0),
+// which stops the spin about rod 0's axis. The pinned values' 6 × 6 block of the rigid-motion
+// generators is then non-singular, so the free coordinates are a complement of the rigid motions.
+// When every rod lies on rod 0's axis only 5 coordinates are pinned.
+class TangentSpace {
+ public:
+  TangentSpace(const Structure& structure, const RodConfiguration& configuration);
+
+  int num_rods() const { return static_cast<int>(direction_bases_.size()); }
+  // 5 × #rods.
+  int dimension() const { return 5 * num_rods(); }
+  // Free (unpinned) coordinates: dimension() − 6.
+  int reduced_dimension() const { return reduced_dimension_; }
+  // For each tangent coordinate its index among the free ones, or −1 when pinned.
+  const std::vector<int>& reduced_index() const { return reduced_index_; }
+
+  // The orthonormal frame of rod r's centre coordinates (3 × 3) and the basis B_r (3 × 2).
+  const Eigen::Matrix3d& center_frame(int rod) const { return center_frames_[rod]; }
+  const Eigen::Matrix<double, 3, 2>& direction_basis(int rod) const { return direction_bases_[rod]; }
+
+  // ∂x_node / ∂(its rod's 5 tangent coordinates): [C_r, ±h_r B_r], 3 × 5.
+  Eigen::Matrix<double, 3, 5> NodeJacobian(const Structure& structure, int node) const;
+
+  // Retraction: c_r += C_r δc_r, u_r ← normalise(u_r + B_r ξ_r). `step` has dimension() entries.
+  RodConfiguration Retract(const RodConfiguration& configuration,
+                           const Eigen::VectorXd& step) const;
+
+  // The tangent-coordinate gradient (dimension()) of a function of the node positions from its
+  // node gradient (3 × #nodes): Σ over a rod's nodes of NodeJacobianᵀ ∂φ/∂x.
+  Eigen::VectorXd PullBack(const Structure& structure, const Positions& node_gradient) const;
+
+  // The six (or five) infinitesimal rigid motions in tangent coordinates, one per column
+  // (dimension() × 6): translations along x, y, z, then rotations about x, y, z through c_0.
+  Eigen::MatrixXd RigidMotions(const Structure& structure,
+                               const RodConfiguration& configuration) const;
+
+  // Keeps only the free coordinates of a full tangent vector, and the inverse (zeros when pinned).
+  Eigen::VectorXd Reduce(const Eigen::VectorXd& full) const;
+  Eigen::VectorXd Expand(const Eigen::VectorXd& reduced) const;
+
+ private:
+  std::vector<Eigen::Matrix3d> center_frames_;
+  std::vector<Eigen::Matrix<double, 3, 2>> direction_bases_;
+  std::vector<int> reduced_index_;
+  int reduced_dimension_ = 0;
+};
+
+// Potential energy (J) and its node gradient ∂E/∂x (3 × #nodes, N; minus the cable forces).
+// Cables whose ends coincide contribute their energy and no force.
+double EnergyAndNodeGradient(const Structure& structure, const Eigen::VectorXd& actuation,
+                             const Positions& positions, Positions* node_gradient);
+
+// The largest residual nodal force after the rods' reactions (the measure of MaxResidualForce in
+// formfind/statics.h), from the node gradient and the rod directions.
+double MaxResidualFromNodeGradient(const Structure& structure,
+                                   const RodConfiguration& configuration,
+                                   const Positions& node_gradient);
+
+// The Riemannian Hessian of E in tangent coordinates restricted to the free coordinates:
+// Σ_c J_cᵀ K_c J_c over cables (K_c = t'_c n nᵀ + t_c/l_c (I − n nᵀ), t'_c = k_c on the taut
+// branch and 0 on the slack one, where E is only C¹) plus, per rod, the curvature term of the
+// sphere constraint −(u_r · ∂E/∂u_r) I₂ on its direction block. `node_gradient` is ∂E/∂x at
+// `positions`. Dense: reduced_dimension() square. Sparse: the same matrix, lower and upper
+// triangles, with every cable's blocks present (zeros included) so that the pattern depends only
+// on the structure.
+Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::VectorXd& actuation,
+                                    const Positions& positions, const Positions& node_gradient,
+                                    const RodConfiguration& configuration,
+                                    const TangentSpace& tangent);
+Eigen::SparseMatrix<double> ReducedHessianSparse(const Structure& structure,
+                                                 const Eigen::VectorXd& actuation,
+                                                 const Positions& positions,
+                                                 const Positions& node_gradient,
+                                                 const RodConfiguration& configuration,
+                                                 const TangentSpace& tangent);
+
+// How the reduced Newton / KKT systems are solved.
+enum class LinearSolverType {
+  kAuto,    // dense up to a size threshold, sparse above it
+  kDense,   // Eigen dense Cholesky / LDLT
+  kSparse,  // sparse Cholesky: CHOLMOD (SuiteSparse) through Eigen's CholmodSupport
+};
+const char* ToString(LinearSolverType type);
+// Throws std::invalid_argument for an unknown name ("auto", "dense", "sparse").
+LinearSolverType LinearSolverTypeFromString(const std::string& name);
+
+// Whether `type` means the sparse path for a reduced system of `dimension` unknowns: kAuto picks
+// sparse above `dense_max_dimension`.
+bool UseSparse(LinearSolverType type, int dense_max_dimension, int dimension);
+
+// The reduced Hessian, dense or sparse, with its factorisations: Cholesky of H + shift I for
+// damped Newton steps, and LDLᵀ of H for inertia (stability) and for solves with an indefinite
+// but non-singular H (sensitivities at an unstable equilibrium). Not thread-safe; make one per
+// solve.
+class ReducedHessian {
+ public:
+  explicit ReducedHessian(bool sparse);
+  ~ReducedHessian();
+  ReducedHessian(const ReducedHessian&) = delete;
+  ReducedHessian& operator=(const ReducedHessian&) = delete;
+
+  bool sparse() const { return sparse_; }
+  int dimension() const;
+
+  // Assembles the matrix of ReducedHessianDense / ReducedHessianSparse; drops any factorisation.
+  void Assemble(const Structure& structure, const Eigen::VectorXd& actuation,
+                const Positions& positions, const Positions& node_gradient,
+                const RodConfiguration& configuration, const TangentSpace& tangent);
+
+  // Largest absolute diagonal entry (the scale for damping and pivot tolerances); 0 when empty.
+  double MaxAbsDiagonal() const;
+
+  // Cholesky factorisation of H + shift I; false when that matrix is not (numerically) positive
+  // definite.
+  bool FactorizeCholesky(double shift);
+  // LDLᵀ factorisation of H (symmetric pivoting when dense); false when it breaks down. The pivots
+  // D then give H's inertia (Sylvester's law).
+  bool FactorizeLdlt();
+  // The LDLᵀ pivots D (after FactorizeLdlt).
+  Eigen::VectorXd LdltPivots() const;
+
+  // Solves with the last factorisation: (H + shift I) y = rhs, or H y = rhs after LDLᵀ.
+  Eigen::VectorXd Solve(const Eigen::VectorXd& rhs) const;
+  Eigen::MatrixXd Solve(const Eigen::MatrixXd& rhs) const;
+
+  const Eigen::MatrixXd& dense_matrix() const { return dense_; }
+  const Eigen::SparseMatrix<double>& sparse_matrix() const { return sparse_matrix_; }
+
+ private:
+  struct Factors;
+  bool sparse_;
+  Eigen::MatrixXd dense_;
+  Eigen::SparseMatrix<double> sparse_matrix_;
+  std::unique_ptr<Factors> factors_;
+};
+
+// Stability from the LDLᵀ pivots of the reduced Hessian (rigid motions removed by the gauge):
+// kStable when every pivot exceeds `relative_tolerance` × the largest absolute pivot, else
+// kUnstable (a negative pivot: a saddle; a vanishing one: a mechanism with no stiffness).
+// kNotComputed for an empty pivot vector.
+Stability StabilityFromPivots(const Eigen::VectorXd& pivots, double relative_tolerance);
+
+}  // namespace tensegrity

@@ -1,0 +1,195 @@
+#include "search/problem.h"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace tensegrity {
+namespace {
+
+bool Fail(std::string* why, const std::string& message) {
+  if (why != nullptr) *why = message;
+  return false;
+}
+
+// Formats a number for messages: up to 6 significant digits ("0.3", "-0.004", "1e-09").
+std::string Num(double value) {
+  std::ostringstream os;
+  os.precision(6);
+  os << value;
+  return os.str();
+}
+
+void AppendReason(std::string* reasons, const std::string& reason) {
+  if (!reasons->empty()) *reasons += "; ";
+  *reasons += reason;
+}
+
+}  // namespace
+
+int SearchProblem::dimension() const {
+  if (!actuated_cables.empty()) return static_cast<int>(actuated_cables.size());
+  return structure == nullptr ? 0 : structure->num_cables();
+}
+
+bool SearchProblem::IsValid(std::string* why) const {
+  if (structure == nullptr) return Fail(why, "structure: null; a search problem needs a structure");
+  if (solver == nullptr) {
+    return Fail(why, "solver: null; a search problem needs an equilibrium solver");
+  }
+  const int num_cables = structure->num_cables();
+  if (num_cables == 0) return Fail(why, "structure: no cables; there is nothing to actuate");
+  std::vector<bool> seen(num_cables, false);
+  for (size_t i = 0; i < actuated_cables.size(); ++i) {
+    const int c = actuated_cables[i];
+    if (c < 0 || c >= num_cables) {
+      return Fail(why, "actuated_cables[" + std::to_string(i) + "] = " + std::to_string(c) +
+                           "; must be a cable index in [0, " + std::to_string(num_cables - 1) +
+                           "]");
+    }
+    if (seen[c]) {
+      return Fail(why, "actuated_cables[" + std::to_string(i) + "] = " + std::to_string(c) +
+                           " (" + structure->CableLabel(c) + "); listed twice, must be unique");
+    }
+    seen[c] = true;
+  }
+  if (!std::isfinite(fixed_force) || fixed_force < 0) {
+    return Fail(why, "fixed_force = " + Num(fixed_force) +
+                         " N; must be finite and >= 0 (cables only pull)");
+  }
+  if (!std::isfinite(force_min) || force_min < 0) {
+    return Fail(why, "force_min = " + Num(force_min) +
+                         " N; must be finite and >= 0 (cables only pull)");
+  }
+  if (!std::isfinite(force_max)) {
+    return Fail(why, "force_max = " + Num(force_max) + " N; must be finite");
+  }
+  if (force_min > force_max) {
+    return Fail(why, "force_min = " + Num(force_min) + " N > force_max = " + Num(force_max) +
+                         " N; must be force_min <= force_max");
+  }
+  std::string objective_why;
+  if (!objective.IsValid(*structure, &objective_why)) {
+    return Fail(why, "objective: " + objective_why);
+  }
+  if (!std::isfinite(validity.min_rod_clearance)) {
+    return Fail(why, "validity.min_rod_clearance = " + Num(validity.min_rod_clearance) +
+                         " m; must be finite");
+  }
+  const double lo = validity.min_cable_length;
+  const double hi = validity.max_cable_length;
+  if (!std::isnan(lo) && (!std::isfinite(lo) || lo < 0)) {
+    return Fail(why, "validity.min_cable_length = " + Num(lo) +
+                         " m; must be NaN (unbounded) or finite and >= 0");
+  }
+  if (!std::isnan(hi) && (!std::isfinite(hi) || hi <= 0)) {
+    return Fail(why, "validity.max_cable_length = " + Num(hi) +
+                         " m; must be NaN (unbounded) or finite and > 0");
+  }
+  if (!std::isnan(lo) && !std::isnan(hi) && lo > hi) {
+    return Fail(why, "validity.min_cable_length = " + Num(lo) +
+                         " m > validity.max_cable_length = " + Num(hi) + " m; must be min <= max");
+  }
+  return true;
+}
+
+Eigen::VectorXd SearchProblem::FullActuation(const Eigen::VectorXd& decision) const {
+  if (structure == nullptr) {
+    throw std::invalid_argument("search problem: structure is null; cannot expand forces");
+  }
+  if (decision.size() != dimension()) {
+    throw std::invalid_argument("decision vector: " + std::to_string(decision.size()) +
+                                " values for a problem of dimension " +
+                                std::to_string(dimension()) + "; must be one per actuated cable");
+  }
+  if (actuated_cables.empty()) return decision;
+  Eigen::VectorXd actuation = Eigen::VectorXd::Constant(structure->num_cables(), fixed_force);
+  for (size_t i = 0; i < actuated_cables.size(); ++i) {
+    actuation[actuated_cables[i]] = decision[static_cast<Eigen::Index>(i)];
+  }
+  return actuation;
+}
+
+CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
+                                      const Eigen::VectorXd& decision) {
+  if (problem.structure == nullptr || problem.solver == nullptr) {
+    throw std::invalid_argument(
+        "search problem: structure or solver is null; cannot evaluate a candidate");
+  }
+  if (decision.size() != problem.dimension()) {
+    throw std::invalid_argument("decision vector: " + std::to_string(decision.size()) +
+                                " values for a problem of dimension " +
+                                std::to_string(problem.dimension()) +
+                                "; must be one per actuated cable");
+  }
+  for (Eigen::Index i = 0; i < decision.size(); ++i) {
+    if (!std::isfinite(decision[i])) {
+      throw std::invalid_argument("decision vector: force " + std::to_string(i) + " = " +
+                                  Num(decision[i]) + " N; must be finite");
+    }
+  }
+  const Structure& structure = *problem.structure;
+
+  CandidateEvaluation candidate;
+  candidate.forces = decision;
+  // The paper always starts dynamic relaxation from the regular icosahedron: the structure's
+  // initial positions (SolveOptions' default start).
+  candidate.equilibrium = problem.solver->Solve(structure, problem.FullActuation(decision));
+  candidate.converged = candidate.equilibrium.converged();
+
+  std::string reasons;
+  if (!candidate.converged) {
+    const EquilibriumResult& eq = candidate.equilibrium;
+    std::string reason = std::string("not converged: ") + ToString(eq.termination) + " after " +
+                         std::to_string(eq.iterations) + " iterations, residual " +
+                         Num(eq.residual) + " N";
+    if (!eq.message.empty()) reason += " (" + eq.message + ")";
+    AppendReason(&reasons, reason);
+  } else {
+    candidate.evaluation = Evaluate(structure, candidate.equilibrium.positions, problem.objective);
+    if (!std::isfinite(candidate.evaluation.score)) {
+      AppendReason(&reasons, "score = " + Num(candidate.evaluation.score) + " m; not finite");
+    }
+    if (problem.validity.check_rod_clearance) {
+      candidate.clearance = MinimumRodClearance(structure, candidate.equilibrium.positions);
+      const double min_gap = problem.validity.min_rod_clearance;
+      const RodClearance& c = candidate.clearance;
+      if (!(c.gap >= min_gap)) {
+        AppendReason(&reasons, "rods " + std::to_string(c.rod_a) + " and " +
+                                   std::to_string(c.rod_b) +
+                                   (c.gap < 0 ? " overlap" : " too close") + ": gap " +
+                                   Num(c.gap) + " m < " + Num(min_gap) + " m");
+      }
+    }
+    const double lo = problem.validity.min_cable_length;
+    const double hi = problem.validity.max_cable_length;
+    if (!std::isnan(lo) || !std::isnan(hi)) {
+      const Eigen::VectorXd& lengths = candidate.equilibrium.cable_lengths;
+      for (int i = 0; i < problem.dimension(); ++i) {
+        const int c = problem.actuated_cables.empty() ? i : problem.actuated_cables[i];
+        const double length = lengths[c];
+        if ((!std::isnan(lo) && length < lo) || (!std::isnan(hi) && length > hi)) {
+          AppendReason(&reasons, structure.CableLabel(c) + " length " + Num(length) +
+                                     " m outside the stroke [" + Num(lo) + ", " + Num(hi) +
+                                     "] m");
+          break;  // one cable is enough to explain the rejection
+        }
+      }
+    }
+  }
+  for (Eigen::Index i = 0; i < decision.size(); ++i) {
+    if (decision[i] < problem.force_min || decision[i] > problem.force_max) {
+      AppendReason(&reasons, "force " + std::to_string(i) + " = " + Num(decision[i]) +
+                                 " N outside [" + Num(problem.force_min) + ", " +
+                                 Num(problem.force_max) + "] N");
+      break;
+    }
+  }
+  candidate.valid = reasons.empty();
+  candidate.invalid_reason = std::move(reasons);
+  return candidate;
+}
+
+}  // namespace tensegrity

@@ -1,0 +1,71 @@
+// The force-search problem every strategy solves: which actuation forces (within the actuator
+// range) give an equilibrium whose score is lowest, with the shape physically valid.
+#pragma once
+
+#include <limits>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "formfind/equilibrium.h"
+#include "formfind/evaluation.h"
+#include "formfind/structure.h"
+
+namespace tensegrity {
+
+// Physical validity of a shape offered as a step (NOTES.md, "Physical validity").
+struct ValidityOptions {
+  // Minimum rod surface-to-surface clearance, m: rods must not come closer than axis distance
+  // 2 × rod radius plus this. Rod radii come from the structure (default 6.35 mm).
+  double min_rod_clearance = 0.0;
+  // Whether to check rod clearance at all (false reproduces the paper, which has no contact).
+  bool check_rod_clearance = true;
+  // Optional cable-length stroke of the actuators, m: NaN means unbounded.
+  double min_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double max_cable_length = std::numeric_limits<double>::quiet_NaN();
+};
+
+struct SearchProblem {
+  std::shared_ptr<const Structure> structure;
+  // The equilibrium solver used for every candidate.
+  std::shared_ptr<const EquilibriumSolver> solver;
+  // Cables the search controls, in order; the others get `fixed_force`. Empty means all cables.
+  std::vector<int> actuated_cables;
+  double fixed_force = 0.0;  // N, actuation of cables not in actuated_cables
+  double force_min = 0.0;    // f_min, N (Table 1)
+  double force_max = 45.0;   // f_max, N (Table 1)
+  EvaluationOptions objective;  // all 24 (face, edge) pairs, or one support face / edge
+  ValidityOptions validity;
+
+  // Number of decision variables: actuated cables.
+  int dimension() const;
+  // Checks the problem; false with a message naming the field, value and rule.
+  bool IsValid(std::string* why) const;
+  // Expands the decision vector (dimension()) to one actuation force per cable.
+  Eigen::VectorXd FullActuation(const Eigen::VectorXd& decision) const;
+};
+
+// The outcome of evaluating one candidate force vector.
+struct CandidateEvaluation {
+  Eigen::VectorXd forces;       // decision vector, N (dimension())
+  EquilibriumResult equilibrium;
+  Evaluation evaluation;        // NaN score when the solve did not converge
+  RodClearance clearance;
+  bool converged = false;
+  bool valid = false;           // converged, within bounds and physically valid
+  std::string invalid_reason;   // empty when valid
+  // The score a strategy may select: evaluation.score when valid, else +infinity.
+  double selectable_score() const {
+    return valid ? evaluation.score : std::numeric_limits<double>::infinity();
+  }
+};
+
+// Solves the equilibrium for `decision` and scores it. Never throws for non-convergence or
+// invalid shapes (they are flagged); throws std::invalid_argument for a decision vector of the
+// wrong size or with non-finite entries.
+CandidateEvaluation EvaluateCandidate(const SearchProblem& problem, const Eigen::VectorXd& decision);
+
+}  // namespace tensegrity

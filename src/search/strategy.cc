@@ -1,0 +1,177 @@
+#include "search/strategy.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <sstream>
+#include <stdexcept>
+#include <system_error>
+#include <thread>
+#include <utility>
+
+namespace tensegrity {
+
+bool RunOptions::IsValid(std::string* why) const {
+  auto fail = [why](const std::string& message) {
+    if (why != nullptr) *why = message;
+    return false;
+  };
+  if (threads < 1) {
+    return fail("threads = " + std::to_string(threads) + "; must be >= 1");
+  }
+  if (threads > kMaxThreads) {
+    return fail("threads = " + std::to_string(threads) + "; must be <= " +
+                std::to_string(kMaxThreads));
+  }
+  if (max_evaluations < 0) {
+    return fail("max_evaluations = " + std::to_string(max_evaluations) +
+                "; must be >= 0 (0 = the strategy's own budget)");
+  }
+  return true;
+}
+
+const char* ToString(SearchTermination termination) {
+  switch (termination) {
+    case SearchTermination::kCompleted: return "completed";
+    case SearchTermination::kBudgetExhausted: return "budget_exhausted";
+    case SearchTermination::kConverged: return "converged";
+    case SearchTermination::kNoValidCandidate: return "no_valid_candidate";
+    case SearchTermination::kFailed: return "failed";
+    case SearchTermination::kInterrupted: return "interrupted";
+  }
+  return "unknown";
+}
+
+SearchTermination SearchTerminationFromString(const std::string& name) {
+  for (auto t : {SearchTermination::kCompleted, SearchTermination::kBudgetExhausted,
+                 SearchTermination::kConverged, SearchTermination::kNoValidCandidate,
+                 SearchTermination::kFailed, SearchTermination::kInterrupted}) {
+    if (name == ToString(t)) return t;
+  }
+  throw std::invalid_argument("search termination '" + name +
+                              "': unknown; must be completed, budget_exhausted, converged, "
+                              "no_valid_candidate, failed or interrupted");
+}
+
+std::string SearchResult::BriefReport() const {
+  std::ostringstream os;
+  os.precision(6);
+  os << strategy << ": " << ToString(termination);
+  if (found()) {
+    os << ", best score " << best.evaluation.score << " m";
+  } else {
+    os << ", no valid candidate";
+  }
+  os << "; " << evaluations << " equilibrium solves (" << failures << " not converged, "
+     << invalid << " invalid)";
+  if (!generations.empty()) os << ", " << generations.size() << " generations";
+  os << ", " << threads << (threads == 1 ? " thread" : " threads") << ", seed " << seed;
+  if (std::isfinite(wall_time_s)) os << ", " << wall_time_s << " s";
+  if (!message.empty()) os << ": " << message;
+  return os.str();
+}
+
+SearchResult Strategy::Run(const SearchProblem& problem, const RunOptions& options) const {
+  std::string why;
+  if (!problem.IsValid(&why)) {
+    throw std::invalid_argument("search problem: " + why);
+  }
+  if (!options.IsValid(&why)) {
+    throw std::invalid_argument("run options: " + why);
+  }
+  if (!IsValid(&why)) {
+    throw std::invalid_argument("strategy '" + Name() + "' options: " + why);
+  }
+  SearchResult result;
+  result.strategy = Name();
+  result.seed = options.seed;
+  result.threads = options.threads;
+  result.termination = SearchTermination::kCompleted;
+  const auto t0 = std::chrono::steady_clock::now();
+  DoRun(problem, options, &result);
+  const auto t1 = std::chrono::steady_clock::now();
+  result.wall_time_s = std::chrono::duration<double>(t1 - t0).count();
+  if (!result.found() && (result.termination == SearchTermination::kCompleted ||
+                          result.termination == SearchTermination::kBudgetExhausted ||
+                          result.termination == SearchTermination::kConverged)) {
+    const std::string previous = ToString(result.termination);
+    result.termination = SearchTermination::kNoValidCandidate;
+    std::string note = "no valid candidate among " + std::to_string(result.evaluations) +
+                       " equilibrium solves (" + std::to_string(result.failures) +
+                       " not converged, " + std::to_string(result.invalid) +
+                       " invalid); the search itself " + previous;
+    result.message = result.message.empty() ? note : note + "; " + result.message;
+  }
+  return result;
+}
+
+void RecordCandidate(CandidateEvaluation candidate, SearchResult* result) {
+  ++result->evaluations;
+  if (!candidate.converged) {
+    ++result->failures;
+  } else if (!candidate.valid) {
+    ++result->invalid;
+  }
+  if (candidate.selectable_score() < result->best.selectable_score()) {
+    result->best = std::move(candidate);
+  }
+  result->best_score_after_evaluation.push_back(result->best.selectable_score());
+}
+
+std::vector<CandidateEvaluation> EvaluateCandidates(const SearchProblem& problem,
+                                                    const std::vector<Eigen::VectorXd>& decisions,
+                                                    int threads) {
+  if (threads < 1) {
+    throw std::invalid_argument("threads = " + std::to_string(threads) + "; must be >= 1");
+  }
+  const int n = static_cast<int>(decisions.size());
+  std::vector<CandidateEvaluation> results(n);
+  const int workers = std::min(threads, n);
+  if (workers <= 1) {
+    for (int i = 0; i < n; ++i) results[i] = EvaluateCandidate(problem, decisions[i]);
+    return results;
+  }
+  // Work is handed out one candidate at a time (solves differ in cost); each result goes to its
+  // own slot, so the output does not depend on which thread computed it. An exception in a worker
+  // is caught, the remaining candidates after it are skipped, and the exception of the lowest
+  // failing index (the same one whatever the scheduling) is rethrown here after every thread
+  // has joined.
+  std::atomic<int> next{0};
+  std::atomic<int> first_error{n};
+  std::vector<std::exception_ptr> errors(n);
+  auto work = [&]() {
+    for (;;) {
+      const int i = next.fetch_add(1, std::memory_order_relaxed);
+      // Indices are handed out in increasing order, so every candidate before the first failing
+      // one is still evaluated: the exception rethrown is the sequential loop's.
+      if (i >= n || i > first_error.load(std::memory_order_relaxed)) return;
+      try {
+        results[i] = EvaluateCandidate(problem, decisions[i]);
+      } catch (...) {
+        errors[i] = std::current_exception();
+        int current = first_error.load(std::memory_order_relaxed);
+        while (i < current && !first_error.compare_exchange_weak(current, i)) {
+        }
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(workers - 1);
+  for (int t = 1; t < workers; ++t) {
+    try {
+      pool.emplace_back(work);
+    } catch (const std::system_error&) {
+      break;  // no more threads to be had: the ones started (and this one) do the work
+    }
+  }
+  work();  // the calling thread is one of the workers
+  for (std::thread& thread : pool) thread.join();
+  for (const std::exception_ptr& error : errors) {
+    if (error) std::rethrow_exception(error);
+  }
+  return results;
+}
+
+}  // namespace tensegrity

@@ -1,0 +1,26 @@
+# End-to-end tests of the `tensegrity` program: each case runs it and checks the exit status,
+# the message and the files (cli_test.sh <binary> <case>).
+set(cli_cases
+  SolveZeroForcesWritesExpandedOctahedron
+  SolveWithPaperRodConstraintConverges
+  SolveReadsForcesFileAndSearchResult
+  SearchWritesResultWithGenerations
+  SearchIsIdenticalOnOneAndTwoThreads
+  ReproduceWritesTableResultsAndFigures
+  RefusesForcesOfWrongLengthWithoutTouchingOutput
+  RefusesNonFiniteForceNamingTheCable
+  RefusesUnknownStrategyListingValidOnes
+  RefusesUnknownSolver
+  RefusesUnknownModelForm
+  RefusesUnknownSubcommand
+  RefusesNegativeNumbersWhereTheyMustBePositive
+  RefusesTetrahedronModelSayingRodsShareANode
+  RefusesMalformedYamlNamingTheLine
+  ReportsNonConvergenceInResultAndExitStatus
+  ListsSolversAndStrategies)
+foreach(case ${cli_cases})
+  add_test(NAME Cli.${case}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tensegrity> ${case}
+                   ${CMAKE_CURRENT_SOURCE_DIR}/../data)
+  set_tests_properties(Cli.${case} PROPERTIES TIMEOUT 300)
+endforeach()

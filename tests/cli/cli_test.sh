@@ -1,0 +1,143 @@
+#!/usr/bin/env bash
+# One end-to-end case of the `tensegrity` program. Usage: cli_test.sh <binary> <case> <data dir>
+set -uo pipefail
+bin=$1
+case=$2
+data=$3
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+cd "$work"
+
+fail() { echo "FAIL [$case]: $*"; [ -f err.txt ] && { echo "--- stderr:"; cat err.txt; }; exit 1; }
+# expect_status <status> <command...>: runs the command with stderr in err.txt.
+expect_status() {
+  local want=$1; shift
+  "$@" > out.txt 2> err.txt
+  local got=$?
+  [ "$got" -eq "$want" ] || fail "exit status $got, expected $want: $*"
+}
+expect_err() { grep -q -- "$1" err.txt || fail "stderr lacks '$1'"; }
+json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
+
+case $case in
+  SolveZeroForcesWritesExpandedOctahedron)
+    expect_status 0 "$bin" solve --model six-strut --forces zero --out eq.json
+    python3 - <<'PY' || fail "not the expanded octahedron"
+import json, math
+d = json.load(open("eq.json"))
+assert d["converged"] is True
+target = math.sqrt(6) / 4 * 0.69
+assert all(abs(l - target) < 1e-5 for l in d["cable_lengths"]), d["cable_lengths"]
+assert abs(d["score"] - target / (2 * math.sqrt(3))) < 1e-5, d["score"]
+for key in ["model", "forces", "nodes", "distances", "iterations", "residual",
+            "max_rod_length_error", "cable_tensions", "rest_lengths"]:
+    assert key in d, key
+assert len(d["model"]["cables"]) == 24 and len(d["model"]["rods"]) == 6
+PY
+    ;;
+  SolveWithPaperRodConstraintConverges)
+    expect_status 0 "$bin" solve --rod-constraint paper --forces zero --out eq.json
+    [ "$(json eq.json 'd["max_rod_length_error"] < 0.005')" = True ] || fail "rod error too large"
+    ;;
+  SolveReadsForcesFileAndSearchResult)
+    python3 -c "import json; json.dump({'forces': [10.0]*24}, open('f.json','w'))"
+    expect_status 0 "$bin" solve --forces f.json --out eq.json
+    expect_status 0 "$bin" search --generations 2 --samples 5 --seed 3 --quiet --out r.json
+    expect_status 0 "$bin" solve --forces r.json --out eq2.json
+    python3 - <<'PY' || fail "solve of the search's best forces does not reproduce its score"
+import json
+r = json.load(open("r.json")); e = json.load(open("eq2.json"))
+assert abs(r["best"]["score"] - e["score"]) < 1e-9, (r["best"]["score"], e["score"])
+PY
+    ;;
+  SearchWritesResultWithGenerations)
+    expect_status 0 "$bin" search --model six-strut --strategy evolution --generations 3 --samples 10 --seed 5 --quiet --out r.json
+    python3 - <<'PY' || fail "search result malformed"
+import json
+d = json.load(open("r.json"))
+assert d["strategy"] == "evolution" and d["seed"] == 5
+assert len(d["generations"]) == 3 and all(len(g["scores"]) == 10 for g in d["generations"])
+assert d["evaluations"] == 30
+assert len(d["best"]["forces"]) == 24 and all(0 <= f <= 45 for f in d["best"]["forces"])
+assert d["best"]["score"] == min(g["min"] for g in d["generations"] if g["min"] is not None)
+assert "wall_time_s" in d and "model" in d
+PY
+    ;;
+  SearchIsIdenticalOnOneAndTwoThreads)
+    expect_status 0 "$bin" search --generations 3 --samples 12 --seed 9 --threads 1 --quiet --out a.json
+    expect_status 0 "$bin" search --generations 3 --samples 12 --seed 9 --threads 2 --quiet --out b.json
+    python3 - <<'PY' || fail "results differ between thread counts"
+import json
+a = json.load(open("a.json")); b = json.load(open("b.json"))
+assert a["generations"] == b["generations"]
+assert a["best"]["forces"] == b["best"]["forces"] and a["best"]["nodes"] == b["best"]["nodes"]
+PY
+    ;;
+  ReproduceWritesTableResultsAndFigures)
+    expect_status 0 "$bin" reproduce --generations 3 --samples 10 --figure-generations 1,3 --quiet --out res
+    grep -q "generation" out.txt || fail "no table printed"
+    for f in result.json samples.csv fig2_dr_convergence.png fig5_generation_1.png fig6_generation_3.png fig9_min_score.png fig10_best_equilibrium.png; do
+      [ -s "res/$f" ] || fail "missing res/$f"
+    done
+    [ "$(wc -l < res/samples.csv)" -eq 31 ] || fail "samples.csv should have 30 rows and a header"
+    ;;
+  RefusesForcesOfWrongLengthWithoutTouchingOutput)
+    echo previous > eq.json
+    python3 -c "import json; json.dump({'forces': [1.0]*23}, open('f.json','w'))"
+    expect_status 2 "$bin" solve --forces f.json --out eq.json
+    expect_err "23"; expect_err "24"
+    [ "$(cat eq.json)" = previous ] || fail "previous result overwritten"
+    ;;
+  RefusesNonFiniteForceNamingTheCable)
+    echo '{"forces": [1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1e999,1]}' > f.json
+    expect_status 2 "$bin" solve --forces f.json --out eq.json
+    [ ! -e eq.json ] || fail "wrote a result"
+    ;;
+  RefusesUnknownStrategyListingValidOnes)
+    echo previous > r.json
+    expect_status 2 "$bin" search --strategy simulated-annealing --out r.json
+    expect_err "simulated-annealing"; expect_err "evolution"
+    [ "$(cat r.json)" = previous ] || fail "previous result overwritten"
+    ;;
+  RefusesUnknownSolver)
+    expect_status 2 "$bin" solve --solver magic --out eq.json
+    expect_err "magic"; expect_err "dr"
+    ;;
+  RefusesUnknownModelForm)
+    expect_status 2 "$bin" solve --model cube --out eq.json
+    expect_err "cube"; expect_err "six-strut"
+    ;;
+  RefusesUnknownSubcommand)
+    "$bin" frobnicate > out.txt 2> err.txt && fail "accepted an unknown subcommand"
+    ;;
+  RefusesNegativeNumbersWhereTheyMustBePositive)
+    expect_status 2 "$bin" search --samples 0 --out r.json
+    expect_err "samples"
+    expect_status 2 "$bin" solve --time-step -1 --out eq.json
+    expect_err "time_step"
+    expect_status 2 "$bin" search --force-min 50 --force-max 45 --out r.json
+    expect_err "force"
+    [ ! -e r.json ] && [ ! -e eq.json ] || fail "wrote a result"
+    ;;
+  RefusesTetrahedronModelSayingRodsShareANode)
+    expect_status 2 "$bin" solve --model "$data/ntrt/Tetrahedron.yaml" --out eq.json
+    expect_err "center"; expect_err "isolated"
+    ;;
+  RefusesMalformedYamlNamingTheLine)
+    printf 'nodes:\n  a: [0, 0, 0\n  b: [1, 0, 0]\n' > bad.yaml
+    expect_status 2 "$bin" solve --model bad.yaml --out eq.json
+    expect_err "bad.yaml"; expect_err "line"
+    ;;
+  ReportsNonConvergenceInResultAndExitStatus)
+    expect_status 3 "$bin" solve --forces zero --max-iterations 10 --out eq.json
+    [ "$(json eq.json 'd["converged"]')" = False ] || fail "result does not say not converged"
+    [ "$(json eq.json 'd["termination"]')" = max_iterations ] || fail "termination not reported"
+    [ "$(json eq.json 'd["score"]')" = None ] || fail "a non-converged solve was scored"
+    ;;
+  ListsSolversAndStrategies)
+    expect_status 0 "$bin" list
+    grep -q "evolution" out.txt && grep -q "newton" out.txt || fail "list incomplete"
+    ;;
+  *) fail "unknown case" ;;
+esac
+echo "PASS [$case]"
