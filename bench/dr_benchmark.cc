@@ -6,21 +6,23 @@
 // benchmark with an error.
 //
 // Each benchmark iteration is one equilibrium (the force vectors taken in turn). Counters:
-//   median_us      median wall time of one equilibrium, µs (the solver's own clock)
+//   median_us      median wall time of one equilibrium (one Solve() call), µs; a median, so
+//                  robust to the preemptions of a shared machine (the Time column is a mean)
 //   iterations     mean DR iterations per equilibrium; iterations_median likewise the median
-//   ns_per_iter    total time / total iterations, ns
+//   ns_per_iter    median over the equilibria of wall time / iterations, ns
 //   peaks          mean kinetic-energy peaks per equilibrium
 //   vs_baseline    median_us / that of the baseline (projection, no back-step, tolerance 1e-4 N),
 //                  measured in the same process
 //
 // Usage: dr_benchmark [--benchmark_filter=...] [--benchmark_repetitions=N] ...
+#include <benchmark/benchmark.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <random>
 #include <string>
 #include <vector>
-
-#include <benchmark/benchmark.h>
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/statics.h"
@@ -71,13 +73,22 @@ double Median(std::vector<double> values) {
   return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
 }
 
+// Solves one equilibrium; returns the wall time of the Solve() call, s.
+double TimedSolve(const DynamicRelaxation& dr, const Eigen::VectorXd& forces,
+                  EquilibriumResult* result) {
+  const auto start = std::chrono::steady_clock::now();
+  *result = dr.Solve(Ball(), forces);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
 // Median wall time (µs) of one equilibrium for the baseline, over three passes of the forces.
 double BaselineMedianMicroseconds() {
   static const double median = [] {
     const DynamicRelaxation dr;
     std::vector<double> times;
+    EquilibriumResult r;
     for (int pass = 0; pass < 3; ++pass) {
-      for (const Eigen::VectorXd& f : Forces()) times.push_back(dr.Solve(Ball(), f).wall_time_s);
+      for (const Eigen::VectorXd& f : Forces()) times.push_back(TimedSolve(dr, f, &r));
     }
     return 1e6 * Median(times);
   }();
@@ -91,25 +102,26 @@ void RunDynamicRelaxation(benchmark::State& state, const DynamicRelaxationOption
     return;
   }
   const double baseline_us = BaselineMedianMicroseconds();
-  std::vector<double> times, iterations;
+  std::vector<double> times, iterations, per_iteration;
   double peaks = 0;
   int k = 0;
+  EquilibriumResult r;
   for (auto _ : state) {
-    const EquilibriumResult r = dr.Solve(Ball(), Forces()[k]);
+    const double seconds = TimedSolve(dr, Forces()[k], &r);
     benchmark::DoNotOptimize(r.positions.data());
-    times.push_back(r.wall_time_s);
+    times.push_back(seconds);
     iterations.push_back(r.iterations);
+    per_iteration.push_back(seconds / std::max(r.iterations, 1));
     peaks += r.energy_peaks;
     k = (k + 1) % kNumForceVectors;
   }
   const double solves = static_cast<double>(times.size());
-  double total_time = 0, total_iterations = 0;
-  for (double t : times) total_time += t;
+  double total_iterations = 0;
   for (double i : iterations) total_iterations += i;
   state.counters["median_us"] = 1e6 * Median(times);
   state.counters["iterations"] = total_iterations / solves;
   state.counters["iterations_median"] = Median(iterations);
-  state.counters["ns_per_iter"] = 1e9 * total_time / total_iterations;
+  state.counters["ns_per_iter"] = 1e9 * Median(per_iteration);
   state.counters["peaks"] = peaks / solves;
   state.counters["vs_baseline"] = 1e6 * Median(times) / baseline_us;
 }
@@ -126,7 +138,8 @@ void BM_PaperRodForceBackStep(benchmark::State& state) {
 }
 // The force tolerance's cost: argument = −log10(tolerance in N).
 void BM_ProjectionTolerance(benchmark::State& state) {
-  RunDynamicRelaxation(state, {.force_tolerance = std::pow(10.0, -static_cast<double>(state.range(0)))});
+  RunDynamicRelaxation(state,
+                       {.force_tolerance = std::pow(10.0, -static_cast<double>(state.range(0)))});
 }
 // Only Δt²/m shapes the path: a larger time step than Table 1's (argument = Δt in ms).
 void BM_ProjectionTimeStep(benchmark::State& state) {

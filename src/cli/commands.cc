@@ -349,7 +349,12 @@ int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& comma
       std::cerr << "tensegrity: figures skipped: script " << script << " not found\n";
       return 4;
     }
-    const std::string command = "python3 '" + script + "' '" + args.out +
+    // Debian's python3 carries python3-matplotlib; a python3 earlier on PATH (pyenv) may not.
+    const char* python_env = std::getenv("TENSEGRITY_PYTHON");
+    const std::string python = python_env         ? python_env
+                               : fs::exists("/usr/bin/python3") ? "/usr/bin/python3"
+                                                               : "python3";
+    const std::string command = python + " '" + script + "' '" + args.out +
                                 "' --generations '" + args.figure_generations + "'";
     if (std::system(command.c_str()) != 0) {
       std::cerr << "tensegrity: the figure script failed (needs python3-matplotlib): " << command

@@ -73,6 +73,7 @@ int main(int argc, char** argv) {
       "and gradient methods)."};
   app.set_version_flag("--version", std::string(TENSEGRITY_VERSION));
   app.require_subcommand(1);
+  app.fallthrough();  // global flags (--quiet) may follow the subcommand
   bool quiet = false;
   app.add_flag("--quiet,-q", quiet, "no progress on stderr");
 

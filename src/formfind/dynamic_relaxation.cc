@@ -17,8 +17,10 @@ namespace tensegrity {
 
 const char* ToString(RodConstraint rod_constraint) {
   switch (rod_constraint) {
-    case RodConstraint::kProjection: return "projection";
-    case RodConstraint::kPaper: return "paper";
+    case RodConstraint::kProjection:
+      return "projection";
+    case RodConstraint::kPaper:
+      return "paper";
   }
   return "unknown";
 }
@@ -27,7 +29,8 @@ RodConstraint RodConstraintFromString(const std::string& name) {
   for (auto r : {RodConstraint::kProjection, RodConstraint::kPaper}) {
     if (name == ToString(r)) return r;
   }
-  throw std::invalid_argument("rod_constraint '" + name + "': unknown; must be projection or paper");
+  throw std::invalid_argument("rod_constraint '" + name +
+                              "': unknown; must be projection or paper");
 }
 
 namespace {
@@ -161,8 +164,7 @@ inline void CableForceVectors(const Problem& p, const NodeState& in, const Scrat
     const double length1 = _mm_cvtsd_f64(_mm_unpackhi_pd(length, length));
     const __m128d tension = _mm_set_pd(CableTension(p.cables[c + 1], length1, p.actuation[c + 1]),
                                        CableTension(p.cables[c], length0, p.actuation[c]));
-    const __m128d scale =
-        _mm_and_pd(_mm_div_pd(tension, length), _mm_cmpgt_pd(length, zero));
+    const __m128d scale = _mm_and_pd(_mm_div_pd(tension, length), _mm_cmpgt_pd(length, zero));
     const __m128d gx = _mm_mul_pd(scale, dx), gy = _mm_mul_pd(scale, dy),
                   gz = _mm_mul_pd(scale, dz);
     _mm_storeu_pd(s.gx + c, gx), _mm_storeu_pd(s.gx + num_cables + c, _mm_sub_pd(zero, gx));
@@ -174,7 +176,8 @@ inline void CableForceVectors(const Problem& p, const NodeState& in, const Scrat
     const int a = p.cable_a[c], b = p.cable_b[c];
     const double dx = in.x[b] - in.x[a], dy = in.y[b] - in.y[a], dz = in.z[b] - in.z[a];
     const double length = std::sqrt(dx * dx + dy * dy + dz * dz);
-    const double scale = length > 0 ? CableTension(p.cables[c], length, p.actuation[c]) / length : 0.0;
+    const double scale =
+        length > 0 ? CableTension(p.cables[c], length, p.actuation[c]) / length : 0.0;
     s.gx[c] = scale * dx, s.gy[c] = scale * dy, s.gz[c] = scale * dz;
     s.gx[num_cables + c] = -s.gx[c], s.gy[num_cables + c] = -s.gy[c];
     s.gz[num_cables + c] = -s.gz[c];
@@ -189,8 +192,8 @@ inline double RelativeLengthError(double q) {
 }
 
 struct StepOutcome {
-  double max_residual_sq = 0;  // largest squared residual nodal force at the step's start, N²
-  double kinetic_energy = 0;   // eq. (6) of the updated velocities (before the projection), J
+  double max_residual_sq = 0;       // largest squared residual nodal force at the step's start, N²
+  double kinetic_energy = 0;        // eq. (6) of the updated velocities (before the projection), J
   double kinetic_energy_after = 0;  // the same after the projection (kTrace only)
   double force_sum = 0;             // Σ_i |F_i| at the step's start (kTrace only), N
 };
@@ -327,8 +330,7 @@ double RodError(const Problem& p, const NodeState& state) {
     const int a = p.rod_a[r], b = p.rod_b[r];
     const double ux = state.x[b] - state.x[a], uy = state.y[b] - state.y[a],
                  uz = state.z[b] - state.z[a];
-    KeepWorst(std::abs(std::sqrt(ux * ux + uy * uy + uz * uz) * p.rod_inv_length[r] - 1.0),
-              &worst);
+    KeepWorst(std::abs(std::sqrt(ux * ux + uy * uy + uz * uz) * p.rod_inv_length[r] - 1.0), &worst);
   }
   return worst;
 }
@@ -365,9 +367,9 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
   int steps_since_restart = 0;
   for (int iteration = 0;; ++iteration) {
     NodeState& in = state[current];
-    const StepOutcome step = Step<kPaper, kTrace>(p, in, state[1 - current], scratch,
-                                                  restart ? 0.5 * kick : kick, dt, half_mass,
-                                                  &out.max_rod_error);
+    const StepOutcome step =
+        Step<kPaper, kTrace>(p, in, state[1 - current], scratch, restart ? 0.5 * kick : kick, dt,
+                             half_mass, &out.max_rod_error);
     out.residual = std::sqrt(step.max_residual_sq);
     out.iterations = iteration;
     if (step.max_residual_sq < tolerance_sq) {
@@ -400,8 +402,8 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
         if (steps_since_restart >= 2) {
           const double curvature = ke_before_previous - 2 * ke_previous + ke;  // < 0 at a peak
           if (curvature < 0) {
-            delta = std::clamp(0.5 * dt * (ke_before_previous - ke) / curvature, -0.5 * dt,
-                               0.5 * dt);
+            delta =
+                std::clamp(0.5 * dt * (ke_before_previous - ke) / curvature, -0.5 * dt, 0.5 * dt);
           }
         }
         const double back = delta - 0.5 * dt;
@@ -477,13 +479,15 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
   const bool paper = options_.rod_constraint == RodConstraint::kPaper;
   Outcome out;
   if (paper) {
-    out = options_.back_step
-              ? RelaxWithTrace<true, true>(record_trace, problem, options_, state, scratch, &trace)
-              : RelaxWithTrace<true, false>(record_trace, problem, options_, state, scratch, &trace);
+    out =
+        options_.back_step
+            ? RelaxWithTrace<true, true>(record_trace, problem, options_, state, scratch, &trace)
+            : RelaxWithTrace<true, false>(record_trace, problem, options_, state, scratch, &trace);
   } else {
-    out = options_.back_step
-              ? RelaxWithTrace<false, true>(record_trace, problem, options_, state, scratch, &trace)
-              : RelaxWithTrace<false, false>(record_trace, problem, options_, state, scratch, &trace);
+    out =
+        options_.back_step
+            ? RelaxWithTrace<false, true>(record_trace, problem, options_, state, scratch, &trace)
+            : RelaxWithTrace<false, false>(record_trace, problem, options_, state, scratch, &trace);
   }
 
   EquilibriumResult result;

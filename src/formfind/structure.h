@@ -127,9 +127,11 @@ struct PrismOptions {
 // A regular n-strut prism: bottom nodes b0..b(n-1) and top nodes t0..t(n-1) on two parallel
 // n-gons (z = 0 and z = height), initially untwisted. Rod i joins b_i to t_{i+1}; cables are the
 // bottom and top polygon edges and the verticals b_i–t_i. Rod lengths are the start lengths; cable
-// rest lengths are rest_length_ratio × their start lengths. The symmetric equilibrium has the top
-// polygon twisted relative to the bottom by a closed-form angle (90° ± 180°/n, the sign set by
-// the pairing; tests/formfind/dynamic_relaxation_test.cc derives and checks it).
+// rest lengths are rest_length_ratio × their start lengths. At the symmetric equilibrium every
+// vertical cable spans 90° − 180°/n about the prism's axis and every rod 90° + 180°/n: with this
+// pairing t_i is turned from b_i by 90° − 180°/n, counterclockwise seen from the top (vertices are
+// numbered counterclockwise), whatever the radius, height and stiffness; with rods b_i–t_i it
+// would be the rod's 90° + 180°/n. tests/formfind/dynamic_relaxation_test.cc derives and checks it.
 Structure RegularPrism(const PrismOptions& options = {});
 
 }  // namespace tensegrity

@@ -14,9 +14,8 @@ std::string JoinNames() {
   return joined;
 }
 
-[[noreturn]] void NeedsCeres() {
-  throw std::invalid_argument("solver 'ceres' needs Ceres; configure with -DTENSEGRITY_WITH_CERES=ON");
-}
+constexpr char kNeedsCeres[] =
+    "solver 'ceres' needs Ceres; configure with -DTENSEGRITY_WITH_CERES=ON";
 
 }  // namespace
 
@@ -27,7 +26,7 @@ bool EquilibriumSolverOptions::IsValid(const std::string& name, std::string* why
 #ifdef TENSEGRITY_WITH_CERES
     return ceres.IsValid(why);
 #else
-    if (why) *why = "solver 'ceres' needs Ceres; configure with -DTENSEGRITY_WITH_CERES=ON";
+    if (why) *why = kNeedsCeres;
     return false;
 #endif
   }
@@ -51,7 +50,7 @@ std::unique_ptr<EquilibriumSolver> MakeEquilibriumSolver(const std::string& name
 #ifdef TENSEGRITY_WITH_CERES
     return std::make_unique<CeresSolver>(options.ceres);
 #else
-    NeedsCeres();
+    throw std::invalid_argument(kNeedsCeres);
 #endif
   }
   throw std::invalid_argument("solver '" + name + "': unknown; must be one of " + JoinNames());

@@ -84,7 +84,7 @@ struct SensitivityOptions {
   // Dense LDLᵀ, sparse (Eigen SimplicialLDLT), or the switch by size.
   LinearSolverType linear_solver = LinearSolverType::kAuto;
   // kAuto: dense up to this many free tangent coordinates (5 × #rods − 6); >= 0.
-  int dense_max_dimension = 150;
+  int dense_max_dimension = kDefaultDenseMaxDimension;
   // The reduced Hessian counts as singular (a mechanism beyond the rigid motions: no gradient)
   // when an LDLᵀ pivot is below this times the largest |pivot| in magnitude; in [0, 1).
   double singular_tolerance = 1e-12;

@@ -20,8 +20,7 @@ struct NewtonSolverOptions {
   // Dense LDLᵀ / Cholesky, sparse CHOLMOD, or the automatic switch by size.
   LinearSolverType linear_solver = LinearSolverType::kAuto;
   // kAuto: dense up to this many free tangent coordinates (5 × #rods − 6), sparse above; >= 0.
-  // The six-strut ball has 24.
-  int dense_max_dimension = 150;
+  int dense_max_dimension = kDefaultDenseMaxDimension;
   // Armijo sufficient-decrease constant of the backtracking line search on E, in (0, 0.5).
   double armijo = 1e-4;
   // Halvings of the step before the line search gives up; >= 1.
@@ -72,6 +71,6 @@ class NewtonSolver : public EquilibriumSolver {
 Stability EquilibriumStability(const Structure& structure, const Eigen::VectorXd& actuation,
                                const Positions& positions, double relative_tolerance = 1e-10,
                                LinearSolverType linear_solver = LinearSolverType::kAuto,
-                               int dense_max_dimension = 150);
+                               int dense_max_dimension = kDefaultDenseMaxDimension);
 
 }  // namespace tensegrity

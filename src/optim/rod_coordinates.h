@@ -130,6 +130,11 @@ const char* ToString(LinearSolverType type);
 // Throws std::invalid_argument for an unknown name ("auto", "dense", "sparse").
 LinearSolverType LinearSolverTypeFromString(const std::string& name);
 
+// The default size switch of kAuto: dense up to this many free tangent coordinates (the six-strut
+// ball has 24, a 12-strut prism 54), sparse above; bench/equilibrium_benchmark.cc measures the
+// crossover.
+inline constexpr int kDefaultDenseMaxDimension = 60;
+
 // Whether `type` means the sparse path for a reduced system of `dimension` unknowns: kAuto picks
 // sparse above `dense_max_dimension`.
 bool UseSparse(LinearSolverType type, int dense_max_dimension, int dimension);

@@ -1,5 +1,8 @@
 #include "formfind/dynamic_relaxation.h"
 
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -7,9 +10,6 @@
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <Eigen/Geometry>
-#include <gtest/gtest.h>
 
 #include "formfind/evaluation.h"
 #include "formfind/ntrt_yaml.h"
@@ -41,7 +41,8 @@ Positions IndependentCableForces(const Structure& s, const Positions& x,
     const Eigen::Vector3d d = x.col(cable.node_b) - x.col(cable.node_a);
     const double length = d.norm();
     const double tension =
-        actuation[c] + (length > cable.rest_length ? cable.stiffness * (length - cable.rest_length) : 0.0);
+        actuation[c] +
+        (length > cable.rest_length ? cable.stiffness * (length - cable.rest_length) : 0.0);
     f.col(cable.node_a) += tension * d / length;
     f.col(cable.node_b) -= tension * d / length;
   }
@@ -220,7 +221,8 @@ TEST(DynamicRelaxation, BalancesEveryRodUnderRandomForces) {
 TEST(DynamicRelaxation, BalancesEveryRodUnderRandomForcesWithThePapersRodForce) {
   const Structure s = SixStrutBall();
   const double tolerance = 1e-4;
-  const DynamicRelaxation dr({.force_tolerance = tolerance, .rod_constraint = RodConstraint::kPaper});
+  const DynamicRelaxation dr(
+      {.force_tolerance = tolerance, .rod_constraint = RodConstraint::kPaper});
   for (const Eigen::VectorXd& f : RandomForces(20, 24, 2024)) {
     const EquilibriumResult r = dr.Solve(s, f);
     ASSERT_TRUE(r.converged()) << r.BriefReport();
@@ -253,7 +255,8 @@ TEST(DynamicRelaxation, BothRodConstraintsAndBackStepFindTheSameEquilibrium) {
 
 TEST(DynamicRelaxation, ReportsTheIterationCapWithoutConverging) {
   const Structure s = SixStrutBall();
-  const EquilibriumResult r = DynamicRelaxation({.max_iterations = 10}).Solve(s, Eigen::VectorXd::Zero(24));
+  const EquilibriumResult r =
+      DynamicRelaxation({.max_iterations = 10}).Solve(s, Eigen::VectorXd::Zero(24));
   EXPECT_EQ(r.termination, EquilibriumTermination::kMaxIterations);
   EXPECT_FALSE(r.converged());
   EXPECT_EQ(r.iterations, 10);
@@ -425,9 +428,8 @@ TEST(DynamicRelaxation, GivesIdenticalResultsFromSeveralThreads) {
 
 TEST(DynamicRelaxation, RelaxesTheNtrtModels) {
   for (const char* name : {"3Prism", "6BarSphere", "12BarCube", "SuperBall"}) {
-    const Structure s =
-        LoadNtrtYaml(std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/" + name + ".yaml",
-                     {.length_scale = 0.1});
+    const Structure s = LoadNtrtYaml(
+        std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/" + name + ".yaml", {.length_scale = 0.1});
     const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.num_cables());
     for (RodConstraint mode : {RodConstraint::kProjection, RodConstraint::kPaper}) {
       const double tolerance = 1e-6;

@@ -1,0 +1,191 @@
+#include "optim/newton_solver.h"
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include "formfind/evaluation.h"
+#include "formfind/statics.h"
+
+namespace tensegrity {
+namespace {
+
+Eigen::VectorXd RandomForces(std::mt19937* rng, int n, double lo = 0.0, double hi = 45.0) {
+  std::uniform_real_distribution<double> uniform(lo, hi);
+  Eigen::VectorXd f(n);
+  for (int i = 0; i < n; ++i) f[i] = uniform(*rng);
+  return f;
+}
+
+// Twist of the top polygon relative to the bottom one about the prism axis, degrees; the range
+// over all vertical pairs (b_i, t_i).
+std::pair<double, double> PrismTwistRange(const Positions& x, int n) {
+  const Eigen::Vector3d cb = x.leftCols(n).rowwise().mean();
+  const Eigen::Vector3d ct = x.rightCols(n).rowwise().mean();
+  const Eigen::Vector3d axis = (ct - cb).normalized();
+  double lo = 1e9, hi = -1e9;
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3d rb = x.col(i) - cb;
+    rb -= rb.dot(axis) * axis;
+    Eigen::Vector3d rt = x.col(n + i) - ct;
+    rt -= rt.dot(axis) * axis;
+    const double angle = std::atan2(axis.dot(rb.cross(rt)), rb.dot(rt)) * 180.0 / M_PI;
+    lo = std::min(lo, angle);
+    hi = std::max(hi, angle);
+  }
+  return {lo, hi};
+}
+
+TEST(NewtonSolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
+  const Structure ball = SixStrutBall();
+  const NewtonSolver solver;
+  const EquilibriumResult result = solver.Solve(ball, Eigen::VectorXd::Zero(24));
+  ASSERT_TRUE(result.converged()) << result.BriefReport();
+  EXPECT_LE(result.residual, 1e-9);
+  EXPECT_LT(result.max_rod_length_error, 1e-13);
+  const double r0 = 0.69;
+  for (int c = 0; c < 24; ++c) {
+    EXPECT_NEAR(result.cable_lengths[c], std::sqrt(6.0) / 4.0 * r0, 1e-10) << ball.CableLabel(c);
+  }
+  // Parallel rods (2k, 2k+1) are R0/2 apart.
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(RodAxisDistance(ball, result.positions, 2 * k, 2 * k + 1), r0 / 2, 1e-10);
+  }
+  EXPECT_EQ(result.stability, Stability::kStable);
+  EXPECT_EQ(solver.Name(), "newton");
+}
+
+TEST(NewtonSolver, ConvergesOnRandomForcesWithRodLengthsExact) {
+  const Structure ball = SixStrutBall();
+  const NewtonSolver solver;
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 60; ++trial) {
+    const Eigen::VectorXd forces = RandomForces(&rng, 24);
+    const EquilibriumResult result = solver.Solve(ball, forces);
+    ASSERT_TRUE(result.converged()) << "trial " << trial << ": " << result.BriefReport();
+    EXPECT_LE(result.residual, 1e-9);
+    EXPECT_EQ(result.residual, MaxResidualForce(ball, result.positions, forces));
+    EXPECT_LT(result.max_rod_length_error, 1e-13);
+    EXPECT_LE(result.iterations, 30);
+    EXPECT_EQ(result.stability, Stability::kStable) << "trial " << trial;
+  }
+}
+
+TEST(NewtonSolver, SparsePathMatchesDensePathOnTheSixStrutBall) {
+  const Structure ball = SixStrutBall();
+  const NewtonSolver dense({.linear_solver = LinearSolverType::kDense});
+  const NewtonSolver sparse({.linear_solver = LinearSolverType::kSparse});
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::VectorXd forces = RandomForces(&rng, 24);
+    const EquilibriumResult a = dense.Solve(ball, forces);
+    const EquilibriumResult b = sparse.Solve(ball, forces);
+    ASSERT_TRUE(a.converged() && b.converged());
+    EXPECT_NE(a.message.find("dense"), std::string::npos) << a.message;
+    EXPECT_NE(b.message.find("sparse"), std::string::npos) << b.message;
+    // Same gauge (rod 0 pinned), so the same positions without any alignment.
+    EXPECT_LT((a.positions - b.positions).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_EQ(a.stability, b.stability);
+  }
+}
+
+TEST(NewtonSolver, TwistsRegularPrismsByNinetyMinus180OverNOnDenseAndSparsePaths) {
+  for (int n : {3, 4, 5, 8, 12, 20}) {
+    const Structure prism = RegularPrism({.num_struts = n});
+    const Eigen::VectorXd forces = Eigen::VectorXd::Zero(prism.num_cables());
+    for (LinearSolverType type :
+         {LinearSolverType::kDense, LinearSolverType::kSparse, LinearSolverType::kAuto}) {
+      const EquilibriumResult result = NewtonSolver({.linear_solver = type}).Solve(prism, forces);
+      ASSERT_TRUE(result.converged()) << n << " " << ToString(type) << ": " << result.BriefReport();
+      const auto [lo, hi] = PrismTwistRange(result.positions, n);
+      EXPECT_NEAR(lo, 90.0 - 180.0 / n, 1e-6) << n << " struts, " << ToString(type);
+      EXPECT_NEAR(hi, 90.0 - 180.0 / n, 1e-6) << n << " struts, " << ToString(type);
+      EXPECT_EQ(result.stability, Stability::kStable);
+    }
+  }
+  // 20 struts: 94 free coordinates, above the automatic switch.
+  const EquilibriumResult automatic =
+      NewtonSolver().Solve(RegularPrism({.num_struts = 20}), Eigen::VectorXd::Zero(60));
+  EXPECT_NE(automatic.message.find("sparse"), std::string::npos) << automatic.message;
+}
+
+TEST(NewtonSolver, ReportsNonConvergenceInTheResultNotByException) {
+  const NewtonSolver solver({.max_iterations = 1});
+  const EquilibriumResult result = solver.Solve(SixStrutBall(), Eigen::VectorXd::Constant(24, 20.0));
+  EXPECT_EQ(result.termination, EquilibriumTermination::kMaxIterations);
+  EXPECT_FALSE(result.converged());
+  EXPECT_GT(result.residual, 1e-9);
+  EXPECT_NE(result.message.find("residual"), std::string::npos) << result.message;
+  EXPECT_EQ(result.stability, Stability::kNotComputed);
+}
+
+TEST(NewtonSolver, RejectsInvalidOptionsNamingTheField) {
+  std::string why;
+  EXPECT_FALSE(NewtonSolverOptions{.residual_tolerance = 0}.IsValid(&why));
+  EXPECT_NE(why.find("residual_tolerance"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.max_iterations = 0}.IsValid(&why));
+  EXPECT_NE(why.find("max_iterations"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.armijo = 0.7}.IsValid(&why));
+  EXPECT_NE(why.find("armijo"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.max_step = -1}.IsValid(&why));
+  EXPECT_FALSE((NewtonSolverOptions{.initial_damping = 1, .max_damping = 0.5}.IsValid(&why)));
+  EXPECT_NE(why.find("max_damping"), std::string::npos) << why;
+  EXPECT_TRUE(NewtonSolverOptions{}.IsValid(&why));
+  EXPECT_THROW(NewtonSolver({.residual_tolerance = -1}), std::invalid_argument);
+}
+
+TEST(NewtonSolver, RejectsActuationOfTheWrongSize) {
+  EXPECT_THROW(NewtonSolver().Solve(SixStrutBall(), Eigen::VectorXd::Zero(23)),
+               std::invalid_argument);
+}
+
+TEST(NewtonSolver, GivesTheSameResultsWhenSharedBetweenThreads) {
+  const Structure ball = SixStrutBall();
+  const NewtonSolver solver;
+  std::mt19937 rng(3);
+  std::vector<Eigen::VectorXd> forces;
+  for (int i = 0; i < 16; ++i) forces.push_back(RandomForces(&rng, 24));
+  std::vector<Positions> serial;
+  for (const auto& f : forces) serial.push_back(solver.Solve(ball, f).positions);
+  std::vector<Positions> parallel(forces.size());
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      for (size_t i = t; i < forces.size(); i += 4) parallel[i] = solver.Solve(ball, forces[i]).positions;
+    });
+  }
+  for (auto& thread : threads) thread.join();
+  for (size_t i = 0; i < forces.size(); ++i) EXPECT_EQ(serial[i], parallel[i]) << i;
+}
+
+TEST(EquilibriumStability, FlagsTheSameShapeUnderReversedPrestressAsUnstable) {
+  // With zero stiffness E = Σ F_c l_c: reversing every force keeps the equilibrium and negates
+  // the Hessian, turning a minimum into a maximum.
+  const Structure ball = SixStrutBall({.stiffness = 0.0});
+  const Eigen::VectorXd forces = Eigen::VectorXd::Constant(24, 10.0);
+  const EquilibriumResult result = NewtonSolver().Solve(ball, forces);
+  ASSERT_TRUE(result.converged()) << result.BriefReport();
+  EXPECT_EQ(result.stability, Stability::kStable);
+  EXPECT_LE(MaxResidualForce(ball, result.positions, -forces), 1e-9);
+  EXPECT_EQ(EquilibriumStability(ball, forces, result.positions), Stability::kStable);
+  EXPECT_EQ(EquilibriumStability(ball, -forces, result.positions), Stability::kUnstable);
+  EXPECT_EQ(EquilibriumStability(ball, -forces, result.positions, 1e-10, LinearSolverType::kSparse),
+            Stability::kUnstable);
+}
+
+TEST(EquilibriumStability, FlagsAnAllSlackMechanismAsUnstable) {
+  // Rest lengths longer than any cable and no actuation: every configuration is an equilibrium.
+  const Structure ball = SixStrutBall({.rest_length = 2.0});
+  const EquilibriumResult result = NewtonSolver().Solve(ball, Eigen::VectorXd::Zero(24));
+  ASSERT_TRUE(result.converged());
+  EXPECT_EQ(result.iterations, 0);
+  EXPECT_EQ(result.stability, Stability::kUnstable);
+}
+
+}  // namespace
+}  // namespace tensegrity

@@ -1,0 +1,117 @@
+// Cross-check of the independent equilibrium solvers on the same inputs (STYLE.md: IPC Toolkit's
+// brute-force comparison): dynamic relaxation (explicit dynamics with kinetic damping), Newton on
+// the rod manifold (exact Hessian) and Ceres (L-BFGS on the energy + Levenberg–Marquardt with
+// automatic derivatives) must land on the same equilibrium of the six-strut ball.
+#include <cmath>
+#include <iostream>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <gtest/gtest.h>
+
+#include "formfind/evaluation.h"
+#include "formfind/statics.h"
+#include "optim/equilibrium_solvers.h"
+
+namespace tensegrity {
+namespace {
+
+// Largest node distance between `a` and `b` (3 × n) after the rigid motion (Kabsch: rotation with
+// det +1, and translation) that best maps b onto a.
+double AlignedMaxDistance(const Positions& a, const Positions& b) {
+  const Eigen::Vector3d ca = a.rowwise().mean(), cb = b.rowwise().mean();
+  const Eigen::Matrix3Xd pa = a.colwise() - ca, pb = b.colwise() - cb;
+  const Eigen::Matrix3d h = pb * pa.transpose();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  const Eigen::Matrix3d rotation = svd.matrixV() * d * svd.matrixU().transpose();
+  return ((rotation * pb) - pa).colwise().norm().maxCoeff();
+}
+
+TEST(AlignedMaxDistance, IsZeroForARigidMotionAndNotForAMirrorImage) {
+  const Positions x = SixStrutBall().initial_positions();
+  const Eigen::Matrix3d rotation =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Positions moved = (rotation * x).colwise() + Eigen::Vector3d(0.3, -1, 2);
+  EXPECT_LT(AlignedMaxDistance(x, moved), 1e-12);
+  Positions mirrored = x;
+  mirrored.row(0) = -mirrored.row(0);
+  mirrored.col(0) += Eigen::Vector3d(0.05, 0, 0);  // break the ball's own mirror symmetry
+  EXPECT_GT(AlignedMaxDistance(x, mirrored), 1e-3);
+}
+
+// Agreement: positions within 1e-6 m after alignment and scores within 1e-7 m. Different
+// equilibria: both converged, positions more than 1e-3 m apart; these are counted and reported,
+// and may be at most kMaxDifferent of the 50 cases (4 %): the solvers follow different paths
+// (dynamics vs descent), so a start near a basin boundary may legitimately split. Anything in
+// between is a failure (the same equilibrium, solved inaccurately).
+constexpr int kCases = 50;
+constexpr int kMaxDifferent = 2;
+
+TEST(SolverAgreement, DrNewtonAndCeresFindTheSameEquilibriaOnFiftyRandomForceVectors) {
+  const Structure ball = SixStrutBall();
+  EquilibriumSolverOptions options;
+  options.dr.force_tolerance = 1e-9;  // tight: DR's default is 1e-4 N
+  options.newton.residual_tolerance = 1e-9;
+  options.ceres.residual_tolerance = 1e-9;
+  std::vector<std::string> names = {"dr", "newton"};
+#ifdef TENSEGRITY_WITH_CERES
+  names.push_back("ceres");
+#endif
+  std::vector<std::unique_ptr<EquilibriumSolver>> solvers;
+  for (const auto& name : names) solvers.push_back(MakeEquilibriumSolver(name, options));
+
+  std::mt19937 rng(2024);
+  std::uniform_real_distribution<double> uniform(0.0, 45.0);
+  // Pairs (reference newton = index 1) against dr and ceres.
+  std::vector<int> agree(names.size(), 0), different(names.size(), 0);
+  std::vector<double> worst_distance(names.size(), 0), worst_score(names.size(), 0);
+  for (int trial = 0; trial < kCases; ++trial) {
+    Eigen::VectorXd forces(24);
+    for (int c = 0; c < 24; ++c) forces[c] = uniform(rng);
+    std::vector<EquilibriumResult> results;
+    for (const auto& solver : solvers) {
+      results.push_back(solver->Solve(ball, forces));
+      ASSERT_TRUE(results.back().converged())
+          << solver->Name() << ", trial " << trial << ": " << results.back().BriefReport();
+      EXPECT_LE(results.back().residual, 1e-9) << solver->Name();
+    }
+    const EquilibriumResult& reference = results[1];
+    const double reference_score = Evaluate(ball, reference.positions).score;
+    for (size_t s = 0; s < names.size(); ++s) {
+      if (s == 1) continue;
+      const double distance = AlignedMaxDistance(reference.positions, results[s].positions);
+      const double score_gap =
+          std::abs(Evaluate(ball, results[s].positions).score - reference_score);
+      if (distance <= 1e-6 && score_gap <= 1e-7) {
+        ++agree[s];
+        worst_distance[s] = std::max(worst_distance[s], distance);
+        worst_score[s] = std::max(worst_score[s], score_gap);
+      } else if (distance > 1e-3) {
+        ++different[s];
+        std::cout << "[ different ] trial " << trial << ": " << names[s]
+                  << " and newton found different equilibria (" << distance << " m apart)\n";
+      } else {
+        ADD_FAILURE() << names[s] << " vs newton, trial " << trial << ": " << distance
+                      << " m apart after alignment, scores " << score_gap
+                      << " m apart: the same equilibrium solved inaccurately";
+      }
+    }
+  }
+  for (size_t s = 0; s < names.size(); ++s) {
+    if (s == 1) continue;
+    std::cout << "[ agreement ] " << names[s] << " vs newton: " << agree[s] << " of " << kCases
+              << " agree (worst " << worst_distance[s] << " m, score " << worst_score[s]
+              << " m), " << different[s] << " different equilibria\n";
+    RecordProperty(names[s] + "_different_equilibria", different[s]);
+    EXPECT_LE(different[s], kMaxDifferent) << names[s];
+  }
+}
+
+}  // namespace
+}  // namespace tensegrity
