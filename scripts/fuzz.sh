@@ -6,7 +6,8 @@
 #
 # Usage: scripts/fuzz.sh [seconds-per-target] [target ...]
 #   seconds-per-target  default 60
-#   target              fuzz_ntrt_yaml, fuzz_model_json, fuzz_forces_json (default: all three)
+#   target              fuzz_ntrt_yaml, fuzz_ntrt_fields, fuzz_model_json, fuzz_forces_json
+#                       (default: all four)
 # Environment: TENSEGRITY_FUZZ_BUILD_DIR (default build-fuzz), TENSEGRITY_FUZZ_CXX (default
 # clang++-14, else clang++), TENSEGRITY_JOBS (build parallelism, default 2).
 #
@@ -16,14 +17,16 @@
 # to build-fuzz/fuzz/artifacts/<target>/; reproduce it with
 #   build-fuzz/tests/fuzz/<target> <file>
 # and add it to tests/data/fuzz_regressions/<loader>/ (tests/formfind/loader_regression_test.cc
-# replays that directory in the ordinary test suite).
+# replays that directory in the ordinary test suite). fuzz_ntrt_fields reads fields, not YAML: store
+# the YAML it builds, which TENSEGRITY_FUZZ_PRINT=1 build-fuzz/tests/fuzz/fuzz_ntrt_fields <file>
+# prints.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${TENSEGRITY_FUZZ_BUILD_DIR:-$root/build-fuzz}
 seconds=${1:-60}
 if [ $# -gt 0 ]; then shift; fi
 targets=("$@")
-if [ ${#targets[@]} -eq 0 ]; then targets=(fuzz_ntrt_yaml fuzz_model_json fuzz_forces_json); fi
+if [ ${#targets[@]} -eq 0 ]; then targets=(fuzz_ntrt_yaml fuzz_ntrt_fields fuzz_model_json fuzz_forces_json); fi
 if ! [[ "$seconds" =~ ^[0-9]+$ ]] || [ "$seconds" -lt 1 ]; then
   echo "fuzz.sh: seconds-per-target = '$seconds'; must be a positive integer" >&2
   exit 2
@@ -50,6 +53,7 @@ seeds_for() {
   case "$1" in
     fuzz_ntrt_yaml) echo "$root/tests/data/ntrt $root/tests/fuzz/corpus/ntrt_yaml" \
                          "$root/tests/data/fuzz_regressions/ntrt_yaml" ;;
+    fuzz_ntrt_fields) echo "$root/tests/fuzz/corpus/ntrt_fields" ;;
     fuzz_model_json) echo "$root/tests/fuzz/corpus/model_json $root/tests/data/fuzz_regressions/model_json" ;;
     fuzz_forces_json) echo "$root/tests/fuzz/corpus/forces_json $root/tests/data/fuzz_regressions/forces_json" ;;
     *) echo "fuzz.sh: unknown target '$1'" >&2; return 1 ;;
@@ -57,7 +61,7 @@ seeds_for() {
 }
 dict_for() {
   case "$1" in
-    fuzz_ntrt_yaml) echo "$root/tests/fuzz/ntrt_yaml.dict" ;;
+    fuzz_ntrt_yaml | fuzz_ntrt_fields) echo "$root/tests/fuzz/ntrt_yaml.dict" ;;
     *) echo "$root/tests/fuzz/json.dict" ;;
   esac
 }
@@ -78,6 +82,7 @@ for target in "${targets[@]}"; do
   # Text-only seed directories: copy the bad-input examples of the matching kind into the corpus.
   case "$target" in
     fuzz_ntrt_yaml) cp -n "$root"/tests/data/bad/*.yaml "$corpus"/ 2> /dev/null || true ;;
+    fuzz_ntrt_fields) ;;
     *) cp -n "$root"/tests/data/bad/*.json "$corpus"/ 2> /dev/null || true ;;
   esac
   before=$(find "$artifacts" -type f | wc -l)

@@ -1,6 +1,8 @@
 #include "cli/commands.h"
 
+#include <atomic>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +29,16 @@ namespace tensegrity::cli {
 namespace {
 
 using nlohmann::json;
+
+// Set by SIGINT/SIGTERM: the running search stops at its next equilibrium solve and the
+// best-so-far result is written, marked "interrupted".
+std::atomic<bool> g_interrupt{false};
+extern "C" void OnSignal(int) { g_interrupt.store(true); }
+
+void InstallSignalHandlers() {
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+}
 
 Structure WithRodRadius(const Structure& structure, double radius) {
   if (!(std::isfinite(radius) && radius >= 0)) {
@@ -89,6 +101,33 @@ json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) 
             {"delta_force", config.evolution.delta_force},
             {"center", ToString(config.evolution.center)}};
   }
+  if (name.rfind("nlopt:", 0) == 0) {
+    const LocalSearchOptions& o = config.local;
+    return {{"starts", o.starts},
+            {"starts_per_round", o.starts_per_round},
+            {"pairs_per_start", o.pairs_per_start},
+            {"max_evaluations_per_run", o.max_evaluations_per_run},
+            {"default_max_evaluations", o.default_max_evaluations},
+            {"screening_radius", o.screening_radius},
+            {"xtol_rel", o.xtol_rel},
+            {"ftol_abs", o.ftol_abs},
+            {"initial_step", o.initial_step},
+            {"constraint_margin", o.constraint_margin},
+            {"penalty_weight", o.penalty_weight},
+            {"failure_value", o.failure_value}};
+  }
+  if (name == "cmaes") {
+    const CmaesOptions& o = config.cmaes;
+    return {{"population", o.population},
+            {"sigma0", o.sigma0},
+            {"max_generations", o.max_generations},
+            {"default_max_evaluations", o.default_max_evaluations},
+            {"penalty_weight", o.penalty_weight},
+            {"bounds_penalty", o.bounds_penalty},
+            {"failure_value", o.failure_value},
+            {"tol_x", o.tol_x},
+            {"restarts", o.restarts}};
+  }
   return json::object();
 }
 
@@ -122,6 +161,7 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   problem.force_min = args.force_min;
   problem.force_max = args.force_max;
   problem.objective = Objective(args.objective);
+  problem.interrupt = &g_interrupt;
   problem.validity.check_rod_clearance = !args.no_rod_check;
   problem.validity.min_rod_clearance = args.min_rod_clearance;
   if (args.min_cable_length) problem.validity.min_cable_length = *args.min_cable_length;
@@ -137,6 +177,10 @@ StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
   config.evolution.samples = args.samples;
   config.evolution.delta_force = args.delta_force;
   config.evolution.center = EvolutionCenterFromString(args.center);
+  if (args.starts > 0) config.local.starts = args.starts;
+  if (args.pairs_per_start > 0) config.local.pairs_per_start = args.pairs_per_start;
+  if (args.population > 0) config.cmaes.population = args.population;
+  if (args.sigma0) config.cmaes.sigma0 = *args.sigma0;
   return config;
 }
 
@@ -203,9 +247,10 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
   const RunOptions run_options = MakeRunOptions(args, quiet);
+  InstallSignalHandlers();
   run.result = strategy->Run(run.problem, run_options);
   if (!quiet) std::cerr << "\n";
-  if (record_best_trace && run.result.found()) {
+  if (record_best_trace && run.result.found() && !g_interrupt.load()) {
     // Re-solve the best forces with the trace on: the paper's Fig. 2 for the best sample.
     SolveOptions solve_options;
     solve_options.record_trace = true;
@@ -260,7 +305,16 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--threads", args->threads, "worker threads (results do not depend on it)")->capture_default_str();
   app->add_option("--max-evaluations", args->max_evaluations,
                   "budget in equilibrium solves (0: the strategy's own)")->capture_default_str();
-  app->add_option("--starts", args->starts, "multi-start count for local optimisers")->capture_default_str();
+  app->add_option("--starts", args->starts,
+                  "local optimisers: random starts (0: the strategy's own; nlopt: new starts "
+                  "until the budget is spent)")->capture_default_str();
+  app->add_option("--pairs-per-start", args->pairs_per_start,
+                  "nlopt: (face, edge) sub-problems per start, the most promising by screening "
+                  "(0: the strategy's own, 2)")->capture_default_str();
+  app->add_option("--population", args->population,
+                  "cmaes: samples per generation (0: 4 + 3 ln n)")->capture_default_str();
+  app->add_option("--sigma0", args->sigma0,
+                  "cmaes: initial step as a fraction of the force range (default 0.3)");
   app->add_option("--force-min", args->force_min, "f_min, N (Table 1: 0)")->capture_default_str();
   app->add_option("--force-max", args->force_max, "f_max, N (Table 1: 45)")->capture_default_str();
   app->add_option("--target-face", args->objective.support_face,
@@ -322,6 +376,7 @@ int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_lin
   SearchRun run = RunSearchDocument(args, quiet, command_line, /*record_best_trace=*/false);
   WriteFileAtomically(args.out, Dump(run.document));
   if (!quiet) std::cerr << run.result.BriefReport() << "\nwrote " << args.out << "\n";
+  if (run.result.termination == SearchTermination::kInterrupted) return 130;
   return run.result.found() ? 0 : 3;
 }
 
@@ -342,6 +397,10 @@ int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& comma
   WriteFileAtomically(result_path, Dump(run.document));
   WriteFileAtomically((fs::path(args.out) / "samples.csv").string(), SamplesCsv(run.result));
   std::cout << "wrote " << result_path << " and samples.csv\n";
+  if (run.result.termination == SearchTermination::kInterrupted) {
+    std::cerr << "tensegrity: interrupted; the best-so-far result is in " << result_path << "\n";
+    return 130;
+  }
   if (!args.no_figures) {
     const char* env = std::getenv("TENSEGRITY_FIGURES_SCRIPT");
     const std::string script = env ? env : TENSEGRITY_FIGURES_SCRIPT;

@@ -53,7 +53,10 @@ struct SearchArgs {
   std::uint64_t seed = 1;
   int threads = 1;
   int max_evaluations = 0;
-  int starts = 1;
+  int starts = 0;           // local optimisers' random starts; 0 = the strategy's own
+  int pairs_per_start = 0;  // nlopt: (face, edge) sub-problems per start; 0 = the strategy's own
+  int population = 0;       // cmaes: samples per generation; 0 = 4 + 3 ln n
+  std::optional<double> sigma0;  // cmaes: initial step, fraction of the force range
   double force_min = 0.0;
   double force_max = 45.0;
   bool no_rod_check = false;

@@ -112,6 +112,7 @@ json SearchResultJson(const Structure& structure, const SearchProblem& problem,
   out["seed"] = result.seed;
   out["threads"] = result.threads;
   out["found"] = result.found();
+  out["interrupted"] = result.termination == SearchTermination::kInterrupted;
   if (result.found()) {
     const CandidateEvaluation& best = result.best;
     out["best"] = EquilibriumJson(structure, problem.FullActuation(best.forces), best.equilibrium,

@@ -44,7 +44,9 @@ RodConstraint RodConstraintFromString(const std::string& name);
 
 // Parameters of dynamic relaxation; defaults are Table 1 of the paper where it gives one.
 struct DynamicRelaxationOptions {
-  // Δt, s, > 0 and finite (Table 1: 0.001). Stable while Δt·sqrt(k_max·(cables per node)/m) ≪ 2.
+  // Δt, s, > 0 and finite (Table 1: 0.001). Table 1's value is very conservative: on the
+  // six-strut ball under random forces Δt = 0.02 s (m = 1) reaches the same equilibria in ~65
+  // iterations instead of ~890 (bench/dr_benchmark.cc); Δt = 0.1 s diverges.
   double time_step = 0.001;
   // m_i, the fictitious mass of every node, kg, > 0 and finite (Table 1: 1). Only Δt²/m matters
   // for the path to the equilibrium.
@@ -58,13 +60,15 @@ struct DynamicRelaxationOptions {
   // Tighten it for finite differences through the solver.
   double force_tolerance = 1e-4;
   // Cap on iterations, >= 1; reaching it reports kMaxIterations (and the latest positions). A
-  // six-strut ball equilibrium takes ~700-1,500 with the defaults.
+  // six-strut ball equilibrium under forces in [0, 45] N takes 730-1,120 with the defaults (500
+  // random force vectors; median 882).
   int max_iterations = 100000;
   // Barnes' back-step: at a kinetic-energy peak restart from the configuration at the vertex of
   // the parabola through the last three kinetic energies, instead of from the latest
   // configuration (the paper). Off by default, as in the paper: measured on the six-strut ball
-  // under random forces it changes the median iteration count by under 2 % (and the worst case
-  // either way; bench/dr_benchmark.cc), not worth departing from the paper.
+  // under random forces it lowers the median iteration count by about 1.5 % (882 -> 870) and the
+  // 95th percentile by 5 % (500 force vectors; bench/dr_benchmark.cc), and the equilibria are
+  // the same: too little to depart from the paper by default.
   bool back_step = false;
   // How the rods keep their lengths (see RodConstraint).
   RodConstraint rod_constraint = RodConstraint::kProjection;

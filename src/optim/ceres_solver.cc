@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include <Eigen/Geometry>
 #include <ceres/ceres.h>
 #include <ceres/sphere_manifold.h>
 
@@ -24,13 +25,31 @@ std::string Fmt(double v) {
   return os.str();
 }
 
-// The parameter vector: per rod r, its centre at 6r .. 6r+2 and unit direction at 6r+3 .. 6r+5.
-Positions PositionsFromParameters(const Structure& structure, const double* parameters) {
+// The parameter vector: per rod r, its centre c_r at 6r .. 6r+2 and a unit vector v_r at
+// 6r+3 .. 6r+5 on ceres::SphereManifold<3>, with the rod direction u_r = R_rᵀ v_r for a fixed
+// rotation R_r that takes the start direction to (1, 1, 1)/√3. Why the rotation: Ceres 2.1's
+// SphereManifold<3>::Plus snaps a point within ~1e-8 rad of ±e_z onto the pole (its Householder
+// vector treats the tiny off-axis part as zero), a jump that stalls Levenberg–Marquardt at
+// ~1e-6 N on structures with rods along z (NTRT's 6BarSphere); starting every v_r 55° from both
+// poles keeps it clear of them.
+using DirectionFrames = std::vector<Eigen::Matrix3d>;
+
+DirectionFrames StartFrames(const RodConfiguration& start) {
+  const Eigen::Vector3d generic = Eigen::Vector3d::Ones().normalized();
+  DirectionFrames frames(start.directions.cols());
+  for (int r = 0; r < start.directions.cols(); ++r) {
+    frames[r] = Eigen::Quaterniond::FromTwoVectors(start.directions.col(r), generic).toRotationMatrix();
+  }
+  return frames;
+}
+
+Positions PositionsFromParameters(const Structure& structure, const DirectionFrames& frames,
+                                  const double* parameters) {
   Positions positions(3, structure.num_nodes());
   for (int r = 0; r < structure.num_rods(); ++r) {
     const Rod& rod = structure.rod(r);
     const Eigen::Map<const Eigen::Vector3d> c(parameters + 6 * r);
-    const Eigen::Map<const Eigen::Vector3d> u(parameters + 6 * r + 3);
+    const Eigen::Vector3d u = frames[r].transpose() * Eigen::Map<const Eigen::Vector3d>(parameters + 6 * r + 3);
     positions.col(rod.node_a) = c - (0.5 * rod.length) * u;
     positions.col(rod.node_b) = c + (0.5 * rod.length) * u;
   }
@@ -41,11 +60,12 @@ Positions PositionsFromParameters(const Structure& structure, const double* para
 
 class EnergyFunction final : public ceres::FirstOrderFunction {
  public:
-  EnergyFunction(const Structure& structure, const Eigen::VectorXd& actuation)
-      : structure_(structure), actuation_(actuation) {}
+  EnergyFunction(const Structure& structure, const Eigen::VectorXd& actuation,
+                 const DirectionFrames& frames)
+      : structure_(structure), actuation_(actuation), frames_(frames) {}
 
   bool Evaluate(const double* parameters, double* cost, double* gradient) const override {
-    const Positions positions = PositionsFromParameters(structure_, parameters);
+    const Positions positions = PositionsFromParameters(structure_, frames_, parameters);
     Positions node_gradient;
     *cost = EnergyAndNodeGradient(structure_, actuation_, positions, &node_gradient);
     if (!std::isfinite(*cost)) return false;
@@ -55,7 +75,8 @@ class EnergyFunction final : public ceres::FirstOrderFunction {
         const Eigen::Vector3d ga = node_gradient.col(rod.node_a);
         const Eigen::Vector3d gb = node_gradient.col(rod.node_b);
         Eigen::Map<Eigen::Vector3d>(gradient + 6 * r) = ga + gb;
-        Eigen::Map<Eigen::Vector3d>(gradient + 6 * r + 3) = (0.5 * rod.length) * (gb - ga);
+        // ∂E/∂v = R ∂E/∂u.
+        Eigen::Map<Eigen::Vector3d>(gradient + 6 * r + 3) = frames_[r] * ((0.5 * rod.length) * (gb - ga));
       }
     }
     return true;
@@ -66,6 +87,7 @@ class EnergyFunction final : public ceres::FirstOrderFunction {
  private:
   const Structure& structure_;
   const Eigen::VectorXd& actuation_;
+  const DirectionFrames& frames_;
 };
 
 // (R³ × S²)^#rods: Euclidean centres, ceres::SphereManifold<3> directions.
@@ -142,12 +164,16 @@ class RodsManifold final : public ceres::Manifold {
 class ResidualCallback final : public ceres::IterationCallback {
  public:
   ResidualCallback(const Structure& structure, const Eigen::VectorXd& actuation,
-                   const double* parameters, double target)
-      : structure_(structure), actuation_(actuation), parameters_(parameters), target_(target) {}
+                   const DirectionFrames& frames, const double* parameters, double target)
+      : structure_(structure),
+        actuation_(actuation),
+        frames_(frames),
+        parameters_(parameters),
+        target_(target) {}
 
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& /*summary*/) override {
-    residual_ = MaxResidualForce(structure_, PositionsFromParameters(structure_, parameters_),
-                                 actuation_);
+    residual_ = MaxResidualForce(
+        structure_, PositionsFromParameters(structure_, frames_, parameters_), actuation_);
     return residual_ <= target_ ? ceres::SOLVER_TERMINATE_SUCCESSFULLY : ceres::SOLVER_CONTINUE;
   }
   double residual() const { return residual_; }
@@ -155,6 +181,7 @@ class ResidualCallback final : public ceres::IterationCallback {
  private:
   const Structure& structure_;
   const Eigen::VectorXd& actuation_;
+  const DirectionFrames& frames_;
   const double* parameters_;
   double target_;
   double residual_ = std::numeric_limits<double>::quiet_NaN();
@@ -167,8 +194,9 @@ class ResidualCallback final : public ceres::IterationCallback {
 // rod itself is rod_blocks 0.
 struct RodBalance {
   struct End {
-    int block = 0;       // index into the rods involved (0: this rod)
-    double offset = 0;   // ±R0/2 of that rod: the node is c + offset · u
+    int block = 0;  // index into the rods involved (0: this rod)
+    // The node is c + Rᵀ v · offset, offset = ±R0/2 of that rod: `axis` holds offset · Rᵀ.
+    Eigen::Matrix3d axis = Eigen::Matrix3d::Zero();
   };
   struct Term {
     bool at_node_b = false;  // which of this rod's nodes the cable pulls
@@ -176,19 +204,22 @@ struct RodBalance {
     double actuation = 0, rest_length = 0, stiffness = 0;
   };
   std::vector<Term> terms;
-  double half_length = 0;  // R0 / 2 of this rod
+  Eigen::Matrix3d half_axis = Eigen::Matrix3d::Zero();  // (R0 / 2) Rᵀ of this rod
+  Eigen::Matrix3d frame_transpose = Eigen::Matrix3d::Identity();  // Rᵀ of this rod
 
   template <typename T>
   bool operator()(T const* const* parameters, T* residual) const {
     using std::sqrt;
     using Vec = Eigen::Matrix<T, 3, 1>;
     const Eigen::Map<const Vec> c(parameters[0]);
-    const Eigen::Map<const Vec> u(parameters[1]);
-    const Vec xa = c - T(half_length) * u, xb = c + T(half_length) * u;
+    const Eigen::Map<const Vec> v(parameters[1]);
+    const Vec half = half_axis * v;
+    const Vec u = frame_transpose * v;
+    const Vec xa = c - half, xb = c + half;
     Vec fa = Vec::Zero(), fb = Vec::Zero();
     for (const Term& term : terms) {
       Vec d = Eigen::Map<const Vec>(parameters[2 * term.other.block]) +
-              T(term.other.offset) * Eigen::Map<const Vec>(parameters[2 * term.other.block + 1]);
+              term.other.axis * Eigen::Map<const Vec>(parameters[2 * term.other.block + 1]);
       d -= term.at_node_b ? xb : xa;
       const T length = sqrt(d.squaredNorm());
       if (!(length > T(0))) continue;
@@ -211,29 +242,7 @@ struct RodBalance {
 
 }  // namespace
 
-bool CeresSolverOptions::IsValid(std::string* why) const {
-  auto bad = [&](const std::string& m) {
-    if (why) *why = "ceres: " + m;
-    return false;
-  };
-  if (!(std::isfinite(residual_tolerance) && residual_tolerance > 0)) {
-    return bad("residual_tolerance = " + Fmt(residual_tolerance) + " N; must be finite and > 0");
-  }
-  if (!(std::isfinite(polish_residual) && polish_residual >= residual_tolerance)) {
-    return bad("polish_residual = " + Fmt(polish_residual) +
-               " N; must be finite and >= residual_tolerance");
-  }
-  if (max_energy_iterations < 0) {
-    return bad("max_energy_iterations = " + std::to_string(max_energy_iterations) + "; must be >= 0");
-  }
-  if (lbfgs_rank < 1) return bad("lbfgs_rank = " + std::to_string(lbfgs_rank) + "; must be >= 1");
-  if (max_polish_iterations < 1) {
-    return bad("max_polish_iterations = " + std::to_string(max_polish_iterations) + "; must be >= 1");
-  }
-  if (sparse_min_rods < 1) return bad("sparse_min_rods = " + std::to_string(sparse_min_rods) + "; must be >= 1");
-  if (!(max_time_s > 0)) return bad("max_time_s = " + Fmt(max_time_s) + " s; must be > 0");
-  return true;
-}
+// CeresSolverOptions::IsValid is in equilibrium_solvers.cc, which every build compiles.
 
 CeresSolver::CeresSolver(const CeresSolverOptions& options) : options_(options) {
   std::string why;
@@ -248,15 +257,18 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
   EquilibriumResult result;
 
   const RodConfiguration initial = RodConfigurationFromPositions(structure, start);
+  const DirectionFrames frames = StartFrames(initial);
   std::vector<double> x(6 * rods);
   for (int r = 0; r < rods; ++r) {
     for (int i = 0; i < 3; ++i) {
       x[6 * r + i] = initial.centers(i, r);
-      x[6 * r + 3 + i] = initial.directions(i, r);
     }
+    Eigen::Map<Eigen::Vector3d> v(&x[6 * r + 3]);
+    v = (frames[r] * initial.directions.col(r)).normalized();
   }
   auto residual_now = [&] {
-    return MaxResidualForce(structure, PositionsFromParameters(structure, x.data()), actuation);
+    return MaxResidualForce(structure, PositionsFromParameters(structure, frames, x.data()),
+                            actuation);
   };
   double residual = residual_now();
   int energy_iterations = 0, polish_iterations = 0;
@@ -264,7 +276,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
 
   // Stage 1: L-BFGS on the energy until the residual is below polish_residual.
   if (residual > o.polish_residual && o.max_energy_iterations > 0) {
-    ceres::GradientProblem problem(new EnergyFunction(structure, actuation),
+    ceres::GradientProblem problem(new EnergyFunction(structure, actuation, frames),
                                    new RodsManifold(rods));
     ceres::GradientProblemSolver::Options options;
     options.line_search_direction_type = ceres::LBFGS;
@@ -278,7 +290,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
     options.parameter_tolerance = 1e-16;
     options.logging_type = ceres::SILENT;
     options.update_state_every_iteration = true;
-    ResidualCallback callback(structure, actuation, x.data(), o.polish_residual);
+    ResidualCallback callback(structure, actuation, frames, x.data(), o.polish_residual);
     options.callbacks.push_back(&callback);
     ceres::GradientProblemSolver::Summary summary;
     ceres::Solve(options, problem, x.data(), &summary);
@@ -317,10 +329,14 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
       auto end_of = [&](int node) {
         const int rod = structure.RodOfNode(node);
         const Rod& rr = structure.rod(rod);
-        return RodBalance::End{block_of(rod), (node == rr.node_b ? 0.5 : -0.5) * rr.length};
+        RodBalance::End end;
+        end.block = block_of(rod);
+        end.axis = ((node == rr.node_b ? 0.5 : -0.5) * rr.length) * frames[rod].transpose();
+        return end;
       };
       auto* functor = new RodBalance;
-      functor->half_length = 0.5 * structure.rod(r).length;
+      functor->half_axis = (0.5 * structure.rod(r).length) * frames[r].transpose();
+      functor->frame_transpose = frames[r].transpose();
       for (int c : cables_at_rod[r]) {
         const Cable& cable = structure.cable(c);
         for (int side = 0; side < 2; ++side) {
@@ -354,7 +370,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
       options.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
       options.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
     } else {
-      options.linear_solver_type = ceres::DENSE_QR;
+      options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
     }
     options.max_num_iterations = o.max_polish_iterations;
     options.max_solver_time_in_seconds = o.max_time_s;
@@ -364,7 +380,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
     options.num_threads = 1;
     options.logging_type = ceres::SILENT;
     options.update_state_every_iteration = true;
-    ResidualCallback callback(structure, actuation, x.data(), o.residual_tolerance);
+    ResidualCallback callback(structure, actuation, frames, x.data(), o.residual_tolerance);
     options.callbacks.push_back(&callback);
     ceres::Solver::Summary summary;
     ceres::Solve(options, &problem, &summary);
@@ -375,7 +391,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
     }
   }
 
-  result.positions = PositionsFromParameters(structure, x.data());
+  result.positions = PositionsFromParameters(structure, frames, x.data());
   result.iterations = energy_iterations + polish_iterations;
   if (!std::isfinite(residual)) {
     result.termination = EquilibriumTermination::kDiverged;

@@ -29,7 +29,7 @@ struct CeresSolverOptions {
   // Levenberg–Marquardt iterations of the polish; >= 1.
   int max_polish_iterations = 100;
   // The polish solves its normal equations with SuiteSparse (SPARSE_NORMAL_CHOLESKY) from this
-  // many rods up, dense QR below; >= 1.
+  // many rods up, dense normal-equation Cholesky below; >= 1.
   int sparse_min_rods = 40;
   // Cap on the Ceres stages' wall time, s; > 0.
   double max_time_s = 60.0;

@@ -1,5 +1,7 @@
 #include "optim/equilibrium_solvers.h"
 
+#include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 namespace tensegrity {
@@ -17,7 +19,39 @@ std::string JoinNames() {
 constexpr char kNeedsCeres[] =
     "solver 'ceres' needs Ceres; configure with -DTENSEGRITY_WITH_CERES=ON";
 
+std::string Fmt(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
 }  // namespace
+
+// Defined here rather than in ceres_solver.cc so that the options link in builds without Ceres.
+bool CeresSolverOptions::IsValid(std::string* why) const {
+  auto bad = [&](const std::string& m) {
+    if (why) *why = "ceres: " + m;
+    return false;
+  };
+  if (!(std::isfinite(residual_tolerance) && residual_tolerance > 0)) {
+    return bad("residual_tolerance = " + Fmt(residual_tolerance) + " N; must be finite and > 0");
+  }
+  if (!(std::isfinite(polish_residual) && polish_residual >= residual_tolerance)) {
+    return bad("polish_residual = " + Fmt(polish_residual) +
+               " N; must be finite and >= residual_tolerance");
+  }
+  if (max_energy_iterations < 0) {
+    return bad("max_energy_iterations = " + std::to_string(max_energy_iterations) + "; must be >= 0");
+  }
+  if (lbfgs_rank < 1) return bad("lbfgs_rank = " + std::to_string(lbfgs_rank) + "; must be >= 1");
+  if (max_polish_iterations < 1) {
+    return bad("max_polish_iterations = " + std::to_string(max_polish_iterations) + "; must be >= 1");
+  }
+  if (sparse_min_rods < 1) return bad("sparse_min_rods = " + std::to_string(sparse_min_rods) + "; must be >= 1");
+  if (!(max_time_s > 0)) return bad("max_time_s = " + Fmt(max_time_s) + " s; must be > 0");
+  return true;
+}
 
 bool EquilibriumSolverOptions::IsValid(const std::string& name, std::string* why) const {
   if (name == "dr") return dr.IsValid(why);

@@ -240,6 +240,8 @@ EquilibriumSensitivity::EquilibriumSensitivity(const Structure& structure,
 }
 
 EquilibriumSensitivity::~EquilibriumSensitivity() = default;
+EquilibriumSensitivity::EquilibriumSensitivity(EquilibriumSensitivity&&) noexcept = default;
+EquilibriumSensitivity& EquilibriumSensitivity::operator=(EquilibriumSensitivity&&) noexcept = default;
 
 double EquilibriumSensitivity::Value(const PositionFunction& function) const {
   return function.Evaluate(structure_, positions_, nullptr);

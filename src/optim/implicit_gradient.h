@@ -111,6 +111,8 @@ class EquilibriumSensitivity {
   ~EquilibriumSensitivity();
   EquilibriumSensitivity(const EquilibriumSensitivity&) = delete;
   EquilibriumSensitivity& operator=(const EquilibriumSensitivity&) = delete;
+  EquilibriumSensitivity(EquilibriumSensitivity&&) noexcept;
+  EquilibriumSensitivity& operator=(EquilibriumSensitivity&&) noexcept;
 
   // False when the reduced Hessian is singular beyond the rigid motions: the equilibrium does
   // not depend smoothly on the forces and every gradient is NaN.

@@ -17,7 +17,7 @@ namespace {
 using Matrix35 = Eigen::Matrix<double, 3, 5>;
 using Matrix55 = Eigen::Matrix<double, 5, 5>;
 
-// Half the rod length and the sign of a node along its rod (−1 at node_a, +1 at node_b).
+// The sign of a node along its rod: −1 at node_a, +1 at node_b.
 double NodeSign(const Rod& rod, int node) { return node == rod.node_b ? 1.0 : -1.0; }
 
 // Stiffness of one cable with respect to its end-to-end vector d = x_b − x_a: the gradient
@@ -35,25 +35,16 @@ bool CableStiffness(const Cable& cable, const Eigen::Vector3d& delta, double act
   return true;
 }
 
-// Adds the reduced Hessian's entries through add(i, j, value) (reduced indices; both triangles).
-// With `keep_zeros` every cable block is visited even when its stiffness is zero or undefined.
-template <typename Add>
-void AssembleReducedHessian(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& positions, const Positions& node_gradient,
-                            const RodConfiguration& configuration, const TangentSpace& tangent,
-                            bool keep_zeros, Add add) {
-  const std::vector<int>& index = tangent.reduced_index();
-  auto add_block = [&](int rod_i, int rod_j, const Matrix55& block) {
-    for (int a = 0; a < 5; ++a) {
-      const int i = index[5 * rod_i + a];
-      if (i < 0) continue;
-      for (int b = 0; b < 5; ++b) {
-        const int j = index[5 * rod_j + b];
-        if (j < 0) continue;
-        add(i, j, block(a, b));
-      }
-    }
-  };
+// Adds the full Hessian (all 5 × #rods tangent coordinates) as 5 × 5 blocks through
+// add_block(rod_i, rod_j, block). With `keep_zeros` every cable's blocks are visited even when its
+// stiffness is zero or undefined (a fixed sparsity pattern).
+template <typename AddBlock>
+void AssembleHessianBlocks(const Structure& structure, const Eigen::VectorXd& actuation,
+                           const Positions& positions, const Positions& node_gradient,
+                           const RodConfiguration& configuration, const TangentSpace& tangent,
+                           bool keep_zeros, AddBlock add_block) {
+  std::vector<Matrix35> jacobians(structure.num_nodes());
+  for (int i = 0; i < structure.num_nodes(); ++i) jacobians[i] = tangent.NodeJacobian(structure, i);
   for (int c = 0; c < structure.num_cables(); ++c) {
     const Cable& cable = structure.cable(c);
     const int ra = structure.RodOfNode(cable.node_a);
@@ -66,26 +57,24 @@ void AssembleReducedHessian(const Structure& structure, const Eigen::VectorXd& a
       if (!keep_zeros) continue;
       k.setZero();
     }
-    const Matrix35 ja = tangent.NodeJacobian(structure, cable.node_a);
-    const Matrix35 jb = tangent.NodeJacobian(structure, cable.node_b);
-    const Eigen::Matrix<double, 3, 5> kja = k * ja;
-    const Eigen::Matrix<double, 3, 5> kjb = k * jb;
-    add_block(ra, ra, ja.transpose() * kja);
-    add_block(rb, rb, jb.transpose() * kjb);
+    const Matrix35& ja = jacobians[cable.node_a];
+    const Matrix35& jb = jacobians[cable.node_b];
+    const Matrix35 kja = k * ja;
+    const Matrix35 kjb = k * jb;
     const Matrix55 cross = -(ja.transpose() * kjb);
+    add_block(ra, ra, Matrix55(ja.transpose() * kja));
+    add_block(rb, rb, Matrix55(jb.transpose() * kjb));
     add_block(ra, rb, cross);
-    add_block(rb, ra, cross.transpose());
+    add_block(rb, ra, Matrix55(cross.transpose()));
   }
   // Curvature of the sphere constraint: −(u · ∂E/∂u) on each direction block.
   for (int r = 0; r < structure.num_rods(); ++r) {
     const Rod& rod = structure.rod(r);
     const double h = 0.5 * rod.length;
     const Eigen::Vector3d grad_u = h * (node_gradient.col(rod.node_b) - node_gradient.col(rod.node_a));
-    const double curvature = -configuration.directions.col(r).dot(grad_u);
-    for (int a = 3; a < 5; ++a) {
-      const int i = index[5 * r + a];
-      if (i >= 0) add(i, i, curvature);
-    }
+    Matrix55 curvature = Matrix55::Zero();
+    curvature(3, 3) = curvature(4, 4) = -configuration.directions.col(r).dot(grad_u);
+    add_block(r, r, curvature);
   }
 }
 
@@ -143,26 +132,44 @@ TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& c
   if (rods == 0) return;
   // Pin rod 0's centre and direction.
   for (int a = 0; a < 5; ++a) reduced_index_[a] = -1;
-  // The gauge rod: centre farthest from rod 0's axis; pin its centre along u_0 × (c_r − c_0).
+  // The spin about rod 0's axis moves rod r's centre by u_0 × (c_r − c_0) and its direction by
+  // u_0 × u_r; pin the coordinate that moves most (in metres: a direction change moves the
+  // rod's ends by R0/2 per radian), aligning that rod's frame or basis with the motion.
   const Eigen::Vector3d c0 = configuration.centers.col(0);
   const Eigen::Vector3d u0 = configuration.directions.col(0);
   int gauge_rod = -1;
+  bool pin_direction = false;
   double best = 0;
   for (int r = 1; r < rods; ++r) {
     const double lever = u0.cross(configuration.centers.col(r) - c0).norm();
+    const double turn = 0.5 * structure.rod(r).length * u0.cross(configuration.directions.col(r)).norm();
     if (lever > best) {
       best = lever;
       gauge_rod = r;
+      pin_direction = false;
+    }
+    if (turn > best) {
+      best = turn;
+      gauge_rod = r;
+      pin_direction = true;
     }
   }
   const double scale = structure.rod(0).length;
   if (gauge_rod >= 0 && best > 1e-9 * scale) {
-    const Eigen::Vector3d w = u0.cross(configuration.centers.col(gauge_rod) - c0).normalized();
-    Eigen::Matrix3d frame;
-    frame.col(0) = w;
-    frame.rightCols<2>() = TangentBasis(w);
-    center_frames_[gauge_rod] = frame;
-    reduced_index_[5 * gauge_rod] = -1;
+    if (pin_direction) {
+      const Eigen::Vector3d u = configuration.directions.col(gauge_rod);
+      const Eigen::Vector3d w = u0.cross(u).normalized();
+      direction_bases_[gauge_rod].col(0) = w;
+      direction_bases_[gauge_rod].col(1) = u.cross(w);
+      reduced_index_[5 * gauge_rod + 3] = -1;
+    } else {
+      const Eigen::Vector3d w = u0.cross(configuration.centers.col(gauge_rod) - c0).normalized();
+      Eigen::Matrix3d frame;
+      frame.col(0) = w;
+      frame.rightCols<2>() = TangentBasis(w);
+      center_frames_[gauge_rod] = frame;
+      reduced_index_[5 * gauge_rod] = -1;
+    }
   }
   int next = 0;
   for (int& i : reduced_index_) {
@@ -281,11 +288,22 @@ Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::Vec
                                     const Positions& positions, const Positions& node_gradient,
                                     const RodConfiguration& configuration,
                                     const TangentSpace& tangent) {
-  Eigen::MatrixXd hessian =
-      Eigen::MatrixXd::Zero(tangent.reduced_dimension(), tangent.reduced_dimension());
-  AssembleReducedHessian(structure, actuation, positions, node_gradient, configuration, tangent,
-                         /*keep_zeros=*/false,
-                         [&](int i, int j, double v) { hessian(i, j) += v; });
+  Eigen::MatrixXd full = Eigen::MatrixXd::Zero(tangent.dimension(), tangent.dimension());
+  AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
+                        /*keep_zeros=*/false, [&](int ri, int rj, const Matrix55& block) {
+                          full.block<5, 5>(5 * ri, 5 * rj) += block;
+                        });
+  // Gather the free rows and columns.
+  std::vector<int> free;
+  free.reserve(tangent.reduced_dimension());
+  for (int i = 0; i < tangent.dimension(); ++i) {
+    if (tangent.reduced_index()[i] >= 0) free.push_back(i);
+  }
+  const int n = static_cast<int>(free.size());
+  Eigen::MatrixXd hessian(n, n);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < n; ++i) hessian(i, j) = full(free[i], free[j]);
+  }
   return hessian;
 }
 
@@ -295,11 +313,20 @@ Eigen::SparseMatrix<double> ReducedHessianSparse(const Structure& structure,
                                                  const Positions& node_gradient,
                                                  const RodConfiguration& configuration,
                                                  const TangentSpace& tangent) {
+  const std::vector<int>& index = tangent.reduced_index();
   std::vector<Eigen::Triplet<double>> triplets;
-  triplets.reserve(100 * structure.num_cables() + 2 * structure.num_rods());
-  AssembleReducedHessian(structure, actuation, positions, node_gradient, configuration, tangent,
-                         /*keep_zeros=*/true,
-                         [&](int i, int j, double v) { triplets.emplace_back(i, j, v); });
+  triplets.reserve(100 * structure.num_cables() + 25 * structure.num_rods());
+  AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
+                        /*keep_zeros=*/true, [&](int ri, int rj, const Matrix55& block) {
+                          for (int b = 0; b < 5; ++b) {
+                            const int j = index[5 * rj + b];
+                            if (j < 0) continue;
+                            for (int a = 0; a < 5; ++a) {
+                              const int i = index[5 * ri + a];
+                              if (i >= 0) triplets.emplace_back(i, j, block(a, b));
+                            }
+                          }
+                        });
   Eigen::SparseMatrix<double> hessian(tangent.reduced_dimension(), tangent.reduced_dimension());
   hessian.setFromTriplets(triplets.begin(), triplets.end());
   return hessian;
@@ -332,24 +359,34 @@ bool UseSparse(LinearSolverType type, int dense_max_dimension, int dimension) {
 
 // ---- ReducedHessian ------------------------------------------------------------------------------
 
+namespace {
+
+// CHOLMOD and the sparse LDLᵀ, created only for the sparse path (cholmod_start is not free).
+struct SparseFactors {
+  SparseFactors() {
+    // LLᵀ always: CHOLMOD's simplicial default is LDLᵀ, which factorises indefinite matrices
+    // without complaint, and the damped Newton step needs a definiteness test.
+    cholmod.setMode(Eigen::CholmodSimplicialLLt);
+    cholmod.cholmod().print = 0;  // not-positive-definite is an expected answer here
+  }
+  Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> cholmod;
+  bool cholmod_analysed = false;
+  std::vector<int> analysed_index;  // the gauge (reduced_index) the CHOLMOD analysis was made for
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> ldlt;
+};
+
+}  // namespace
+
 struct ReducedHessian::Factors {
   enum class Kind { kNone, kCholesky, kLdlt } kind = Kind::kNone;
   Eigen::LLT<Eigen::MatrixXd> dense_llt;
   Eigen::LDLT<Eigen::MatrixXd> dense_ldlt;
-  Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> cholmod;
-  bool cholmod_analysed = false;
-  std::vector<int> analysed_index;  // the gauge (reduced_index) the CHOLMOD analysis was made for
-  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> sparse_ldlt;
   Eigen::MatrixXd shifted;  // dense H + shift I (kept to avoid reallocation)
+  std::unique_ptr<SparseFactors> sparse;
 };
 
 ReducedHessian::ReducedHessian(bool sparse) : sparse_(sparse), factors_(std::make_unique<Factors>()) {
-  if (sparse_) {
-    // LLᵀ always: CHOLMOD's simplicial default is LDLᵀ, which factorises indefinite
-    // matrices without complaint, and the damped Newton step needs a definiteness test.
-    factors_->cholmod.setMode(Eigen::CholmodSimplicialLLt);
-    factors_->cholmod.cholmod().print = 0;  // not-positive-definite is an expected answer here
-  }
+  if (sparse_) factors_->sparse = std::make_unique<SparseFactors>();
 }
 
 ReducedHessian::~ReducedHessian() = default;
@@ -366,9 +403,9 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
     sparse_matrix_ = ReducedHessianSparse(structure, actuation, positions, node_gradient,
                                           configuration, tangent);
     // The pattern depends only on the structure and the gauge: re-analyse when the gauge moved.
-    if (!factors_->cholmod_analysed || factors_->analysed_index != tangent.reduced_index()) {
-      factors_->cholmod_analysed = false;
-      factors_->analysed_index = tangent.reduced_index();
+    if (!factors_->sparse->cholmod_analysed || factors_->sparse->analysed_index != tangent.reduced_index()) {
+      factors_->sparse->cholmod_analysed = false;
+      factors_->sparse->analysed_index = tangent.reduced_index();
     }
   } else {
     dense_ = ReducedHessianDense(structure, actuation, positions, node_gradient, configuration,
@@ -386,13 +423,13 @@ bool ReducedHessian::FactorizeCholesky(double shift) {
   factors_->kind = Factors::Kind::kNone;
   bool ok = false;
   if (sparse_) {
-    if (!factors_->cholmod_analysed) {
-      factors_->cholmod.analyzePattern(sparse_matrix_);
-      factors_->cholmod_analysed = true;
+    if (!factors_->sparse->cholmod_analysed) {
+      factors_->sparse->cholmod.analyzePattern(sparse_matrix_);
+      factors_->sparse->cholmod_analysed = true;
     }
-    factors_->cholmod.setShift(shift);
-    factors_->cholmod.factorize(sparse_matrix_);
-    ok = factors_->cholmod.info() == Eigen::Success;
+    factors_->sparse->cholmod.setShift(shift);
+    factors_->sparse->cholmod.factorize(sparse_matrix_);
+    ok = factors_->sparse->cholmod.info() == Eigen::Success;
   } else {
     factors_->shifted = dense_;
     factors_->shifted.diagonal().array() += shift;
@@ -407,8 +444,8 @@ bool ReducedHessian::FactorizeLdlt() {
   factors_->kind = Factors::Kind::kNone;
   bool ok = false;
   if (sparse_) {
-    factors_->sparse_ldlt.compute(sparse_matrix_);
-    ok = factors_->sparse_ldlt.info() == Eigen::Success;
+    factors_->sparse->ldlt.compute(sparse_matrix_);
+    ok = factors_->sparse->ldlt.info() == Eigen::Success;
   } else {
     factors_->dense_ldlt.compute(dense_);
     ok = factors_->dense_ldlt.info() == Eigen::Success;
@@ -419,17 +456,17 @@ bool ReducedHessian::FactorizeLdlt() {
 
 Eigen::VectorXd ReducedHessian::LdltPivots() const {
   if (factors_->kind != Factors::Kind::kLdlt) return Eigen::VectorXd();
-  return sparse_ ? Eigen::VectorXd(factors_->sparse_ldlt.vectorD())
+  return sparse_ ? Eigen::VectorXd(factors_->sparse->ldlt.vectorD())
                  : Eigen::VectorXd(factors_->dense_ldlt.vectorD());
 }
 
 Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
   switch (factors_->kind) {
     case Factors::Kind::kCholesky:
-      return sparse_ ? Eigen::VectorXd(factors_->cholmod.solve(rhs))
+      return sparse_ ? Eigen::VectorXd(factors_->sparse->cholmod.solve(rhs))
                      : Eigen::VectorXd(factors_->dense_llt.solve(rhs));
     case Factors::Kind::kLdlt:
-      return sparse_ ? Eigen::VectorXd(factors_->sparse_ldlt.solve(rhs))
+      return sparse_ ? Eigen::VectorXd(factors_->sparse->ldlt.solve(rhs))
                      : Eigen::VectorXd(factors_->dense_ldlt.solve(rhs));
     case Factors::Kind::kNone: break;
   }
@@ -439,10 +476,10 @@ Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
 Eigen::MatrixXd ReducedHessian::Solve(const Eigen::MatrixXd& rhs) const {
   switch (factors_->kind) {
     case Factors::Kind::kCholesky:
-      return sparse_ ? Eigen::MatrixXd(factors_->cholmod.solve(rhs))
+      return sparse_ ? Eigen::MatrixXd(factors_->sparse->cholmod.solve(rhs))
                      : Eigen::MatrixXd(factors_->dense_llt.solve(rhs));
     case Factors::Kind::kLdlt:
-      return sparse_ ? Eigen::MatrixXd(factors_->sparse_ldlt.solve(rhs))
+      return sparse_ ? Eigen::MatrixXd(factors_->sparse->ldlt.solve(rhs))
                      : Eigen::MatrixXd(factors_->dense_ldlt.solve(rhs));
     case Factors::Kind::kNone: break;
   }

@@ -43,11 +43,12 @@ Eigen::Matrix<double, 3, 2> TangentBasis(const Eigen::Vector3d& u);
 
 // The tangent space of the rod manifold at one configuration, with the gauge: six tangent
 // coordinates are pinned (held at zero) so that the rigid motions, a 6-dimensional null space of
-// the energy, are removed. Pinned: the centre (3) and direction (2) of rod 0, and the centre of the
-// gauge rod r* (the rod whose centre lies farthest from rod 0's axis) along w = u_0 × (c_r* − c_0),
-// which stops the spin about rod 0's axis. The pinned values' 6 × 6 block of the rigid-motion
-// generators is then non-singular, so the free coordinates are a complement of the rigid motions.
-// When every rod lies on rod 0's axis only 5 coordinates are pinned.
+// the energy, are removed. Pinned: the centre (3) and direction (2) of rod 0, and one coordinate
+// that stops the spin about rod 0's axis: of all rods' centre and direction coordinates, the one
+// that spin moves most (a centre along u_0 × (c_r − c_0), or a direction along u_0 × u_r). The
+// pinned values' 6 × 6 block of the rigid-motion generators is then non-singular, so the free
+// coordinates are a complement of the rigid motions. When the spin moves no other rod (a single
+// rod, or all rods on one line) only 5 coordinates are pinned.
 class TangentSpace {
  public:
   TangentSpace(const Structure& structure, const RodConfiguration& configuration);
@@ -124,7 +125,8 @@ Eigen::SparseMatrix<double> ReducedHessianSparse(const Structure& structure,
 enum class LinearSolverType {
   kAuto,    // dense up to a size threshold, sparse above it
   kDense,   // Eigen dense Cholesky / LDLT
-  kSparse,  // sparse Cholesky: CHOLMOD (SuiteSparse) through Eigen's CholmodSupport
+  kSparse,  // sparse: CHOLMOD (SuiteSparse, via Eigen's CholmodSupport) for Cholesky, Eigen's
+            // SimplicialLDLT for LDLᵀ
 };
 const char* ToString(LinearSolverType type);
 // Throws std::invalid_argument for an unknown name ("auto", "dense", "sparse").
@@ -141,8 +143,9 @@ bool UseSparse(LinearSolverType type, int dense_max_dimension, int dimension);
 
 // The reduced Hessian, dense or sparse, with its factorisations: Cholesky of H + shift I for
 // damped Newton steps, and LDLᵀ of H for inertia (stability) and for solves with an indefinite
-// but non-singular H (sensitivities at an unstable equilibrium). Not thread-safe; make one per
-// solve.
+// but non-singular H (sensitivities at an unstable equilibrium). Factorising is not
+// thread-safe; make one per solve. Solve() may be called concurrently after FactorizeLdlt()
+// (not after a sparse FactorizeCholesky(): CHOLMOD's solve uses shared workspace).
 class ReducedHessian {
  public:
   explicit ReducedHessian(bool sparse);

@@ -13,11 +13,28 @@ if(TENSEGRITY_WITH_PAGMO)
   find_package(Pagmo REQUIRED)
   list(APPEND search_private_deps Pagmo::pagmo)
 else()
-  list(FILTER search_sources EXCLUDE REGEX "cmaes_")
+  # cmaes_strategy.cc is the toolkit's own CMA-ES (no pagmo); pagmo_* sources need pagmo.
+  list(FILTER search_sources EXCLUDE REGEX "/pagmo_[^/]*$")
+endif()
+if(TENSEGRITY_WITH_NLOPT)
+  find_package(NLopt REQUIRED)
+  list(APPEND search_private_deps NLopt::nlopt)
+else()
+  list(FILTER search_sources EXCLUDE REGEX "/nlopt_[^/]*$")
+endif()
+if(TENSEGRITY_WITH_IPOPT)
+  # Ipopt has no CMake package on Debian (coinor-libipopt-dev): pkg-config.
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+  list(APPEND search_private_deps PkgConfig::IPOPT)
+else()
+  list(FILTER search_sources EXCLUDE REGEX "/ipopt_[^/]*$")
 endif()
 tensegrity_add_library(search
   SOURCES ${search_sources}
   PUBLIC_DEPS ${search_deps}
   PRIVATE_DEPS ${search_private_deps})
 target_compile_definitions(tensegrity_search PUBLIC
-  $<$<BOOL:${TENSEGRITY_WITH_PAGMO}>:TENSEGRITY_WITH_PAGMO>)
+  $<$<BOOL:${TENSEGRITY_WITH_PAGMO}>:TENSEGRITY_WITH_PAGMO>
+  $<$<BOOL:${TENSEGRITY_WITH_NLOPT}>:TENSEGRITY_WITH_NLOPT>
+  $<$<BOOL:${TENSEGRITY_WITH_IPOPT}>:TENSEGRITY_WITH_IPOPT>)

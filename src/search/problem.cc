@@ -130,6 +130,9 @@ CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
                                   Num(decision[i]) + " N; must be finite");
     }
   }
+  if (problem.interrupt != nullptr && problem.interrupt->load(std::memory_order_relaxed)) {
+    throw SearchInterrupted();
+  }
   const Structure& structure = *problem.structure;
 
   CandidateEvaluation candidate;

@@ -2,8 +2,10 @@
 // range) give an equilibrium whose score is lowest, with the shape physically valid.
 #pragma once
 
+#include <atomic>
 #include <limits>
 #include <memory>
+#include <stdexcept>
 #include <optional>
 #include <string>
 #include <vector>
@@ -39,6 +41,10 @@ struct SearchProblem {
   double force_max = 45.0;   // f_max, N (Table 1)
   EvaluationOptions objective;  // all 24 (face, edge) pairs, or one support face / edge
   ValidityOptions validity;
+  // When set and true, the next candidate evaluation throws SearchInterrupted, which
+  // Strategy::Run turns into SearchTermination::kInterrupted with the best so far kept (set by
+  // the CLI's SIGINT/SIGTERM handler). Not owned.
+  const std::atomic<bool>* interrupt = nullptr;
 
   // Number of decision variables: actuated cables.
   int dimension() const;
@@ -46,6 +52,12 @@ struct SearchProblem {
   bool IsValid(std::string* why) const;
   // Expands the decision vector (dimension()) to one actuation force per cable.
   Eigen::VectorXd FullActuation(const Eigen::VectorXd& decision) const;
+};
+
+// Thrown by EvaluateCandidate when SearchProblem::interrupt is set; Strategy::Run catches it.
+class SearchInterrupted : public std::runtime_error {
+ public:
+  SearchInterrupted() : std::runtime_error("search interrupted") {}
 };
 
 // The outcome of evaluating one candidate force vector.
@@ -65,7 +77,7 @@ struct CandidateEvaluation {
 
 // Solves the equilibrium for `decision` and scores it. Never throws for non-convergence or
 // invalid shapes (they are flagged); throws std::invalid_argument for a decision vector of the
-// wrong size or with non-finite entries.
+// wrong size or with non-finite entries, and SearchInterrupted when problem.interrupt is set.
 CandidateEvaluation EvaluateCandidate(const SearchProblem& problem, const Eigen::VectorXd& decision);
 
 }  // namespace tensegrity

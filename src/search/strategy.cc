@@ -90,7 +90,14 @@ SearchResult Strategy::Run(const SearchProblem& problem, const RunOptions& optio
   result.threads = options.threads;
   result.termination = SearchTermination::kCompleted;
   const auto t0 = std::chrono::steady_clock::now();
-  DoRun(problem, options, &result);
+  try {
+    DoRun(problem, options, &result);
+  } catch (const SearchInterrupted&) {
+    // The best so far and the log recorded up to here are the result.
+    result.termination = SearchTermination::kInterrupted;
+    result.message = "interrupted after " + std::to_string(result.evaluations) +
+                     " equilibrium solves; the best so far is kept";
+  }
   const auto t1 = std::chrono::steady_clock::now();
   result.wall_time_s = std::chrono::duration<double>(t1 - t0).count();
   if (!result.found() && (result.termination == SearchTermination::kCompleted ||

@@ -6,7 +6,10 @@
 #include <string>
 #include <vector>
 
+#include "search/cmaes_strategy.h"
+#include "search/ipopt_strategy.h"
 #include "search/monte_carlo_evolution.h"
+#include "search/pair_objective.h"
 #include "search/strategy.h"
 
 namespace tensegrity {
@@ -15,6 +18,9 @@ namespace tensegrity {
 // strategy it builds and ignores the others.
 struct StrategyConfig {
   MonteCarloEvolutionOptions evolution;  // for "evolution" (the paper's Sects. 3-4)
+  IpoptStrategyOptions ipopt;             // for "ipopt" (needs TENSEGRITY_WITH_IPOPT)
+  CmaesOptions cmaes;                     // for "cmaes" (search/cmaes_strategy.h)
+  LocalSearchOptions local;  // for every "nlopt:<ALG>" (needs TENSEGRITY_WITH_NLOPT)
 };
 
 // Builds the strategy called `name` (one of StrategyNames()) with its options from `config`.

@@ -17,7 +17,8 @@ set(cli_cases
   RefusesTetrahedronModelSayingRodsShareANode
   RefusesMalformedYamlNamingTheLine
   ReportsNonConvergenceInResultAndExitStatus
-  ListsSolversAndStrategies)
+  ListsSolversAndStrategies
+  InterruptedSearchWritesBestSoFarMarkedInterrupted)
 foreach(case ${cli_cases})
   add_test(NAME Cli.${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tensegrity> ${case}

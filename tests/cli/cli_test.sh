@@ -138,6 +138,22 @@ PY
     expect_status 0 "$bin" list
     grep -q "evolution" out.txt && grep -q "newton" out.txt || fail "list incomplete"
     ;;
+  InterruptedSearchWritesBestSoFarMarkedInterrupted)
+    "$bin" search --generations 2000 --samples 100 --quiet --out r.json > out.txt 2> err.txt &
+    pid=$!
+    sleep 2
+    kill -INT $pid
+    wait $pid
+    status=$?
+    [ "$status" -eq 130 ] || fail "exit status $status after SIGINT, expected 130"
+    python3 - <<'PY' || fail "interrupted result malformed"
+import json
+d = json.load(open("r.json"))
+assert d["interrupted"] is True and d["termination"] == "interrupted", d["termination"]
+assert d["found"] is True and d["best"]["score"] is not None
+assert 0 < d["evaluations"] < 200000
+PY
+    ;;
   *) fail "unknown case" ;;
 esac
 echo "PASS [$case]"

@@ -3,7 +3,7 @@
 # valid result or throws std::invalid_argument / std::runtime_error; anything else escaping, a
 # crash, a hang, a leak or undefined behaviour is a finding. Add -DTENSEGRITY_SANITIZE=
 # "address;undefined" so memory errors and UB are caught, not only crashes.
-foreach(target fuzz_ntrt_yaml fuzz_model_json fuzz_forces_json)
+foreach(target fuzz_ntrt_yaml fuzz_ntrt_fields fuzz_model_json fuzz_forces_json)
   add_executable(${target} ${target}.cc)
   target_link_libraries(${target} PRIVATE Tensegrity::formfind)
   target_compile_options(${target} PRIVATE -fsanitize=fuzzer)

@@ -55,7 +55,7 @@ TEST(CeresSolver, ConvergesOnRandomForcesToTheResidualTolerance) {
   }
 }
 
-TEST(CeresSolver, SuiteSparsePolishAgreesWithDenseQr) {
+TEST(CeresSolver, SuiteSparsePolishAgreesWithDensePolish) {
   const Structure ball = SixStrutBall();
   const CeresSolver dense;
   const CeresSolver sparse({.sparse_min_rods = 1});

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -100,6 +102,23 @@ TEST_P(EverySolver, GivesIdenticalResultsForIdenticalInput) {
   const EquilibriumResult b = solver->Solve(SixStrutBall(), forces);
   EXPECT_EQ(a.positions, b.positions);
   EXPECT_EQ(a.iterations, b.iterations);
+}
+
+TEST_P(EverySolver, GivesTheSameResultsWhenSharedBetweenThreads) {
+  const auto solver = MakeEquilibriumSolver(GetParam());
+  const Structure ball = SixStrutBall();
+  std::vector<Eigen::VectorXd> forces;
+  for (int i = 0; i < 8; ++i) forces.push_back(Eigen::VectorXd::LinSpaced(24, 5.0 * i, 45.0 - 2.0 * i));
+  std::vector<Positions> serial, parallel(forces.size());
+  for (const auto& f : forces) serial.push_back(solver->Solve(ball, f).positions);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      for (size_t i = t; i < forces.size(); i += 4) parallel[i] = solver->Solve(ball, forces[i]).positions;
+    });
+  }
+  for (auto& thread : threads) thread.join();
+  for (size_t i = 0; i < forces.size(); ++i) EXPECT_EQ(serial[i], parallel[i]) << i;
 }
 
 INSTANTIATE_TEST_SUITE_P(Registry, EverySolver, ::testing::ValuesIn(EquilibriumSolverNames()),

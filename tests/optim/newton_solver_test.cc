@@ -163,19 +163,45 @@ TEST(NewtonSolver, GivesTheSameResultsWhenSharedBetweenThreads) {
   for (size_t i = 0; i < forces.size(); ++i) EXPECT_EQ(serial[i], parallel[i]) << i;
 }
 
-TEST(EquilibriumStability, FlagsTheSameShapeUnderReversedPrestressAsUnstable) {
-  // With zero stiffness E = Σ F_c l_c: reversing every force keeps the equilibrium and negates
-  // the Hessian, turning a minimum into a maximum.
-  const Structure ball = SixStrutBall({.stiffness = 0.0});
-  const Eigen::VectorXd forces = Eigen::VectorXd::Constant(24, 10.0);
-  const EquilibriumResult result = NewtonSolver().Solve(ball, forces);
-  ASSERT_TRUE(result.converged()) << result.BriefReport();
-  EXPECT_EQ(result.stability, Stability::kStable);
-  EXPECT_LE(MaxResidualForce(ball, result.positions, -forces), 1e-9);
-  EXPECT_EQ(EquilibriumStability(ball, forces, result.positions), Stability::kStable);
-  EXPECT_EQ(EquilibriumStability(ball, -forces, result.positions), Stability::kUnstable);
-  EXPECT_EQ(EquilibriumStability(ball, -forces, result.positions, 1e-10, LinearSolverType::kSparse),
-            Stability::kUnstable);
+// Two rods crossing at right angles at their midpoints, a square of four cables joining their
+// ends. By symmetry an equilibrium for equal forces. Turning one rod in the plane by s changes
+// the lengths to √2·√(1 ± s): their sum falls (Σ l ≈ 4√2 (1 − s²/8)), so with slack, actuated
+// cables the cross is a saddle of E = Σ F l, while taut stiff cables (rest length 1) make it a
+// minimum.
+Structure CrossedRods(double rest_length) {
+  Positions x(3, 4);
+  x << -1, 1, 0, 0,  //
+      0, 0, -1, 1,   //
+      0, 0, 0, 0;
+  std::vector<Rod> rods = {{.node_a = 0, .node_b = 1, .length = 2.0},
+                           {.node_a = 2, .node_b = 3, .length = 2.0}};
+  std::vector<Cable> cables;
+  for (int a : {0, 1}) {
+    for (int b : {2, 3}) {
+      cables.push_back({.node_a = a, .node_b = b, .rest_length = rest_length, .stiffness = 450});
+    }
+  }
+  return Structure({}, x, rods, cables);
+}
+
+TEST(EquilibriumStability, FlagsASaddleAsUnstableAndAMinimumAsStable) {
+  const Eigen::VectorXd forces = Eigen::VectorXd::Constant(4, 10.0);
+  const Structure slack = CrossedRods(2.0);
+  const Structure taut = CrossedRods(1.0);
+  for (const Structure* structure : {&slack, &taut}) {
+    EXPECT_LE(MaxResidualForce(*structure, structure->initial_positions(), forces), 1e-12);
+  }
+  for (LinearSolverType type : {LinearSolverType::kDense, LinearSolverType::kSparse}) {
+    EXPECT_EQ(EquilibriumStability(slack, forces, slack.initial_positions(), 1e-10, type),
+              Stability::kUnstable);
+    EXPECT_EQ(EquilibriumStability(taut, forces, taut.initial_positions(), 1e-10, type),
+              Stability::kStable);
+  }
+  // Newton started on the saddle has nothing to do (zero residual) and says so.
+  const EquilibriumResult held = NewtonSolver().Solve(slack, forces);
+  ASSERT_TRUE(held.converged());
+  EXPECT_EQ(held.iterations, 0);
+  EXPECT_EQ(held.stability, Stability::kUnstable);
 }
 
 TEST(EquilibriumStability, FlagsAnAllSlackMechanismAsUnstable) {

@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "formfind/evaluation.h"
+#include "formfind/ntrt_yaml.h"
 #include "formfind/statics.h"
 #include "optim/equilibrium_solvers.h"
 
@@ -110,6 +111,75 @@ TEST(SolverAgreement, DrNewtonAndCeresFindTheSameEquilibriaOnFiftyRandomForceVec
               << " m), " << different[s] << " different equilibria\n";
     RecordProperty(names[s] + "_different_equilibria", different[s]);
     EXPECT_LE(different[s], kMaxDifferent) << names[s];
+  }
+}
+
+// The same comparison on another structure: a 12-strut prism (24 nodes, 36 cables) under random
+// forces, from its untwisted start.
+TEST(SolverAgreement, DrNewtonAndCeresAgreeOnATwelveStrutPrism) {
+  const Structure prism = RegularPrism({.num_struts = 12});
+  EquilibriumSolverOptions options;
+  options.dr.force_tolerance = 1e-9;
+  std::vector<std::string> names = {"dr", "newton"};
+#ifdef TENSEGRITY_WITH_CERES
+  names.push_back("ceres");
+#endif
+  std::mt19937 rng(77);
+  std::uniform_real_distribution<double> uniform(0.0, 20.0);
+  int different = 0;
+  for (int trial = 0; trial < 5; ++trial) {
+    Eigen::VectorXd forces(prism.num_cables());
+    for (int c = 0; c < forces.size(); ++c) forces[c] = uniform(rng);
+    std::vector<EquilibriumResult> results;
+    for (const auto& name : names) {
+      results.push_back(MakeEquilibriumSolver(name, options)->Solve(prism, forces));
+      ASSERT_TRUE(results.back().converged()) << name << ": " << results.back().BriefReport();
+    }
+    for (size_t s = 0; s < names.size(); ++s) {
+      if (s == 1) continue;
+      const double distance = AlignedMaxDistance(results[1].positions, results[s].positions);
+      if (distance > 1e-3) {
+        ++different;
+        std::cout << "[ different ] prism trial " << trial << ": " << names[s] << " vs newton, "
+                  << distance << " m apart\n";
+      } else {
+        EXPECT_LT(distance, 1e-6) << names[s] << " vs newton, prism trial " << trial;
+      }
+    }
+  }
+  EXPECT_LE(different, 1);
+}
+
+// The NTRT models (loaded from YAML) under zero and random actuation. 6BarSphere's rods lie along
+// the coordinate axes: the regression case for the Ceres SphereManifold pole workaround.
+TEST(SolverAgreement, DrNewtonAndCeresAgreeOnTheNtrtModels) {
+  EquilibriumSolverOptions options;
+  options.dr.force_tolerance = 1e-8;
+  std::vector<std::string> names = {"dr", "newton"};
+#ifdef TENSEGRITY_WITH_CERES
+  names.push_back("ceres");
+#endif
+  for (const std::string model : {"3Prism", "12BarCube", "6BarSphere", "SuperBall"}) {
+    const Structure structure =
+        LoadNtrtYaml(std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/" + model + ".yaml");
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> uniform(0.0, 10.0);
+    for (int trial = 0; trial < 3; ++trial) {
+      Eigen::VectorXd forces = Eigen::VectorXd::Zero(structure.num_cables());
+      if (trial > 0) {
+        for (int c = 0; c < forces.size(); ++c) forces[c] = uniform(rng);
+      }
+      std::vector<EquilibriumResult> results;
+      for (const auto& name : names) {
+        results.push_back(MakeEquilibriumSolver(name, options)->Solve(structure, forces));
+        ASSERT_TRUE(results.back().converged())
+            << model << ", trial " << trial << ", " << name << ": " << results.back().BriefReport();
+      }
+      for (size_t s = 0; s < names.size(); ++s) {
+        EXPECT_LT((results[s].cable_lengths - results[1].cable_lengths).cwiseAbs().maxCoeff(), 1e-7)
+            << model << ", trial " << trial << ": " << names[s] << " vs newton";
+      }
+    }
   }
 }
 

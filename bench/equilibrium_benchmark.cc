@@ -1,0 +1,150 @@
+// Time per equilibrium of every registered solver on the six-strut ball (12 nodes, 24 cables)
+// from the regular icosahedron, on the same 100 random force vectors in [0, 45]^24. A solve
+// counts only when it converged, its residual force is within the solver's tolerance and its
+// rods keep their lengths; otherwise the benchmark stops with an error. Reported per solver:
+// median_us (median wall time of one solve, over all solves of all iterations), mean_us, and
+// x_newton (median relative to the Newton solver's, measured first in the same run).
+//
+// Also: the Newton solver's dense and sparse linear algebra on regular prisms of growing size
+// (the crossover behind kDefaultDenseMaxDimension), and the implicit-gradient cost (building
+// the sensitivity at an equilibrium, and one adjoint gradient).
+//
+//   ./equilibrium_benchmark --benchmark_min_time=0.5
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "formfind/evaluation.h"
+#include "formfind/statics.h"
+#include "optim/equilibrium_solvers.h"
+#include "optim/implicit_gradient.h"
+#include "optim/newton_solver.h"
+
+namespace tensegrity {
+namespace {
+
+constexpr int kForceVectors = 100;
+
+const std::vector<Eigen::VectorXd>& RandomForces() {
+  static const std::vector<Eigen::VectorXd> forces = [] {
+    std::mt19937 rng(20240611);
+    std::uniform_real_distribution<double> uniform(0.0, 45.0);
+    std::vector<Eigen::VectorXd> all;
+    for (int k = 0; k < kForceVectors; ++k) {
+      Eigen::VectorXd f(24);
+      for (int c = 0; c < 24; ++c) f[c] = uniform(rng);
+      all.push_back(f);
+    }
+    return all;
+  }();
+  return forces;
+}
+
+double Median(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  const size_t n = values.size();
+  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+}
+
+double newton_median_us = std::nan("");
+
+// One iteration = one solve of every force vector; each solve is timed on its own.
+void SolveSixStrut(benchmark::State& state, const std::string& name, double tolerance) {
+  EquilibriumSolverOptions options;
+  options.dr.force_tolerance = tolerance;
+  options.newton.residual_tolerance = tolerance;
+  options.ceres.residual_tolerance = tolerance;
+  options.ceres.polish_residual = std::max(options.ceres.polish_residual, tolerance);
+  const auto solver = MakeEquilibriumSolver(name, options);
+  const Structure ball = SixStrutBall();
+  const auto& forces = RandomForces();
+  std::vector<double> times_us;
+  double iterations = 0;
+  for (auto _ : state) {
+    for (const Eigen::VectorXd& f : forces) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const EquilibriumResult result = solver->Solve(ball, f);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (!result.converged() || !(result.residual <= tolerance) ||
+          !(result.max_rod_length_error <= 1e-9)) {
+        state.SkipWithError((name + ": a solve did not converge: " + result.BriefReport()).c_str());
+        return;
+      }
+      benchmark::DoNotOptimize(result.positions.data());
+      times_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+      iterations += result.iterations;
+    }
+  }
+  const double median = Median(times_us);
+  if (name == "newton" && tolerance == 1e-9) newton_median_us = median;
+  state.counters["median_us"] = median;
+  double sum = 0;
+  for (double t : times_us) sum += t;
+  state.counters["mean_us"] = sum / times_us.size();
+  state.counters["iterations"] = iterations / times_us.size();
+  state.counters["x_newton"] = median / newton_median_us;
+  state.SetItemsProcessed(static_cast<int64_t>(times_us.size()));
+}
+
+void BM_Newton(benchmark::State& state) { SolveSixStrut(state, "newton", 1e-9); }
+void BM_Ceres(benchmark::State& state) { SolveSixStrut(state, "ceres", 1e-9); }
+void BM_DynamicRelaxationTight(benchmark::State& state) { SolveSixStrut(state, "dr", 1e-9); }
+void BM_DynamicRelaxationDefault(benchmark::State& state) { SolveSixStrut(state, "dr", 1e-4); }
+
+// Newton on a regular prism with n struts (5n − 6 free coordinates), dense or sparse.
+void BM_NewtonPrism(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const auto type = state.range(1) ? LinearSolverType::kSparse : LinearSolverType::kDense;
+  const Structure prism = RegularPrism({.num_struts = n});
+  const Eigen::VectorXd forces = Eigen::VectorXd::Zero(prism.num_cables());
+  const NewtonSolver solver({.linear_solver = type});
+  int iterations = 0;
+  for (auto _ : state) {
+    const EquilibriumResult result = solver.Solve(prism, forces);
+    if (!result.converged()) {
+      state.SkipWithError(("prism: " + result.BriefReport()).c_str());
+      return;
+    }
+    iterations = result.iterations;
+  }
+  state.SetLabel(std::string(ToString(type)) + ", " + std::to_string(5 * n - 6) + " coordinates");
+  state.counters["newton_steps"] = iterations;
+}
+
+// The implicit gradient at a six-strut equilibrium: building the sensitivity (assembly and
+// LDLᵀ of the reduced Hessian) plus one adjoint gradient of the score's edge distance.
+void BM_ImplicitGradient(benchmark::State& state) {
+  const Structure ball = SixStrutBall();
+  const Eigen::VectorXd& f = RandomForces()[0];
+  const EquilibriumResult result = NewtonSolver().Solve(ball, f);
+  if (!result.converged()) {
+    state.SkipWithError("newton did not converge");
+    return;
+  }
+  const Evaluation evaluation = Evaluate(ball, result.positions);
+  const EdgeDistanceFunction edge(evaluation.face, evaluation.edge);
+  for (auto _ : state) {
+    const EquilibriumSensitivity sensitivity(ball, f, result.positions);
+    benchmark::DoNotOptimize(sensitivity.Gradient(edge).data());
+  }
+}
+
+BENCHMARK(BM_Newton)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Ceres)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DynamicRelaxationTight)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_DynamicRelaxationDefault)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_NewtonPrism)
+    ->ArgsProduct({{4, 8, 12, 16, 24, 32, 64}, {0, 1}})
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ImplicitGradient)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+}  // namespace tensegrity
+
+BENCHMARK_MAIN();

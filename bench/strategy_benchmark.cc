@@ -1,0 +1,382 @@
+// Compares the search strategies on the paper's problem: the six-strut ball with Table 1's
+// parameters, forces in [0, 45] N, rod radius 6.35 mm with the rods' clearance checked, all 24
+// (face, edge) pairs. For each strategy and seed it runs one search with a budget of equilibrium
+// solves (default 2,000, the paper's 20 × 100), and reports the best valid score, the wall time,
+// the solves needed to reach each target score (default −0.03 m and −0.05 m), and the best score
+// after 500 solves. Before reporting, every answer is checked: re-solved from scratch, it must be
+// valid, with the same score (the program fails otherwise).
+//
+// Writes, under --out (default strategy_benchmark/):
+//   curves.csv   strategy,seed,solves,time_s,best_score  (best valid score after each solve; time
+//                since the run started when that solve finished; one thread: exact order)
+//   summary.csv  one row per run; summary.json the same plus the per-strategy table.
+// scripts/plot_strategies.py plots the curves.
+//
+// Usage: strategy_benchmark [--budget N] [--seeds K] [--first-seed S]
+//          [--strategies a,b,...] [--solver newton|dr] [--threads T] [--rod-radius R]
+//          [--targets -0.03,-0.05] [--checkpoint 500] [--out DIR]
+//          [--min-cable-length L] [--max-cable-length L] [--min-rod-clearance G]
+// CI smoke run: strategy_benchmark --budget 40 --seeds 1 --out /tmp/strategy_smoke
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "formfind/structure.h"
+#include "optim/equilibrium_solvers.h"
+#include "search/strategy_registry.h"
+
+namespace tensegrity {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Forwards to another solver and records when each solve finished (thread-safe).
+class TimedSolver : public EquilibriumSolver {
+ public:
+  explicit TimedSolver(std::shared_ptr<const EquilibriumSolver> inner) : inner_(std::move(inner)) {}
+  std::string Name() const override { return inner_->Name(); }
+  void Reset() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    t0_ = Clock::now();
+    times_.clear();
+  }
+  std::vector<double> times() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return times_;
+  }
+
+ protected:
+  EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const Positions& start, bool record_trace) const override {
+    SolveOptions options;
+    options.start = start;
+    options.record_trace = record_trace;
+    EquilibriumResult result = inner_->Solve(structure, actuation, options);
+    std::lock_guard<std::mutex> lock(mutex_);
+    times_.push_back(std::chrono::duration<double>(Clock::now() - t0_).count());
+    return result;
+  }
+
+ private:
+  std::shared_ptr<const EquilibriumSolver> inner_;
+  mutable std::mutex mutex_;
+  mutable std::vector<double> times_;
+  Clock::time_point t0_ = Clock::now();
+};
+
+std::vector<std::string> Split(const std::string& list) {
+  std::vector<std::string> out;
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+struct Args {
+  int budget = 2000;
+  int seeds = 5;
+  int first_seed = 1;
+  std::vector<std::string> strategies = {"evolution",      "cmaes",         "nlopt:LD_SLSQP",
+                                         "nlopt:LD_MMA",   "nlopt:LD_CCSAQ", "nlopt:LN_COBYLA",
+                                         "nlopt:LN_BOBYQA", "ipopt"};
+  bool strategies_given = false;
+  std::string solver = "newton";
+  int threads = 1;
+  double rod_radius = 0.00635;
+  std::vector<double> targets = {-0.03, -0.05};
+  int checkpoint = 500;
+  std::string out = "strategy_benchmark";
+  // Optional validity limits beyond the rods' radii (NaN: unbounded stroke), m.
+  double min_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double max_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double min_rod_clearance = 0.0;
+};
+
+Args ParseArgs(int argc, char** argv) {
+  Args args;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
+      return argv[++i];
+    };
+    if (flag == "--budget") {
+      args.budget = std::stoi(value());
+    } else if (flag == "--seeds") {
+      args.seeds = std::stoi(value());
+    } else if (flag == "--first-seed") {
+      args.first_seed = std::stoi(value());
+    } else if (flag == "--strategies") {
+      args.strategies = Split(value());
+      args.strategies_given = true;
+    } else if (flag == "--solver") {
+      args.solver = value();
+    } else if (flag == "--threads") {
+      args.threads = std::stoi(value());
+    } else if (flag == "--rod-radius") {
+      args.rod_radius = std::stod(value());
+    } else if (flag == "--targets") {
+      args.targets.clear();
+      for (const std::string& t : Split(value())) args.targets.push_back(std::stod(t));
+    } else if (flag == "--checkpoint") {
+      args.checkpoint = std::stoi(value());
+    } else if (flag == "--out") {
+      args.out = value();
+    } else if (flag == "--min-cable-length") {
+      args.min_cable_length = std::stod(value());
+    } else if (flag == "--max-cable-length") {
+      args.max_cable_length = std::stod(value());
+    } else if (flag == "--min-rod-clearance") {
+      args.min_rod_clearance = std::stod(value());
+    } else {
+      throw std::invalid_argument("unknown flag '" + flag +
+                                  "'; see the usage at the top of bench/strategy_benchmark.cc");
+    }
+  }
+  if (args.budget < 1) throw std::invalid_argument("--budget must be >= 1");
+  if (args.seeds < 1) throw std::invalid_argument("--seeds must be >= 1");
+  return args;
+}
+
+struct Run {
+  std::string strategy;
+  int seed = 0;
+  SearchResult result;
+  std::vector<double> times;     // per solve, s
+  std::vector<int> solves_to;    // per target; 0 = not reached
+  double best_at_checkpoint = std::numeric_limits<double>::infinity();
+};
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+std::string Fixed(double v, int digits = 4) {
+  if (!std::isfinite(v)) return v > 0 ? "none" : "nan";
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(digits) << v;
+  return os.str();
+}
+
+nlohmann::json Number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+int Main(int argc, char** argv) {
+  const Args args = ParseArgs(argc, argv);
+  SixStrutOptions ball;
+  ball.rod_radius = args.rod_radius;
+  auto structure = std::make_shared<const Structure>(SixStrutBall(ball));
+  auto solver = std::make_shared<TimedSolver>(MakeEquilibriumSolver(args.solver));
+  SearchProblem problem;
+  problem.structure = structure;
+  problem.solver = solver;
+  problem.force_min = 0.0;
+  problem.force_max = 45.0;
+  problem.validity.check_rod_clearance = true;
+  problem.validity.min_rod_clearance = args.min_rod_clearance;
+  problem.validity.min_cable_length = args.min_cable_length;
+  problem.validity.max_cable_length = args.max_cable_length;
+  std::string why;
+  if (!problem.IsValid(&why)) throw std::invalid_argument(why);
+
+  const std::vector<std::string> registered = StrategyNames();
+  std::vector<std::string> strategies;
+  for (const std::string& name : args.strategies) {
+    const bool known = std::find(registered.begin(), registered.end(), name) != registered.end();
+    if (!known && args.strategies_given) throw std::invalid_argument("strategy '" + name + "': not registered");
+    if (!known) continue;
+    try {
+      MakeStrategy(name, {});
+    } catch (const std::invalid_argument& e) {
+      if (args.strategies_given) throw;
+      std::cerr << "skipping " << name << ": " << e.what() << "\n";
+      continue;
+    }
+    strategies.push_back(name);
+  }
+
+  std::filesystem::create_directories(args.out);
+  std::ofstream curves(args.out + "/curves.csv");
+  curves << "strategy,seed,solves,time_s,best_score\n";
+  curves.precision(10);
+  std::vector<Run> runs;
+  for (const std::string& name : strategies) {
+    const std::unique_ptr<Strategy> strategy = MakeStrategy(name, {});
+    for (int k = 0; k < args.seeds; ++k) {
+      Run run;
+      run.strategy = name;
+      run.seed = args.first_seed + k;
+      solver->Reset();
+      run.result = strategy->Run(problem, {.seed = static_cast<std::uint64_t>(run.seed),
+                                           .threads = args.threads,
+                                           .max_evaluations = args.budget});
+      run.times = solver->times();
+      const SearchResult& r = run.result;
+      // Checks before reporting: the budget, and the answer re-solved from scratch.
+      if (r.evaluations > args.budget) {
+        throw std::runtime_error(name + " seed " + std::to_string(run.seed) + ": " +
+                                 std::to_string(r.evaluations) + " solves > budget");
+      }
+      if (r.found()) {
+        const CandidateEvaluation check = EvaluateCandidate(problem, r.best.forces);
+        if (!check.valid || check.evaluation.score != r.best.evaluation.score) {
+          throw std::runtime_error(name + " seed " + std::to_string(run.seed) +
+                                   ": the answer does not re-solve to a valid candidate of the "
+                                   "same score (" + check.invalid_reason + ")");
+        }
+        if (r.best.forces.minCoeff() < problem.force_min ||
+            r.best.forces.maxCoeff() > problem.force_max) {
+          throw std::runtime_error(name + ": the answer leaves the force box");
+        }
+      }
+      const std::vector<double>& curve = r.best_score_after_evaluation;
+      for (double target : args.targets) {
+        int reached = 0;
+        for (size_t i = 0; i < curve.size(); ++i) {
+          if (curve[i] <= target) {
+            reached = static_cast<int>(i) + 1;
+            break;
+          }
+        }
+        run.solves_to.push_back(reached);
+      }
+      if (!curve.empty()) {
+        run.best_at_checkpoint = curve[std::min<size_t>(curve.size(), args.checkpoint) - 1];
+      }
+      for (size_t i = 0; i < curve.size(); ++i) {
+        if (!std::isfinite(curve[i])) continue;
+        const double t = i < run.times.size() ? run.times[i] : r.wall_time_s;
+        curves << name << "," << run.seed << "," << i + 1 << "," << t << "," << curve[i] << "\n";
+      }
+      std::cerr << name << " seed " << run.seed << ": " << r.BriefReport() << "\n";
+      runs.push_back(std::move(run));
+    }
+  }
+
+  // Per-run summary.
+  std::ofstream summary(args.out + "/summary.csv");
+  summary << "strategy,seed,best_score,wall_time_s,solves,termination,best_rod_gap_m,"
+             "best_min_cable_length_m,best_max_cable_length_m,best_at_"
+          << args.checkpoint;
+  for (double t : args.targets) summary << ",solves_to_" << t;
+  summary << "\n";
+  summary.precision(10);
+  nlohmann::json document;
+  document["problem"] = {{"structure", "six-strut ball, Table 1"},
+                         {"rod_radius_m", args.rod_radius},
+                         {"force_min", problem.force_min},
+                         {"force_max", problem.force_max},
+                         {"solver", args.solver},
+                         {"min_rod_clearance_m", args.min_rod_clearance},
+                         {"min_cable_length_m", Number(args.min_cable_length)},
+                         {"max_cable_length_m", Number(args.max_cable_length)},
+                         {"budget", args.budget},
+                         {"threads", args.threads},
+                         {"targets", args.targets},
+                         {"checkpoint", args.checkpoint}};
+  document["runs"] = nlohmann::json::array();
+  for (const Run& run : runs) {
+    const SearchResult& r = run.result;
+    const double best = r.found() ? r.best.evaluation.score : std::numeric_limits<double>::quiet_NaN();
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double gap = r.found() ? r.best.clearance.gap : nan;
+    const double shortest = r.found() ? r.best.equilibrium.cable_lengths.minCoeff() : nan;
+    const double longest = r.found() ? r.best.equilibrium.cable_lengths.maxCoeff() : nan;
+    summary << run.strategy << "," << run.seed << "," << best << "," << r.wall_time_s << ","
+            << r.evaluations << "," << ToString(r.termination) << "," << gap << "," << shortest
+            << "," << longest << "," << run.best_at_checkpoint;
+    for (int s : run.solves_to) summary << "," << s;
+    summary << "\n";
+    document["runs"].push_back({{"strategy", run.strategy},
+                                {"seed", run.seed},
+                                {"best_score", Number(best)},
+                                {"wall_time_s", r.wall_time_s},
+                                {"solves", r.evaluations},
+                                {"termination", ToString(r.termination)},
+                                {"best_rod_gap_m", Number(gap)},
+                                {"best_min_cable_length_m", Number(shortest)},
+                                {"best_max_cable_length_m", Number(longest)},
+                                {"message", r.message},
+                                {"best_at_checkpoint", Number(run.best_at_checkpoint)},
+                                {"solves_to_targets", run.solves_to}});
+  }
+
+  // Per-strategy table.
+  std::ostringstream table;
+  table << "| strategy | best score, median [min, max] (m) | wall time median (s) | "
+        << "best after " << args.checkpoint << " solves, median (m)";
+  for (double t : args.targets) table << " | solves to " << t << " m, median (seeds reached)";
+  table << " | seeds <= " << args.targets.back() << " m within " << args.checkpoint << " |\n|---|---|---|---";
+  for (size_t t = 0; t < args.targets.size(); ++t) table << "|---";
+  table << "|---|\n";
+  document["table"] = nlohmann::json::array();
+  for (const std::string& name : strategies) {
+    std::vector<double> best, wall, checkpoint;
+    std::vector<std::vector<double>> reached(args.targets.size());
+    int within = 0, seeds = 0;
+    for (const Run& run : runs) {
+      if (run.strategy != name) continue;
+      ++seeds;
+      best.push_back(run.result.found() ? run.result.best.evaluation.score
+                                        : std::numeric_limits<double>::infinity());
+      wall.push_back(run.result.wall_time_s);
+      checkpoint.push_back(run.best_at_checkpoint);
+      for (size_t t = 0; t < args.targets.size(); ++t) {
+        if (run.solves_to[t] > 0) reached[t].push_back(run.solves_to[t]);
+      }
+      if (run.solves_to.back() > 0 && run.solves_to.back() <= args.checkpoint) ++within;
+    }
+    table << "| " << name << " | " << Fixed(Median(best)) << " [" << Fixed(*std::min_element(best.begin(), best.end()))
+          << ", " << Fixed(*std::max_element(best.begin(), best.end())) << "] | "
+          << Fixed(Median(wall), 3) << " | " << Fixed(Median(checkpoint));
+    nlohmann::json row = {{"strategy", name},
+                          {"median_best_score", Number(Median(best))},
+                          {"median_wall_time_s", Median(wall)},
+                          {"median_best_at_checkpoint", Number(Median(checkpoint))},
+                          {"seeds_reaching_last_target_within_checkpoint", within},
+                          {"seeds", seeds}};
+    for (size_t t = 0; t < args.targets.size(); ++t) {
+      table << " | " << (reached[t].empty() ? std::string("-") : Fixed(Median(reached[t]), 0))
+            << " (" << reached[t].size() << "/" << seeds << ")";
+      row["median_solves_to_" + Fixed(args.targets[t], 2)] = Number(Median(reached[t]));
+      row["seeds_reaching_" + Fixed(args.targets[t], 2)] = reached[t].size();
+    }
+    table << " | " << within << "/" << seeds << " |\n";
+    document["table"].push_back(row);
+  }
+  std::ofstream(args.out + "/summary.json") << document.dump(2) << "\n";
+  std::cout << table.str();
+  std::cout << "wrote " << args.out << "/{curves.csv,summary.csv,summary.json}\n";
+  return 0;
+}
+
+}  // namespace
+}  // namespace tensegrity
+
+int main(int argc, char** argv) {
+  try {
+    return tensegrity::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "strategy_benchmark: " << e.what() << "\n";
+    return 1;
+  }
+}

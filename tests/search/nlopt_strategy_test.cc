@@ -1,0 +1,280 @@
+// The NLopt strategies and the per-pair sub-problems they share (search/pair_objective.h).
+#include "search/nlopt_strategy.h"
+
+#include <atomic>
+#include <cmath>
+#include <memory>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "formfind/evaluation.h"
+#include "formfind/structure.h"
+#include "optim/newton_solver.h"
+#include "search/pair_objective.h"
+#include "search/strategy_registry.h"
+#include "search_test_util.h"
+
+namespace tensegrity {
+namespace {
+
+using ::tensegrity::testing::SameBits;
+
+SearchProblem BallProblem() {
+  SearchProblem problem;
+  problem.structure = std::make_shared<const Structure>(SixStrutBall());
+  problem.solver = std::make_shared<const NewtonSolver>();
+  return problem;
+}
+
+// Newton that reports "not converged" whenever cable 0 pulls harder than `threshold` N: a region
+// of the force box where the solver fails.
+class FailingRegionNewton : public NewtonSolver {
+ public:
+  explicit FailingRegionNewton(double threshold) : threshold_(threshold) {}
+
+ protected:
+  EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const Positions& start, bool record_trace) const override {
+    EquilibriumResult result = NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+    if (actuation[0] > threshold_) {
+      result.termination = EquilibriumTermination::kMaxIterations;
+      result.message = "failing region";
+    }
+    return result;
+  }
+
+ private:
+  double threshold_;
+};
+
+TEST(ObjectivePairs, AreEveryEdgeOfEveryClosedFaceOrTheTargetsOnly) {
+  const Structure ball = SixStrutBall();
+  EXPECT_EQ(ObjectivePairs(ball, {}).size(), 24u);
+  const std::vector<FaceEdge> face = ObjectivePairs(ball, {.support_face = 5});
+  ASSERT_EQ(face.size(), 3u);
+  for (int e = 0; e < 3; ++e) {
+    EXPECT_EQ(face[e].face, 5);
+    EXPECT_EQ(face[e].edge, e);
+    EXPECT_EQ(face[e].index(), 15 + e);
+  }
+  const std::vector<FaceEdge> one = ObjectivePairs(ball, {.support_face = 2, .target_edge = 1});
+  ASSERT_EQ(one.size(), 1u);
+  EXPECT_EQ(one[0].index(), 7);
+  EXPECT_THROW(ObjectivePairs(ball, {.support_face = 8}), std::invalid_argument);
+}
+
+TEST(LocalSearchOptions, RefuseOutOfRangeValuesNamingTheField) {
+  std::string why;
+  EXPECT_TRUE(LocalSearchOptions{}.IsValid(&why)) << why;
+  EXPECT_FALSE(LocalSearchOptions{.starts = -1}.IsValid(&why));
+  EXPECT_EQ(why, "starts = -1; must be >= 0 (0 = new starts until the budget is spent)");
+  EXPECT_FALSE(LocalSearchOptions{.pairs_per_start = 0}.IsValid(&why));
+  EXPECT_EQ(why, "pairs_per_start = 0; must be >= 1");
+  EXPECT_FALSE(LocalSearchOptions{.initial_step = 0.7}.IsValid(&why));
+  EXPECT_EQ(why, "initial_step = 0.7; must be in (0, 0.5]");
+  LocalSearchOptions nan_margin;
+  nan_margin.constraint_margin = std::nan("");
+  EXPECT_FALSE(nan_margin.IsValid(&why));
+  EXPECT_EQ(why, "constraint_margin = nan m; must be finite and >= 0");
+}
+
+#ifdef TENSEGRITY_WITH_NLOPT
+// (The strategy itself exists only in builds with NLopt.)
+TEST(NloptAlgorithm, ConvertsToAndFromNloptNames) {
+  for (const std::string& name : NloptAlgorithmNames()) {
+    EXPECT_EQ(ToString(NloptAlgorithmFromString(name)), name);
+  }
+  try {
+    NloptAlgorithmFromString("GN_DIRECT");
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "NLopt algorithm 'GN_DIRECT': not supported; must be one of: LD_SLSQP, LD_MMA, "
+                 "LD_CCSAQ, LN_COBYLA, LN_BOBYQA");
+  }
+  EXPECT_TRUE(UsesGradients(NloptAlgorithm::kCcsaq));
+  EXPECT_FALSE(UsesGradients(NloptAlgorithm::kCobyla));
+  EXPECT_FALSE(TakesConstraints(NloptAlgorithm::kBobyqa));
+}
+
+#endif  // TENSEGRITY_WITH_NLOPT
+
+TEST(SubproblemEvaluator, SharesOneSolveBetweenObjectiveConstraintsAndGradients) {
+  const SearchProblem problem = BallProblem();
+  SearchResult result;
+  SubproblemEvaluator evaluator(problem, {}, &result, /*budget=*/2);
+  const Eigen::VectorXd x = Eigen::VectorXd::Constant(24, 20.0);
+  const SubproblemPoint* a = evaluator.Evaluate(x);
+  ASSERT_NE(a, nullptr);
+  EXPECT_EQ(result.evaluations, 1);
+  Eigen::VectorXd g;
+  Eigen::MatrixXd jacobian;
+  EXPECT_TRUE(evaluator.DistanceGradient(*a, 0, &g));
+  EXPECT_TRUE(evaluator.ConstraintJacobian(*a, &jacobian));
+  EXPECT_EQ(jacobian.rows(), 15);  // every pair of the 6 rods
+  EXPECT_EQ(evaluator.Evaluate(x), a);  // the cached point: no new solve
+  EXPECT_EQ(result.evaluations, 1);
+  Eigen::VectorXd y = x;
+  y[3] = 10.0;
+  ASSERT_NE(evaluator.Evaluate(y), nullptr);
+  EXPECT_EQ(result.evaluations, 2);
+  y[4] = 10.0;
+  EXPECT_EQ(evaluator.Evaluate(y), nullptr);  // beyond the budget: nothing solved
+  EXPECT_EQ(result.evaluations, 2);
+  EXPECT_EQ(result.best_score_after_evaluation.size(), 2u);
+  const GenerationLog log = evaluator.TakeLog();
+  EXPECT_EQ(log.scores.size(), 2u);
+  EXPECT_EQ(log.forces.size(), 2u);
+}
+
+TEST(SubproblemEvaluator, ExactGradientsEqualCentralDifferences) {
+  SearchProblem problem;
+  problem.structure = std::make_shared<const Structure>(SixStrutBall());
+  problem.solver = std::make_shared<const NewtonSolver>(NewtonSolverOptions{.residual_tolerance = 1e-12});
+  problem.validity.min_cable_length = 0.2;
+  problem.validity.max_cable_length = 0.6;
+  SearchResult result;
+  SubproblemEvaluator evaluator(problem, {}, &result, 1000);
+  std::mt19937_64 rng(7);
+  const Eigen::VectorXd x = DrawStarts(problem, 1, &rng)[0];
+  const SubproblemPoint* point = evaluator.Evaluate(x);
+  ASSERT_TRUE(point != nullptr && point->converged);
+  Eigen::MatrixXd distance_gradients, jacobian;
+  ASSERT_TRUE(evaluator.DistanceGradients(*point, &distance_gradients));
+  ASSERT_TRUE(evaluator.ConstraintJacobian(*point, &jacobian));
+  ASSERT_EQ(jacobian.rows(), 15 + 2 * 24);
+  const SubproblemPoint saved = *point;
+  const double h = 1e-4;  // N
+  for (int j : {0, 7, 13, 23}) {
+    Eigen::VectorXd plus = x, minus = x;
+    plus[j] += h;
+    minus[j] -= h;
+    const SubproblemPoint p = *evaluator.Evaluate(plus);
+    const SubproblemPoint m = *evaluator.Evaluate(minus);
+    ASSERT_TRUE(p.converged && m.converged);
+    const Eigen::VectorXd fd_distance = (p.distances - m.distances) / (2 * h);
+    const Eigen::VectorXd fd_constraints = (p.constraints - m.constraints) / (2 * h);
+    for (int pair = 0; pair < 24; ++pair) {
+      EXPECT_NEAR(distance_gradients(j, pair), fd_distance[pair],
+                  1e-6 + 1e-3 * std::abs(fd_distance[pair]))
+          << "pair " << pair << ", force " << j;
+    }
+    for (int i = 0; i < jacobian.rows(); ++i) {
+      EXPECT_NEAR(jacobian(i, j), fd_constraints[i], 1e-6 + 1e-3 * std::abs(fd_constraints[i]))
+          << evaluator.constraint_name(i) << ", force " << j;
+    }
+  }
+  EXPECT_TRUE(SameBits(saved.score, evaluator.Evaluate(x)->score));
+}
+
+#ifdef TENSEGRITY_WITH_NLOPT
+TEST(NloptStrategy, ReachesTheTargetEdgesOptimumWithExactGradients) {
+  // One (face, edge) pair: a smooth problem. SLSQP, MMA and CCSAQ all push the centre of mass
+  // well beyond that edge while keeping the rods apart.
+  SearchProblem problem = BallProblem();
+  problem.objective = {.support_face = 0, .target_edge = 0};
+  for (NloptAlgorithm algorithm :
+       {NloptAlgorithm::kSlsqp, NloptAlgorithm::kMma, NloptAlgorithm::kCcsaq}) {
+    SCOPED_TRACE(ToString(algorithm));
+    const SearchResult r = NloptStrategy(algorithm, {.starts = 2, .pairs_per_start = 1})
+                               .Run(problem, {.seed = 1, .max_evaluations = 500});
+    ASSERT_TRUE(r.found()) << r.BriefReport();
+    EXPECT_EQ(r.best.evaluation.face, 0);
+    EXPECT_EQ(r.best.evaluation.edge, 0);
+    EXPECT_LT(r.best.evaluation.score, -0.05) << r.BriefReport();
+    EXPECT_GE(r.best.clearance.gap, 0.0);
+    EXPECT_LE(r.evaluations, 500);
+    // One screening log, then one per local run.
+    EXPECT_EQ(r.generations.size(), 3u);
+    EXPECT_EQ(r.generations[0].scores.size(), 2u);
+  }
+}
+
+TEST(NloptStrategy, HoldsTheRodClearanceAsAConstraintWhichTheOptimumOtherwiseViolates) {
+  // Unchecked (the paper's model), the optimisers push rods through each other (NOTES.md).
+  SearchProblem unchecked = BallProblem();
+  unchecked.validity.check_rod_clearance = false;
+  SearchProblem checked = BallProblem();
+  checked.validity.min_rod_clearance = 0.05;  // 5 cm between rod surfaces
+  for (NloptAlgorithm algorithm : {NloptAlgorithm::kSlsqp, NloptAlgorithm::kCobyla}) {
+    SCOPED_TRACE(ToString(algorithm));
+    const NloptStrategy strategy(algorithm);
+    const SearchResult free = strategy.Run(unchecked, {.seed = 2, .max_evaluations = 300});
+    ASSERT_TRUE(free.found()) << free.BriefReport();
+    EXPECT_LT(MinimumRodClearance(*unchecked.structure, free.best.equilibrium.positions).gap, 0.05);
+    const SearchResult r = strategy.Run(checked, {.seed = 2, .max_evaluations = 300});
+    ASSERT_TRUE(r.found()) << r.BriefReport();
+    EXPECT_GE(r.best.clearance.gap, 0.05);
+    EXPECT_GE(MinimumRodClearance(*checked.structure, r.best.equilibrium.positions).gap, 0.05);
+  }
+}
+
+TEST(NloptStrategy, BobyqaKeepsTheAnswerValidWithConstraintsAsAPenalty) {
+  SearchProblem problem = BallProblem();
+  problem.validity.min_rod_clearance = 0.05;
+  const SearchResult r = NloptStrategy(NloptAlgorithm::kBobyqa)
+                             .Run(problem, {.seed = 3, .max_evaluations = 300});
+  ASSERT_TRUE(r.found()) << r.BriefReport();
+  EXPECT_GE(r.best.clearance.gap, 0.05);
+  EXPECT_LT(r.best.evaluation.score, 0.0);
+  EXPECT_NE(r.message.find("constraints as the penalty 10 x total violation"), std::string::npos)
+      << r.message;
+}
+
+TEST(NloptStrategy, NeverScoresAnUnconvergedEquilibriumAndSaysHowManyThereWere) {
+  SearchProblem problem = BallProblem();
+  problem.solver = std::make_shared<const FailingRegionNewton>(30.0);
+  const SearchResult r = NloptStrategy(NloptAlgorithm::kSlsqp)
+                             .Run(problem, {.seed = 5, .max_evaluations = 300});
+  ASSERT_TRUE(r.found()) << r.BriefReport();
+  EXPECT_LE(r.best.forces[0], 30.0);  // the answer is a converged one
+  EXPECT_GT(r.failures, 0);
+  EXPECT_NE(r.message.find("points not converged"), std::string::npos) << r.message;
+  for (const GenerationLog& log : r.generations) {
+    for (size_t s = 0; s < log.scores.size(); ++s) {
+      if (log.forces[s][0] > 30.0) {
+        EXPECT_TRUE(std::isnan(log.scores[s]));
+        EXPECT_FALSE(log.valid[s]);
+      }
+    }
+  }
+}
+
+TEST(NloptStrategy, FixedStartsShareTheBudgetAndStopWhenTheirRunsConverge) {
+  const SearchProblem problem = BallProblem();
+  const SearchResult r = NloptStrategy(NloptAlgorithm::kSlsqp, {.starts = 1, .pairs_per_start = 2})
+                             .Run(problem, {.seed = 9, .max_evaluations = 2000});
+  ASSERT_TRUE(r.found());
+  EXPECT_LE(r.generations.size(), 3u);  // screening + at most 2 runs
+  EXPECT_LE(r.generations[1].scores.size(), 1000u);  // the first run's half of the budget
+  int logged = 0;
+  for (const GenerationLog& log : r.generations) logged += static_cast<int>(log.scores.size());
+  EXPECT_EQ(logged, r.evaluations);
+}
+
+TEST(NloptStrategy, DerivesItsNameAndRegistryEntryFromTheAlgorithm) {
+  for (const std::string& name : NloptAlgorithmNames()) {
+    const std::unique_ptr<Strategy> strategy = MakeStrategy("nlopt:" + name);
+    EXPECT_EQ(strategy->Name(), "nlopt:" + name);
+    const auto* nlopt = dynamic_cast<const NloptStrategy*>(strategy.get());
+    ASSERT_NE(nlopt, nullptr);
+    EXPECT_EQ(ToString(nlopt->algorithm()), name);
+  }
+  StrategyConfig config;
+  config.local.starts = 3;
+  config.local.pairs_per_start = 5;
+  const auto strategy = MakeStrategy("nlopt:LD_MMA", config);
+  const auto* nlopt = dynamic_cast<const NloptStrategy*>(strategy.get());
+  ASSERT_NE(nlopt, nullptr);
+  EXPECT_EQ(nlopt->options().starts, 3);
+  EXPECT_EQ(nlopt->options().pairs_per_start, 5);
+}
+
+#endif  // TENSEGRITY_WITH_NLOPT
+
+}  // namespace
+}  // namespace tensegrity

@@ -1,0 +1,298 @@
+// Conformance: every strategy in StrategyNames() is run through the same checks (IPC Toolkit /
+// manif style): the answer keeps the bounds and is physically valid, the budget is kept, the same
+// seed gives the same result on one and two threads, bad input is refused before any work with a
+// clear message, a solver's exception comes out of Run() unchanged, and a strategy whose library
+// is absent says how to enable it. Budgets are small (tens of solves with the Newton solver) so
+// that the whole suite stays fast.
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "formfind/evaluation.h"
+#include "formfind/structure.h"
+#include "optim/newton_solver.h"
+#include "search/strategy_registry.h"
+#include "search_test_util.h"
+
+namespace tensegrity {
+namespace {
+
+using ::tensegrity::testing::SameBits;
+
+// Newton (fast, exact) that counts its solves (thread-safe).
+class CountingNewton : public NewtonSolver {
+ public:
+  int solves() const { return solves_.load(); }
+
+ protected:
+  EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const Positions& start, bool record_trace) const override {
+    ++solves_;
+    return NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+  }
+
+ private:
+  mutable std::atomic<int> solves_{0};
+};
+
+// Newton that throws std::runtime_error("sabotaged solve N") from its `fail_at`-th solve on: a
+// stand-in for a solver's internal error, raised wherever the strategy happens to be (inside an
+// optimiser's callback for the local strategies).
+class SabotagedNewton : public NewtonSolver {
+ public:
+  explicit SabotagedNewton(int fail_at) : fail_at_(fail_at) {}
+
+ protected:
+  EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const Positions& start, bool record_trace) const override {
+    const int n = ++solves_;
+    if (n >= fail_at_) throw std::runtime_error("sabotaged solve " + std::to_string(n));
+    return NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+  }
+
+ private:
+  int fail_at_;
+  mutable std::atomic<int> solves_{0};
+};
+
+SearchProblem NewtonBallProblem(std::shared_ptr<const EquilibriumSolver> solver = nullptr) {
+  SearchProblem problem;
+  problem.structure = std::make_shared<const Structure>(SixStrutBall());
+  problem.solver = solver ? std::move(solver) : std::make_shared<const NewtonSolver>();
+  problem.force_min = 2.0;
+  problem.force_max = 30.0;
+  return problem;
+}
+
+// A configuration with one bad option for strategy `name`, and the field the message must name.
+struct BadConfig {
+  StrategyConfig config;
+  std::string field;
+};
+
+BadConfig BadConfigFor(const std::string& name) {
+  BadConfig bad;
+  if (name == "evolution") {
+    bad.config.evolution.generations = 0;
+    bad.field = "generations = 0";
+  } else if (name == "cmaes") {
+    bad.config.cmaes.sigma0 = 0.0;
+    bad.field = "sigma0 = 0";
+  } else if (name.rfind("nlopt:", 0) == 0) {
+    bad.config.local.starts = -1;
+    bad.field = "starts = -1";
+  } else if (name == "ipopt") {
+    bad.config.ipopt.starts = 0;
+    bad.field = "starts = 0";
+  }
+  return bad;
+}
+
+bool Buildable(const std::string& name) {
+  try {
+    MakeStrategy(name, {});
+    return true;
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
+}
+
+class StrategyConformance : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    if (!Buildable(GetParam())) {
+      GTEST_SKIP() << GetParam() << " is not built here (see AbsentBackendSaysHowToEnableIt)";
+    }
+    strategy_ = MakeStrategy(GetParam(), {});
+  }
+  std::unique_ptr<Strategy> strategy_;
+};
+
+TEST_P(StrategyConformance, KeepsTheBoundsTheBudgetAndPhysicalValidity) {
+  SearchProblem problem = NewtonBallProblem();
+  problem.validity.min_rod_clearance = 0.01;  // 1 cm between rod surfaces
+  const int budget = 40;
+  const SearchResult r = strategy_->Run(problem, {.seed = 3, .max_evaluations = budget});
+  EXPECT_EQ(r.strategy, GetParam());
+  EXPECT_LE(r.evaluations, budget);
+  EXPECT_GE(r.evaluations, 1);
+  ASSERT_TRUE(r.found()) << r.BriefReport();
+  EXPECT_TRUE(r.best.valid);
+  EXPECT_GE(r.best.forces.minCoeff(), problem.force_min);
+  EXPECT_LE(r.best.forces.maxCoeff(), problem.force_max);
+  EXPECT_GE(r.best.clearance.gap, problem.validity.min_rod_clearance);
+  // The answer re-solves, from scratch, to the same valid candidate.
+  const CandidateEvaluation check = EvaluateCandidate(problem, r.best.forces);
+  EXPECT_TRUE(check.valid) << check.invalid_reason;
+  EXPECT_TRUE(SameBits(check.evaluation.score, r.best.evaluation.score));
+  // The best-so-far curve: one entry per solve, never rising, ending at the answer.
+  ASSERT_EQ(static_cast<int>(r.best_score_after_evaluation.size()), r.evaluations);
+  for (size_t i = 1; i < r.best_score_after_evaluation.size(); ++i) {
+    EXPECT_LE(r.best_score_after_evaluation[i], r.best_score_after_evaluation[i - 1]);
+  }
+  EXPECT_TRUE(SameBits(r.best_score_after_evaluation.back(), r.best.evaluation.score));
+  EXPECT_FALSE(r.generations.empty());
+  EXPECT_TRUE(std::isfinite(r.wall_time_s));
+}
+
+TEST_P(StrategyConformance, KeepsTheCableStrokeWhenBounded) {
+  SearchProblem problem = NewtonBallProblem();
+  problem.validity.min_cable_length = 0.30;
+  problem.validity.max_cable_length = 0.50;
+  const SearchResult r = strategy_->Run(problem, {.seed = 4, .max_evaluations = 40});
+  ASSERT_TRUE(r.found()) << r.BriefReport();
+  EXPECT_GE(r.best.equilibrium.cable_lengths.minCoeff(), 0.30);
+  EXPECT_LE(r.best.equilibrium.cable_lengths.maxCoeff(), 0.50);
+}
+
+TEST_P(StrategyConformance, GivesTheSameResultForTheSameSeedOnOneAndTwoThreads) {
+  const SearchProblem problem = NewtonBallProblem();
+  const SearchResult a = strategy_->Run(problem, {.seed = 17, .threads = 1, .max_evaluations = 30});
+  const SearchResult b = strategy_->Run(problem, {.seed = 17, .threads = 2, .max_evaluations = 30});
+  ASSERT_TRUE(a.found());
+  EXPECT_TRUE(SameBits(a.best.forces, b.best.forces));
+  EXPECT_TRUE(SameBits(a.best.evaluation.score, b.best.evaluation.score));
+  EXPECT_EQ(a.evaluations, b.evaluations);
+  EXPECT_EQ(a.generations.size(), b.generations.size());
+  ASSERT_EQ(a.best_score_after_evaluation.size(), b.best_score_after_evaluation.size());
+  for (size_t i = 0; i < a.best_score_after_evaluation.size(); ++i) {
+    EXPECT_TRUE(SameBits(a.best_score_after_evaluation[i], b.best_score_after_evaluation[i])) << i;
+  }
+  EXPECT_EQ(a.termination, b.termination);
+}
+
+TEST_P(StrategyConformance, SearchesOnlyTheActuatedCables) {
+  SearchProblem problem = NewtonBallProblem();
+  problem.actuated_cables = {0, 3, 5, 8, 13, 21};
+  problem.fixed_force = 10.0;
+  const SearchResult r = strategy_->Run(problem, {.seed = 2, .max_evaluations = 30});
+  ASSERT_TRUE(r.found()) << r.BriefReport();
+  EXPECT_EQ(r.best.forces.size(), 6);
+  EXPECT_GE(r.best.forces.minCoeff(), problem.force_min);
+  EXPECT_LE(r.best.forces.maxCoeff(), problem.force_max);
+}
+
+TEST_P(StrategyConformance, RefusesAnInvalidProblemBeforeAnyWork) {
+  auto solver = std::make_shared<const CountingNewton>();
+  SearchProblem bad = NewtonBallProblem(solver);
+  bad.force_max = 1.0;  // < force_min
+  try {
+    strategy_->Run(bad, {});
+    FAIL() << "force_max < force_min was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("force_min = 2 N > force_max = 1 N"), std::string::npos)
+        << e.what();
+  }
+  // A decision vector that does not fit the structure (a cable index out of range).
+  SearchProblem wrong_size = NewtonBallProblem(solver);
+  wrong_size.actuated_cables = {0, 24};
+  try {
+    strategy_->Run(wrong_size, {});
+    FAIL() << "an actuated cable out of range was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("actuated_cables[1] = 24"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(solver->solves(), 0);
+}
+
+TEST_P(StrategyConformance, RefusesBadRunOptionsAndBadStrategyOptionsWithAClearMessage) {
+  const SearchProblem problem = NewtonBallProblem();
+  try {
+    strategy_->Run(problem, {.threads = 0});
+    FAIL() << "threads = 0 was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()), "run options: threads = 0; must be >= 1");
+  }
+  EXPECT_THROW(strategy_->Run(problem, {.max_evaluations = -1}), std::invalid_argument);
+  const BadConfig bad = BadConfigFor(GetParam());
+  ASSERT_FALSE(bad.field.empty()) << "add a bad option for '" << GetParam()
+                                  << "' to BadConfigFor";
+  try {
+    MakeStrategy(GetParam(), bad.config);
+    FAIL() << bad.field << " was accepted";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("strategy '" + GetParam() + "' options: ", 0), 0u) << what;
+    EXPECT_NE(what.find(bad.field), std::string::npos) << what;
+    EXPECT_NE(what.find("must"), std::string::npos) << what;
+  }
+}
+
+TEST_P(StrategyConformance, LetsASolversExceptionOutOfRunUnchanged) {
+  // The 6th solve throws: inside the optimiser's callbacks for the local strategies (their
+  // first round screens 4 starts).
+  const SearchProblem problem = NewtonBallProblem(std::make_shared<const SabotagedNewton>(6));
+  try {
+    strategy_->Run(problem, {.seed = 1, .max_evaluations = 30});
+    FAIL() << "the solver's exception was swallowed";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("sabotaged solve ", 0), 0u) << e.what();
+  }
+}
+
+std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
+  std::string name = info.param;
+  for (char& c : name) {
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  }
+  return name;
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryRegisteredStrategy, StrategyConformance,
+                         ::testing::ValuesIn(StrategyNames()), TestName);
+
+TEST(StrategyRegistryConformance, AbsentBackendSaysHowToEnableIt) {
+  for (const std::string& name : StrategyNames()) {
+    SCOPED_TRACE(name);
+    try {
+      MakeStrategy(name, {});
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      EXPECT_EQ(what.rfind("strategy '" + name + "' needs ", 0), 0u) << what;
+      EXPECT_NE(what.find("; configure with -DTENSEGRITY_WITH_"), std::string::npos) << what;
+    }
+  }
+#ifndef TENSEGRITY_WITH_NLOPT
+  EXPECT_THROW(
+      {
+        try {
+          MakeStrategy("nlopt:LD_SLSQP", {});
+        } catch (const std::invalid_argument& e) {
+          EXPECT_STREQ(e.what(),
+                       "strategy 'nlopt:LD_SLSQP' needs NLopt; configure with "
+                       "-DTENSEGRITY_WITH_NLOPT=ON");
+          throw;
+        }
+      },
+      std::invalid_argument);
+#endif
+}
+
+TEST(StrategyRegistryConformance, ListsTheGradientAndCmaesStrategies) {
+  const std::vector<std::string> names = StrategyNames();
+  for (const char* expected : {"evolution", "cmaes", "nlopt:LD_SLSQP", "nlopt:LD_MMA",
+                               "nlopt:LD_CCSAQ", "nlopt:LN_COBYLA", "nlopt:LN_BOBYQA"}) {
+    EXPECT_NE(std::find(names.begin(), names.end(), expected), names.end()) << expected;
+    EXPECT_FALSE(StrategyDescription(expected).empty());
+  }
+}
+
+TEST(StrategyRegistryConformance, RefusesAnUnknownNloptAlgorithmListingTheSupportedOnes) {
+  try {
+    MakeStrategy("nlopt:LD_LBFGS", {});
+    FAIL() << "an unsupported NLopt algorithm was built";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "strategy 'nlopt:LD_LBFGS': unknown NLopt algorithm 'LD_LBFGS'; supported: "
+                 "LD_SLSQP, LD_MMA, LD_CCSAQ, LN_COBYLA, LN_BOBYQA");
+  }
+}
+
+}  // namespace
+}  // namespace tensegrity
