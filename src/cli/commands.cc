@@ -116,6 +116,21 @@ json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) 
             {"penalty_weight", o.penalty_weight},
             {"failure_value", o.failure_value}};
   }
+  if (name == "ipopt") {
+    const IpoptStrategyOptions& o = config.ipopt;
+    return {{"formulation", ToString(o.formulation)},
+            {"starts", o.starts},
+            {"pairs_per_start", o.pairs_per_start},
+            {"max_iterations", o.max_iterations},
+            {"tolerance", o.tolerance},
+            {"default_max_evaluations", o.default_max_evaluations},
+            {"constraint_margin", o.constraint_margin},
+            {"initial_step", o.initial_step},
+            {"lbfgs_memory", o.lbfgs_memory},
+            {"verify_every", o.verify_every},
+            {"min_stiffness", o.min_stiffness},
+            {"max_gradient_residual", o.max_gradient_residual}};
+  }
   if (name == "cmaes") {
     const CmaesOptions& o = config.cmaes;
     return {{"population", o.population},
@@ -179,6 +194,11 @@ StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
   config.evolution.center = EvolutionCenterFromString(args.center);
   if (args.starts > 0) config.local.starts = args.starts;
   if (args.pairs_per_start > 0) config.local.pairs_per_start = args.pairs_per_start;
+  if (args.starts > 0) config.ipopt.starts = args.starts;
+  if (args.pairs_per_start > 0) config.ipopt.pairs_per_start = args.pairs_per_start;
+  if (!args.formulation.empty()) {
+    config.ipopt.formulation = IpoptFormulationFromString(args.formulation);
+  }
   if (args.population > 0) config.cmaes.population = args.population;
   if (args.sigma0) config.cmaes.sigma0 = *args.sigma0;
   return config;
@@ -309,8 +329,11 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "local optimisers: random starts (0: the strategy's own; nlopt: new starts "
                   "until the budget is spent)")->capture_default_str();
   app->add_option("--pairs-per-start", args->pairs_per_start,
-                  "nlopt: (face, edge) sub-problems per start, the most promising by screening "
-                  "(0: the strategy's own, 2)")->capture_default_str();
+                  "nlopt, ipopt: (face, edge) sub-problems per start, the most promising by "
+                  "screening (0: the strategy's own: nlopt 2, ipopt 1)")->capture_default_str();
+  app->add_option("--formulation", args->formulation,
+                  "ipopt: nested (forces only, one solve per point) or simultaneous (positions, "
+                  "rod forces and forces; equilibrium as constraints); empty: the strategy's own");
   app->add_option("--population", args->population,
                   "cmaes: samples per generation (0: 4 + 3 ln n)")->capture_default_str();
   app->add_option("--sigma0", args->sigma0,

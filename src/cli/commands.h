@@ -55,6 +55,7 @@ struct SearchArgs {
   int max_evaluations = 0;
   int starts = 0;           // local optimisers' random starts; 0 = the strategy's own
   int pairs_per_start = 0;  // nlopt: (face, edge) sub-problems per start; 0 = the strategy's own
+  std::string formulation;  // ipopt: nested or simultaneous; empty = the strategy's own
   int population = 0;       // cmaes: samples per generation; 0 = 4 + 3 ln n
   std::optional<double> sigma0;  // cmaes: initial step, fraction of the force range
   double force_min = 0.0;

@@ -39,6 +39,9 @@ struct CeresSolverOptions {
 
 // Registry name "ceres". Const and thread-safe (every solve builds its own Ceres problems).
 // Stability is classified from the reduced Hessian at the solution (as the Newton solver does).
+// Each direction is stored as R_r u_r, R_r a fixed rotation taking the start direction to
+// (1, 1, 1)/√3: Ceres 2.1's SphereManifold<3>::Plus snaps points within ~1e-8 rad of ±e_z onto
+// the pole, which stalls the polish on rods along z; this keeps the parameters clear of it.
 class CeresSolver : public EquilibriumSolver {
  public:
   // Throws std::invalid_argument when the options are invalid.

@@ -10,7 +10,11 @@
 //   gauge, 6:                   Σ_i (x_i − X_i) / N = 0 and Σ_i X̃_i × (x_i − X_i) / (N R̄) = 0,
 //                               X the start equilibrium, X̃ = X − its mean, R̄ the mean rod length
 //                               (no translation, no infinitesimal rotation away from X);
-//   the ConstraintSet (rod gaps, cable strokes) as functions of x.
+//   the ConstraintSet (rod gaps, cable strokes) as functions of x;
+//   stability (when min_stiffness > 0): the soft minimum of the eigenvalues of Bᵀ K B >= the
+//                               margin, K the Hessian of the Lagrangian in node coordinates (the
+//                               force balance's x-block), B an orthonormal basis of the motions
+//                               that keep the rod lengths and are orthogonal to the rigid ones.
 // Objective: d_fe(x). Ipopt with an L-BFGS Hessian of the Lagrangian.
 #include <algorithm>
 #include <cmath>
@@ -27,19 +31,9 @@
 #include <IpTNLP.hpp>
 
 #include "formfind/statics.h"
-#include "optim/newton_solver.h"  // DEBUG-REMOVE
-#include <cstdio>  // DEBUG-REMOVE
 #include "search/ipopt_support.h"
 
 namespace tensegrity::ipopt_internal {
-
-void SetSimultaneousIpoptOptions(Ipopt::IpoptApplication* app,
-                                 const IpoptStrategyOptions& /*options*/) {
-  Ipopt::SmartPtr<Ipopt::OptionsList> list = app->Options();
-  // Equality-constrained with many more constraints than the nested problem: Ipopt's own
-  // gradient-based scaling on top of the user scaling below.
-  list->SetStringValue("nlp_scaling_method", "user-scaling");
-}
 
 namespace {
 
@@ -207,7 +201,10 @@ class SimultaneousNlp final : public Ipopt::TNLP {
     if (!context_->ReportIteration() || context_->failed()) return false;
     // Gradients are evaluated at accepted iterates only: last_iterate_ is the current one.
     if (iter > 0 && iter % verify_every_ == 0 && last_iterate_.size() == num_vars_) {
-      Verify(last_iterate_.tail(num_forces_));
+      Guard([&] {
+        Verify(last_iterate_.tail(num_forces_));
+        return true;
+      });
     }
     if (context_->failed()) return false;
     if (evaluations_ >= budget_ || !context_->CanEvaluate()) {
@@ -223,16 +220,11 @@ class SimultaneousNlp final : public Ipopt::TNLP {
                          const Ipopt::IpoptData* /*ip_data*/,
                          Ipopt::IpoptCalculatedQuantities* /*ip_cq*/) override {
     // The optimiser's answer counts only through a real equilibrium solve.
-    if (x != nullptr && n == num_vars_ && getenv("IPOPT_DEBUG")) {  // DEBUG-REMOVE
-      Positions p = PositionsOf(n, x); Eigen::VectorXd F = Eigen::Map<const Eigen::VectorXd>(x, n).tail(num_forces_);
-      Eigen::VectorXd act = problem_.FullActuation(F);
-      printf("DEBUG softmin %g (start %g)\n", Stability(x, nullptr), Stability(z0_.data(), nullptr));
-      printf("DEBUG final: residual %g, stability %s, obj %g, rodlen err %g\n", MaxResidualForce(structure_, p, act), ToString(EquilibriumStability(structure_, act, p)), objective_.Evaluate(structure_, p, nullptr), MaxRodLengthError(structure_, p));
-      EquilibriumResult warm = problem_.solver->Solve(structure_, act, SolveOptions{.start = p});
-      printf("DEBUG warm DR: %s score %g\n", warm.BriefReport().c_str(), objective_.Evaluate(structure_, warm.positions, nullptr));
-    }
     if (x != nullptr && n == num_vars_) {
-      Verify(Eigen::Map<const Eigen::VectorXd>(x, n).tail(num_forces_));
+      Guard([&] {
+        Verify(Eigen::Map<const Eigen::VectorXd>(x, n).tail(num_forces_));
+        return true;
+      });
     }
   }
 
@@ -421,7 +413,7 @@ class SimultaneousNlp final : public Ipopt::TNLP {
   // The soft minimum of the eigenvalues of Bᵀ K B (B = FreeMotions), N/m: positive means a
   // stable equilibrium (a strict local minimum of the energy on the rod lengths, rigid motions
   // aside). Gradient in z: exact in λ and F (B does not depend on them), central differences in
-  // x (B does).
+  // x (B does), by forward differences.
   double Stability(const Number* z, Eigen::VectorXd* gradient) const {
     const Positions x = PositionsOf(num_vars_, z);
     Eigen::MatrixXd modes;  // columns B v_i
@@ -454,18 +446,15 @@ class SimultaneousNlp final : public Ipopt::TNLP {
       (*gradient)[force_var_[c]] =
           quadratic(cable.node_a, cable.node_b, (identity - u * u.transpose()) / l);
     }
-    // Positions: central differences.
+    // Positions: forward differences (the value at z is known).
     std::vector<Number> shifted(z, z + num_vars_);
-    const double h = 1e-6 * length_scale_;
+    const double h = 1e-7 * length_scale_;
     for (int j = 0; j < 3 * num_nodes_; ++j) {
       shifted[j] = z[j] + h;
       const double plus = SoftMinStiffness(PositionsOf(num_vars_, shifted.data()),
                                            shifted.data(), nullptr, nullptr);
-      shifted[j] = z[j] - h;
-      const double minus = SoftMinStiffness(PositionsOf(num_vars_, shifted.data()),
-                                            shifted.data(), nullptr, nullptr);
       shifted[j] = z[j];
-      (*gradient)[j] = (plus - minus) / (2 * h);
+      (*gradient)[j] = (plus - value) / h;
     }
     return value;
   }
@@ -476,7 +465,8 @@ class SimultaneousNlp final : public Ipopt::TNLP {
     const Eigen::MatrixXd k = LagrangianHessian(x, z);
     Eigen::MatrixXd reduced = basis.transpose() * k * basis;
     reduced = 0.5 * (reduced + reduced.transpose()).eval();
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(reduced);
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(
+        reduced, modes != nullptr ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
     const Eigen::VectorXd& lambda = eigen.eigenvalues();  // increasing
     const double low = lambda[0];
     Eigen::VectorXd w = (-sharpness_ * (lambda.array() - low)).exp();

@@ -137,6 +137,12 @@ void SearchContext::NoteGradientFailure(const std::string& why) {
 }
 
 bool SearchContext::ReportIteration() {
+  if (error_) return false;
+  if (problem_.interrupt != nullptr && problem_.interrupt->load(std::memory_order_relaxed)) {
+    // Stop now, not at the next evaluation; Strategy::Run turns this into kInterrupted.
+    Capture(std::make_exception_ptr(SearchInterrupted()));
+    return false;
+  }
   ++iterations_;
   if (!options_.progress) return true;
   try {
@@ -625,13 +631,9 @@ void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   const ConstraintSet constraints = BuildConstraints(problem, options_.constraint_margin);
 
   // Quiet: no console journal at all, no options file read.
-  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(getenv("IPOPT_DEBUG") != nullptr);  // DEBUG-REMOVE
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(false);
   SetCommonIpoptOptions(GetRawPtr(app), options_);
-  if (options_.formulation == IpoptFormulation::kSimultaneous) {
-    SetSimultaneousIpoptOptions(GetRawPtr(app), options_);
-  }
   const Ipopt::ApplicationReturnStatus init = app->Initialize("");
-  if (getenv("IPOPT_DEBUG")) app->Options()->SetIntegerValue("print_level", atoi(getenv("IPOPT_DEBUG")));  // DEBUG-REMOVE
   if (init != Ipopt::Solve_Succeeded) {
     result->termination = SearchTermination::kFailed;
     result->message = "Ipopt failed to initialise (" + StatusName(static_cast<int>(init)) + ")";

@@ -69,7 +69,9 @@ class SearchContext {
   int gradient_failures() const { return gradient_failures_; }
   const std::string& first_gradient_failure() const { return first_gradient_failure_; }
 
-  // Counts one Ipopt iteration and calls RunOptions::progress; false when that threw.
+  // Counts one Ipopt iteration and calls RunOptions::progress; false (stop) when an exception
+  // was caught before, when problem.interrupt is set (kept as SearchInterrupted), or when the
+  // progress callback threw.
   bool ReportIteration();
   int iterations() const { return iterations_; }
 
@@ -130,8 +132,6 @@ std::string StatusName(int status);
 bool IsConvergedStatus(int status);
 
 void SetCommonIpoptOptions(Ipopt::IpoptApplication* app, const IpoptStrategyOptions& options);
-void SetSimultaneousIpoptOptions(Ipopt::IpoptApplication* app,
-                                 const IpoptStrategyOptions& options);
 
 // One start of each formulation: evaluates the start (one solve), ranks the pairs, and runs up
 // to options.pairs_per_start sub-problems within `start_budget` solves, appending one

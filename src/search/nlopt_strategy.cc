@@ -184,7 +184,7 @@ RunOutcome LocalRun(NloptAlgorithm algorithm, const SearchProblem& problem,
   opt.set_ftol_abs(options.ftol_abs);
   // A safety cap on callbacks (cache hits cost no solve, so the budget alone might not end a
   // run that keeps asking for the same points).
-  opt.set_maxeval(std::max(100, 10 * run_limit));
+  opt.set_maxeval(static_cast<int>(std::clamp<long long>(10LL * run_limit, 100, 1LL << 30)));
   if (!UsesGradients(algorithm)) opt.set_initial_step(options.initial_step);
 
   std::vector<double> u(n);
@@ -377,8 +377,15 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
       }
       evaluator.SetRunLimit(limit);
       const double best_before = result->best.selectable_score();
-      const RunOutcome outcome = LocalRun(algorithm_, problem, options_, &evaluator, plan[k].pair,
-                                          points[plan[k].start]->decision, limit);
+      RunOutcome outcome;
+      try {
+        outcome = LocalRun(algorithm_, problem, options_, &evaluator, plan[k].pair,
+                           points[plan[k].start]->decision, limit);
+      } catch (...) {
+        // An interruption or a solver's error: the run's solves so far stay logged.
+        result->generations.push_back(evaluator.TakeLog());
+        throw;
+      }
       evaluator.SetRunLimit(-1);
       ++runs_done;
       ++runs_by_end[static_cast<int>(outcome.end)];

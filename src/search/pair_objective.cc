@@ -312,6 +312,24 @@ const EquilibriumSensitivity* SubproblemEvaluator::Sensitivity(Entry* entry) {
 
 namespace {
 
+// dφ/dF of `first` then `second` functions (one column each, per cable). False, with `message`
+// set, when the sensitivity refuses a function (not invariant to rigid motions at this point).
+template <typename A, typename B>
+bool GuardedGradients(const EquilibriumSensitivity& sensitivity, const std::vector<A>& first,
+                      const std::vector<B>& second, Eigen::MatrixXd* gradients,
+                      std::string* message) {
+  std::vector<const PositionFunction*> pointers;
+  for (const auto& f : first) pointers.push_back(&f);
+  for (const auto& f : second) pointers.push_back(&f);
+  try {
+    *gradients = sensitivity.Gradients(pointers);
+  } catch (const std::invalid_argument& e) {
+    *message = std::string("no exact gradient: ") + e.what();
+    return false;
+  }
+  return true;
+}
+
 // Picks the decision components (actuated cables) out of a per-cable gradient matrix.
 Eigen::MatrixXd ToDecision(const SearchProblem& problem, const Eigen::MatrixXd& per_cable) {
   if (problem.actuated_cables.empty()) return per_cable;
@@ -328,7 +346,12 @@ bool SubproblemEvaluator::DistanceGradient(const SubproblemPoint& point, int pai
   const EquilibriumSensitivity* sensitivity = Sensitivity(entry);
   if (sensitivity == nullptr) return false;
   const FaceEdge& p = pairs_.at(pair);
-  const Eigen::MatrixXd per_cable = sensitivity->Gradient(EdgeDistanceFunction(p.face, p.edge));
+  Eigen::MatrixXd per_cable;
+  const std::vector<EdgeDistanceFunction> function = {EdgeDistanceFunction(p.face, p.edge)};
+  if (!GuardedGradients(*sensitivity, function, std::vector<CableLengthFunction>(), &per_cable,
+                        &entry->point.message)) {
+    return false;
+  }
   *gradient = ToDecision(problem_, per_cable).col(0);
   if (!gradient->allFinite()) {
     entry->point.message = "no exact gradient: not finite for " +
@@ -346,9 +369,12 @@ bool SubproblemEvaluator::DistanceGradients(const SubproblemPoint& point,
   std::vector<EdgeDistanceFunction> functions;
   functions.reserve(pairs_.size());
   for (const FaceEdge& p : pairs_) functions.emplace_back(p.face, p.edge);
-  std::vector<const PositionFunction*> pointers;
-  for (const auto& f : functions) pointers.push_back(&f);
-  *gradients = ToDecision(problem_, sensitivity->Gradients(pointers));
+  Eigen::MatrixXd per_cable;
+  if (!GuardedGradients(*sensitivity, functions, std::vector<CableLengthFunction>(), &per_cable,
+                        &entry->point.message)) {
+    return false;
+  }
+  *gradients = ToDecision(problem_, per_cable);
   if (!gradients->allFinite()) {
     entry->point.message = "no exact gradient: an edge-distance gradient is not finite";
     return false;
@@ -370,12 +396,14 @@ bool SubproblemEvaluator::ConstraintJacobian(const SubproblemPoint& point,
   std::vector<CableLengthFunction> cable_functions;
   rod_functions.reserve(rod_pairs_.size());
   cable_functions.reserve(stroke_.size());
-  std::vector<const PositionFunction*> pointers;
   for (const auto& [a, b] : rod_pairs_) rod_functions.emplace_back(a, b);
   for (const auto& [cable, is_max] : stroke_) cable_functions.emplace_back(cable);
-  for (const auto& f : rod_functions) pointers.push_back(&f);
-  for (const auto& f : cable_functions) pointers.push_back(&f);
-  const Eigen::MatrixXd gradients = ToDecision(problem_, sensitivity->Gradients(pointers));
+  Eigen::MatrixXd per_cable;
+  if (!GuardedGradients(*sensitivity, rod_functions, cable_functions, &per_cable,
+                        &entry->point.message)) {
+    return false;
+  }
+  const Eigen::MatrixXd gradients = ToDecision(problem_, per_cable);
   jacobian->resize(num_constraints(), dimension);
   int k = 0;
   for (size_t i = 0; i < rod_pairs_.size(); ++i, ++k) {

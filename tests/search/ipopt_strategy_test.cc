@@ -1,5 +1,6 @@
 #include "search/ipopt_strategy.h"
 
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -312,6 +313,29 @@ TEST(IpoptStrategy, RethrowsAProgressCallbackExceptionAfterIpoptReturns) {
   EXPECT_EQ(calls, 3);
 }
 
+TEST(IpoptStrategy, StopsWhenInterruptedKeepingTheBestSoFar) {
+  for (IpoptFormulation formulation :
+       {IpoptFormulation::kNested, IpoptFormulation::kSimultaneous}) {
+    SCOPED_TRACE(ToString(formulation));
+    SearchProblem problem = BallProblem();
+    std::atomic<bool> stop{false};
+    problem.interrupt = &stop;
+    RunOptions options{.seed = 1, .max_evaluations = 200};
+    int last_generation = 0;
+    options.progress = [&](const SearchProgress& p) {
+      last_generation = p.generation;
+      if (p.generation == 5) stop = true;
+    };
+    const SearchResult result =
+        IpoptStrategy({.formulation = formulation, .starts = 2, .verify_every = 1})
+            .Run(problem, options);
+    EXPECT_EQ(result.termination, SearchTermination::kInterrupted) << result.BriefReport();
+    EXPECT_TRUE(result.found());
+    EXPECT_LT(result.evaluations, 200);
+    EXPECT_EQ(last_generation, 5);  // no Ipopt iteration after the interruption
+  }
+}
+
 TEST(IpoptStrategy, SimultaneousFormulationOffersOnlyAnswersVerifiedByARealSolve) {
   SearchProblem problem = BallProblem();
   auto recorder = std::make_shared<testing::RecordingRelaxation>();
@@ -321,9 +345,9 @@ TEST(IpoptStrategy, SimultaneousFormulationOffersOnlyAnswersVerifiedByARealSolve
                                 .starts = 1,
                                 .max_iterations = 80});
   const SearchResult result = strategy.Run(problem, {.seed = 1, .max_evaluations = 100});
-  ExpectPhysicallyValidAnswer(problem, result);
   // Every recorded candidate is a real equilibrium solve with the problem's solver.
   EXPECT_EQ(recorder->actuations().size(), static_cast<size_t>(result.evaluations));
+  ExpectPhysicallyValidAnswer(problem, result);
   EXPECT_LE(result.evaluations, 100);
   EXPECT_LT(result.best.evaluation.score, start_score - 0.1) << result.BriefReport();
   EXPECT_NE(result.message.find("simultaneous formulation"), std::string::npos);

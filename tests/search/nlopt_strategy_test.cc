@@ -30,25 +30,26 @@ SearchProblem BallProblem() {
   return problem;
 }
 
-// Newton that reports "not converged" whenever cable 0 pulls harder than `threshold` N: a region
-// of the force box where the solver fails.
-class FailingRegionNewton : public NewtonSolver {
+// Newton that reports "not converged" on every `period`-th solve (thread-safe count): failures
+// scattered through the optimiser's points.
+class FlakyNewton : public NewtonSolver {
  public:
-  explicit FailingRegionNewton(double threshold) : threshold_(threshold) {}
+  explicit FlakyNewton(int period) : period_(period) {}
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
                             const Positions& start, bool record_trace) const override {
     EquilibriumResult result = NewtonSolver::DoSolve(structure, actuation, start, record_trace);
-    if (actuation[0] > threshold_) {
+    if (++solves_ % period_ == 0) {
       result.termination = EquilibriumTermination::kMaxIterations;
-      result.message = "failing region";
+      result.message = "flaky";
     }
     return result;
   }
 
  private:
-  double threshold_;
+  int period_;
+  mutable std::atomic<int> solves_{0};
 };
 
 TEST(ObjectivePairs, AreEveryEdgeOfEveryClosedFaceOrTheTargetsOnly) {
@@ -226,21 +227,25 @@ TEST(NloptStrategy, BobyqaKeepsTheAnswerValidWithConstraintsAsAPenalty) {
 }
 
 TEST(NloptStrategy, NeverScoresAnUnconvergedEquilibriumAndSaysHowManyThereWere) {
-  SearchProblem problem = BallProblem();
-  problem.solver = std::make_shared<const FailingRegionNewton>(30.0);
-  const SearchResult r = NloptStrategy(NloptAlgorithm::kSlsqp)
-                             .Run(problem, {.seed = 5, .max_evaluations = 300});
-  ASSERT_TRUE(r.found()) << r.BriefReport();
-  EXPECT_LE(r.best.forces[0], 30.0);  // the answer is a converged one
-  EXPECT_GT(r.failures, 0);
-  EXPECT_NE(r.message.find("points not converged"), std::string::npos) << r.message;
-  for (const GenerationLog& log : r.generations) {
-    for (size_t s = 0; s < log.scores.size(); ++s) {
-      if (log.forces[s][0] > 30.0) {
-        EXPECT_TRUE(std::isnan(log.scores[s]));
-        EXPECT_FALSE(log.valid[s]);
+  for (NloptAlgorithm algorithm : {NloptAlgorithm::kSlsqp, NloptAlgorithm::kCobyla}) {
+    SCOPED_TRACE(ToString(algorithm));
+    SearchProblem problem = BallProblem();
+    problem.solver = std::make_shared<const FlakyNewton>(5);  // the screening solves 4 starts
+    const SearchResult r = NloptStrategy(algorithm).Run(problem, {.seed = 5, .max_evaluations = 300});
+    ASSERT_TRUE(r.found()) << r.BriefReport();
+    EXPECT_TRUE(r.best.converged);
+    EXPECT_EQ(r.failures, 300 / 5);
+    EXPECT_NE(r.message.find("points not converged"), std::string::npos) << r.message;
+    int nan_scores = 0;
+    for (const GenerationLog& log : r.generations) {
+      for (size_t s = 0; s < log.scores.size(); ++s) {
+        if (std::isnan(log.scores[s])) {
+          ++nan_scores;
+          EXPECT_FALSE(log.valid[s]);
+        }
       }
     }
+    EXPECT_EQ(nan_scores, r.failures);
   }
 }
 

@@ -61,6 +61,25 @@ class SabotagedNewton : public NewtonSolver {
   mutable std::atomic<int> solves_{0};
 };
 
+// Newton that raises the problem's interrupt flag after its `after`-th solve (as the CLI's
+// SIGINT handler would, from outside the search).
+class InterruptingNewton : public NewtonSolver {
+ public:
+  InterruptingNewton(int after, std::atomic<bool>* flag) : after_(after), flag_(flag) {}
+
+ protected:
+  EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const Positions& start, bool record_trace) const override {
+    if (++solves_ >= after_) flag_->store(true);
+    return NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+  }
+
+ private:
+  int after_;
+  std::atomic<bool>* flag_;
+  mutable std::atomic<int> solves_{0};
+};
+
 SearchProblem NewtonBallProblem(std::shared_ptr<const EquilibriumSolver> solver = nullptr) {
   SearchProblem problem;
   problem.structure = std::make_shared<const Structure>(SixStrutBall());
@@ -233,6 +252,24 @@ TEST_P(StrategyConformance, LetsASolversExceptionOutOfRunUnchanged) {
     FAIL() << "the solver's exception was swallowed";
   } catch (const std::runtime_error& e) {
     EXPECT_EQ(std::string(e.what()).rfind("sabotaged solve ", 0), 0u) << e.what();
+  }
+}
+
+TEST_P(StrategyConformance, StopsWhenInterruptedKeepingTheBestSoFar) {
+  // Raised during the 150th solve: after the evolution's first generation of 100 (a generation
+  // interrupted part-way is dropped whole by EvaluateCandidates), inside an optimiser's callback
+  // for the local strategies.
+  std::atomic<bool> interrupt{false};
+  SearchProblem problem =
+      NewtonBallProblem(std::make_shared<const InterruptingNewton>(150, &interrupt));
+  problem.interrupt = &interrupt;
+  const SearchResult r = strategy_->Run(problem, {.seed = 1, .max_evaluations = 400});
+  EXPECT_EQ(r.termination, SearchTermination::kInterrupted) << r.BriefReport();
+  EXPECT_GE(r.evaluations, 100);
+  EXPECT_LT(r.evaluations, 400);
+  EXPECT_EQ(static_cast<int>(r.best_score_after_evaluation.size()), r.evaluations);
+  if (r.found()) {
+    EXPECT_TRUE(SameBits(r.best_score_after_evaluation.back(), r.best.evaluation.score));
   }
 }
 
