@@ -14,3 +14,25 @@ foreach(source ${bench_sources})
   target_compile_definitions(${name} PRIVATE
     TENSEGRITY_SHARED_MODELS_DIR="${PROJECT_SOURCE_DIR}/tests/data/ntrt")
 endforeach()
+
+# Smoke runs (CTest): every benchmark binary with a tiny budget, so none of them rots.
+if(TENSEGRITY_BUILD_TESTS)
+  set(smoke_gbench_args --benchmark_min_time=0.01)
+  foreach(source ${bench_sources})
+    get_filename_component(name ${source} NAME_WE)
+    if(name STREQUAL "paper_reproduction_benchmark")
+      add_test(NAME BenchSmoke.${name}
+               COMMAND ${name} --seeds 1 --threads 1 --generations 2 --samples 10)
+    elseif(name STREQUAL "strategy_benchmark")
+      add_test(NAME BenchSmoke.${name}
+               COMMAND ${name} --budget 40 --seeds 1 --out ${CMAKE_CURRENT_BINARY_DIR}/strategy_smoke)
+    elseif(name STREQUAL "growth_benchmark")
+      # The two smallest towers only.
+      add_test(NAME BenchSmoke.${name}
+               COMMAND ${name} ${smoke_gbench_args} "--benchmark_filter=/(2|5)$")
+    else()
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} ${smoke_gbench_args})
+    endif()
+    set_tests_properties(BenchSmoke.${name} PROPERTIES TIMEOUT 120 LABELS bench_smoke)
+  endforeach()
+endif()

@@ -42,8 +42,9 @@ void InstallSignalHandlers() {
 
 Structure WithRodRadius(const Structure& structure, double radius) {
   if (!(std::isfinite(radius) && radius >= 0)) {
-    throw std::invalid_argument("--rod-radius = " + std::to_string(radius) +
-                                " m; must be finite and >= 0");
+    std::ostringstream os;
+    os << "--rod-radius = " << radius << " m; must be finite and >= 0";
+    throw std::invalid_argument(os.str());
   }
   std::vector<Rod> rods = structure.rods();
   for (Rod& rod : rods) rod.radius = radius;

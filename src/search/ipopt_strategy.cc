@@ -561,7 +561,6 @@ void RunNestedStart(SearchContext* context, Ipopt::IpoptApplication* app,
     context->result()->generations.push_back(std::move(first_log));
     return;
   }
-  probe->decision = start;
   int used = 1;
   if (!probe->converged) {
     ++summary->failed_starts;

@@ -13,14 +13,15 @@
 //    problem.solver (EvaluateCandidate, counted against the budget and recorded), and the exact
 //    gradients of d_fe and of the constraints come from the implicit function theorem
 //    (optim/implicit_gradient.h, one factorisation per solve); Ipopt with an L-BFGS Hessian.
-//  - simultaneous: the variables are the node positions, one multiplier per rod (its
-//    compression) and the forces; the constraints are the force balance of every node (sparse),
-//    the rod lengths, a gauge that fixes the six rigid motions, and the rod gaps; no equilibrium
-//    solve inside the optimiser. Each start is initialised from one nested evaluation, and each
-//    candidate the optimiser offers (every `verify_every` iterations and at the end) is checked
-//    by a real equilibrium solve from the structure's start + EvaluateCandidate: only such
-//    checked candidates count as results, so a KKT point that the solver's own equilibrium
-//    does not reproduce is never reported.
+//  - simultaneous (the default): the variables are the node positions, one multiplier per rod
+//    (its compression) and the forces; the constraints are the force balance of every node
+//    (sparse), the rod lengths, a gauge that fixes the six rigid motions, the rod gaps and
+//    strokes as above, and stability with a margin (`min_stiffness`: without it the optimiser
+//    walks to unstable equilibria, KKT points that no solver reaches); no equilibrium solve
+//    inside the optimiser. Each start is initialised from one real solve, and the optimiser's
+//    current forces (every `verify_every` iterations, and its final answer) are checked by a
+//    real equilibrium solve from the structure's start + EvaluateCandidate: only such checked
+//    candidates are recorded and count as results.
 //
 // This header does not need Ipopt: StrategyConfig holds IpoptStrategyOptions in every build.
 // The strategy itself exists only in builds configured with -DTENSEGRITY_WITH_IPOPT=ON.
@@ -56,8 +57,9 @@ inline IpoptFormulation IpoptFormulationFromString(const std::string& name) {
 }
 
 struct IpoptStrategyOptions {
-  // The formulation (see above).
-  IpoptFormulation formulation = IpoptFormulation::kNested;
+  // The formulation (see above). The simultaneous one is the default: on the six-strut ball it
+  // reaches a better score with fewer equilibrium solves (about 5× the CPU time per solve).
+  IpoptFormulation formulation = IpoptFormulation::kSimultaneous;
   // Multi-start count, >= 1. Start points are drawn uniformly in [f_min, f_max]^n from
   // std::mt19937_64 seeded with RunOptions::seed; the budget is shared out evenly over the
   // starts still to run (what a start leaves unused goes to the later ones).
@@ -95,6 +97,8 @@ struct IpoptStrategyOptions {
   // formulation without gradients.
   double max_gradient_residual = 1e-3;
 
+  // False with a message naming the field, value and rule. Defined in builds with Ipopt only
+  // (ipopt_strategy.cc); without Ipopt the registry refuses "ipopt" before any options matter.
   bool IsValid(std::string* why) const;
 };
 

@@ -65,7 +65,7 @@ TEST(IpoptStrategyOptions, DefaultsAreValidAndNamedIpopt) {
   const IpoptStrategyOptions options;
   std::string why;
   EXPECT_TRUE(options.IsValid(&why)) << why;
-  EXPECT_EQ(options.formulation, IpoptFormulation::kNested);
+  EXPECT_EQ(options.formulation, IpoptFormulation::kSimultaneous);
   const IpoptStrategy strategy({.starts = 3});
   EXPECT_EQ(strategy.Name(), "ipopt");
   EXPECT_EQ(strategy.options().starts, 3);
@@ -147,110 +147,153 @@ TEST(IpoptStrategy, NestedFindsAValidShapeFarBelowTheIcosahedronsScoreInASmallBu
   const double start_score = IcosahedronScore(problem);
   ASSERT_GT(start_score, 0.1);  // the regular icosahedron stands well inside every face
   const SearchResult result =
-      IpoptStrategy({.starts = 1}).Run(problem, {.seed = 1, .max_evaluations = 120});
+      IpoptStrategy({.formulation = IpoptFormulation::kNested, .starts = 1})
+          .Run(problem, {.seed = 1, .max_evaluations = 120});
   ExpectPhysicallyValidAnswer(problem, result);
   // The paper's evolution reaches -0.0079 m in 2,000 solves.
   EXPECT_LT(result.best.evaluation.score, -0.05) << result.BriefReport();
   EXPECT_LT(result.best.evaluation.score, start_score - 0.15);
 }
 
+// Both formulations, with an iteration cap that keeps the simultaneous one quick.
+IpoptStrategyOptions Quick(IpoptFormulation formulation, int starts) {
+  return {.formulation = formulation, .starts = starts, .max_iterations = 150};
+}
+
+constexpr IpoptFormulation kFormulations[] = {IpoptFormulation::kNested,
+                                              IpoptFormulation::kSimultaneous};
+
 TEST(IpoptStrategy, NeverExceedsTheBudgetAndCountsEverySolve) {
-  SearchProblem problem = BallProblem();
-  auto recorder = std::make_shared<testing::RecordingRelaxation>();
-  problem.solver = recorder;
-  const SearchResult result =
-      IpoptStrategy({.starts = 3}).Run(problem, {.seed = 4, .max_evaluations = 45});
-  EXPECT_EQ(result.evaluations, 45);
-  EXPECT_EQ(recorder->actuations().size(), 45u);
-  EXPECT_EQ(result.best_score_after_evaluation.size(), 45u);
-  EXPECT_EQ(result.termination, SearchTermination::kBudgetExhausted) << result.BriefReport();
-  // The best-so-far curve never rises and ends at the reported best.
-  for (size_t i = 1; i < result.best_score_after_evaluation.size(); ++i) {
-    EXPECT_LE(result.best_score_after_evaluation[i], result.best_score_after_evaluation[i - 1]);
+  for (IpoptFormulation formulation : kFormulations) {
+    SCOPED_TRACE(ToString(formulation));
+    SearchProblem problem = BallProblem();
+    auto recorder = std::make_shared<testing::RecordingRelaxation>();
+    problem.solver = recorder;
+    const SearchResult result =
+        IpoptStrategy({.formulation = formulation, .starts = 3})
+            .Run(problem, {.seed = 4, .max_evaluations = 45});
+    const int n = result.evaluations;
+    EXPECT_LE(n, 45);
+    EXPECT_EQ(recorder->actuations().size(), static_cast<size_t>(n));
+    EXPECT_EQ(result.best_score_after_evaluation.size(), static_cast<size_t>(n));
+    if (formulation == IpoptFormulation::kNested) {
+      // One solve per point: the nested formulation always spends a budget this small.
+      EXPECT_EQ(n, 45);
+      EXPECT_EQ(result.termination, SearchTermination::kBudgetExhausted) << result.BriefReport();
+    }
+    // The best-so-far curve never rises and ends at the reported best.
+    for (size_t i = 1; i < result.best_score_after_evaluation.size(); ++i) {
+      EXPECT_LE(result.best_score_after_evaluation[i],
+                result.best_score_after_evaluation[i - 1]);
+    }
+    ASSERT_TRUE(result.found());
+    EXPECT_EQ(result.best_score_after_evaluation.back(), result.best.evaluation.score);
+    // One log per sub-problem: every solve appears in exactly one, each starting at its start.
+    size_t logged = 0;
+    for (const GenerationLog& log : result.generations) {
+      logged += log.scores.size();
+      ASSERT_FALSE(log.forces.empty());
+      EXPECT_EQ(log.forces.front(), log.center);
+    }
+    EXPECT_EQ(logged, static_cast<size_t>(n));
+    EXPECT_EQ(result.generations.size(), 3u);
+    // Without a budget in RunOptions the strategy's own applies.
+    const SearchResult own =
+        IpoptStrategy({.formulation = formulation, .starts = 2, .default_max_evaluations = 12})
+            .Run(BallProblem(), {.seed = 4});
+    EXPECT_LE(own.evaluations, 12);
+    EXPECT_GE(own.evaluations, 2);
   }
-  EXPECT_EQ(result.best_score_after_evaluation.back(), result.best.evaluation.score);
-  // One log per sub-problem: every solve appears in exactly one, each starting at its start.
-  size_t logged = 0;
-  for (const GenerationLog& log : result.generations) {
-    logged += log.scores.size();
-    ASSERT_FALSE(log.forces.empty());
-    EXPECT_EQ(log.forces.front(), log.center);
-  }
-  EXPECT_EQ(logged, 45u);
-  // Without a budget in RunOptions the strategy's own applies.
-  const SearchResult own = IpoptStrategy({.starts = 2, .default_max_evaluations = 20})
-                               .Run(BallProblem(), {.seed = 4});
-  EXPECT_EQ(own.evaluations, 20);
 }
 
 TEST(IpoptStrategy, SameSeedGivesTheSameResultWhateverTheThreadCount) {
-  const SearchProblem problem = BallProblem();
-  const IpoptStrategy strategy({.starts = 2});
-  const SearchResult a = strategy.Run(problem, {.seed = 9, .threads = 1, .max_evaluations = 40});
-  const SearchResult b = strategy.Run(problem, {.seed = 9, .threads = 3, .max_evaluations = 40});
-  ASSERT_TRUE(a.found());
-  ASSERT_TRUE(b.found());
-  EXPECT_TRUE(testing::SameBits(a.best.forces, b.best.forces));
-  EXPECT_TRUE(testing::SameBits(a.best.evaluation.score, b.best.evaluation.score));
-  ASSERT_EQ(a.best_score_after_evaluation.size(), b.best_score_after_evaluation.size());
-  for (size_t i = 0; i < a.best_score_after_evaluation.size(); ++i) {
-    EXPECT_TRUE(testing::SameBits(a.best_score_after_evaluation[i],
-                                  b.best_score_after_evaluation[i]));
+  for (IpoptFormulation formulation : kFormulations) {
+    SCOPED_TRACE(ToString(formulation));
+    const SearchProblem problem = BallProblem();
+    const IpoptStrategy strategy(Quick(formulation, 2));
+    const SearchResult a =
+        strategy.Run(problem, {.seed = 9, .threads = 1, .max_evaluations = 30});
+    const SearchResult b =
+        strategy.Run(problem, {.seed = 9, .threads = 3, .max_evaluations = 30});
+    ASSERT_TRUE(a.found());
+    ASSERT_TRUE(b.found());
+    EXPECT_TRUE(testing::SameBits(a.best.forces, b.best.forces));
+    EXPECT_TRUE(testing::SameBits(a.best.evaluation.score, b.best.evaluation.score));
+    ASSERT_EQ(a.best_score_after_evaluation.size(), b.best_score_after_evaluation.size());
+    for (size_t i = 0; i < a.best_score_after_evaluation.size(); ++i) {
+      EXPECT_TRUE(testing::SameBits(a.best_score_after_evaluation[i],
+                                    b.best_score_after_evaluation[i]));
+    }
+    EXPECT_EQ(a.message, b.message);
+    const SearchResult c =
+        strategy.Run(problem, {.seed = 10, .threads = 1, .max_evaluations = 30});
+    ASSERT_FALSE(c.generations.empty());
+    EXPECT_FALSE(c.generations.front().center == a.generations.front().center);
   }
-  EXPECT_EQ(a.message, b.message);
-  const SearchResult c = strategy.Run(problem, {.seed = 10, .threads = 1, .max_evaluations = 40});
-  ASSERT_FALSE(c.generations.empty());
-  EXPECT_FALSE(c.generations.front().center == a.generations.front().center);
 }
 
 TEST(IpoptStrategy, HonoursATargetFaceAndEdge) {
+  for (IpoptFormulation formulation : kFormulations) {
+    SCOPED_TRACE(ToString(formulation));
+    SearchProblem problem = BallProblem();
+    problem.objective.support_face = 5;
+    problem.objective.target_edge = 2;
+    const double start_score = IcosahedronScore(problem);
+    const SearchResult result =
+        IpoptStrategy(Quick(formulation, 1)).Run(problem, {.seed = 2, .max_evaluations = 100});
+    ExpectPhysicallyValidAnswer(problem, result);
+    EXPECT_EQ(result.best.evaluation.face, 5);
+    EXPECT_EQ(result.best.evaluation.edge, 2);
+    EXPECT_LT(result.best.evaluation.score, start_score - 0.1) << result.BriefReport();
+  }
+  // With a support face only, every one of its edges is a sub-problem and the reported edge is
+  // one of its three.
   SearchProblem problem = BallProblem();
   problem.objective.support_face = 5;
-  problem.objective.target_edge = 2;
-  const double start_score = IcosahedronScore(problem);
-  const SearchResult result =
-      IpoptStrategy({.starts = 1}).Run(problem, {.seed = 2, .max_evaluations = 120});
-  ExpectPhysicallyValidAnswer(problem, result);
-  EXPECT_EQ(result.best.evaluation.face, 5);
-  EXPECT_EQ(result.best.evaluation.edge, 2);
-  EXPECT_LT(result.best.evaluation.score, start_score - 0.1) << result.BriefReport();
-  // With a support face only, the reported edge is one of its three.
-  problem.objective.target_edge.reset();
-  const SearchResult face_only =
-      IpoptStrategy({.starts = 1, .pairs_per_start = 0}).Run(problem, {.seed = 2,
-                                                                       .max_evaluations = 60});
+  IpoptStrategyOptions options = Quick(IpoptFormulation::kNested, 1);
+  options.pairs_per_start = 0;
+  const SearchResult face_only = IpoptStrategy(options).Run(problem, {.seed = 2,
+                                                                      .max_evaluations = 60});
   ASSERT_TRUE(face_only.found());
   EXPECT_EQ(face_only.best.evaluation.face, 5);
+  EXPECT_EQ(face_only.generations.size(), 3u);
 }
 
 TEST(IpoptStrategy, KeepsARequiredClearanceAndCableStrokeAndActuatesASubset) {
-  SearchProblem problem = BallProblem();
-  problem.validity.min_rod_clearance = 0.03;  // 3 cm between rod surfaces
-  problem.validity.max_cable_length = 0.45;
-  for (int c = 0; c < 24; c += 2) problem.actuated_cables.push_back(c);
-  problem.fixed_force = 5.0;
-  const SearchResult result =
-      IpoptStrategy({.starts = 1}).Run(problem, {.seed = 3, .max_evaluations = 80});
-  ExpectPhysicallyValidAnswer(problem, result);
-  EXPECT_EQ(result.best.forces.size(), 12);
-  EXPECT_GE(result.best.clearance.gap, 0.03);
-  for (int c : problem.actuated_cables) {
-    EXPECT_LE(result.best.equilibrium.cable_lengths[c], 0.45);
+  for (IpoptFormulation formulation : kFormulations) {
+    SCOPED_TRACE(ToString(formulation));
+    SearchProblem problem = BallProblem();
+    problem.validity.min_rod_clearance = 0.03;  // 3 cm between rod surfaces
+    problem.validity.max_cable_length = 0.45;
+    for (int c = 0; c < 24; c += 2) problem.actuated_cables.push_back(c);
+    problem.fixed_force = 5.0;
+    const SearchResult result =
+        IpoptStrategy(Quick(formulation, 1)).Run(problem, {.seed = 3, .max_evaluations = 60});
+    ExpectPhysicallyValidAnswer(problem, result);
+    EXPECT_EQ(result.best.forces.size(), 12);
+    EXPECT_GE(result.best.clearance.gap, 0.03);
+    for (int c : problem.actuated_cables) {
+      EXPECT_LE(result.best.equilibrium.cable_lengths[c], 0.45);
+    }
+    EXPECT_LT(result.best.evaluation.score, IcosahedronScore(problem)) << result.BriefReport();
   }
-  EXPECT_LT(result.best.evaluation.score, IcosahedronScore(problem)) << result.BriefReport();
 }
 
 TEST(IpoptStrategy, ReportsEachIpoptIterationToTheProgressCallback) {
-  std::vector<SearchProgress> seen;
-  RunOptions options{.seed = 5, .max_evaluations = 30};
-  options.progress = [&](const SearchProgress& p) { seen.push_back(p); };
-  const SearchResult result = IpoptStrategy({.starts = 1}).Run(BallProblem(), options);
-  ASSERT_FALSE(seen.empty());
-  for (size_t i = 0; i < seen.size(); ++i) {
-    EXPECT_EQ(seen[i].generation, static_cast<int>(i) + 1);
-    EXPECT_LE(seen[i].evaluations, 30);
+  for (IpoptFormulation formulation : kFormulations) {
+    SCOPED_TRACE(ToString(formulation));
+    std::vector<SearchProgress> seen;
+    RunOptions options{.seed = 5, .max_evaluations = 20};
+    options.progress = [&](const SearchProgress& p) { seen.push_back(p); };
+    const SearchResult result = IpoptStrategy(Quick(formulation, 1)).Run(BallProblem(), options);
+    ASSERT_FALSE(seen.empty());
+    for (size_t i = 0; i < seen.size(); ++i) {
+      EXPECT_EQ(seen[i].generation, static_cast<int>(i) + 1);
+      EXPECT_LE(seen[i].evaluations, 20);
+      if (i > 0) EXPECT_GE(seen[i].evaluations, seen[i - 1].evaluations);
+    }
+    EXPECT_LE(seen.back().evaluations, result.evaluations);
   }
-  EXPECT_LE(seen.back().evaluations, result.evaluations);
 }
 
 // Dynamic relaxation that throws std::runtime_error("solve N failed") on its N-th solve

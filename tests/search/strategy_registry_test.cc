@@ -69,7 +69,14 @@ TEST(StrategyConformance, EveryStrategyHonoursBudgetBoundsAndSeed) {
   problem.force_max = 30.0;
   for (const std::string& name : StrategyNames()) {
     SCOPED_TRACE(name);
-    const std::unique_ptr<Strategy> strategy = MakeStrategy(name, {});
+    std::unique_ptr<Strategy> strategy;
+    try {
+      strategy = MakeStrategy(name, {});
+    } catch (const std::invalid_argument& e) {
+      // A backend not compiled in says how to enable it; nothing to run then.
+      ASSERT_NE(std::string(e.what()).find("configure with"), std::string::npos) << e.what();
+      continue;
+    }
     const SearchResult a =
         strategy->Run(problem, {.seed = 17, .threads = 1, .max_evaluations = 30});
     const SearchResult b =

@@ -1,0 +1,151 @@
+// Growth study: dynamic relaxation and Newton (dense and sparse linear algebra) on stacked prism
+// towers (formfind/tower.h, 4 struts per stage, no actuation) of growing size, 40 to 1,000
+// members (rods + cables). Before any timing counts, each case is solved once and checked:
+// converged, largest residual nodal force within the solver's tolerance, rods at their lengths
+// (relative error < 1e-9); a failure stops the case with an error.
+//
+// Each benchmark iteration is one equilibrium from the tower's start positions. Counters:
+//   members        rods + cables of the tower
+//   solver_iterations  solver iterations per equilibrium (DR time steps, Newton steps)
+//   us_per_equil   wall time of one equilibrium, µs (mean over the benchmark's iterations)
+//   ns_per_iter    us_per_equil / iterations, ns
+//   rss_delta_kb   growth of the process's peak resident set size (getrusage ru_maxrss) during
+//                  the case's checking solve, kB; cases run smallest first, so it is the extra
+//                  memory a solve of this size needs beyond every smaller one (0: no new peak)
+// After the run, the growth exponent (least-squares slope of log ns_per_iter against log members)
+// is printed for each solver.
+//
+// Usage: growth_benchmark [--benchmark_filter=...] [--benchmark_min_time=...] ...
+#include <benchmark/benchmark.h>
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "formfind/dynamic_relaxation.h"
+#include "formfind/statics.h"
+#include "formfind/tower.h"
+#include "optim/newton_solver.h"
+
+namespace tensegrity {
+namespace {
+
+constexpr int kStruts = 4;
+
+long PeakRssKb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss;
+}
+
+// (solver name) -> (members -> ns per iteration), filled by the cases for the final fit.
+std::map<std::string, std::map<int, double>>& Samples() {
+  static std::map<std::string, std::map<int, double>> samples;
+  return samples;
+}
+
+std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* tolerance) {
+  if (name == "dr") {
+    // Δt = 0.01 s: stable for these 1,000 N/m cables with 1 kg nodes (Table 1's 0.001 s is ten
+    // times slower on the same path).
+    DynamicRelaxationOptions options{.time_step = 0.01, .force_tolerance = 1e-4};
+    *tolerance = options.force_tolerance;
+    return std::make_unique<DynamicRelaxation>(options);
+  }
+  NewtonSolverOptions options{.linear_solver = name == "newton_dense" ? LinearSolverType::kDense
+                                                                       : LinearSolverType::kSparse,
+                              .compute_stability = false};
+  // Large towers take more steps from the start positions than the default cap of 100 (the
+  // steps are shortened to max_step): 62 at 232 members.
+  options.max_iterations = 2000;
+  *tolerance = options.residual_tolerance;
+  return std::make_unique<NewtonSolver>(options);
+}
+
+void BM_Tower(benchmark::State& state, const std::string& solver_name) {
+  const int stages = static_cast<int>(state.range(0));
+  const Structure tower = PrismTower({.num_stages = stages, .num_struts = kStruts});
+  const int members = tower.num_rods() + tower.num_cables();
+  const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
+  double tolerance = 0;
+  const std::unique_ptr<EquilibriumSolver> solver = MakeSolver(solver_name, &tolerance);
+
+  const long rss_before = PeakRssKb();
+  const EquilibriumResult check = solver->Solve(tower, actuation);
+  const long rss_after = PeakRssKb();
+  const double residual = MaxResidualForce(tower, check.positions, actuation);
+  const double rod_error = MaxRodLengthError(tower, check.positions);
+  if (!check.converged() || !(residual <= tolerance) || !(rod_error < 1e-9)) {
+    state.SkipWithError(("not an equilibrium: " + check.BriefReport()).c_str());
+    return;
+  }
+
+  double seconds = 0;
+  long solves = 0, iterations = 0;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    const EquilibriumResult r = solver->Solve(tower, actuation);
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    iterations += r.iterations;
+    ++solves;
+    benchmark::DoNotOptimize(r.positions.data());
+  }
+  const double us_per_equil = 1e6 * seconds / solves;
+  const double iters = static_cast<double>(iterations) / solves;
+  const double ns_per_iter = 1e3 * us_per_equil / iters;
+  state.counters["members"] = members;
+  state.counters["solver_iterations"] = iters;
+  state.counters["us_per_equil"] = us_per_equil;
+  state.counters["ns_per_iter"] = ns_per_iter;
+  state.counters["rss_delta_kb"] = static_cast<double>(rss_after - rss_before);
+  Samples()[solver_name][members] = ns_per_iter;
+}
+
+// Stages 2..42: 40, 112, 232, 496, 1,000 members.
+void Sizes(benchmark::internal::Benchmark* b) {
+  for (int k : {2, 5, 10, 21, 42}) b->Arg(k);
+  b->Unit(benchmark::kMillisecond);
+}
+// Dense Newton stops at 496 members: at 1,000 (834 tangent coordinates, ~400 steps) one
+// equilibrium takes about a minute on this machine, too long for a modest case.
+void DenseSizes(benchmark::internal::Benchmark* b) {
+  for (int k : {2, 5, 10, 21}) b->Arg(k);
+  b->Unit(benchmark::kMillisecond);
+}
+
+BENCHMARK_CAPTURE(BM_Tower, dr, std::string("dr"))->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_dense, std::string("newton_dense"))->Apply(DenseSizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_sparse, std::string("newton_sparse"))->Apply(Sizes);
+
+// Least-squares slope of log(y) against log(x).
+double LogLogSlope(const std::map<int, double>& points) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  const double n = static_cast<double>(points.size());
+  for (const auto& [x, y] : points) {
+    const double lx = std::log(x), ly = std::log(y);
+    sx += lx; sy += ly; sxx += lx * lx; sxy += lx * ly;
+  }
+  return (n * sxy - sx * sy) / (n * sxx - sx * sx);
+}
+
+}  // namespace
+}  // namespace tensegrity
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  for (const auto& [name, points] : tensegrity::Samples()) {
+    if (points.size() < 2) continue;
+    std::fprintf(stderr, "growth exponent (ns_per_iter ~ members^p) %s: p = %.2f over %zu sizes (%d..%d members)\n",
+                 name.c_str(), tensegrity::LogLogSlope(points), points.size(),
+                 points.begin()->first, points.rbegin()->first);
+  }
+  return 0;
+}
