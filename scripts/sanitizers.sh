@@ -5,6 +5,7 @@
 # halt_on_error=1), so the suite fails. Prints the wall time of the build and of the tests.
 #
 # Usage: scripts/sanitizers.sh [ctest arguments, e.g. -R NtrtYaml]
+# Exits non-zero when a test fails or any process under test wrote a sanitizer report.
 # Environment: TENSEGRITY_ASAN_BUILD_DIR (default build-asan), TENSEGRITY_ASAN_CXX (the compiler;
 # default: CMake's choice, g++ on Debian), TENSEGRITY_JOBS (build and test parallelism, default 2).
 #
@@ -20,15 +21,13 @@ jobs=${TENSEGRITY_JOBS:-2}
 compiler=()
 if [ -n "${TENSEGRITY_ASAN_CXX:-}" ]; then compiler=(-DCMAKE_CXX_COMPILER="$TENSEGRITY_ASAN_CXX"); fi
 
-export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1}
-export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
-# Leaks inside uninstrumented third-party libraries that are theirs to fix, not ours; each line
-# names the library and why.
-supp="$build/lsan.supp"
-mkdir -p "$build"
-cat > "$supp" << 'EOF'
-EOF
-export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$supp:print_suppressions=0}
+# Reports go to files under $build/sanitizer-reports/ as well as failing the process: a test that
+# expects a failing exit status (the CLI tests) would otherwise hide a report in its subprocess.
+reports="$build/sanitizer-reports"
+mkdir -p "$reports"
+rm -f "$reports"/*
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1:log_path=$reports/asan}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1:log_path=$reports/ubsan}
 
 start=$(date +%s)
 cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo "${compiler[@]}" \
@@ -42,7 +41,16 @@ ctest --test-dir "$build" --output-on-failure -j "$jobs" \
   -E '^InstalledPackage\.' "$@" || status=$?
 end=$(date +%s)
 echo "sanitizers.sh: build $((built - start)) s, tests $((end - built)) s (wall, -j $jobs)"
-if [ "$status" -ne 0 ]; then
-  echo "sanitizers.sh: FAILED: a test failed or a sanitizer reported (see the output above)" >&2
+if [ -n "$(ls -A "$reports")" ]; then
+  for report in "$reports"/*; do
+    echo "---- $report" >&2
+    head -60 "$report" >&2
+  done
+  echo "sanitizers.sh: FAILED: $(ls "$reports" | wc -l) sanitizer report(s) in $reports" >&2
+  exit 1
 fi
-exit "$status"
+if [ "$status" -ne 0 ]; then
+  echo "sanitizers.sh: FAILED: a test failed (see the output above)" >&2
+  exit "$status"
+fi
+echo "sanitizers.sh: clean"

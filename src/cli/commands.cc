@@ -121,6 +121,7 @@ json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) 
     const IpoptStrategyOptions& o = config.ipopt;
     return {{"formulation", ToString(o.formulation)},
             {"starts", o.starts},
+            {"restart_until_budget", o.restart_until_budget},
             {"pairs_per_start", o.pairs_per_start},
             {"max_iterations", o.max_iterations},
             {"tolerance", o.tolerance},

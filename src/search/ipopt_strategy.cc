@@ -639,35 +639,30 @@ void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     return;
   }
 
-  // Every start point is drawn here, before any work, in a fixed order.
+  // Start points are drawn one after the other from one generator, so that the k-th start is the
+  // same whatever happened before it.
   std::mt19937_64 rng(options.seed);
   const int n = problem.dimension();
-  std::vector<Eigen::VectorXd> starts;
-  for (int s = 0; s < options_.starts; ++s) {
-    Eigen::VectorXd x(n);
-    for (int i = 0; i < n; ++i) {
-      x[i] = problem.force_min + (problem.force_max - problem.force_min) * UnitUniform(rng());
-    }
-    starts.push_back(std::move(x));
-  }
-
   StartSummary summary;
   int started = 0;
-  for (int s = 0; s < options_.starts; ++s) {
-    if (!context.CanEvaluate()) break;
-    const int starts_left = options_.starts - s;
+  while (context.CanEvaluate() &&
+         (started < options_.starts || options_.restart_until_budget)) {
+    Eigen::VectorXd start(n);
+    for (int i = 0; i < n; ++i) {
+      start[i] = problem.force_min + (problem.force_max - problem.force_min) * UnitUniform(rng());
+    }
+    const int starts_left = std::max(1, options_.starts - started);
     const int start_budget = std::max(1, (budget - result->evaluations) / starts_left);
     ++started;
     if (options_.formulation == IpoptFormulation::kNested) {
-      RunNestedStart(&context, GetRawPtr(app), options_, constraints, pairs, starts[s],
-                     start_budget, &summary);
+      RunNestedStart(&context, GetRawPtr(app), options_, constraints, pairs, start, start_budget,
+                     &summary);
     } else {
-      RunSimultaneousStart(&context, GetRawPtr(app), options_, constraints, pairs, starts[s],
+      RunSimultaneousStart(&context, GetRawPtr(app), options_, constraints, pairs, start,
                            start_budget, &summary);
     }
     context.RethrowIfFailed();
   }
-  context.RethrowIfFailed();
 
   const bool budget_spent = result->evaluations >= budget;
   if (budget_spent && (started < options_.starts || summary.budget_stops > 0)) {
@@ -679,8 +674,8 @@ void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   }
   std::ostringstream os;
   os.precision(6);
-  os << ToString(options_.formulation) << " formulation, " << started << " of "
-     << options_.starts << " starts, " << summary.subproblems << " sub-problems ("
+  os << ToString(options_.formulation) << " formulation, " << started << " starts ("
+     << options_.starts << " planned), " << summary.subproblems << " sub-problems ("
      << summary.Statuses() << "), " << context.iterations() << " Ipopt iterations";
   if (summary.failed_starts > 0) {
     os << ", " << summary.failed_starts << " starts without a usable equilibrium or gradient";

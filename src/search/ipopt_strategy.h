@@ -13,7 +13,7 @@
 //    problem.solver (EvaluateCandidate, counted against the budget and recorded), and the exact
 //    gradients of d_fe and of the constraints come from the implicit function theorem
 //    (optim/implicit_gradient.h, one factorisation per solve); Ipopt with an L-BFGS Hessian.
-//  - simultaneous (the default): the variables are the node positions, one multiplier per rod
+//  - simultaneous: the variables are the node positions, one multiplier per rod
 //    (its compression) and the forces; the constraints are the force balance of every node
 //    (sparse), the rod lengths, a gauge that fixes the six rigid motions, the rod gaps and
 //    strokes as above, and stability with a margin (`min_stiffness`: without it the optimiser
@@ -57,13 +57,16 @@ inline IpoptFormulation IpoptFormulationFromString(const std::string& name) {
 }
 
 struct IpoptStrategyOptions {
-  // The formulation (see above). The simultaneous one is the default: on the six-strut ball it
-  // reaches a better score with fewer equilibrium solves (about 5× the CPU time per solve).
-  IpoptFormulation formulation = IpoptFormulation::kSimultaneous;
+  // The formulation (see above). On the six-strut ball the simultaneous one reaches a better
+  // score with far fewer equilibrium solves, at several times the CPU time per solve.
+  IpoptFormulation formulation = IpoptFormulation::kNested;
   // Multi-start count, >= 1. Start points are drawn uniformly in [f_min, f_max]^n from
-  // std::mt19937_64 seeded with RunOptions::seed; the budget is shared out evenly over the
-  // starts still to run (what a start leaves unused goes to the later ones).
+  // std::mt19937_64 seeded with RunOptions::seed, one after the other; the budget is shared out
+  // evenly over the starts still to run (what a start leaves unused goes to the later ones).
   int starts = 4;
+  // Whether further starts are drawn, each with all the budget left, once `starts` starts are
+  // done and budget is left (sub-problems that converged early), so that the budget is spent.
+  bool restart_until_budget = true;
   // (face, edge) sub-problems per start, >= 0: the pairs with the lowest distances at the start
   // point, in that order; 0 means every pair the objective considers (24 on the six-strut ball,
   // 3 with a support face, 1 with a target edge).
@@ -111,7 +114,9 @@ struct IpoptStrategyOptions {
 // equilibrium solve is recorded with RecordCandidate; one GenerationLog per sub-problem (its
 // start point as `center`, every solve it made as a sample). Exceptions never cross Ipopt: one
 // thrown by the equilibrium solver (or the progress callback) is caught in the callback, the
-// sub-problem stopped, and rethrown after Ipopt has returned.
+// sub-problem stopped, and rethrown after Ipopt has returned. RunOptions::progress is called
+// after every Ipopt iteration (SearchProgress::generation counts them over all sub-problems),
+// and SearchProblem::interrupt is checked there as well as before every solve.
 class IpoptStrategy : public Strategy {
  public:
   explicit IpoptStrategy(IpoptStrategyOptions options = {});

@@ -22,7 +22,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   }
   if (!loaded) return 0;
   if (!forces.allFinite()) fuzz::Finding("a non-finite force accepted");
-  const Eigen::VectorXd again = ForcesFromJson(ForcesToJson(forces), static_cast<int>(forces.size()), "rt.json");
+  const Eigen::VectorXd again =
+      ForcesFromJson(ForcesToJson(forces), static_cast<int>(forces.size()), "rt.json");
   if (!fuzz::SameBits(forces, again)) fuzz::Finding("ForcesToJson -> ForcesFromJson differs");
   return 0;
 }

@@ -19,6 +19,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string saved = ModelToJson(*s);
   const Structure again = ModelFromJson(saved, "round-trip.json");
   fuzz::CheckSameStructure(*s, again, "model load, then JSON round trip");
-  if (ModelToJson(again) != saved) fuzz::Finding("ModelToJson is not a fixed point of the round trip");
+  if (ModelToJson(again) != saved)
+    fuzz::Finding("ModelToJson is not a fixed point of the round trip");
   return 0;
 }

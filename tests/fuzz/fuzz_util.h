@@ -1,14 +1,13 @@
 // Shared helpers of the loader fuzz targets: the contract check and bit-exact comparisons.
 #pragma once
 
+#include <Eigen/Core>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 #include <string>
-
-#include <Eigen/Core>
 
 #include "formfind/structure.h"
 
@@ -49,7 +48,9 @@ bool SameBits(const Eigen::DenseBase<A>& a, const Eigen::DenseBase<B>& b) {
 
 // Aborts unless the two structures are equal bit for bit (names, positions, rods, cables).
 inline void CheckSameStructure(const Structure& a, const Structure& b, const char* what) {
-  auto fail = [&](const std::string& item) { Finding(std::string(what) + ": " + item + " differs"); };
+  auto fail = [&](const std::string& item) {
+    Finding(std::string(what) + ": " + item + " differs");
+  };
   if (a.node_names() != b.node_names()) fail("node_names");
   if (!SameBits(a.initial_positions(), b.initial_positions())) fail("initial_positions");
   if (a.num_rods() != b.num_rods()) fail("number of rods");

@@ -65,7 +65,8 @@ TEST(IpoptStrategyOptions, DefaultsAreValidAndNamedIpopt) {
   const IpoptStrategyOptions options;
   std::string why;
   EXPECT_TRUE(options.IsValid(&why)) << why;
-  EXPECT_EQ(options.formulation, IpoptFormulation::kSimultaneous);
+  EXPECT_EQ(options.formulation, IpoptFormulation::kNested);
+  EXPECT_TRUE(options.restart_until_budget);
   const IpoptStrategy strategy({.starts = 3});
   EXPECT_EQ(strategy.Name(), "ipopt");
   EXPECT_EQ(strategy.options().starts, 3);
@@ -155,9 +156,10 @@ TEST(IpoptStrategy, NestedFindsAValidShapeFarBelowTheIcosahedronsScoreInASmallBu
   EXPECT_LT(result.best.evaluation.score, start_score - 0.15);
 }
 
-// Both formulations, with an iteration cap that keeps the simultaneous one quick.
+// Both formulations; the simultaneous one verifies every other iteration, so that a small
+// budget of solves means few iterations and a quick test.
 IpoptStrategyOptions Quick(IpoptFormulation formulation, int starts) {
-  return {.formulation = formulation, .starts = starts, .max_iterations = 150};
+  return {.formulation = formulation, .starts = starts, .max_iterations = 100, .verify_every = 2};
 }
 
 constexpr IpoptFormulation kFormulations[] = {IpoptFormulation::kNested,
@@ -170,17 +172,13 @@ TEST(IpoptStrategy, NeverExceedsTheBudgetAndCountsEverySolve) {
     auto recorder = std::make_shared<testing::RecordingRelaxation>();
     problem.solver = recorder;
     const SearchResult result =
-        IpoptStrategy({.formulation = formulation, .starts = 3})
-            .Run(problem, {.seed = 4, .max_evaluations = 45});
+        IpoptStrategy(Quick(formulation, 3)).Run(problem, {.seed = 4, .max_evaluations = 45});
+    // Further starts are drawn until the budget is spent, and not one solve beyond it.
     const int n = result.evaluations;
-    EXPECT_LE(n, 45);
-    EXPECT_EQ(recorder->actuations().size(), static_cast<size_t>(n));
-    EXPECT_EQ(result.best_score_after_evaluation.size(), static_cast<size_t>(n));
-    if (formulation == IpoptFormulation::kNested) {
-      // One solve per point: the nested formulation always spends a budget this small.
-      EXPECT_EQ(n, 45);
-      EXPECT_EQ(result.termination, SearchTermination::kBudgetExhausted) << result.BriefReport();
-    }
+    EXPECT_EQ(n, 45);
+    EXPECT_EQ(recorder->actuations().size(), 45u);
+    EXPECT_EQ(result.best_score_after_evaluation.size(), 45u);
+    EXPECT_EQ(result.termination, SearchTermination::kBudgetExhausted) << result.BriefReport();
     // The best-so-far curve never rises and ends at the reported best.
     for (size_t i = 1; i < result.best_score_after_evaluation.size(); ++i) {
       EXPECT_LE(result.best_score_after_evaluation[i],
@@ -196,14 +194,22 @@ TEST(IpoptStrategy, NeverExceedsTheBudgetAndCountsEverySolve) {
       EXPECT_EQ(log.forces.front(), log.center);
     }
     EXPECT_EQ(logged, static_cast<size_t>(n));
-    EXPECT_EQ(result.generations.size(), 3u);
+    EXPECT_GE(result.generations.size(), 3u);
     // Without a budget in RunOptions the strategy's own applies.
     const SearchResult own =
         IpoptStrategy({.formulation = formulation, .starts = 2, .default_max_evaluations = 12})
             .Run(BallProblem(), {.seed = 4});
-    EXPECT_LE(own.evaluations, 12);
-    EXPECT_GE(own.evaluations, 2);
+    EXPECT_EQ(own.evaluations, 12);
   }
+  // Without restarts, a simultaneous run stops with its starts even when budget is left.
+  const SearchResult planned = IpoptStrategy({.formulation = IpoptFormulation::kSimultaneous,
+                                              .starts = 1,
+                                              .restart_until_budget = false,
+                                              .max_iterations = 20})
+                                   .Run(BallProblem(), {.seed = 4, .max_evaluations = 200});
+  EXPECT_LT(planned.evaluations, 200);
+  EXPECT_EQ(planned.generations.size(), 1u);
+  EXPECT_NE(planned.termination, SearchTermination::kBudgetExhausted);
 }
 
 TEST(IpoptStrategy, SameSeedGivesTheSameResultWhateverTheThreadCount) {
@@ -240,7 +246,7 @@ TEST(IpoptStrategy, HonoursATargetFaceAndEdge) {
     problem.objective.target_edge = 2;
     const double start_score = IcosahedronScore(problem);
     const SearchResult result =
-        IpoptStrategy(Quick(formulation, 1)).Run(problem, {.seed = 2, .max_evaluations = 100});
+        IpoptStrategy(Quick(formulation, 1)).Run(problem, {.seed = 2, .max_evaluations = 60});
     ExpectPhysicallyValidAnswer(problem, result);
     EXPECT_EQ(result.best.evaluation.face, 5);
     EXPECT_EQ(result.best.evaluation.edge, 2);
@@ -268,7 +274,7 @@ TEST(IpoptStrategy, KeepsARequiredClearanceAndCableStrokeAndActuatesASubset) {
     for (int c = 0; c < 24; c += 2) problem.actuated_cables.push_back(c);
     problem.fixed_force = 5.0;
     const SearchResult result =
-        IpoptStrategy(Quick(formulation, 1)).Run(problem, {.seed = 3, .max_evaluations = 60});
+        IpoptStrategy(Quick(formulation, 1)).Run(problem, {.seed = 3, .max_evaluations = 40});
     ExpectPhysicallyValidAnswer(problem, result);
     EXPECT_EQ(result.best.forces.size(), 12);
     EXPECT_GE(result.best.clearance.gap, 0.03);
@@ -387,11 +393,11 @@ TEST(IpoptStrategy, SimultaneousFormulationOffersOnlyAnswersVerifiedByARealSolve
   const IpoptStrategy strategy({.formulation = IpoptFormulation::kSimultaneous,
                                 .starts = 1,
                                 .max_iterations = 80});
-  const SearchResult result = strategy.Run(problem, {.seed = 1, .max_evaluations = 100});
+  const SearchResult result = strategy.Run(problem, {.seed = 1, .max_evaluations = 60});
   // Every recorded candidate is a real equilibrium solve with the problem's solver.
   EXPECT_EQ(recorder->actuations().size(), static_cast<size_t>(result.evaluations));
+  EXPECT_EQ(result.evaluations, 60);
   ExpectPhysicallyValidAnswer(problem, result);
-  EXPECT_LE(result.evaluations, 100);
   EXPECT_LT(result.best.evaluation.score, start_score - 0.1) << result.BriefReport();
   EXPECT_NE(result.message.find("simultaneous formulation"), std::string::npos);
 }
