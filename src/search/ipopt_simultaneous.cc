@@ -2,7 +2,8 @@
 // rod multipliers and forces are all variables, the equilibrium is a set of sparse equality
 // constraints, and only candidates verified by a real equilibrium solve count.
 //
-// Variables z = [x (3 · #nodes, m), λ (#rods, N: each rod's compression), F (n actuated forces, N)].
+// Variables z = [x (3 · #nodes, m), λ (#rods, N: each rod's compression),
+//                F (n actuated forces, N)].
 // Constraints, in order:
 //   force balance, 3 per node:  ∂E/∂x_i − Σ_r λ_r ∂ℓ_r/∂x_i = 0 with ∂ℓ_r/∂x = ∓(x_b − x_a)/R0_r
 //                               (the rod's reaction, exact when the rod has its length);
@@ -279,7 +280,8 @@ class SimultaneousNlp final : public Ipopt::TNLP {
       }
       if (jacobian != nullptr) {
         const double slope = l > cable.rest_length ? cable.stiffness : 0.0;
-        const Eigen::Matrix3d k = slope * u * u.transpose() + (t / l) * (identity - u * u.transpose());
+        const Eigen::Matrix3d k =
+            slope * u * u.transpose() + (t / l) * (identity - u * u.transpose());
         jacobian->block<3, 3>(rb, rb) += k;
         jacobian->block<3, 3>(rb, ra) -= k;
         jacobian->block<3, 3>(ra, ra) += k;
