@@ -62,10 +62,11 @@ class TimedSolver : public EquilibriumSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
+                            const Positions& start, const SolveControl& control) const override {
     SolveOptions options;
     options.start = start;
-    options.record_trace = record_trace;
+    options.record_trace = control.record_trace;
+    if (control.has_deadline()) options.time_limit_s = std::max(1e-9, control.SecondsLeft());
     EquilibriumResult result = inner_->Solve(structure, actuation, options);
     std::lock_guard<std::mutex> lock(mutex_);
     times_.push_back(std::chrono::duration<double>(Clock::now() - t0_).count());

@@ -225,6 +225,7 @@ RunOptions MakeRunOptions(const SearchArgs& args, bool quiet) {
   options.seed = args.seed;
   options.threads = args.threads;
   options.max_evaluations = args.max_evaluations;
+  if (args.time_limit) options.time_limit_s = *args.time_limit;
   if (!quiet) {
     options.progress = [](const SearchProgress& p) {
       std::ostringstream os;
@@ -284,6 +285,10 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   run.document["solver"] = SolverJson(args.solver, solver_options);
   run.document["strategy_options"] = StrategyOptionsJson(args.strategy, config);
   run.document["problem"] = ProblemJson(run.problem);
+  run.document["run_options"] = {{"seed", run_options.seed},
+                                 {"threads", run_options.threads},
+                                 {"max_evaluations", run_options.max_evaluations},
+                                 {"time_limit_s", Number(run_options.time_limit_s)}};
   run.document.update(SearchResultJson(*run.structure, run.problem, run.result));
   return run;
 }
@@ -327,6 +332,9 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--threads", args->threads, "worker threads (results do not depend on it)")->capture_default_str();
   app->add_option("--max-evaluations", args->max_evaluations,
                   "budget in equilibrium solves (0: the strategy's own)")->capture_default_str();
+  app->add_option("--time-limit", args->time_limit,
+                  "wall-clock limit of the search, s: when reached the best so far is written, "
+                  "marked time_limit (results then depend on machine speed)");
   app->add_option("--starts", args->starts,
                   "local optimisers: random starts (0: the strategy's own; nlopt: new starts "
                   "until the budget is spent)")->capture_default_str();

@@ -53,6 +53,7 @@ struct SearchArgs {
   std::uint64_t seed = 1;
   int threads = 1;
   int max_evaluations = 0;
+  std::optional<double> time_limit;  // s, wall clock of the whole search; none when unset
   int starts = 0;           // local optimisers' random starts; 0 = the strategy's own
   int pairs_per_start = 0;  // nlopt: (face, edge) sub-problems per start; 0 = the strategy's own
   std::string formulation;  // ipopt: nested or simultaneous; empty = the strategy's own

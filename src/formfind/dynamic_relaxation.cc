@@ -351,7 +351,7 @@ struct Outcome {
 // back-step, from the configuration at the peak).
 template <bool kPaper, bool kBackStep, bool kTrace>
 Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeState state[2],
-              const Scratch& scratch, EquilibriumTrace* trace) {
+              const Scratch& scratch, const SolveControl& control, EquilibriumTrace* trace) {
   const double dt = options.time_step;
   const double kick = dt / options.nodal_mass;  // Δt/m, eq. (3)
   const double half_mass = 0.5 * options.nodal_mass;
@@ -383,6 +383,10 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
     }
     if (iteration == options.max_iterations) {
       out.termination = EquilibriumTermination::kMaxIterations;
+      break;
+    }
+    if (iteration % 64 == 63 && control.TimeUp()) {
+      out.termination = EquilibriumTermination::kTimeLimit;
       break;
     }
     if constexpr (kTrace) trace->force_sum.push_back(step.force_sum);
@@ -436,17 +440,21 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
 }
 
 template <bool kPaper, bool kBackStep>
-Outcome RelaxWithTrace(bool record_trace, const Problem& p, const DynamicRelaxationOptions& options,
-                       NodeState state[2], const Scratch& scratch, EquilibriumTrace* trace) {
-  return record_trace ? Relax<kPaper, kBackStep, true>(p, options, state, scratch, trace)
-                      : Relax<kPaper, kBackStep, false>(p, options, state, scratch, trace);
+Outcome RelaxWithTrace(const SolveControl& control, const Problem& p,
+                       const DynamicRelaxationOptions& options, NodeState state[2],
+                       const Scratch& scratch, EquilibriumTrace* trace) {
+  return control.record_trace
+             ? Relax<kPaper, kBackStep, true>(p, options, state, scratch, control, trace)
+             : Relax<kPaper, kBackStep, false>(p, options, state, scratch, control, trace);
 }
 
 }  // namespace
 
 EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
                                              const Eigen::VectorXd& actuation,
-                                             const Positions& start, bool record_trace) const {
+                                             const Positions& start,
+                                             const SolveControl& control) const {
+  const bool record_trace = control.record_trace;
   const Problem problem = Flatten(structure, actuation);
   const int n = structure.num_nodes();
   const int num_cables = structure.num_cables(), num_rods = structure.num_rods();
@@ -481,13 +489,13 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
   if (paper) {
     out =
         options_.back_step
-            ? RelaxWithTrace<true, true>(record_trace, problem, options_, state, scratch, &trace)
-            : RelaxWithTrace<true, false>(record_trace, problem, options_, state, scratch, &trace);
+            ? RelaxWithTrace<true, true>(control, problem, options_, state, scratch, &trace)
+            : RelaxWithTrace<true, false>(control, problem, options_, state, scratch, &trace);
   } else {
     out =
         options_.back_step
-            ? RelaxWithTrace<false, true>(record_trace, problem, options_, state, scratch, &trace)
-            : RelaxWithTrace<false, false>(record_trace, problem, options_, state, scratch, &trace);
+            ? RelaxWithTrace<false, true>(control, problem, options_, state, scratch, &trace)
+            : RelaxWithTrace<false, false>(control, problem, options_, state, scratch, &trace);
   }
 
   EquilibriumResult result;
@@ -524,6 +532,10 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
       break;
     case EquilibriumTermination::kFailed:
       os << "internal error";
+      break;
+    case EquilibriumTermination::kTimeLimit:
+      os << "wall-clock limit reached after " << out.iterations
+         << " iterations with largest residual nodal force " << out.residual << " N";
       break;
   }
   os << " (" << ToString(options_.rod_constraint) << " rod constraint"

@@ -103,7 +103,7 @@ class DynamicRelaxation : public EquilibriumSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override;
+                            const Positions& start, const SolveControl& control) const override;
 
  private:
   DynamicRelaxationOptions options_;

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -15,17 +16,19 @@ const char* ToString(EquilibriumTermination termination) {
     case EquilibriumTermination::kMaxIterations: return "max_iterations";
     case EquilibriumTermination::kDiverged: return "diverged";
     case EquilibriumTermination::kFailed: return "failed";
+    case EquilibriumTermination::kTimeLimit: return "time_limit";
   }
   return "unknown";
 }
 
 EquilibriumTermination EquilibriumTerminationFromString(const std::string& name) {
   for (auto t : {EquilibriumTermination::kConverged, EquilibriumTermination::kMaxIterations,
-                 EquilibriumTermination::kDiverged, EquilibriumTermination::kFailed}) {
+                 EquilibriumTermination::kDiverged, EquilibriumTermination::kFailed,
+                 EquilibriumTermination::kTimeLimit}) {
     if (name == ToString(t)) return t;
   }
   throw std::invalid_argument("termination '" + name +
-                              "': unknown; must be converged, max_iterations, diverged or failed");
+                              "': unknown; must be converged, max_iterations, diverged, failed or time_limit");
 }
 
 const char* ToString(Stability stability) {
@@ -46,6 +49,13 @@ std::string EquilibriumResult::BriefReport() const {
   return os.str();
 }
 
+double SolveControl::SecondsLeft() const {
+  if (!has_deadline()) return std::numeric_limits<double>::infinity();
+  const double left =
+      std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
+  return left > 0 ? left : 0.0;
+}
+
 EquilibriumResult EquilibriumSolver::Solve(const Structure& structure,
                                            const Eigen::VectorXd& actuation,
                                            const SolveOptions& options) const {
@@ -59,9 +69,20 @@ EquilibriumResult EquilibriumSolver::Solve(const Structure& structure,
   if (!start.allFinite()) {
     throw std::invalid_argument("start configuration: a coordinate is not finite; all must be");
   }
+  if (!(options.time_limit_s > 0)) {
+    throw std::invalid_argument("time_limit_s = " + std::to_string(options.time_limit_s) +
+                                " s; must be > 0 (infinity for none)");
+  }
   ProjectOntoRodLengths(structure, &start);
   const auto t0 = std::chrono::steady_clock::now();
-  EquilibriumResult result = DoSolve(structure, actuation, start, options.record_trace);
+  SolveControl control;
+  control.record_trace = options.record_trace;
+  // Limits beyond ~30 years are no limit (and would overflow the clock).
+  if (options.time_limit_s < 1e9) {
+    control.deadline = t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                std::chrono::duration<double>(options.time_limit_s));
+  }
+  EquilibriumResult result = DoSolve(structure, actuation, start, control);
   const auto t1 = std::chrono::steady_clock::now();
   result.wall_time_s = std::chrono::duration<double>(t1 - t0).count();
   if (result.positions.cols() != structure.num_nodes() || !result.positions.allFinite()) {

@@ -3,6 +3,7 @@
 // run and fills the shared fields of the result; DoSolve() does the solver's own work.
 #pragma once
 
+#include <chrono>
 #include <limits>
 #include <optional>
 #include <string>
@@ -20,6 +21,7 @@ enum class EquilibriumTermination {
   kMaxIterations,  // iteration cap reached first: not an equilibrium
   kDiverged,       // a non-finite value appeared, or the geometry degenerated
   kFailed,         // the solver's own failure (linear solve, line search); see message
+  kTimeLimit,      // the wall-clock limit (SolveOptions::time_limit_s) was reached first
 };
 const char* ToString(EquilibriumTermination termination);
 // Throws std::invalid_argument for an unknown name.
@@ -67,6 +69,23 @@ struct SolveOptions {
   Positions start;
   // Record the per-iteration trace (DR only; others ignore it).
   bool record_trace = false;
+  // Wall-clock limit for the solve, s, > 0 (infinity: none). Reaching it ends the solve with
+  // kTimeLimit and the latest positions; solvers check it every few iterations (DR every 64 time
+  // steps, Newton every step, Ceres through its own time limit), so a solve overruns it by at
+  // most one such stretch. Results that hit it depend on machine speed: leave it infinite where
+  // reproducibility matters.
+  double time_limit_s = std::numeric_limits<double>::infinity();
+};
+
+// What a solver's DoSolve gets besides the validated start: the trace request and the deadline.
+struct SolveControl {
+  bool record_trace = false;
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
+  bool has_deadline() const { return deadline != std::chrono::steady_clock::time_point::max(); }
+  // True once the deadline has passed (never when there is none).
+  bool TimeUp() const { return has_deadline() && std::chrono::steady_clock::now() >= deadline; }
+  // Seconds left until the deadline (infinity when none, 0 once passed).
+  double SecondsLeft() const;
 };
 
 class EquilibriumSolver {
@@ -76,7 +95,7 @@ class EquilibriumSolver {
   // Finds the equilibrium of `structure` under the actuation forces `actuation` (N, one per
   // cable, in cable order), starting from options.start or the structure's initial positions.
   // Throws std::invalid_argument for input that is not acceptable (wrong size, non-finite
-  // values, a start of the wrong shape); non-convergence is reported in the result. Fills the
+  // values, a start of the wrong shape, a time limit that is not > 0); non-convergence is reported in the result. Fills the
   // cable lengths and tensions, rod compressions, residual, rod-length error and wall time.
   // Thread-safe: a solver holds no mutable state, so one instance may serve many threads.
   EquilibriumResult Solve(const Structure& structure, const Eigen::VectorXd& actuation,
@@ -87,9 +106,10 @@ class EquilibriumSolver {
 
  protected:
   // `start` is validated and already projected onto the rod lengths. Must set termination,
-  // message, positions, iterations (and energy_peaks, trace, stability where it applies).
+  // message, positions, iterations (and energy_peaks, trace, stability where it applies), and
+  // end with kTimeLimit soon after control.TimeUp() becomes true.
   virtual EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                                    const Positions& start, bool record_trace) const = 0;
+                                    const Positions& start, const SolveControl& control) const = 0;
 };
 
 }  // namespace tensegrity

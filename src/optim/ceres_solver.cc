@@ -251,8 +251,10 @@ CeresSolver::CeresSolver(const CeresSolverOptions& options) : options_(options) 
 
 EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
                                        const Eigen::VectorXd& actuation, const Positions& start,
-                                       bool /*record_trace*/) const {
+                                       const SolveControl& control) const {
   const CeresSolverOptions& o = options_;
+  // Each stage gets what is left of both its own limit and the caller's deadline.
+  auto time_left = [&] { return std::max(1e-6, std::min(o.max_time_s, control.SecondsLeft())); };
   const int rods = structure.num_rods();
   EquilibriumResult result;
 
@@ -284,7 +286,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
     options.max_lbfgs_rank = o.lbfgs_rank;
     options.use_approximate_eigenvalue_bfgs_scaling = true;
     options.max_num_iterations = o.max_energy_iterations;
-    options.max_solver_time_in_seconds = o.max_time_s;
+    options.max_solver_time_in_seconds = time_left();
     options.function_tolerance = 1e-16;
     options.gradient_tolerance = 1e-16;
     options.parameter_tolerance = 1e-16;
@@ -303,7 +305,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
   }
 
   // Stage 2: Levenberg–Marquardt on the force balance.
-  if (std::isfinite(residual) && residual > o.residual_tolerance) {
+  if (std::isfinite(residual) && residual > o.residual_tolerance && !control.TimeUp()) {
     ceres::Problem problem;
     for (int r = 0; r < rods; ++r) {
       problem.AddParameterBlock(&x[6 * r], 3);
@@ -373,7 +375,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
       options.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
     }
     options.max_num_iterations = o.max_polish_iterations;
-    options.max_solver_time_in_seconds = o.max_time_s;
+    options.max_solver_time_in_seconds = time_left();
     options.function_tolerance = 1e-30;
     options.gradient_tolerance = 1e-30;
     options.parameter_tolerance = 1e-30;
@@ -401,6 +403,10 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
     result.message = "converged: " + std::to_string(energy_iterations) + " L-BFGS + " +
                      std::to_string(polish_iterations) + " Levenberg-Marquardt iterations";
     result.stability = EquilibriumStability(structure, actuation, result.positions);
+  } else if (control.TimeUp()) {
+    result.termination = EquilibriumTermination::kTimeLimit;
+    result.message = "wall-clock limit reached at residual " + Fmt(residual) + " N after " +
+                     std::to_string(result.iterations) + " iterations";
   } else {
     result.termination = EquilibriumTermination::kMaxIterations;
     result.message = "residual " + Fmt(residual) + " N (tolerance " + Fmt(o.residual_tolerance) +

@@ -52,7 +52,7 @@ class CeresSolver : public EquilibriumSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override;
+                            const Positions& start, const SolveControl& control) const override;
 
  private:
   CeresSolverOptions options_;

@@ -69,7 +69,7 @@ NewtonSolver::NewtonSolver(const NewtonSolverOptions& options) : options_(option
 
 EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
                                         const Eigen::VectorXd& actuation, const Positions& start,
-                                        bool /*record_trace*/) const {
+                                        const SolveControl& control) const {
   const NewtonSolverOptions& o = options_;
   EquilibriumResult result;
   RodConfiguration configuration = RodConfigurationFromPositions(structure, start);
@@ -100,6 +100,12 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
     if (iteration >= o.max_iterations) {
       result.message = "residual " + Fmt(residual) + " N after " + std::to_string(iteration) +
                        " Newton steps (tolerance " + Fmt(o.residual_tolerance) + " N)";
+      break;
+    }
+    if (control.TimeUp()) {
+      result.termination = EquilibriumTermination::kTimeLimit;
+      result.message = "wall-clock limit reached after " + std::to_string(iteration) +
+                       " Newton steps at residual " + Fmt(residual) + " N";
       break;
     }
     const TangentSpace tangent(structure, configuration);

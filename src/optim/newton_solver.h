@@ -58,7 +58,7 @@ class NewtonSolver : public EquilibriumSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override;
+                            const Positions& start, const SolveControl& control) const override;
 
  private:
   NewtonSolverOptions options_;

@@ -143,6 +143,10 @@ bool SearchContext::ReportIteration() {
     Capture(std::make_exception_ptr(SearchInterrupted()));
     return false;
   }
+  if (DeadlinePassed(problem_)) {
+    Capture(std::make_exception_ptr(SearchTimeLimitReached()));
+    return false;
+  }
   ++iterations_;
   if (!options_.progress) return true;
   try {

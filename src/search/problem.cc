@@ -1,5 +1,8 @@
 #include "search/problem.h"
 
+#include <algorithm>
+#include <chrono>
+
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -112,6 +115,11 @@ Eigen::VectorXd SearchProblem::FullActuation(const Eigen::VectorXd& decision) co
   return actuation;
 }
 
+bool DeadlinePassed(const SearchProblem& problem) {
+  return problem.deadline != std::chrono::steady_clock::time_point::max() &&
+         std::chrono::steady_clock::now() >= problem.deadline;
+}
+
 CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
                                       const Eigen::VectorXd& decision) {
   if (problem.structure == nullptr || problem.solver == nullptr) {
@@ -133,13 +141,25 @@ CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
   if (problem.interrupt != nullptr && problem.interrupt->load(std::memory_order_relaxed)) {
     throw SearchInterrupted();
   }
+  if (DeadlinePassed(problem)) throw SearchTimeLimitReached();
   const Structure& structure = *problem.structure;
 
   CandidateEvaluation candidate;
   candidate.forces = decision;
   // The paper always starts dynamic relaxation from the regular icosahedron: the structure's
   // initial positions (SolveOptions' default start).
-  candidate.equilibrium = problem.solver->Solve(structure, problem.FullActuation(decision));
+  SolveOptions solve_options;
+  if (problem.deadline != std::chrono::steady_clock::time_point::max()) {
+    solve_options.time_limit_s = std::max(
+        1e-9, std::chrono::duration<double>(problem.deadline - std::chrono::steady_clock::now())
+                  .count());
+  }
+  candidate.equilibrium =
+      problem.solver->Solve(structure, problem.FullActuation(decision), solve_options);
+  // A solve cut short by the search's deadline says nothing about the candidate: not recorded.
+  if (candidate.equilibrium.termination == EquilibriumTermination::kTimeLimit) {
+    throw SearchTimeLimitReached();
+  }
   candidate.converged = candidate.equilibrium.converged();
 
   std::string reasons;

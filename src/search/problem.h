@@ -3,6 +3,7 @@
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -45,6 +46,10 @@ struct SearchProblem {
   // Strategy::Run turns into SearchTermination::kInterrupted with the best so far kept (set by
   // the CLI's SIGINT/SIGTERM handler). Not owned.
   const std::atomic<bool>* interrupt = nullptr;
+  // Wall-clock deadline of the search (Strategy::Run sets it from RunOptions::time_limit_s):
+  // once passed, the next candidate evaluation throws SearchTimeLimitReached, and a candidate's
+  // solve is itself limited to the time left. time_point::max() means none.
+  std::chrono::steady_clock::time_point deadline = std::chrono::steady_clock::time_point::max();
 
   // Number of decision variables: actuated cables.
   int dimension() const;
@@ -58,7 +63,20 @@ struct SearchProblem {
 class SearchInterrupted : public std::runtime_error {
  public:
   SearchInterrupted() : std::runtime_error("search interrupted") {}
+
+ protected:
+  explicit SearchInterrupted(const char* what) : std::runtime_error(what) {}
 };
+
+// Thrown by EvaluateCandidate once SearchProblem::deadline has passed (or when a candidate's
+// solve hit it); Strategy::Run turns it into SearchTermination::kTimeLimit, best so far kept.
+class SearchTimeLimitReached : public SearchInterrupted {
+ public:
+  SearchTimeLimitReached() : SearchInterrupted("search time limit reached") {}
+};
+
+// True when `problem` has a deadline and it has passed.
+bool DeadlinePassed(const SearchProblem& problem);
 
 // The outcome of evaluating one candidate force vector.
 struct CandidateEvaluation {
@@ -77,7 +95,8 @@ struct CandidateEvaluation {
 
 // Solves the equilibrium for `decision` and scores it. Never throws for non-convergence or
 // invalid shapes (they are flagged); throws std::invalid_argument for a decision vector of the
-// wrong size or with non-finite entries, and SearchInterrupted when problem.interrupt is set.
+// wrong size or with non-finite entries, SearchInterrupted when problem.interrupt is set, and
+// SearchTimeLimitReached when problem.deadline has passed (before or during the solve).
 CandidateEvaluation EvaluateCandidate(const SearchProblem& problem, const Eigen::VectorXd& decision);
 
 }  // namespace tensegrity

@@ -25,6 +25,10 @@ bool RunOptions::IsValid(std::string* why) const {
     return fail("threads = " + std::to_string(threads) + "; must be <= " +
                 std::to_string(kMaxThreads));
   }
+  if (!(time_limit_s > 0)) {
+    return fail("time_limit_s = " + std::to_string(time_limit_s) +
+                " s; must be > 0 (infinity for none)");
+  }
   if (max_evaluations < 0) {
     return fail("max_evaluations = " + std::to_string(max_evaluations) +
                 "; must be >= 0 (0 = the strategy's own budget)");
@@ -40,6 +44,7 @@ const char* ToString(SearchTermination termination) {
     case SearchTermination::kNoValidCandidate: return "no_valid_candidate";
     case SearchTermination::kFailed: return "failed";
     case SearchTermination::kInterrupted: return "interrupted";
+    case SearchTermination::kTimeLimit: return "time_limit";
   }
   return "unknown";
 }
@@ -47,12 +52,13 @@ const char* ToString(SearchTermination termination) {
 SearchTermination SearchTerminationFromString(const std::string& name) {
   for (auto t : {SearchTermination::kCompleted, SearchTermination::kBudgetExhausted,
                  SearchTermination::kConverged, SearchTermination::kNoValidCandidate,
-                 SearchTermination::kFailed, SearchTermination::kInterrupted}) {
+                 SearchTermination::kFailed, SearchTermination::kInterrupted,
+                 SearchTermination::kTimeLimit}) {
     if (name == ToString(t)) return t;
   }
   throw std::invalid_argument("search termination '" + name +
                               "': unknown; must be completed, budget_exhausted, converged, "
-                              "no_valid_candidate, failed or interrupted");
+                              "no_valid_candidate, failed, interrupted or time_limit");
 }
 
 std::string SearchResult::BriefReport() const {
@@ -90,8 +96,18 @@ SearchResult Strategy::Run(const SearchProblem& problem, const RunOptions& optio
   result.threads = options.threads;
   result.termination = SearchTermination::kCompleted;
   const auto t0 = std::chrono::steady_clock::now();
+  SearchProblem limited = problem;
+  if (options.time_limit_s < 1e9) {  // beyond ~30 years: no limit (and no clock overflow)
+    limited.deadline = t0 + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                std::chrono::duration<double>(options.time_limit_s));
+  }
   try {
-    DoRun(problem, options, &result);
+    DoRun(limited, options, &result);
+  } catch (const SearchTimeLimitReached&) {
+    result.termination = SearchTermination::kTimeLimit;
+    result.message = "time limit of " + std::to_string(options.time_limit_s) + " s reached after " +
+                     std::to_string(result.evaluations) +
+                     " equilibrium solves; the best so far is kept";
   } catch (const SearchInterrupted&) {
     // The best so far and the log recorded up to here are the result.
     result.termination = SearchTermination::kInterrupted;

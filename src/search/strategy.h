@@ -29,6 +29,9 @@ struct RunOptions {
   int threads = 1;          // worker threads for candidate evaluation, >= 1
   // Budget in equilibrium solves (the fair unit between strategies); 0 = the strategy's own.
   int max_evaluations = 0;
+  // Wall-clock limit of the whole search, s, > 0 (infinity: none). When reached the search stops
+  // with kTimeLimit and keeps the best so far; a search that hits it depends on machine speed.
+  double time_limit_s = std::numeric_limits<double>::infinity();
   // Called on the calling thread after each generation; may be empty.
   std::function<void(const SearchProgress&)> progress;
   static constexpr int kMaxThreads = 1024;  // upper bound on `threads`
@@ -42,6 +45,7 @@ enum class SearchTermination {
   kNoValidCandidate,  // finished without any valid (converged, physically valid) candidate
   kFailed,            // the optimiser failed; see message
   kInterrupted,       // stopped by the caller
+  kTimeLimit,         // RunOptions::time_limit_s reached (best so far kept)
 };
 const char* ToString(SearchTermination termination);
 // Inverse of ToString ("completed", "budget_exhausted", ...); throws std::invalid_argument.

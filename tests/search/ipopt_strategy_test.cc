@@ -311,11 +311,11 @@ class FailingOnSolve : public DynamicRelaxation {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
+                            const Positions& start, const SolveControl& control) const override {
     if (++calls_ == failing_) {
       throw std::runtime_error("solve " + std::to_string(failing_) + " failed");
     }
-    return DynamicRelaxation::DoSolve(structure, actuation, start, record_trace);
+    return DynamicRelaxation::DoSolve(structure, actuation, start, control);
   }
 
  private:

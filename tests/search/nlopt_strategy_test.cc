@@ -38,8 +38,8 @@ class FlakyNewton : public NewtonSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
-    EquilibriumResult result = NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+                            const Positions& start, const SolveControl& control) const override {
+    EquilibriumResult result = NewtonSolver::DoSolve(structure, actuation, start, control);
     if (++solves_ % period_ == 0) {
       result.termination = EquilibriumTermination::kMaxIterations;
       result.message = "flaky";

@@ -38,12 +38,12 @@ class RecordingRelaxation : public DynamicRelaxation {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
+                            const Positions& start, const SolveControl& control) const override {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       actuations_.push_back(actuation);
     }
-    return DynamicRelaxation::DoSolve(structure, actuation, start, record_trace);
+    return DynamicRelaxation::DoSolve(structure, actuation, start, control);
   }
 
  private:
@@ -59,11 +59,11 @@ class SabotagedRelaxation : public DynamicRelaxation {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
+                            const Positions& start, const SolveControl& control) const override {
     if (actuation[0] > threshold_) {
       throw std::runtime_error("sabotaged: cable 0 force " + std::to_string(actuation[0]));
     }
-    return DynamicRelaxation::DoSolve(structure, actuation, start, record_trace);
+    return DynamicRelaxation::DoSolve(structure, actuation, start, control);
   }
 
  private:

@@ -32,9 +32,9 @@ class CountingNewton : public NewtonSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
+                            const Positions& start, const SolveControl& control) const override {
     ++solves_;
-    return NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+    return NewtonSolver::DoSolve(structure, actuation, start, control);
   }
 
  private:
@@ -50,10 +50,10 @@ class SabotagedNewton : public NewtonSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
+                            const Positions& start, const SolveControl& control) const override {
     const int n = ++solves_;
     if (n >= fail_at_) throw std::runtime_error("sabotaged solve " + std::to_string(n));
-    return NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+    return NewtonSolver::DoSolve(structure, actuation, start, control);
   }
 
  private:
@@ -69,9 +69,9 @@ class InterruptingNewton : public NewtonSolver {
 
  protected:
   EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
-                            const Positions& start, bool record_trace) const override {
+                            const Positions& start, const SolveControl& control) const override {
     if (++solves_ >= after_) flag_->store(true);
-    return NewtonSolver::DoSolve(structure, actuation, start, record_trace);
+    return NewtonSolver::DoSolve(structure, actuation, start, control);
   }
 
  private:
