@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <memory>
@@ -259,6 +260,85 @@ struct SearchRun {
   json document;
 };
 
+// Reads the search result in `path` (a result.json of `search` or `reproduce`) as far as resuming
+// needs it: strategy, seed and every generation's scores and validity. Throws
+// std::invalid_argument naming the file and the field for anything unreadable.
+SearchResult ReadResumableResult(const std::string& path, json* document) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::invalid_argument("resume: cannot open '" + path + "'");
+  std::stringstream text;
+  text << in.rdbuf();
+  try {
+    *document = json::parse(text.str());
+  } catch (const json::exception& e) {
+    throw std::invalid_argument("resume: '" + path + "' is not JSON: " + e.what());
+  }
+  const json& d = *document;
+  auto need = [&](const char* key, json::value_t type) -> const json& {
+    if (!d.contains(key) || d[key].type() != type) {
+      throw std::invalid_argument("resume: '" + path + "' has no valid field '" + key +
+                                  "'; must be a result.json written by tensegrity search");
+    }
+    return d[key];
+  };
+  SearchResult result;
+  result.strategy = need("strategy", json::value_t::string).get<std::string>();
+  if (!d.contains("seed") || !d["seed"].is_number_unsigned()) {
+    throw std::invalid_argument("resume: '" + path + "' field 'seed' must be an unsigned integer");
+  }
+  result.seed = d["seed"].get<std::uint64_t>();
+  const json& generations = need("generations", json::value_t::array);
+  for (std::size_t g = 0; g < generations.size(); ++g) {
+    const json& entry = generations[g];
+    const std::string where = "resume: '" + path + "' generation " + std::to_string(g + 1);
+    if (!entry.is_object() || !entry.contains("scores") || !entry["scores"].is_array() ||
+        !entry.contains("valid") || !entry["valid"].is_array() ||
+        entry["scores"].size() != entry["valid"].size()) {
+      throw std::invalid_argument(where + ": needs arrays 'scores' and 'valid' of equal length");
+    }
+    GenerationLog log;
+    for (const json& score : entry["scores"]) {
+      if (score.is_null()) {
+        log.scores.push_back(std::numeric_limits<double>::quiet_NaN());
+      } else if (score.is_number()) {
+        log.scores.push_back(score.get<double>());
+      } else {
+        throw std::invalid_argument(where + ": a score is neither a number nor null");
+      }
+    }
+    for (const json& flag : entry["valid"]) {
+      if (!flag.is_boolean()) throw std::invalid_argument(where + ": a 'valid' entry is not a boolean");
+      log.valid.push_back(flag.get<bool>());
+    }
+    result.generations.push_back(std::move(log));
+  }
+  return result;
+}
+
+// The settings a resumed run must share with the run it continues (the number of generations
+// may grow): throws std::invalid_argument naming the first setting that differs.
+void CheckResumeSettings(const std::string& path, const json& previous, const json& current,
+                         const std::string& strategy) {
+  const std::string before = previous.value("strategy", std::string());
+  if (before != strategy) {
+    throw std::invalid_argument("resume: '" + path + "' is a result of strategy '" + before +
+                                "', this run is '" + strategy + "'; must be the same");
+  }
+  for (const char* key : {"model", "solver", "problem", "strategy_options"}) {
+    json before = previous.contains(key) ? previous[key] : json(nullptr);
+    json now = current[key];
+    if (std::string(key) == "strategy_options" && before.is_object() && now.is_object()) {
+      before.erase("generations");
+      now.erase("generations");
+    }
+    if (before != now) {
+      throw std::invalid_argument("resume: '" + path + "' was run with other " + key + " (" +
+                                  before.dump() + "); this run has " + now.dump() +
+                                  "; they must match (only --generations may change)");
+    }
+  }
+}
+
 // Validates everything, runs the search and builds the result document (no file written yet).
 SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::string& command_line,
                             bool record_best_trace) {
@@ -269,7 +349,20 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   run.problem = BuildProblem(args, run.structure, run.solver);
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
-  const RunOptions run_options = MakeRunOptions(args, quiet);
+  RunOptions run_options = MakeRunOptions(args, quiet);
+  run.document = Header(command_line);
+  run.document["model"] = ModelJson(*run.structure, args.model.spec);
+  run.document["solver"] = SolverJson(args.solver, solver_options);
+  run.document["strategy_options"] = StrategyOptionsJson(args.strategy, config);
+  run.document["problem"] = ProblemJson(run.problem);
+  SearchResult previous;
+  if (!args.resume.empty()) {
+    json previous_document;
+    previous = ReadResumableResult(args.resume, &previous_document);
+    CheckResumeSettings(args.resume, previous_document, run.document, args.strategy);
+    run_options.resume = &previous;
+    run.document["resumed_from"] = args.resume;
+  }
   InstallSignalHandlers();
   run.result = strategy->Run(run.problem, run_options);
   if (!quiet) std::cerr << "\n";
@@ -280,11 +373,6 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
     run.result.best.equilibrium = run.solver->Solve(
         *run.structure, run.problem.FullActuation(run.result.best.forces), solve_options);
   }
-  run.document = Header(command_line);
-  run.document["model"] = ModelJson(*run.structure, args.model.spec);
-  run.document["solver"] = SolverJson(args.solver, solver_options);
-  run.document["strategy_options"] = StrategyOptionsJson(args.strategy, config);
-  run.document["problem"] = ProblemJson(run.problem);
   run.document["run_options"] = {{"seed", run_options.seed},
                                  {"threads", run_options.threads},
                                  {"max_evaluations", run_options.max_evaluations},
@@ -335,6 +423,10 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--time-limit", args->time_limit,
                   "wall-clock limit of the search, s: when reached the best so far is written, "
                   "marked time_limit (results then depend on machine speed)");
+  app->add_option("--resume", args->resume,
+                  "continue the search in this result.json (evolution: the recorded generations "
+                  "are replayed, not solved, and the run goes on to --generations; same seed and "
+                  "settings required)");
   app->add_option("--starts", args->starts,
                   "local optimisers: random starts (0: the strategy's own; nlopt: new starts "
                   "until the budget is spent)")->capture_default_str();

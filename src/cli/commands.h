@@ -65,6 +65,7 @@ struct SearchArgs {
   double min_rod_clearance = 0.0;
   std::optional<double> min_cable_length;
   std::optional<double> max_cable_length;
+  std::string resume;       // a previous result.json to continue (evolution); empty: none
   std::string out;
 };
 

@@ -129,6 +129,7 @@ json SearchResultJson(const Structure& structure, const SearchProblem& problem,
                            {"mean", Number(g.mean)},
                            {"scores", scores},
                            {"valid", g.valid},
+                           {"best_sample", g.best_sample},
                            {"failures", g.failures},
                            {"invalid", g.invalid}});
   }

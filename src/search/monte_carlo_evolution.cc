@@ -60,6 +60,73 @@ double UnitUniform(std::uint64_t bits) {
 MonteCarloEvolution::MonteCarloEvolution(MonteCarloEvolutionOptions options)
     : options_(std::move(options)) {}
 
+namespace {
+
+// Draws one generation's decision vectors on the calling thread, in a fixed order: with an
+// elite carried, the centre itself first; then sample by sample, component by component,
+// uniform in [f_min, f_max] (no centre yet) or in [centre − δF, centre + δF] clipped to the
+// actuator range (NOTES.md).
+std::vector<Eigen::VectorXd> DrawGeneration(std::mt19937_64* rng, const Eigen::VectorXd& center,
+                                            int count, bool carry_elite, int dimension,
+                                            double f_min, double f_max, double delta) {
+  std::vector<Eigen::VectorXd> decisions;
+  decisions.reserve(count);
+  for (int s = 0; s < count; ++s) {
+    if (s == 0 && carry_elite) {
+      decisions.push_back(center);
+      continue;
+    }
+    Eigen::VectorXd x(dimension);
+    for (int d = 0; d < dimension; ++d) {
+      const double u = UnitUniform((*rng)());
+      if (center.size() == 0) {
+        x[d] = f_min + (f_max - f_min) * u;
+      } else {
+        x[d] = std::clamp(center[d] - delta + 2.0 * delta * u, f_min, f_max);
+      }
+    }
+    decisions.push_back(std::move(x));
+  }
+  return decisions;
+}
+
+// Fills a generation's statistics (min, mean, failures, invalid, best sample) from its
+// per-sample scores (NaN: not converged) and validity.
+void Summarize(GenerationLog* log) {
+  log->min = log->mean = std::numeric_limits<double>::quiet_NaN();
+  log->failures = log->invalid = 0;
+  log->best_sample = -1;
+  double sum = 0.0;
+  int num_valid = 0;
+  for (std::size_t s = 0; s < log->scores.size(); ++s) {
+    const bool converged = !std::isnan(log->scores[s]);
+    const bool valid = s < log->valid.size() && log->valid[s];
+    if (!converged) {
+      ++log->failures;
+    } else if (!valid) {
+      ++log->invalid;
+    }
+    if (valid) {
+      ++num_valid;
+      sum += log->scores[s];
+      if (log->best_sample < 0 || log->scores[s] < log->min) {
+        log->min = log->scores[s];
+        log->best_sample = static_cast<int>(s);
+      }
+    }
+  }
+  if (num_valid > 0) log->mean = sum / num_valid;
+}
+
+std::string Num(double value) {
+  std::ostringstream os;
+  os.precision(17);
+  os << value;
+  return os.str();
+}
+
+}  // namespace
+
 void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& options,
                                 SearchResult* result) const {
   const auto t0 = std::chrono::steady_clock::now();
@@ -71,7 +138,6 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
   const std::int64_t budget = options.max_evaluations > 0
                                   ? static_cast<std::int64_t>(options.max_evaluations)
                                   : std::numeric_limits<std::int64_t>::max();
-
   std::mt19937_64 rng(options.seed);
   Eigen::VectorXd center;  // empty: sample the whole actuator range (generation 1)
   bool budget_cut = false;
@@ -79,7 +145,122 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
   int first_negative_generation = 0;
   result->generations.reserve(options_.generations);
 
-  for (int generation = 1; generation <= options_.generations; ++generation) {
+  // Resume: replay the recorded generations' draws (the same random stream, so the same
+  // samples) with their recorded scores, without solving them; only the best sample so far is
+  // solved again, and must score exactly as recorded.
+  int resumed_generations = 0;
+  if (options.resume != nullptr) {
+    int best_g = -1, best_s = -1;
+    double best_score = std::numeric_limits<double>::infinity();
+    Eigen::VectorXd best_decision;
+    for (const GenerationLog& recorded : options.resume->generations) {
+      const int generation = resumed_generations + 1;
+      const int count = static_cast<int>(recorded.scores.size());
+      const bool last = generation == static_cast<int>(options.resume->generations.size());
+      // A generation cut short by a budget can only be the last one.
+      if ((last ? count > options_.samples || count < 1 : count != options_.samples) ||
+          recorded.valid.size() != recorded.scores.size()) {
+        throw std::invalid_argument(
+            "resume: generation " + std::to_string(generation) + " of the previous result has " +
+            std::to_string(count) + " samples (" + std::to_string(recorded.valid.size()) +
+            " validity flags), this run samples " + std::to_string(options_.samples) +
+            " per generation; only generations of the same size (the last one possibly cut by a "
+            "budget) can be resumed");
+      }
+      if (generation > options_.generations) break;
+      GenerationLog log;
+      log.center = center;
+      log.forces = DrawGeneration(&rng, center, count, elitism && center.size() > 0, dimension,
+                                  f_min, f_max, delta);
+      log.scores = recorded.scores;
+      log.valid = recorded.valid;
+      Summarize(&log);
+      for (int s = 0; s < count; ++s) {
+        ++result->evaluations;
+        if (std::isnan(log.scores[s])) {
+          ++result->failures;
+        } else if (!log.valid[s]) {
+          ++result->invalid;
+        }
+        if (log.valid[s] && log.scores[s] < best_score) {
+          best_score = log.scores[s];
+          best_g = generation, best_s = s;
+          best_decision = log.forces[s];
+          best_generation = generation;
+        }
+        result->best_score_after_evaluation.push_back(best_score);
+      }
+      if (log.best_sample >= 0 && log.min < 0 && first_negative_generation == 0) {
+        first_negative_generation = generation;
+      }
+      if (elitism) {
+        if (best_g > 0) center = best_decision;
+      } else if (log.best_sample >= 0) {
+        center = log.forces[log.best_sample];
+      }
+      result->generations.push_back(std::move(log));
+      ++resumed_generations;
+    }
+    if (best_g > 0) {
+      CandidateEvaluation best = EvaluateCandidate(problem, best_decision);
+      if (!best.valid || best.evaluation.score != best_score) {
+        throw std::invalid_argument(
+            "resume: the recorded best sample (generation " + std::to_string(best_g) +
+            ", sample " + std::to_string(best_s + 1) + ", score " + Num(best_score) +
+            " m) re-solved gives " +
+            (best.valid ? "score " + Num(best.evaluation.score) + " m"
+                        : std::string("an invalid shape: ") + best.invalid_reason) +
+            "; the previous run used other settings (model, solver, problem or seed) and "
+            "cannot be resumed with these");
+      }
+      result->best = std::move(best);
+    }
+    if (result->evaluations > budget) {
+      throw std::invalid_argument("resume: the previous result already holds " +
+                                  std::to_string(result->evaluations) +
+                                  " solves, more than the budget of " +
+                                  std::to_string(options.max_evaluations));
+    }
+    // A last generation cut short by the previous budget: its remaining samples are the next
+    // draws of the stream, as in a run that had the larger budget from the start.
+    if (resumed_generations > 0 &&
+        static_cast<int>(result->generations.back().scores.size()) < options_.samples) {
+      GenerationLog& log = result->generations.back();
+      const int have = static_cast<int>(log.scores.size());
+      const int count = static_cast<int>(std::min<std::int64_t>(
+          options_.samples - have, budget - result->evaluations));
+      if (count > 0) {
+        std::vector<Eigen::VectorXd> decisions = DrawGeneration(
+            &rng, log.center, count, false, dimension, f_min, f_max, delta);
+        std::vector<CandidateEvaluation> candidates =
+            EvaluateCandidates(problem, decisions, options.threads);
+        for (int s = 0; s < count; ++s) {
+          const CandidateEvaluation& c = candidates[s];
+          log.scores.push_back(c.converged ? c.evaluation.score
+                                           : std::numeric_limits<double>::quiet_NaN());
+          log.valid.push_back(c.valid);
+          log.forces.push_back(std::move(decisions[s]));
+        }
+        Summarize(&log);
+        const double best_before = result->best.selectable_score();
+        for (CandidateEvaluation& c : candidates) RecordCandidate(std::move(c), result);
+        if (result->best.selectable_score() < best_before) best_generation = resumed_generations;
+        if (log.best_sample >= 0 && log.min < 0 && first_negative_generation == 0) {
+          first_negative_generation = resumed_generations;
+        }
+      }
+      if (static_cast<int>(log.scores.size()) < options_.samples) {
+        budget_cut = true;
+      } else if (elitism) {
+        if (result->found()) center = result->best.forces;
+      } else if (log.best_sample >= 0) {
+        center = log.forces[log.best_sample];
+      }
+    }
+  }
+
+  for (int generation = resumed_generations + 1;
+       !budget_cut && generation <= options_.generations; ++generation) {
     const std::int64_t remaining = budget - result->evaluations;
     if (remaining <= 0) {
       budget_cut = true;
@@ -87,29 +268,9 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
     }
     const int count =
         static_cast<int>(std::min<std::int64_t>(options_.samples, remaining));
-
-    // Draw every sample of the generation here, on the calling thread, in a fixed order.
-    std::vector<Eigen::VectorXd> decisions;
-    decisions.reserve(count);
-    const bool carry_elite = elitism && center.size() > 0;
-    for (int s = 0; s < count; ++s) {
-      if (s == 0 && carry_elite) {
-        decisions.push_back(center);
-        continue;
-      }
-      Eigen::VectorXd x(dimension);
-      for (int d = 0; d < dimension; ++d) {
-        const double u = UnitUniform(rng());
-        if (center.size() == 0) {
-          x[d] = f_min + (f_max - f_min) * u;
-        } else {
-          // Uniform in [centre − δF, centre + δF], clipped to the actuator range (NOTES.md).
-          x[d] = std::clamp(center[d] - delta + 2.0 * delta * u, f_min, f_max);
-        }
-      }
-      decisions.push_back(std::move(x));
-    }
-
+    // Every sample of the generation is drawn here, on the calling thread, in a fixed order.
+    std::vector<Eigen::VectorXd> decisions = DrawGeneration(
+        &rng, center, count, elitism && center.size() > 0, dimension, f_min, f_max, delta);
     std::vector<CandidateEvaluation> candidates =
         EvaluateCandidates(problem, decisions, options.threads);
 
@@ -117,32 +278,17 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
     log.center = center;
     log.scores.reserve(count);
     log.valid.reserve(count);
-    double sum = 0.0;
-    int num_valid = 0;
     for (int s = 0; s < count; ++s) {
       const CandidateEvaluation& c = candidates[s];
       log.scores.push_back(c.converged ? c.evaluation.score
                                        : std::numeric_limits<double>::quiet_NaN());
       log.valid.push_back(c.valid);
-      if (!c.converged) {
-        ++log.failures;
-      } else if (!c.valid) {
-        ++log.invalid;
-      }
-      if (c.valid) {
-        ++num_valid;
-        sum += c.evaluation.score;
-        if (log.best_sample < 0 || c.evaluation.score < log.min) {
-          log.min = c.evaluation.score;
-          log.best_sample = s;
-        }
-      }
     }
-    if (num_valid > 0) log.mean = sum / num_valid;
+    Summarize(&log);
+    log.forces = std::move(decisions);
     if (log.best_sample >= 0 && log.min < 0 && first_negative_generation == 0) {
       first_negative_generation = generation;
     }
-
     Eigen::VectorXd generation_best;
     if (log.best_sample >= 0) generation_best = candidates[log.best_sample].forces;
     const double best_before = result->best.selectable_score();
@@ -181,6 +327,9 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
   os << result->generations.size() << " of " << options_.generations << " generations x "
      << options_.samples << " samples (centre " << ToString(options_.center) << ", delta_force "
      << delta << " N)";
+  if (resumed_generations > 0) {
+    os << ", resumed after generation " << resumed_generations << " of a previous run";
+  }
   if (budget_cut) os << ", stopped by the budget of " << options.max_evaluations << " solves";
   if (result->found()) {
     os << "; best score " << result->best.evaluation.score << " m at generation "

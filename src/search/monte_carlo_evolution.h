@@ -57,6 +57,13 @@ class MonteCarloEvolution : public Strategy {
   explicit MonteCarloEvolution(MonteCarloEvolutionOptions options = {});
 
   std::string Name() const override { return "evolution"; }
+  // Resuming (RunOptions::resume): the recorded generations (their scores and validity; every
+  // one complete, of `samples` samples) are replayed — the same random draws give the same
+  // samples, which are not solved again — and the run continues after the last of them up to
+  // `generations` (which may exceed the previous run's). The best recorded sample is solved
+  // again and must score bit-identically, else std::invalid_argument (other settings). The
+  // result equals that of a run never stopped, bit for bit.
+  bool CanResume() const override { return true; }
   bool IsValid(std::string* why) const override { return options_.IsValid(why); }
   const MonteCarloEvolutionOptions& options() const { return options_; }
 

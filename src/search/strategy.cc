@@ -90,6 +90,24 @@ SearchResult Strategy::Run(const SearchProblem& problem, const RunOptions& optio
   if (!IsValid(&why)) {
     throw std::invalid_argument("strategy '" + Name() + "' options: " + why);
   }
+  if (options.resume != nullptr) {
+    const SearchResult& previous = *options.resume;
+    if (!CanResume()) {
+      throw std::invalid_argument("resume: strategy '" + Name() +
+                                  "' cannot resume a previous run; restart it with the same seed "
+                                  "instead (same seed, same result)");
+    }
+    if (previous.strategy != Name()) {
+      throw std::invalid_argument("resume: the previous result is from strategy '" +
+                                  previous.strategy + "', this run is '" + Name() +
+                                  "'; must be the same");
+    }
+    if (previous.seed != options.seed) {
+      throw std::invalid_argument("resume: the previous result has seed " +
+                                  std::to_string(previous.seed) + ", this run " +
+                                  std::to_string(options.seed) + "; must be the same");
+    }
+  }
   SearchResult result;
   result.strategy = Name();
   result.seed = options.seed;

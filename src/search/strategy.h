@@ -23,6 +23,8 @@ struct SearchProgress {
   double elapsed_s = 0.0;
 };
 
+struct SearchResult;
+
 // Options every strategy honours.
 struct RunOptions {
   std::uint64_t seed = 1;   // same seed → same result, whatever the thread count
@@ -32,6 +34,12 @@ struct RunOptions {
   // Wall-clock limit of the whole search, s, > 0 (infinity: none). When reached the search stops
   // with kTimeLimit and keeps the best so far; a search that hits it depends on machine speed.
   double time_limit_s = std::numeric_limits<double>::infinity();
+  // A previous result of the same strategy, seed and problem to continue (not owned; may be
+  // null). Only strategies whose CanResume() is true accept it (the evolution: it replays the
+  // recorded generations' random draws and continues after the last complete one, so the
+  // resumed run is bit-identical to one that was never stopped); the others throw
+  // std::invalid_argument, and are restarted with the same seed instead (same seed, same result).
+  const SearchResult* resume = nullptr;
   // Called on the calling thread after each generation; may be empty.
   std::function<void(const SearchProgress&)> progress;
   static constexpr int kMaxThreads = 1024;  // upper bound on `threads`
@@ -94,6 +102,8 @@ class Strategy {
   SearchResult Run(const SearchProblem& problem, const RunOptions& options) const;
 
   virtual std::string Name() const = 0;
+  // Whether Run() accepts RunOptions::resume.
+  virtual bool CanResume() const { return false; }
   // Checks strategy-specific options; false with a message.
   virtual bool IsValid(std::string* why) const = 0;
 

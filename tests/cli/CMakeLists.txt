@@ -18,7 +18,10 @@ set(cli_cases
   RefusesMalformedYamlNamingTheLine
   ReportsNonConvergenceInResultAndExitStatus
   ListsSolversAndStrategies
-  InterruptedSearchWritesBestSoFarMarkedInterrupted)
+  InterruptedSearchWritesBestSoFarMarkedInterrupted
+  InterruptedSearchResumedEqualsUninterruptedRun
+  ResumeRefusesOtherSettingsWithoutTouchingOutput
+  TimeLimitStopsSearchKeepingTheBestSoFar)
 foreach(case ${cli_cases})
   add_test(NAME Cli.${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tensegrity> ${case}

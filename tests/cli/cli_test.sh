@@ -154,6 +154,59 @@ assert d["found"] is True and d["best"]["score"] is not None
 assert 0 < d["evaluations"] < 200000
 PY
     ;;
+  InterruptedSearchResumedEqualsUninterruptedRun)
+    # The uninterrupted reference, then the same run stopped by SIGINT and resumed.
+    expect_status 0 "$bin" search --generations 200 --samples 40 --seed 7 --quiet --out full.json
+    "$bin" search --generations 200 --samples 40 --seed 7 --quiet --out r.json > out.txt 2> err.txt &
+    pid=$!
+    sleep 1
+    kill -INT $pid
+    wait $pid
+    status=$?
+    if [ "$status" -eq 130 ]; then
+      [ "$(json r.json 'd["interrupted"]')" = True ] || fail "not marked interrupted"
+    else
+      [ "$status" -eq 0 ] || fail "exit status $status after SIGINT"
+    fi
+    expect_status 0 "$bin" search --generations 200 --samples 40 --seed 7 --quiet --resume r.json --out resumed.json
+    python3 - <<'PY' || fail "resumed run differs from the uninterrupted one"
+import json
+a = json.load(open("full.json")); b = json.load(open("resumed.json"))
+for key in ["generations", "best_score_after_evaluation", "evaluations", "failures", "invalid",
+            "termination"]:
+    assert a[key] == b[key], key
+for key in a["best"]:
+    if key != "wall_time_s":
+        assert a["best"][key] == b["best"][key], key
+assert b["resumed_from"] == "r.json"
+PY
+    ;;
+  ResumeRefusesOtherSettingsWithoutTouchingOutput)
+    expect_status 0 "$bin" search --generations 2 --samples 5 --seed 3 --quiet --out r.json
+    echo keep > out.json
+    expect_status 2 "$bin" search --generations 4 --samples 5 --seed 3 --delta-force 2 --quiet --resume r.json --out out.json
+    expect_err "only --generations may change"
+    expect_status 2 "$bin" search --generations 4 --samples 5 --seed 9 --quiet --resume r.json --out out.json
+    expect_err "seed 3, this run 9"
+    expect_status 2 "$bin" search --strategy cmaes --seed 3 --quiet --resume r.json --out out.json
+    expect_err "strategy 'evolution', this run is 'cmaes'"
+    expect_status 2 "$bin" search --generations 4 --samples 5 --seed 3 --quiet --resume missing.json --out out.json
+    expect_err "cannot open 'missing.json'"
+    [ "$(cat out.json)" = keep ] || fail "out.json was overwritten"
+    ;;
+  TimeLimitStopsSearchKeepingTheBestSoFar)
+    expect_status 0 "$bin" search --generations 100000 --samples 100 --time-limit 1 --quiet --out r.json
+    python3 - <<'PY' || fail "time-limited result malformed"
+import json
+d = json.load(open("r.json"))
+assert d["termination"] == "time_limit", d["termination"]
+assert d["found"] is True and d["run_options"]["time_limit_s"] == 1
+assert 0 < d["evaluations"] < 10000000
+assert d["wall_time_s"] < 30, d["wall_time_s"]
+PY
+    expect_status 2 "$bin" search --time-limit -1 --quiet --out r2.json
+    expect_err "time_limit_s"
+    ;;
   *) fail "unknown case" ;;
 esac
 echo "PASS [$case]"

@@ -331,5 +331,107 @@ TEST(MonteCarloEvolution, ReportsProgressAfterEveryGeneration) {
   EXPECT_EQ(reports.back().best_score, result.best.evaluation.score);
 }
 
+// Only what a result file keeps: strategy, seed and every generation's scores and validity.
+SearchResult AsRecorded(const SearchResult& result) {
+  SearchResult recorded;
+  recorded.strategy = result.strategy;
+  recorded.seed = result.seed;
+  for (const GenerationLog& g : result.generations) {
+    GenerationLog log;
+    log.scores = g.scores;
+    log.valid = g.valid;
+    recorded.generations.push_back(std::move(log));
+  }
+  return recorded;
+}
+
+TEST(MonteCarloEvolutionResume, ContinuingAShorterRunEqualsTheUninterruptedRunBitForBit) {
+  const SearchProblem problem = BallProblem();
+  for (EvolutionCenter center : {EvolutionCenter::kPreviousGenerationBest,
+                                 EvolutionCenter::kBestSoFar}) {
+    SCOPED_TRACE(ToString(center));
+    const MonteCarloEvolution full({.generations = 6, .samples = 12, .center = center});
+    const MonteCarloEvolution part({.generations = 2, .samples = 12, .center = center});
+    RunOptions options;
+    options.seed = 11;
+    const SearchResult reference = full.Run(problem, options);
+    const SearchResult first = AsRecorded(part.Run(problem, options));
+    RunOptions resume = options;
+    resume.resume = &first;
+    resume.threads = 2;  // the thread count may change between the runs
+    const SearchResult resumed = full.Run(problem, resume);
+    ExpectIdenticalRuns(reference, resumed);
+    for (size_t g = 0; g < reference.generations.size(); ++g) {
+      ASSERT_EQ(resumed.generations[g].forces.size(), reference.generations[g].forces.size());
+      for (size_t s = 0; s < reference.generations[g].forces.size(); ++s) {
+        EXPECT_TRUE(SameBits(resumed.generations[g].forces[s], reference.generations[g].forces[s]))
+            << "generation " << g + 1 << " sample " << s;
+      }
+    }
+    EXPECT_NE(resumed.message.find("resumed after generation 2"), std::string::npos)
+        << resumed.message;
+  }
+}
+
+TEST(MonteCarloEvolutionResume, ABudgetCutRunContinuedWithALargerBudgetEqualsTheLargerRun) {
+  const SearchProblem problem = BallProblem();
+  for (EvolutionCenter center : {EvolutionCenter::kPreviousGenerationBest,
+                                 EvolutionCenter::kBestSoFar}) {
+    SCOPED_TRACE(ToString(center));
+    const MonteCarloEvolution evolution({.generations = 5, .samples = 10, .center = center});
+    const SearchResult reference = evolution.Run(problem, {.seed = 4, .max_evaluations = 47});
+    const SearchResult cut = evolution.Run(problem, {.seed = 4, .max_evaluations = 23});
+    ASSERT_EQ(cut.termination, SearchTermination::kBudgetExhausted);
+    ASSERT_EQ(cut.generations.back().scores.size(), 3u);  // generation 3 cut after 3 samples
+    const SearchResult recorded = AsRecorded(cut);
+    RunOptions resume{.seed = 4, .max_evaluations = 47};
+    resume.resume = &recorded;
+    ExpectIdenticalRuns(reference, evolution.Run(problem, resume));
+  }
+}
+
+TEST(MonteCarloEvolutionResume, ResolvesOnlyTheRecordedBestNotTheReplayedSamples) {
+  auto solver = std::make_shared<RecordingRelaxation>();
+  SearchProblem problem = BallProblem();
+  problem.solver = solver;
+  RunOptions options;
+  options.seed = 5;
+  const SearchResult first =
+      AsRecorded(MonteCarloEvolution({.generations = 3, .samples = 10}).Run(problem, options));
+  const size_t before = solver->actuations().size();
+  options.resume = &first;
+  const SearchResult resumed =
+      MonteCarloEvolution({.generations = 4, .samples = 10}).Run(problem, options);
+  EXPECT_EQ(solver->actuations().size() - before, 1u + 10u);  // the best again + generation 4
+  EXPECT_EQ(resumed.evaluations, 40);
+}
+
+TEST(MonteCarloEvolutionResume, RefusesAResultMadeWithOtherSettings) {
+  const SearchProblem problem = BallProblem();
+  RunOptions options;
+  options.seed = 5;
+  const SearchResult first =
+      AsRecorded(MonteCarloEvolution({.generations = 2, .samples = 10}).Run(problem, options));
+  auto expect_refused = [&](const MonteCarloEvolution& evolution, RunOptions run,
+                            const std::string& needle) {
+    run.resume = &first;
+    try {
+      evolution.Run(problem, run);
+      FAIL() << "accepted; expected a refusal mentioning '" << needle << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  // Another δF draws other samples: the re-solved best no longer scores as recorded.
+  expect_refused(MonteCarloEvolution({.generations = 4, .samples = 10, .delta_force = 2.0}),
+                 options, "other settings");
+  expect_refused(MonteCarloEvolution({.generations = 4, .samples = 8}), options,
+                 "only generations of the same size");
+  RunOptions other_seed = options;
+  other_seed.seed = 6;
+  expect_refused(MonteCarloEvolution({.generations = 4, .samples = 10}), other_seed,
+                 "seed 5, this run 6");
+}
+
 }  // namespace
 }  // namespace tensegrity

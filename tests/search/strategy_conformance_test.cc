@@ -273,6 +273,33 @@ TEST_P(StrategyConformance, StopsWhenInterruptedKeepingTheBestSoFar) {
   }
 }
 
+TEST_P(StrategyConformance, ResumesToTheUninterruptedResultOrRefusesToResume) {
+  const SearchProblem problem = NewtonBallProblem();
+  const RunOptions options{.seed = 2, .max_evaluations = 30};
+  const SearchResult first = strategy_->Run(problem, options);
+  RunOptions resume = options;
+  resume.resume = &first;
+  if (!strategy_->CanResume()) {
+    try {
+      strategy_->Run(problem, resume);
+      FAIL() << GetParam() << " accepted a resume it cannot do";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("restart it with the same seed"), std::string::npos)
+          << e.what();
+    }
+    // Restarting with the same seed gives the same answer.
+    const SearchResult again = strategy_->Run(problem, options);
+    ASSERT_EQ(again.found(), first.found());
+    if (first.found()) EXPECT_TRUE(SameBits(again.best.forces, first.best.forces));
+    return;
+  }
+  // Resuming a finished run changes nothing.
+  const SearchResult resumed = strategy_->Run(problem, resume);
+  ASSERT_EQ(resumed.found(), first.found());
+  if (first.found()) EXPECT_TRUE(SameBits(resumed.best.forces, first.best.forces));
+  EXPECT_EQ(resumed.evaluations, first.evaluations);
+}
+
 std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
   std::string name = info.param;
   for (char& c : name) {
