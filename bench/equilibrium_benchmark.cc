@@ -5,6 +5,19 @@
 // median_us (median wall time of one solve, over all solves of all iterations), mean_us, and
 // x_newton (median relative to the Newton solver's, measured first in the same run).
 //
+// The same for the NTRT models of ../shared/models/ntrt/ (copies in tests/data/ntrt): the 3-prism
+// (3 rods, 9 cables), the 12-strut ball (12BarCube: 12 rods, 36 cables) and the six-strut
+// SuperBall and 6BarSphere, each from its own start, under 50 random force vectors uniform in
+// [0, f_max], f_max = 1.2 × the median cable tension of the model's zero-force equilibrium (for
+// the paper's ball that rule gives 44 N against Table 1's 45 N: the same relative level), with
+// the tolerance scaled likewise: 2.2e-6 × f_max N (1e-4 N at the paper's 45 N). Before any
+// timing every solve is run once and checked (converged, residual <= tolerance, rod-length error
+// <= 1e-9); a failure stops the case with an error. Counters: median_us, iterations (median),
+// us_per_iteration, heap_peak_kb (most heap bytes live above the start during one solve, the
+// largest over the vectors; counted by bench/heap_counter.h, deterministic), allocations (per
+// solve, median), x_dr_paper (median relative to DR with the paper's parameters on the same
+// model, measured first in the same run).
+//
 // Also: the Newton solver's dense and sparse linear algebra on regular prisms of growing size
 // (the crossover behind kDefaultDenseMaxDimension), and the implicit-gradient cost (building
 // the sensitivity at an equilibrium, and one adjoint gradient).
@@ -21,10 +34,12 @@
 #include <benchmark/benchmark.h>
 
 #include "formfind/evaluation.h"
+#include "formfind/model_spec.h"
 #include "formfind/statics.h"
 #include "optim/equilibrium_solvers.h"
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
+#include "heap_counter.h"
 
 namespace tensegrity {
 namespace {
@@ -97,6 +112,100 @@ void BM_Ceres(benchmark::State& state) { SolveSixStrut(state, "ceres", 1e-9); }
 void BM_DynamicRelaxationTight(benchmark::State& state) { SolveSixStrut(state, "dr", 1e-9); }
 void BM_DynamicRelaxationDefault(benchmark::State& state) { SolveSixStrut(state, "dr", 1e-4); }
 
+struct ModelCase {
+  const char* file;  // under TENSEGRITY_SHARED_MODELS_DIR
+  std::shared_ptr<const Structure> structure;
+  std::vector<Eigen::VectorXd> forces;
+  double f_max = 0;
+  double tolerance = 0;
+};
+
+const std::vector<const char*> kModelFiles = {"3Prism.yaml", "12BarCube.yaml", "SuperBall.yaml",
+                                              "6BarSphere.yaml"};
+
+const ModelCase& Model(int index) {
+  static std::vector<ModelCase> cases = [] {
+    std::vector<ModelCase> all;
+    for (const char* file : kModelFiles) {
+      ModelCase c;
+      c.file = file;
+      c.structure = std::make_shared<const Structure>(
+          LoadModel(std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/" + file));
+      const Eigen::VectorXd zero = Eigen::VectorXd::Zero(c.structure->num_cables());
+      const EquilibriumResult rest = NewtonSolver().Solve(*c.structure, zero);
+      std::vector<double> tensions(rest.cable_tensions.data(),
+                                   rest.cable_tensions.data() + rest.cable_tensions.size());
+      c.f_max = 1.2 * Median(tensions);
+      c.tolerance = 2.2e-6 * c.f_max;
+      std::mt19937 rng(20261214);
+      std::uniform_real_distribution<double> uniform(0.0, c.f_max);
+      for (int k = 0; k < 50; ++k) {
+        Eigen::VectorXd f(c.structure->num_cables());
+        for (Eigen::Index i = 0; i < f.size(); ++i) f[i] = uniform(rng);
+        c.forces.push_back(f);
+      }
+      all.push_back(std::move(c));
+    }
+    return all;
+  }();
+  return cases.at(index);
+}
+
+std::vector<double> dr_paper_median_us(kModelFiles.size(), std::nan(""));
+
+// Solver `name` on model `state.range(0)`; "dr" with the paper's parameters is the baseline.
+void BM_Model(benchmark::State& state, const std::string& name) {
+  const int index = static_cast<int>(state.range(0));
+  const ModelCase& model = Model(index);
+  EquilibriumSolverOptions options;
+  options.dr.force_tolerance = model.tolerance;
+  options.newton.residual_tolerance = model.tolerance;
+  options.ceres.residual_tolerance = model.tolerance;
+  options.ceres.polish_residual = std::max(options.ceres.polish_residual, model.tolerance);
+  const auto solver = MakeEquilibriumSolver(name, options);
+  // Check every answer once, and measure its heap use, before any timing.
+  std::vector<double> iterations, allocations;
+  double heap_peak = 0;
+  for (const Eigen::VectorXd& f : model.forces) {
+    bench::HeapScope heap;
+    const EquilibriumResult result = solver->Solve(*model.structure, f);
+    heap_peak = std::max(heap_peak, static_cast<double>(heap.peak_bytes()));
+    allocations.push_back(static_cast<double>(heap.allocations()));
+    if (!result.converged() || !(result.residual <= model.tolerance) ||
+        !(result.max_rod_length_error <= 1e-9)) {
+      state.SkipWithError((std::string(model.file) + ", " + name + ": " + result.BriefReport()).c_str());
+      return;
+    }
+    iterations.push_back(result.iterations);
+  }
+  std::vector<double> times_us;
+  for (auto _ : state) {
+    for (const Eigen::VectorXd& f : model.forces) {
+      const auto t0 = std::chrono::steady_clock::now();
+      const EquilibriumResult result = solver->Solve(*model.structure, f);
+      const auto t1 = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(result.positions.data());
+      times_us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+    }
+  }
+  const double median = Median(times_us);
+  if (name == "dr") dr_paper_median_us[index] = median;
+  state.SetLabel(std::string(model.file) + ", " + std::to_string(model.structure->num_rods()) +
+                 " rods, " + std::to_string(model.structure->num_cables()) + " cables, f_max " +
+                 std::to_string(model.f_max) + " N");
+  state.counters["median_us"] = median;
+  state.counters["iterations"] = Median(iterations);
+  state.counters["us_per_iteration"] = median / std::max(1.0, Median(iterations));
+  state.counters["heap_peak_kb"] = heap_peak / 1024.0;
+  state.counters["allocations"] = Median(allocations);
+  state.counters["x_dr_paper"] = median / dr_paper_median_us[index];
+  state.SetItemsProcessed(static_cast<int64_t>(times_us.size()));
+}
+
+void BM_ModelDr(benchmark::State& state) { BM_Model(state, "dr"); }
+void BM_ModelNewton(benchmark::State& state) { BM_Model(state, "newton"); }
+void BM_ModelCeres(benchmark::State& state) { BM_Model(state, "ceres"); }
+
 // Newton on a regular prism with n struts (5n − 6 free coordinates), dense or sparse.
 void BM_NewtonPrism(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
@@ -139,6 +248,9 @@ BENCHMARK(BM_Newton)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Ceres)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DynamicRelaxationTight)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_DynamicRelaxationDefault)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ModelDr)->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ModelNewton)->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ModelCeres)->DenseRange(0, 3)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NewtonPrism)
     ->ArgsProduct({{4, 8, 12, 16, 24, 32, 64}, {0, 1}})
     ->Unit(benchmark::kMicrosecond);

@@ -9,15 +9,15 @@
 //   solver_iterations  solver iterations per equilibrium (DR time steps, Newton steps)
 //   us_per_equil   wall time of one equilibrium, µs (mean over the benchmark's iterations)
 //   ns_per_iter    us_per_equil / iterations, ns
-//   rss_delta_kb   growth of the process's peak resident set size (getrusage ru_maxrss) during
-//                  the case's checking solve, kB; cases run smallest first, so it is the extra
-//                  memory a solve of this size needs beyond every smaller one (0: no new peak)
-// After the run, the growth exponent (least-squares slope of log ns_per_iter against log members)
-// is printed for each solver.
+//   heap_peak_kb   the most heap bytes live at once during the checking solve, above what was
+//                  live before it, kB (every allocation counted: bench/heap_counter.h; exact
+//                  and repeatable, unlike the resident set size)
+//   allocations    heap allocations made by that solve
+// After the run, growth exponents (least-squares slopes of log y against log members) are printed
+// for each solver: ns_per_iter, us_per_equil and heap_peak_kb (1: linear in the structure's size).
 //
 // Usage: growth_benchmark [--benchmark_filter=...] [--benchmark_min_time=...] ...
 #include <benchmark/benchmark.h>
-#include <sys/resource.h>
 
 #include <chrono>
 #include <cmath>
@@ -31,21 +31,16 @@
 #include "formfind/statics.h"
 #include "formfind/tower.h"
 #include "optim/newton_solver.h"
+#include "heap_counter.h"
 
 namespace tensegrity {
 namespace {
 
 constexpr int kStruts = 4;
 
-long PeakRssKb() {
-  rusage usage{};
-  getrusage(RUSAGE_SELF, &usage);
-  return usage.ru_maxrss;
-}
-
-// (solver name) -> (members -> ns per iteration), filled by the cases for the final fit.
-std::map<std::string, std::map<int, double>>& Samples() {
-  static std::map<std::string, std::map<int, double>> samples;
+// (quantity, solver name) -> (members -> value), filled by the cases for the final fits.
+std::map<std::pair<std::string, std::string>, std::map<int, double>>& Samples() {
+  static std::map<std::pair<std::string, std::string>, std::map<int, double>> samples;
   return samples;
 }
 
@@ -75,9 +70,10 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
   double tolerance = 0;
   const std::unique_ptr<EquilibriumSolver> solver = MakeSolver(solver_name, &tolerance);
 
-  const long rss_before = PeakRssKb();
+  bench::HeapScope heap;
   const EquilibriumResult check = solver->Solve(tower, actuation);
-  const long rss_after = PeakRssKb();
+  const double heap_peak_kb = static_cast<double>(heap.peak_bytes()) / 1024.0;
+  const double allocations = static_cast<double>(heap.allocations());
   const double residual = MaxResidualForce(tower, check.positions, actuation);
   const double rod_error = MaxRodLengthError(tower, check.positions);
   if (!check.converged() || !(residual <= tolerance) || !(rod_error < 1e-9)) {
@@ -102,8 +98,11 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
   state.counters["solver_iterations"] = iters;
   state.counters["us_per_equil"] = us_per_equil;
   state.counters["ns_per_iter"] = ns_per_iter;
-  state.counters["rss_delta_kb"] = static_cast<double>(rss_after - rss_before);
-  Samples()[solver_name][members] = ns_per_iter;
+  state.counters["heap_peak_kb"] = heap_peak_kb;
+  state.counters["allocations"] = allocations;
+  Samples()[{"ns_per_iter", solver_name}][members] = ns_per_iter;
+  Samples()[{"us_per_equil", solver_name}][members] = us_per_equil;
+  Samples()[{"heap_peak_kb", solver_name}][members] = heap_peak_kb;
 }
 
 // Stages 2..42: 40, 112, 232, 496, 1,000 members.
@@ -141,11 +140,12 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
-  for (const auto& [name, points] : tensegrity::Samples()) {
+  for (const auto& [key, points] : tensegrity::Samples()) {
     if (points.size() < 2) continue;
-    std::fprintf(stderr, "growth exponent (ns_per_iter ~ members^p) %s: p = %.2f over %zu sizes (%d..%d members)\n",
-                 name.c_str(), tensegrity::LogLogSlope(points), points.size(),
-                 points.begin()->first, points.rbegin()->first);
+    std::fprintf(stderr,
+                 "growth exponent (%s ~ members^p) %s: p = %.2f over %zu sizes (%d..%d members)\n",
+                 key.first.c_str(), key.second.c_str(), tensegrity::LogLogSlope(points),
+                 points.size(), points.begin()->first, points.rbegin()->first);
   }
   return 0;
 }

@@ -8,6 +8,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libyaml-cpp-dev
   libpagmo-dev libtbb-dev python3-matplotlib
   clang-14 libclang-rt-14-dev  # scripts/fuzz.sh (libFuzzer) and scripts/sanitizers.sh with clang
+  libmujoco-dev                # bench/mujoco_benchmark.cc, the physics-engine peer comparison
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -88,14 +88,15 @@ Evaluation Evaluate(const Structure& structure, const Positions& positions,
   return result;
 }
 
-double SegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
-                       const Eigen::Vector3d& q0, const Eigen::Vector3d& q1) {
-  // Ericson, Real-Time Collision Detection, 5.1.9 (closest points of two segments).
+SegmentParameters SegmentClosestPoints(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
+                                       const Eigen::Vector3d& q0, const Eigen::Vector3d& q1) {
   const Eigen::Vector3d d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
   const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
   constexpr double kEps = 1e-300;
-  double s = 0, t = 0;
-  if (a <= kEps && e <= kEps) return r.norm();
+  SegmentParameters out;
+  double& s = out.s;
+  double& t = out.t;
+  if (a <= kEps && e <= kEps) return out;  // two points
   if (a <= kEps) {
     t = std::clamp(f / e, 0.0, 1.0);
   } else {
@@ -116,7 +117,13 @@ double SegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
       }
     }
   }
-  return ((p0 + s * d1) - (q0 + t * d2)).norm();
+  return out;
+}
+
+double SegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
+                       const Eigen::Vector3d& q0, const Eigen::Vector3d& q1) {
+  const SegmentParameters c = SegmentClosestPoints(p0, p1, q0, q1);
+  return ((p0 + c.s * (p1 - p0)) - (q0 + c.t * (q1 - q0))).norm();
 }
 
 double RodAxisDistance(const Structure& structure, const Positions& positions, int r, int s) {

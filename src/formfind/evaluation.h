@@ -54,6 +54,16 @@ double RodAxisDistance(const Structure& structure, const Positions& positions, i
 double SegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
                        const Eigen::Vector3d& q0, const Eigen::Vector3d& q1);
 
+// The closest points of segments [p0, p1] and [q0, q1] as parameters s, t in [0, 1]: the points
+// p0 + s (p1 − p0) and q0 + t (q1 − q0) (Ericson, Real-Time Collision Detection, 5.1.9; parallel
+// and degenerate segments included). SegmentDistance is the distance between these points; the
+// rod-gap gradient (optim/implicit_gradient.h) differentiates through them.
+struct SegmentParameters {
+  double s = 0, t = 0;
+};
+SegmentParameters SegmentClosestPoints(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
+                                       const Eigen::Vector3d& q0, const Eigen::Vector3d& q1);
+
 struct RodClearance {
   double gap = std::numeric_limits<double>::infinity();  // min over rod pairs of axis distance − r_r − r_s, m
   int rod_a = -1, rod_b = -1;  // the closest pair

@@ -29,40 +29,6 @@ void CheckShape(const Structure& structure, const Positions& positions, const st
   }
 }
 
-// Closest points of segments [p0, p1] and [q0, q1]: parameters s, t in [0, 1] (Ericson,
-// Real-Time Collision Detection 5.1.9, the same case analysis as SegmentDistance).
-void ClosestSegmentParameters(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
-                              const Eigen::Vector3d& q0, const Eigen::Vector3d& q1, double* s_out,
-                              double* t_out) {
-  const Eigen::Vector3d d1 = p1 - p0, d2 = q1 - q0, r = p0 - q0;
-  const double a = d1.squaredNorm(), e = d2.squaredNorm(), f = d2.dot(r);
-  constexpr double kEps = 1e-300;
-  double s = 0, t = 0;
-  if (a <= kEps && e <= kEps) {
-  } else if (a <= kEps) {
-    t = std::clamp(f / e, 0.0, 1.0);
-  } else {
-    const double c = d1.dot(r);
-    if (e <= kEps) {
-      s = std::clamp(-c / a, 0.0, 1.0);
-    } else {
-      const double b = d1.dot(d2);
-      const double denom = a * e - b * b;
-      s = denom > 1e-14 * a * e ? std::clamp((b * f - c * e) / denom, 0.0, 1.0) : 0.0;
-      t = (b * s + f) / e;
-      if (t < 0) {
-        t = 0;
-        s = std::clamp(-c / a, 0.0, 1.0);
-      } else if (t > 1) {
-        t = 1;
-        s = std::clamp((b - c) / a, 0.0, 1.0);
-      }
-    }
-  }
-  *s_out = s;
-  *t_out = t;
-}
-
 }  // namespace
 
 // ---- Ready-made functions ------------------------------------------------------------------------
@@ -128,8 +94,7 @@ double RodAxisDistanceFunction::Evaluate(const Structure& structure, const Posit
   const Rod& rb = structure.rod(rod_b_);
   const Eigen::Vector3d p0 = positions.col(ra.node_a), p1 = positions.col(ra.node_b);
   const Eigen::Vector3d q0 = positions.col(rb.node_a), q1 = positions.col(rb.node_b);
-  double s = 0, t = 0;
-  ClosestSegmentParameters(p0, p1, q0, q1, &s, &t);
+  const auto [s, t] = SegmentClosestPoints(p0, p1, q0, q1);
   const Eigen::Vector3d delta = (p0 + s * (p1 - p0)) - (q0 + t * (q1 - q0));
   const double value = delta.norm();
   if (gradient != nullptr) {
