@@ -10,9 +10,18 @@
 //                  robust to the preemptions of a shared machine (the Time column is a mean)
 //   iterations     mean DR iterations per equilibrium; iterations_median likewise the median
 //   ns_per_iter    median over the equilibria of wall time / iterations, ns
+//   iterations_p95 95th percentile of the DR iterations per equilibrium
 //   peaks          mean kinetic-energy peaks per equilibrium
-//   vs_baseline    median_us / that of the baseline (projection, no back-step, tolerance 1e-4 N),
+//   vs_baseline    median_us / that of the baseline: Table 1's Δt = 0.001 s and m = 1 kg with
+//                  uniform masses (projection, no back-step) at the same force tolerance,
 //                  measured in the same process
+//   iterations_vs_baseline  iterations_median / the baseline's: the iterations to reach the same
+//                  residual (every run stops at the first configuration below the tolerance)
+//
+// The fictitious-mass schemes (DynamicRelaxationOptions::mass_scheme): BM_StiffnessMasses
+// (Barnes' masses from the stiffness, with his back-step, λ = 1.3, the recommended setting),
+// BM_AdaptiveTimeStep (one time step for all nodes from the same stability bound), each also
+// without back-step (λ = 2, the better value there) and over λ (argument = 10 λ).
 //
 // Usage: dr_benchmark [--benchmark_filter=...] [--benchmark_repetitions=N] ...
 #include <benchmark/benchmark.h>
@@ -20,6 +29,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <map>
+#include <mutex>
 #include <random>
 #include <string>
 #include <vector>
@@ -81,18 +92,38 @@ double TimedSolve(const DynamicRelaxation& dr, const Eigen::VectorXd& forces,
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-// Median wall time (µs) of one equilibrium for the baseline, over three passes of the forces.
-double BaselineMedianMicroseconds() {
-  static const double median = [] {
-    const DynamicRelaxation dr;
-    std::vector<double> times;
+// The value below which `fraction` of `values` lie (nearest rank).
+double Percentile(std::vector<double> values, double fraction) {
+  std::sort(values.begin(), values.end());
+  const size_t rank = static_cast<size_t>(std::ceil(fraction * values.size()));
+  return values[std::clamp<size_t>(rank, 1, values.size()) - 1];
+}
+
+struct Baseline {
+  double median_us = 0;
+  double median_iterations = 0;
+};
+
+// The baseline (Table 1's Δt and m, uniform masses) at a force tolerance: median wall time (µs)
+// of one equilibrium over three passes of the forces, and median iterations.
+const Baseline& BaselineAt(double force_tolerance) {
+  static std::map<double, Baseline> cache;
+  static std::mutex mutex;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto [it, inserted] = cache.try_emplace(force_tolerance);
+  if (inserted) {
+    const DynamicRelaxation dr({.force_tolerance = force_tolerance});
+    std::vector<double> times, iterations;
     EquilibriumResult r;
     for (int pass = 0; pass < 3; ++pass) {
-      for (const Eigen::VectorXd& f : Forces()) times.push_back(TimedSolve(dr, f, &r));
+      for (const Eigen::VectorXd& f : Forces()) {
+        times.push_back(TimedSolve(dr, f, &r));
+        if (pass == 0) iterations.push_back(r.iterations);
+      }
     }
-    return 1e6 * Median(times);
-  }();
-  return median;
+    it->second = {1e6 * Median(times), Median(iterations)};
+  }
+  return it->second;
 }
 
 void RunDynamicRelaxation(benchmark::State& state, const DynamicRelaxationOptions& options) {
@@ -101,7 +132,7 @@ void RunDynamicRelaxation(benchmark::State& state, const DynamicRelaxationOption
     state.SkipWithError(failure.c_str());
     return;
   }
-  const double baseline_us = BaselineMedianMicroseconds();
+  const Baseline& baseline = BaselineAt(options.force_tolerance);
   std::vector<double> times, iterations, per_iteration;
   double peaks = 0;
   int k = 0;
@@ -121,9 +152,11 @@ void RunDynamicRelaxation(benchmark::State& state, const DynamicRelaxationOption
   state.counters["median_us"] = 1e6 * Median(times);
   state.counters["iterations"] = total_iterations / solves;
   state.counters["iterations_median"] = Median(iterations);
+  state.counters["iterations_p95"] = Percentile(iterations, 0.95);
   state.counters["ns_per_iter"] = 1e9 * Median(per_iteration);
   state.counters["peaks"] = peaks / solves;
-  state.counters["vs_baseline"] = 1e6 * Median(times) / baseline_us;
+  state.counters["vs_baseline"] = 1e6 * Median(times) / baseline.median_us;
+  state.counters["iterations_vs_baseline"] = Median(iterations) / baseline.median_iterations;
 }
 
 void BM_Projection(benchmark::State& state) { RunDynamicRelaxation(state, {}); }
@@ -141,9 +174,40 @@ void BM_ProjectionTolerance(benchmark::State& state) {
   RunDynamicRelaxation(state,
                        {.force_tolerance = std::pow(10.0, -static_cast<double>(state.range(0)))});
 }
-// Only Δt²/m shapes the path: a larger time step than Table 1's (argument = Δt in ms).
+// Only Δt²/m shapes the path: a larger time step than Table 1's (argument = Δt in ms), picked by
+// hand (20 ms is near the best for this structure; 30 ms already needs ~7× more iterations).
 void BM_ProjectionTimeStep(benchmark::State& state) {
   RunDynamicRelaxation(state, {.time_step = 1e-3 * static_cast<double>(state.range(0))});
+}
+
+// Barnes' fictitious masses from the stiffness, with his back-step (the recommended setting).
+void BM_StiffnessMasses(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.back_step = true, .mass_scheme = MassScheme::kStiffness});
+}
+void BM_StiffnessMassesNoBackStep(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.mass_scheme = MassScheme::kStiffness, .mass_safety_factor = 2.0});
+}
+// One adaptive time step for all nodes from the same bound.
+void BM_AdaptiveTimeStep(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.back_step = true, .mass_scheme = MassScheme::kAdaptiveTimeStep});
+}
+void BM_AdaptiveTimeStepNoBackStep(benchmark::State& state) {
+  RunDynamicRelaxation(
+      state, {.mass_scheme = MassScheme::kAdaptiveTimeStep, .mass_safety_factor = 2.0});
+}
+// The safety factor λ (argument = 10 λ), with back-step.
+void BM_StiffnessMassesSafety(benchmark::State& state) {
+  RunDynamicRelaxation(state, {.back_step = true,
+                               .mass_scheme = MassScheme::kStiffness,
+                               .mass_safety_factor = 0.1 * static_cast<double>(state.range(0))});
+}
+// The force tolerance's cost (argument = −log10(tolerance in N)); vs_baseline and
+// iterations_vs_baseline compare with the baseline at the same tolerance.
+void BM_StiffnessMassesTolerance(benchmark::State& state) {
+  RunDynamicRelaxation(state,
+                       {.force_tolerance = std::pow(10.0, -static_cast<double>(state.range(0))),
+                        .back_step = true,
+                        .mass_scheme = MassScheme::kStiffness});
 }
 
 BENCHMARK(BM_Projection)->Unit(benchmark::kMicrosecond);
@@ -152,6 +216,14 @@ BENCHMARK(BM_PaperRodForce)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_PaperRodForceBackStep)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ProjectionTolerance)->Arg(3)->Arg(4)->Arg(6)->Arg(8)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ProjectionTimeStep)->Arg(1)->Arg(5)->Arg(10)->Arg(20)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StiffnessMasses)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StiffnessMassesNoBackStep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_AdaptiveTimeStep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_AdaptiveTimeStepNoBackStep)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StiffnessMassesSafety)->Arg(10)->Arg(12)->Arg(13)->Arg(15)->Arg(20)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_StiffnessMassesTolerance)->Arg(3)->Arg(4)->Arg(6)->Arg(8)
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace tensegrity

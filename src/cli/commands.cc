@@ -81,7 +81,9 @@ json SolverOptionsJson(const std::string& name, const EquilibriumSolverOptions& 
             {"force_tolerance", options.dr.force_tolerance},
             {"max_iterations", options.dr.max_iterations},
             {"back_step", options.dr.back_step},
-            {"rod_constraint", ToString(options.dr.rod_constraint)}};
+            {"rod_constraint", ToString(options.dr.rod_constraint)},
+            {"mass_scheme", ToString(options.dr.mass_scheme)},
+            {"mass_safety_factor", options.dr.mass_safety_factor}};
   }
   if (name == "newton") {
     return {{"residual_tolerance", options.newton.residual_tolerance},
@@ -155,6 +157,8 @@ EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
   options.dr.nodal_mass = args.nodal_mass;
   options.dr.back_step = args.back_step;
   options.dr.rod_constraint = RodConstraintFromString(args.rod_constraint);
+  options.dr.mass_scheme = MassSchemeFromString(args.mass_scheme);
+  options.dr.mass_safety_factor = args.mass_safety_factor;
   if (args.tolerance) SetTolerance(&options, *args.tolerance);
   if (args.max_iterations) SetMaxIterations(&options, *args.max_iterations);
   return options;

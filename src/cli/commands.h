@@ -25,6 +25,8 @@ struct SolverArgs {
   std::optional<double> tolerance;
   std::optional<int> max_iterations;
   bool back_step = false;
+  std::string mass_scheme = "uniform";  // DR: uniform, stiffness or adaptive-time-step
+  double mass_safety_factor = 1.3;      // DR: λ of the stiffness-based masses, >= 1
 };
 
 struct ObjectiveArgs {

@@ -61,6 +61,15 @@ void AddSolverOptions(CLI::App* app, tensegrity::cli::SolverArgs* args) {
       ->check(kFinite);
   app->add_option("--max-iterations", args->max_iterations, "solver iteration cap");
   app->add_flag("--back-step", args->back_step, "DR: Barnes' back-step to the kinetic-energy peak");
+  app->add_option("--mass-scheme", args->mass_scheme,
+                  "DR fictitious masses: uniform (Table 1), stiffness (Barnes' masses from the "
+                  "stiffness, ~17x fewer iterations with --back-step) or adaptive-time-step")
+      ->capture_default_str();
+  app->add_option("--mass-safety-factor", args->mass_safety_factor,
+                  "DR: safety factor >= 1 of the stiffness-based masses (1.3 tuned for "
+                  "--back-step; about 2 without)")
+      ->check(kFinite)
+      ->capture_default_str();
 }
 
 }  // namespace

@@ -33,6 +33,26 @@ RodConstraint RodConstraintFromString(const std::string& name) {
                               "': unknown; must be projection or paper");
 }
 
+const char* ToString(MassScheme mass_scheme) {
+  switch (mass_scheme) {
+    case MassScheme::kUniform:
+      return "uniform";
+    case MassScheme::kStiffness:
+      return "stiffness";
+    case MassScheme::kAdaptiveTimeStep:
+      return "adaptive-time-step";
+  }
+  return "unknown";
+}
+
+MassScheme MassSchemeFromString(const std::string& name) {
+  for (auto m : {MassScheme::kUniform, MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
+    if (name == ToString(m)) return m;
+  }
+  throw std::invalid_argument("mass_scheme '" + name +
+                              "': unknown; must be uniform, stiffness or adaptive-time-step");
+}
+
 namespace {
 
 std::string Fmt(double value) {
@@ -63,6 +83,22 @@ bool DynamicRelaxationOptions::IsValid(std::string* why) const {
   if (rod_constraint != RodConstraint::kProjection && rod_constraint != RodConstraint::kPaper) {
     return bad("rod_constraint = " + std::to_string(static_cast<int>(rod_constraint)) +
                "; must be projection or paper");
+  }
+  if (mass_scheme != MassScheme::kUniform && mass_scheme != MassScheme::kStiffness &&
+      mass_scheme != MassScheme::kAdaptiveTimeStep) {
+    return bad("mass_scheme = " + std::to_string(static_cast<int>(mass_scheme)) +
+               "; must be uniform, stiffness or adaptive-time-step");
+  }
+  if (!(std::isfinite(mass_safety_factor) && mass_safety_factor >= 1)) {
+    return bad("mass_safety_factor = " + Fmt(mass_safety_factor) +
+               "; must be finite and >= 1 (1: the leapfrog stability bound)");
+  }
+  if (mass_scheme != MassScheme::kUniform && rod_constraint == RodConstraint::kPaper) {
+    return bad(std::string("mass_scheme = ") + ToString(mass_scheme) +
+               " with rod_constraint = paper; the " + ToString(mass_scheme) +
+               " masses need rod_constraint = projection (the paper's rod force holds the rod "
+               "lengths at the acceleration level only, and with these longer steps they drift "
+               "by up to 3 %)");
   }
   return true;
 }
@@ -135,8 +171,19 @@ struct NodeState {
 
 // Per-cable force vectors, 2·#cables + 1 each: the force of cable c on its node_a at c and on
 // its node_b at #cables + c, N; the last entry stays zero (the padding of Problem::incidence).
+// For the stiffness-based masses, also each cable's stiffness k_c + T_c/l_c at both its slots
+// (the padding slot likewise zero), N/m.
 struct Scratch {
   double *gx, *gy, *gz;
+  double* stiffness;
+};
+
+// The nodal masses of MassScheme::kStiffness / kAdaptiveTimeStep: per node the mass and its
+// inverse (kg), per rod the share of each end in the rod's mass (weight_a = m_a/(m_a + m_b), the
+// fraction of a correction node b takes; weight_b likewise).
+struct Masses {
+  double *mass, *inv_mass;
+  double *weight_a, *weight_b;
 };
 
 // Keeps the larger of `worst` and `value`, letting NaN through so that it cannot hide.
@@ -144,12 +191,21 @@ inline void KeepWorst(double value, double* worst) {
   if (!(value <= *worst)) *worst = value;
 }
 
+// One cable's term of the potential energy (statics.h, PotentialEnergy), J.
+inline double CableEnergy(const Cable& cable, double length, double actuation) {
+  const double stretch = std::max(length - cable.rest_length, 0.0);
+  return actuation * length + 0.5 * cable.stiffness * stretch * stretch;
+}
+
 // The force vector g_c of every cable on its node_a at in.x (eqs. (8)-(10); −g_c on node_b):
 // tension by CableTension() along the unit vector from node_a to node_b. Coincident ends carry
 // no force (as CableForces). The square roots and divisions, the loop's bottleneck, go two
-// cables at a time where SSE2 is available (every x86-64).
-inline void CableForceVectors(const Problem& p, const NodeState& in, const Scratch& s) {
+// cables at a time where SSE2 is available (every x86-64). With kStiffness also each cable's
+// stiffness k_c + T_c/l_c (k_c whether taut or slack) into s.stiffness.
+template <bool kStiffness = false>
+inline double CableForceVectors(const Problem& p, const NodeState& in, const Scratch& s) {
   const int num_cables = static_cast<int>(p.cables.size());
+  double energy = 0;
   int c = 0;
 #if defined(__SSE2__)
   const __m128d zero = _mm_setzero_pd();
@@ -170,6 +226,14 @@ inline void CableForceVectors(const Problem& p, const NodeState& in, const Scrat
     _mm_storeu_pd(s.gx + c, gx), _mm_storeu_pd(s.gx + num_cables + c, _mm_sub_pd(zero, gx));
     _mm_storeu_pd(s.gy + c, gy), _mm_storeu_pd(s.gy + num_cables + c, _mm_sub_pd(zero, gy));
     _mm_storeu_pd(s.gz + c, gz), _mm_storeu_pd(s.gz + num_cables + c, _mm_sub_pd(zero, gz));
+    if constexpr (kStiffness) {
+      energy += CableEnergy(p.cables[c], length0, p.actuation[c]) +
+                CableEnergy(p.cables[c + 1], length1, p.actuation[c + 1]);
+      const __m128d stiffness =
+          _mm_add_pd(_mm_set_pd(p.cables[c + 1].stiffness, p.cables[c].stiffness), scale);
+      _mm_storeu_pd(s.stiffness + c, stiffness);
+      _mm_storeu_pd(s.stiffness + num_cables + c, stiffness);
+    }
   }
 #endif
   for (; c < num_cables; ++c) {
@@ -181,6 +245,64 @@ inline void CableForceVectors(const Problem& p, const NodeState& in, const Scrat
     s.gx[c] = scale * dx, s.gy[c] = scale * dy, s.gz[c] = scale * dz;
     s.gx[num_cables + c] = -s.gx[c], s.gy[num_cables + c] = -s.gy[c];
     s.gz[num_cables + c] = -s.gz[c];
+    if constexpr (kStiffness) {
+      energy += CableEnergy(p.cables[c], length, p.actuation[c]);
+      s.stiffness[c] = s.stiffness[num_cables + c] = p.cables[c].stiffness + scale;
+    }
+  }
+  return energy;
+}
+
+// The floor of a nodal mass relative to the largest (see MassScheme::kStiffness).
+constexpr double kMassFloor = 1e-6;
+
+// Sets the masses of MassScheme kStiffness (per node) or kAdaptiveTimeStep (all equal to the
+// largest) at the configuration `in`, from the cable forces and stiffnesses already in `s`
+// (CableForceVectors<true> at in.x): m_i = factor · S_i, factor = λ Δt²/2, S_i the sum of the
+// stiffnesses of node i's cables plus |C|/R0 of its rod, C the rod's static reaction
+// ((F_a − F_b)·e)/2 (statics.h, RodCompressions), e the rod axes stored in `in` (kProjection).
+// Masses below kMassFloor × the largest are raised to it; when every S_i is 0 (no cable
+// stiffness or tension anywhere: no force either) every mass is `fallback`.
+void UpdateMasses(const Problem& p, const NodeState& in, const Scratch& s, bool per_node,
+                  double factor, double fallback, const Masses& m) {
+  const int num_rods = static_cast<int>(p.rod_a.size());
+  const int* offset = p.incidence_offset.data();
+  const int* incident = p.incidence.data();
+  double largest = 0;
+  for (int r = 0; r < num_rods; ++r) {
+    const int a = p.rod_a[r], b = p.rod_b[r];
+    double fax = 0, fay = 0, faz = 0, fbx = 0, fby = 0, fbz = 0, sa = 0, sb = 0;
+    for (int k = offset[a]; k < offset[a + 1]; k += 2) {
+      const int i = incident[k], j = incident[k + 1];
+      fax += s.gx[i] + s.gx[j], fay += s.gy[i] + s.gy[j], faz += s.gz[i] + s.gz[j];
+      sa += s.stiffness[i] + s.stiffness[j];
+    }
+    for (int k = offset[b]; k < offset[b + 1]; k += 2) {
+      const int i = incident[k], j = incident[k + 1];
+      fbx += s.gx[i] + s.gx[j], fby += s.gy[i] + s.gy[j], fbz += s.gz[i] + s.gz[j];
+      sb += s.stiffness[i] + s.stiffness[j];
+    }
+    const double ex = in.ex[r], ey = in.ey[r], ez = in.ez[r];
+    const double compression = 0.5 * ((fax - fbx) * ex + (fay - fby) * ey + (faz - fbz) * ez);
+    const double rod = std::abs(compression) * p.rod_inv_length[r];
+    m.mass[a] = factor * (sa + rod), m.mass[b] = factor * (sb + rod);
+    KeepWorst(std::max(m.mass[a], m.mass[b]), &largest);
+  }
+  const int n = p.num_nodes;
+  if (!(largest > 0 && largest <= std::numeric_limits<double>::max())) {
+    // No stiffness anywhere (or an overflow, which the step then reports as divergence).
+    std::fill(m.mass, m.mass + n, largest > 0 ? largest : fallback);
+  } else if (per_node) {
+    const double floor = kMassFloor * largest;
+    for (int i = 0; i < n; ++i) m.mass[i] = std::max(m.mass[i], floor);
+  } else {
+    std::fill(m.mass, m.mass + n, largest);
+  }
+  for (int i = 0; i < n; ++i) m.inv_mass[i] = 1.0 / m.mass[i];
+  for (int r = 0; r < num_rods; ++r) {
+    const double ma = m.mass[p.rod_a[r]], mb = m.mass[p.rod_b[r]];
+    const double inv_total = 1.0 / (ma + mb);
+    m.weight_a[r] = ma * inv_total, m.weight_b[r] = mb * inv_total;
   }
 }
 
@@ -199,19 +321,27 @@ struct StepOutcome {
 };
 
 // One leapfrog step from `in` to `out` (distinct buffers; `in` is left untouched):
-//  - the cable forces F^s + F^a at in.x (eqs. (8)-(10), through CableTension());
+//  - the cable forces F^s + F^a at in.x (eqs. (8)-(10), through CableTension()), unless
+//    `forces_ready` (already in `s` for in.x);
 //  - per rod, the axial reaction that balances its two ends (statics.h, RodCompressions) — the
 //    convergence measure's reaction, whose residual is reported — and for kPaper eq. (12)'s
 //    centripetal term −(m/2)|v_⊥|²/R0 (see RodConstraint::kPaper in the header);
 //  - the velocity update v += kick·F (eq. (3); kick = Δt/m, or Δt/(2m) for eq. (5)) and the
 //    position update x += Δt v (eq. (4));
 //  - for kProjection, the rod constraint on the new positions and velocities.
+// With kMasses (kProjection only) each node has its own mass (`masses`; kick is then Δt or Δt/2,
+// divided per node by its mass, and half_mass is unused): the reaction in the velocity update is
+// the one that gives both ends the same axial acceleration (the residual plus
+// (w_a − w_b)·((F_a + F_b)·e)/2 on a, minus that on b, w the ends' mass shares), and the
+// projection keeps the rod's centre of mass (MassScheme::kStiffness in the header).
 // Raises *rod_error to the worst relative rod-length error seen (at in.x for kPaper, at out.x
 // for kProjection).
-template <bool kPaper, bool kTrace>
+template <bool kPaper, bool kTrace, bool kMasses = false>
 StepOutcome Step(const Problem& p, const NodeState& in, const NodeState& out, const Scratch& s,
-                 double kick, double dt, double half_mass, double* rod_error) {
-  CableForceVectors(p, in, s);
+                 double kick, double dt, double half_mass, double* rod_error,
+                 const Masses* masses = nullptr, bool forces_ready = false) {
+  static_assert(!(kPaper && kMasses), "the nodal-mass schemes need the projection");
+  if (!forces_ready) CableForceVectors(p, in, s);
   StepOutcome result;
   double worst = *rod_error;
   const int num_rods = static_cast<int>(p.rod_a.size());
@@ -244,6 +374,19 @@ StepOutcome Step(const Problem& p, const NodeState& in, const NodeState& out, co
     fbx += compression * ex, fby += compression * ey, fbz += compression * ez;
     KeepWorst(fax * fax + fay * fay + faz * faz, &result.max_residual_sq);
     KeepWorst(fbx * fbx + fby * fby + fbz * fbz, &result.max_residual_sq);
+    double kick_a = kick, kick_b = kick, weight_a = 0.5, weight_b = 0.5, mass_a = 0, mass_b = 0;
+    if constexpr (kMasses) {
+      mass_a = masses->mass[a], mass_b = masses->mass[b];
+      kick_a = kick * masses->inv_mass[a], kick_b = kick * masses->inv_mass[b];
+      weight_a = masses->weight_a[r], weight_b = masses->weight_b[r];
+      // The residuals have equal axial parts P/2, P = (F_a + F_b)·e. The reaction that gives
+      // both ends the same axial acceleration P/(m_a + m_b) leaves w_a P on a and w_b P on b:
+      // the residual's plus (w_a − w_b) P/2 on a, minus that on b.
+      const double shift = (weight_a - weight_b) * 0.5 *
+                           ((fax + fbx) * ex + (fay + fby) * ey + (faz + fbz) * ez);
+      fax += shift * ex, fay += shift * ey, faz += shift * ez;
+      fbx -= shift * ex, fby -= shift * ey, fbz -= shift * ez;
+    }
     double vax = in.vx[a], vay = in.vy[a], vaz = in.vz[a];
     double vbx = in.vx[b], vby = in.vy[b], vbz = in.vz[b];
     if constexpr (kPaper) {
@@ -259,43 +402,69 @@ StepOutcome Step(const Problem& p, const NodeState& in, const NodeState& out, co
       result.force_sum += std::sqrt(fax * fax + fay * fay + faz * faz) +
                           std::sqrt(fbx * fbx + fby * fby + fbz * fbz);
     }
-    vax += kick * fax, vay += kick * fay, vaz += kick * faz;
-    vbx += kick * fbx, vby += kick * fby, vbz += kick * fbz;
-    result.kinetic_energy += vax * vax + vay * vay + vaz * vaz + vbx * vbx + vby * vby + vbz * vbz;
+    vax += kick_a * fax, vay += kick_a * fay, vaz += kick_a * faz;
+    vbx += kick_b * fbx, vby += kick_b * fby, vbz += kick_b * fbz;
+    if constexpr (kMasses) {
+      result.kinetic_energy += mass_a * (vax * vax + vay * vay + vaz * vaz) +
+                               mass_b * (vbx * vbx + vby * vby + vbz * vbz);
+    } else {
+      result.kinetic_energy +=
+          vax * vax + vay * vay + vaz * vaz + vbx * vbx + vby * vby + vbz * vbz;
+    }
     double xa = in.x[a] + dt * vax, ya = in.y[a] + dt * vay, za = in.z[a] + dt * vaz;
     double xb = in.x[b] + dt * vbx, yb = in.y[b] + dt * vby, zb = in.z[b] + dt * vbz;
     if constexpr (!kPaper) {
-      // Both ends symmetrically about the midpoint onto the rod length; no relative axial
-      // velocity along the new axis.
+      // Both ends about the centre of mass (the midpoint for equal masses) onto the rod length;
+      // no relative axial velocity along the new axis, momentum kept.
       const double ux = xb - xa, uy = yb - ya, uz = zb - za;
       const double inv = 1.0 / std::sqrt(ux * ux + uy * uy + uz * uz);
       ex = ux * inv, ey = uy * inv, ez = uz * inv;
-      const double h = p.rod_half_length[r];
-      const double mx = 0.5 * (xa + xb), my = 0.5 * (ya + yb), mz = 0.5 * (za + zb);
-      xa = mx - h * ex, ya = my - h * ey, za = mz - h * ez;
-      xb = mx + h * ex, yb = my + h * ey, zb = mz + h * ez;
-      out.ex[r] = ex, out.ey[r] = ey, out.ez[r] = ez;
-      const double half_axial = 0.5 * ((vbx - vax) * ex + (vby - vay) * ey + (vbz - vaz) * ez);
-      vax += half_axial * ex, vay += half_axial * ey, vaz += half_axial * ez;
-      vbx -= half_axial * ex, vby -= half_axial * ey, vbz -= half_axial * ez;
+      if constexpr (kMasses) {
+        const double length = 2.0 * p.rod_half_length[r];
+        const double ha = weight_b * length, hb = weight_a * length;
+        const double mx = weight_a * xa + weight_b * xb, my = weight_a * ya + weight_b * yb,
+                     mz = weight_a * za + weight_b * zb;
+        xa = mx - ha * ex, ya = my - ha * ey, za = mz - ha * ez;
+        xb = mx + hb * ex, yb = my + hb * ey, zb = mz + hb * ez;
+        out.ex[r] = ex, out.ey[r] = ey, out.ez[r] = ez;
+        const double axial = (vbx - vax) * ex + (vby - vay) * ey + (vbz - vaz) * ez;
+        const double da = weight_b * axial, db = weight_a * axial;
+        vax += da * ex, vay += da * ey, vaz += da * ez;
+        vbx -= db * ex, vby -= db * ey, vbz -= db * ez;
+      } else {
+        const double h = p.rod_half_length[r];
+        const double mx = 0.5 * (xa + xb), my = 0.5 * (ya + yb), mz = 0.5 * (za + zb);
+        xa = mx - h * ex, ya = my - h * ey, za = mz - h * ez;
+        xb = mx + h * ex, yb = my + h * ey, zb = mz + h * ez;
+        out.ex[r] = ex, out.ey[r] = ey, out.ez[r] = ez;
+        const double half_axial = 0.5 * ((vbx - vax) * ex + (vby - vay) * ey + (vbz - vaz) * ez);
+        vax += half_axial * ex, vay += half_axial * ey, vaz += half_axial * ez;
+        vbx -= half_axial * ex, vby -= half_axial * ey, vbz -= half_axial * ez;
+      }
       const double qx = xb - xa, qy = yb - ya, qz = zb - za;
       KeepWorst(RelativeLengthError((qx * qx + qy * qy + qz * qz) * p.rod_inv_length[r] *
                                     p.rod_inv_length[r]),
                 &worst);
       if constexpr (kTrace) {
-        result.kinetic_energy_after +=
-            vax * vax + vay * vay + vaz * vaz + vbx * vbx + vby * vby + vbz * vbz;
+        if constexpr (kMasses) {
+          result.kinetic_energy_after += mass_a * (vax * vax + vay * vay + vaz * vaz) +
+                                         mass_b * (vbx * vbx + vby * vby + vbz * vbz);
+        } else {
+          result.kinetic_energy_after +=
+              vax * vax + vay * vay + vaz * vaz + vbx * vbx + vby * vby + vbz * vbz;
+        }
       }
     }
     out.x[a] = xa, out.y[a] = ya, out.z[a] = za, out.x[b] = xb, out.y[b] = yb, out.z[b] = zb;
     out.vx[a] = vax, out.vy[a] = vay, out.vz[a] = vaz;
     out.vx[b] = vbx, out.vy[b] = vby, out.vz[b] = vbz;
   }
-  result.kinetic_energy *= half_mass;
+  const double ke_scale = kMasses ? 0.5 : half_mass;
+  result.kinetic_energy *= ke_scale;
   if constexpr (kPaper) {
     result.kinetic_energy_after = result.kinetic_energy;
   } else {
-    result.kinetic_energy_after *= half_mass;
+    result.kinetic_energy_after *= ke_scale;
   }
   *rod_error = worst;
   return result;
@@ -303,18 +472,30 @@ StepOutcome Step(const Problem& p, const NodeState& in, const NodeState& out, co
 
 // Projects the rods of `state` onto their lengths (positions only), stores their unit axes in
 // `state`, and raises *rod_error to the worst relative rod-length error after the projection.
-void ProjectRods(const Problem& p, const NodeState& state, double* rod_error) {
+// The ends move about the rod's midpoint, or with `masses` about its centre of mass.
+void ProjectRods(const Problem& p, const NodeState& state, double* rod_error,
+                 const Masses* masses = nullptr) {
   for (std::size_t r = 0; r < p.rod_a.size(); ++r) {
     const int a = p.rod_a[r], b = p.rod_b[r];
     const double ux = state.x[b] - state.x[a], uy = state.y[b] - state.y[a],
                  uz = state.z[b] - state.z[a];
     const double inv = 1.0 / std::sqrt(ux * ux + uy * uy + uz * uz);
     const double ex = ux * inv, ey = uy * inv, ez = uz * inv;
-    const double h = p.rod_half_length[r];
-    const double mx = 0.5 * (state.x[a] + state.x[b]), my = 0.5 * (state.y[a] + state.y[b]),
-                 mz = 0.5 * (state.z[a] + state.z[b]);
-    state.x[a] = mx - h * ex, state.y[a] = my - h * ey, state.z[a] = mz - h * ez;
-    state.x[b] = mx + h * ex, state.y[b] = my + h * ey, state.z[b] = mz + h * ez;
+    if (masses) {
+      const double wa = masses->weight_a[r], wb = masses->weight_b[r];
+      const double length = 2.0 * p.rod_half_length[r];
+      const double ha = wb * length, hb = wa * length;
+      const double mx = wa * state.x[a] + wb * state.x[b], my = wa * state.y[a] + wb * state.y[b],
+                   mz = wa * state.z[a] + wb * state.z[b];
+      state.x[a] = mx - ha * ex, state.y[a] = my - ha * ey, state.z[a] = mz - ha * ez;
+      state.x[b] = mx + hb * ex, state.y[b] = my + hb * ey, state.z[b] = mz + hb * ez;
+    } else {
+      const double h = p.rod_half_length[r];
+      const double mx = 0.5 * (state.x[a] + state.x[b]), my = 0.5 * (state.y[a] + state.y[b]),
+                   mz = 0.5 * (state.z[a] + state.z[b]);
+      state.x[a] = mx - h * ex, state.y[a] = my - h * ey, state.z[a] = mz - h * ez;
+      state.x[b] = mx + h * ex, state.y[b] = my + h * ey, state.z[b] = mz + h * ez;
+    }
     state.ex[r] = ex, state.ey[r] = ey, state.ez[r] = ez;
     const double qx = state.x[b] - state.x[a], qy = state.y[b] - state.y[a],
                  qz = state.z[b] - state.z[a];
@@ -342,19 +523,30 @@ struct Outcome {
   double residual = std::numeric_limits<double>::quiet_NaN();  // largest residual force, N
   double max_rod_error = 0;
   bool final_in_first = true;  // the final positions are in the first of the two buffers
+  int mass_raises = 0;         // times the masses were made kMassRaise times heavier
 };
+
+// The masses' safeguard (Relax): a rise of the potential energy between restarts by more than
+// this relative amount multiplies every later mass by kMassRaise.
+constexpr double kEnergyRounding = 1e-12;
+constexpr double kMassRaise = 2.0;
 
 // The kinetic-damping loop (eqs. (3)-(6)) on two state buffers that alternate as the step's
 // input and output. One iteration is one force evaluation and velocity update: either a
 // leapfrog step or a detected kinetic-energy peak, after which every velocity is zeroed and the
 // next iteration restarts with the half step of eq. (5) from the latest configuration (or, with
-// back-step, from the configuration at the peak).
-template <bool kPaper, bool kBackStep, bool kTrace>
+// back-step, from the configuration at the peak). With kMasses the nodal masses are recomputed
+// from the stiffness at the start of every restart step, from the same force evaluation.
+template <bool kPaper, bool kBackStep, bool kTrace, bool kMasses>
 Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeState state[2],
-              const Scratch& scratch, const SolveControl& control, EquilibriumTrace* trace) {
+              const Scratch& scratch, const Masses& masses, const SolveControl& control,
+              EquilibriumTrace* trace) {
   const double dt = options.time_step;
-  const double kick = dt / options.nodal_mass;  // Δt/m, eq. (3)
+  // Δt/m, eq. (3); with kMasses Δt, divided per node by its mass in Step.
+  const double kick = kMasses ? dt : dt / options.nodal_mass;
   const double half_mass = 0.5 * options.nodal_mass;
+  double mass_factor = 0.5 * options.mass_safety_factor * dt * dt;  // m_i = this · S_i
+  const bool per_node = options.mass_scheme == MassScheme::kStiffness;
   const double tolerance_sq = options.force_tolerance * options.force_tolerance;
   const int n = p.num_nodes;
   Outcome out;
@@ -365,11 +557,29 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
   double ke_previous = 0;         // KE after the previous step since the restart
   double ke_before_previous = 0;  // and after the one before it (for the back-step parabola)
   int steps_since_restart = 0;
+  double previous_energy = 0;
   for (int iteration = 0;; ++iteration) {
     NodeState& in = state[current];
-    const StepOutcome step =
-        Step<kPaper, kTrace>(p, in, state[1 - current], scratch, restart ? 0.5 * kick : kick, dt,
-                             half_mass, &out.max_rod_error);
+    bool forces_ready = false;
+    if constexpr (kMasses) {
+      if (restart) {
+        const double energy = CableForceVectors<true>(p, in, scratch);
+        // Kinetic damping only removes energy, so the potential energy falls from restart to
+        // restart; a rise beyond rounding means the steps are too long for this path (a cycle
+        // through a cable's slack/taut kink, say): make every mass heavier from now on.
+        if (iteration > 0 &&
+            energy > previous_energy + kEnergyRounding * std::abs(previous_energy)) {
+          mass_factor *= kMassRaise;
+          ++out.mass_raises;
+        }
+        previous_energy = energy;
+        UpdateMasses(p, in, scratch, per_node, mass_factor, options.nodal_mass, masses);
+        forces_ready = true;
+      }
+    }
+    const StepOutcome step = Step<kPaper, kTrace, kMasses>(
+        p, in, state[1 - current], scratch, restart ? 0.5 * kick : kick, dt, half_mass,
+        &out.max_rod_error, &masses, forces_ready);
     out.residual = std::sqrt(step.max_residual_sq);
     out.iterations = iteration;
     if (step.max_residual_sq < tolerance_sq) {
@@ -415,7 +625,7 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
           in.x[i] += back * in.vx[i], in.y[i] += back * in.vy[i], in.z[i] += back * in.vz[i];
         }
         if constexpr (!kPaper) {
-          ProjectRods(p, in, &out.max_rod_error);
+          ProjectRods(p, in, &out.max_rod_error, kMasses ? &masses : nullptr);
         } else {
           KeepWorst(RodError(p, in), &out.max_rod_error);
         }
@@ -439,13 +649,32 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
   return out;
 }
 
-template <bool kPaper, bool kBackStep>
+template <bool kPaper, bool kBackStep, bool kMasses>
 Outcome RelaxWithTrace(const SolveControl& control, const Problem& p,
                        const DynamicRelaxationOptions& options, NodeState state[2],
-                       const Scratch& scratch, EquilibriumTrace* trace) {
+                       const Scratch& scratch, const Masses& masses, EquilibriumTrace* trace) {
   return control.record_trace
-             ? Relax<kPaper, kBackStep, true>(p, options, state, scratch, control, trace)
-             : Relax<kPaper, kBackStep, false>(p, options, state, scratch, control, trace);
+             ? Relax<kPaper, kBackStep, true, kMasses>(p, options, state, scratch, masses,
+                                                       control, trace)
+             : Relax<kPaper, kBackStep, false, kMasses>(p, options, state, scratch, masses,
+                                                        control, trace);
+}
+
+// kPaper with its own masses is refused by IsValid.
+template <bool kPaper, bool kBackStep>
+Outcome RelaxWithMasses(const SolveControl& control, const Problem& p,
+                        const DynamicRelaxationOptions& options, NodeState state[2],
+                        const Scratch& scratch, const Masses& masses, EquilibriumTrace* trace) {
+  if constexpr (kPaper) {
+    return RelaxWithTrace<kPaper, kBackStep, false>(control, p, options, state, scratch, masses,
+                                                    trace);
+  } else {
+    return options.mass_scheme == MassScheme::kUniform
+               ? RelaxWithTrace<kPaper, kBackStep, false>(control, p, options, state, scratch,
+                                                          masses, trace)
+               : RelaxWithTrace<kPaper, kBackStep, true>(control, p, options, state, scratch,
+                                                         masses, trace);
+  }
 }
 
 }  // namespace
@@ -458,9 +687,13 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
   const Problem problem = Flatten(structure, actuation);
   const int n = structure.num_nodes();
   const int num_cables = structure.num_cables(), num_rods = structure.num_rods();
-  // One allocation: two node states (6 arrays of #nodes and 3 of #rods each), cable forces.
+  // One allocation: two node states (6 arrays of #nodes and 3 of #rods each), cable forces
+  // (and stiffnesses and masses when the masses come from the stiffness).
   const int slots = 2 * num_cables + 1;
-  std::vector<double> storage(2 * (6 * n + 3 * num_rods) + 3 * slots, 0.0);
+  const bool own_masses = options_.mass_scheme != MassScheme::kUniform;
+  std::vector<double> storage(
+      2 * (6 * n + 3 * num_rods) + 3 * slots + (own_masses ? slots + 2 * n + 2 * num_rods : 0),
+      0.0);
   double* next = storage.data();
   auto take = [&next](int count) {
     double* block = next;
@@ -474,6 +707,13 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
   }
   Scratch scratch;
   scratch.gx = take(slots), scratch.gy = take(slots), scratch.gz = take(slots);
+  scratch.stiffness = nullptr;
+  Masses masses{};
+  if (own_masses) {
+    scratch.stiffness = take(slots);
+    masses.mass = take(n), masses.inv_mass = take(n);
+    masses.weight_a = take(num_rods), masses.weight_b = take(num_rods);
+  }
   for (int i = 0; i < n; ++i) {
     state[0].x[i] = start(0, i), state[0].y[i] = start(1, i), state[0].z[i] = start(2, i);
   }
@@ -487,15 +727,15 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
   const bool paper = options_.rod_constraint == RodConstraint::kPaper;
   Outcome out;
   if (paper) {
-    out =
-        options_.back_step
-            ? RelaxWithTrace<true, true>(control, problem, options_, state, scratch, &trace)
-            : RelaxWithTrace<true, false>(control, problem, options_, state, scratch, &trace);
+    out = options_.back_step ? RelaxWithMasses<true, true>(control, problem, options_, state,
+                                                           scratch, masses, &trace)
+                             : RelaxWithMasses<true, false>(control, problem, options_, state,
+                                                            scratch, masses, &trace);
   } else {
-    out =
-        options_.back_step
-            ? RelaxWithTrace<false, true>(control, problem, options_, state, scratch, &trace)
-            : RelaxWithTrace<false, false>(control, problem, options_, state, scratch, &trace);
+    out = options_.back_step ? RelaxWithMasses<false, true>(control, problem, options_, state,
+                                                            scratch, masses, &trace)
+                             : RelaxWithMasses<false, false>(control, problem, options_, state,
+                                                             scratch, masses, &trace);
   }
 
   EquilibriumResult result;
@@ -526,9 +766,12 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
          << options_.force_tolerance << " N";
       break;
     case EquilibriumTermination::kDiverged:
-      os << "a non-finite force or velocity at iteration " << out.iterations << " (time_step "
-         << options_.time_step << " s too large for nodal_mass " << options_.nodal_mass
-         << " kg and the cable stiffness?); positions are the start";
+      os << "a non-finite force or velocity at iteration " << out.iterations;
+      if (options_.mass_scheme == MassScheme::kUniform) {
+        os << " (time_step " << options_.time_step << " s too large for nodal_mass "
+           << options_.nodal_mass << " kg and the cable stiffness?)";
+      }
+      os << "; positions are the start";
       break;
     case EquilibriumTermination::kFailed:
       os << "internal error";
@@ -539,9 +782,63 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
       break;
   }
   os << " (" << ToString(options_.rod_constraint) << " rod constraint"
-     << (options_.back_step ? ", back-step" : "") << ")";
+     << (options_.back_step ? ", back-step" : "");
+  if (options_.mass_scheme != MassScheme::kUniform) {
+    os << ", " << ToString(options_.mass_scheme) << " masses, safety factor "
+       << options_.mass_safety_factor;
+    if (out.mass_raises > 0) {
+      os << " raised to " << options_.mass_safety_factor * std::pow(kMassRaise, out.mass_raises)
+         << " after " << out.mass_raises << " potential-energy rise"
+         << (out.mass_raises > 1 ? "s" : "") << " between restarts";
+    }
+  }
+  os << ")";
   result.message = os.str();
   return result;
+}
+
+Eigen::VectorXd FictitiousNodalMasses(const Structure& structure, const Positions& positions,
+                                      const Eigen::VectorXd& actuation,
+                                      const DynamicRelaxationOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) {
+    throw std::invalid_argument("dynamic relaxation options: " + why);
+  }
+  ValidateActuation(structure, actuation);
+  const int n = structure.num_nodes();
+  if (positions.cols() != n) {
+    throw std::invalid_argument("positions: " + std::to_string(positions.cols()) +
+                                " nodes for a structure of " + std::to_string(n) + "; must match");
+  }
+  if (!positions.allFinite()) {
+    throw std::invalid_argument("positions: a coordinate is not finite; all must be");
+  }
+  if (options.mass_scheme == MassScheme::kUniform) {
+    return Eigen::VectorXd::Constant(n, options.nodal_mass);
+  }
+  const Problem problem = Flatten(structure, actuation);
+  const int num_rods = structure.num_rods(), slots = 2 * structure.num_cables() + 1;
+  std::vector<double> x(n), y(n), z(n), ex(num_rods), ey(num_rods), ez(num_rods);
+  for (int i = 0; i < n; ++i) {
+    x[i] = positions(0, i), y[i] = positions(1, i), z[i] = positions(2, i);
+  }
+  for (int r = 0; r < num_rods; ++r) {
+    const Eigen::Vector3d axis =
+        (positions.col(problem.rod_b[r]) - positions.col(problem.rod_a[r])).normalized();
+    ex[r] = axis.x(), ey[r] = axis.y(), ez[r] = axis.z();
+  }
+  NodeState state{x.data(), y.data(), z.data(), nullptr, nullptr, nullptr,
+                  ex.data(), ey.data(), ez.data()};
+  std::vector<double> gx(slots, 0.0), gy(slots, 0.0), gz(slots, 0.0), stiffness(slots, 0.0);
+  const Scratch scratch{gx.data(), gy.data(), gz.data(), stiffness.data()};
+  Eigen::VectorXd mass(n), inv_mass(n);
+  std::vector<double> weight_a(num_rods), weight_b(num_rods);
+  const Masses masses{mass.data(), inv_mass.data(), weight_a.data(), weight_b.data()};
+  CableForceVectors<true>(problem, state, scratch);
+  UpdateMasses(problem, state, scratch, options.mass_scheme == MassScheme::kStiffness,
+               0.5 * options.mass_safety_factor * options.time_step * options.time_step,
+               options.nodal_mass, masses);
+  return mass;
 }
 
 }  // namespace tensegrity

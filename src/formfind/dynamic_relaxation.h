@@ -6,6 +6,8 @@
 // velocity is set to zero and the run restarts from the configuration at the peak. The run has
 // converged when the largest residual nodal force after the rods' reactions (statics.h,
 // ResidualForces) is below a tolerance, the same measure every EquilibriumSolver uses.
+// The fictitious masses are the paper's (one for all nodes, Table 1) or Barnes' from the
+// stiffness (MassScheme::kStiffness: ~17× fewer iterations on the six-strut ball).
 #pragma once
 
 #include <string>
@@ -42,14 +44,67 @@ const char* ToString(RodConstraint rod_constraint);  // "projection", "paper"
 // Throws std::invalid_argument for an unknown name.
 RodConstraint RodConstraintFromString(const std::string& name);
 
+// How the fictitious nodal masses are chosen. They shape the path to the equilibrium, never the
+// equilibrium itself: the run stops on the residual force, which does not involve them.
+enum class MassScheme {
+  // Every node has nodal_mass, with the fixed time_step (the paper, Table 1).
+  kUniform,
+  // Barnes' fictitious masses from the stiffness, recomputed at every kinetic-energy restart
+  // (the velocities are then zero, so nothing else changes): m_i = λ (Δt²/2) S_i, λ =
+  // mass_safety_factor, S_i = Σ over the cables at node i of (k_c + T_c/l_c) (axial plus
+  // geometric stiffness; k_c is counted even while the cable is slack, since it may become taut
+  // before the next restart) plus |C_r|/R0_r for node i's rod (the rod's geometric stiffness,
+  // C_r its compression; rods are constraints, not springs).
+  // Stability: leapfrog on the linearisation x'' = −M⁻¹K x is stable when Δt² λ_max(M⁻¹K) < 4.
+  // A cable's 3×3 stiffness block k e eᵀ + (T/l)(I − e eᵀ) has norm max(k, T/l) <= k + T/l and
+  // stands at +block on the diagonal and −block off it, so block Gershgorin bounds λ_max(M⁻¹K)
+  // by max_i 2 S_i/m_i (the rod's term likewise, with norm |C|/R0; the motion on the rod-length
+  // constraints, with the mass-weighted projection below, has eigenvalues below the
+  // unconstrained ones, and a compressed rod only softens it). Hence Δt² < 2 m_i/S_i at every
+  // node, which m_i = λ (Δt²/2) S_i meets with λ >= 1 (tests/formfind check it against finite
+  // differences). Δt and nodal_mass then do not matter: only Δt²/m_i enters the path (Δt is
+  // kept as given and the masses scale with it, so velocities and energies keep their units).
+  // The two ends of a rod now differ in mass, so the rod constraint keeps the rod's centre of
+  // mass: the axial reaction in the velocity update is the one that gives both ends the same
+  // axial acceleration, C = (m_b F_a·e − m_a F_b·e)/(m_a + m_b), the projection moves a by
+  // m_b/(m_a + m_b) of the correction and b by m_a/(m_a + m_b), and the relative axial velocity
+  // is removed keeping the momentum. The residual that decides convergence is still
+  // ResidualForces' (statics.h), as for kUniform. Needs RodConstraint::kProjection: with the
+  // paper's rod force (held at the acceleration level only) the rods drift by 0.3-2.9 % at these
+  // steps, measured on the ball, prisms and NTRT models, against the paper's 0.14 %.
+  // A node without stiffness (every cable at it without stiffness or tension, its rod unloaded)
+  // gets the floor 1e-6 × the largest mass, so no mass is 0 or NaN.
+  // Safeguard: kinetic damping only removes energy, so the potential energy (statics.h,
+  // PotentialEnergy) falls from restart to restart; if it rises by more than 1e-12 relative (a
+  // cycle through a stiff cable's slack/taut kink, seen without back-step at λ = 1.2, which
+  // then never converged), every later mass is doubled; the message then says so. No run on the
+  // six-strut ball, the prisms or the NTRT models needed it.
+  // Measured on the six-strut ball under random forces in [0, 45] N (tolerance 1e-4 N), with
+  // back_step: median 51 iterations against 888 for the paper's Δt and m (17×);
+  // bench/dr_benchmark.cc.
+  kStiffness,
+  // An adaptive time step instead: every node gets the same mass, and at every restart the time
+  // step becomes the stability bound above over all nodes, Δt_eff² = 2 m/(λ max_i S_i) (done as
+  // equal masses λ (Δt²/2) max_i S_i: the same path, since only Δt²/m enters). The same
+  // iteration counts as kStiffness where the stiffness is alike everywhere (the ball, prisms,
+  // NTRT models); where it is not (4 cables 45 times stiffer than the rest) kStiffness needs
+  // about half as many.
+  kAdaptiveTimeStep,
+};
+const char* ToString(MassScheme mass_scheme);  // "uniform", "stiffness", "adaptive-time-step"
+// Throws std::invalid_argument for an unknown name, listing the valid ones.
+MassScheme MassSchemeFromString(const std::string& name);
+
 // Parameters of dynamic relaxation; defaults are Table 1 of the paper where it gives one.
 struct DynamicRelaxationOptions {
   // Δt, s, > 0 and finite (Table 1: 0.001). Table 1's value is very conservative: on the
   // six-strut ball under random forces Δt = 0.02 s (m = 1) reaches the same equilibria in ~65
-  // iterations instead of ~890 (bench/dr_benchmark.cc); Δt = 0.1 s diverges.
+  // iterations instead of ~890 (bench/dr_benchmark.cc); Δt = 0.1 s diverges. MassScheme::
+  // kStiffness chooses Δt²/m per node from the stiffness instead (~51 iterations with back-step).
   double time_step = 0.001;
   // m_i, the fictitious mass of every node, kg, > 0 and finite (Table 1: 1). Only Δt²/m matters
-  // for the path to the equilibrium.
+  // for the path to the equilibrium. Used by MassScheme::kUniform only (the others fall back to it
+  // where no node has any stiffness).
   double nodal_mass = 1.0;
   // Convergence when the largest residual nodal force (after the rods' reactions; statics.h,
   // ResidualForces, the measure of every solver) is below this, N, > 0 and finite. 1e-4 N is
@@ -72,6 +127,13 @@ struct DynamicRelaxationOptions {
   bool back_step = false;
   // How the rods keep their lengths (see RodConstraint).
   RodConstraint rod_constraint = RodConstraint::kProjection;
+  // How the nodal masses are chosen (see MassScheme). kUniform is the paper.
+  MassScheme mass_scheme = MassScheme::kUniform;
+  // λ of kStiffness and kAdaptiveTimeStep, finite and >= 1 (1: the Gershgorin bound itself);
+  // unused by kUniform. 1.3 is tuned for back_step = true (1.1-1.5 do about as well; closer to 1
+  // the stiffest mode rings near the step's limit and trips the kinetic-energy peaks early).
+  // Without back-step 2 does better (six-strut ball: 69 iterations against 86 at 1.3).
+  double mass_safety_factor = 1.3;
 
   // True when every field is in range; otherwise false and, if `why` is not null, a message
   // naming the field, its value and the rule ("time_step = -1 s; must be finite and > 0").
@@ -108,5 +170,17 @@ class DynamicRelaxation : public EquilibriumSolver {
  private:
   DynamicRelaxationOptions options_;
 };
+
+// The fictitious nodal masses (kg, one per node) that dynamic relaxation with `options` gives
+// the nodes at a kinetic-energy restart at `positions` (3 × #nodes, m) under `actuation` (N, one
+// per cable): nodal_mass for every node with MassScheme::kUniform; with kStiffness and
+// kAdaptiveTimeStep the masses of MassScheme (m_i = λ (Δt²/2) S_i, floored at 1e-6 × the
+// largest; for kAdaptiveTimeStep all the largest), from the same code as the solver, before any
+// raise by the solver's safeguard. The rod axes are taken as they are at `positions`.
+// Throws std::invalid_argument for invalid options, an actuation vector of the wrong size or not
+// finite, or positions of the wrong shape or not finite.
+Eigen::VectorXd FictitiousNodalMasses(const Structure& structure, const Positions& positions,
+                                      const Eigen::VectorXd& actuation,
+                                      const DynamicRelaxationOptions& options);
 
 }  // namespace tensegrity

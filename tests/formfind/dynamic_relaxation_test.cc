@@ -2,8 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -447,6 +449,417 @@ TEST(DynamicRelaxation, RelaxesTheNtrtModels) {
         EXPECT_LT(r.max_rod_length_error_during_run, 0.0014) << name;
       }
     }
+  }
+}
+
+
+// ---- Fictitious masses from the stiffness (MassScheme) ---------------------------------------
+
+// The options of the stiffness-based masses as recommended: Barnes' masses with his back-step.
+DynamicRelaxationOptions Stiffness(double tolerance = 1e-4) {
+  return {.force_tolerance = tolerance, .back_step = true, .mass_scheme = MassScheme::kStiffness};
+}
+
+// The six-strut ball with its cables' stiffness replaced by `stiffness(c)`.
+template <typename F>
+Structure BallWithStiffness(F stiffness) {
+  const Structure ball = SixStrutBall();
+  std::vector<Cable> cables = ball.cables();
+  for (int c = 0; c < ball.num_cables(); ++c) cables[c].stiffness = stiffness(c);
+  return Structure(ball.node_names(), ball.initial_positions(), ball.rods(), cables);
+}
+
+// m_i = λ (Δt²/2) S_i computed here from statics.h, independently of the solver's inner loop:
+// S_i = Σ_c (k_c + T_c/l_c) over node i's cables plus |C|/R0 of its rod.
+Eigen::VectorXd IndependentStiffnessMasses(const Structure& s, const Positions& x,
+                                           const Eigen::VectorXd& f,
+                                           const DynamicRelaxationOptions& o) {
+  const Eigen::VectorXd lengths = CableLengths(s, x), tensions = CableTensions(s, x, f);
+  const Eigen::VectorXd compressions = RodCompressions(s, x, CableForces(s, x, f));
+  Eigen::VectorXd stiffness = Eigen::VectorXd::Zero(s.num_nodes());
+  for (int c = 0; c < s.num_cables(); ++c) {
+    const double k = s.cable(c).stiffness + tensions[c] / lengths[c];
+    stiffness[s.cable(c).node_a] += k;
+    stiffness[s.cable(c).node_b] += k;
+  }
+  for (int r = 0; r < s.num_rods(); ++r) {
+    stiffness[s.rod(r).node_a] += std::abs(compressions[r]) / s.rod(r).length;
+    stiffness[s.rod(r).node_b] += std::abs(compressions[r]) / s.rod(r).length;
+  }
+  return 0.5 * o.mass_safety_factor * o.time_step * o.time_step * stiffness;
+}
+
+// K = −∂F/∂x of the cable forces (statics.h, CableForces), 3n × 3n, by central differences.
+Eigen::MatrixXd CableStiffnessByFiniteDifferences(const Structure& s, const Positions& x,
+                                                  const Eigen::VectorXd& f) {
+  const int n = s.num_nodes();
+  const double h = 1e-6;
+  Eigen::MatrixXd k(3 * n, 3 * n);
+  for (int j = 0; j < 3 * n; ++j) {
+    Positions plus = x, minus = x;
+    plus(j % 3, j / 3) += h;
+    minus(j % 3, j / 3) -= h;
+    const Positions df = CableForces(s, plus, f) - CableForces(s, minus, f);
+    k.col(j) = -Eigen::Map<const Eigen::VectorXd>(df.data(), 3 * n) / (2 * h);
+  }
+  return k;
+}
+
+TEST(MassScheme, ConvertsToAndFromItsNameAndListsTheValidOnes) {
+  for (MassScheme m :
+       {MassScheme::kUniform, MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
+    EXPECT_EQ(MassSchemeFromString(ToString(m)), m);
+  }
+  EXPECT_STREQ(ToString(MassScheme::kUniform), "uniform");
+  EXPECT_STREQ(ToString(MassScheme::kStiffness), "stiffness");
+  EXPECT_STREQ(ToString(MassScheme::kAdaptiveTimeStep), "adaptive-time-step");
+  try {
+    MassSchemeFromString("barnes");
+    FAIL() << "expected std::invalid_argument";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("'barnes'"), std::string::npos) << what;
+    EXPECT_NE(what.find("uniform, stiffness or adaptive-time-step"), std::string::npos) << what;
+  }
+}
+
+TEST(DynamicRelaxation, DefaultsToThePapersUniformMasses) {
+  const DynamicRelaxationOptions o;
+  EXPECT_EQ(o.mass_scheme, MassScheme::kUniform);
+  EXPECT_EQ(o.mass_safety_factor, 1.3);
+}
+
+TEST(DynamicRelaxation, RefusesInvalidMassOptionsNamingTheField) {
+  std::string why;
+  EXPECT_FALSE((DynamicRelaxationOptions{.mass_scheme = MassScheme::kStiffness,
+                                         .mass_safety_factor = 0.9})
+                   .IsValid(&why));
+  EXPECT_EQ(why, "mass_safety_factor = 0.9; must be finite and >= 1 (1: the leapfrog stability "
+                 "bound)");
+  EXPECT_FALSE(DynamicRelaxationOptions{.mass_safety_factor = std::nan("")}.IsValid(&why));
+  EXPECT_NE(why.find("mass_safety_factor = nan"), std::string::npos) << why;
+  EXPECT_FALSE(
+      DynamicRelaxationOptions{.mass_scheme = static_cast<MassScheme>(9)}.IsValid(&why));
+  EXPECT_NE(why.find("mass_scheme = 9"), std::string::npos) << why;
+  // The paper's rod force is refused with the stiffness-based masses, naming the way out.
+  for (MassScheme m : {MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
+    EXPECT_FALSE((DynamicRelaxationOptions{.rod_constraint = RodConstraint::kPaper,
+                                           .mass_scheme = m})
+                     .IsValid(&why));
+    EXPECT_NE(why.find("need rod_constraint = projection"), std::string::npos) << why;
+    EXPECT_THROW(DynamicRelaxation({.rod_constraint = RodConstraint::kPaper, .mass_scheme = m}),
+                 std::invalid_argument);
+  }
+  EXPECT_TRUE((DynamicRelaxationOptions{.rod_constraint = RodConstraint::kPaper}).IsValid(&why));
+}
+
+TEST(FictitiousNodalMasses, AreHalfTheSafetyFactorTimesDtSquaredTimesTheNodalStiffness) {
+  const Structure s = SixStrutBall();
+  const Eigen::VectorXd f = RandomForces(1, 24, 31)[0];
+  // At the start and at an equilibrium; Δt = 0.004 s, λ = 1.7 (the masses scale with both).
+  const EquilibriumResult eq = DynamicRelaxation().Solve(s, f);
+  ASSERT_TRUE(eq.converged());
+  const DynamicRelaxationOptions o{.time_step = 0.004, .mass_scheme = MassScheme::kStiffness,
+                                   .mass_safety_factor = 1.7};
+  for (const Positions& x : {s.initial_positions(), eq.positions}) {
+    const Eigen::VectorXd expected = IndependentStiffnessMasses(s, x, f, o);
+    const Eigen::VectorXd m = FictitiousNodalMasses(s, x, f, o);
+    ASSERT_EQ(m.size(), 12);
+    EXPECT_LT((m - expected).cwiseAbs().maxCoeff(), 1e-12 * expected.maxCoeff());
+    // The adaptive time step: every node the largest.
+    DynamicRelaxationOptions a = o;
+    a.mass_scheme = MassScheme::kAdaptiveTimeStep;
+    const Eigen::VectorXd equal = FictitiousNodalMasses(s, x, f, a);
+    EXPECT_EQ(equal.minCoeff(), equal.maxCoeff());
+    EXPECT_NEAR(equal.maxCoeff(), expected.maxCoeff(), 1e-12 * expected.maxCoeff());
+  }
+  EXPECT_EQ(FictitiousNodalMasses(s, s.initial_positions(), f, {.nodal_mass = 2.5}),
+            Eigen::VectorXd::Constant(12, 2.5));
+  EXPECT_THROW(FictitiousNodalMasses(s, s.initial_positions(), Eigen::VectorXd::Zero(23), o),
+               std::invalid_argument);
+  EXPECT_THROW(FictitiousNodalMasses(s, Positions::Zero(3, 11), f, o), std::invalid_argument);
+  EXPECT_THROW(FictitiousNodalMasses(s, s.initial_positions(), f, {.mass_safety_factor = 0.5}),
+               std::invalid_argument);
+}
+
+// The stability bound of MassScheme::kStiffness: with λ = 1, Δt² λ_max(M⁻¹K) < 4 for the cables'
+// stiffness K taken by finite differences, on structures of uniform and of very mixed stiffness.
+// The bound is not loose by much: the stiffest mode reaches more than a third of it.
+TEST(FictitiousNodalMasses, KeepLeapfrogStableByTheGershgorinBound) {
+  const std::vector<Structure> structures = {
+      SixStrutBall(), RegularPrism({.num_struts = 5}),
+      BallWithStiffness([](int c) { return c % 3 == 0 ? 4500.0 : (c % 3 == 1 ? 450.0 : 45.0); })};
+  for (const Structure& s : structures) {
+    for (const Eigen::VectorXd& f : RandomForces(3, s.num_cables(), 41)) {
+      const EquilibriumResult eq = DynamicRelaxation().Solve(s, f);
+      for (const Positions& x : {s.initial_positions(), eq.positions}) {
+        const DynamicRelaxationOptions o{.time_step = 0.01,
+                                         .mass_scheme = MassScheme::kStiffness,
+                                         .mass_safety_factor = 1.0};
+        const Eigen::VectorXd m = FictitiousNodalMasses(s, x, f, o);
+        // M^(−1/2) K M^(−1/2) is symmetric with the eigenvalues of M⁻¹K.
+        Eigen::VectorXd scale(3 * s.num_nodes());
+        for (int i = 0; i < 3 * s.num_nodes(); ++i) scale[i] = 1.0 / std::sqrt(m[i / 3]);
+        const Eigen::MatrixXd k = CableStiffnessByFiniteDifferences(s, x, f);
+        const Eigen::MatrixXd scaled = scale.asDiagonal() * (0.5 * (k + k.transpose())) *
+                                       scale.asDiagonal();
+        const double lambda_max =
+            Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(scaled).eigenvalues().maxCoeff();
+        const double dt2 = o.time_step * o.time_step;
+        EXPECT_LT(dt2 * lambda_max, 4.0);
+        EXPECT_GT(dt2 * lambda_max, 4.0 / 3.0);
+      }
+    }
+  }
+}
+
+// A rod hanging on one cable without stiffness or actuation: no force and no stiffness at its two
+// nodes. They get the floor (1e-6 × the largest mass), not 0 (which would give an infinite kick,
+// 0 · ∞ = NaN, and a diverged run), and the prism beside it relaxes to its closed-form twist.
+TEST(DynamicRelaxation, FloorsTheMassOfANodeWithoutStiffnessAndStillConverges) {
+  const int n = 4;
+  const Structure prism = RegularPrism({.num_struts = n});
+  Positions x(3, 2 * n + 2);
+  x << prism.initial_positions(), Eigen::Vector3d(2, 0, 0), Eigen::Vector3d(2, 0, 1);
+  std::vector<Rod> rods = prism.rods();
+  rods.push_back({.node_a = 2 * n, .node_b = 2 * n + 1, .length = 1.0});
+  std::vector<Cable> cables = prism.cables();
+  cables.push_back({.node_a = 0, .node_b = 2 * n, .rest_length = 1.0, .stiffness = 0.0});
+  const Structure s({}, x, rods, cables);
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.num_cables());
+  for (MassScheme scheme : {MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
+    DynamicRelaxationOptions o = Stiffness(1e-9);
+    o.mass_scheme = scheme;
+    const Eigen::VectorXd m = FictitiousNodalMasses(s, x, zero, o);
+    ASSERT_TRUE(m.allFinite());
+    EXPECT_GT(m.minCoeff(), 0.0);
+    if (scheme == MassScheme::kStiffness) {
+      EXPECT_DOUBLE_EQ(m[2 * n], 1e-6 * m.maxCoeff());
+      EXPECT_DOUBLE_EQ(m[2 * n + 1], 1e-6 * m.maxCoeff());
+    }
+    const EquilibriumResult r = DynamicRelaxation(o).Solve(s, zero);
+    ASSERT_TRUE(r.converged()) << ToString(scheme) << ": " << r.BriefReport();
+    // The free rod never moves (but for the rounding of the projection).
+    EXPECT_LT((r.positions.rightCols(2) - x.rightCols(2)).cwiseAbs().maxCoeff(), 1e-14);
+    EXPECT_NEAR(PrismTwist(r.positions.leftCols(2 * n), n).first, 90.0 - 180.0 / n, 1e-7);
+  }
+  // Every cable without stiffness or actuation: no stiffness anywhere, no force either.
+  const Structure limp = BallWithStiffness([](int) { return 0.0; });
+  const Eigen::VectorXd m =
+      FictitiousNodalMasses(limp, limp.initial_positions(), Eigen::VectorXd::Zero(24), Stiffness());
+  EXPECT_EQ(m, Eigen::VectorXd::Constant(12, 1.0)) << "nodal_mass when nothing is stiff";
+  const EquilibriumResult r = DynamicRelaxation(Stiffness()).Solve(limp, Eigen::VectorXd::Zero(24));
+  EXPECT_TRUE(r.converged());
+  EXPECT_EQ(r.iterations, 0);
+}
+
+TEST(DynamicRelaxation, StiffnessMassesRelaxIcosahedronToExpandedOctahedron) {
+  const Structure s = SixStrutBall();
+  for (MassScheme scheme : {MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
+    for (bool back_step : {false, true}) {
+      DynamicRelaxationOptions o = Stiffness(1e-9);
+      o.mass_scheme = scheme;
+      o.back_step = back_step;
+      const EquilibriumResult r = DynamicRelaxation(o).Solve(s, Eigen::VectorXd::Zero(24));
+      ExpectExpandedOctahedron(s, r, 1e-9);
+      EXPECT_LT(r.max_rod_length_error_during_run, 1e-14);
+    }
+  }
+}
+
+TEST(DynamicRelaxation, StiffnessMassesTwistRegularPrismsByNinetyMinus180OverNDegrees) {
+  for (int n = 3; n <= 8; ++n) {
+    const Structure s = RegularPrism({.num_struts = n});
+    const EquilibriumResult r =
+        DynamicRelaxation(Stiffness(1e-9)).Solve(s, Eigen::VectorXd::Zero(s.num_cables()));
+    ASSERT_TRUE(r.converged()) << "n = " << n << ": " << r.BriefReport();
+    const auto [twist, spread] = PrismTwist(r.positions, n);
+    EXPECT_NEAR(twist, 90.0 - 180.0 / n, 1e-7) << "n = " << n;
+    EXPECT_LT(spread, 1e-7) << "n = " << n;
+    EXPECT_LT(r.max_rod_length_error_during_run, 1e-14);
+  }
+}
+
+// The masses change the path, not the stationary point: the same equilibria as the paper's
+// uniform masses, compared through the cable lengths (rigid-motion invariant). At 1e-9 N both
+// agree to 1e-8 m; at the default 1e-4 N to 1e-5 m (the error is ~3.5e-3 m per N of tolerance).
+TEST(DynamicRelaxation, StiffnessMassesFindTheSameEquilibriaAsUniformMasses) {
+  const Structure s = SixStrutBall();
+  const std::vector<Eigen::VectorXd> forces = RandomForces(10, 24, 2024);
+  for (const double tolerance : {1e-9, 1e-4}) {
+    const double agreement = tolerance < 1e-6 ? 1e-8 : 1e-5;
+    const DynamicRelaxation uniform({.force_tolerance = tolerance});
+    for (MassScheme scheme : {MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
+      for (bool back_step : {false, true}) {
+        const DynamicRelaxation dr({.force_tolerance = tolerance,
+                                    .back_step = back_step,
+                                    .mass_scheme = scheme});
+        for (const Eigen::VectorXd& f : forces) {
+          const EquilibriumResult a = uniform.Solve(s, f), b = dr.Solve(s, f);
+          ASSERT_TRUE(a.converged() && b.converged()) << b.BriefReport();
+          EXPECT_LT(b.residual, tolerance);
+          EXPECT_LT(b.max_rod_length_error_during_run, 1e-14);
+          EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), agreement)
+              << ToString(scheme) << (back_step ? ", back-step" : "");
+          const auto [force, moment] = WorstRodImbalance(s, b.positions, f);
+          EXPECT_LT(force, 2 * tolerance);
+          EXPECT_LT(moment, kR0 * tolerance);
+        }
+      }
+    }
+  }
+}
+
+TEST(DynamicRelaxation, StiffnessMassesRelaxTheNtrtModels) {
+  for (const char* name : {"3Prism", "6BarSphere", "12BarCube", "SuperBall"}) {
+    const Structure s = LoadNtrtYaml(
+        std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/" + name + ".yaml", {.length_scale = 0.1});
+    const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.num_cables());
+    const EquilibriumResult a = DynamicRelaxation({.force_tolerance = 1e-9}).Solve(s, zero);
+    const EquilibriumResult b = DynamicRelaxation(Stiffness(1e-9)).Solve(s, zero);
+    ASSERT_TRUE(a.converged() && b.converged()) << name << ": " << b.BriefReport();
+    EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-8) << name;
+    EXPECT_LT(b.max_rod_length_error_during_run, 1e-14) << name;
+  }
+}
+
+// Iteration counts are deterministic. On the six-strut ball under random forces in [0, 45] N at
+// 1e-4 N, Barnes' masses with the back-step need at least 3× fewer than the paper's settings
+// (Δt = 0.001 s, m = 1 kg) for every force vector (measured: ~17×), and without the back-step
+// (λ = 2) still at least 3× fewer.
+TEST(DynamicRelaxation, StiffnessMassesNeedAtLeastThreeTimesFewerIterationsThanThePaper) {
+  const Structure s = SixStrutBall();
+  const DynamicRelaxation paper;
+  const DynamicRelaxation barnes(Stiffness());
+  const DynamicRelaxation plain({.mass_scheme = MassScheme::kStiffness, .mass_safety_factor = 2});
+  const DynamicRelaxation adaptive(
+      {.back_step = true, .mass_scheme = MassScheme::kAdaptiveTimeStep});
+  for (const Eigen::VectorXd& f : RandomForces(30, 24, 99)) {
+    const EquilibriumResult reference = paper.Solve(s, f);
+    ASSERT_TRUE(reference.converged());
+    for (const DynamicRelaxation* dr : {&barnes, &plain, &adaptive}) {
+      const EquilibriumResult r = dr->Solve(s, f);
+      ASSERT_TRUE(r.converged()) << r.BriefReport();
+      EXPECT_LE(3 * r.iterations, reference.iterations) << r.message;
+      EXPECT_LT(r.residual, 1e-4);
+      EXPECT_EQ(r.message.find("raised"), std::string::npos) << "no safeguard needed here";
+    }
+  }
+}
+
+// A stiff cable slack at the equilibrium (k from 45 to 4500 N/m, zero forces), without back-step
+// and with λ near 1: the restarts fall into a cycle through the cable's slack/taut kink in which
+// the potential energy rises and falls, and without the safeguard neither scheme below converges
+// in 100,000 iterations. The safeguard doubles the masses at the rise and the run converges (in
+// ~300 iterations), to the equilibrium of the uniform masses.
+TEST(DynamicRelaxation, StiffnessMassesAreRaisedWhenThePotentialEnergyRisesBetweenRestarts) {
+  const Structure s =
+      BallWithStiffness([](int c) { return c % 3 == 0 ? 4500.0 : (c % 3 == 1 ? 450.0 : 45.0); });
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const EquilibriumResult uniform = DynamicRelaxation().Solve(s, zero);
+  ASSERT_TRUE(uniform.converged());
+  for (const auto& [scheme, safety] : {std::pair{MassScheme::kStiffness, 1.2},
+                                       std::pair{MassScheme::kAdaptiveTimeStep, 1.3}}) {
+    const EquilibriumResult r = DynamicRelaxation({.max_iterations = 20000,
+                                                   .mass_scheme = scheme,
+                                                   .mass_safety_factor = safety})
+                                    .Solve(s, zero);
+    ASSERT_TRUE(r.converged()) << r.BriefReport();
+    EXPECT_NE(r.message.find("raised to"), std::string::npos) << r.message;
+    EXPECT_LT((r.cable_lengths - uniform.cable_lengths).cwiseAbs().maxCoeff(), 1e-5);
+    EXPECT_LT(r.iterations, uniform.iterations);
+  }
+}
+
+// Where the stiffness differs from node to node (4 cables 44× stiffer than the other 20), masses
+// per node beat one adaptive time step for all (measured: about half the iterations).
+TEST(DynamicRelaxation, StiffnessMassesPerNodeBeatOneAdaptiveTimeStepOnMixedStiffness) {
+  const Structure s = BallWithStiffness([](int c) { return c < 4 ? 20000.0 : 450.0; });
+  int per_node = 0, adaptive = 0;
+  for (const Eigen::VectorXd& f : RandomForces(10, 24, 5)) {
+    const EquilibriumResult a = DynamicRelaxation(Stiffness()).Solve(s, f);
+    DynamicRelaxationOptions o = Stiffness();
+    o.mass_scheme = MassScheme::kAdaptiveTimeStep;
+    const EquilibriumResult b = DynamicRelaxation(o).Solve(s, f);
+    ASSERT_TRUE(a.converged() && b.converged());
+    EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-5);
+    per_node += a.iterations, adaptive += b.iterations;
+  }
+  EXPECT_LT(per_node, adaptive * 3 / 4);
+}
+
+TEST(DynamicRelaxation, StiffnessMassesRecordTheTraceWithoutChangingTheRun) {
+  const Structure s = SixStrutBall();
+  const Eigen::VectorXd f = RandomForces(1, 24, 11)[0];
+  for (bool back_step : {false, true}) {
+    DynamicRelaxationOptions o = Stiffness();
+    o.back_step = back_step;
+    const DynamicRelaxation dr(o);
+    const EquilibriumResult without = dr.Solve(s, f);
+    const EquilibriumResult r = dr.Solve(s, f, {.record_trace = true});
+    ASSERT_TRUE(r.converged()) << r.BriefReport();
+    EXPECT_EQ(r.iterations, without.iterations);
+    EXPECT_EQ(r.positions, without.positions);
+    const EquilibriumTrace& t = *r.trace;
+    ASSERT_EQ(static_cast<int>(t.kinetic_energy.size()), r.iterations);
+    ASSERT_EQ(static_cast<int>(t.peaks.size()), r.energy_peaks);
+    for (int peak : t.peaks) EXPECT_EQ(t.kinetic_energy[peak], 0.0);
+    EXPECT_LT(t.force_sum.back(), 1e-3 * t.force_sum.front());
+  }
+}
+
+// From rest, v(Δt/2) = Δt/(2 m_i) F_i(0) per node, so KE = Σ_i Δt²/(8 m_i) |F_i(0)|² with the
+// masses of FictitiousNodalMasses and the residual forces F(0).
+TEST(DynamicRelaxation, StiffnessMassesStartWithTheHalfStepOfEquation5) {
+  const Structure s = SixStrutBall();
+  const Eigen::VectorXd f = RandomForces(1, 24, 13)[0];
+  const Positions& x0 = s.initial_positions();
+  const Positions residual = ResidualForces(s, x0, CableForces(s, x0, f));
+  const DynamicRelaxationOptions o{.time_step = 0.002, .mass_scheme = MassScheme::kStiffness};
+  const Eigen::VectorXd m = IndependentStiffnessMasses(s, x0, f, o);
+  double expected = 0;
+  for (int i = 0; i < 12; ++i) {
+    expected += o.time_step * o.time_step / (8 * m[i]) * residual.col(i).squaredNorm();
+  }
+  const EquilibriumResult r = DynamicRelaxation(o).Solve(s, f, {.record_trace = true});
+  ASSERT_FALSE(r.trace->kinetic_energy.empty());
+  // The projection then removes the rods' relative axial velocity, which is 0 to first order.
+  EXPECT_NEAR(r.trace->kinetic_energy[0], expected, 1e-3 * expected);
+}
+
+TEST(DynamicRelaxation, StiffnessMassesStopAtOnceAtAnEquilibriumAndHonourTheTimeLimit) {
+  const Structure s = SixStrutBall();
+  const Eigen::VectorXd f = RandomForces(1, 24, 3)[0];
+  const DynamicRelaxation dr(Stiffness());
+  const EquilibriumResult first = dr.Solve(s, f);
+  ASSERT_TRUE(first.converged());
+  const EquilibriumResult again = dr.Solve(s, f, {.start = first.positions});
+  EXPECT_TRUE(again.converged());
+  EXPECT_EQ(again.iterations, 0);
+  // A tolerance below rounding never converges; the deadline (checked every 64 steps) ends it.
+  const EquilibriumResult limited =
+      DynamicRelaxation(Stiffness(1e-300)).Solve(s, f, {.time_limit_s = 1e-3});
+  EXPECT_EQ(limited.termination, EquilibriumTermination::kTimeLimit) << limited.BriefReport();
+  EXPECT_TRUE(limited.positions.allFinite());
+}
+
+TEST(DynamicRelaxation, StiffnessMassesGiveIdenticalResultsFromSeveralThreads) {
+  const Structure s = SixStrutBall();
+  const std::vector<Eigen::VectorXd> forces = RandomForces(8, 24, 5);
+  const DynamicRelaxation dr(Stiffness());
+  std::vector<EquilibriumResult> serial;
+  for (const auto& f : forces) serial.push_back(dr.Solve(s, f));
+  std::vector<EquilibriumResult> parallel(forces.size());
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 2; ++t) {
+    threads.emplace_back([&, t] {
+      for (std::size_t k = t; k < forces.size(); k += 2) parallel[k] = dr.Solve(s, forces[k]);
+    });
+  }
+  for (auto& thread : threads) thread.join();
+  for (std::size_t k = 0; k < forces.size(); ++k) {
+    EXPECT_EQ(parallel[k].positions, serial[k].positions);
+    EXPECT_EQ(parallel[k].iterations, serial[k].iterations);
   }
 }
 
