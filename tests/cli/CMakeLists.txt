@@ -21,7 +21,8 @@ set(cli_cases
   InterruptedSearchWritesBestSoFarMarkedInterrupted
   InterruptedSearchResumedEqualsUninterruptedRun
   ResumeRefusesOtherSettingsWithoutTouchingOutput
-  TimeLimitStopsSearchKeepingTheBestSoFar)
+  TimeLimitStopsSearchKeepingTheBestSoFar
+  SolveWithStiffnessMassesMatchesUniformDrInFewerIterations)
 foreach(case ${cli_cases})
   add_test(NAME Cli.${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tensegrity> ${case}

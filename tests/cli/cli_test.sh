@@ -207,6 +207,24 @@ PY
     expect_status 2 "$bin" search --time-limit -1 --quiet --out r2.json
     expect_err "time_limit_s"
     ;;
+  SolveWithStiffnessMassesMatchesUniformDrInFewerIterations)
+    python3 -c "import json; json.dump({'forces': [5.0 + 1.5 * i for i in range(24)]}, open('f.json','w'))"
+    expect_status 0 "$bin" solve --forces f.json --tolerance 1e-8 --out uniform.json
+    expect_status 0 "$bin" solve --forces f.json --tolerance 1e-8 --mass-scheme stiffness --back-step --out fast.json
+    python3 - <<'PY' || fail "stiffness masses changed the equilibrium or did not save iterations"
+import json
+a = json.load(open("uniform.json")); b = json.load(open("fast.json"))
+assert a["converged"] and b["converged"]
+assert max(abs(x - y) for x, y in zip(a["cable_lengths"], b["cable_lengths"])) < 1e-6
+assert abs(a["score"] - b["score"]) < 1e-6
+assert 3 * b["iterations"] <= a["iterations"], (a["iterations"], b["iterations"])
+assert b["solver"]["options"]["mass_scheme"] == "stiffness", b["solver"]
+PY
+    expect_status 2 "$bin" solve --mass-scheme heavy --out x.json
+    expect_err "heavy"
+    expect_status 2 "$bin" solve --mass-scheme stiffness --rod-constraint paper --out x.json
+    [ ! -e x.json ] || fail "x.json written on bad input"
+    ;;
   *) fail "unknown case" ;;
 esac
 echo "PASS [$case]"

@@ -114,6 +114,40 @@ TEST(SolverAgreement, DrNewtonAndCeresFindTheSameEquilibriaOnFiftyRandomForceVec
   }
 }
 
+// Barnes' stiffness-based masses (with back-step) and the adaptive time step change DR's path,
+// not its stationary points: the same equilibria as Newton's on the same fifty force vectors.
+TEST(SolverAgreement, DrWithStiffnessMassesOrAdaptiveStepFindsNewtonsEquilibria) {
+  const Structure ball = SixStrutBall();
+  const NewtonSolver newton({.residual_tolerance = 1e-9});
+  std::mt19937 rng(2024);
+  std::uniform_real_distribution<double> uniform(0.0, 45.0);
+  for (MassScheme scheme : {MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
+    SCOPED_TRACE(ToString(scheme));
+    DynamicRelaxationOptions o;
+    o.force_tolerance = 1e-9;
+    o.mass_scheme = scheme;
+    o.back_step = true;
+    const DynamicRelaxation dr(o);
+    int agree = 0;
+    for (int trial = 0; trial < kCases; ++trial) {
+      Eigen::VectorXd forces(24);
+      for (int c = 0; c < 24; ++c) forces[c] = uniform(rng);
+      const EquilibriumResult a = dr.Solve(ball, forces);
+      const EquilibriumResult b = newton.Solve(ball, forces);
+      ASSERT_TRUE(a.converged()) << "trial " << trial << ": " << a.BriefReport();
+      ASSERT_TRUE(b.converged()) << "trial " << trial << ": " << b.BriefReport();
+      const double distance = AlignedMaxDistance(b.positions, a.positions);
+      if (distance <= 1e-6) {
+        ++agree;
+        EXPECT_NEAR(Evaluate(ball, a.positions).score, Evaluate(ball, b.positions).score, 1e-7);
+      } else {
+        EXPECT_GT(distance, 1e-3) << "trial " << trial << ": the same equilibrium, inaccurate";
+      }
+    }
+    EXPECT_GE(agree, kCases - kMaxDifferent);
+  }
+}
+
 // The same comparison on another structure: a 12-strut prism (24 nodes, 36 cables) under random
 // forces, from its untwisted start.
 TEST(SolverAgreement, DrNewtonAndCeresAgreeOnATwelveStrutPrism) {
