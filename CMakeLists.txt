@@ -37,6 +37,32 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
 
+# MuJoCo, only for bench/mujoco_benchmark.cc (a peer comparison: the same equilibria settled by a
+# physics engine). ON by default when its CMake package is found (Debian: libmujoco-dev); OFF
+# builds that benchmark as a stub that says how to enable it and exits with 77 (CTest: skipped).
+find_package(mujoco CONFIG QUIET)
+option(TENSEGRITY_WITH_MUJOCO "Build bench/mujoco_benchmark.cc against MuJoCo (default: ON if found)"
+       ${mujoco_FOUND})
+if(TENSEGRITY_WITH_MUJOCO)
+  if(NOT mujoco_FOUND)
+    message(FATAL_ERROR "TENSEGRITY_WITH_MUJOCO is ON but MuJoCo's CMake package (mujocoConfig.cmake)"
+                        " was not found: apt-get install libmujoco-dev or set mujoco_DIR, or "
+                        "configure with -DTENSEGRITY_WITH_MUJOCO=OFF")
+  endif()
+  # Debian's libmujoco-dev 2.2.2 exports /usr/include/libqhull_r/ as an include directory without
+  # shipping it, and CMake rejects a target with a missing include path: keep the ones that exist.
+  get_target_property(mujoco_include_dirs mujoco::mujoco INTERFACE_INCLUDE_DIRECTORIES)
+  set(mujoco_existing_include_dirs "")
+  foreach(dir IN LISTS mujoco_include_dirs)
+    if(EXISTS "${dir}")
+      list(APPEND mujoco_existing_include_dirs "${dir}")
+    endif()
+  endforeach()
+  set_target_properties(mujoco::mujoco PROPERTIES
+    INTERFACE_INCLUDE_DIRECTORIES "${mujoco_existing_include_dirs}")
+  message(STATUS "MuJoCo ${mujoco_VERSION}: bench/mujoco_benchmark.cc is built against it")
+endif()
+
 # ---- Sanitizers and fuzzing instrumentation (before any target, so every target gets them) -------
 if(TENSEGRITY_SANITIZE)
   list(JOIN TENSEGRITY_SANITIZE "," tensegrity_sanitizers)

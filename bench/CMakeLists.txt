@@ -14,6 +14,12 @@ foreach(source ${bench_sources})
   target_compile_definitions(${name} PRIVATE
     TENSEGRITY_SHARED_MODELS_DIR="${PROJECT_SOURCE_DIR}/tests/data/ntrt")
 endforeach()
+# The MuJoCo peer comparison: built against MuJoCo when TENSEGRITY_WITH_MUJOCO is ON; otherwise the
+# same source builds a stub that prints how to enable it and exits with 77.
+if(TENSEGRITY_WITH_MUJOCO)
+  target_link_libraries(mujoco_benchmark PRIVATE mujoco::mujoco)
+  target_compile_definitions(mujoco_benchmark PRIVATE TENSEGRITY_WITH_MUJOCO)
+endif()
 
 # Smoke runs (CTest): every benchmark binary with a tiny budget, so none of them rots.
 if(TENSEGRITY_BUILD_TESTS)
@@ -26,6 +32,17 @@ if(TENSEGRITY_BUILD_TESTS)
     elseif(name STREQUAL "strategy_benchmark")
       add_test(NAME BenchSmoke.${name}
                COMMAND ${name} --budget 40 --seeds 1 --out ${CMAKE_CURRENT_BINARY_DIR}/strategy_smoke)
+    elseif(name STREQUAL "mujoco_benchmark")
+      # Run in the build tree: MuJoCo writes MUJOCO_LOG.TXT into the working directory if a
+      # message ever escapes the benchmark's handlers. 77: built without MuJoCo (skipped).
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --samples 3
+               --json ${CMAKE_CURRENT_BINARY_DIR}/mujoco_smoke.json
+               WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+      # The model is generated from any structure of isolated rods: a prism too.
+      add_test(NAME BenchSmoke.${name}_prism COMMAND ${name} --structure prism:4 --samples 2
+               WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+      set_tests_properties(BenchSmoke.${name} BenchSmoke.${name}_prism PROPERTIES
+                           SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS bench_smoke)
     elseif(name STREQUAL "growth_benchmark")
       # The two smallest towers only.
       add_test(NAME BenchSmoke.${name}
