@@ -17,7 +17,8 @@ import sys
 from collections import defaultdict
 
 GBENCH = ["dr_benchmark", "equilibrium_benchmark", "growth_benchmark"]
-DRIVERS = ["paper_reproduction_benchmark", "strategy_benchmark"]
+DRIVERS = ["paper_reproduction_benchmark", "strategy_benchmark", "mujoco_benchmark",
+           "solver_sweep_benchmark"]
 # Baseline: the paper's dynamic relaxation (its rod force, eqs. (11)-(12), Table 1's parameters)
 # on the six-strut ball: dr_benchmark's BM_PaperRodForce, measured in the same run.
 BASELINE = "BM_PaperRodForce"
@@ -71,8 +72,9 @@ def fmt(x):
     return f"{x:.3g}"
 
 
-COUNTER_KEYS = ["members", "solver_iterations", "iterations", "us_per_equil", "ns_per_iter", "rss_delta_kb",
-                "median_us", "iterations_median", "peaks", "vs_baseline", "x_newton", "mean_us"]
+COUNTER_KEYS = ["members", "solver_iterations", "iterations", "us_per_equil", "ns_per_iter",
+                "us_per_iteration", "heap_peak_kb", "allocations", "median_us", "iterations_median",
+                "iterations_p95", "peaks", "vs_baseline", "x_newton", "x_dr_paper", "mean_us"]
 
 
 def table(order, cases, baseline_ms):
@@ -109,8 +111,9 @@ def growth(order, cases):
             continue
         ns = statistics.median(b["ns_per_iter"] for b in cases[n])
         us = statistics.median(b["us_per_equil"] for b in cases[n])
+        heap = statistics.median(b.get("heap_peak_kb", float("nan")) for b in cases[n])
         members = cases[n][0]["members"]
-        series[m.group(1)].append((members, ns, us))
+        series[m.group(1)].append((members, ns, us, heap))
     return series
 
 
@@ -137,6 +140,51 @@ def plot(series, path):
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     return True
+
+
+def median_of(data, name, key):
+    if not data:
+        return None
+    _, cases = per_case(data)
+    if name not in cases:
+        return None
+    vals = [b[key] for b in cases[name] if key in b]
+    return statistics.median(vals) if vals else None
+
+
+def goals(out_dir):
+    """The issue's speed goals, each with the number measured in this run."""
+    dr = load(out_dir, "dr_benchmark")
+    eq = load(out_dir, "equilibrium_benchmark")
+    rows = []
+    paper_it = median_of(dr, "BM_Projection", "iterations_median")
+    fast_it = median_of(dr, "BM_StiffnessMasses", "iterations_median")
+    paper_us = median_of(dr, "BM_Projection", "median_us")
+    fast_us = median_of(dr, "BM_StiffnessMasses", "median_us")
+    if paper_it and fast_it:
+        rows.append(f"| DR with better damping (stiffness masses + back-step) needs >= 3x fewer "
+                    f"iterations than the paper's settings, same residual (1e-4 N) | "
+                    f"{fmt(fast_it)} vs {fmt(paper_it)} iterations: **{paper_it / fast_it:.1f}x** fewer; "
+                    f"{fmt(fast_us)} vs {fmt(paper_us)} us ({paper_us / fast_us:.1f}x) |")
+    newton_us = median_of(eq, "BM_Newton", "median_us")
+    if newton_us:
+        rows.append(f"| `newton` <= 50 us per equilibrium (six-strut ball, 1e-9 N) | "
+                    f"**{fmt(newton_us)} us** median |")
+    path = os.path.join(out_dir, "paper_reproduction_benchmark.txt")
+    if os.path.exists(path):
+        text = open(path).read()
+        m = re.search(r"^\s+checked: mean wall time\s+1 thr ([0-9.]+) s", text, re.M)
+        c = re.search(r"^\s+checked: mean CPU time\s+1 thr ([0-9.]+) s", text, re.M)
+        t2 = re.search(r"^\s+checked: mean wall time.*?2 thr ([0-9.]+) s \(x([0-9.]+)\)", text, re.M)
+        if m:
+            rows.append(f"| the paper's experiment (2,000 equilibria, DR at Table 1) <= 0.5 s on one "
+                        f"thread | **{m.group(1)} s** wall, {c.group(1) if c else 'n/a'} s CPU |")
+        if t2:
+            rows.append(f"| the same on two threads | {t2.group(1)} s (x{t2.group(2)} vs one thread) |")
+    if not rows:
+        return []
+    return ["## Speed goals (issue 4), measured in this run", "",
+            "| goal | measured |", "|---|---|"] + rows + [""]
 
 
 def main():
@@ -181,9 +229,13 @@ def main():
                    f"{fmt(baseline_ms)} ms per benchmark iteration (one equilibrium). The "
                    "\"x baseline\" column is each case's median time over that.", ""]
 
+    md += goals(out_dir)
+
     meanings = {
         "dr_benchmark": "DR on the six-strut ball under random forces; one iteration = one equilibrium.",
-        "equilibrium_benchmark": "Every registered solver on the six-strut ball, Newton dense/sparse on prisms, implicit gradients.",
+        "equilibrium_benchmark": "Every registered solver on the six-strut ball and on the NTRT models "
+                                 "(3-prism, 12-strut ball 12BarCube, SuperBall, 6BarSphere; BM_Model*/0..3), "
+                                 "Newton dense/sparse on prisms, implicit gradients.",
         "growth_benchmark": "DR and Newton (dense, sparse) on stacked prism towers of 40-1,000 members; one iteration = one equilibrium.",
     }
     md += ["## Column meanings", "",
@@ -193,8 +245,11 @@ def main():
            "- iterations: dr_benchmark's counter (mean DR iterations per equilibrium); elsewhere (no such "
            "counter) Google Benchmark's loop count.",
            "- us_per_equil: wall time per equilibrium (us); ns_per_iter: that over the iterations (ns).",
-           "- rss_delta_kb: growth of the process's peak RSS during the case's first (checking) solve, kB; "
-           "cases run smallest first, 0 = no new peak (memory measure: peak RSS delta, not matrix bytes).",
+           "- heap_peak_kb: the most heap bytes live at once during one (checking) solve above what was live "
+           "before it, kB; allocations: heap allocations of that solve. Every malloc/free of the process is "
+           "counted (bench/heap_counter.h), so the numbers are exact and repeatable, unlike RSS.",
+           "- us_per_iteration, x_dr_paper (equilibrium_benchmark, NTRT models): time per solver iteration, and "
+           "the median relative to DR with the paper's parameters on the same model in the same run.",
            "- median_us / iterations_median / peaks / vs_baseline / x_newton: as documented at the top of each benchmark source.",
            ""]
     for name in GBENCH:
@@ -214,14 +269,15 @@ def main():
             md += ["### Growth exponents", "",
                    "Least-squares slope of log(ns per iteration) and of log(us per equilibrium) "
                    "against log(members):", "",
-                   "| solver | sizes | members | p (time/iteration) | p (time/equilibrium) |",
-                   "|---|---|---|---|---|"]
+                   "| solver | sizes | members | p (time/iteration) | p (time/equilibrium) | p (heap peak) |",
+                   "|---|---|---|---|---|---|"]
             for solver, pts in sorted(series.items()):
                 if len(pts) < 2:
                     continue
                 md.append(f"| {solver} | {len(pts)} | {pts[0][0]:.0f}-{pts[-1][0]:.0f} | "
                           f"{loglog_slope([(p[0], p[1]) for p in pts]):.2f} | "
-                          f"{loglog_slope([(p[0], p[2]) for p in pts]):.2f} |")
+                          f"{loglog_slope([(p[0], p[2]) for p in pts]):.2f} | "
+                          f"{loglog_slope([(p[0], p[3]) for p in pts if p[3] > 0]):.2f} |")
             md.append("")
             plot_dir = os.path.join(os.path.dirname(os.path.abspath(report)), "bench_plots")
             os.makedirs(plot_dir, exist_ok=True)

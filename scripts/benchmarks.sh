@@ -5,7 +5,8 @@
 # Usage: scripts/benchmarks.sh [BUILD_DIR]   (default build-bench; binaries in BUILD_DIR/bench)
 # Environment: REPS (Google Benchmark repetitions, default 5), MIN_TIME (default 0.5 s),
 #              SEEDS (paper reproduction seeds, default 3), OUT (output folder),
-#              PAPER_ARGS / STRATEGY_ARGS (replace the drivers' arguments, e.g. for a quick run).
+#              PAPER_ARGS / STRATEGY_ARGS / MUJOCO_ARGS / SWEEP_ARGS (replace the drivers'
+#              arguments, e.g. for a quick run).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 build="$(cd "${1:-$root/build-bench}" && pwd)"
@@ -34,6 +35,10 @@ done
 run paper_reproduction_benchmark ${PAPER_ARGS:---seeds $seeds --threads 1,2 --repeat 1}
 # shellcheck disable=SC2086
 run strategy_benchmark ${STRATEGY_ARGS:-} --out "$out/strategy_benchmark"
+# shellcheck disable=SC2086
+(cd "$out" && run mujoco_benchmark ${MUJOCO_ARGS:---samples 200 --repeat 3} --json "$out/mujoco_benchmark.json")
+# shellcheck disable=SC2086
+run solver_sweep_benchmark ${SWEEP_ARGS:---vectors 10000} --json "$out/solver_sweep_benchmark.json"
 
 /usr/bin/python3 "$root/scripts/benchmark_report.py" "$out" "$build" "$root/BENCHMARKS.md"
 echo "wrote $root/BENCHMARKS.md" >&2
