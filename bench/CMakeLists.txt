@@ -43,6 +43,9 @@ if(TENSEGRITY_BUILD_TESTS)
                WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
       set_tests_properties(BenchSmoke.${name} BenchSmoke.${name}_prism PROPERTIES
                            SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS bench_smoke)
+    elseif(name STREQUAL "solver_sweep_benchmark")
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --vectors 50
+               --json ${CMAKE_CURRENT_BINARY_DIR}/solver_sweep_smoke.json)
     elseif(name STREQUAL "growth_benchmark")
       # The two smallest towers only.
       add_test(NAME BenchSmoke.${name}

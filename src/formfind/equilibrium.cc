@@ -73,7 +73,11 @@ EquilibriumResult EquilibriumSolver::Solve(const Structure& structure,
     throw std::invalid_argument("time_limit_s = " + std::to_string(options.time_limit_s) +
                                 " s; must be > 0 (infinity for none)");
   }
-  ProjectOntoRodLengths(structure, &start);
+  try {
+    ProjectOntoRodLengths(structure, &start);
+  } catch (const std::invalid_argument& error) {
+    throw std::invalid_argument(std::string("start configuration: ") + error.what());
+  }
   const auto t0 = std::chrono::steady_clock::now();
   SolveControl control;
   control.record_trace = options.record_trace;
@@ -98,6 +102,23 @@ EquilibriumResult EquilibriumSolver::Solve(const Structure& structure,
   result.residual =
       ResidualForces(structure, result.positions, forces).colwise().norm().maxCoeff();
   result.max_rod_length_error = MaxRodLengthError(structure, result.positions);
+  // A cable whose ends coincide has no direction, and every solver leaves its force out
+  // (CableForces); while it pulls, a balance without it is no equilibrium. Such a "solution"
+  // is a collapse (e.g. a prism's rods folded onto one line, its polygon cables at zero length,
+  // the residual exactly 0): reported as degenerated, not converged.
+  if (result.converged()) {
+    for (int c = 0; c < structure.num_cables(); ++c) {
+      if (result.cable_lengths[c] > 0 || result.cable_tensions[c] == 0) continue;
+      std::ostringstream os;
+      os << "the geometry degenerated: " << structure.CableLabel(c)
+         << " has coincident ends while it pulls with " << result.cable_tensions[c]
+         << " N, so its force has no direction and the balance found is not an equilibrium ("
+         << result.message << ")";
+      result.termination = EquilibriumTermination::kDiverged;
+      result.message = os.str();
+      break;
+    }
+  }
   return result;
 }
 

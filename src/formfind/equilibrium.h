@@ -95,7 +95,10 @@ class EquilibriumSolver {
   // Finds the equilibrium of `structure` under the actuation forces `actuation` (N, one per
   // cable, in cable order), starting from options.start or the structure's initial positions.
   // Throws std::invalid_argument for input that is not acceptable (wrong size, non-finite
-  // values, a start of the wrong shape, a time limit that is not > 0); non-convergence is reported in the result. Fills the
+  // values, a start of the wrong shape or with a rod whose ends coincide or that its coordinates'
+  // rounding swallows (ProjectOntoRodLengths, statics.h), a time limit that is not > 0);
+  // non-convergence is reported in the result (so is a "converged" solve in which a pulling cable
+  // has coincident ends, whose force has no direction: kDiverged). Fills the
   // cable lengths and tensions, rod compressions, residual, rod-length error and wall time.
   // Thread-safe: a solver holds no mutable state, so one instance may serve many threads.
   EquilibriumResult Solve(const Structure& structure, const Eigen::VectorXd& actuation,

@@ -6,6 +6,15 @@
 #include <string>
 
 namespace tensegrity {
+namespace {
+
+// ProjectOntoRodLengths: rod ends closer than this × R0 have no direction (Structure's rule for
+// its start configuration), and a projected rod whose length is off by more than this relative
+// error was swallowed by the rounding of its coordinates.
+constexpr double kMinRodEndSeparation = 1e-12;
+constexpr double kMaxProjectedRodLengthError = 1e-6;
+
+}  // namespace
 
 void ValidateActuation(const Structure& structure, const Eigen::VectorXd& actuation) {
   if (actuation.size() != structure.num_cables()) {
@@ -113,13 +122,37 @@ double PotentialEnergy(const Structure& structure, const Positions& positions,
 }
 
 void ProjectOntoRodLengths(const Structure& structure, Positions* positions) {
-  for (const Rod& rod : structure.rods()) {
+  for (int r = 0; r < structure.num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
     const Eigen::Vector3d a = positions->col(rod.node_a);
     const Eigen::Vector3d b = positions->col(rod.node_b);
+    // stableNorm / stableNormalized: no underflow of the squared norm for tiny separations
+    // (1e-170 m apart is still a direction) and none of the overflow for huge coordinates.
+    const double separation = (b - a).stableNorm();
+    if (!(separation > kMinRodEndSeparation * rod.length)) {
+      std::ostringstream os;
+      os << structure.RodLabel(r) << ": end nodes " << separation
+         << " m apart; must be more than " << kMinRodEndSeparation << " x its length "
+         << rod.length << " m apart, or the rod's direction is undefined";
+      throw std::invalid_argument(os.str());
+    }
     const Eigen::Vector3d mid = 0.5 * (a + b);
-    const Eigen::Vector3d d = (b - a).normalized();
-    positions->col(rod.node_a) = mid - 0.5 * rod.length * d;
-    positions->col(rod.node_b) = mid + 0.5 * rod.length * d;
+    const Eigen::Vector3d d = (b - a).stableNormalized();
+    const Eigen::Vector3d new_a = mid - 0.5 * rod.length * d;
+    const Eigen::Vector3d new_b = mid + 0.5 * rod.length * d;
+    // Far from the origin the coordinates' rounding can swallow the rod itself (a rod of 0.69 m
+    // at 1e17 m): its ends would coincide again.
+    const double error = std::abs((new_b - new_a).stableNorm() / rod.length - 1.0);
+    if (!(error <= kMaxProjectedRodLengthError)) {
+      std::ostringstream os;
+      os << structure.RodLabel(r) << ": cannot be put at its length " << rod.length
+         << " m at coordinates as large as " << mid.cwiseAbs().maxCoeff()
+         << " m (relative length error " << error << " after rounding; must be <= "
+         << kMaxProjectedRodLengthError << "); move the configuration nearer the origin";
+      throw std::invalid_argument(os.str());
+    }
+    positions->col(rod.node_a) = new_a;
+    positions->col(rod.node_b) = new_b;
   }
 }
 

@@ -55,7 +55,12 @@ double PotentialEnergy(const Structure& structure, const Positions& positions,
                        const Eigen::VectorXd& actuation);
 
 // Moves each rod's end nodes symmetrically about the rod's midpoint so that the rod has its
-// length R0 (the two ends of a rod carry equal mass, so the midpoint is its centre of mass).
+// length R0 (the two ends of a rod carry equal mass, so the midpoint is its centre of mass),
+// along the direction from node_a to node_b, however close the ends are. Throws
+// std::invalid_argument naming the rod when its ends are not more than 1e-12 × R0 apart (the
+// rule Structure applies to its start configuration: there is no direction to put the rod
+// along), or when the coordinates are so large that rounding leaves the projected rod's length
+// off by more than 1e-6 × R0; `positions` is then partly projected.
 void ProjectOntoRodLengths(const Structure& structure, Positions* positions);
 
 }  // namespace tensegrity

@@ -275,6 +275,10 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
   double residual = residual_now();
   int energy_iterations = 0, polish_iterations = 0;
   std::string stage_message;
+  // Whether the polish stopped at its iteration (or own time) cap rather than stalling short of
+  // the tolerance (trust region collapsed, no progress, numerical failure): kMaxIterations
+  // versus kFailed.
+  bool polish_capped = false;
 
   // Stage 1: L-BFGS on the energy until the residual is below polish_residual.
   if (residual > o.polish_residual && o.max_energy_iterations > 0) {
@@ -387,6 +391,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
     ceres::Solver::Summary summary;
     ceres::Solve(options, &problem, &summary);
     polish_iterations = static_cast<int>(summary.iterations.size()) - 1;
+    polish_capped = summary.termination_type == ceres::NO_CONVERGENCE;
     residual = residual_now();
     if (residual > o.residual_tolerance) {
       stage_message += "Levenberg-Marquardt stopped (" + summary.message + ")";
@@ -408,7 +413,8 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
     result.message = "wall-clock limit reached at residual " + Fmt(residual) + " N after " +
                      std::to_string(result.iterations) + " iterations";
   } else {
-    result.termination = EquilibriumTermination::kMaxIterations;
+    result.termination =
+        polish_capped ? EquilibriumTermination::kMaxIterations : EquilibriumTermination::kFailed;
     result.message = "residual " + Fmt(residual) + " N (tolerance " + Fmt(o.residual_tolerance) +
                      " N): " + stage_message;
   }
