@@ -112,58 +112,197 @@ DynamicRelaxation::DynamicRelaxation(const DynamicRelaxationOptions& options) : 
 
 namespace {
 
-// The structure flattened for the inner loop, as structure-of-arrays with precomputed indices.
-// Every node lies on exactly one rod (Structure guarantees it), so a loop over the rods visits
-// every node exactly once: the rod loop gathers each node's cable forces, applies the rod's
-// reaction and integrates both end nodes, without scattering into shared accumulators.
+// For Step and its loop bodies, which must be inlined into Relax (see StepArrays).
+#if defined(__GNUC__)
+#define TENSEGRITY_DR_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define TENSEGRITY_DR_ALWAYS_INLINE inline
+#endif
+
+// ---- Lanes --------------------------------------------------------------------------------------
+// The kernel is written once over a lane type V: D1 is one double; D2, where SSE2 is available
+// (every x86-64), two in one register, for two cables or two rods at a time. Every operation is
+// the IEEE double operation the scalar code would do, lane by lane: SSE2 rounds each lane exactly
+// as its scalar instruction does, and nothing is fused, reordered or approximated. So a rod
+// computed in either lane of a D2 gets bit for bit the values a rod-by-rod loop gives it, on
+// every machine. What depends on the order of the rods or cables (the sums and maxima over
+// them) is taken lane by lane in index order (Lane()).
+struct D1 {
+  static constexpr int kLanes = 1;
+  double v;
+};
+inline D1 operator+(D1 a, D1 b) { return {a.v + b.v}; }
+inline D1 operator-(D1 a, D1 b) { return {a.v - b.v}; }
+inline D1 operator*(D1 a, D1 b) { return {a.v * b.v}; }
+inline D1 operator/(D1 a, D1 b) { return {a.v / b.v}; }
+inline D1 Sqrt(D1 a) { return {std::sqrt(a.v)}; }
+inline D1 Abs(D1 a) { return {std::abs(a.v)}; }
+// std::max(a, 0.0), that is a < 0 ? 0 : a (NaN and −0 pass unchanged).
+inline D1 MaxWithZero(D1 a) { return {std::max(a.v, 0.0)}; }
+// a > 0 ? b : +0.
+inline D1 IfPositive(D1 a, D1 b) { return {a.v > 0 ? b.v : 0.0}; }
+// a < b ? x : y.
+inline D1 IfLess(D1 a, D1 b, D1 x, D1 y) { return {a.v < b.v ? x.v : y.v}; }
+inline double Lane(D1 a, int) { return a.v; }
+inline void Store(double* p, D1 a) { *p = a.v; }
+// A running maximum over lanes (KeepWorst, below, of each lane in turn: NaN let through). Where
+// SSE2 is available it stays in lane 0 of a register, raised by maxsd(w, v) = w > v ? w : v:
+// KeepWorst's `v <= w ? w : v` for every w and v but a tie of +0 and −0, and its values
+// (squared forces, absolute errors) are never −0.
+#if defined(__SSE2__)
+struct Worst {
+  __m128d v;
+};
+inline Worst MakeWorst(double value) { return {_mm_set_sd(value)}; }
+inline double Value(Worst worst) { return _mm_cvtsd_f64(worst.v); }
+inline void KeepWorstLanes(D1 a, Worst* worst) {
+  worst->v = _mm_max_sd(worst->v, _mm_set1_pd(a.v));
+}
+#else
+struct Worst {
+  double v;
+};
+inline Worst MakeWorst(double value) { return {value}; }
+inline double Value(Worst worst) { return worst.v; }
+inline void KeepWorstLanes(D1 a, Worst* worst) {
+  if (!(a.v <= worst->v)) worst->v = a.v;
+}
+#endif
+// The same for the values at the two ends of each rod: rod r's a and b, then rod r + 1's.
+inline void KeepWorstEnds(D1 a, D1 b, Worst* worst) {
+  KeepWorstLanes(a, worst), KeepWorstLanes(b, worst);
+}
+
+template <class V>
+V Splat(double value);
+// Lanes p[0], p[1], ...
+template <class V>
+V Load(const double* p);
+// Lanes base[index[0]], base[index[1]], ...
+template <class V>
+V Gather(const double* base, const int* index);
+
+template <>
+inline D1 Splat<D1>(double value) {
+  return {value};
+}
+template <>
+inline D1 Load<D1>(const double* p) {
+  return {*p};
+}
+template <>
+inline D1 Gather<D1>(const double* base, const int* index) {
+  return {base[index[0]]};
+}
+
+#if defined(__SSE2__)
+struct D2 {
+  static constexpr int kLanes = 2;
+  __m128d v;
+};
+inline D2 operator+(D2 a, D2 b) { return {_mm_add_pd(a.v, b.v)}; }
+inline D2 operator-(D2 a, D2 b) { return {_mm_sub_pd(a.v, b.v)}; }
+inline D2 operator*(D2 a, D2 b) { return {_mm_mul_pd(a.v, b.v)}; }
+inline D2 operator/(D2 a, D2 b) { return {_mm_div_pd(a.v, b.v)}; }
+inline D2 Sqrt(D2 a) { return {_mm_sqrt_pd(a.v)}; }
+inline D2 Abs(D2 a) { return {_mm_andnot_pd(_mm_set1_pd(-0.0), a.v)}; }
+// maxpd(0, a) is 0 > a ? 0 : a: std::max(a, 0.0), NaN and −0 included.
+inline D2 MaxWithZero(D2 a) { return {_mm_max_pd(_mm_setzero_pd(), a.v)}; }
+inline D2 IfPositive(D2 a, D2 b) { return {_mm_and_pd(b.v, _mm_cmpgt_pd(a.v, _mm_setzero_pd()))}; }
+inline D2 IfLess(D2 a, D2 b, D2 x, D2 y) {
+  const __m128d less = _mm_cmplt_pd(a.v, b.v);
+  return {_mm_or_pd(_mm_and_pd(less, x.v), _mm_andnot_pd(less, y.v))};
+}
+inline double Lane(D2 a, int lane) {
+  return _mm_cvtsd_f64(lane == 0 ? a.v : _mm_unpackhi_pd(a.v, a.v));
+}
+inline void Store(double* p, D2 a) { _mm_storeu_pd(p, a.v); }
+inline void KeepWorstLanes(D2 a, Worst* worst) {
+  worst->v = _mm_max_sd(_mm_max_sd(worst->v, a.v), _mm_unpackhi_pd(a.v, a.v));
+}
+inline void KeepWorstEnds(D2 a, D2 b, Worst* worst) {
+  const __m128d first = _mm_unpacklo_pd(a.v, b.v), second = _mm_unpackhi_pd(a.v, b.v);
+  worst->v = _mm_max_sd(_mm_max_sd(worst->v, first), _mm_unpackhi_pd(first, first));
+  worst->v = _mm_max_sd(_mm_max_sd(worst->v, second), _mm_unpackhi_pd(second, second));
+}
+template <>
+inline D2 Splat<D2>(double value) {
+  return {_mm_set1_pd(value)};
+}
+template <>
+inline D2 Load<D2>(const double* p) {
+  return {_mm_loadu_pd(p)};
+}
+template <>
+inline D2 Gather<D2>(const double* base, const int* index) {
+  return {_mm_loadh_pd(_mm_load_sd(base + index[0]), base + index[1])};
+}
+using Wide = D2;
+#else
+using Wide = D1;
+#endif
+
+// The structure flattened for the inner loop, as structure-of-arrays in the kernel's own node
+// order: rod r's node_a at position r and its node_b at #rods + r. Every node lies on exactly one
+// rod (Structure guarantees it), so a loop over the rods visits every node exactly once: it
+// gathers each node's cable forces, applies the rod's reaction and integrates both end nodes,
+// without scattering into shared accumulators; and the ends of consecutive rods are consecutive
+// in memory, so two rods go in one D2. All node indices below are kernel positions.
 struct Problem {
-  int num_nodes = 0;
-  std::vector<Cable> cables;
+  int num_nodes = 0, num_rods = 0, num_cables = 0;
+  std::vector<int> node;  // kernel position -> the structure's node index
   std::vector<int> cable_a, cable_b;
-  std::vector<double> actuation;  // N, one per cable
-  // The cable forces at each node (CSR): entries incidence_offset[i] .. incidence_offset[i + 1] − 1
-  // index the signed cable force vectors of Scratch (c: cable c's force on its node_a;
-  // #cables + c: on its node_b). Each node's list is padded to an even length with the index
-  // 2·#cables of a slot that is always zero, so the gather goes two at a time.
-  std::vector<int> incidence_offset, incidence;
-  std::vector<int> rod_a, rod_b;
+  std::vector<double> rest_length, stiffness, actuation;  // per cable: m, N/m, N
+  // The cable forces at each node: incidence[k · #nodes + j], k < max_degree, index the signed
+  // cable force vectors of Scratch on node j (c: cable c's force on its node_a; #cables + c: on
+  // its node_b) in cable order, padded to max_degree (the largest degree rounded up to even)
+  // with the index 2·#cables of a slot that is always zero. The gather goes two at a time,
+  // alike for every node: f = 0 + (g_0 + g_1) + (g_2 + g_3) + ... A padding pair adds
+  // (0 + 0) = +0, which leaves f unchanged bit for bit (f starts at +0 and is never −0).
+  int max_degree = 0;
+  std::vector<int> incidence;
   std::vector<double> rod_inv_length, rod_half_length;
 };
 
 Problem Flatten(const Structure& structure, const Eigen::VectorXd& actuation) {
   Problem p;
-  p.num_nodes = structure.num_nodes();
-  const int num_cables = structure.num_cables();
-  p.cables = structure.cables();
+  const int n = p.num_nodes = structure.num_nodes();
+  const int num_rods = p.num_rods = structure.num_rods();
+  const int num_cables = p.num_cables = structure.num_cables();
+  std::vector<int> position(n, 0);
+  p.node.resize(n);
+  p.rod_inv_length.resize(num_rods), p.rod_half_length.resize(num_rods);
+  for (int r = 0; r < num_rods; ++r) {
+    const Rod& rod = structure.rod(r);
+    position[rod.node_a] = r, position[rod.node_b] = num_rods + r;
+    p.node[r] = rod.node_a, p.node[num_rods + r] = rod.node_b;
+    p.rod_inv_length[r] = 1.0 / rod.length;
+    p.rod_half_length[r] = 0.5 * rod.length;
+  }
+  p.cable_a.resize(num_cables), p.cable_b.resize(num_cables);
+  p.rest_length.resize(num_cables), p.stiffness.resize(num_cables);
   p.actuation.assign(actuation.data(), actuation.data() + num_cables);
-  std::vector<int> degree(p.num_nodes, 0);
-  for (const Cable& cable : p.cables) {
-    p.cable_a.push_back(cable.node_a);
-    p.cable_b.push_back(cable.node_b);
-    ++degree[cable.node_a];
-    ++degree[cable.node_b];
-  }
-  p.incidence_offset.assign(p.num_nodes + 1, 0);
-  for (int i = 0; i < p.num_nodes; ++i) {
-    p.incidence_offset[i + 1] = p.incidence_offset[i] + degree[i] + degree[i] % 2;
-  }
-  p.incidence.assign(p.incidence_offset.back(), 2 * num_cables);
-  std::vector<int> fill(p.incidence_offset.begin(), p.incidence_offset.end() - 1);
+  std::vector<int> degree(n, 0);
   for (int c = 0; c < num_cables; ++c) {
-    p.incidence[fill[p.cable_a[c]]++] = c;
-    p.incidence[fill[p.cable_b[c]]++] = num_cables + c;
+    const Cable& cable = structure.cable(c);
+    p.cable_a[c] = position[cable.node_a], p.cable_b[c] = position[cable.node_b];
+    p.rest_length[c] = cable.rest_length, p.stiffness[c] = cable.stiffness;
+    ++degree[p.cable_a[c]], ++degree[p.cable_b[c]];
   }
-  for (const Rod& rod : structure.rods()) {
-    p.rod_a.push_back(rod.node_a);
-    p.rod_b.push_back(rod.node_b);
-    p.rod_inv_length.push_back(1.0 / rod.length);
-    p.rod_half_length.push_back(0.5 * rod.length);
+  for (int d : degree) p.max_degree = std::max(p.max_degree, d + d % 2);
+  p.incidence.assign(static_cast<std::size_t>(p.max_degree) * n, 2 * num_cables);
+  std::fill(degree.begin(), degree.end(), 0);
+  for (int c = 0; c < num_cables; ++c) {
+    const int a = p.cable_a[c], b = p.cable_b[c];
+    p.incidence[static_cast<std::size_t>(degree[a]++) * n + a] = c;
+    p.incidence[static_cast<std::size_t>(degree[b]++) * n + b] = num_cables + c;
   }
   return p;
 }
 
-// Node positions and velocities, one array per coordinate (contiguous, #nodes each), and for
-// kProjection the rods' unit axes at these positions (#rods each, from node_a to node_b).
+// Node positions and velocities, one array per coordinate (contiguous, #nodes each, in the
+// kernel's node order), and for kProjection the rods' unit axes at these positions (#rods each,
+// from node_a to node_b).
 struct NodeState {
   double *x, *y, *z, *vx, *vy, *vz;
   double *ex, *ey, *ez;
@@ -191,65 +330,78 @@ inline void KeepWorst(double value, double* worst) {
   if (!(value <= *worst)) *worst = value;
 }
 
-// One cable's term of the potential energy (statics.h, PotentialEnergy), J.
-inline double CableEnergy(const Cable& cable, double length, double actuation) {
-  const double stretch = std::max(length - cable.rest_length, 0.0);
-  return actuation * length + 0.5 * cable.stiffness * stretch * stretch;
+// The arrays CableForceVectors reads and writes, gathered once per solve for each of the two
+// state buffers. CableForceVectors works on a local copy: SSE2 stores may alias anything, so
+// pointers behind a reference would be reloaded after each one.
+struct CableArrays {
+  const double *x, *y, *z;
+  const int *cable_a, *cable_b;
+  const double *rest_length, *stiffness, *actuation;
+  double *gx, *gy, *gz, *cable_stiffness;
+  int num_cables;
+};
+
+CableArrays MakeCableArrays(const Problem& p, const NodeState& in, const Scratch& s) {
+  return {in.x,
+          in.y,
+          in.z,
+          p.cable_a.data(),
+          p.cable_b.data(),
+          p.rest_length.data(),
+          p.stiffness.data(),
+          p.actuation.data(),
+          s.gx,
+          s.gy,
+          s.gz,
+          s.stiffness,
+          p.num_cables};
+}
+
+// Cables c .. c + V::kLanes − 1 of CableForceVectors (its comment says what they get).
+template <class V, bool kStiffness>
+TENSEGRITY_DR_ALWAYS_INLINE void CableGroup(const CableArrays& v, int c, double* energy) {
+  const V dx = Gather<V>(v.x, v.cable_b + c) - Gather<V>(v.x, v.cable_a + c);
+  const V dy = Gather<V>(v.y, v.cable_b + c) - Gather<V>(v.y, v.cable_a + c);
+  const V dz = Gather<V>(v.z, v.cable_b + c) - Gather<V>(v.z, v.cable_a + c);
+  const V length = Sqrt(dx * dx + dy * dy + dz * dz);
+  const V k = Load<V>(v.stiffness + c), actuation = Load<V>(v.actuation + c);
+  const V stretch = length - Load<V>(v.rest_length + c);
+  // CableTension() (statics.h): actuation + (stretch > 0 ? k · stretch : 0).
+  const V tension = actuation + IfPositive(stretch, k * stretch);
+  const V scale = IfPositive(length, tension / length);  // coincident ends: no force
+  const V gx = scale * dx, gy = scale * dy, gz = scale * dz, zero = Splat<V>(0.0);
+  const int back = v.num_cables + c;
+  Store(v.gx + c, gx), Store(v.gx + back, zero - gx);
+  Store(v.gy + c, gy), Store(v.gy + back, zero - gy);
+  Store(v.gz + c, gz), Store(v.gz + back, zero - gz);
+  if constexpr (kStiffness) {
+    // One cable's term of the potential energy (statics.h, PotentialEnergy), J; the group's
+    // terms are added together first, then to the sum.
+    const V taut = MaxWithZero(stretch);
+    const V term = actuation * length + Splat<V>(0.5) * k * taut * taut;
+    double group = Lane(term, 0);
+    for (int lane = 1; lane < V::kLanes; ++lane) group += Lane(term, lane);
+    *energy += group;
+    const V stiffness = k + scale;
+    Store(v.cable_stiffness + c, stiffness), Store(v.cable_stiffness + back, stiffness);
+  }
 }
 
 // The force vector g_c of every cable on its node_a at in.x (eqs. (8)-(10); −g_c on node_b):
 // tension by CableTension() along the unit vector from node_a to node_b. Coincident ends carry
-// no force (as CableForces). The square roots and divisions, the loop's bottleneck, go two
-// cables at a time where SSE2 is available (every x86-64). With kStiffness also each cable's
-// stiffness k_c + T_c/l_c (k_c whether taut or slack) into s.stiffness.
+// no force (as CableForces). Two cables at a time where SSE2 is available. With kStiffness also
+// each cable's stiffness k_c + T_c/l_c (k_c whether taut or slack) into s.stiffness, and the
+// potential energy (statics.h, PotentialEnergy) is returned.
 template <bool kStiffness = false>
-inline double CableForceVectors(const Problem& p, const NodeState& in, const Scratch& s) {
-  const int num_cables = static_cast<int>(p.cables.size());
+inline double CableForceVectors(const CableArrays& arrays) {
+  const CableArrays v = arrays;  // a local copy, which no store can change
+  const int num_cables = v.num_cables;
   double energy = 0;
   int c = 0;
-#if defined(__SSE2__)
-  const __m128d zero = _mm_setzero_pd();
-  for (; c + 1 < num_cables; c += 2) {
-    const int a0 = p.cable_a[c], b0 = p.cable_b[c], a1 = p.cable_a[c + 1], b1 = p.cable_b[c + 1];
-    const __m128d dx = _mm_set_pd(in.x[b1] - in.x[a1], in.x[b0] - in.x[a0]);
-    const __m128d dy = _mm_set_pd(in.y[b1] - in.y[a1], in.y[b0] - in.y[a0]);
-    const __m128d dz = _mm_set_pd(in.z[b1] - in.z[a1], in.z[b0] - in.z[a0]);
-    const __m128d length = _mm_sqrt_pd(
-        _mm_add_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)), _mm_mul_pd(dz, dz)));
-    const double length0 = _mm_cvtsd_f64(length);
-    const double length1 = _mm_cvtsd_f64(_mm_unpackhi_pd(length, length));
-    const __m128d tension = _mm_set_pd(CableTension(p.cables[c + 1], length1, p.actuation[c + 1]),
-                                       CableTension(p.cables[c], length0, p.actuation[c]));
-    const __m128d scale = _mm_and_pd(_mm_div_pd(tension, length), _mm_cmpgt_pd(length, zero));
-    const __m128d gx = _mm_mul_pd(scale, dx), gy = _mm_mul_pd(scale, dy),
-                  gz = _mm_mul_pd(scale, dz);
-    _mm_storeu_pd(s.gx + c, gx), _mm_storeu_pd(s.gx + num_cables + c, _mm_sub_pd(zero, gx));
-    _mm_storeu_pd(s.gy + c, gy), _mm_storeu_pd(s.gy + num_cables + c, _mm_sub_pd(zero, gy));
-    _mm_storeu_pd(s.gz + c, gz), _mm_storeu_pd(s.gz + num_cables + c, _mm_sub_pd(zero, gz));
-    if constexpr (kStiffness) {
-      energy += CableEnergy(p.cables[c], length0, p.actuation[c]) +
-                CableEnergy(p.cables[c + 1], length1, p.actuation[c + 1]);
-      const __m128d stiffness =
-          _mm_add_pd(_mm_set_pd(p.cables[c + 1].stiffness, p.cables[c].stiffness), scale);
-      _mm_storeu_pd(s.stiffness + c, stiffness);
-      _mm_storeu_pd(s.stiffness + num_cables + c, stiffness);
-    }
+  for (; c + Wide::kLanes <= num_cables; c += Wide::kLanes) {
+    CableGroup<Wide, kStiffness>(v, c, &energy);
   }
-#endif
-  for (; c < num_cables; ++c) {
-    const int a = p.cable_a[c], b = p.cable_b[c];
-    const double dx = in.x[b] - in.x[a], dy = in.y[b] - in.y[a], dz = in.z[b] - in.z[a];
-    const double length = std::sqrt(dx * dx + dy * dy + dz * dz);
-    const double scale =
-        length > 0 ? CableTension(p.cables[c], length, p.actuation[c]) / length : 0.0;
-    s.gx[c] = scale * dx, s.gy[c] = scale * dy, s.gz[c] = scale * dz;
-    s.gx[num_cables + c] = -s.gx[c], s.gy[num_cables + c] = -s.gy[c];
-    s.gz[num_cables + c] = -s.gz[c];
-    if constexpr (kStiffness) {
-      energy += CableEnergy(p.cables[c], length, p.actuation[c]);
-      s.stiffness[c] = s.stiffness[num_cables + c] = p.cables[c].stiffness + scale;
-    }
-  }
+  for (; c < num_cables; ++c) CableGroup<D1, kStiffness>(v, c, &energy);
   return energy;
 }
 
@@ -265,20 +417,18 @@ constexpr double kMassFloor = 1e-6;
 // stiffness or tension anywhere: no force either) every mass is `fallback`.
 void UpdateMasses(const Problem& p, const NodeState& in, const Scratch& s, bool per_node,
                   double factor, double fallback, const Masses& m) {
-  const int num_rods = static_cast<int>(p.rod_a.size());
-  const int* offset = p.incidence_offset.data();
+  const int n = p.num_nodes, num_rods = p.num_rods;
   const int* incident = p.incidence.data();
   double largest = 0;
   for (int r = 0; r < num_rods; ++r) {
-    const int a = p.rod_a[r], b = p.rod_b[r];
+    const int a = r, b = num_rods + r;
     double fax = 0, fay = 0, faz = 0, fbx = 0, fby = 0, fbz = 0, sa = 0, sb = 0;
-    for (int k = offset[a]; k < offset[a + 1]; k += 2) {
-      const int i = incident[k], j = incident[k + 1];
+    for (int k = 0; k < p.max_degree; k += 2) {
+      const int* row = incident + static_cast<std::size_t>(k) * n;
+      int i = row[a], j = row[n + a];
       fax += s.gx[i] + s.gx[j], fay += s.gy[i] + s.gy[j], faz += s.gz[i] + s.gz[j];
       sa += s.stiffness[i] + s.stiffness[j];
-    }
-    for (int k = offset[b]; k < offset[b + 1]; k += 2) {
-      const int i = incident[k], j = incident[k + 1];
+      i = row[b], j = row[n + b];
       fbx += s.gx[i] + s.gx[j], fby += s.gy[i] + s.gy[j], fbz += s.gz[i] + s.gz[j];
       sb += s.stiffness[i] + s.stiffness[j];
     }
@@ -288,7 +438,6 @@ void UpdateMasses(const Problem& p, const NodeState& in, const Scratch& s, bool 
     m.mass[a] = factor * (sa + rod), m.mass[b] = factor * (sb + rod);
     KeepWorst(std::max(m.mass[a], m.mass[b]), &largest);
   }
-  const int n = p.num_nodes;
   if (!(largest > 0 && largest <= std::numeric_limits<double>::max())) {
     // No stiffness anywhere (or an overflow, which the step then reports as divergence).
     std::fill(m.mass, m.mass + n, largest > 0 ? largest : fallback);
@@ -300,17 +449,19 @@ void UpdateMasses(const Problem& p, const NodeState& in, const Scratch& s, bool 
   }
   for (int i = 0; i < n; ++i) m.inv_mass[i] = 1.0 / m.mass[i];
   for (int r = 0; r < num_rods; ++r) {
-    const double ma = m.mass[p.rod_a[r]], mb = m.mass[p.rod_b[r]];
+    const double ma = m.mass[r], mb = m.mass[num_rods + r];
     const double inv_total = 1.0 / (ma + mb);
     m.weight_a[r] = ma * inv_total, m.weight_b[r] = mb * inv_total;
   }
 }
 
 // |sqrt(q) − 1| for a squared relative length q, without the square root when q is within
-// 1e-8 of 1 (there |sqrt(q) − 1| = |q − 1|/2 to within a relative 1e-8·|q − 1|/4).
-inline double RelativeLengthError(double q) {
-  const double d = q - 1.0;
-  return std::abs(d) < 1e-8 ? 0.5 * std::abs(d) : std::abs(std::sqrt(q) - 1.0);
+// 1e-8 of 1 (there |sqrt(q) − 1| = |q − 1|/2 to within a relative 1e-8·|q − 1|/4). (The lanes
+// compute both and keep one: the same value.)
+template <class V>
+inline V RelativeLengthError(V q) {
+  const V one = Splat<V>(1.0), d = Abs(q - one);
+  return IfLess(d, Splat<V>(1e-8), Splat<V>(0.5) * d, Abs(Sqrt(q) - one));
 }
 
 struct StepOutcome {
@@ -319,6 +470,192 @@ struct StepOutcome {
   double kinetic_energy_after = 0;  // the same after the projection (kTrace only)
   double force_sum = 0;             // Σ_i |F_i| at the step's start (kTrace only), N
 };
+
+// The arrays and constants of a Step from one state buffer to the other, gathered once per solve
+// for both directions. Relax holds them, and Step with its loop bodies is inlined into Relax, so
+// they stay local: no store can change them, and they are not reloaded after each one.
+struct StepArrays {
+  const double *x, *y, *z, *vx, *vy, *vz, *ex, *ey, *ez;     // in
+  double *out_x, *out_y, *out_z, *out_vx, *out_vy, *out_vz;  // out
+  double *out_ex, *out_ey, *out_ez;
+  const double *gx, *gy, *gz;
+  const int* incidence;
+  const double *rod_inv_length, *rod_half_length;
+  const double *mass, *inv_mass, *weight_a, *weight_b;  // kMasses only
+  int num_nodes, num_rods, max_degree;
+  double dt, half_mass;
+};
+
+StepArrays MakeStepArrays(const Problem& p, const NodeState& in, const NodeState& out,
+                          const Scratch& s, const Masses& masses, double dt, double half_mass) {
+  return {in.x,
+          in.y,
+          in.z,
+          in.vx,
+          in.vy,
+          in.vz,
+          in.ex,
+          in.ey,
+          in.ez,
+          out.x,
+          out.y,
+          out.z,
+          out.vx,
+          out.vy,
+          out.vz,
+          out.ex,
+          out.ey,
+          out.ez,
+          s.gx,
+          s.gy,
+          s.gz,
+          p.incidence.data(),
+          p.rod_inv_length.data(),
+          p.rod_half_length.data(),
+          masses.mass,
+          masses.inv_mass,
+          masses.weight_a,
+          masses.weight_b,
+          p.num_nodes,
+          p.num_rods,
+          p.max_degree,
+          dt,
+          half_mass};
+}
+
+// A step's sums and maxima over the rods, taken in rod order.
+struct StepSums {
+  Worst max_residual_sq = MakeWorst(0.0), rod_error = MakeWorst(0.0);
+  double kinetic_energy = 0, kinetic_energy_after = 0, force_sum = 0;
+};
+
+// Twice eq. (6)'s terms of a rod's two ends (divided by m for kUniform).
+template <bool kMasses, class V>
+TENSEGRITY_DR_ALWAYS_INLINE V KineticTerms(V vax, V vay, V vaz, V vbx, V vby, V vbz, V mass_a,
+                                           V mass_b) {
+  if constexpr (kMasses) {
+    return mass_a * (vax * vax + vay * vay + vaz * vaz) +
+           mass_b * (vbx * vbx + vby * vby + vbz * vbz);
+  } else {
+    return vax * vax + vay * vay + vaz * vaz + vbx * vbx + vby * vby + vbz * vbz;
+  }
+}
+
+// Rods r .. r + V::kLanes − 1 of Step (its comment says what they get).
+template <class V, bool kPaper, bool kTrace, bool kMasses>
+TENSEGRITY_DR_ALWAYS_INLINE void RodGroup(const StepArrays& s, int r, double kick, StepSums* sums) {
+  constexpr int kLanes = V::kLanes;
+  const int n = s.num_nodes, a = r, b = s.num_rods + r;
+  const V one = Splat<V>(1.0), half = Splat<V>(0.5);
+  V fax = Splat<V>(0.0), fay = fax, faz = fax, fbx = fax, fby = fax, fbz = fax;
+  const int* ia = s.incidence + a;
+  const int* ib = s.incidence + b;
+  for (int k = 0; k < s.max_degree; k += 2, ia += 2 * n, ib += 2 * n) {
+    fax = fax + (Gather<V>(s.gx, ia) + Gather<V>(s.gx, ia + n));
+    fay = fay + (Gather<V>(s.gy, ia) + Gather<V>(s.gy, ia + n));
+    faz = faz + (Gather<V>(s.gz, ia) + Gather<V>(s.gz, ia + n));
+    fbx = fbx + (Gather<V>(s.gx, ib) + Gather<V>(s.gx, ib + n));
+    fby = fby + (Gather<V>(s.gy, ib) + Gather<V>(s.gy, ib + n));
+    fbz = fbz + (Gather<V>(s.gz, ib) + Gather<V>(s.gz, ib + n));
+  }
+  const V inv_length = Load<V>(s.rod_inv_length + r);
+  V ex, ey, ez;
+  if constexpr (kPaper) {
+    const V ux = Load<V>(s.x + b) - Load<V>(s.x + a), uy = Load<V>(s.y + b) - Load<V>(s.y + a),
+            uz = Load<V>(s.z + b) - Load<V>(s.z + a);
+    const V length = Sqrt(ux * ux + uy * uy + uz * uz);
+    KeepWorstLanes(Abs(length * inv_length - one), &sums->rod_error);
+    const V inv = one / length;
+    ex = ux * inv, ey = uy * inv, ez = uz * inv;
+  } else {
+    ex = Load<V>(s.ex + r), ey = Load<V>(s.ey + r), ez = Load<V>(s.ez + r);
+  }
+  // Compression C = ((F_a − F_b)·e)/2: −C e on a, +C e on b leaves the residual.
+  const V compression = half * ((fax - fbx) * ex + (fay - fby) * ey + (faz - fbz) * ez);
+  fax = fax - compression * ex, fay = fay - compression * ey, faz = faz - compression * ez;
+  fbx = fbx + compression * ex, fby = fby + compression * ey, fbz = fbz + compression * ez;
+  const V residual_a = fax * fax + fay * fay + faz * faz;
+  const V residual_b = fbx * fbx + fby * fby + fbz * fbz;
+  KeepWorstEnds(residual_a, residual_b, &sums->max_residual_sq);
+  V kick_a = Splat<V>(kick), kick_b = kick_a, weight_a = half, weight_b = half;
+  V mass_a = Splat<V>(0.0), mass_b = mass_a;
+  if constexpr (kMasses) {
+    mass_a = Load<V>(s.mass + a), mass_b = Load<V>(s.mass + b);
+    kick_a = kick_a * Load<V>(s.inv_mass + a), kick_b = kick_b * Load<V>(s.inv_mass + b);
+    weight_a = Load<V>(s.weight_a + r), weight_b = Load<V>(s.weight_b + r);
+    // The residuals have equal axial parts P/2, P = (F_a + F_b)·e. The reaction that gives
+    // both ends the same axial acceleration P/(m_a + m_b) leaves w_a P on a and w_b P on b:
+    // the residual's plus (w_a − w_b) P/2 on a, minus that on b.
+    const V shift =
+        (weight_a - weight_b) * half * ((fax + fbx) * ex + (fay + fby) * ey + (faz + fbz) * ez);
+    fax = fax + shift * ex, fay = fay + shift * ey, faz = faz + shift * ez;
+    fbx = fbx - shift * ex, fby = fby - shift * ey, fbz = fbz - shift * ez;
+  }
+  V vax = Load<V>(s.vx + a), vay = Load<V>(s.vy + a), vaz = Load<V>(s.vz + a);
+  V vbx = Load<V>(s.vx + b), vby = Load<V>(s.vy + b), vbz = Load<V>(s.vz + b);
+  if constexpr (kPaper) {
+    const V wx = vbx - vax, wy = vby - vay, wz = vbz - vaz;
+    const V axial = wx * ex + wy * ey + wz * ez;
+    const V perpendicular_sq = MaxWithZero(wx * wx + wy * wy + wz * wz - axial * axial);
+    // The rod pulls its ends together with the centripetal force of their relative rotation.
+    const V centripetal = Splat<V>(s.half_mass) * perpendicular_sq * inv_length;
+    fax = fax + centripetal * ex, fay = fay + centripetal * ey, faz = faz + centripetal * ez;
+    fbx = fbx - centripetal * ex, fby = fby - centripetal * ey, fbz = fbz - centripetal * ez;
+  }
+  if constexpr (kTrace) {
+    const V force =
+        Sqrt(fax * fax + fay * fay + faz * faz) + Sqrt(fbx * fbx + fby * fby + fbz * fbz);
+    for (int lane = 0; lane < kLanes; ++lane) sums->force_sum += Lane(force, lane);
+  }
+  vax = vax + kick_a * fax, vay = vay + kick_a * fay, vaz = vaz + kick_a * faz;
+  vbx = vbx + kick_b * fbx, vby = vby + kick_b * fby, vbz = vbz + kick_b * fbz;
+  const V energy = KineticTerms<kMasses>(vax, vay, vaz, vbx, vby, vbz, mass_a, mass_b);
+  for (int lane = 0; lane < kLanes; ++lane) sums->kinetic_energy += Lane(energy, lane);
+  const V dt = Splat<V>(s.dt);
+  V xa = Load<V>(s.x + a) + dt * vax, ya = Load<V>(s.y + a) + dt * vay,
+    za = Load<V>(s.z + a) + dt * vaz;
+  V xb = Load<V>(s.x + b) + dt * vbx, yb = Load<V>(s.y + b) + dt * vby,
+    zb = Load<V>(s.z + b) + dt * vbz;
+  if constexpr (!kPaper) {
+    // Both ends about the centre of mass (the midpoint for equal masses) onto the rod length;
+    // no relative axial velocity along the new axis, momentum kept.
+    const V ux = xb - xa, uy = yb - ya, uz = zb - za;
+    const V inv = one / Sqrt(ux * ux + uy * uy + uz * uz);
+    ex = ux * inv, ey = uy * inv, ez = uz * inv;
+    Store(s.out_ex + r, ex), Store(s.out_ey + r, ey), Store(s.out_ez + r, ez);
+    if constexpr (kMasses) {
+      const V length = Splat<V>(2.0) * Load<V>(s.rod_half_length + r);
+      const V ha = weight_b * length, hb = weight_a * length;
+      const V mx = weight_a * xa + weight_b * xb, my = weight_a * ya + weight_b * yb,
+              mz = weight_a * za + weight_b * zb;
+      xa = mx - ha * ex, ya = my - ha * ey, za = mz - ha * ez;
+      xb = mx + hb * ex, yb = my + hb * ey, zb = mz + hb * ez;
+      const V axial = (vbx - vax) * ex + (vby - vay) * ey + (vbz - vaz) * ez;
+      const V da = weight_b * axial, db = weight_a * axial;
+      vax = vax + da * ex, vay = vay + da * ey, vaz = vaz + da * ez;
+      vbx = vbx - db * ex, vby = vby - db * ey, vbz = vbz - db * ez;
+    } else {
+      const V h = Load<V>(s.rod_half_length + r);
+      const V mx = half * (xa + xb), my = half * (ya + yb), mz = half * (za + zb);
+      xa = mx - h * ex, ya = my - h * ey, za = mz - h * ez;
+      xb = mx + h * ex, yb = my + h * ey, zb = mz + h * ez;
+      const V half_axial = half * ((vbx - vax) * ex + (vby - vay) * ey + (vbz - vaz) * ez);
+      vax = vax + half_axial * ex, vay = vay + half_axial * ey, vaz = vaz + half_axial * ez;
+      vbx = vbx - half_axial * ex, vby = vby - half_axial * ey, vbz = vbz - half_axial * ez;
+    }
+    const V qx = xb - xa, qy = yb - ya, qz = zb - za;
+    KeepWorstLanes(RelativeLengthError((qx * qx + qy * qy + qz * qz) * inv_length * inv_length),
+                   &sums->rod_error);
+    if constexpr (kTrace) {
+      const V after = KineticTerms<kMasses>(vax, vay, vaz, vbx, vby, vbz, mass_a, mass_b);
+      for (int lane = 0; lane < kLanes; ++lane) sums->kinetic_energy_after += Lane(after, lane);
+    }
+  }
+  Store(s.out_x + a, xa), Store(s.out_y + a, ya), Store(s.out_z + a, za);
+  Store(s.out_x + b, xb), Store(s.out_y + b, yb), Store(s.out_z + b, zb);
+  Store(s.out_vx + a, vax), Store(s.out_vy + a, vay), Store(s.out_vz + a, vaz);
+  Store(s.out_vx + b, vbx), Store(s.out_vy + b, vby), Store(s.out_vz + b, vbz);
+}
 
 // One leapfrog step from `in` to `out` (distinct buffers; `in` is left untouched):
 //  - the cable forces F^s + F^a at in.x (eqs. (8)-(10), through CableTension()), unless
@@ -335,138 +672,29 @@ struct StepOutcome {
 // (w_a − w_b)·((F_a + F_b)·e)/2 on a, minus that on b, w the ends' mass shares), and the
 // projection keeps the rod's centre of mass (MassScheme::kStiffness in the header).
 // Raises *rod_error to the worst relative rod-length error seen (at in.x for kPaper, at out.x
-// for kProjection).
+// for kProjection). Two rods at a time where SSE2 is available, with the same values.
 template <bool kPaper, bool kTrace, bool kMasses = false>
-StepOutcome Step(const Problem& p, const NodeState& in, const NodeState& out, const Scratch& s,
-                 double kick, double dt, double half_mass, double* rod_error,
-                 const Masses* masses = nullptr, bool forces_ready = false) {
+TENSEGRITY_DR_ALWAYS_INLINE StepOutcome Step(const StepArrays& arrays, const CableArrays& cables,
+                                             double kick, double* rod_error,
+                                             bool forces_ready = false) {
   static_assert(!(kPaper && kMasses), "the nodal-mass schemes need the projection");
-  if (!forces_ready) CableForceVectors(p, in, s);
+  if (!forces_ready) CableForceVectors(cables);
+  StepSums sums;
+  sums.rod_error = MakeWorst(*rod_error);
+  const int num_rods = arrays.num_rods;
+  int r = 0;
+  for (; r + Wide::kLanes <= num_rods; r += Wide::kLanes) {
+    RodGroup<Wide, kPaper, kTrace, kMasses>(arrays, r, kick, &sums);
+  }
+  for (; r < num_rods; ++r) RodGroup<D1, kPaper, kTrace, kMasses>(arrays, r, kick, &sums);
   StepOutcome result;
-  double worst = *rod_error;
-  const int num_rods = static_cast<int>(p.rod_a.size());
-  const int* offset = p.incidence_offset.data();
-  const int* incident = p.incidence.data();
-  for (int r = 0; r < num_rods; ++r) {
-    const int a = p.rod_a[r], b = p.rod_b[r];
-    double fax = 0, fay = 0, faz = 0, fbx = 0, fby = 0, fbz = 0;
-    for (int k = offset[a]; k < offset[a + 1]; k += 2) {
-      const int i = incident[k], j = incident[k + 1];
-      fax += s.gx[i] + s.gx[j], fay += s.gy[i] + s.gy[j], faz += s.gz[i] + s.gz[j];
-    }
-    for (int k = offset[b]; k < offset[b + 1]; k += 2) {
-      const int i = incident[k], j = incident[k + 1];
-      fbx += s.gx[i] + s.gx[j], fby += s.gy[i] + s.gy[j], fbz += s.gz[i] + s.gz[j];
-    }
-    double ex, ey, ez;
-    if constexpr (kPaper) {
-      const double ux = in.x[b] - in.x[a], uy = in.y[b] - in.y[a], uz = in.z[b] - in.z[a];
-      const double length = std::sqrt(ux * ux + uy * uy + uz * uz);
-      KeepWorst(std::abs(length * p.rod_inv_length[r] - 1.0), &worst);
-      const double inv = 1.0 / length;
-      ex = ux * inv, ey = uy * inv, ez = uz * inv;
-    } else {
-      ex = in.ex[r], ey = in.ey[r], ez = in.ez[r];
-    }
-    // Compression C = ((F_a − F_b)·e)/2: −C e on a, +C e on b leaves the residual.
-    const double compression = 0.5 * ((fax - fbx) * ex + (fay - fby) * ey + (faz - fbz) * ez);
-    fax -= compression * ex, fay -= compression * ey, faz -= compression * ez;
-    fbx += compression * ex, fby += compression * ey, fbz += compression * ez;
-    KeepWorst(fax * fax + fay * fay + faz * faz, &result.max_residual_sq);
-    KeepWorst(fbx * fbx + fby * fby + fbz * fbz, &result.max_residual_sq);
-    double kick_a = kick, kick_b = kick, weight_a = 0.5, weight_b = 0.5, mass_a = 0, mass_b = 0;
-    if constexpr (kMasses) {
-      mass_a = masses->mass[a], mass_b = masses->mass[b];
-      kick_a = kick * masses->inv_mass[a], kick_b = kick * masses->inv_mass[b];
-      weight_a = masses->weight_a[r], weight_b = masses->weight_b[r];
-      // The residuals have equal axial parts P/2, P = (F_a + F_b)·e. The reaction that gives
-      // both ends the same axial acceleration P/(m_a + m_b) leaves w_a P on a and w_b P on b:
-      // the residual's plus (w_a − w_b) P/2 on a, minus that on b.
-      const double shift = (weight_a - weight_b) * 0.5 *
-                           ((fax + fbx) * ex + (fay + fby) * ey + (faz + fbz) * ez);
-      fax += shift * ex, fay += shift * ey, faz += shift * ez;
-      fbx -= shift * ex, fby -= shift * ey, fbz -= shift * ez;
-    }
-    double vax = in.vx[a], vay = in.vy[a], vaz = in.vz[a];
-    double vbx = in.vx[b], vby = in.vy[b], vbz = in.vz[b];
-    if constexpr (kPaper) {
-      const double wx = vbx - vax, wy = vby - vay, wz = vbz - vaz;
-      const double axial = wx * ex + wy * ey + wz * ez;
-      const double perpendicular_sq = std::max(wx * wx + wy * wy + wz * wz - axial * axial, 0.0);
-      // The rod pulls its ends together with the centripetal force of their relative rotation.
-      const double centripetal = half_mass * perpendicular_sq * p.rod_inv_length[r];
-      fax += centripetal * ex, fay += centripetal * ey, faz += centripetal * ez;
-      fbx -= centripetal * ex, fby -= centripetal * ey, fbz -= centripetal * ez;
-    }
-    if constexpr (kTrace) {
-      result.force_sum += std::sqrt(fax * fax + fay * fay + faz * faz) +
-                          std::sqrt(fbx * fbx + fby * fby + fbz * fbz);
-    }
-    vax += kick_a * fax, vay += kick_a * fay, vaz += kick_a * faz;
-    vbx += kick_b * fbx, vby += kick_b * fby, vbz += kick_b * fbz;
-    if constexpr (kMasses) {
-      result.kinetic_energy += mass_a * (vax * vax + vay * vay + vaz * vaz) +
-                               mass_b * (vbx * vbx + vby * vby + vbz * vbz);
-    } else {
-      result.kinetic_energy +=
-          vax * vax + vay * vay + vaz * vaz + vbx * vbx + vby * vby + vbz * vbz;
-    }
-    double xa = in.x[a] + dt * vax, ya = in.y[a] + dt * vay, za = in.z[a] + dt * vaz;
-    double xb = in.x[b] + dt * vbx, yb = in.y[b] + dt * vby, zb = in.z[b] + dt * vbz;
-    if constexpr (!kPaper) {
-      // Both ends about the centre of mass (the midpoint for equal masses) onto the rod length;
-      // no relative axial velocity along the new axis, momentum kept.
-      const double ux = xb - xa, uy = yb - ya, uz = zb - za;
-      const double inv = 1.0 / std::sqrt(ux * ux + uy * uy + uz * uz);
-      ex = ux * inv, ey = uy * inv, ez = uz * inv;
-      if constexpr (kMasses) {
-        const double length = 2.0 * p.rod_half_length[r];
-        const double ha = weight_b * length, hb = weight_a * length;
-        const double mx = weight_a * xa + weight_b * xb, my = weight_a * ya + weight_b * yb,
-                     mz = weight_a * za + weight_b * zb;
-        xa = mx - ha * ex, ya = my - ha * ey, za = mz - ha * ez;
-        xb = mx + hb * ex, yb = my + hb * ey, zb = mz + hb * ez;
-        out.ex[r] = ex, out.ey[r] = ey, out.ez[r] = ez;
-        const double axial = (vbx - vax) * ex + (vby - vay) * ey + (vbz - vaz) * ez;
-        const double da = weight_b * axial, db = weight_a * axial;
-        vax += da * ex, vay += da * ey, vaz += da * ez;
-        vbx -= db * ex, vby -= db * ey, vbz -= db * ez;
-      } else {
-        const double h = p.rod_half_length[r];
-        const double mx = 0.5 * (xa + xb), my = 0.5 * (ya + yb), mz = 0.5 * (za + zb);
-        xa = mx - h * ex, ya = my - h * ey, za = mz - h * ez;
-        xb = mx + h * ex, yb = my + h * ey, zb = mz + h * ez;
-        out.ex[r] = ex, out.ey[r] = ey, out.ez[r] = ez;
-        const double half_axial = 0.5 * ((vbx - vax) * ex + (vby - vay) * ey + (vbz - vaz) * ez);
-        vax += half_axial * ex, vay += half_axial * ey, vaz += half_axial * ez;
-        vbx -= half_axial * ex, vby -= half_axial * ey, vbz -= half_axial * ez;
-      }
-      const double qx = xb - xa, qy = yb - ya, qz = zb - za;
-      KeepWorst(RelativeLengthError((qx * qx + qy * qy + qz * qz) * p.rod_inv_length[r] *
-                                    p.rod_inv_length[r]),
-                &worst);
-      if constexpr (kTrace) {
-        if constexpr (kMasses) {
-          result.kinetic_energy_after += mass_a * (vax * vax + vay * vay + vaz * vaz) +
-                                         mass_b * (vbx * vbx + vby * vby + vbz * vbz);
-        } else {
-          result.kinetic_energy_after +=
-              vax * vax + vay * vay + vaz * vaz + vbx * vbx + vby * vby + vbz * vbz;
-        }
-      }
-    }
-    out.x[a] = xa, out.y[a] = ya, out.z[a] = za, out.x[b] = xb, out.y[b] = yb, out.z[b] = zb;
-    out.vx[a] = vax, out.vy[a] = vay, out.vz[a] = vaz;
-    out.vx[b] = vbx, out.vy[b] = vby, out.vz[b] = vbz;
-  }
-  const double ke_scale = kMasses ? 0.5 : half_mass;
-  result.kinetic_energy *= ke_scale;
-  if constexpr (kPaper) {
-    result.kinetic_energy_after = result.kinetic_energy;
-  } else {
-    result.kinetic_energy_after *= ke_scale;
-  }
-  *rod_error = worst;
+  const double ke_scale = kMasses ? 0.5 : arrays.half_mass;
+  result.max_residual_sq = Value(sums.max_residual_sq);
+  result.kinetic_energy = sums.kinetic_energy * ke_scale;
+  result.kinetic_energy_after =
+      kPaper ? result.kinetic_energy : sums.kinetic_energy_after * ke_scale;
+  result.force_sum = sums.force_sum;
+  *rod_error = Value(sums.rod_error);
   return result;
 }
 
@@ -475,8 +703,8 @@ StepOutcome Step(const Problem& p, const NodeState& in, const NodeState& out, co
 // The ends move about the rod's midpoint, or with `masses` about its centre of mass.
 void ProjectRods(const Problem& p, const NodeState& state, double* rod_error,
                  const Masses* masses = nullptr) {
-  for (std::size_t r = 0; r < p.rod_a.size(); ++r) {
-    const int a = p.rod_a[r], b = p.rod_b[r];
+  for (int r = 0; r < p.num_rods; ++r) {
+    const int a = r, b = p.num_rods + r;
     const double ux = state.x[b] - state.x[a], uy = state.y[b] - state.y[a],
                  uz = state.z[b] - state.z[a];
     const double inv = 1.0 / std::sqrt(ux * ux + uy * uy + uz * uz);
@@ -507,8 +735,8 @@ void ProjectRods(const Problem& p, const NodeState& state, double* rod_error,
 // The worst relative rod-length error of `state`.
 double RodError(const Problem& p, const NodeState& state) {
   double worst = 0;
-  for (std::size_t r = 0; r < p.rod_a.size(); ++r) {
-    const int a = p.rod_a[r], b = p.rod_b[r];
+  for (int r = 0; r < p.num_rods; ++r) {
+    const int a = r, b = p.num_rods + r;
     const double ux = state.x[b] - state.x[a], uy = state.y[b] - state.y[a],
                  uz = state.z[b] - state.z[a];
     KeepWorst(std::abs(std::sqrt(ux * ux + uy * uy + uz * uz) * p.rod_inv_length[r] - 1.0), &worst);
@@ -558,12 +786,18 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
   double ke_before_previous = 0;  // and after the one before it (for the back-step parabola)
   int steps_since_restart = 0;
   double previous_energy = 0;
+  // The step and cable arrays for each direction between the two buffers.
+  const StepArrays steps[2] = {
+      MakeStepArrays(p, state[0], state[1], scratch, masses, dt, half_mass),
+      MakeStepArrays(p, state[1], state[0], scratch, masses, dt, half_mass)};
+  const CableArrays cables[2] = {MakeCableArrays(p, state[0], scratch),
+                                 MakeCableArrays(p, state[1], scratch)};
   for (int iteration = 0;; ++iteration) {
     NodeState& in = state[current];
     bool forces_ready = false;
     if constexpr (kMasses) {
       if (restart) {
-        const double energy = CableForceVectors<true>(p, in, scratch);
+        const double energy = CableForceVectors<true>(cables[current]);
         // Kinetic damping only removes energy, so the potential energy falls from restart to
         // restart; a rise beyond rounding means the steps are too long for this path (a cycle
         // through a cable's slack/taut kink, say): make every mass heavier from now on.
@@ -577,9 +811,9 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
         forces_ready = true;
       }
     }
-    const StepOutcome step = Step<kPaper, kTrace, kMasses>(
-        p, in, state[1 - current], scratch, restart ? 0.5 * kick : kick, dt, half_mass,
-        &out.max_rod_error, &masses, forces_ready);
+    const StepOutcome step =
+        Step<kPaper, kTrace, kMasses>(steps[current], cables[current], restart ? 0.5 * kick : kick,
+                                      &out.max_rod_error, forces_ready);
     out.residual = std::sqrt(step.max_residual_sq);
     out.iterations = iteration;
     if (step.max_residual_sq < tolerance_sq) {
@@ -714,8 +948,9 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
     masses.mass = take(n), masses.inv_mass = take(n);
     masses.weight_a = take(num_rods), masses.weight_b = take(num_rods);
   }
-  for (int i = 0; i < n; ++i) {
-    state[0].x[i] = start(0, i), state[0].y[i] = start(1, i), state[0].z[i] = start(2, i);
+  for (int i = 0; i < n; ++i) {  // into the kernel's node order
+    const int node = problem.node[i];
+    state[0].x[i] = start(0, node), state[0].y[i] = start(1, node), state[0].z[i] = start(2, node);
   }
 
   EquilibriumTrace trace;
@@ -749,7 +984,7 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
     const NodeState& final_state = state[out.final_in_first ? 0 : 1];
     result.positions.resize(3, n);
     for (int i = 0; i < n; ++i) {
-      result.positions.col(i) << final_state.x[i], final_state.y[i], final_state.z[i];
+      result.positions.col(problem.node[i]) << final_state.x[i], final_state.y[i], final_state.z[i];
     }
   }
   if (record_trace) result.trace = std::move(trace);
@@ -819,26 +1054,29 @@ Eigen::VectorXd FictitiousNodalMasses(const Structure& structure, const Position
   const Problem problem = Flatten(structure, actuation);
   const int num_rods = structure.num_rods(), slots = 2 * structure.num_cables() + 1;
   std::vector<double> x(n), y(n), z(n), ex(num_rods), ey(num_rods), ez(num_rods);
-  for (int i = 0; i < n; ++i) {
-    x[i] = positions(0, i), y[i] = positions(1, i), z[i] = positions(2, i);
+  for (int i = 0; i < n; ++i) {  // in the kernel's node order
+    const int node = problem.node[i];
+    x[i] = positions(0, node), y[i] = positions(1, node), z[i] = positions(2, node);
   }
   for (int r = 0; r < num_rods; ++r) {
+    const Rod& rod = structure.rod(r);
     const Eigen::Vector3d axis =
-        (positions.col(problem.rod_b[r]) - positions.col(problem.rod_a[r])).normalized();
+        (positions.col(rod.node_b) - positions.col(rod.node_a)).normalized();
     ex[r] = axis.x(), ey[r] = axis.y(), ez[r] = axis.z();
   }
   NodeState state{x.data(), y.data(), z.data(), nullptr, nullptr, nullptr,
                   ex.data(), ey.data(), ez.data()};
   std::vector<double> gx(slots, 0.0), gy(slots, 0.0), gz(slots, 0.0), stiffness(slots, 0.0);
   const Scratch scratch{gx.data(), gy.data(), gz.data(), stiffness.data()};
-  Eigen::VectorXd mass(n), inv_mass(n);
-  std::vector<double> weight_a(num_rods), weight_b(num_rods);
+  std::vector<double> mass(n), inv_mass(n), weight_a(num_rods), weight_b(num_rods);
   const Masses masses{mass.data(), inv_mass.data(), weight_a.data(), weight_b.data()};
-  CableForceVectors<true>(problem, state, scratch);
+  CableForceVectors<true>(MakeCableArrays(problem, state, scratch));
   UpdateMasses(problem, state, scratch, options.mass_scheme == MassScheme::kStiffness,
                0.5 * options.mass_safety_factor * options.time_step * options.time_step,
                options.nodal_mass, masses);
-  return mass;
+  Eigen::VectorXd result(n);
+  for (int i = 0; i < n; ++i) result[problem.node[i]] = mass[i];
+  return result;
 }
 
 }  // namespace tensegrity

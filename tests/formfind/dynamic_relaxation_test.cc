@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -860,6 +862,111 @@ TEST(DynamicRelaxation, StiffnessMassesGiveIdenticalResultsFromSeveralThreads) {
   for (std::size_t k = 0; k < forces.size(); ++k) {
     EXPECT_EQ(parallel[k].positions, serial[k].positions);
     EXPECT_EQ(parallel[k].iterations, serial[k].iterations);
+  }
+}
+
+
+// ---- Results pinned bit for bit --------------------------------------------------------------
+
+// FNV-1a over 64-bit words (the bit patterns of the doubles), independent of byte order.
+struct Fingerprint {
+  std::uint64_t hash = 14695981039346656037ull;
+  void Word(std::uint64_t word) {
+    for (int shift = 0; shift < 64; shift += 8) {
+      hash = (hash ^ ((word >> shift) & 0xff)) * 1099511628211ull;
+    }
+  }
+  void Add(double value) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &value, sizeof bits);
+    Word(bits);
+  }
+};
+
+// Everything dynamic relaxation itself decides: iterations, peaks, termination, the worst rod
+// error of the run, every coordinate, and the trace when recorded.
+std::uint64_t FingerprintOf(const EquilibriumResult& r) {
+  Fingerprint f;
+  f.Word(static_cast<std::uint64_t>(r.iterations));
+  f.Word(static_cast<std::uint64_t>(r.energy_peaks));
+  f.Word(static_cast<std::uint64_t>(r.termination));
+  f.Add(r.max_rod_length_error_during_run);
+  for (Eigen::Index i = 0; i < r.positions.size(); ++i) f.Add(r.positions.data()[i]);
+  if (r.trace) {
+    for (double e : r.trace->kinetic_energy) f.Add(e);
+    for (double s : r.trace->force_sum) f.Add(s);
+    for (int p : r.trace->peaks) f.Word(static_cast<std::uint64_t>(p));
+  }
+  return f.hash;
+}
+
+// Forces in [0, 45) N from mt19937's raw output, which the standard fixes (its distributions it
+// does not).
+Eigen::VectorXd PinnedForces(int num_cables, unsigned seed) {
+  std::mt19937 rng(seed);
+  Eigen::VectorXd forces(num_cables);
+  for (int c = 0; c < num_cables; ++c) forces[c] = 45.0 * (rng() / 4294967296.0);
+  return forces;
+}
+
+// The results must be the same bit for bit on every machine (the same seed gives the same
+// search). The values are those of the rod-by-rod scalar kernel that the two-rods-per-register
+// one replaced, on x86-64 with SSE2: same IEEE operations in the same order, nothing fused. They
+// cover both rod constraints, back-step, both mass schemes, the trace, an odd number of rods and
+// cables (3-prism: the scalar tail) and uneven node degrees (12-bar cube). A deliberate change
+// of the arithmetic (of the solver or of the start's projection, ProjectOntoRodLengths) changes
+// them: replace them by the values printed, and say so in the change.
+TEST(DynamicRelaxation, ReproducesPinnedResultsBitForBit) {
+  const Structure ball = SixStrutBall();
+  const Structure prism = RegularPrism({.num_struts = 3});
+  const Structure cube = LoadNtrtYaml(std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/12BarCube.yaml",
+                                      {.length_scale = 0.1});
+  struct Case {
+    const char* name;
+    const Structure* structure;
+    DynamicRelaxationOptions options;
+    bool trace;
+    unsigned seed;  // 0: no actuation
+    int iterations;
+    std::uint64_t fingerprint;
+  };
+  const DynamicRelaxationOptions paper_rod{.rod_constraint = RodConstraint::kPaper};
+  const DynamicRelaxationOptions back_step{.back_step = true};
+  const DynamicRelaxationOptions stiffness{.back_step = true,
+                                           .mass_scheme = MassScheme::kStiffness};
+  const DynamicRelaxationOptions adaptive{.mass_scheme = MassScheme::kAdaptiveTimeStep};
+  const DynamicRelaxationOptions tight{.force_tolerance = 1e-6};
+  const DynamicRelaxationOptions tight_paper_rod{.force_tolerance = 1e-6,
+                                                 .rod_constraint = RodConstraint::kPaper};
+  const DynamicRelaxationOptions tight_stiffness{
+      .force_tolerance = 1e-6, .back_step = true, .mass_scheme = MassScheme::kStiffness};
+  const std::vector<Case> cases = {
+      {"ball", &ball, {}, false, 1, 977, 0x6e048c0d30621dd1},
+      {"ball", &ball, {}, false, 2, 869, 0x109ae57f4c3753a7},
+      {"ball, trace", &ball, {}, true, 1, 977, 0x9160f7a759b19096},
+      {"ball, trace", &ball, {}, true, 2, 869, 0xc58da2ecdf361c18},
+      {"ball, paper's rod force", &ball, paper_rod, false, 1, 977, 0xbbd3f7f4faebc7f7},
+      {"ball, paper's rod force", &ball, paper_rod, false, 2, 869, 0xa33dbab9c9328eeb},
+      {"ball, back-step", &ball, back_step, false, 1, 947, 0x602d0a83e6e2cfc5},
+      {"ball, back-step", &ball, back_step, false, 2, 910, 0x3c4269a5787ca6da},
+      {"ball, stiffness masses", &ball, stiffness, false, 1, 50, 0xba6cfce7dd7d2a9e},
+      {"ball, stiffness masses", &ball, stiffness, false, 2, 50, 0x32ef98ff9f4e61ac},
+      {"ball, adaptive step, trace", &ball, adaptive, true, 1, 89, 0xcc7b25fdcc0a81eb},
+      {"ball, adaptive step, trace", &ball, adaptive, true, 2, 89, 0x99933d74c48bb305},
+      {"3-prism", &prism, tight, false, 0, 766, 0x6dc42f59025a4470},
+      {"3-prism, paper's rod force", &prism, tight_paper_rod, false, 0, 766, 0xc032cc55c2fc4941},
+      {"12-bar cube, stiffness masses", &cube, tight_stiffness, false, 0, 66, 0x3553be5795bc1eb7},
+  };
+  for (const Case& c : cases) {
+    const int num_cables = c.structure->num_cables();
+    const Eigen::VectorXd forces =
+        c.seed == 0 ? Eigen::VectorXd::Zero(num_cables) : PinnedForces(num_cables, c.seed);
+    const EquilibriumResult r =
+        DynamicRelaxation(c.options).Solve(*c.structure, forces, {.record_trace = c.trace});
+    ASSERT_TRUE(r.converged()) << c.name << ", seed " << c.seed << ": " << r.BriefReport();
+    EXPECT_EQ(r.iterations, c.iterations) << c.name << ", seed " << c.seed;
+    EXPECT_EQ(FingerprintOf(r), c.fingerprint)
+        << c.name << ", seed " << c.seed << ": fingerprint 0x" << std::hex << FingerprintOf(r);
   }
 }
 
