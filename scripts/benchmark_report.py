@@ -293,6 +293,12 @@ def main():
                 text = "\n".join(lines[-60:])
                 md.append("(last 60 lines of the console output)")
             md += ["```", text, "```", ""]
+            if name == "strategy_benchmark":
+                plot_dir = os.path.join(os.path.dirname(os.path.abspath(report)), "bench_plots")
+                for png, title in (("best_vs_solves.png", "best valid score against solves"),
+                                   ("best_vs_time.png", "best valid score against wall time")):
+                    if os.path.exists(os.path.join(plot_dir, png)):
+                        md += [f"![{title}](bench_plots/{png})", ""]
         else:
             md += ["Not run.", ""]
     with open(report, "w") as f:

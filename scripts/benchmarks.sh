@@ -35,6 +35,10 @@ done
 run paper_reproduction_benchmark ${PAPER_ARGS:---seeds $seeds --threads 1,2 --repeat 1}
 # shellcheck disable=SC2086
 run strategy_benchmark ${STRATEGY_ARGS:-} --out "$out/strategy_benchmark"
+if [[ -f "$out/strategy_benchmark/curves.csv" ]]; then
+  /usr/bin/python3 "$root/scripts/plot_strategies.py" "$out/strategy_benchmark/curves.csv" \
+    --out "$root/bench_plots" >&2 || echo "strategy plots failed" >&2
+fi
 # shellcheck disable=SC2086
 (cd "$out" && run mujoco_benchmark ${MUJOCO_ARGS:---samples 200 --repeat 3} --json "$out/mujoco_benchmark.json")
 # shellcheck disable=SC2086
