@@ -491,20 +491,6 @@ class MujocoCableModel {
 
 // ---- Helpers ------------------------------------------------------------------------------------
 
-// Largest node distance between `a` and `b` (3 × n) after the rigid motion (Kabsch: rotation with
-// det +1, and translation) that best maps b onto a. (The same as tests/optim/
-// solver_agreement_test.cc's AlignedMaxDistance, which is private to that test.)
-double AlignedMaxDistance(const Positions& a, const Positions& b) {
-  const Eigen::Vector3d ca = a.rowwise().mean(), cb = b.rowwise().mean();
-  const Eigen::Matrix3Xd pa = a.colwise() - ca, pb = b.colwise() - cb;
-  const Eigen::Matrix3d h = pb * pa.transpose();
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
-  const Eigen::Matrix3d rotation = svd.matrixV() * d * svd.matrixU().transpose();
-  return ((rotation * pb) - pa).colwise().norm().maxCoeff();
-}
-
 // The q-quantile (0..1) by linear interpolation; NaN for no values.
 double Quantile(std::vector<double> values, double q) {
   if (values.empty()) return kNaN;

@@ -5,6 +5,9 @@
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
 namespace tensegrity {
 
 Eigen::Vector3d CenterOfMass(const Structure& structure, const Positions& positions) {
@@ -124,6 +127,21 @@ double SegmentDistance(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
                        const Eigen::Vector3d& q0, const Eigen::Vector3d& q1) {
   const SegmentParameters c = SegmentClosestPoints(p0, p1, q0, q1);
   return ((p0 + c.s * (p1 - p0)) - (q0 + c.t * (q1 - q0))).norm();
+}
+
+double AlignedMaxDistance(const Positions& a, const Positions& b) {
+  if (a.cols() != b.cols()) {
+    throw std::invalid_argument("AlignedMaxDistance: " + std::to_string(a.cols()) + " and " +
+                                std::to_string(b.cols()) + " nodes; must be the same");
+  }
+  const Eigen::Vector3d ca = a.rowwise().mean(), cb = b.rowwise().mean();
+  const Eigen::Matrix3Xd pa = a.colwise() - ca, pb = b.colwise() - cb;
+  const Eigen::Matrix3d h = pb * pa.transpose();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  const Eigen::Matrix3d rotation = svd.matrixV() * d * svd.matrixU().transpose();
+  return ((rotation * pb) - pa).colwise().norm().maxCoeff();
 }
 
 double RodAxisDistance(const Structure& structure, const Positions& positions, int r, int s) {

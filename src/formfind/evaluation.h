@@ -64,6 +64,12 @@ struct SegmentParameters {
 SegmentParameters SegmentClosestPoints(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
                                        const Eigen::Vector3d& q0, const Eigen::Vector3d& q1);
 
+// Largest node distance (m) between configurations `a` and `b` (3 × n each) after the rigid motion
+// (rotation with det +1, and translation; Kabsch) that best maps b onto a: how far two solvers'
+// answers differ as shapes, whatever their placement. A mirror image is not a rigid motion.
+// Throws std::invalid_argument when the shapes differ.
+double AlignedMaxDistance(const Positions& a, const Positions& b);
+
 struct RodClearance {
   double gap = std::numeric_limits<double>::infinity();  // min over rod pairs of axis distance − r_r − r_s, m
   int rod_a = -1, rod_b = -1;  // the closest pair
