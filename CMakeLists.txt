@@ -13,7 +13,6 @@ option(TENSEGRITY_BUILD_CLI "Build the 'tensegrity' command-line program" ON)
 option(TENSEGRITY_WITH_CERES "Build the Ceres equilibrium solver" ON)
 option(TENSEGRITY_WITH_NLOPT "Build the NLopt search strategies" ON)
 option(TENSEGRITY_WITH_IPOPT "Build the Ipopt search strategy" ON)
-option(TENSEGRITY_WITH_PAGMO "Build the pagmo2 CMA-ES search strategy" ON)
 option(TENSEGRITY_BUILD_FUZZERS
   "Build the libFuzzer targets in tests/fuzz/ (clang only; instruments every target for coverage)" OFF)
 set(TENSEGRITY_SANITIZE "" CACHE STRING

@@ -6,7 +6,7 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev libceres-dev libnlopt-cxx-dev coinor-libipopt-dev libsuitesparse-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev libyaml-cpp-dev
-  libpagmo-dev libtbb-dev python3-matplotlib
+  python3-matplotlib python3-pil
   clang-14 libclang-rt-14-dev  # scripts/fuzz.sh (libFuzzer) and scripts/sanitizers.sh with clang
   libmujoco-dev                # bench/mujoco_benchmark.cc, the physics-engine peer comparison
 )

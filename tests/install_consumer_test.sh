@@ -12,4 +12,5 @@ cmake -S "$source/examples" -B "$work/examples" -DCMAKE_PREFIX_PATH="$work/prefi
   -DCMAKE_BUILD_TYPE=Release > "$work/configure.log"
 cmake --build "$work/examples" -j 2 > "$work/build.log"
 "$work/examples/solve_one_equilibrium" | grep -q "converged"
+"$work/examples/ntrt_gradients" | grep -q "gradients agree"
 echo "installed package consumed by examples/: OK"

@@ -1,9 +1,8 @@
-# Exact statics (Newton, Ceres), implicit gradients, NLopt/Ipopt adapters.
+# Exact statics (Newton, Ceres), implicit gradients.
 file(GLOB optim_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 if(NOT optim_sources)
   return()
 endif()
-find_package(PkgConfig REQUIRED)
 set(optim_deps Tensegrity::formfind)
 set(optim_private_deps)
 # SuiteSparse: no CMake package on Debian; headers in /usr/include/suitesparse.
@@ -15,18 +14,6 @@ if(TENSEGRITY_WITH_CERES)
 else()
   list(FILTER optim_sources EXCLUDE REGEX "ceres_")
 endif()
-if(TENSEGRITY_WITH_NLOPT)
-  find_package(NLopt REQUIRED)
-  list(APPEND optim_private_deps NLopt::nlopt)
-else()
-  list(FILTER optim_sources EXCLUDE REGEX "nlopt_")
-endif()
-if(TENSEGRITY_WITH_IPOPT)
-  pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
-  list(APPEND optim_private_deps PkgConfig::IPOPT)
-else()
-  list(FILTER optim_sources EXCLUDE REGEX "ipopt_")
-endif()
 tensegrity_add_library(optim
   SOURCES ${optim_sources}
   PUBLIC_DEPS ${optim_deps}
@@ -34,5 +21,4 @@ tensegrity_add_library(optim
 target_include_directories(tensegrity_optim PRIVATE ${CHOLMOD_INCLUDE_DIR})
 target_compile_definitions(tensegrity_optim PUBLIC
   $<$<BOOL:${TENSEGRITY_WITH_CERES}>:TENSEGRITY_WITH_CERES>
-  $<$<BOOL:${TENSEGRITY_WITH_NLOPT}>:TENSEGRITY_WITH_NLOPT>
-  $<$<BOOL:${TENSEGRITY_WITH_IPOPT}>:TENSEGRITY_WITH_IPOPT>)
+)

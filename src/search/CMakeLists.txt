@@ -9,13 +9,6 @@ if(TARGET Tensegrity::optim)
   list(APPEND search_deps Tensegrity::optim)
 endif()
 set(search_private_deps)
-if(TENSEGRITY_WITH_PAGMO)
-  find_package(Pagmo REQUIRED)
-  list(APPEND search_private_deps Pagmo::pagmo)
-else()
-  # cmaes_strategy.cc is the toolkit's own CMA-ES (no pagmo); pagmo_* sources need pagmo.
-  list(FILTER search_sources EXCLUDE REGEX "/pagmo_[^/]*$")
-endif()
 if(TENSEGRITY_WITH_NLOPT)
   find_package(NLopt REQUIRED)
   list(APPEND search_private_deps NLopt::nlopt)
@@ -35,6 +28,5 @@ tensegrity_add_library(search
   PUBLIC_DEPS ${search_deps}
   PRIVATE_DEPS ${search_private_deps})
 target_compile_definitions(tensegrity_search PUBLIC
-  $<$<BOOL:${TENSEGRITY_WITH_PAGMO}>:TENSEGRITY_WITH_PAGMO>
   $<$<BOOL:${TENSEGRITY_WITH_NLOPT}>:TENSEGRITY_WITH_NLOPT>
   $<$<BOOL:${TENSEGRITY_WITH_IPOPT}>:TENSEGRITY_WITH_IPOPT>)
