@@ -1,0 +1,136 @@
+#include "formfind/internal/dr_relax.h"
+
+#include <vector>
+
+#include "formfind/internal/dr_kernel.h"
+
+namespace tensegrity::dr_internal {
+namespace {
+
+// The eight specialisations of Relax (rod constraint × back-step × trace × own masses; kPaper
+// with its own masses is refused by IsValid, so six are reachable).
+template <bool kPaper, bool kBackStep, bool kMasses>
+Outcome RelaxWithTrace(const SolveControl& control, const Problem& p,
+                       const DynamicRelaxationOptions& options, NodeState state[2],
+                       const Scratch& scratch, const Masses& masses, EquilibriumTrace* trace) {
+  return control.record_trace
+             ? Relax<kPaper, kBackStep, true, kMasses>(p, options, state, scratch, masses,
+                                                       control, trace)
+             : Relax<kPaper, kBackStep, false, kMasses>(p, options, state, scratch, masses,
+                                                        control, trace);
+}
+
+// kPaper with its own masses is refused by IsValid.
+template <bool kPaper, bool kBackStep>
+Outcome RelaxWithMasses(const SolveControl& control, const Problem& p,
+                        const DynamicRelaxationOptions& options, NodeState state[2],
+                        const Scratch& scratch, const Masses& masses, EquilibriumTrace* trace) {
+  if constexpr (kPaper) {
+    return RelaxWithTrace<kPaper, kBackStep, false>(control, p, options, state, scratch, masses,
+                                                    trace);
+  } else {
+    return options.mass_scheme == MassScheme::kUniform
+               ? RelaxWithTrace<kPaper, kBackStep, false>(control, p, options, state, scratch,
+                                                          masses, trace)
+               : RelaxWithTrace<kPaper, kBackStep, true>(control, p, options, state, scratch,
+                                                         masses, trace);
+  }
+}
+
+
+}  // namespace
+
+Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& options,
+                     const Positions& start, const SolveControl& control, EquilibriumTrace* trace,
+                     Positions* positions) {
+  const int n = problem.num_nodes;
+  const int num_cables = problem.num_cables, num_rods = problem.num_rods;
+  // One allocation: two node states (6 arrays of #nodes and 3 of #rods each), cable forces
+  // (and stiffnesses and masses when the masses come from the stiffness).
+  const int slots = 2 * num_cables + 1;
+  const bool own_masses = options.mass_scheme != MassScheme::kUniform;
+  std::vector<double> storage(
+      2 * (6 * n + 3 * num_rods) + 3 * slots + (own_masses ? slots + 2 * n + 2 * num_rods : 0),
+      0.0);
+  double* next = storage.data();
+  auto take = [&next](int count) {
+    double* block = next;
+    next += count;
+    return block;
+  };
+  NodeState state[2];
+  for (NodeState& s : state) {
+    s.x = take(n), s.y = take(n), s.z = take(n), s.vx = take(n), s.vy = take(n), s.vz = take(n);
+    s.ex = take(num_rods), s.ey = take(num_rods), s.ez = take(num_rods);
+  }
+  Scratch scratch;
+  scratch.gx = take(slots), scratch.gy = take(slots), scratch.gz = take(slots);
+  scratch.stiffness = nullptr;
+  Masses masses{};
+  if (own_masses) {
+    scratch.stiffness = take(slots);
+    masses.mass = take(n), masses.inv_mass = take(n);
+    masses.weight_a = take(num_rods), masses.weight_b = take(num_rods);
+  }
+  for (int i = 0; i < n; ++i) {  // into the kernel's node order
+    const int node = problem.node[i];
+    state[0].x[i] = start(0, node), state[0].y[i] = start(1, node), state[0].z[i] = start(2, node);
+  }
+
+  const bool paper = options.rod_constraint == RodConstraint::kPaper;
+  Outcome out;
+  if (paper) {
+    out = options.back_step
+              ? RelaxWithMasses<true, true>(control, problem, options, state, scratch, masses, trace)
+              : RelaxWithMasses<true, false>(control, problem, options, state, scratch, masses,
+                                             trace);
+  } else {
+    out = options.back_step
+              ? RelaxWithMasses<false, true>(control, problem, options, state, scratch, masses,
+                                             trace)
+              : RelaxWithMasses<false, false>(control, problem, options, state, scratch, masses,
+                                              trace);
+  }
+
+  if (out.termination == EquilibriumTermination::kDiverged) {
+    *positions = start;  // the last state is meaningless; hand back the start
+  } else {
+    const NodeState& final_state = state[out.final_in_first ? 0 : 1];
+    positions->resize(3, n);
+    for (int i = 0; i < n; ++i) {
+      positions->col(problem.node[i]) << final_state.x[i], final_state.y[i], final_state.z[i];
+    }
+  }
+  return out;
+}
+
+Eigen::VectorXd StiffnessMasses(const Problem& problem, const Positions& positions,
+                                const DynamicRelaxationOptions& options) {
+  const int n = problem.num_nodes;
+  const int num_rods = problem.num_rods, slots = 2 * problem.num_cables + 1;
+  std::vector<double> x(n), y(n), z(n), ex(num_rods), ey(num_rods), ez(num_rods);
+  for (int i = 0; i < n; ++i) {  // in the kernel's node order
+    const int node = problem.node[i];
+    x[i] = positions(0, node), y[i] = positions(1, node), z[i] = positions(2, node);
+  }
+  for (int r = 0; r < num_rods; ++r) {
+    const Eigen::Vector3d axis =
+        (positions.col(problem.node[num_rods + r]) - positions.col(problem.node[r])).normalized();
+    ex[r] = axis.x(), ey[r] = axis.y(), ez[r] = axis.z();
+  }
+  NodeState state{x.data(), y.data(), z.data(), nullptr, nullptr, nullptr,
+                  ex.data(), ey.data(), ez.data()};
+  std::vector<double> gx(slots, 0.0), gy(slots, 0.0), gz(slots, 0.0), stiffness(slots, 0.0);
+  const Scratch scratch{gx.data(), gy.data(), gz.data(), stiffness.data()};
+  std::vector<double> mass(n), inv_mass(n), weight_a(num_rods), weight_b(num_rods);
+  const Masses masses{mass.data(), inv_mass.data(), weight_a.data(), weight_b.data()};
+  CableForceVectors<true>(MakeCableArrays(problem, state, scratch));
+  UpdateMasses(problem, state, scratch, options.mass_scheme == MassScheme::kStiffness,
+               0.5 * options.mass_safety_factor * options.time_step * options.time_step,
+               options.nodal_mass, masses);
+  Eigen::VectorXd result(n);
+  for (int i = 0; i < n; ++i) result[problem.node[i]] = mass[i];
+  return result;
+}
+
+}  // namespace tensegrity::dr_internal
