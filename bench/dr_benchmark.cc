@@ -70,7 +70,7 @@ std::string Check(const DynamicRelaxation& dr) {
   for (int k = 0; k < kNumForceVectors; ++k) {
     const EquilibriumResult r = dr.Solve(Ball(), Forces()[k]);
     const double residual = MaxResidualForce(Ball(), r.positions, Forces()[k]);
-    if (!r.converged() || !(residual < dr.options().force_tolerance) ||
+    if (!r.converged() || !(residual < dr.options().residual_tolerance) ||
         !(r.max_rod_length_error_during_run < rod_limit)) {
       return "force vector " + std::to_string(k) + ": " + r.BriefReport();
     }
@@ -106,13 +106,13 @@ struct Baseline {
 
 // The baseline (Table 1's Δt and m, uniform masses) at a force tolerance: median wall time (µs)
 // of one equilibrium over three passes of the forces, and median iterations.
-const Baseline& BaselineAt(double force_tolerance) {
+const Baseline& BaselineAt(double residual_tolerance) {
   static std::map<double, Baseline> cache;
   static std::mutex mutex;
   std::lock_guard<std::mutex> lock(mutex);
-  auto [it, inserted] = cache.try_emplace(force_tolerance);
+  auto [it, inserted] = cache.try_emplace(residual_tolerance);
   if (inserted) {
-    const DynamicRelaxation dr({.force_tolerance = force_tolerance});
+    const DynamicRelaxation dr({.residual_tolerance = residual_tolerance});
     std::vector<double> times, iterations;
     EquilibriumResult r;
     for (int pass = 0; pass < 3; ++pass) {
@@ -132,7 +132,7 @@ void RunDynamicRelaxation(benchmark::State& state, const DynamicRelaxationOption
     state.SkipWithError(failure.c_str());
     return;
   }
-  const Baseline& baseline = BaselineAt(options.force_tolerance);
+  const Baseline& baseline = BaselineAt(options.residual_tolerance);
   std::vector<double> times, iterations, per_iteration;
   double peaks = 0;
   int k = 0;
@@ -171,8 +171,8 @@ void BM_PaperRodForceBackStep(benchmark::State& state) {
 }
 // The force tolerance's cost: argument = −log10(tolerance in N).
 void BM_ProjectionTolerance(benchmark::State& state) {
-  RunDynamicRelaxation(state,
-                       {.force_tolerance = std::pow(10.0, -static_cast<double>(state.range(0)))});
+  RunDynamicRelaxation(
+      state, {.residual_tolerance = std::pow(10.0, -static_cast<double>(state.range(0)))});
 }
 // Only Δt²/m shapes the path: a larger time step than Table 1's (argument = Δt in ms), picked by
 // hand (20 ms is near the best for this structure; 30 ms already needs ~7× more iterations).
@@ -205,7 +205,7 @@ void BM_StiffnessMassesSafety(benchmark::State& state) {
 // iterations_vs_baseline compare with the baseline at the same tolerance.
 void BM_StiffnessMassesTolerance(benchmark::State& state) {
   RunDynamicRelaxation(state,
-                       {.force_tolerance = std::pow(10.0, -static_cast<double>(state.range(0))),
+                       {.residual_tolerance = std::pow(10.0, -static_cast<double>(state.range(0))),
                         .back_step = true,
                         .mass_scheme = MassScheme::kStiffness});
 }

@@ -72,7 +72,7 @@ double newton_median_us = std::nan("");
 // One iteration = one solve of every force vector; each solve is timed on its own.
 void SolveSixStrut(benchmark::State& state, const std::string& name, double tolerance) {
   EquilibriumSolverOptions options;
-  options.dr.force_tolerance = tolerance;
+  options.dr.residual_tolerance = tolerance;
   options.newton.residual_tolerance = tolerance;
   options.ceres.residual_tolerance = tolerance;
   options.ceres.polish_residual = std::max(options.ceres.polish_residual, tolerance);
@@ -158,7 +158,7 @@ void BM_Model(benchmark::State& state, const std::string& name) {
   const int index = static_cast<int>(state.range(0));
   const ModelCase& model = Model(index);
   EquilibriumSolverOptions options;
-  options.dr.force_tolerance = model.tolerance;
+  options.dr.residual_tolerance = model.tolerance;
   options.newton.residual_tolerance = model.tolerance;
   options.ceres.residual_tolerance = model.tolerance;
   options.ceres.polish_residual = std::max(options.ceres.polish_residual, model.tolerance);

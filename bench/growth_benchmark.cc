@@ -48,8 +48,8 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
   if (name == "dr") {
     // Δt = 0.01 s: stable for these 1,000 N/m cables with 1 kg nodes (Table 1's 0.001 s is ten
     // times slower on the same path).
-    DynamicRelaxationOptions options{.time_step = 0.01, .force_tolerance = 1e-4};
-    *tolerance = options.force_tolerance;
+    DynamicRelaxationOptions options{.time_step = 0.01, .residual_tolerance = 1e-4};
+    *tolerance = options.residual_tolerance;
     return std::make_unique<DynamicRelaxation>(options);
   }
   NewtonSolverOptions options{.linear_solver = name == "newton_dense" ? LinearSolverType::kDense

@@ -852,10 +852,10 @@ int Main(int argc, char** argv) {
       rows.push_back(std::move(row));
     };
     const EquilibriumSolverOptions defaults;
-    add("dr", "dr (Table 1, dt 1e-3)", defaults, defaults.dr.force_tolerance);
+    add("dr", "dr (Table 1, dt 1e-3)", defaults, defaults.dr.residual_tolerance);
     EquilibriumSolverOptions fast_dr;
     fast_dr.dr.time_step = 0.02;
-    add("dr", "dr (dt 0.02)", fast_dr, fast_dr.dr.force_tolerance);
+    add("dr", "dr (dt 0.02)", fast_dr, fast_dr.dr.residual_tolerance);
     const size_t newton_row = rows.size();  // the reference answers
     add("newton", "newton", defaults, defaults.newton.residual_tolerance);
     if (std::find(names.begin(), names.end(), "ceres") != names.end()) {

@@ -127,7 +127,7 @@ int Main(int argc, char** argv) {
   std::printf("Paper reproduction: %d generations x %d samples, delta_force %g N,"
               " forces [%g, %g] N, DR dt %g, tolerance %g N, rod constraint %s\n",
               evolution.generations, evolution.samples, evolution.delta_force, problem.force_min,
-              problem.force_max, dr.time_step, dr.force_tolerance, ToString(dr.rod_constraint));
+              problem.force_max, dr.time_step, dr.residual_tolerance, ToString(dr.rod_constraint));
   std::printf("Wall and CPU time (process, all threads): fastest of %d run(s) each.\n", repeat);
   std::printf("Paper (Sect. 5): first negative minimum at generation 13, best -0.0079 m at "
               "generation 19.\n\n");

@@ -90,7 +90,7 @@ EquilibriumSolverOptions OptionsFor(const std::string& solver) {
 }
 
 double Tolerance(const std::string& solver, const EquilibriumSolverOptions& options) {
-  if (RegistryName(solver) == "dr") return options.dr.force_tolerance;
+  if (RegistryName(solver) == "dr") return options.dr.residual_tolerance;
   if (solver == "newton") return options.newton.residual_tolerance;
   return options.ceres.residual_tolerance;
 }
@@ -205,7 +205,7 @@ int Main(int argc, char** argv) {
               "f_max %g N, time limit %g s per solve; registry defaults (tolerances: dr %g N, "
               "newton %g N, ceres %g N)\n",
               vectors, static_cast<unsigned long long>(seed), kForceMax, time_limit_s,
-              options.dr.force_tolerance, options.newton.residual_tolerance,
+              options.dr.residual_tolerance, options.newton.residual_tolerance,
               options.ceres.residual_tolerance);
 
   nlohmann::json document;

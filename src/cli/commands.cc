@@ -62,7 +62,7 @@ std::shared_ptr<const Structure> LoadStructure(const ModelArgs& args) {
 
 // --tolerance and --max-iterations apply to whichever solver is chosen.
 void SetTolerance(EquilibriumSolverOptions* options, double tolerance) {
-  options->dr.force_tolerance = tolerance;
+  options->dr.residual_tolerance = tolerance;
   options->newton.residual_tolerance = tolerance;
   options->ceres.residual_tolerance = tolerance;
   options->ceres.polish_residual = std::max(options->ceres.polish_residual, tolerance);
@@ -78,7 +78,7 @@ json SolverOptionsJson(const std::string& name, const EquilibriumSolverOptions& 
   if (name == "dr") {
     return {{"time_step", options.dr.time_step},
             {"nodal_mass", options.dr.nodal_mass},
-            {"force_tolerance", options.dr.force_tolerance},
+            {"residual_tolerance", options.dr.residual_tolerance},
             {"max_iterations", options.dr.max_iterations},
             {"back_step", options.dr.back_step},
             {"rod_constraint", ToString(options.dr.rod_constraint)},

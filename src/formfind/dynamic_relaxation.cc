@@ -71,8 +71,8 @@ bool DynamicRelaxationOptions::IsValid(std::string* why) const {
   if (!(std::isfinite(nodal_mass) && nodal_mass > 0)) {
     return bad("nodal_mass = " + Fmt(nodal_mass) + " kg; must be finite and > 0");
   }
-  if (!(std::isfinite(force_tolerance) && force_tolerance > 0)) {
-    return bad("force_tolerance = " + Fmt(force_tolerance) + " N; must be finite and > 0");
+  if (!(std::isfinite(residual_tolerance) && residual_tolerance > 0)) {
+    return bad("residual_tolerance = " + Fmt(residual_tolerance) + " N; must be finite and > 0");
   }
   if (max_iterations < 1) {
     return bad("max_iterations = " + std::to_string(max_iterations) + "; must be >= 1");
@@ -131,12 +131,12 @@ EquilibriumResult DynamicRelaxation::DoSolve(const Structure& structure,
   switch (out.termination) {
     case EquilibriumTermination::kConverged:
       os << "largest residual nodal force " << out.residual << " N < tolerance "
-         << options_.force_tolerance << " N";
+         << options_.residual_tolerance << " N";
       break;
     case EquilibriumTermination::kMaxIterations:
       os << "iteration cap " << options_.max_iterations
          << " reached with largest residual nodal force " << out.residual << " N >= tolerance "
-         << options_.force_tolerance << " N";
+         << options_.residual_tolerance << " N";
       break;
     case EquilibriumTermination::kDiverged:
       os << "a non-finite force or velocity at iteration " << out.iterations;

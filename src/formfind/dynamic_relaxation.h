@@ -107,13 +107,14 @@ struct DynamicRelaxationOptions {
   // where no node has any stiffness).
   double nodal_mass = 1.0;
   // Convergence when the largest residual nodal force (after the rods' reactions; statics.h,
-  // ResidualForces, the measure of every solver) is below this, N, > 0 and finite. 1e-4 N is
-  // ~5e-6 of a typical cable tension (10-50 N). Measured on the six-strut ball under 50 random
+  // ResidualForces, the measure of every solver; the same name as NewtonSolverOptions' and
+  // CeresSolverOptions') is below this, N, > 0 and finite. 1e-4 N is ~5e-6 of a typical cable
+  // tension (10-50 N). Measured on the six-strut ball under 50 random
   // force vectors in [0, 45] N, nodes end within 4e-7 m and scores within 3e-7 m of a 1e-9 N
   // reference (the error scales with the tolerance, ~3.5e-3 m/N), far below the paper's best
   // score of −0.0079 m, at a median of ~890 iterations (1e-3 N: ~760, 1e-6 N: ~1,190).
   // Tighten it for finite differences through the solver.
-  double force_tolerance = 1e-4;
+  double residual_tolerance = 1e-4;
   // Cap on iterations, >= 1; reaching it reports kMaxIterations (and the latest positions). A
   // six-strut ball equilibrium under forces in [0, 45] N takes 730-1,120 with the defaults (500
   // random force vectors; median 882).

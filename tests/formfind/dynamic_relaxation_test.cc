@@ -120,7 +120,7 @@ TEST(DynamicRelaxation, DefaultsAreTheParametersOfTable1) {
 
 TEST(DynamicRelaxation, RelaxesIcosahedronToExpandedOctahedronWithProjection) {
   const Structure s = SixStrutBall();
-  const DynamicRelaxation dr({.force_tolerance = 1e-9});
+  const DynamicRelaxation dr({.residual_tolerance = 1e-9});
   const EquilibriumResult r = dr.Solve(s, Eigen::VectorXd::Zero(24));
   ExpectExpandedOctahedron(s, r, 1e-9);
   EXPECT_LT(r.max_rod_length_error, 1e-14);
@@ -131,7 +131,7 @@ TEST(DynamicRelaxation, RelaxesIcosahedronToExpandedOctahedronWithProjection) {
 
 TEST(DynamicRelaxation, RelaxesIcosahedronToExpandedOctahedronWithBackStep) {
   const Structure s = SixStrutBall();
-  const DynamicRelaxation dr({.force_tolerance = 1e-9, .back_step = true});
+  const DynamicRelaxation dr({.residual_tolerance = 1e-9, .back_step = true});
   const EquilibriumResult r = dr.Solve(s, Eigen::VectorXd::Zero(24));
   ExpectExpandedOctahedron(s, r, 1e-9);
   EXPECT_LT(r.max_rod_length_error_during_run, 1e-14);
@@ -139,7 +139,7 @@ TEST(DynamicRelaxation, RelaxesIcosahedronToExpandedOctahedronWithBackStep) {
 
 TEST(DynamicRelaxation, RelaxesIcosahedronToExpandedOctahedronWithThePapersRodForce) {
   const Structure s = SixStrutBall();
-  const DynamicRelaxation dr({.force_tolerance = 1e-9, .rod_constraint = RodConstraint::kPaper});
+  const DynamicRelaxation dr({.residual_tolerance = 1e-9, .rod_constraint = RodConstraint::kPaper});
   const EquilibriumResult r = dr.Solve(s, Eigen::VectorXd::Zero(24));
   // The rods drift at the acceleration level only; the paper's worst error is 0.14 %.
   EXPECT_LT(r.max_rod_length_error_during_run, 0.0014);
@@ -151,7 +151,7 @@ TEST(DynamicRelaxation, RelaxesIcosahedronToExpandedOctahedronWithThePapersRodFo
 TEST(DynamicRelaxation, ExpandedOctahedronScoresTheInradiusOfEveryClosedFace) {
   const Structure s = SixStrutBall();
   const EquilibriumResult r =
-      DynamicRelaxation({.force_tolerance = 1e-9}).Solve(s, Eigen::VectorXd::Zero(24));
+      DynamicRelaxation({.residual_tolerance = 1e-9}).Solve(s, Eigen::VectorXd::Zero(24));
   ASSERT_TRUE(r.converged()) << r.BriefReport();
   const Evaluation e = Evaluate(s, r.positions);
   // Every closed face is equilateral with side s = √6/4·R0 and the CoM is the centre, so each
@@ -174,7 +174,7 @@ TEST(DynamicRelaxation, TwistsRegularPrismsByNinetyMinus180OverNDegrees) {
   for (int n = 3; n <= 6; ++n) {
     const Structure s = RegularPrism({.num_struts = n});
     const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.num_cables());
-    const EquilibriumResult r = DynamicRelaxation({.force_tolerance = 1e-9}).Solve(s, zero);
+    const EquilibriumResult r = DynamicRelaxation({.residual_tolerance = 1e-9}).Solve(s, zero);
     ASSERT_TRUE(r.converged()) << "n = " << n << ": " << r.BriefReport();
     const auto [twist, spread] = PrismTwist(r.positions, n);
     EXPECT_NEAR(twist, 90.0 - 180.0 / n, 1e-7) << "n = " << n;
@@ -192,7 +192,7 @@ TEST(DynamicRelaxation, TwistsRegularPrismsTheSameWithThePapersRodForce) {
     const Structure s = RegularPrism({.num_struts = n});
     const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.num_cables());
     const EquilibriumResult r =
-        DynamicRelaxation({.force_tolerance = 1e-9, .rod_constraint = RodConstraint::kPaper})
+        DynamicRelaxation({.residual_tolerance = 1e-9, .rod_constraint = RodConstraint::kPaper})
             .Solve(s, zero);
     ASSERT_TRUE(r.converged()) << "n = " << n << ": " << r.BriefReport();
     // The drifted rods are still identical by symmetry, so the twist is unchanged.
@@ -205,7 +205,7 @@ TEST(DynamicRelaxation, BalancesEveryRodUnderRandomForces) {
   const Structure s = SixStrutBall();
   const double tolerance = 1e-4;
   for (bool back_step : {false, true}) {
-    const DynamicRelaxation dr({.force_tolerance = tolerance, .back_step = back_step});
+    const DynamicRelaxation dr({.residual_tolerance = tolerance, .back_step = back_step});
     for (const Eigen::VectorXd& f : RandomForces(20, 24, 2024)) {
       const EquilibriumResult r = dr.Solve(s, f);
       ASSERT_TRUE(r.converged()) << r.BriefReport();
@@ -226,7 +226,7 @@ TEST(DynamicRelaxation, BalancesEveryRodUnderRandomForcesWithThePapersRodForce) 
   const Structure s = SixStrutBall();
   const double tolerance = 1e-4;
   const DynamicRelaxation dr(
-      {.force_tolerance = tolerance, .rod_constraint = RodConstraint::kPaper});
+      {.residual_tolerance = tolerance, .rod_constraint = RodConstraint::kPaper});
   for (const Eigen::VectorXd& f : RandomForces(20, 24, 2024)) {
     const EquilibriumResult r = dr.Solve(s, f);
     ASSERT_TRUE(r.converged()) << r.BriefReport();
@@ -240,15 +240,15 @@ TEST(DynamicRelaxation, BalancesEveryRodUnderRandomForcesWithThePapersRodForce) 
 TEST(DynamicRelaxation, BothRodConstraintsAndBackStepFindTheSameEquilibrium) {
   const Structure s = SixStrutBall();
   for (const Eigen::VectorXd& f : RandomForces(5, 24, 7)) {
-    const EquilibriumResult a = DynamicRelaxation({.force_tolerance = 1e-9}).Solve(s, f);
+    const EquilibriumResult a = DynamicRelaxation({.residual_tolerance = 1e-9}).Solve(s, f);
     const EquilibriumResult b =
-        DynamicRelaxation({.force_tolerance = 1e-9, .back_step = true}).Solve(s, f);
+        DynamicRelaxation({.residual_tolerance = 1e-9, .back_step = true}).Solve(s, f);
     ASSERT_TRUE(a.converged() && b.converged());
     // The same shape (compared through the cable lengths: different paths may leave the
     // structure turned a little, as a falling cat turns with zero angular momentum).
     EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-9);
     const EquilibriumResult c =
-        DynamicRelaxation({.force_tolerance = 1e-9, .rod_constraint = RodConstraint::kPaper})
+        DynamicRelaxation({.residual_tolerance = 1e-9, .rod_constraint = RodConstraint::kPaper})
             .Solve(s, f);
     ASSERT_TRUE(c.converged());
     // The paper's rods drift a little, which changes the shape by about as much.
@@ -303,8 +303,9 @@ TEST(DynamicRelaxation, RefusesInvalidOptionsNamingTheField) {
             std::string::npos);
   EXPECT_NE(message({.time_step = std::nan("")}).find("time_step"), std::string::npos);
   EXPECT_NE(message({.nodal_mass = 0}).find("nodal_mass = 0 kg"), std::string::npos);
-  EXPECT_NE(message({.force_tolerance = 0}).find("force_tolerance = 0 N"), std::string::npos);
-  EXPECT_NE(message({.force_tolerance = INFINITY}).find("force_tolerance"), std::string::npos);
+  EXPECT_NE(message({.residual_tolerance = 0}).find("residual_tolerance = 0 N"), std::string::npos);
+  EXPECT_NE(message({.residual_tolerance = INFINITY}).find("residual_tolerance"),
+            std::string::npos);
   EXPECT_NE(message({.max_iterations = 0}).find("max_iterations = 0; must be >= 1"),
             std::string::npos);
   EXPECT_NE(message({.rod_constraint = static_cast<RodConstraint>(7)}).find("rod_constraint"),
@@ -438,7 +439,8 @@ TEST(DynamicRelaxation, RelaxesTheNtrtModels) {
     for (RodConstraint mode : {RodConstraint::kProjection, RodConstraint::kPaper}) {
       const double tolerance = 1e-6;
       const EquilibriumResult r =
-          DynamicRelaxation({.force_tolerance = tolerance, .rod_constraint = mode}).Solve(s, zero);
+          DynamicRelaxation({.residual_tolerance = tolerance, .rod_constraint = mode})
+              .Solve(s, zero);
       ASSERT_TRUE(r.converged()) << name << ": " << r.BriefReport();
       const auto [force, moment] = WorstRodImbalance(s, r.positions, zero);
       EXPECT_LT(force, 2 * tolerance) << name;
@@ -459,7 +461,9 @@ TEST(DynamicRelaxation, RelaxesTheNtrtModels) {
 
 // The options of the stiffness-based masses as recommended: Barnes' masses with his back-step.
 DynamicRelaxationOptions Stiffness(double tolerance = 1e-4) {
-  return {.force_tolerance = tolerance, .back_step = true, .mass_scheme = MassScheme::kStiffness};
+  return {.residual_tolerance = tolerance,
+          .back_step = true,
+          .mass_scheme = MassScheme::kStiffness};
 }
 
 // The six-strut ball with its cables' stiffness replaced by `stiffness(c)`.
@@ -690,10 +694,10 @@ TEST(DynamicRelaxation, StiffnessMassesFindTheSameEquilibriaAsUniformMasses) {
   const std::vector<Eigen::VectorXd> forces = RandomForces(10, 24, 2024);
   for (const double tolerance : {1e-9, 1e-4}) {
     const double agreement = tolerance < 1e-6 ? 1e-8 : 1e-5;
-    const DynamicRelaxation uniform({.force_tolerance = tolerance});
+    const DynamicRelaxation uniform({.residual_tolerance = tolerance});
     for (MassScheme scheme : {MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
       for (bool back_step : {false, true}) {
-        const DynamicRelaxation dr({.force_tolerance = tolerance,
+        const DynamicRelaxation dr({.residual_tolerance = tolerance,
                                     .back_step = back_step,
                                     .mass_scheme = scheme});
         for (const Eigen::VectorXd& f : forces) {
@@ -717,7 +721,7 @@ TEST(DynamicRelaxation, StiffnessMassesRelaxTheNtrtModels) {
     const Structure s = LoadNtrtYaml(
         std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/" + name + ".yaml", {.length_scale = 0.1});
     const Eigen::VectorXd zero = Eigen::VectorXd::Zero(s.num_cables());
-    const EquilibriumResult a = DynamicRelaxation({.force_tolerance = 1e-9}).Solve(s, zero);
+    const EquilibriumResult a = DynamicRelaxation({.residual_tolerance = 1e-9}).Solve(s, zero);
     const EquilibriumResult b = DynamicRelaxation(Stiffness(1e-9)).Solve(s, zero);
     ASSERT_TRUE(a.converged() && b.converged()) << name << ": " << b.BriefReport();
     EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-8) << name;
@@ -935,11 +939,11 @@ TEST(DynamicRelaxation, ReproducesPinnedResultsBitForBit) {
   const DynamicRelaxationOptions stiffness{.back_step = true,
                                            .mass_scheme = MassScheme::kStiffness};
   const DynamicRelaxationOptions adaptive{.mass_scheme = MassScheme::kAdaptiveTimeStep};
-  const DynamicRelaxationOptions tight{.force_tolerance = 1e-6};
-  const DynamicRelaxationOptions tight_paper_rod{.force_tolerance = 1e-6,
+  const DynamicRelaxationOptions tight{.residual_tolerance = 1e-6};
+  const DynamicRelaxationOptions tight_paper_rod{.residual_tolerance = 1e-6,
                                                  .rod_constraint = RodConstraint::kPaper};
   const DynamicRelaxationOptions tight_stiffness{
-      .force_tolerance = 1e-6, .back_step = true, .mass_scheme = MassScheme::kStiffness};
+      .residual_tolerance = 1e-6, .back_step = true, .mass_scheme = MassScheme::kStiffness};
   const std::vector<Case> cases = {
       {"ball", &ball, {}, false, 1, 977, 0x6e048c0d30621dd1},
       {"ball", &ball, {}, false, 2, 869, 0x109ae57f4c3753a7},

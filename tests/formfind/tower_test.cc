@@ -47,7 +47,7 @@ TEST(PrismTower, RejectsInvalidOptionsNamingTheField) {
 
 TEST(PrismTower, RelaxesUnderDynamicRelaxationWithRodsAtLength) {
   const Structure tower = PrismTower({.num_stages = 4, .num_struts = 3});
-  const DynamicRelaxation dr({.time_step = 0.01, .force_tolerance = 1e-6});
+  const DynamicRelaxation dr({.time_step = 0.01, .residual_tolerance = 1e-6});
   const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
   const EquilibriumResult r = dr.Solve(tower, actuation);
   ASSERT_TRUE(r.converged()) << r.BriefReport();

@@ -73,7 +73,7 @@ class EverySolver : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(EverySolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
   EquilibriumSolverOptions options;
-  options.dr.force_tolerance = 1e-9;
+  options.dr.residual_tolerance = 1e-9;
   const auto solver = MakeEquilibriumSolver(GetParam(), options);
   EXPECT_EQ(solver->Name(), GetParam());
   const EquilibriumResult result = solver->Solve(SixStrutBall(), Eigen::VectorXd::Zero(24));

@@ -79,7 +79,7 @@ std::vector<SolverSpec> Solvers() {
 
 // The convergence tolerance of solver `name` with `options`, N.
 double Tolerance(const std::string& name, const EquilibriumSolverOptions& options) {
-  if (name == "dr") return options.dr.force_tolerance;
+  if (name == "dr") return options.dr.residual_tolerance;
   if (name == "newton") return options.newton.residual_tolerance;
   return options.ceres.residual_tolerance;
 }
@@ -211,7 +211,7 @@ std::vector<ExtremeCase> Cases() {
   // of ~4e7 N at double precision) and a DR time step inside its stability limit.
   const auto above_rounding_floor = [](EquilibriumSolverOptions* o) {
     o->dr.time_step = 2e-5;
-    o->dr.force_tolerance = 1e-3;
+    o->dr.residual_tolerance = 1e-3;
     o->newton.residual_tolerance = 1e-6;
     o->ceres.residual_tolerance = 1e-6;
   };

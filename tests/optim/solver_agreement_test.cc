@@ -44,7 +44,7 @@ constexpr int kMaxDifferent = 2;
 TEST(SolverAgreement, DrNewtonAndCeresFindTheSameEquilibriaOnFiftyRandomForceVectors) {
   const Structure ball = SixStrutBall();
   EquilibriumSolverOptions options;
-  options.dr.force_tolerance = 1e-9;  // tight: DR's default is 1e-4 N
+  options.dr.residual_tolerance = 1e-9;  // tight: DR's default is 1e-4 N
   options.newton.residual_tolerance = 1e-9;
   options.ceres.residual_tolerance = 1e-9;
   std::vector<std::string> names = {"dr", "newton"};
@@ -111,7 +111,7 @@ TEST(SolverAgreement, DrWithStiffnessMassesOrAdaptiveStepFindsNewtonsEquilibria)
   for (MassScheme scheme : {MassScheme::kStiffness, MassScheme::kAdaptiveTimeStep}) {
     SCOPED_TRACE(ToString(scheme));
     DynamicRelaxationOptions o;
-    o.force_tolerance = 1e-9;
+    o.residual_tolerance = 1e-9;
     o.mass_scheme = scheme;
     o.back_step = true;
     const DynamicRelaxation dr(o);
@@ -140,7 +140,7 @@ TEST(SolverAgreement, DrWithStiffnessMassesOrAdaptiveStepFindsNewtonsEquilibria)
 TEST(SolverAgreement, DrNewtonAndCeresAgreeOnATwelveStrutPrism) {
   const Structure prism = RegularPrism({.num_struts = 12});
   EquilibriumSolverOptions options;
-  options.dr.force_tolerance = 1e-9;
+  options.dr.residual_tolerance = 1e-9;
   std::vector<std::string> names = {"dr", "newton"};
 #ifdef TENSEGRITY_WITH_CERES
   names.push_back("ceres");
@@ -175,7 +175,7 @@ TEST(SolverAgreement, DrNewtonAndCeresAgreeOnATwelveStrutPrism) {
 // the coordinate axes: the regression case for the Ceres SphereManifold pole workaround.
 TEST(SolverAgreement, DrNewtonAndCeresAgreeOnTheNtrtModels) {
   EquilibriumSolverOptions options;
-  options.dr.force_tolerance = 1e-8;
+  options.dr.residual_tolerance = 1e-8;
   std::vector<std::string> names = {"dr", "newton"};
 #ifdef TENSEGRITY_WITH_CERES
   names.push_back("ceres");

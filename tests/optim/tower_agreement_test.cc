@@ -15,7 +15,7 @@ TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibriu
   for (int k : {2, 5}) {
     const Structure tower = PrismTower({.num_stages = k, .num_struts = 4});
     const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
-    const DynamicRelaxation dr({.time_step = 0.01, .force_tolerance = 1e-8});
+    const DynamicRelaxation dr({.time_step = 0.01, .residual_tolerance = 1e-8});
     const EquilibriumResult a = dr.Solve(tower, actuation);
     ASSERT_TRUE(a.converged()) << a.BriefReport();
     for (LinearSolverType type : {LinearSolverType::kDense, LinearSolverType::kSparse}) {

@@ -472,7 +472,7 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
   const double half_mass = 0.5 * options.nodal_mass;
   double mass_factor = 0.5 * options.mass_safety_factor * dt * dt;  // m_i = this · S_i
   const bool per_node = options.mass_scheme == MassScheme::kStiffness;
-  const double tolerance_sq = options.force_tolerance * options.force_tolerance;
+  const double tolerance_sq = options.residual_tolerance * options.residual_tolerance;
   const int n = p.num_nodes;
   Outcome out;
   out.max_rod_error = RodError(p, state[0]);
