@@ -60,12 +60,12 @@ std::shared_ptr<const Structure> LoadStructure(const ModelArgs& args) {
   return std::make_shared<const Structure>(std::move(structure));
 }
 
-// --tolerance and --max-iterations apply to whichever solver is chosen.
-void SetTolerance(EquilibriumSolverOptions* options, double tolerance) {
-  options->dr.force_tolerance = tolerance;
-  options->newton.residual_tolerance = tolerance;
-  options->ceres.residual_tolerance = tolerance;
-  options->ceres.polish_residual = std::max(options->ceres.polish_residual, tolerance);
+// --tolerance (the residual force, N) and --max-iterations apply to whichever solver is chosen.
+void SetResidualTolerance(EquilibriumSolverOptions* options, double residual_tolerance) {
+  options->dr.force_tolerance = residual_tolerance;
+  options->newton.residual_tolerance = residual_tolerance;
+  options->ceres.residual_tolerance = residual_tolerance;
+  options->ceres.polish_residual = std::max(options->ceres.polish_residual, residual_tolerance);
 }
 
 void SetMaxIterations(EquilibriumSolverOptions* options, int max_iterations) {
@@ -106,7 +106,7 @@ json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) 
             {"center", ToString(config.evolution.center)}};
   }
   if (name.rfind("nlopt:", 0) == 0) {
-    const LocalSearchOptions& o = config.local;
+    const NloptStrategyOptions& o = config.nlopt;
     return {{"starts", o.starts},
             {"starts_per_round", o.starts_per_round},
             {"pairs_per_start", o.pairs_per_start},
@@ -137,7 +137,7 @@ json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) 
             {"max_gradient_residual", o.max_gradient_residual}};
   }
   if (name == "cmaes") {
-    const CmaesOptions& o = config.cmaes;
+    const CmaesStrategyOptions& o = config.cmaes;
     return {{"population", o.population},
             {"sigma0", o.sigma0},
             {"max_generations", o.max_generations},
@@ -159,7 +159,7 @@ EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
   options.dr.rod_constraint = RodConstraintFromString(args.rod_constraint);
   options.dr.mass_scheme = MassSchemeFromString(args.mass_scheme);
   options.dr.mass_safety_factor = args.mass_safety_factor;
-  if (args.tolerance) SetTolerance(&options, *args.tolerance);
+  if (args.residual_tolerance) SetResidualTolerance(&options, *args.residual_tolerance);
   if (args.max_iterations) SetMaxIterations(&options, *args.max_iterations);
   return options;
 }
@@ -199,8 +199,8 @@ StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
   config.evolution.samples = args.samples;
   config.evolution.delta_force = args.delta_force;
   config.evolution.center = EvolutionCenterFromString(args.center);
-  if (args.starts > 0) config.local.starts = args.starts;
-  if (args.pairs_per_start > 0) config.local.pairs_per_start = args.pairs_per_start;
+  if (args.starts > 0) config.nlopt.starts = args.starts;
+  if (args.pairs_per_start > 0) config.nlopt.pairs_per_start = args.pairs_per_start;
   if (args.starts > 0) config.ipopt.starts = args.starts;
   if (args.pairs_per_start > 0) config.ipopt.pairs_per_start = args.pairs_per_start;
   if (!args.formulation.empty()) {
@@ -230,7 +230,7 @@ RunOptions MakeRunOptions(const SearchArgs& args, bool quiet) {
   options.seed = args.seed;
   options.threads = args.threads;
   options.max_evaluations = args.max_evaluations;
-  if (args.time_limit) options.time_limit_s = *args.time_limit;
+  if (args.time_limit_s) options.time_limit_s = *args.time_limit_s;
   if (!quiet) {
     options.progress = [](const SearchProgress& p) {
       std::ostringstream os;
@@ -424,7 +424,7 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--threads", args->threads, "worker threads (results do not depend on it)")->capture_default_str();
   app->add_option("--max-evaluations", args->max_evaluations,
                   "budget in equilibrium solves (0: the strategy's own)")->capture_default_str();
-  app->add_option("--time-limit", args->time_limit,
+  app->add_option("--time-limit", args->time_limit_s,
                   "wall-clock limit of the search, s: when reached the best so far is written, "
                   "marked time_limit (results then depend on machine speed)");
   app->add_option("--resume", args->resume,

@@ -22,7 +22,7 @@ struct SolverArgs {
   std::string rod_constraint = "projection";
   double time_step = 0.001;
   double nodal_mass = 1.0;
-  std::optional<double> tolerance;
+  std::optional<double> residual_tolerance;  // N (--tolerance), every solver's one tolerance
   std::optional<int> max_iterations;
   bool back_step = false;
   std::string mass_scheme = "uniform";  // DR: uniform, stiffness or adaptive-time-step
@@ -55,7 +55,7 @@ struct SearchArgs {
   std::uint64_t seed = 1;
   int threads = 1;
   int max_evaluations = 0;
-  std::optional<double> time_limit;  // s, wall clock of the whole search; none when unset
+  std::optional<double> time_limit_s;  // s, wall clock of the whole search; none when unset
   int starts = 0;           // local optimisers' random starts; 0 = the strategy's own
   int pairs_per_start = 0;  // nlopt: (face, edge) sub-problems per start; 0 = the strategy's own
   std::string formulation;  // ipopt: nested or simultaneous; empty = the strategy's own

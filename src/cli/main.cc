@@ -56,7 +56,7 @@ void AddSolverOptions(CLI::App* app, tensegrity::cli::SolverArgs* args) {
   app->add_option("--nodal-mass", args->nodal_mass, "DR fictitious nodal mass (Table 1: 1)")
       ->check(kFinite)
       ->capture_default_str();
-  app->add_option("--tolerance", args->tolerance,
+  app->add_option("--tolerance", args->residual_tolerance,
                   "convergence: largest residual nodal force after the rods' reactions, N")
       ->check(kFinite);
   app->add_option("--max-iterations", args->max_iterations, "solver iteration cap");

@@ -254,7 +254,7 @@ EquilibriumResult CeresSolver::DoSolve(const Structure& structure,
                                        const SolveControl& control) const {
   const CeresSolverOptions& o = options_;
   // Each stage gets what is left of both its own limit and the caller's deadline.
-  auto time_left = [&] { return std::max(1e-6, std::min(o.max_time_s, control.SecondsLeft())); };
+  auto time_left = [&] { return std::max(1e-6, std::min(o.time_limit_s, control.SecondsLeft())); };
   const int rods = structure.num_rods();
   EquilibriumResult result;
 

@@ -32,7 +32,7 @@ struct CeresSolverOptions {
   // many rods up, dense normal-equation Cholesky below; >= 1.
   int sparse_min_rods = 40;
   // Cap on the Ceres stages' wall time, s; > 0.
-  double max_time_s = 60.0;
+  double time_limit_s = 60.0;
 
   bool IsValid(std::string* why) const;
 };

@@ -49,7 +49,7 @@ bool CeresSolverOptions::IsValid(std::string* why) const {
     return bad("max_polish_iterations = " + std::to_string(max_polish_iterations) + "; must be >= 1");
   }
   if (sparse_min_rods < 1) return bad("sparse_min_rods = " + std::to_string(sparse_min_rods) + "; must be >= 1");
-  if (!(max_time_s > 0)) return bad("max_time_s = " + Fmt(max_time_s) + " s; must be > 0");
+  if (!(time_limit_s > 0)) return bad("time_limit_s = " + Fmt(time_limit_s) + " s; must be > 0");
   return true;
 }
 

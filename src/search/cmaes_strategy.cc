@@ -7,28 +7,21 @@
 #include <numeric>
 #include <random>
 #include <sstream>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
 
 #include "search/monte_carlo_evolution.h"
-#include "search/pair_objective.h"
+#include "search/candidate_evaluator.h"
+#include "search/internal/messages.h"
 
 namespace tensegrity {
 namespace {
 
-std::string Num(double value) {
-  std::ostringstream os;
-  os.precision(6);
-  os << value;
-  return os.str();
-}
-
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
+using search_internal::Fail;
+using search_internal::Num;
 
 // Standard normal numbers by the Box–Muller transform from one std::mt19937_64 stream (identical
 // with every standard library, unlike std::normal_distribution).
@@ -56,7 +49,7 @@ class NormalSource {
 
 }  // namespace
 
-bool CmaesOptions::IsValid(std::string* why) const {
+bool CmaesStrategyOptions::IsValid(std::string* why) const {
   if (population != 0 && population < 2) {
     return Fail(why, "population = " + std::to_string(population) +
                          "; must be 0 (the default 4 + 3 ln n) or >= 2");
@@ -87,7 +80,10 @@ bool CmaesOptions::IsValid(std::string* why) const {
   return true;
 }
 
-CmaesStrategy::CmaesStrategy(CmaesOptions options) : options_(std::move(options)) {}
+CmaesStrategy::CmaesStrategy(CmaesStrategyOptions options) : options_(std::move(options)) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument("strategy 'cmaes' options: " + why);
+}
 
 void CmaesStrategy::DoRun(const SearchProblem& problem, const RunOptions& options,
                           SearchResult* result) const {
@@ -95,10 +91,8 @@ void CmaesStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   const int n = problem.dimension();
   const int budget =
       options.max_evaluations > 0 ? options.max_evaluations : options_.default_max_evaluations;
-  // The constraints of the per-pair sub-problems, without margin: the validity test itself.
-  LocalSearchOptions constraint_options;
-  constraint_options.constraint_margin = 0.0;
-  SubproblemEvaluator evaluator(problem, constraint_options, result, budget);
+  // The validity constraints without margin: the validity test itself, as penalties.
+  CandidateEvaluator evaluator(problem, {.constraint_margin = 0.0}, result, budget);
   const double f_min = problem.force_min, width = problem.force_max - problem.force_min;
 
   // Strategy parameters (Hansen's tutorial, Table 1).
@@ -165,32 +159,23 @@ void CmaesStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
       us[k] = mean + sigma * ys[k];
       decisions[k] = (f_min + width * us[k].cwiseMax(0.0).cwiseMin(1.0).array()).matrix();
     }
-    const std::vector<const SubproblemPoint*> points = evaluator.EvaluateBatch(decisions, options.threads);
+    const std::vector<const EvaluatedPoint*> points =
+        evaluator.EvaluateBatch(decisions, options.threads);
     ++generations;
     ++generation_in_run;
     GenerationLog log = evaluator.TakeLog();
     log.center = (f_min + width * mean.array()).matrix();
     result->generations.push_back(std::move(log));
-    if (options.progress) {
-      SearchProgress progress;
-      progress.generation = generations;
-      progress.total_generations = options_.max_generations;
-      progress.evaluations = result->evaluations;
-      progress.best_score = result->found() ? result->best.evaluation.score
-                                            : std::numeric_limits<double>::quiet_NaN();
-      progress.elapsed_s =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      options.progress(progress);
-    }
+    ReportProgress(options, *result, t0, generations, options_.max_generations);
     if (count < lambda) {
       budget_out = true;
       break;
     }
 
-    // Fitness: penalised score (see CmaesOptions).
+    // Fitness: penalised score (see CmaesStrategyOptions).
     std::vector<double> fitness(count);
     for (int k = 0; k < count; ++k) {
-      const SubproblemPoint* p = points[k];
+      const EvaluatedPoint* p = points[k];
       double f = options_.failure_value;
       if (p != nullptr && p->converged && std::isfinite(p->score)) {
         f = p->score + options_.penalty_weight * p->constraints.cwiseMax(0.0).sum();

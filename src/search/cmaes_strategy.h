@@ -14,7 +14,7 @@
 
 namespace tensegrity {
 
-struct CmaesOptions {
+struct CmaesStrategyOptions {
   // Samples per generation λ; 0 = Hansen's default 4 + ⌊3 ln n⌋ (13 for 24 cables); 0 or >= 2.
   int population = 0;
   // Initial step size σ0 as a fraction of the force range (f_max − f_min); in (0, 1].
@@ -25,7 +25,7 @@ struct CmaesOptions {
   // evolution: 20 generations × 100 samples).
   int default_max_evaluations = 2000;
   // Fitness = score + penalty_weight × Σ max(0, g_i), g_i the rod-clearance and stroke
-  // violations in m (search/pair_objective.h, without margin); > 0. The answer is the best valid
+  // violations in m (search/validity_constraints.h, without margin); > 0. The answer is the best valid
   // candidate solved, never a penalised one.
   double penalty_weight = 100.0;
   // A sample outside the force box is solved at its projection onto the box, and its fitness
@@ -51,18 +51,19 @@ struct CmaesOptions {
 // in part (the solves count, and may be the answer) and the run ends kBudgetExhausted.
 class CmaesStrategy : public Strategy {
  public:
-  explicit CmaesStrategy(CmaesOptions options = {});
+  // Throws std::invalid_argument for options that fail IsValid (naming the field).
+  explicit CmaesStrategy(CmaesStrategyOptions options = {});
 
   std::string Name() const override { return "cmaes"; }
   bool IsValid(std::string* why) const override { return options_.IsValid(why); }
-  const CmaesOptions& options() const { return options_; }
+  const CmaesStrategyOptions& options() const { return options_; }
 
  protected:
   void DoRun(const SearchProblem& problem, const RunOptions& options,
              SearchResult* result) const override;
 
  private:
-  CmaesOptions options_;
+  CmaesStrategyOptions options_;
 };
 
 }  // namespace tensegrity

@@ -11,7 +11,7 @@
 //   gauge, 6:                   Σ_i (x_i − X_i) / N = 0 and Σ_i X̃_i × (x_i − X_i) / (N R̄) = 0,
 //                               X the start equilibrium, X̃ = X − its mean, R̄ the mean rod length
 //                               (no translation, no infinitesimal rotation away from X);
-//   the ConstraintSet (rod gaps, cable strokes) as functions of x;
+//   the ValidityConstraints (rod gaps, cable strokes) as functions of x;
 //   stability (when min_stiffness > 0): the soft minimum of the eigenvalues of Bᵀ K B >= the
 //                               margin, K the Hessian of the Lagrangian in node coordinates (the
 //                               force balance's x-block), B an orthonormal basis of the motions
@@ -32,7 +32,8 @@
 #include <IpTNLP.hpp>
 
 #include "formfind/statics.h"
-#include "search/ipopt_support.h"
+#include "optim/implicit_gradient.h"
+#include "search/internal/ipopt_support.h"
 
 namespace tensegrity::ipopt_internal {
 
@@ -41,15 +42,16 @@ namespace {
 using Ipopt::Index;
 using Ipopt::Number;
 
-class SimultaneousNlp final : public Ipopt::TNLP {
+class SimultaneousNlp final : public SubproblemNlp {
  public:
-  SimultaneousNlp(SearchContext* context, const ConstraintSet* constraints, EdgePair pair,
-                  const Sample& start, int budget, int verify_every, double min_stiffness,
-                  GenerationLog* log)
-      : context_(context), problem_(context->problem()),
-        structure_(*context->problem().structure), constraints_(constraints),
-        objective_(pair.face, pair.edge), budget_(budget), verify_every_(verify_every),
-        min_stiffness_(min_stiffness), log_(log) {
+  SimultaneousNlp(SearchContext* context, int pair, const EvaluatedPoint& start, int verify_every,
+                  double min_stiffness)
+      : SubproblemNlp(context, pair), problem_(context->problem()),
+        structure_(*context->problem().structure),
+        constraints_(&context->evaluator().validity_constraints()),
+        objective_(context->evaluator().pairs().at(pair).face,
+                   context->evaluator().pairs().at(pair).edge),
+        verify_every_(verify_every), min_stiffness_(min_stiffness) {
     num_nodes_ = structure_.num_nodes();
     num_rods_ = structure_.num_rods();
     num_forces_ = problem_.dimension();
@@ -109,8 +111,8 @@ class SimultaneousNlp final : public Ipopt::TNLP {
       } else if (k < equalities) {
         g_l[k] = g_u[k] = 0.0;
       } else {
-        g_l[k] = constraints_->lower[k - equalities];
-        g_u[k] = constraints_->upper[k - equalities];
+        g_l[k] = IpoptBound(constraints_->constraints()[k - equalities].lower);
+        g_u[k] = IpoptBound(constraints_->constraints()[k - equalities].upper);
       }
     }
     return true;
@@ -198,8 +200,7 @@ class SimultaneousNlp final : public Ipopt::TNLP {
                              Number /*alpha_du*/, Number /*alpha_pr*/, Index /*ls_trials*/,
                              const Ipopt::IpoptData* /*ip_data*/,
                              Ipopt::IpoptCalculatedQuantities* /*ip_cq*/) override {
-    ++iterations_;
-    if (!context_->ReportIteration() || context_->failed()) return false;
+    if (!CountIteration()) return false;
     // Gradients are evaluated at accepted iterates only: last_iterate_ is the current one.
     if (iter > 0 && iter % verify_every_ == 0 && last_iterate_.size() == num_vars_) {
       Guard([&] {
@@ -207,12 +208,7 @@ class SimultaneousNlp final : public Ipopt::TNLP {
         return true;
       });
     }
-    if (context_->failed()) return false;
-    if (evaluations_ >= budget_ || !context_->CanEvaluate()) {
-      budget_stop_ = true;
-      return false;
-    }
-    return true;
+    return BudgetLeft();
   }
 
   void finalize_solution(Ipopt::SolverReturn /*status*/, Index n, const Number* x,
@@ -229,22 +225,7 @@ class SimultaneousNlp final : public Ipopt::TNLP {
     }
   }
 
-  int iterations() const { return iterations_; }
-  int evaluations() const { return evaluations_; }
-  bool budget_stop() const { return budget_stop_; }
-
  private:
-  // Runs `body` with every exception caught and kept (never let one cross Ipopt).
-  template <typename Body>
-  bool Guard(Body&& body) {
-    if (context_->failed()) return false;
-    try {
-      return body();
-    } catch (...) {
-      context_->Capture(std::current_exception());
-      return false;
-    }
-  }
 
   Positions PositionsOf(Index /*n*/, const Number* z) const {
     Positions positions(3, num_nodes_);
@@ -339,11 +320,12 @@ class SimultaneousNlp final : public Ipopt::TNLP {
     const int extra = gauge + 6;
     Positions gradient;
     for (int k = 0; k < constraints_->size(); ++k) {
+      const ValidityConstraint& constraint = constraints_->constraints()[k];
       const double value =
-          constraints_->functions[k]->Evaluate(structure_, x, jacobian ? &gradient : nullptr);
+          constraint.function->Evaluate(structure_, x, jacobian ? &gradient : nullptr);
       if (values != nullptr) (*values)[extra + k] = value;
       if (jacobian != nullptr) {
-        for (int node : constraints_->nodes[k]) {
+        for (int node : constraint.nodes) {
           jacobian->block<1, 3>(extra + k, 3 * node) = gradient.col(node).transpose();
         }
       }
@@ -518,7 +500,7 @@ class SimultaneousNlp final : public Ipopt::TNLP {
     for (int i = 0; i < num_nodes_; ++i) block(gauge, 3 * i, 6, 3);
     const int extra = gauge + 6;
     for (int k = 0; k < constraints_->size(); ++k) {
-      for (int node : constraints_->nodes[k]) block(extra + k, 3 * node, 1, 3);
+      for (int node : constraints_->constraints()[k].nodes) block(extra + k, 3 * node, 1, 3);
     }
     if (stability_row_ >= 0) block(stability_row_, 0, 1, num_vars_);
     for (int row = 0; row < num_rows_; ++row) {
@@ -538,23 +520,20 @@ class SimultaneousNlp final : public Ipopt::TNLP {
     for (const Eigen::VectorXd& done : verified_) {
       if (done == decision) return;
     }
-    if (evaluations_ >= budget_ || !context_->CanEvaluate()) {
+    if (!context_->CanEvaluate()) {
       budget_stop_ = true;
       return;
     }
     verified_.push_back(decision);
-    if (context_->Evaluate(decision, log_)) ++evaluations_;
+    context_->Evaluate(decision);
   }
 
-  SearchContext* context_;
   const SearchProblem& problem_;
   const Structure& structure_;
-  const ConstraintSet* constraints_;
+  const ValidityConstraints* constraints_;
   EdgeDistanceFunction objective_;
-  int budget_;
   int verify_every_;
   double min_stiffness_;
-  GenerationLog* log_;
   int free_motions_ = 0;
   int stability_row_ = -1;   // the stability constraint's row, −1 without one
   double sharpness_ = 1.0;   // β of the soft minimum, m/N
@@ -566,50 +545,15 @@ class SimultaneousNlp final : public Ipopt::TNLP {
   std::vector<std::pair<int, int>> pattern_;
   Eigen::VectorXd last_iterate_;
   std::vector<Eigen::VectorXd> verified_;
-  int evaluations_ = 0;
-  int iterations_ = 0;
-  bool budget_stop_ = false;
 };
 
 }  // namespace
 
-void RunSimultaneousStart(SearchContext* context, Ipopt::IpoptApplication* app,
-                          const IpoptStrategyOptions& options, const ConstraintSet& constraints,
-                          const std::vector<EdgePair>& pairs, const Eigen::VectorXd& start,
-                          int start_budget, StartSummary* summary) {
-  GenerationLog first_log;
-  first_log.center = start;
-  std::optional<Sample> probe = context->Evaluate(start, &first_log);
-  if (!probe || !probe->converged) {
-    if (probe) ++summary->failed_starts;
-    FinishLog(&first_log);
-    context->result()->generations.push_back(std::move(first_log));
-    return;
-  }
-  std::vector<EdgePair> order = pairs;
-  std::stable_sort(order.begin(), order.end(), [&](const EdgePair& a, const EdgePair& b) {
-    return probe->distances[3 * a.face + a.edge] < probe->distances[3 * b.face + b.edge];
-  });
-  const int count = options.pairs_per_start == 0
-                        ? static_cast<int>(order.size())
-                        : std::min<int>(options.pairs_per_start, static_cast<int>(order.size()));
-  int used = 1;
-  for (int p = 0; p < count; ++p) {
-    if (!context->CanEvaluate()) break;
-    GenerationLog log;
-    GenerationLog* target = p == 0 ? &first_log : &log;
-    if (p > 0) log.center = start;
-    const int budget = std::max(1, (start_budget - used) / (count - p));
-    Ipopt::SmartPtr<SimultaneousNlp> nlp = new SimultaneousNlp(
-        context, &constraints, order[p], *probe, budget, options.verify_every,
-        options.min_stiffness, target);
-    const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(nlp);
-    used += nlp->evaluations();
-    summary->Add(static_cast<int>(status), nlp->iterations(), nlp->budget_stop());
-    FinishLog(target);
-    context->result()->generations.push_back(std::move(*target));
-    if (context->failed()) return;
-  }
+SubproblemFactory SimultaneousFactory(SearchContext* context, const IpoptStrategyOptions& options) {
+  return [context, &options](int pair, const EvaluatedPoint& start) {
+    return Ipopt::SmartPtr<SubproblemNlp>(new SimultaneousNlp(
+        context, pair, start, options.verify_every, options.min_stiffness));
+  };
 }
 
 }  // namespace tensegrity::ipopt_internal

@@ -19,8 +19,8 @@
 #include <IpTNLP.hpp>
 
 #include "optim/implicit_gradient.h"
-#include "search/ipopt_support.h"
-#include "search/monte_carlo_evolution.h"
+#include "search/candidate_evaluator.h"
+#include "search/internal/ipopt_support.h"
 
 namespace tensegrity {
 
@@ -81,49 +81,18 @@ namespace ipopt_internal {
 
 // ---- SearchContext -------------------------------------------------------------------------
 
-SearchContext::SearchContext(const SearchProblem& problem, const RunOptions& options,
-                             SearchResult* result, int budget)
-    : problem_(problem), options_(options), result_(result), budget_(budget),
-      t0_(std::chrono::steady_clock::now()) {}
+SearchContext::SearchContext(CandidateEvaluator* evaluator, std::function<void(int)> report)
+    : evaluator_(evaluator), report_(std::move(report)) {}
 
-bool SearchContext::CanEvaluate() const {
-  return !error_ && result_->evaluations < budget_;
-}
+bool SearchContext::CanEvaluate() const { return !error_ && evaluator_->remaining() > 0; }
 
-std::optional<Sample> SearchContext::Evaluate(const Eigen::VectorXd& decision,
-                                              GenerationLog* log) {
-  if (!CanEvaluate()) return std::nullopt;
+const EvaluatedPoint* SearchContext::Evaluate(const Eigen::VectorXd& decision) {
+  if (error_) return nullptr;
   try {
-    CandidateEvaluation candidate = EvaluateCandidate(problem_, decision);
-    Sample sample;
-    sample.decision = decision;
-    sample.converged = candidate.converged;
-    sample.valid = candidate.valid;
-    sample.score = candidate.converged ? candidate.evaluation.score
-                                       : std::numeric_limits<double>::quiet_NaN();
-    if (candidate.converged) {
-      sample.positions = candidate.equilibrium.positions;
-      sample.distances = candidate.evaluation.distances;
-      sample.residual = candidate.equilibrium.residual;
-    }
-    if (log != nullptr) {
-      log->scores.push_back(sample.score);
-      log->valid.push_back(sample.valid);
-      log->forces.push_back(decision);
-      if (!candidate.converged) {
-        ++log->failures;
-      } else if (!candidate.valid) {
-        ++log->invalid;
-      } else if (log->best_sample < 0 || sample.score < log->min) {
-        log->min = sample.score;
-        log->best_sample = static_cast<int>(log->scores.size()) - 1;
-      }
-    }
-    RecordCandidate(std::move(candidate), result_);
-    return sample;
+    return evaluator_->Evaluate(decision);
   } catch (...) {
-    if (!error_) error_ = std::current_exception();
-    return std::nullopt;
+    error_ = std::current_exception();
+    return nullptr;
   }
 }
 
@@ -138,27 +107,19 @@ void SearchContext::NoteGradientFailure(const std::string& why) {
 
 bool SearchContext::ReportIteration() {
   if (error_) return false;
-  if (problem_.interrupt != nullptr && problem_.interrupt->load(std::memory_order_relaxed)) {
+  const SearchProblem& problem = evaluator_->problem();
+  if (problem.interrupt != nullptr && problem.interrupt->load(std::memory_order_relaxed)) {
     // Stop now, not at the next evaluation; Strategy::Run turns this into kInterrupted.
     Capture(std::make_exception_ptr(SearchInterrupted()));
     return false;
   }
-  if (DeadlinePassed(problem_)) {
+  if (DeadlinePassed(problem)) {
     Capture(std::make_exception_ptr(SearchTimeLimitReached()));
     return false;
   }
   ++iterations_;
-  if (!options_.progress) return true;
   try {
-    SearchProgress progress;
-    progress.generation = iterations_;
-    progress.total_generations = 0;
-    progress.evaluations = result_->evaluations;
-    progress.best_score = result_->found() ? result_->best.evaluation.score
-                                           : std::numeric_limits<double>::quiet_NaN();
-    progress.elapsed_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
-    options_.progress(progress);
+    report_(iterations_);
     return true;
   } catch (...) {
     Capture(std::current_exception());
@@ -170,102 +131,7 @@ void SearchContext::RethrowIfFailed() const {
   if (error_) std::rethrow_exception(error_);
 }
 
-void FinishLog(GenerationLog* log) {
-  double sum = 0.0;
-  int count = 0;
-  for (size_t s = 0; s < log->scores.size(); ++s) {
-    if (log->valid[s]) {
-      sum += log->scores[s];
-      ++count;
-    }
-  }
-  if (count > 0) log->mean = sum / count;
-}
-
-// ---- Problem pieces ------------------------------------------------------------------------
-
-std::vector<EdgePair> ConsideredPairs(const Structure& structure,
-                                      const EvaluationOptions& objective) {
-  std::vector<EdgePair> pairs;
-  const int faces = static_cast<int>(structure.closed_faces().size());
-  for (int f = 0; f < faces; ++f) {
-    if (objective.support_face && *objective.support_face != f) continue;
-    for (int e = 0; e < 3; ++e) {
-      if (objective.target_edge && *objective.target_edge != e) continue;
-      pairs.push_back({f, e});
-    }
-  }
-  return pairs;
-}
-
-ConstraintSet BuildConstraints(const SearchProblem& problem, double margin) {
-  const Structure& structure = *problem.structure;
-  ConstraintSet set;
-  if (problem.validity.check_rod_clearance) {
-    for (int a = 0; a < structure.num_rods(); ++a) {
-      for (int b = a + 1; b < structure.num_rods(); ++b) {
-        set.functions.push_back(std::make_unique<RodAxisDistanceFunction>(a, b));
-        set.lower.push_back(structure.rod(a).radius + structure.rod(b).radius +
-                            problem.validity.min_rod_clearance + margin);
-        set.upper.push_back(kIpoptInfinity);
-        set.nodes.push_back({structure.rod(a).node_a, structure.rod(a).node_b,
-                             structure.rod(b).node_a, structure.rod(b).node_b});
-      }
-    }
-  }
-  const double lo = problem.validity.min_cable_length;
-  const double hi = problem.validity.max_cable_length;
-  if (!std::isnan(lo) || !std::isnan(hi)) {
-    for (int i = 0; i < problem.dimension(); ++i) {
-      const int c = problem.actuated_cables.empty() ? i : problem.actuated_cables[i];
-      set.functions.push_back(std::make_unique<CableLengthFunction>(c));
-      set.lower.push_back(std::isnan(lo) ? -kIpoptInfinity : lo + margin);
-      set.upper.push_back(std::isnan(hi) ? kIpoptInfinity : hi - margin);
-      set.nodes.push_back({structure.cable(c).node_a, structure.cable(c).node_b});
-    }
-  }
-  return set;
-}
-
-Eigen::VectorXd ConstraintValues(const Structure& structure, const ConstraintSet& constraints,
-                                 const Positions& positions) {
-  Eigen::VectorXd values(constraints.size());
-  for (int k = 0; k < constraints.size(); ++k) {
-    values[k] = constraints.functions[k]->Evaluate(structure, positions, nullptr);
-  }
-  return values;
-}
-
-bool DecisionGradients(const SearchProblem& problem, const Sample& sample,
-                       const std::vector<const PositionFunction*>& functions,
-                       double max_residual, Eigen::MatrixXd* gradients, std::string* why) {
-  const Structure& structure = *problem.structure;
-  try {
-    SensitivityOptions options;
-    options.max_residual = max_residual;
-    const EquilibriumSensitivity sensitivity(structure, problem.FullActuation(sample.decision),
-                                             sample.positions, options);
-    if (!sensitivity.nonsingular()) {
-      *why = "the reduced Hessian is singular at the equilibrium: no gradient";
-      return false;
-    }
-    const Eigen::MatrixXd all = sensitivity.Gradients(functions);  // #cables × #functions
-    const int n = problem.dimension();
-    gradients->resize(static_cast<Eigen::Index>(functions.size()), n);
-    for (int i = 0; i < n; ++i) {
-      const int c = problem.actuated_cables.empty() ? i : problem.actuated_cables[i];
-      gradients->col(i) = all.row(c).transpose();
-    }
-    if (!gradients->allFinite()) {
-      *why = "a gradient is not finite (rod axes touching or exactly parallel?)";
-      return false;
-    }
-    return true;
-  } catch (const std::invalid_argument& e) {
-    *why = e.what();
-    return false;
-  }
-}
+// ---- Ipopt settings and outcomes -----------------------------------------------------------
 
 void SetCommonIpoptOptions(Ipopt::IpoptApplication* app, const IpoptStrategyOptions& options) {
   Ipopt::SmartPtr<Ipopt::OptionsList> list = app->Options();
@@ -334,6 +200,61 @@ std::string StartSummary::Statuses() const {
   return out.empty() ? "none run" : out;
 }
 
+// ---- One start, either formulation --------------------------------------------------------
+
+void RunStart(SearchContext* context, Ipopt::IpoptApplication* app,
+              const IpoptStrategyOptions& options, const Eigen::VectorXd& start, int start_budget,
+              const SubproblemFactory& make, StartSummary* summary) {
+  CandidateEvaluator& evaluator = context->evaluator();
+  SearchResult* result = context->result();
+  auto push_log = [&]() {
+    GenerationLog log = evaluator.TakeLog();
+    log.center = start;
+    result->generations.push_back(std::move(log));
+  };
+  const EvaluatedPoint* probe = context->Evaluate(start);
+  if (probe == nullptr || !probe->converged) {
+    if (probe != nullptr) ++summary->failed_starts;
+    push_log();
+    return;
+  }
+  // The pairs to optimise: the lowest distances at the start first (ties: lower index).
+  const int num_pairs = static_cast<int>(evaluator.pairs().size());
+  std::vector<int> order(num_pairs);
+  for (int p = 0; p < num_pairs; ++p) order[p] = p;
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return evaluator.Objective(*probe, a) < evaluator.Objective(*probe, b);
+  });
+  const int count = options.pairs_per_start == 0 ? num_pairs
+                                                 : std::min(options.pairs_per_start, num_pairs);
+  // The start stays cached (with its gradients) while its sub-problems run.
+  evaluator.SetPinned(*probe, true);
+  struct Unpin {
+    CandidateEvaluator& evaluator;
+    const EvaluatedPoint& point;
+    ~Unpin() { evaluator.SetPinned(point, false); }
+  } unpin{evaluator, *probe};
+  int used = 1;
+  for (int p = 0; p < count; ++p) {
+    if (!context->CanEvaluate()) break;
+    Ipopt::SmartPtr<SubproblemNlp> nlp = make(order[p], *probe);
+    if (!Ipopt::IsValid(nlp)) {
+      ++summary->failed_starts;
+      if (p == 0) push_log();
+      return;
+    }
+    const int budget = std::max(1, (start_budget - used) / (count - p));
+    const int before = result->evaluations;
+    evaluator.SetRunLimit(budget);
+    const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(nlp);
+    evaluator.SetRunLimit(-1);
+    used += result->evaluations - before;
+    summary->Add(static_cast<int>(status), nlp->iterations(), nlp->budget_stop());
+    push_log();
+    if (context->failed()) return;
+  }
+}
+
 namespace {
 
 using Ipopt::Index;
@@ -341,25 +262,22 @@ using Ipopt::Number;
 
 // ---- The nested formulation ----------------------------------------------------------------
 
-// One smooth sub-problem: minimise d_fe(x*(F)) over the forces, the constraints in `constraints`.
-// Every new force vector is one equilibrium solve through the SearchContext (recorded, counted);
-// f, g, ∇f and the Jacobian at the same point share it, and the gradients (one factorisation)
-// are computed the first time Ipopt asks for one.
-class NestedNlp final : public Ipopt::TNLP {
+// One smooth sub-problem: minimise the evaluator's objective of `pair` over the forces, subject
+// to its ValidityConstraints. Every new force vector is one equilibrium solve through the
+// evaluator (recorded, counted, cached); f, g, ∇f and the Jacobian at the same point share it,
+// and the gradients (one factorisation, one solve for the objective and every constraint) are
+// computed the first time Ipopt asks for one.
+class NestedNlp final : public SubproblemNlp {
  public:
-  NestedNlp(SearchContext* context, const ConstraintSet* constraints, EdgePair pair,
-            Sample start, int budget, double scaling, double max_residual, GenerationLog* log)
-      : context_(context), problem_(context->problem()), constraints_(constraints),
-        objective_(pair.face, pair.edge), pair_(pair), budget_(budget), scaling_(scaling),
-        max_residual_(max_residual), log_(log) {
-    start_ = start.decision;
-    cache_.emplace_back(std::move(start));
-  }
+  NestedNlp(SearchContext* context, int pair, const EvaluatedPoint& start, double scaling)
+      : SubproblemNlp(context, pair), evaluator_(context->evaluator()),
+        problem_(context->problem()), constraints_(evaluator_.validity_constraints()),
+        start_(start.decision), scaling_(scaling) {}
 
   bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag,
                     IndexStyleEnum& index_style) override {
     n = problem_.dimension();
-    m = constraints_->size();
+    m = constraints_.size();
     nnz_jac_g = n * m;
     nnz_h_lag = 0;
     index_style = C_STYLE;
@@ -373,8 +291,8 @@ class NestedNlp final : public Ipopt::TNLP {
       x_u[i] = problem_.force_max;
     }
     for (Index k = 0; k < m; ++k) {
-      g_l[k] = constraints_->lower[k];
-      g_u[k] = constraints_->upper[k];
+      g_l[k] = IpoptBound(constraints_.constraints()[k].lower);
+      g_u[k] = IpoptBound(constraints_.constraints()[k].upper);
     }
     return true;
   }
@@ -400,32 +318,23 @@ class NestedNlp final : public Ipopt::TNLP {
   }
 
   bool eval_f(Index n, const Number* x, bool /*new_x*/, Number& obj_value) override {
-    const Entry* entry = Lookup(n, x);
-    if (entry == nullptr) return false;
-    obj_value = entry->sample.distances[3 * pair_.face + pair_.edge];
+    const EvaluatedPoint* point = Lookup(n, x);
+    if (point == nullptr) return false;
+    obj_value = evaluator_.Objective(*point, pair_);
     return true;
   }
 
   bool eval_grad_f(Index n, const Number* x, bool /*new_x*/, Number* grad_f) override {
-    Entry* entry = Lookup(n, x);
-    if (entry == nullptr || !Gradients(entry)) return false;
-    for (Index i = 0; i < n; ++i) grad_f[i] = entry->gradients(0, i);
+    const Gradient* gradient = Gradients(n, x);
+    if (gradient == nullptr) return false;
+    for (Index i = 0; i < n; ++i) grad_f[i] = gradient->objective[i];
     return true;
   }
 
   bool eval_g(Index n, const Number* x, bool /*new_x*/, Index m, Number* g) override {
-    Entry* entry = Lookup(n, x);
-    if (entry == nullptr) return false;
-    if (entry->constraints.size() != m) {
-      try {
-        entry->constraints =
-            ConstraintValues(*problem_.structure, *constraints_, entry->sample.positions);
-      } catch (...) {
-        context_->Capture(std::current_exception());
-        return false;
-      }
-    }
-    for (Index k = 0; k < m; ++k) g[k] = entry->constraints[k];
+    const EvaluatedPoint* point = Lookup(n, x);
+    if (point == nullptr) return false;
+    for (Index k = 0; k < m; ++k) g[k] = point->constraint_values[k];
     return true;
   }
 
@@ -438,10 +347,10 @@ class NestedNlp final : public Ipopt::TNLP {
       }
       return true;
     }
-    Entry* entry = Lookup(n, x);
-    if (entry == nullptr || !Gradients(entry)) return false;
+    const Gradient* gradient = Gradients(n, x);
+    if (gradient == nullptr) return false;
     for (Index k = 0; k < m; ++k) {
-      for (Index i = 0; i < n; ++i) values[k * n + i] = entry->gradients(1 + k, i);
+      for (Index i = 0; i < n; ++i) values[k * n + i] = gradient->jacobian(k, i);
     }
     return true;
   }
@@ -452,14 +361,7 @@ class NestedNlp final : public Ipopt::TNLP {
                              Number /*alpha_du*/, Number /*alpha_pr*/, Index /*ls_trials*/,
                              const Ipopt::IpoptData* /*ip_data*/,
                              Ipopt::IpoptCalculatedQuantities* /*ip_cq*/) override {
-    ++iterations_;
-    if (!context_->ReportIteration()) return false;
-    if (context_->failed()) return false;
-    if (refused_ || evaluations_ >= budget_ || !context_->CanEvaluate()) {
-      budget_stop_ = true;
-      return false;
-    }
-    return true;
+    return CountIteration() && BudgetLeft();
   }
 
   void finalize_solution(Ipopt::SolverReturn /*status*/, Index /*n*/, const Number* /*x*/,
@@ -471,167 +373,109 @@ class NestedNlp final : public Ipopt::TNLP {
     // included, and only those recorded candidates count as results.
   }
 
-  int iterations() const { return iterations_; }
-  int evaluations() const { return evaluations_; }
-  bool budget_stop() const { return budget_stop_ || refused_; }
-
  private:
-  struct Entry {
-    explicit Entry(Sample s) : sample(std::move(s)) {}
-    Sample sample;
-    Eigen::VectorXd constraints;  // empty until asked for
-    int gradient_state = 0;       // 0: not computed, 1: ok, −1: failed
-    Eigen::MatrixXd gradients;    // (1 + m) × n: ∇f then the constraint Jacobian
+  struct Gradient {
+    Eigen::VectorXd decision;
+    bool ok = false;
+    Eigen::VectorXd objective;  // ∇f, n
+    Eigen::MatrixXd jacobian;   // m × n
   };
 
-  // The entry of force vector x, solving it when new; nullptr when it cannot be evaluated (the
-  // budget is spent, an exception was caught) or did not converge.
-  Entry* Lookup(Index n, const Number* x) {
-    const Eigen::Map<const Eigen::VectorXd> point(x, n);
-    for (Entry& entry : cache_) {
-      if (entry.sample.decision == point) return entry.sample.converged ? &entry : nullptr;
-    }
-    if (context_->failed()) return nullptr;
-    if (evaluations_ >= budget_ || !context_->CanEvaluate()) {
-      refused_ = true;
-      return nullptr;
-    }
-    // Ipopt keeps its iterates in the bounds (bound_relax_factor 0); clamp against rounding.
-    Eigen::VectorXd decision = point;
+  // The converged point of force vector x (clamped into the bounds against rounding: Ipopt keeps
+  // its iterates there, bound_relax_factor 0), solving it when new; nullptr when it cannot be
+  // evaluated (the budget or run limit is spent, an exception was caught) or did not converge.
+  const EvaluatedPoint* Lookup(Index n, const Number* x) {
+    Eigen::VectorXd decision = Eigen::Map<const Eigen::VectorXd>(x, n);
     for (Index i = 0; i < n; ++i) {
       decision[i] = std::clamp(decision[i], problem_.force_min, problem_.force_max);
     }
-    std::optional<Sample> sample = context_->Evaluate(decision, log_);
-    if (!sample) return nullptr;  // an exception was captured
-    ++evaluations_;
-    sample->decision = point;  // the cache key is what Ipopt passed
-    // The most recent points are the ones Ipopt comes back to; keep a short history.
-    if (cache_.size() >= kCacheSize) cache_.erase(cache_.begin());
-    cache_.emplace_back(std::move(*sample));
-    Entry& entry = cache_.back();
-    return entry.sample.converged ? &entry : nullptr;
+    const EvaluatedPoint* point = context_->Evaluate(decision);
+    if (point == nullptr) {
+      if (!context_->failed()) budget_stop_ = true;  // refused by the budget
+      return nullptr;
+    }
+    return point->converged ? point : nullptr;
   }
 
-  bool Gradients(Entry* entry) {
-    if (entry->gradient_state == 0) {
-      std::vector<const PositionFunction*> functions{&objective_};
-      for (const auto& f : constraints_->functions) functions.push_back(f.get());
-      std::string why;
-      try {
-        const bool ok = DecisionGradients(problem_, entry->sample, functions, max_residual_,
-                                          &entry->gradients, &why);
-        entry->gradient_state = ok ? 1 : -1;
-        if (!ok) context_->NoteGradientFailure(why);
-      } catch (...) {
-        context_->Capture(std::current_exception());
-        return false;
+  // ∇f and the constraint Jacobian at x, once per point.
+  const Gradient* Gradients(Index n, const Number* x) {
+    const EvaluatedPoint* point = Lookup(n, x);
+    if (point == nullptr) return nullptr;
+    for (const Gradient& g : gradients_) {
+      if (g.decision.size() == point->decision.size() && g.decision == point->decision) {
+        return g.ok ? &g : nullptr;
       }
     }
-    return entry->gradient_state == 1;
+    Gradient g;
+    g.decision = point->decision;
+    const bool ok = Guard([&] {
+      g.ok = evaluator_.ObjectiveAndFunctionGradients(*point, pair_, &g.objective, &g.jacobian);
+      if (!g.ok) context_->NoteGradientFailure(point->message);
+      return true;
+    });
+    if (!ok) return nullptr;
+    if (gradients_.size() >= kGradientCacheSize) gradients_.erase(gradients_.begin());
+    gradients_.push_back(std::move(g));
+    return gradients_.back().ok ? &gradients_.back() : nullptr;
   }
 
-  static constexpr size_t kCacheSize = 8;
+  static constexpr size_t kGradientCacheSize = 8;
 
-  SearchContext* context_;
+  CandidateEvaluator& evaluator_;
   const SearchProblem& problem_;
-  const ConstraintSet* constraints_;
-  EdgeDistanceFunction objective_;
-  EdgePair pair_;
-  int budget_;
-  double scaling_;
-  double max_residual_;
-  GenerationLog* log_;
+  const ValidityConstraints& constraints_;
   Eigen::VectorXd start_;
-  std::vector<Entry> cache_;
-  int evaluations_ = 0;
-  int iterations_ = 0;
-  bool refused_ = false;
-  bool budget_stop_ = false;
+  double scaling_;
+  std::vector<Gradient> gradients_;
 };
 
 }  // namespace
 
-// Runs the nested formulation's sub-problems from one start. See ipopt_support.h.
-void RunNestedStart(SearchContext* context, Ipopt::IpoptApplication* app,
-                    const IpoptStrategyOptions& options, const ConstraintSet& constraints,
-                    const std::vector<EdgePair>& pairs, const Eigen::VectorXd& start,
-                    int start_budget, StartSummary* summary) {
-  const SearchProblem& problem = context->problem();
-  GenerationLog first_log;
-  first_log.center = start;
-  std::optional<Sample> probe = context->Evaluate(start, &first_log);
-  if (!probe) {
-    FinishLog(&first_log);
-    context->result()->generations.push_back(std::move(first_log));
-    return;
-  }
-  int used = 1;
-  if (!probe->converged) {
-    ++summary->failed_starts;
-    FinishLog(&first_log);
-    context->result()->generations.push_back(std::move(first_log));
-    return;
-  }
-  // The pairs to optimise: the lowest distances at the start first (ties: lower index).
-  std::vector<EdgePair> order = pairs;
-  std::stable_sort(order.begin(), order.end(), [&](const EdgePair& a, const EdgePair& b) {
-    return probe->distances[3 * a.face + a.edge] < probe->distances[3 * b.face + b.edge];
-  });
-  const int count = options.pairs_per_start == 0
-                        ? static_cast<int>(order.size())
-                        : std::min<int>(options.pairs_per_start, static_cast<int>(order.size()));
-  // The objective's scale from its gradient at the start (see get_scaling_parameters).
-  const double step = options.initial_step * (problem.force_max - problem.force_min);
-
-  for (int p = 0; p < count; ++p) {
-    if (!context->CanEvaluate()) break;
-    const EdgePair pair = order[p];
-    GenerationLog log;
-    GenerationLog* target = p == 0 ? &first_log : &log;
-    if (p > 0) log.center = start;
-    const EdgeDistanceFunction objective(pair.face, pair.edge);
-    Eigen::MatrixXd gradient;
-    std::string why;
-    double scaling = 1.0;
-    if (DecisionGradients(problem, *probe, {&objective}, options.max_gradient_residual, &gradient,
-                          &why) &&
+SubproblemFactory NestedFactory(SearchContext* context, const IpoptStrategyOptions& options) {
+  return [context, &options](int pair, const EvaluatedPoint& start) {
+    const SearchProblem& problem = context->problem();
+    // The objective's scale from its gradient at the start (see get_scaling_parameters).
+    const double step = options.initial_step * (problem.force_max - problem.force_min);
+    Eigen::VectorXd gradient;
+    const EvaluatedPoint* point = &start;  // pinned in the evaluator's cache by RunStart
+    Ipopt::SmartPtr<SubproblemNlp> nlp;
+    if (context->evaluator().ObjectiveGradient(*point, pair, &gradient) &&
         gradient.cwiseAbs().maxCoeff() > 0 && step > 0) {
-      scaling = step / gradient.cwiseAbs().maxCoeff();
+      nlp = new NestedNlp(context, pair, start, step / gradient.cwiseAbs().maxCoeff());
     } else {
-      context->NoteGradientFailure(why.empty() ? "zero gradient at the start" : why);
-      ++summary->failed_starts;
-      if (p == 0) {
-        FinishLog(&first_log);
-        context->result()->generations.push_back(std::move(first_log));
-      }
-      return;
+      context->NoteGradientFailure(point->message.empty() ? "zero gradient at the start"
+                                                          : point->message);
     }
-    const int pairs_left = count - p;
-    const int budget = std::max(1, (start_budget - used) / pairs_left);
-    Ipopt::SmartPtr<NestedNlp> nlp =
-        new NestedNlp(context, &constraints, pair, *probe, budget, scaling,
-                      options.max_gradient_residual, target);
-    const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(nlp);
-    used += nlp->evaluations();
-    summary->Add(static_cast<int>(status), nlp->iterations(), nlp->budget_stop());
-    FinishLog(target);
-    context->result()->generations.push_back(std::move(*target));
-    if (context->failed()) return;
-  }
+    return nlp;
+  };
 }
 
 }  // namespace ipopt_internal
 
-IpoptStrategy::IpoptStrategy(IpoptStrategyOptions options) : options_(std::move(options)) {}
+IpoptStrategy::IpoptStrategy(IpoptStrategyOptions options) : options_(std::move(options)) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument("strategy 'ipopt' options: " + why);
+}
 
 void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& options,
                           SearchResult* result) const {
   using namespace ipopt_internal;
+  const auto t0 = std::chrono::steady_clock::now();
   const int budget =
       options.max_evaluations > 0 ? options.max_evaluations : options_.default_max_evaluations;
-  SearchContext context(problem, options, result, budget);
-  const std::vector<EdgePair> pairs = ConsideredPairs(*problem.structure, problem.objective);
-  const ConstraintSet constraints = BuildConstraints(problem, options_.constraint_margin);
+  CandidateEvaluator evaluator(
+      problem,
+      {.constraint_margin = options_.constraint_margin,
+       .sensitivity_max_residual = options_.max_gradient_residual,
+       .polish_for_gradients = false,
+       .cache_size = 8},
+      result, budget);
+  SearchContext context(&evaluator, [&](int iterations) {
+    ReportProgress(options, *result, t0, iterations, 0);
+  });
+  const SubproblemFactory make = options_.formulation == IpoptFormulation::kNested
+                                     ? NestedFactory(&context, options_)
+                                     : SimultaneousFactory(&context, options_);
 
   // Quiet: no console journal at all, no options file read.
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = new Ipopt::IpoptApplication(false);
@@ -646,25 +490,15 @@ void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   // Start points are drawn one after the other from one generator, so that the k-th start is the
   // same whatever happened before it.
   std::mt19937_64 rng(options.seed);
-  const int n = problem.dimension();
   StartSummary summary;
   int started = 0;
   while (context.CanEvaluate() &&
          (started < options_.starts || options_.restart_until_budget)) {
-    Eigen::VectorXd start(n);
-    for (int i = 0; i < n; ++i) {
-      start[i] = problem.force_min + (problem.force_max - problem.force_min) * UnitUniform(rng());
-    }
+    const Eigen::VectorXd start = DrawStarts(problem, 1, &rng)[0];
     const int starts_left = std::max(1, options_.starts - started);
     const int start_budget = std::max(1, (budget - result->evaluations) / starts_left);
     ++started;
-    if (options_.formulation == IpoptFormulation::kNested) {
-      RunNestedStart(&context, GetRawPtr(app), options_, constraints, pairs, start, start_budget,
-                     &summary);
-    } else {
-      RunSimultaneousStart(&context, GetRawPtr(app), options_, constraints, pairs, start,
-                           start_budget, &summary);
-    }
+    RunStart(&context, GetRawPtr(app), options_, start, start_budget, make, &summary);
     context.RethrowIfFailed();
   }
 

@@ -119,6 +119,7 @@ struct IpoptStrategyOptions {
 // and SearchProblem::interrupt is checked there as well as before every solve.
 class IpoptStrategy : public Strategy {
  public:
+  // Throws std::invalid_argument for options that fail IsValid (naming the field).
   explicit IpoptStrategy(IpoptStrategyOptions options = {});
 
   std::string Name() const override { return "ipopt"; }

@@ -58,7 +58,10 @@ double UnitUniform(std::uint64_t bits) {
 }
 
 MonteCarloEvolution::MonteCarloEvolution(MonteCarloEvolutionOptions options)
-    : options_(std::move(options)) {}
+    : options_(std::move(options)) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument("strategy 'evolution' options: " + why);
+}
 
 namespace {
 
@@ -88,34 +91,6 @@ std::vector<Eigen::VectorXd> DrawGeneration(std::mt19937_64* rng, const Eigen::V
     decisions.push_back(std::move(x));
   }
   return decisions;
-}
-
-// Fills a generation's statistics (min, mean, failures, invalid, best sample) from its
-// per-sample scores (NaN: not converged) and validity.
-void Summarize(GenerationLog* log) {
-  log->min = log->mean = std::numeric_limits<double>::quiet_NaN();
-  log->failures = log->invalid = 0;
-  log->best_sample = -1;
-  double sum = 0.0;
-  int num_valid = 0;
-  for (std::size_t s = 0; s < log->scores.size(); ++s) {
-    const bool converged = !std::isnan(log->scores[s]);
-    const bool valid = s < log->valid.size() && log->valid[s];
-    if (!converged) {
-      ++log->failures;
-    } else if (!valid) {
-      ++log->invalid;
-    }
-    if (valid) {
-      ++num_valid;
-      sum += log->scores[s];
-      if (log->best_sample < 0 || log->scores[s] < log->min) {
-        log->min = log->scores[s];
-        log->best_sample = static_cast<int>(s);
-      }
-    }
-  }
-  if (num_valid > 0) log->mean = sum / num_valid;
 }
 
 std::string Num(double value) {
@@ -174,7 +149,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
                                   f_min, f_max, delta);
       log.scores = recorded.scores;
       log.valid = recorded.valid;
-      Summarize(&log);
+      SummarizeLog(&log);
       for (int s = 0; s < count; ++s) {
         ++result->evaluations;
         if (std::isnan(log.scores[s])) {
@@ -241,7 +216,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
           log.valid.push_back(c.valid);
           log.forces.push_back(std::move(decisions[s]));
         }
-        Summarize(&log);
+        SummarizeLog(&log);
         const double best_before = result->best.selectable_score();
         for (CandidateEvaluation& c : candidates) RecordCandidate(std::move(c), result);
         if (result->best.selectable_score() < best_before) best_generation = resumed_generations;
@@ -284,7 +259,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
                                        : std::numeric_limits<double>::quiet_NaN());
       log.valid.push_back(c.valid);
     }
-    Summarize(&log);
+    SummarizeLog(&log);
     log.forces = std::move(decisions);
     if (log.best_sample >= 0 && log.min < 0 && first_negative_generation == 0) {
       first_negative_generation = generation;
@@ -303,17 +278,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
       center = std::move(generation_best);
     }
 
-    if (options.progress) {
-      SearchProgress progress;
-      progress.generation = generation;
-      progress.total_generations = options_.generations;
-      progress.evaluations = result->evaluations;
-      progress.best_score = result->found() ? result->best.evaluation.score
-                                            : std::numeric_limits<double>::quiet_NaN();
-      progress.elapsed_s =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      options.progress(progress);
-    }
+    ReportProgress(options, *result, t0, generation, options_.generations);
     if (count < options_.samples) {
       budget_cut = true;
       break;

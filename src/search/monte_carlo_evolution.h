@@ -54,6 +54,7 @@ double UnitUniform(std::uint64_t bits);
 // ::invalid, NaN scores for the non-converged) and never become a centre or the result.
 class MonteCarloEvolution : public Strategy {
  public:
+  // Throws std::invalid_argument for options that fail IsValid (naming the field).
   explicit MonteCarloEvolution(MonteCarloEvolutionOptions options = {});
 
   std::string Name() const override { return "evolution"; }

@@ -1,4 +1,5 @@
 #include "search/nlopt_strategy.h"
+#include "search/internal/messages.h"
 
 #include <algorithm>
 #include <chrono>
@@ -14,6 +15,9 @@
 
 namespace tensegrity {
 namespace {
+
+using search_internal::Fail;
+using search_internal::Num;
 
 constexpr NloptAlgorithm kAlgorithms[] = {NloptAlgorithm::kSlsqp, NloptAlgorithm::kMma,
                                           NloptAlgorithm::kCcsaq, NloptAlgorithm::kCobyla,
@@ -48,10 +52,10 @@ const char* ToString(RunEnd end) {
 
 // Everything the C callbacks need; owned by the local run.
 struct CallbackContext {
-  SubproblemEvaluator* evaluator = nullptr;
+  CandidateEvaluator* evaluator = nullptr;
   nlopt::opt* opt = nullptr;
   const SearchProblem* problem = nullptr;
-  const LocalSearchOptions* options = nullptr;
+  const NloptStrategyOptions* options = nullptr;
   int pair = 0;          // index into evaluator->pairs()
   bool penalty = false;  // constraints as a penalty (algorithms without constraints)
   double lo = 0, width = 1;
@@ -72,7 +76,7 @@ struct CallbackContext {
   }
   void Stop() { opt->force_stop(); }
   // A failed point: counted; a run that sees nothing but failures for a while is stopped.
-  void Failed(const SubproblemPoint& point, bool gradient) {
+  void Failed(const EvaluatedPoint& point, bool gradient) {
     ++(gradient ? gradient_failures : failed_points);
     last_failure = point.message;
     if (++consecutive_failures >= 20) {
@@ -82,14 +86,14 @@ struct CallbackContext {
   }
 };
 
-double Penalty(const SubproblemPoint& point, double weight) {
+double Penalty(const EvaluatedPoint& point, double weight) {
   return weight * point.constraints.cwiseMax(0.0).sum();
 }
 
 double ObjectiveCallback(unsigned n, const double* u, double* grad, void* data) {
   auto* c = static_cast<CallbackContext*>(data);
   try {
-    const SubproblemPoint* point = c->evaluator->Evaluate(c->Decision(n, u));
+    const EvaluatedPoint* point = c->evaluator->Evaluate(c->Decision(n, u));
     if (point == nullptr) {
       c->budget_stop = true;
       c->Stop();
@@ -100,12 +104,11 @@ double ObjectiveCallback(unsigned n, const double* u, double* grad, void* data) 
       c->Failed(*point, false);
       return c->options->failure_value;
     }
-    const int index = c->evaluator->pairs()[c->pair].index();
-    double value = point->distances[index];
+    double value = c->evaluator->Objective(*point, c->pair);
     if (c->penalty) value += Penalty(*point, c->options->penalty_weight);
     if (grad != nullptr) {
       Eigen::VectorXd gradient;
-      if (!c->evaluator->DistanceGradient(*point, c->pair, &gradient)) {
+      if (!c->evaluator->ObjectiveGradient(*point, c->pair, &gradient)) {
         c->Failed(*point, true);
         return c->options->failure_value;
       }
@@ -126,7 +129,7 @@ void ConstraintCallback(unsigned m, double* values, unsigned n, const double* u,
   try {
     std::fill(values, values + m, c->options->failure_value);
     if (grad != nullptr) std::fill(grad, grad + static_cast<size_t>(m) * n, 0.0);
-    const SubproblemPoint* point = c->evaluator->Evaluate(c->Decision(n, u));
+    const EvaluatedPoint* point = c->evaluator->Evaluate(c->Decision(n, u));
     if (point == nullptr) {
       c->budget_stop = true;
       c->Stop();
@@ -158,7 +161,7 @@ struct RunOutcome {
 // One local run of `algorithm` on pair `pair` from `start` (N). Rethrows an exception raised in
 // a callback after NLopt has returned.
 RunOutcome LocalRun(NloptAlgorithm algorithm, const SearchProblem& problem,
-                    const LocalSearchOptions& options, SubproblemEvaluator* evaluator, int pair,
+                    const NloptStrategyOptions& options, CandidateEvaluator* evaluator, int pair,
                     const Eigen::VectorXd& start, int run_limit) {
   const unsigned n = static_cast<unsigned>(problem.dimension());
   nlopt::opt opt(ToNlopt(algorithm), n);
@@ -227,6 +230,54 @@ struct PlannedRun {
 
 }  // namespace
 
+bool NloptStrategyOptions::IsValid(std::string* why) const {
+  if (starts < 0) {
+    return Fail(why, "starts = " + std::to_string(starts) +
+                         "; must be >= 0 (0 = new starts until the budget is spent)");
+  }
+  if (starts_per_round < 1) {
+    return Fail(why, "starts_per_round = " + std::to_string(starts_per_round) + "; must be >= 1");
+  }
+  if (pairs_per_start < 1) {
+    return Fail(why, "pairs_per_start = " + std::to_string(pairs_per_start) + "; must be >= 1");
+  }
+  if (max_evaluations_per_run < 0) {
+    return Fail(why, "max_evaluations_per_run = " + std::to_string(max_evaluations_per_run) +
+                         "; must be >= 0 (0 = a share of the budget)");
+  }
+  if (default_max_evaluations < 1) {
+    return Fail(why, "default_max_evaluations = " + std::to_string(default_max_evaluations) +
+                         "; must be >= 1");
+  }
+  if (!(screening_radius > 0 && screening_radius <= 1)) {
+    return Fail(why, "screening_radius = " + Num(screening_radius) + "; must be in (0, 1]");
+  }
+  if (!(xtol_rel >= 0 && std::isfinite(xtol_rel))) {
+    return Fail(why, "xtol_rel = " + Num(xtol_rel) + "; must be finite and >= 0");
+  }
+  if (!(ftol_abs >= 0 && std::isfinite(ftol_abs))) {
+    return Fail(why, "ftol_abs = " + Num(ftol_abs) + " m; must be finite and >= 0");
+  }
+  if (!(initial_step > 0 && initial_step <= 0.5)) {
+    return Fail(why, "initial_step = " + Num(initial_step) + "; must be in (0, 0.5]");
+  }
+  if (!(constraint_margin >= 0 && std::isfinite(constraint_margin))) {
+    return Fail(why, "constraint_margin = " + Num(constraint_margin) +
+                         " m; must be finite and >= 0");
+  }
+  if (!(penalty_weight > 0 && std::isfinite(penalty_weight))) {
+    return Fail(why, "penalty_weight = " + Num(penalty_weight) + "; must be finite and > 0");
+  }
+  if (!(failure_value > 0 && std::isfinite(failure_value))) {
+    return Fail(why, "failure_value = " + Num(failure_value) + " m; must be finite and > 0");
+  }
+  if (!(sensitivity_max_residual > 0 && std::isfinite(sensitivity_max_residual))) {
+    return Fail(why, "sensitivity_max_residual = " + Num(sensitivity_max_residual) +
+                         " N; must be finite and > 0");
+  }
+  return true;
+}
+
 const char* ToString(NloptAlgorithm algorithm) {
   switch (algorithm) {
     case NloptAlgorithm::kSlsqp: return "LD_SLSQP";
@@ -261,9 +312,11 @@ bool UsesGradients(NloptAlgorithm algorithm) {
 
 bool TakesConstraints(NloptAlgorithm algorithm) { return algorithm != NloptAlgorithm::kBobyqa; }
 
-NloptStrategy::NloptStrategy(NloptAlgorithm algorithm, LocalSearchOptions options)
+NloptStrategy::NloptStrategy(NloptAlgorithm algorithm, NloptStrategyOptions options)
     : algorithm_(algorithm), options_(std::move(options)) {
   ToNlopt(algorithm_);  // throws for a value outside the enum
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument("strategy '" + Name() + "' options: " + why);
 }
 
 std::string NloptStrategy::Name() const { return std::string("nlopt:") + ToString(algorithm_); }
@@ -273,7 +326,11 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   const auto t0 = std::chrono::steady_clock::now();
   const int budget =
       options.max_evaluations > 0 ? options.max_evaluations : options_.default_max_evaluations;
-  SubproblemEvaluator evaluator(problem, options_, result, budget);
+  CandidateEvaluator evaluator(problem,
+                               {.constraint_margin = options_.constraint_margin,
+                                .sensitivity_max_residual = options_.sensitivity_max_residual,
+                                .polish_for_gradients = true},
+                               result, budget);
   const int dimension = problem.dimension();
   const double f_min = problem.force_min, f_max = problem.force_max;
   const double width = f_max - f_min;
@@ -285,15 +342,7 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   const int min_share = gradients ? 10 : 5 * (dimension + 1);
 
   auto report = [&]() {
-    if (!options.progress) return;
-    SearchProgress progress;
-    progress.generation = static_cast<int>(result->generations.size());
-    progress.evaluations = result->evaluations;
-    progress.best_score = result->found() ? result->best.evaluation.score
-                                          : std::numeric_limits<double>::quiet_NaN();
-    progress.elapsed_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    options.progress(progress);
+    ReportProgress(options, *result, t0, static_cast<int>(result->generations.size()), 0);
   };
 
   std::ostringstream os;
@@ -327,7 +376,8 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     ++rounds;
     total_starts += count;
     const double best_before_screening = result->best.selectable_score();
-    const std::vector<const SubproblemPoint*> points = evaluator.EvaluateBatch(starts, options.threads);
+    const std::vector<const EvaluatedPoint*> points =
+        evaluator.EvaluateBatch(starts, options.threads);
     result->generations.push_back(evaluator.TakeLog());
     if (result->best.selectable_score() < best_before_screening) best_run = 0;
     report();
@@ -335,16 +385,16 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     // Screening: predicted reachable distance of every pair from every start.
     std::vector<PlannedRun> plan;
     for (int s = 0; s < count; ++s) {
-      const SubproblemPoint* point = points[s];
+      const EvaluatedPoint* point = points[s];
       if (point == nullptr || !point->converged) {
         ++skipped_starts;
         continue;
       }
       std::vector<PlannedRun> candidates;
       Eigen::MatrixXd g;
-      const bool have_gradients = gradients && evaluator.DistanceGradients(*point, &g);
+      const bool have_gradients = gradients && evaluator.ObjectiveGradients(*point, &g);
       for (int p = 0; p < num_pairs; ++p) {
-        double predicted = point->distances[evaluator.pairs()[p].index()];
+        double predicted = evaluator.Objective(*point, p);
         if (have_gradients) {
           for (int j = 0; j < dimension; ++j) {
             const double x = point->decision[j];

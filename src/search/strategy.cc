@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
@@ -146,6 +147,47 @@ SearchResult Strategy::Run(const SearchProblem& problem, const RunOptions& optio
     result.message = result.message.empty() ? note : note + "; " + result.message;
   }
   return result;
+}
+
+void Strategy::ReportProgress(const RunOptions& options, const SearchResult& result,
+                              std::chrono::steady_clock::time_point start, int generation,
+                              int total_generations) {
+  if (!options.progress) return;
+  SearchProgress progress;
+  progress.generation = generation;
+  progress.total_generations = total_generations;
+  progress.evaluations = result.evaluations;
+  progress.best_score =
+      result.found() ? result.best.evaluation.score : std::numeric_limits<double>::quiet_NaN();
+  progress.elapsed_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  options.progress(progress);
+}
+
+void SummarizeLog(GenerationLog* log) {
+  log->min = log->mean = std::numeric_limits<double>::quiet_NaN();
+  log->failures = log->invalid = 0;
+  log->best_sample = -1;
+  double sum = 0.0;
+  int num_valid = 0;
+  for (std::size_t s = 0; s < log->scores.size(); ++s) {
+    const bool converged = !std::isnan(log->scores[s]);
+    const bool valid = s < log->valid.size() && log->valid[s];
+    if (!converged) {
+      ++log->failures;
+    } else if (!valid) {
+      ++log->invalid;
+    }
+    if (valid) {
+      ++num_valid;
+      sum += log->scores[s];
+      if (log->best_sample < 0 || log->scores[s] < log->min) {
+        log->min = log->scores[s];
+        log->best_sample = static_cast<int>(s);
+      }
+    }
+  }
+  if (num_valid > 0) log->mean = sum / num_valid;
 }
 
 void RecordCandidate(CandidateEvaluation candidate, SearchResult* result) {

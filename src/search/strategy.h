@@ -2,6 +2,7 @@
 // problem and options, resets and times the result, then calls the strategy's DoRun().
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <limits>
@@ -97,17 +98,25 @@ class Strategy {
  public:
   virtual ~Strategy() = default;
 
-  // Runs the search. Throws std::invalid_argument for an invalid problem or options (before any
-  // work); a search that finds nothing valid returns kNoValidCandidate, never throws.
+  // Runs the search. Throws std::invalid_argument for an invalid problem or run options (before
+  // any work); a search that finds nothing valid returns kNoValidCandidate, never throws.
   SearchResult Run(const SearchProblem& problem, const RunOptions& options) const;
 
   virtual std::string Name() const = 0;
   // Whether Run() accepts RunOptions::resume.
   virtual bool CanResume() const { return false; }
-  // Checks strategy-specific options; false with a message.
+  // Checks strategy-specific options; false with a message. Every strategy's constructor throws
+  // std::invalid_argument for options that fail it, so a constructed strategy is valid.
   virtual bool IsValid(std::string* why) const = 0;
 
  protected:
+  // Calls options.progress, when set, with the result's counts so far: `generation` (1-based
+  // generation or outer iteration), `total_generations` (0 when unknown) and the seconds since
+  // `start`. What the callback throws propagates.
+  static void ReportProgress(const RunOptions& options, const SearchResult& result,
+                             std::chrono::steady_clock::time_point start, int generation,
+                             int total_generations);
+
   // Called with a validated problem; `result` has strategy, seed and threads set and termination
   // kCompleted (set another value to report otherwise). Run() then sets wall_time_s, and turns
   // kCompleted / kBudgetExhausted / kConverged into kNoValidCandidate when nothing valid was found.
@@ -119,6 +128,10 @@ class Strategy {
 // best-so-far curve, best candidate). Selection is deterministic: the lower selectable score
 // wins, ties keep the earlier candidate.
 void RecordCandidate(CandidateEvaluation candidate, SearchResult* result);
+
+// Fills a log's summary (min, mean, failures, invalid, best_sample) from its per-sample scores
+// (NaN: not converged) and validity flags. Every strategy's logs go through it.
+void SummarizeLog(GenerationLog* log);
 
 // Evaluates candidates in parallel over `threads` threads; the output order matches `decisions`,
 // so results are identical whatever the thread count.

@@ -2,9 +2,6 @@
 
 #include <stdexcept>
 
-#ifdef TENSEGRITY_WITH_NLOPT
-#include "search/nlopt_strategy.h"
-#endif
 
 namespace tensegrity {
 namespace {
@@ -12,7 +9,7 @@ namespace {
 // The factory of "nlopt:<algorithm>", or the fix-it message in a build without NLopt.
 std::unique_ptr<Strategy> MakeNlopt(const char* algorithm, const StrategyConfig& config) {
 #ifdef TENSEGRITY_WITH_NLOPT
-  return std::make_unique<NloptStrategy>(NloptAlgorithmFromString(algorithm), config.local);
+  return std::make_unique<NloptStrategy>(NloptAlgorithmFromString(algorithm), config.nlopt);
 #else
   (void)config;
   throw std::invalid_argument(std::string("strategy 'nlopt:") + algorithm +

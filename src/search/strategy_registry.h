@@ -9,7 +9,7 @@
 #include "search/cmaes_strategy.h"
 #include "search/ipopt_strategy.h"
 #include "search/monte_carlo_evolution.h"
-#include "search/pair_objective.h"
+#include "search/nlopt_strategy.h"
 #include "search/strategy.h"
 
 namespace tensegrity {
@@ -19,8 +19,8 @@ namespace tensegrity {
 struct StrategyConfig {
   MonteCarloEvolutionOptions evolution;  // for "evolution" (the paper's Sects. 3-4)
   IpoptStrategyOptions ipopt;             // for "ipopt" (needs TENSEGRITY_WITH_IPOPT)
-  CmaesOptions cmaes;                     // for "cmaes" (search/cmaes_strategy.h)
-  LocalSearchOptions local;  // for every "nlopt:<ALG>" (needs TENSEGRITY_WITH_NLOPT)
+  CmaesStrategyOptions cmaes;                     // for "cmaes" (search/cmaes_strategy.h)
+  NloptStrategyOptions nlopt;  // for every "nlopt:<ALG>" (needs TENSEGRITY_WITH_NLOPT)
 };
 
 // Builds the strategy called `name` (one of StrategyNames()) with its options from `config`.

@@ -21,16 +21,16 @@ SearchProblem BallProblem() {
   return problem;
 }
 
-TEST(CmaesOptions, RefuseOutOfRangeValuesNamingTheField) {
+TEST(CmaesStrategyOptions, RefuseOutOfRangeValuesNamingTheField) {
   std::string why;
-  EXPECT_TRUE(CmaesOptions{}.IsValid(&why)) << why;
-  EXPECT_FALSE(CmaesOptions{.population = 1}.IsValid(&why));
+  EXPECT_TRUE(CmaesStrategyOptions{}.IsValid(&why)) << why;
+  EXPECT_FALSE(CmaesStrategyOptions{.population = 1}.IsValid(&why));
   EXPECT_EQ(why, "population = 1; must be 0 (the default 4 + 3 ln n) or >= 2");
-  EXPECT_FALSE(CmaesOptions{.sigma0 = 1.5}.IsValid(&why));
+  EXPECT_FALSE(CmaesStrategyOptions{.sigma0 = 1.5}.IsValid(&why));
   EXPECT_EQ(why, "sigma0 = 1.5; must be in (0, 1] (a fraction of the force range)");
-  EXPECT_FALSE(CmaesOptions{.max_generations = -2}.IsValid(&why));
+  EXPECT_FALSE(CmaesStrategyOptions{.max_generations = -2}.IsValid(&why));
   EXPECT_EQ(why, "max_generations = -2; must be >= 0 (0 = until the budget is spent)");
-  EXPECT_FALSE(CmaesOptions{.penalty_weight = 0}.IsValid(&why));
+  EXPECT_FALSE(CmaesStrategyOptions{.penalty_weight = 0}.IsValid(&why));
   EXPECT_EQ(why, "penalty_weight = 0; must be finite and > 0");
 }
 

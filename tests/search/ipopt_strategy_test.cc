@@ -105,7 +105,7 @@ TEST(IpoptStrategyOptions, RefusesBadValuesNamingFieldValueAndRule) {
   EXPECT_EQ(why, "formulation = 7; must be nested or simultaneous");
 }
 
-TEST(IpoptStrategy, RefusesBadOptionsThroughRunAndTheRegistryBeforeAnyWork) {
+TEST(IpoptStrategy, RefusesBadOptionsInTheConstructorAndTheRegistryBeforeAnyWork) {
   SearchProblem problem = BallProblem();
   auto recorder = std::make_shared<testing::RecordingRelaxation>();
   problem.solver = recorder;

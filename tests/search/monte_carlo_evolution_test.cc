@@ -32,6 +32,16 @@ void ExpectRunRefused(const MonteCarloEvolution& evolution, const SearchProblem&
   }
 }
 
+// Expects the constructor to throw std::invalid_argument with a message containing `needle`.
+void ExpectOptionsRefused(const MonteCarloEvolutionOptions& options, const std::string& needle) {
+  try {
+    MonteCarloEvolution evolution(options);
+    FAIL() << "accepted; expected a refusal mentioning '" << needle << "'";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
 // Every logged number of two runs, bit for bit.
 void ExpectIdenticalRuns(const SearchResult& a, const SearchResult& b) {
   ASSERT_TRUE(a.found());
@@ -114,9 +124,8 @@ TEST(MonteCarloEvolution, RefusesBadOptionsAndProblemsBeforeAnyWork) {
   SearchProblem problem = BallProblem();
   auto recorder = std::make_shared<RecordingRelaxation>();
   problem.solver = recorder;
-  ExpectRunRefused(MonteCarloEvolution({.samples = 0}), problem,
-                   "strategy 'evolution' options: samples = 0; must be >= 1");
-  ExpectRunRefused(MonteCarloEvolution({.delta_force = -5.0}), problem, "delta_force = -5 N");
+  ExpectOptionsRefused({.samples = 0}, "strategy 'evolution' options: samples = 0; must be >= 1");
+  ExpectOptionsRefused({.delta_force = -5.0}, "delta_force = -5 N");
   SearchProblem swapped = problem;
   swapped.force_min = 45.0;
   swapped.force_max = 0.0;

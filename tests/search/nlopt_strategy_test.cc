@@ -1,4 +1,4 @@
-// The NLopt strategies and the per-pair sub-problems they share (search/pair_objective.h).
+// The NLopt strategies and the per-pair sub-problems they share (search/candidate_evaluator.h).
 #include "search/nlopt_strategy.h"
 
 #include <atomic>
@@ -14,7 +14,7 @@
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
-#include "search/pair_objective.h"
+#include "search/candidate_evaluator.h"
 #include "search/strategy_registry.h"
 #include "search_test_util.h"
 
@@ -68,16 +68,16 @@ TEST(ObjectivePairs, AreEveryEdgeOfEveryClosedFaceOrTheTargetsOnly) {
   EXPECT_THROW(ObjectivePairs(ball, {.support_face = 8}), std::invalid_argument);
 }
 
-TEST(LocalSearchOptions, RefuseOutOfRangeValuesNamingTheField) {
+TEST(NloptStrategyOptions, RefuseOutOfRangeValuesNamingTheField) {
   std::string why;
-  EXPECT_TRUE(LocalSearchOptions{}.IsValid(&why)) << why;
-  EXPECT_FALSE(LocalSearchOptions{.starts = -1}.IsValid(&why));
+  EXPECT_TRUE(NloptStrategyOptions{}.IsValid(&why)) << why;
+  EXPECT_FALSE(NloptStrategyOptions{.starts = -1}.IsValid(&why));
   EXPECT_EQ(why, "starts = -1; must be >= 0 (0 = new starts until the budget is spent)");
-  EXPECT_FALSE(LocalSearchOptions{.pairs_per_start = 0}.IsValid(&why));
+  EXPECT_FALSE(NloptStrategyOptions{.pairs_per_start = 0}.IsValid(&why));
   EXPECT_EQ(why, "pairs_per_start = 0; must be >= 1");
-  EXPECT_FALSE(LocalSearchOptions{.initial_step = 0.7}.IsValid(&why));
+  EXPECT_FALSE(NloptStrategyOptions{.initial_step = 0.7}.IsValid(&why));
   EXPECT_EQ(why, "initial_step = 0.7; must be in (0, 0.5]");
-  LocalSearchOptions nan_margin;
+  NloptStrategyOptions nan_margin;
   nan_margin.constraint_margin = std::nan("");
   EXPECT_FALSE(nan_margin.IsValid(&why));
   EXPECT_EQ(why, "constraint_margin = nan m; must be finite and >= 0");
@@ -104,17 +104,17 @@ TEST(NloptAlgorithm, ConvertsToAndFromNloptNames) {
 
 #endif  // TENSEGRITY_WITH_NLOPT
 
-TEST(SubproblemEvaluator, SharesOneSolveBetweenObjectiveConstraintsAndGradients) {
+TEST(CandidateEvaluator, SharesOneSolveBetweenObjectiveConstraintsAndGradients) {
   const SearchProblem problem = BallProblem();
   SearchResult result;
-  SubproblemEvaluator evaluator(problem, {}, &result, /*budget=*/2);
+  CandidateEvaluator evaluator(problem, {}, &result, /*budget=*/2);
   const Eigen::VectorXd x = Eigen::VectorXd::Constant(24, 20.0);
-  const SubproblemPoint* a = evaluator.Evaluate(x);
+  const EvaluatedPoint* a = evaluator.Evaluate(x);
   ASSERT_NE(a, nullptr);
   EXPECT_EQ(result.evaluations, 1);
   Eigen::VectorXd g;
   Eigen::MatrixXd jacobian;
-  EXPECT_TRUE(evaluator.DistanceGradient(*a, 0, &g));
+  EXPECT_TRUE(evaluator.ObjectiveGradient(*a, 0, &g));
   EXPECT_TRUE(evaluator.ConstraintJacobian(*a, &jacobian));
   EXPECT_EQ(jacobian.rows(), 15);  // every pair of the 6 rods
   EXPECT_EQ(evaluator.Evaluate(x), a);  // the cached point: no new solve
@@ -132,30 +132,30 @@ TEST(SubproblemEvaluator, SharesOneSolveBetweenObjectiveConstraintsAndGradients)
   EXPECT_EQ(log.forces.size(), 2u);
 }
 
-TEST(SubproblemEvaluator, ExactGradientsEqualCentralDifferences) {
+TEST(CandidateEvaluator, ExactGradientsEqualCentralDifferences) {
   SearchProblem problem;
   problem.structure = std::make_shared<const Structure>(SixStrutBall());
   problem.solver = std::make_shared<const NewtonSolver>(NewtonSolverOptions{.residual_tolerance = 1e-12});
   problem.validity.min_cable_length = 0.2;
   problem.validity.max_cable_length = 0.6;
   SearchResult result;
-  SubproblemEvaluator evaluator(problem, {}, &result, 1000);
+  CandidateEvaluator evaluator(problem, {}, &result, 1000);
   std::mt19937_64 rng(7);
   const Eigen::VectorXd x = DrawStarts(problem, 1, &rng)[0];
-  const SubproblemPoint* point = evaluator.Evaluate(x);
+  const EvaluatedPoint* point = evaluator.Evaluate(x);
   ASSERT_TRUE(point != nullptr && point->converged);
   Eigen::MatrixXd distance_gradients, jacobian;
-  ASSERT_TRUE(evaluator.DistanceGradients(*point, &distance_gradients));
+  ASSERT_TRUE(evaluator.ObjectiveGradients(*point, &distance_gradients));
   ASSERT_TRUE(evaluator.ConstraintJacobian(*point, &jacobian));
   ASSERT_EQ(jacobian.rows(), 15 + 2 * 24);
-  const SubproblemPoint saved = *point;
+  const EvaluatedPoint saved = *point;
   const double h = 1e-4;  // N
   for (int j : {0, 7, 13, 23}) {
     Eigen::VectorXd plus = x, minus = x;
     plus[j] += h;
     minus[j] -= h;
-    const SubproblemPoint p = *evaluator.Evaluate(plus);
-    const SubproblemPoint m = *evaluator.Evaluate(minus);
+    const EvaluatedPoint p = *evaluator.Evaluate(plus);
+    const EvaluatedPoint m = *evaluator.Evaluate(minus);
     ASSERT_TRUE(p.converged && m.converged);
     const Eigen::VectorXd fd_distance = (p.distances - m.distances) / (2 * h);
     const Eigen::VectorXd fd_constraints = (p.constraints - m.constraints) / (2 * h);
@@ -270,8 +270,8 @@ TEST(NloptStrategy, DerivesItsNameAndRegistryEntryFromTheAlgorithm) {
     EXPECT_EQ(ToString(nlopt->algorithm()), name);
   }
   StrategyConfig config;
-  config.local.starts = 3;
-  config.local.pairs_per_start = 5;
+  config.nlopt.starts = 3;
+  config.nlopt.pairs_per_start = 5;
   const auto strategy = MakeStrategy("nlopt:LD_MMA", config);
   const auto* nlopt = dynamic_cast<const NloptStrategy*>(strategy.get());
   ASSERT_NE(nlopt, nullptr);

@@ -104,7 +104,7 @@ BadConfig BadConfigFor(const std::string& name) {
     bad.config.cmaes.sigma0 = 0.0;
     bad.field = "sigma0 = 0";
   } else if (name.rfind("nlopt:", 0) == 0) {
-    bad.config.local.starts = -1;
+    bad.config.nlopt.starts = -1;
     bad.field = "starts = -1";
   } else if (name == "ipopt") {
     bad.config.ipopt.starts = 0;

@@ -1,0 +1,349 @@
+#include "search/candidate_evaluator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <utility>
+
+#include "optim/implicit_gradient.h"
+#include "optim/newton_solver.h"
+#include "search/monte_carlo_evolution.h"
+#include "search/internal/messages.h"
+
+namespace tensegrity {
+namespace {
+
+using search_internal::Fail;
+using search_internal::Num;
+
+bool SameBits(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return a.size() == b.size() &&
+         std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<size_t>(a.size())) == 0;
+}
+
+}  // namespace
+
+std::vector<FaceEdge> ObjectivePairs(const Structure& structure,
+                                     const EvaluationOptions& objective) {
+  std::string why;
+  if (!objective.IsValid(structure, &why)) throw std::invalid_argument("objective: " + why);
+  const int faces = static_cast<int>(structure.closed_faces().size());
+  std::vector<FaceEdge> pairs;
+  for (int f = 0; f < faces; ++f) {
+    if (objective.support_face && *objective.support_face != f) continue;
+    for (int e = 0; e < 3; ++e) {
+      if (objective.support_face && objective.target_edge && *objective.target_edge != e) continue;
+      pairs.push_back({f, e});
+    }
+  }
+  return pairs;
+}
+
+struct CandidateEvaluator::Entry {
+  EvaluatedPoint point;
+  Eigen::VectorXd actuation;  // one force per cable, N
+  bool pinned = false;
+  bool sensitivity_tried = false;
+  std::unique_ptr<EquilibriumSensitivity> sensitivity;
+};
+
+CandidateEvaluator::CandidateEvaluator(const SearchProblem& problem,
+                                       const CandidateEvaluatorOptions& options,
+                                       SearchResult* result, int budget)
+    : problem_(problem), options_(options), result_(result) {
+  if (budget < 0) {
+    throw std::invalid_argument("budget = " + std::to_string(budget) + "; must be >= 0");
+  }
+  if (!(options_.sensitivity_max_residual > 0 && std::isfinite(options_.sensitivity_max_residual))) {
+    throw std::invalid_argument("sensitivity_max_residual = " +
+                                Num(options_.sensitivity_max_residual) +
+                                " N; must be finite and > 0");
+  }
+  if (options_.cache_size < 1) {
+    throw std::invalid_argument("cache_size = " + std::to_string(options_.cache_size) +
+                                "; must be >= 1");
+  }
+  budget_end_ = result_->evaluations + budget;
+  pairs_ = ObjectivePairs(*problem.structure, problem.objective);
+  constraints_ = BuildValidityConstraints(problem, options_.constraint_margin);
+}
+
+CandidateEvaluator::~CandidateEvaluator() = default;
+
+int CandidateEvaluator::remaining() const {
+  int end = budget_end_;
+  if (run_end_ >= 0) end = std::min(end, run_end_);
+  return std::max(0, end - result_->evaluations);
+}
+
+void CandidateEvaluator::SetRunLimit(int solves) {
+  run_end_ = solves < 0 ? -1 : result_->evaluations + solves;
+}
+
+CandidateEvaluator::Entry* CandidateEvaluator::Find(const Eigen::VectorXd& decision) {
+  for (auto it = cache_.rbegin(); it != cache_.rend(); ++it) {
+    if (SameBits((*it)->point.decision, decision)) return it->get();
+  }
+  return nullptr;
+}
+
+CandidateEvaluator::Entry* CandidateEvaluator::EntryOf(const EvaluatedPoint& point) {
+  for (auto& entry : cache_) {
+    if (&entry->point == &point) return entry.get();
+  }
+  throw std::logic_error("CandidateEvaluator: the point is no longer cached");
+}
+
+CandidateEvaluator::Entry* CandidateEvaluator::Insert(CandidateEvaluation candidate) {
+  auto entry = std::make_unique<Entry>();
+  EvaluatedPoint& point = entry->point;
+  point.decision = candidate.forces;
+  point.converged = candidate.converged;
+  point.valid = candidate.valid;
+  if (candidate.converged) {
+    point.positions = candidate.equilibrium.positions;
+    point.score = candidate.evaluation.score;
+    point.distances = candidate.evaluation.distances;
+    point.constraint_values = constraints_.Values(*problem_.structure, point.positions);
+    point.constraints = constraints_.Violations(point.constraint_values);
+    if (!point.distances.allFinite() || !point.constraints.allFinite()) {
+      point.converged = false;
+      point.message = "a distance or constraint is not finite at the equilibrium";
+    }
+    entry->actuation = problem_.FullActuation(candidate.forces);
+  } else {
+    point.message = candidate.invalid_reason;
+  }
+  // The log and the result see every solve, in the order solved.
+  log_.scores.push_back(candidate.converged ? candidate.evaluation.score
+                                            : std::numeric_limits<double>::quiet_NaN());
+  log_.valid.push_back(candidate.valid);
+  log_.forces.push_back(candidate.forces);
+  RecordCandidate(std::move(candidate), result_);
+  cache_.push_back(std::move(entry));
+  return cache_.back().get();
+}
+
+void CandidateEvaluator::Evict(size_t keep) {
+  // Drops the oldest unpinned points until at most `keep` unpinned ones are left.
+  size_t unpinned = 0;
+  for (const auto& entry : cache_) unpinned += entry->pinned ? 0 : 1;
+  for (auto it = cache_.begin(); it != cache_.end() && unpinned > keep;) {
+    if (!(*it)->pinned) {
+      it = cache_.erase(it);
+      --unpinned;
+    } else {
+      ++it;
+    }
+  }
+}
+
+const EvaluatedPoint* CandidateEvaluator::Evaluate(const Eigen::VectorXd& decision) {
+  if (Entry* hit = Find(decision)) return &hit->point;
+  if (remaining() < 1) return nullptr;
+  CandidateEvaluation candidate = EvaluateCandidate(problem_, decision);
+  Evict(static_cast<size_t>(options_.cache_size) - 1);
+  return &Insert(std::move(candidate))->point;
+}
+
+std::vector<const EvaluatedPoint*> CandidateEvaluator::EvaluateBatch(
+    const std::vector<Eigen::VectorXd>& decisions, int threads) {
+  // The batch's points are pinned until the next batch, so that the local runs from them find
+  // them cached.
+  for (auto& entry : cache_) entry->pinned = false;
+  std::vector<const EvaluatedPoint*> points(decisions.size(), nullptr);
+  std::vector<Eigen::VectorXd> to_solve;
+  std::vector<size_t> slots;
+  for (size_t i = 0; i < decisions.size(); ++i) {
+    if (Entry* hit = Find(decisions[i])) {
+      hit->pinned = true;
+      points[i] = &hit->point;
+    } else if (static_cast<int>(to_solve.size()) < remaining()) {
+      to_solve.push_back(decisions[i]);
+      slots.push_back(i);
+    }
+  }
+  std::vector<CandidateEvaluation> candidates = EvaluateCandidates(problem_, to_solve, threads);
+  const size_t cache_size = static_cast<size_t>(options_.cache_size);
+  Evict(cache_size > candidates.size() ? cache_size - candidates.size() : 0);
+  for (size_t k = 0; k < candidates.size(); ++k) {
+    Entry* entry = Insert(std::move(candidates[k]));
+    entry->pinned = true;
+    points[slots[k]] = &entry->point;
+  }
+  return points;
+}
+
+void CandidateEvaluator::SetPinned(const EvaluatedPoint& point, bool pinned) {
+  EntryOf(point)->pinned = pinned;
+}
+
+const EquilibriumSensitivity* CandidateEvaluator::Sensitivity(Entry* entry) {
+  if (entry->sensitivity_tried) return entry->sensitivity.get();
+  entry->sensitivity_tried = true;
+  EvaluatedPoint& point = entry->point;
+  if (!point.converged) return nullptr;
+  const Structure& structure = *problem_.structure;
+  SensitivityOptions sensitivity_options;
+  sensitivity_options.max_residual = options_.sensitivity_max_residual;
+  const Positions& positions = point.positions;
+  try {
+    // First at the solver's positions put back on the rod lengths, whatever their residual.
+    entry->sensitivity = std::make_unique<EquilibriumSensitivity>(
+        structure, entry->actuation, positions,
+        SensitivityOptions{.max_residual = std::numeric_limits<double>::max()});
+    const double residual = entry->sensitivity->residual();
+    if (!(residual <= options_.sensitivity_max_residual)) {
+      entry->sensitivity.reset();
+      if (!options_.polish_for_gradients) {
+        point.message = "no exact gradient: residual " + Num(residual) + " N > " +
+                        Num(options_.sensitivity_max_residual) +
+                        " N at the solver's equilibrium";
+        return nullptr;
+      }
+      // Polish the same equilibrium with Newton from the solver's positions (not a new solve:
+      // the equilibrium is the one found; only its accuracy is improved).
+      SolveOptions solve_options;
+      solve_options.start = positions;
+      const EquilibriumResult polished =
+          NewtonSolver({.residual_tolerance = std::min(1e-9, options_.sensitivity_max_residual),
+                        .max_iterations = 50,
+                        .compute_stability = false})
+              .Solve(structure, entry->actuation, solve_options);
+      if (!polished.converged()) {
+        point.message = "no exact gradient: residual " + Num(residual) +
+                        " N at the solver's equilibrium and Newton polishing did not converge (" +
+                        polished.message + ")";
+        return nullptr;
+      }
+      entry->sensitivity = std::make_unique<EquilibriumSensitivity>(
+          structure, entry->actuation, polished.positions, sensitivity_options);
+    }
+  } catch (const std::invalid_argument& e) {
+    point.message = std::string("no exact gradient: ") + e.what();
+    entry->sensitivity.reset();
+    return nullptr;
+  }
+  if (!entry->sensitivity->nonsingular()) {
+    point.message = "no exact gradient: the reduced Hessian is singular at the equilibrium";
+    entry->sensitivity.reset();
+    return nullptr;
+  }
+  return entry->sensitivity.get();
+}
+
+bool CandidateEvaluator::DecisionGradients(Entry* entry,
+                                           const std::vector<const PositionFunction*>& functions,
+                                           Eigen::MatrixXd* gradients) {
+  const EquilibriumSensitivity* sensitivity = Sensitivity(entry);
+  if (sensitivity == nullptr) return false;
+  Eigen::MatrixXd per_cable;  // #cables × #functions
+  try {
+    per_cable = sensitivity->Gradients(functions);
+  } catch (const std::invalid_argument& e) {
+    // The sensitivity refuses a function (not invariant to rigid motions at this point).
+    entry->point.message = std::string("no exact gradient: ") + e.what();
+    return false;
+  }
+  if (problem_.actuated_cables.empty()) {
+    *gradients = std::move(per_cable);
+  } else {
+    gradients->resize(problem_.dimension(), per_cable.cols());
+    for (int i = 0; i < problem_.dimension(); ++i) {
+      gradients->row(i) = per_cable.row(problem_.actuated_cables[i]);
+    }
+  }
+  if (!gradients->allFinite()) {
+    entry->point.message = "no exact gradient: not finite (rod axes touching or exactly parallel?)";
+    return false;
+  }
+  return true;
+}
+
+std::vector<std::shared_ptr<const PositionFunction>> CandidateEvaluator::ObjectiveFunctions(
+    int pair) const {
+  const FaceEdge& p = pairs_.at(pair);
+  return {std::make_shared<EdgeDistanceFunction>(p.face, p.edge)};
+}
+
+double CandidateEvaluator::Objective(const EvaluatedPoint& point, int pair) const {
+  return point.distances[pairs_.at(pair).index()];
+}
+
+bool CandidateEvaluator::ObjectiveGradient(const EvaluatedPoint& point, int pair,
+                                           Eigen::VectorXd* gradient) {
+  const auto functions = ObjectiveFunctions(pair);
+  Eigen::MatrixXd gradients;
+  if (!DecisionGradients(EntryOf(point), {functions[0].get()}, &gradients)) return false;
+  *gradient = gradients.col(0);
+  return true;
+}
+
+bool CandidateEvaluator::ObjectiveGradients(const EvaluatedPoint& point,
+                                            Eigen::MatrixXd* gradients) {
+  std::vector<std::shared_ptr<const PositionFunction>> owned;
+  std::vector<const PositionFunction*> functions;
+  for (int p = 0; p < static_cast<int>(pairs_.size()); ++p) {
+    owned.push_back(ObjectiveFunctions(p)[0]);
+    functions.push_back(owned.back().get());
+  }
+  return DecisionGradients(EntryOf(point), functions, gradients);
+}
+
+bool CandidateEvaluator::ConstraintJacobian(const EvaluatedPoint& point,
+                                            Eigen::MatrixXd* jacobian) {
+  if (num_constraints() == 0) {
+    jacobian->resize(0, problem_.dimension());
+    return true;
+  }
+  // One column per side (a two-sided constraint's function twice).
+  std::vector<const PositionFunction*> functions;
+  for (const ValidityConstraints::Side& side : constraints_.sides()) {
+    functions.push_back(constraints_.constraints()[side.constraint].function.get());
+  }
+  Eigen::MatrixXd gradients;  // dimension() × #sides
+  if (!DecisionGradients(EntryOf(point), functions, &gradients)) return false;
+  jacobian->resize(num_constraints(), problem_.dimension());
+  for (int s = 0; s < num_constraints(); ++s) {
+    jacobian->row(s) = (constraints_.sides()[s].upper ? 1.0 : -1.0) * gradients.col(s).transpose();
+  }
+  return true;
+}
+
+bool CandidateEvaluator::ObjectiveAndFunctionGradients(const EvaluatedPoint& point, int pair,
+                                                       Eigen::VectorXd* objective_gradient,
+                                                       Eigen::MatrixXd* function_jacobian) {
+  const auto objective = ObjectiveFunctions(pair);
+  std::vector<const PositionFunction*> functions{objective[0].get()};
+  for (const ValidityConstraint& c : constraints_.constraints()) functions.push_back(c.function.get());
+  Eigen::MatrixXd gradients;  // dimension() × (1 + #constraints)
+  if (!DecisionGradients(EntryOf(point), functions, &gradients)) return false;
+  *objective_gradient = gradients.col(0);
+  *function_jacobian = gradients.rightCols(constraints_.size()).transpose();
+  return true;
+}
+
+GenerationLog CandidateEvaluator::TakeLog() {
+  GenerationLog log = std::move(log_);
+  log_ = GenerationLog();
+  SummarizeLog(&log);
+  return log;
+}
+
+std::vector<Eigen::VectorXd> DrawStarts(const SearchProblem& problem, int count,
+                                        std::mt19937_64* rng) {
+  std::vector<Eigen::VectorXd> starts;
+  starts.reserve(std::max(count, 0));
+  const double lo = problem.force_min, width = problem.force_max - problem.force_min;
+  for (int s = 0; s < count; ++s) {
+    Eigen::VectorXd x(problem.dimension());
+    for (Eigen::Index d = 0; d < x.size(); ++d) x[d] = lo + width * UnitUniform((*rng)());
+    starts.push_back(std::move(x));
+  }
+  return starts;
+}
+
+}  // namespace tensegrity
