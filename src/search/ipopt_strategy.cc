@@ -492,14 +492,22 @@ void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   std::mt19937_64 rng(options.seed);
   StartSummary summary;
   int started = 0;
+  bool repeated_start = false;
   while (context.CanEvaluate() &&
          (started < options_.starts || options_.restart_until_budget)) {
     const Eigen::VectorXd start = DrawStarts(problem, 1, &rng)[0];
     const int starts_left = std::max(1, options_.starts - started);
     const int start_budget = std::max(1, (budget - result->evaluations) / starts_left);
     ++started;
+    const int before = result->evaluations;
     RunStart(&context, GetRawPtr(app), options_, start, start_budget, make, &summary);
     context.RethrowIfFailed();
+    // A start that solved nothing new (a zero-width force box draws the same start again, whose
+    // points the evaluator has cached) cannot add anything: stop instead of repeating it.
+    if (result->evaluations == before) {
+      repeated_start = true;
+      break;
+    }
   }
 
   const bool budget_spent = result->evaluations >= budget;
@@ -522,6 +530,7 @@ void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     os << ", " << context.gradient_failures()
        << " points without gradients (first: " << context.first_gradient_failure() << ")";
   }
+  if (repeated_start) os << ", stopped at a start that solved nothing new";
   if (budget_spent) os << ", budget of " << budget << " solves spent";
   if (result->found()) os << "; best score " << result->best.evaluation.score << " m";
   result->message = os.str();
