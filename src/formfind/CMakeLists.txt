@@ -7,3 +7,27 @@ tensegrity_add_library(formfind
   SOURCES ${formfind_sources}
   PUBLIC_DEPS Eigen3::Eigen
   PRIVATE_DEPS yaml-cpp nlohmann_json::nlohmann_json)
+
+# The dynamic-relaxation kernel's copies (internal/dr_kernel_entry.h): every one without FMA
+# contraction, so that each lane rounds as the baseline's does; on x86-64 also an AVX2 and an
+# AVX-512F copy, picked at run time from what the CPU supports (internal/dr_relax.cc).
+set(dr_kernel_files internal/dr_relax.cc internal/dr_kernel_avx2.cc internal/dr_kernel_avx512.cc)
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  set_source_files_properties(${dr_kernel_files} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
+  if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+    # The wider copies see Eigen's headers (the options and result types) but use none of it:
+    # Eigen stays unvectorised there, with the alignment of the rest of the build, so that no
+    # type changes layout between translation units.
+    set(eigen_as_elsewhere EIGEN_DONT_VECTORIZE EIGEN_MAX_ALIGN_BYTES=16
+        EIGEN_MAX_STATIC_ALIGN_BYTES=16)
+    set_source_files_properties(internal/dr_kernel_avx2.cc PROPERTIES
+                                COMPILE_OPTIONS "-ffp-contract=off;-mavx2")
+    set_source_files_properties(internal/dr_kernel_avx512.cc PROPERTIES
+                                COMPILE_OPTIONS "-ffp-contract=off;-mavx512f")
+    set_source_files_properties(internal/dr_relax.cc PROPERTIES
+                                COMPILE_DEFINITIONS TENSEGRITY_DR_X86_DISPATCH)
+    set_source_files_properties(internal/dr_kernel_avx2.cc internal/dr_kernel_avx512.cc
+                                PROPERTIES COMPILE_DEFINITIONS
+                                "TENSEGRITY_DR_X86_DISPATCH;${eigen_as_elsewhere}")
+  endif()
+endif()

@@ -16,6 +16,8 @@
 #include <vector>
 
 #include "formfind/evaluation.h"
+#include "formfind/internal/dr_problem.h"
+#include "formfind/internal/dr_relax.h"
 #include "formfind/ntrt_yaml.h"
 #include "formfind/statics.h"
 
@@ -972,6 +974,85 @@ TEST(DynamicRelaxation, ReproducesPinnedResultsBitForBit) {
     EXPECT_EQ(FingerprintOf(r), c.fingerprint)
         << c.name << ", seed " << c.seed << ": fingerprint 0x" << std::hex << FingerprintOf(r);
   }
+}
+
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+bool SameBits(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0);
+}
+
+// The kernel's copies for wider instruction sets (AVX2, AVX-512F, where this CPU has them) run
+// the same IEEE operations in the same order on more lanes at a time: every result of the
+// pinned cases' settings, trace included, must equal the baseline copy's bit for bit.
+TEST(DynamicRelaxation, EveryInstructionSetCopyOfTheKernelGivesTheBaselineBits) {
+  using dr_internal::KernelIsa;
+  const Structure ball = SixStrutBall();
+  const Structure prism = RegularPrism({.num_struts = 3});
+  const Structure cube = LoadNtrtYaml(std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/12BarCube.yaml",
+                                      {.length_scale = 0.1});
+  struct Case {
+    const Structure* structure;
+    DynamicRelaxationOptions options;
+    bool trace;
+    unsigned seed;  // 0: no actuation
+  };
+  const std::vector<Case> cases = {
+      {&ball, {}, false, 1},
+      {&ball, {}, true, 2},
+      {&ball, {.rod_constraint = RodConstraint::kPaper}, true, 1},
+      {&ball, {.back_step = true}, false, 2},
+      {&ball, {.back_step = true, .mass_scheme = MassScheme::kStiffness}, true, 1},
+      {&ball, {.mass_scheme = MassScheme::kAdaptiveTimeStep}, true, 2},
+      {&ball, {.residual_tolerance = 1e-12, .max_iterations = 300}, true, 3},  // cut short
+      {&prism, {.residual_tolerance = 1e-6}, true, 0},
+      {&prism, {.residual_tolerance = 1e-6, .rod_constraint = RodConstraint::kPaper}, true, 4},
+      {&cube,
+       {.residual_tolerance = 1e-6, .back_step = true, .mass_scheme = MassScheme::kStiffness},
+       true,
+       0},
+  };
+  int compared = 0;
+  for (const Case& c : cases) {
+    const int num_cables = c.structure->num_cables();
+    const Eigen::VectorXd forces =
+        c.seed == 0 ? Eigen::VectorXd::Zero(num_cables) : PinnedForces(num_cables, c.seed);
+    Positions start = c.structure->initial_positions();
+    ProjectOntoRodLengths(*c.structure, &start);
+    const dr_internal::Problem problem = dr_internal::Flatten(*c.structure, forces);
+    const SolveControl control{.record_trace = c.trace};
+    auto run = [&](KernelIsa isa, EquilibriumTrace* trace, Positions* positions) {
+      return dr_internal::RelaxProblem(problem, c.options, start, control, trace, positions, isa);
+    };
+    EquilibriumTrace baseline_trace;
+    Positions baseline_positions;
+    const dr_internal::Outcome baseline =
+        run(KernelIsa::kBaseline, &baseline_trace, &baseline_positions);
+    for (KernelIsa isa : {KernelIsa::kAvx2, KernelIsa::kAvx512}) {
+      if (!dr_internal::KernelIsaAvailable(isa)) continue;
+      EquilibriumTrace trace;
+      Positions positions;
+      const dr_internal::Outcome out = run(isa, &trace, &positions);
+      const std::string what = std::string(ToString(isa)) + ", case " +
+                               std::to_string(&c - cases.data());
+      EXPECT_EQ(out.termination, baseline.termination) << what;
+      EXPECT_EQ(out.iterations, baseline.iterations) << what;
+      EXPECT_EQ(out.energy_peaks, baseline.energy_peaks) << what;
+      EXPECT_EQ(out.mass_raises, baseline.mass_raises) << what;
+      EXPECT_TRUE(SameBits(out.residual, baseline.residual)) << what;
+      EXPECT_TRUE(SameBits(out.max_rod_error, baseline.max_rod_error)) << what;
+      ASSERT_EQ(positions.size(), baseline_positions.size()) << what;
+      EXPECT_EQ(std::memcmp(positions.data(), baseline_positions.data(),
+                            sizeof(double) * positions.size()),
+                0)
+          << what;
+      EXPECT_TRUE(SameBits(trace.kinetic_energy, baseline_trace.kinetic_energy)) << what;
+      EXPECT_TRUE(SameBits(trace.force_sum, baseline_trace.force_sum)) << what;
+      EXPECT_TRUE(trace.peaks == baseline_trace.peaks) << what;
+      ++compared;
+    }
+  }
+  if (compared == 0) GTEST_SKIP() << "this CPU runs the baseline copy only";
 }
 
 }  // namespace

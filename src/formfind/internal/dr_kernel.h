@@ -1,8 +1,10 @@
 // The dynamic-relaxation kernel (formfind/dynamic_relaxation.h, paper Sect. 2): the cable forces,
 // the leapfrog step with the rod constraint, the stiffness-based masses and the kinetic-damping
 // loop, on the flattened arrays of dr_problem.h, written once over the lanes of dr_lanes.h and
-// specialised at compile time by template flags. dr_relax.cc picks the specialisation and owns
-// the buffers. Internal to formfind; not installed; included by dr_relax.cc only.
+// specialised at compile time by template flags (dr_kernel_entry.h picks the specialisation).
+// Everything here lies in the instruction-set namespace of dr_lanes.h, so each kernel
+// translation unit (dr_relax.cc, dr_kernel_avx2.cc, dr_kernel_avx512.cc) has its own copy,
+// compiled for its own instruction set. Internal to formfind; not installed.
 #pragma once
 
 #include <algorithm>
@@ -17,31 +19,8 @@
 #include "formfind/internal/dr_relax.h"
 
 namespace tensegrity::dr_internal {
+inline namespace TENSEGRITY_DR_ISA {
 
-// Node positions and velocities, one array per coordinate (contiguous, #nodes each, in the
-// kernel's node order), and for kProjection the rods' unit axes at these positions (#rods each,
-// from node_a to node_b).
-struct NodeState {
-  double *x, *y, *z, *vx, *vy, *vz;
-  double *ex, *ey, *ez;
-};
-
-// Per-cable force vectors, 2·#cables + 1 each: the force of cable c on its node_a at c and on
-// its node_b at #cables + c, N; the last entry stays zero (the padding of Problem::incidence).
-// For the stiffness-based masses, also each cable's stiffness k_c + T_c/l_c at both its slots
-// (the padding slot likewise zero), N/m.
-struct Scratch {
-  double *gx, *gy, *gz;
-  double* stiffness;
-};
-
-// The nodal masses of MassScheme::kStiffness / kAdaptiveTimeStep: per node the mass and its
-// inverse (kg), per rod the share of each end in the rod's mass (weight_a = m_a/(m_a + m_b), the
-// fraction of a correction node b takes; weight_b likewise).
-struct Masses {
-  double *mass, *inv_mass;
-  double *weight_a, *weight_b;
-};
 // The arrays CableForceVectors reads and writes, gathered once per solve for each of the two
 // state buffers. CableForceVectors works on a local copy: SSE2 stores may alias anything, so
 // pointers behind a reference would be reloaded after each one.
@@ -53,7 +32,7 @@ struct CableArrays {
   int num_cables;
 };
 
-CableArrays MakeCableArrays(const Problem& p, const NodeState& in, const Scratch& s) {
+inline CableArrays MakeCableArrays(const Problem& p, const NodeState& in, const Scratch& s) {
   return {in.x,
           in.y,
           in.z,
@@ -87,13 +66,18 @@ TENSEGRITY_DR_ALWAYS_INLINE void CableGroup(const CableArrays& v, int c, double*
   Store(v.gy + c, gy), Store(v.gy + back, zero - gy);
   Store(v.gz + c, gz), Store(v.gz + back, zero - gz);
   if constexpr (kStiffness) {
-    // One cable's term of the potential energy (statics.h, PotentialEnergy), J; the group's
-    // terms are added together first, then to the sum.
+    // One cable's term of the potential energy (statics.h, PotentialEnergy), J; the terms of
+    // cables 2j and 2j + 1 are added together first, then to the sum (a last odd cable alone),
+    // so the sum is the same whatever the lane width.
     const V taut = MaxWithZero(stretch);
     const V term = actuation * length + Splat<V>(0.5) * k * taut * taut;
-    double group = Lane(term, 0);
-    for (int lane = 1; lane < V::kLanes; ++lane) group += Lane(term, lane);
-    *energy += group;
+    if constexpr (V::kLanes == 1) {
+      *energy += Lane(term, 0);
+    } else {
+      for (int lane = 0; lane < V::kLanes; lane += 2) {
+        *energy += Lane(term, lane) + Lane(term, lane + 1);
+      }
+    }
     const V stiffness = k + scale;
     Store(v.cable_stiffness + c, stiffness), Store(v.cable_stiffness + back, stiffness);
   }
@@ -101,19 +85,18 @@ TENSEGRITY_DR_ALWAYS_INLINE void CableGroup(const CableArrays& v, int c, double*
 
 // The force vector g_c of every cable on its node_a at in.x (eqs. (8)-(10); −g_c on node_b):
 // tension by CableTension() along the unit vector from node_a to node_b. Coincident ends carry
-// no force (as CableForces). Two cables at a time where SSE2 is available. With kStiffness also
-// each cable's stiffness k_c + T_c/l_c (k_c whether taut or slack) into s.stiffness, and the
-// potential energy (statics.h, PotentialEnergy) is returned.
+// no force (as CableForces). Wide::kLanes cables at a time, then narrower groups. With
+// kStiffness also each cable's stiffness k_c + T_c/l_c (k_c whether taut or slack) into
+// s.stiffness, and the potential energy (statics.h, PotentialEnergy) is returned.
 template <bool kStiffness = false>
-inline double CableForceVectors(const CableArrays& arrays) {
+TENSEGRITY_DR_ALWAYS_INLINE double CableForceVectors(const CableArrays& arrays) {
   const CableArrays v = arrays;  // a local copy, which no store can change
   const int num_cables = v.num_cables;
   double energy = 0;
-  int c = 0;
-  for (; c + Wide::kLanes <= num_cables; c += Wide::kLanes) {
-    CableGroup<Wide, kStiffness>(v, c, &energy);
-  }
-  for (; c < num_cables; ++c) CableGroup<D1, kStiffness>(v, c, &energy);
+  auto group = [&]<class V>(int c) TENSEGRITY_DR_LAMBDA_INLINE {
+    CableGroup<V, kStiffness>(v, c, &energy);
+  };
+  ForEachGroup(0, num_cables, group);
   return energy;
 }
 
@@ -127,8 +110,8 @@ constexpr double kMassFloor = 1e-6;
 // ((F_a − F_b)·e)/2 (statics.h, RodCompressions), e the rod axes stored in `in` (kProjection).
 // Masses below kMassFloor × the largest are raised to it; when every S_i is 0 (no cable
 // stiffness or tension anywhere: no force either) every mass is `fallback`.
-void UpdateMasses(const Problem& p, const NodeState& in, const Scratch& s, bool per_node,
-                  double factor, double fallback, const Masses& m) {
+inline void UpdateMasses(const Problem& p, const NodeState& in, const Scratch& s, bool per_node,
+                         double factor, double fallback, const Masses& m) {
   const int n = p.num_nodes, num_rods = p.num_rods;
   const int* incident = p.incidence.data();
   double largest = 0;
@@ -168,12 +151,13 @@ void UpdateMasses(const Problem& p, const NodeState& in, const Scratch& s, bool 
 }
 
 // |sqrt(q) − 1| for a squared relative length q, without the square root when q is within
-// 1e-8 of 1 (there |sqrt(q) − 1| = |q − 1|/2 to within a relative 1e-8·|q − 1|/4). (The lanes
-// compute both and keep one: the same value.)
+// 1e-8 of 1 (there |sqrt(q) − 1| = |q − 1|/2 to within a relative 1e-8·|q − 1|/4). (Where not
+// every lane is that near, the lanes compute both and keep one: the same value.)
 template <class V>
-inline V RelativeLengthError(V q) {
-  const V one = Splat<V>(1.0), d = Abs(q - one);
-  return IfLess(d, Splat<V>(1e-8), Splat<V>(0.5) * d, Abs(Sqrt(q) - one));
+TENSEGRITY_DR_ALWAYS_INLINE V RelativeLengthError(V q) {
+  const V one = Splat<V>(1.0), d = Abs(q - one), near = Splat<V>(1e-8);
+  if (AllLess(d, near)) return Splat<V>(0.5) * d;  // the rule after every projection
+  return IfLess(d, near, Splat<V>(0.5) * d, Abs(Sqrt(q) - one));
 }
 
 struct StepOutcome {
@@ -198,8 +182,9 @@ struct StepArrays {
   double dt, half_mass;
 };
 
-StepArrays MakeStepArrays(const Problem& p, const NodeState& in, const NodeState& out,
-                          const Scratch& s, const Masses& masses, double dt, double half_mass) {
+inline StepArrays MakeStepArrays(const Problem& p, const NodeState& in, const NodeState& out,
+                                 const Scratch& s, const Masses& masses, double dt,
+                                 double half_mass) {
   return {in.x,
           in.y,
           in.z,
@@ -384,7 +369,7 @@ TENSEGRITY_DR_ALWAYS_INLINE void RodGroup(const StepArrays& s, int r, double kic
 // (w_a − w_b)·((F_a + F_b)·e)/2 on a, minus that on b, w the ends' mass shares), and the
 // projection keeps the rod's centre of mass (MassScheme::kStiffness in the header).
 // Raises *rod_error to the worst relative rod-length error seen (at in.x for kPaper, at out.x
-// for kProjection). Two rods at a time where SSE2 is available, with the same values.
+// for kProjection). Wide::kLanes rods at a time, then narrower groups, with the same values.
 template <bool kPaper, bool kTrace, bool kMasses = false>
 TENSEGRITY_DR_ALWAYS_INLINE StepOutcome Step(const StepArrays& arrays, const CableArrays& cables,
                                              double kick, double* rod_error,
@@ -393,12 +378,10 @@ TENSEGRITY_DR_ALWAYS_INLINE StepOutcome Step(const StepArrays& arrays, const Cab
   if (!forces_ready) CableForceVectors(cables);
   StepSums sums;
   sums.rod_error = MakeWorst(*rod_error);
-  const int num_rods = arrays.num_rods;
-  int r = 0;
-  for (; r + Wide::kLanes <= num_rods; r += Wide::kLanes) {
-    RodGroup<Wide, kPaper, kTrace, kMasses>(arrays, r, kick, &sums);
-  }
-  for (; r < num_rods; ++r) RodGroup<D1, kPaper, kTrace, kMasses>(arrays, r, kick, &sums);
+  auto group = [&]<class V>(int r) TENSEGRITY_DR_LAMBDA_INLINE {
+    RodGroup<V, kPaper, kTrace, kMasses>(arrays, r, kick, &sums);
+  };
+  ForEachGroup(0, arrays.num_rods, group);
   StepOutcome result;
   const double ke_scale = kMasses ? 0.5 : arrays.half_mass;
   result.max_residual_sq = Value(sums.max_residual_sq);
@@ -413,8 +396,8 @@ TENSEGRITY_DR_ALWAYS_INLINE StepOutcome Step(const StepArrays& arrays, const Cab
 // Projects the rods of `state` onto their lengths (positions only), stores their unit axes in
 // `state`, and raises *rod_error to the worst relative rod-length error after the projection.
 // The ends move about the rod's midpoint, or with `masses` about its centre of mass.
-void ProjectRods(const Problem& p, const NodeState& state, double* rod_error,
-                 const Masses* masses = nullptr) {
+inline void ProjectRods(const Problem& p, const NodeState& state, double* rod_error,
+                        const Masses* masses = nullptr) {
   for (int r = 0; r < p.num_rods; ++r) {
     const int a = r, b = p.num_rods + r;
     const double ux = state.x[b] - state.x[a], uy = state.y[b] - state.y[a],
@@ -445,7 +428,7 @@ void ProjectRods(const Problem& p, const NodeState& state, double* rod_error,
 }
 
 // The worst relative rod-length error of `state`.
-double RodError(const Problem& p, const NodeState& state) {
+inline double RodError(const Problem& p, const NodeState& state) {
   double worst = 0;
   for (int r = 0; r < p.num_rods; ++r) {
     const int a = r, b = p.num_rods + r;
@@ -580,4 +563,5 @@ Outcome Relax(const Problem& p, const DynamicRelaxationOptions& options, NodeSta
   return out;
 }
 
+}  // namespace TENSEGRITY_DR_ISA
 }  // namespace tensegrity::dr_internal

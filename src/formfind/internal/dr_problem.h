@@ -32,6 +32,30 @@ struct Problem {
   std::vector<double> rod_inv_length, rod_half_length;
 };
 
+// Node positions and velocities, one array per coordinate (contiguous, #nodes each, in the
+// kernel's node order), and for kProjection the rods' unit axes at these positions (#rods each,
+// from node_a to node_b).
+struct NodeState {
+  double *x, *y, *z, *vx, *vy, *vz;
+  double *ex, *ey, *ez;
+};
+
+// Per-cable force vectors, 2·#cables + 1 each: the force of cable c on its node_a at c and on
+// its node_b at #cables + c, N; the last entry stays zero (the padding of Problem::incidence).
+// For the stiffness-based masses, also each cable's stiffness k_c + T_c/l_c at both its slots
+// (the padding slot likewise zero), N/m.
+struct Scratch {
+  double *gx, *gy, *gz;
+  double* stiffness;
+};
+
+// The nodal masses of MassScheme::kStiffness / kAdaptiveTimeStep: per node the mass and its
+// inverse (kg), per rod the share of each end in the rod's mass (weight_a = m_a/(m_a + m_b), the
+// fraction of a correction node b takes; weight_b likewise).
+struct Masses {
+  double *mass, *inv_mass;
+  double *weight_a, *weight_b;
+};
 // `structure` and `actuation` (N, one per cable, checked by the caller) as a Problem.
 Problem Flatten(const Structure& structure, const Eigen::VectorXd& actuation);
 

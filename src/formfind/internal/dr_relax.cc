@@ -1,48 +1,83 @@
+// The baseline copy of the kernel (SSE2 on x86-64) and the choice between the copies.
 #include "formfind/internal/dr_relax.h"
 
+#include <cstdlib>
+#include <cstring>
 #include <vector>
 
 #include "formfind/internal/dr_kernel.h"
+#include "formfind/internal/dr_kernel_entry.h"
 
 namespace tensegrity::dr_internal {
 namespace {
 
-// The eight specialisations of Relax (rod constraint × back-step × trace × own masses; kPaper
-// with its own masses is refused by IsValid, so six are reachable).
-template <bool kPaper, bool kBackStep, bool kMasses>
-Outcome RelaxWithTrace(const SolveControl& control, const Problem& p,
-                       const DynamicRelaxationOptions& options, NodeState state[2],
-                       const Scratch& scratch, const Masses& masses, EquilibriumTrace* trace) {
-  return control.record_trace
-             ? Relax<kPaper, kBackStep, true, kMasses>(p, options, state, scratch, masses,
-                                                       control, trace)
-             : Relax<kPaper, kBackStep, false, kMasses>(p, options, state, scratch, masses,
-                                                        control, trace);
-}
-
-// kPaper with its own masses is refused by IsValid.
-template <bool kPaper, bool kBackStep>
-Outcome RelaxWithMasses(const SolveControl& control, const Problem& p,
-                        const DynamicRelaxationOptions& options, NodeState state[2],
-                        const Scratch& scratch, const Masses& masses, EquilibriumTrace* trace) {
-  if constexpr (kPaper) {
-    return RelaxWithTrace<kPaper, kBackStep, false>(control, p, options, state, scratch, masses,
-                                                    trace);
-  } else {
-    return options.mass_scheme == MassScheme::kUniform
-               ? RelaxWithTrace<kPaper, kBackStep, false>(control, p, options, state, scratch,
-                                                          masses, trace)
-               : RelaxWithTrace<kPaper, kBackStep, true>(control, p, options, state, scratch,
-                                                         masses, trace);
+// The CPU's support, as the compiler's runtime library reads it (cpuid and, for the AVX
+// register states, whether the operating system saves them: xgetbv).
+bool CpuHas(KernelIsa isa) {
+#if defined(TENSEGRITY_DR_X86_DISPATCH)
+  switch (isa) {
+    case KernelIsa::kBaseline:
+      return true;
+    case KernelIsa::kAvx2:
+      return __builtin_cpu_supports("avx2");
+    case KernelIsa::kAvx512:
+      return __builtin_cpu_supports("avx512f");
   }
+  return false;
+#else
+  return isa == KernelIsa::kBaseline;
+#endif
 }
 
+KernelIsa ChooseKernelIsa() {
+  KernelIsa cap = KernelIsa::kAvx512;
+  if (const char* name = std::getenv("TENSEGRITY_DR_KERNEL")) {
+    for (KernelIsa isa : {KernelIsa::kBaseline, KernelIsa::kAvx2, KernelIsa::kAvx512}) {
+      if (std::strcmp(name, ToString(isa)) == 0) cap = isa;
+    }
+  }
+  for (KernelIsa isa : {KernelIsa::kAvx512, KernelIsa::kAvx2}) {
+    if (static_cast<int>(isa) <= static_cast<int>(cap) && KernelIsaAvailable(isa)) return isa;
+  }
+  return KernelIsa::kBaseline;
+}
 
 }  // namespace
+
+const char* ToString(KernelIsa isa) {
+  switch (isa) {
+    case KernelIsa::kBaseline:
+      return "baseline";
+    case KernelIsa::kAvx2:
+      return "avx2";
+    case KernelIsa::kAvx512:
+      return "avx512";
+  }
+  return "unknown";
+}
+
+bool KernelIsaAvailable(KernelIsa isa) { return CpuHas(isa); }
+
+KernelIsa BestKernelIsa() {
+  static const KernelIsa best = ChooseKernelIsa();
+  return best;
+}
+
+Outcome RelaxBaseline(const Problem& p, const DynamicRelaxationOptions& options,
+                      NodeState state[2], const Scratch& scratch, const Masses& masses,
+                      const SolveControl& control, EquilibriumTrace* trace) {
+  return RelaxWithOptions(p, options, state, scratch, masses, control, trace);
+}
 
 Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& options,
                      const Positions& start, const SolveControl& control, EquilibriumTrace* trace,
                      Positions* positions) {
+  return RelaxProblem(problem, options, start, control, trace, positions, BestKernelIsa());
+}
+
+Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& options,
+                     const Positions& start, const SolveControl& control, EquilibriumTrace* trace,
+                     Positions* positions, KernelIsa isa) {
   const int n = problem.num_nodes;
   const int num_cables = problem.num_cables, num_rods = problem.num_rods;
   // One allocation: two node states (6 arrays of #nodes and 3 of #rods each), cable forces
@@ -77,19 +112,19 @@ Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& opt
     state[0].x[i] = start(0, node), state[0].y[i] = start(1, node), state[0].z[i] = start(2, node);
   }
 
-  const bool paper = options.rod_constraint == RodConstraint::kPaper;
   Outcome out;
-  if (paper) {
-    out = options.back_step
-              ? RelaxWithMasses<true, true>(control, problem, options, state, scratch, masses, trace)
-              : RelaxWithMasses<true, false>(control, problem, options, state, scratch, masses,
-                                             trace);
-  } else {
-    out = options.back_step
-              ? RelaxWithMasses<false, true>(control, problem, options, state, scratch, masses,
-                                             trace)
-              : RelaxWithMasses<false, false>(control, problem, options, state, scratch, masses,
-                                              trace);
+  switch (isa) {
+#if defined(TENSEGRITY_DR_X86_DISPATCH)
+    case KernelIsa::kAvx512:
+      out = RelaxAvx512(problem, options, state, scratch, masses, control, trace);
+      break;
+    case KernelIsa::kAvx2:
+      out = RelaxAvx2(problem, options, state, scratch, masses, control, trace);
+      break;
+#endif
+    default:
+      out = RelaxBaseline(problem, options, state, scratch, masses, control, trace);
+      break;
   }
 
   if (out.termination == EquilibriumTermination::kDiverged) {

@@ -31,12 +31,30 @@ struct Outcome {
 };
 
 
+// The copies of the kernel (dr_kernel_entry.h), by instruction set; all give the same bits.
+enum class KernelIsa {
+  kBaseline,  // SSE2 on x86-64 (two lanes), plain doubles elsewhere
+  kAvx2,      // four lanes
+  kAvx512,    // eight lanes (AVX-512F)
+};
+const char* ToString(KernelIsa isa);  // "baseline", "avx2", "avx512"
+// True when this build has the copy and this CPU (and its operating system) can run it.
+bool KernelIsaAvailable(KernelIsa isa);
+// The widest available copy, decided once per process; the environment variable
+// TENSEGRITY_DR_KERNEL=baseline|avx2|avx512 caps it (for benchmarks and checks; an unknown
+// value is ignored).
+KernelIsa BestKernelIsa();
+
 // Relaxes `problem` from `start` (3 × #nodes, m, the structure's node order) with `options`
 // (valid) under `control`. Writes the final positions (the structure's node order; `start` when
 // the run diverged) to *positions and, when control.record_trace, the trace to *trace.
+// Runs the copy BestKernelIsa() names, or `isa` (which must be available).
 Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& options,
                      const Positions& start, const SolveControl& control, EquilibriumTrace* trace,
                      Positions* positions);
+Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& options,
+                     const Positions& start, const SolveControl& control, EquilibriumTrace* trace,
+                     Positions* positions, KernelIsa isa);
 
 // The fictitious nodal masses (kg, the structure's node order) that MassScheme::kStiffness or
 // kAdaptiveTimeStep of `options` (valid) gives at `positions` (3 × #nodes, m, finite), before any
