@@ -11,10 +11,15 @@ tensegrity_add_library(formfind
 # The dynamic-relaxation kernel's copies (internal/dr_kernel_entry.h): every one without FMA
 # contraction, so that each lane rounds as the baseline's does; on x86-64 also an AVX2 and an
 # AVX-512F copy, picked at run time from what the CPU supports (internal/dr_relax.cc).
+# Unoptimised builds emit out-of-line copies of the standard library's and Eigen's inline
+# functions in every translation unit, the wider ones included, and the linker keeps one of
+# them: on a CPU without AVX2 such a build may need TENSEGRITY_DR_WIDE_KERNELS=OFF (optimised
+# builds inline them; checked with nm).
+option(TENSEGRITY_DR_WIDE_KERNELS "AVX2 and AVX-512F copies of the DR kernel on x86-64" ON)
 set(dr_kernel_files internal/dr_relax.cc internal/dr_kernel_avx2.cc internal/dr_kernel_avx512.cc)
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   set_source_files_properties(${dr_kernel_files} PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
-  if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
+  if(TENSEGRITY_DR_WIDE_KERNELS AND CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$")
     # The wider copies see Eigen's headers (the options and result types) but use none of it:
     # Eigen stays unvectorised there, with the alignment of the rest of the build, so that no
     # type changes layout between translation units.
