@@ -142,9 +142,7 @@ struct DynamicRelaxationOptions {
 };
 
 // Dynamic relaxation with kinetic damping. Works for any structure of isolated rods. Holds no
-// mutable state: one instance may serve many threads. On x86-64 the kernel runs in the widest
-// of SSE2, AVX2 and AVX-512F that the CPU supports, with the same results bit for bit
-// (formfind/internal/dr_relax.h; TENSEGRITY_DR_KERNEL=baseline|avx2|avx512 caps the choice). Solve() (equilibrium.h) fills the result's
+// mutable state: one instance may serve many threads. Solve() (equilibrium.h) fills the result's
 // termination, message, positions, iterations, energy_peaks, the worst rod-length error over the
 // run (max_rod_length_error_during_run) and, when asked, the trace (paper Fig. 2).
 //
