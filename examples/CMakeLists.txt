@@ -17,7 +17,15 @@ target_link_libraries(ntrt_gradients PRIVATE Tensegrity::optim Tensegrity::formf
 target_compile_definitions(ntrt_gradients PRIVATE
   TENSEGRITY_EXAMPLE_MODEL="${CMAKE_CURRENT_LIST_DIR}/../tests/data/ntrt/6BarSphere.yaml")
 
-set(examples solve_one_equilibrium ntrt_gradients)
+# Run a registered search strategy from C++ and read its result.
+add_executable(run_strategy run_strategy.cc)
+target_link_libraries(run_strategy PRIVATE Tensegrity::search Tensegrity::optim Tensegrity::formfind)
+
+# Write a custom strategy against the Strategy interface, register it, run it by name.
+add_executable(custom_strategy custom_strategy.cc)
+target_link_libraries(custom_strategy PRIVATE Tensegrity::search Tensegrity::formfind)
+
+set(examples solve_one_equilibrium ntrt_gradients run_strategy custom_strategy)
 if(COMMAND add_test AND TENSEGRITY_BUILD_TESTS)
   foreach(example ${examples})
     add_test(NAME Example.${example} COMMAND ${example})

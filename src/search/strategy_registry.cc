@@ -1,7 +1,10 @@
 #include "search/strategy_registry.h"
 
+#include <algorithm>
+#include <cctype>
+#include <mutex>
+#include <optional>
 #include <stdexcept>
-
 
 namespace tensegrity {
 namespace {
@@ -57,26 +60,80 @@ const StrategyEntry kStrategies[] = {
      [](const StrategyConfig& config) { return MakeNlopt("LN_BOBYQA", config); }},
 };
 
+// The strategies added by RegisterStrategy, after the built-in table.
+struct UserStrategy {
+  std::string name;
+  std::string summary;
+  StrategyFactory make;
+};
+std::mutex& UserStrategiesMutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+std::vector<UserStrategy>& UserStrategies() {
+  static std::vector<UserStrategy> strategies;
+  return strategies;
+}
+
 std::string JoinedNames() {
   std::string joined;
-  for (const StrategyEntry& entry : kStrategies) {
+  for (const std::string& name : StrategyNames()) {
     if (!joined.empty()) joined += ", ";
-    joined += entry.name;
+    joined += name;
   }
   return joined;
 }
 
+// The user's strategy called `name`, copied out under the lock; nullopt when there is none.
+std::optional<UserStrategy> FindUserStrategy(const std::string& name) {
+  std::lock_guard<std::mutex> lock(UserStrategiesMutex());
+  for (const UserStrategy& entry : UserStrategies()) {
+    if (entry.name == name) return entry;
+  }
+  return std::nullopt;
+}
+
+std::unique_ptr<Strategy> Checked(const std::string& name, std::unique_ptr<Strategy> strategy) {
+  if (!strategy) throw std::invalid_argument("strategy '" + name + "': its factory returned null");
+  std::string why;
+  if (!strategy->IsValid(&why)) {
+    throw std::invalid_argument("strategy '" + name + "' options: " + why);
+  }
+  return strategy;
+}
+
 }  // namespace
+
+void RegisterStrategy(const std::string& name, const std::string& description,
+                      StrategyFactory factory) {
+  if (name.empty() || std::any_of(name.begin(), name.end(), [](unsigned char c) {
+        return std::isspace(c) != 0;
+      })) {
+    throw std::invalid_argument("RegisterStrategy: name '" + name +
+                                "'; must be non-empty and without whitespace");
+  }
+  if (!factory) {
+    throw std::invalid_argument("RegisterStrategy: strategy '" + name + "': factory is empty");
+  }
+  std::lock_guard<std::mutex> lock(UserStrategiesMutex());
+  const bool built_in = std::any_of(std::begin(kStrategies), std::end(kStrategies),
+                                    [&](const StrategyEntry& entry) { return name == entry.name; });
+  const bool registered =
+      std::any_of(UserStrategies().begin(), UserStrategies().end(),
+                  [&](const UserStrategy& entry) { return name == entry.name; });
+  if (built_in || registered) {
+    throw std::invalid_argument("RegisterStrategy: strategy '" + name +
+                                "' is already registered; names must be unique");
+  }
+  UserStrategies().push_back({name, description, std::move(factory)});
+}
 
 std::unique_ptr<Strategy> MakeStrategy(const std::string& name, const StrategyConfig& config) {
   for (const StrategyEntry& entry : kStrategies) {
-    if (name != entry.name) continue;
-    std::unique_ptr<Strategy> strategy = entry.make(config);
-    std::string why;
-    if (!strategy->IsValid(&why)) {
-      throw std::invalid_argument("strategy '" + name + "' options: " + why);
-    }
-    return strategy;
+    if (name == entry.name) return Checked(name, entry.make(config));
+  }
+  if (std::optional<UserStrategy> user = FindUserStrategy(name)) {
+    return Checked(name, user->make(config));
   }
   if (name.rfind("nlopt:", 0) == 0) {
     std::string algorithms;
@@ -95,6 +152,8 @@ std::unique_ptr<Strategy> MakeStrategy(const std::string& name, const StrategyCo
 std::vector<std::string> StrategyNames() {
   std::vector<std::string> names;
   for (const StrategyEntry& entry : kStrategies) names.emplace_back(entry.name);
+  std::lock_guard<std::mutex> lock(UserStrategiesMutex());
+  for (const UserStrategy& entry : UserStrategies()) names.push_back(entry.name);
   return names;
 }
 
@@ -102,6 +161,7 @@ std::string StrategyDescription(const std::string& name) {
   for (const StrategyEntry& entry : kStrategies) {
     if (name == entry.name) return entry.summary;
   }
+  if (std::optional<UserStrategy> user = FindUserStrategy(name)) return user->summary;
   throw std::invalid_argument("strategy '" + name + "': unknown; must be one of: " +
                               JoinedNames());
 }
