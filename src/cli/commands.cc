@@ -49,7 +49,8 @@ Structure WithRodRadius(const Structure& structure, double radius) {
   }
   std::vector<Rod> rods = structure.rods();
   for (Rod& rod : rods) rod.radius = radius;
-  return Structure(structure.node_names(), structure.initial_positions(), rods, structure.cables());
+  return Structure(structure.node_names(), structure.initial_positions(), rods, structure.cables(),
+                   structure.mass_model());
 }
 
 std::shared_ptr<const Structure> LoadStructure(const ModelArgs& args) {

@@ -54,6 +54,13 @@ json ModelJson(const Structure& structure, const std::string& name) {
   model["rest_lengths"] = rest_lengths;
   model["stiffness"] = stiffness;
   model["closed_faces"] = faces;
+  const MassModel& m = structure.mass_model();
+  if (!m.end_cap_masses.empty()) model["end_cap_masses"] = m.end_cap_masses;
+  if (!m.actuator_masses.empty()) model["actuator_masses"] = m.actuator_masses;
+  if (m.has_gravity() || m.ground_friction != MassModel().ground_friction) {
+    model["gravity"] = {m.gravity.x(), m.gravity.y(), m.gravity.z()};
+    model["ground_friction"] = m.ground_friction;
+  }
   return model;
 }
 

@@ -15,6 +15,17 @@ Eigen::Vector3d CenterOfMass(const Structure& structure, const Positions& positi
   for (const Rod& rod : structure.rods()) {
     weighted += 0.5 * rod.mass * (positions.col(rod.node_a) + positions.col(rod.node_b));
   }
+  // Point masses (end caps, actuators lumped onto the cable ends) only where present, so that a
+  // model without them keeps the paper's bits.
+  const MassModel& m = structure.mass_model();
+  for (std::size_t i = 0; i < m.end_cap_masses.size(); ++i) {
+    if (m.end_cap_masses[i] != 0) weighted += m.end_cap_masses[i] * positions.col(static_cast<int>(i));
+  }
+  for (std::size_t c = 0; c < m.actuator_masses.size(); ++c) {
+    if (m.actuator_masses[c] == 0) continue;
+    const Cable& cable = structure.cable(static_cast<int>(c));
+    weighted += 0.5 * m.actuator_masses[c] * (positions.col(cable.node_a) + positions.col(cable.node_b));
+  }
   return weighted / structure.total_mass();
 }
 

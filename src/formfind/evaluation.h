@@ -12,8 +12,10 @@
 
 namespace tensegrity {
 
-// Centre of mass: the mass-weighted mean of the rods' midpoints (rods uniform, cables massless).
-// For equal rods this is the mean of the nodes. positions: 3 × #nodes, m.
+// Centre of mass: the mass-weighted mean of the rods' midpoints (rods uniform, cables massless)
+// and of the mass model's point masses (end caps at the nodes, actuators lumped half onto each
+// cable end; Structure::mass_model()). For equal rods and no point masses this is the mean of the
+// nodes. positions: 3 × #nodes, m.
 Eigen::Vector3d CenterOfMass(const Structure& structure, const Positions& positions);
 
 // Signed distance (m) from `point`, projected on the plane of closed face `face`, to the face's

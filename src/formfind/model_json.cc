@@ -176,11 +176,14 @@ Structure ModelReader::Read(const std::string& text) {
 
   static const std::set<std::string> required = {"format", "version", "nodes", "rods",
                                                  "cables", "rest_lengths", "stiffness"};
-  static const std::set<std::string> optional = {"node_names", "rod_lengths", "rod_masses", "rod_radii"};
+  static const std::set<std::string> optional = {"node_names",      "rod_lengths",     "rod_masses",
+                                                 "rod_radii",       "end_cap_masses",  "actuator_masses",
+                                                 "gravity",         "ground_friction"};
   auto accepted = [&] {
     std::string list;
     for (const char* k : {"format", "version", "node_names", "nodes", "rods", "rod_lengths", "rod_masses",
-                          "rod_radii", "cables", "rest_lengths", "stiffness"}) {
+                          "rod_radii", "cables", "rest_lengths", "stiffness", "end_cap_masses",
+                          "actuator_masses", "gravity", "ground_friction"}) {
       list += (list.empty() ? "" : ", ") + std::string(k);
     }
     return list;
@@ -277,8 +280,31 @@ Structure ModelReader::Read(const std::string& text) {
                  .rest_length = rest_lengths[c], .stiffness = stiffness[c]};
   }
 
+  // Masses and gravity (docs/masses-and-gravity.md).
+  MassModel mass_model;
+  if (root.contains("end_cap_masses")) {
+    mass_model.end_cap_masses = Numbers("end_cap_masses", nodes.size(), "node", "kg");
+  }
+  if (root.contains("actuator_masses")) {
+    mass_model.actuator_masses = Numbers("actuator_masses", num_cables, "cable", "kg");
+  }
+  if (root.contains("gravity")) {
+    const Json& g = root.at("gravity");
+    if (!g.is_array() || g.size() != 3) Fail("key 'gravity': " + Describe(g) + "; must be [gx, gy, gz] (m/s^2)");
+    for (int d = 0; d < 3; ++d) {
+      if (!g[d].is_number()) FailAt("gravity", d, Describe(g[d]) + "; must be a number (m/s^2)");
+      mass_model.gravity[d] = g[d].get<double>();
+      if (!std::isfinite(mass_model.gravity[d])) FailAt("gravity", d, Fmt(mass_model.gravity[d]) + " m/s^2; must be finite");
+    }
+  }
+  if (root.contains("ground_friction")) {
+    const Json& mu = root.at("ground_friction");
+    if (!mu.is_number()) Fail("key 'ground_friction': " + Describe(mu) + "; must be a number (Coulomb coefficient)");
+    mass_model.ground_friction = mu.get<double>();
+  }
+
   try {
-    return Structure(names_, std::move(x), std::move(rods), std::move(cables));
+    return Structure(names_, std::move(x), std::move(rods), std::move(cables), std::move(mass_model));
   } catch (const std::invalid_argument& e) {
     Fail(e.what());
   }
@@ -345,8 +371,17 @@ std::string ModelToJson(const Structure& s) {
   out += "  \"rod_radii\": " + NumberList(radii) + ",\n";
   pair_list("cables", s.cables());
   out += "  \"rest_lengths\": " + NumberList(rest_lengths) + ",\n";
-  out += "  \"stiffness\": " + NumberList(stiffness) + "\n";
-  out += "}\n";
+  out += "  \"stiffness\": " + NumberList(stiffness);
+  // The mass model only where it differs from the default, so that files of weightless models
+  // keep their text.
+  const MassModel& m = s.mass_model();
+  if (!m.end_cap_masses.empty()) out += ",\n  \"end_cap_masses\": " + NumberList(m.end_cap_masses);
+  if (!m.actuator_masses.empty()) out += ",\n  \"actuator_masses\": " + NumberList(m.actuator_masses);
+  if (m.has_gravity() || m.ground_friction != MassModel().ground_friction) {
+    out += ",\n  \"gravity\": " + NumberList({m.gravity.x(), m.gravity.y(), m.gravity.z()});
+    out += ",\n  \"ground_friction\": " + Text(m.ground_friction);
+  }
+  out += "\n}\n";
   return out;
 }
 

@@ -545,8 +545,11 @@ Structure NtrtParser::Build() const {
                       .stiffness = stiffness});
   }
 
+  MassModel mass_model;
+  if (options_.end_cap_mass) mass_model.end_cap_masses.assign(names_.size(), *options_.end_cap_mass);
+  if (options_.actuator_mass) mass_model.actuator_masses.assign(cables.size(), *options_.actuator_mass);
   try {
-    return Structure(names_, std::move(x), std::move(rods), std::move(cables));
+    return Structure(names_, std::move(x), std::move(rods), std::move(cables), std::move(mass_model));
   } catch (const std::invalid_argument& e) {
     Fail(e.what());
   }
@@ -571,7 +574,9 @@ bool NtrtLoadOptions::IsValid(std::string* why) const {
   for (const std::string& p :
        {CheckOption("stiffness", stiffness, true, "N/m"), CheckOption("pretension", pretension, true, "N"),
         CheckOption("rest_length", rest_length, false, "m"), CheckOption("rod_mass", rod_mass, false, "kg"),
-        CheckOption("rod_radius", rod_radius, true, "m")}) {
+        CheckOption("rod_radius", rod_radius, true, "m"),
+        CheckOption("end_cap_mass", end_cap_mass, true, "kg"),
+        CheckOption("actuator_mass", actuator_mass, true, "kg")}) {
     if (problem.empty()) problem = p;
   }
   if (problem.empty()) return true;

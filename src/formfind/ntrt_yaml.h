@@ -70,6 +70,9 @@ struct NtrtLoadOptions {
   std::optional<double> rod_mass;     // kg, > 0: every rod's mass instead of density × π r² L
   std::optional<double> rod_radius;   // m, >= 0: every rod's radius (geometry only; the mass
                                       // still uses the builder's radius unless rod_mass is set)
+  // Point masses NTRT files do not describe (docs/masses-and-gravity.md), kg, >= 0; unset: none.
+  std::optional<double> end_cap_mass;   // at every node
+  std::optional<double> actuator_mass;  // on every cable, lumped half onto each end
   bool IsValid(std::string* why) const;
 };
 

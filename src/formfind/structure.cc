@@ -23,11 +23,12 @@ std::string Fmt(double v) {
 }  // namespace
 
 Structure::Structure(std::vector<std::string> names, Positions initial_positions,
-                     std::vector<Rod> rods, std::vector<Cable> cables)
+                     std::vector<Rod> rods, std::vector<Cable> cables, MassModel mass_model)
     : names_(std::move(names)),
       initial_positions_(std::move(initial_positions)),
       rods_(std::move(rods)),
-      cables_(std::move(cables)) {
+      cables_(std::move(cables)),
+      mass_model_(std::move(mass_model)) {
   const int n = num_nodes();
   if (names_.empty()) {
     for (int i = 0; i < n; ++i) names_.push_back("n" + std::to_string(i));
@@ -118,6 +119,84 @@ void Structure::Validate() const {
       Fail(label + ": a second cable between the same two nodes; at most one cable per node pair");
     }
   }
+  const MassModel& m = mass_model_;
+  if (!m.end_cap_masses.empty() && static_cast<int>(m.end_cap_masses.size()) != n) {
+    Fail("mass model: " + std::to_string(m.end_cap_masses.size()) + " end-cap masses for " +
+         std::to_string(n) + " nodes; must be one per node (or none)");
+  }
+  for (std::size_t i = 0; i < m.end_cap_masses.size(); ++i) {
+    const double v = m.end_cap_masses[i];
+    if (!(std::isfinite(v) && v >= 0)) {
+      Fail("node " + std::to_string(i) + " ('" + names_[i] + "'): end_cap_mass = " + Fmt(v) +
+           " kg; must be finite and >= 0");
+    }
+  }
+  if (!m.actuator_masses.empty() && static_cast<int>(m.actuator_masses.size()) != num_cables()) {
+    Fail("mass model: " + std::to_string(m.actuator_masses.size()) + " actuator masses for " +
+         std::to_string(num_cables()) + " cables; must be one per cable (or none)");
+  }
+  for (std::size_t c = 0; c < m.actuator_masses.size(); ++c) {
+    const double v = m.actuator_masses[c];
+    if (!(std::isfinite(v) && v >= 0)) {
+      Fail(CableLabel(static_cast<int>(c)) + ": actuator_mass = " + Fmt(v) +
+           " kg; must be finite and >= 0");
+    }
+  }
+  for (int d = 0; d < 3; ++d) {
+    if (!std::isfinite(m.gravity[d])) {
+      Fail(std::string("mass model: gravity ") + "xyz"[d] + " = " + Fmt(m.gravity[d]) +
+           " m/s^2; must be finite");
+    }
+  }
+  if (!(std::isfinite(m.ground_friction) && m.ground_friction >= 0)) {
+    Fail("mass model: ground_friction = " + Fmt(m.ground_friction) + "; must be finite and >= 0");
+  }
+}
+
+bool MassModel::has_point_masses() const {
+  for (double v : end_cap_masses) {
+    if (v != 0) return true;
+  }
+  for (double v : actuator_masses) {
+    if (v != 0) return true;
+  }
+  return false;
+}
+
+bool MassModel::IsValid(int num_nodes, int num_cables, std::string* why) const {
+  auto bad = [&](const std::string& message) {
+    if (why) *why = message;
+    return false;
+  };
+  if (!end_cap_masses.empty() && static_cast<int>(end_cap_masses.size()) != num_nodes) {
+    return bad(std::to_string(end_cap_masses.size()) + " end-cap masses for " +
+               std::to_string(num_nodes) + " nodes; must be one per node (or none)");
+  }
+  for (std::size_t i = 0; i < end_cap_masses.size(); ++i) {
+    if (!(std::isfinite(end_cap_masses[i]) && end_cap_masses[i] >= 0)) {
+      return bad("node " + std::to_string(i) + ": end_cap_mass = " + Fmt(end_cap_masses[i]) +
+                 " kg; must be finite and >= 0");
+    }
+  }
+  if (!actuator_masses.empty() && static_cast<int>(actuator_masses.size()) != num_cables) {
+    return bad(std::to_string(actuator_masses.size()) + " actuator masses for " +
+               std::to_string(num_cables) + " cables; must be one per cable (or none)");
+  }
+  for (std::size_t c = 0; c < actuator_masses.size(); ++c) {
+    if (!(std::isfinite(actuator_masses[c]) && actuator_masses[c] >= 0)) {
+      return bad("cable " + std::to_string(c) + ": actuator_mass = " + Fmt(actuator_masses[c]) +
+                 " kg; must be finite and >= 0");
+    }
+  }
+  for (int d = 0; d < 3; ++d) {
+    if (!std::isfinite(gravity[d])) {
+      return bad(std::string("gravity ") + "xyz"[d] + " = " + Fmt(gravity[d]) + " m/s^2; must be finite");
+    }
+  }
+  if (!(std::isfinite(ground_friction) && ground_friction >= 0)) {
+    return bad("ground_friction = " + Fmt(ground_friction) + "; must be finite and >= 0");
+  }
+  return true;
 }
 
 void Structure::DeriveClosedFaces() {
@@ -183,7 +262,34 @@ std::string Structure::RodLabel(int r) const {
 double Structure::total_mass() const {
   double m = 0;
   for (const Rod& rod : rods_) m += rod.mass;
+  // Point masses only when present, so that a model without them keeps its bits.
+  for (double v : mass_model_.end_cap_masses) {
+    if (v != 0) m += v;
+  }
+  for (double v : mass_model_.actuator_masses) {
+    if (v != 0) m += v;
+  }
   return m;
+}
+
+Structure Structure::WithMassModel(MassModel mass_model) const {
+  return Structure(names_, initial_positions_, rods_, cables_, std::move(mass_model));
+}
+
+Eigen::VectorXd NodeMasses(const Structure& structure) {
+  Eigen::VectorXd masses = Eigen::VectorXd::Zero(structure.num_nodes());
+  for (const Rod& rod : structure.rods()) {
+    masses[rod.node_a] += 0.5 * rod.mass;
+    masses[rod.node_b] += 0.5 * rod.mass;
+  }
+  const MassModel& m = structure.mass_model();
+  for (std::size_t i = 0; i < m.end_cap_masses.size(); ++i) masses[static_cast<int>(i)] += m.end_cap_masses[i];
+  for (std::size_t c = 0; c < m.actuator_masses.size(); ++c) {
+    const Cable& cable = structure.cable(static_cast<int>(c));
+    masses[cable.node_a] += 0.5 * m.actuator_masses[c];
+    masses[cable.node_b] += 0.5 * m.actuator_masses[c];
+  }
+  return masses;
 }
 
 // ---- Built-in structures ------------------------------------------------------------------------

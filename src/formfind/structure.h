@@ -39,6 +39,31 @@ struct Face {
   std::array<int, 3> cables{};
 };
 
+// Point masses, gravity and ground of the physical robot (docs/masses-and-gravity.md). All off by
+// default (the paper's weightless model, whose CoM is the rods' mass-weighted midpoint mean).
+// Rod masses live in Rod::mass; a rod's mass is uniform, which for the CoM and for gravity's work
+// is the same as half of it at each end node.
+struct MassModel {
+  // Point mass at each node (an end cap with its fittings), kg, finite and >= 0; one per node, or
+  // empty for none.
+  std::vector<double> end_cap_masses;
+  // Mass of each cable's actuator (the paper's robot carries one linear actuator at the middle of
+  // every cable), kg, finite and >= 0, lumped half onto each end node; one per cable, or empty.
+  std::vector<double> actuator_masses;
+  // Gravitational acceleration, m/s², finite; zero: weightless (the paper). Earth: (0, 0, −9.81).
+  Eigen::Vector3d gravity = Eigen::Vector3d::Zero();
+  // Coulomb friction coefficient between the nodes and the ground, finite and >= 0 (1: MuJoCo's
+  // default sliding friction; not measured on any robot).
+  double ground_friction = 1.0;
+
+  // True when any point mass is non-zero.
+  bool has_point_masses() const;
+  // True when gravity is not the zero vector.
+  bool has_gravity() const { return gravity.squaredNorm() > 0; }
+  // Checks sizes (#nodes, #cables) and values; false with a message naming the item, value and rule.
+  bool IsValid(int num_nodes, int num_cables, std::string* why) const;
+};
+
 // An immutable, validated tensegrity of isolated rods.
 class Structure {
  public:
@@ -47,9 +72,11 @@ class Structure {
   // a node index is out of range; a rod or cable joins a node to itself; a node lies on no rod or
   // on more than one rod (rods must be isolated); a rod length or mass is not finite and > 0; a
   // rod radius is negative; a cable rest length is not finite and > 0; a stiffness is not finite
-  // and >= 0; two cables join the same pair of nodes; names are duplicated or of the wrong count.
+  // and >= 0; two cables join the same pair of nodes; names are duplicated or of the wrong count;
+  // the mass model is invalid (MassModel::IsValid: a negative or non-finite mass, a list of the
+  // wrong length, a non-finite gravity component, a negative friction).
   Structure(std::vector<std::string> names, Positions initial_positions, std::vector<Rod> rods,
-            std::vector<Cable> cables);
+            std::vector<Cable> cables, MassModel mass_model = {});
 
   int num_nodes() const { return static_cast<int>(initial_positions_.cols()); }
   int num_rods() const { return static_cast<int>(rods_.size()); }
@@ -81,7 +108,13 @@ class Structure {
   std::string CableLabel(int c) const;
   std::string RodLabel(int r) const;
 
+  // Total mass, kg: the rods' masses plus every point mass (end caps, actuators).
   double total_mass() const;
+
+  // Point masses, gravity and ground friction (off by default).
+  const MassModel& mass_model() const { return mass_model_; }
+  // The same structure with another mass model (validated as by the constructor).
+  Structure WithMassModel(MassModel mass_model) const;
 
  private:
   void Validate() const;
@@ -93,7 +126,14 @@ class Structure {
   std::vector<Cable> cables_;
   std::vector<int> rod_of_node_;
   std::vector<Face> closed_faces_;
+  MassModel mass_model_;
 };
+
+// Per-node lumped masses, kg (#nodes): half of each rod's mass at each of its ends, plus the
+// node's end cap, plus half of the actuator mass of every cable ending there. Their sum is
+// total_mass(); Σ m_i x_i / Σ m_i is the centre of mass (formfind/evaluation.h); Σ m_i g·x_i is
+// the work of gravity (exact for uniform rods).
+Eigen::VectorXd NodeMasses(const Structure& structure);
 
 // Parameters of the built-in six-strut ball; defaults are Table 1 of the paper.
 struct SixStrutOptions {

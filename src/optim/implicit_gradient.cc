@@ -67,12 +67,20 @@ double EdgeDistanceFunction::Evaluate(const Structure& structure, const Position
     gradient->col(ia) -= d_de + d_df + d_dq;
     gradient->col(ib) += d_de;
     gradient->col(ic) += d_df;
-    // p = Σ_r m_r (x_a + x_b) / (2 M).
+    // p = Σ_r m_r (x_a + x_b) / (2 M) + Σ_i (point mass at i) x_i / M.
     const double total_mass = structure.total_mass();
     for (const Rod& rod : structure.rods()) {
       const Eigen::Vector3d share = (0.5 * rod.mass / total_mass) * d_dq;
       gradient->col(rod.node_a) += share;
       gradient->col(rod.node_b) += share;
+    }
+    if (structure.mass_model().has_point_masses()) {
+      const Eigen::VectorXd masses = NodeMasses(structure);
+      for (const Rod& rod : structure.rods()) {
+        for (int node : {rod.node_a, rod.node_b}) {
+          gradient->col(node) += ((masses[node] - 0.5 * rod.mass) / total_mass) * d_dq;
+        }
+      }
     }
   }
   return value;
