@@ -97,7 +97,8 @@ EquilibriumResult EquilibriumSolver::Solve(const Structure& structure,
   }
   result.cable_lengths = CableLengths(structure, result.positions);
   result.cable_tensions = CableTensions(structure, result.positions, actuation);
-  const Positions forces = CableForces(structure, result.positions, actuation);
+  Positions forces = CableForces(structure, result.positions, actuation);
+  if (result.external_forces.cols() == forces.cols()) forces += result.external_forces;
   result.rod_compressions = RodCompressions(structure, result.positions, forces);
   result.residual =
       ResidualForces(structure, result.positions, forces).colwise().norm().maxCoeff();

@@ -53,6 +53,10 @@ struct EquilibriumResult {
   double max_rod_length_error_during_run = std::numeric_limits<double>::quiet_NaN();  // over all iterations
   Stability stability = Stability::kNotComputed;
 
+  // Loads other than the cables' at each node, 3 × #nodes, N: gravity and the ground's reactions
+  // of the grounded solvers (optim/grounded_statics.h); empty for the weightless solvers. Solve()
+  // adds them to the cable forces for the residual and the rod compressions.
+  Positions external_forces;
   Eigen::VectorXd cable_lengths;       // m, one per cable
   Eigen::VectorXd cable_tensions;      // N, one per cable (actuation + elastic)
   Eigen::VectorXd rod_compressions;    // N, one per rod (> 0: compressed)

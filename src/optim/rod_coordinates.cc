@@ -307,6 +307,17 @@ Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::Vec
   return hessian;
 }
 
+Eigen::MatrixXd FullHessianDense(const Structure& structure, const Eigen::VectorXd& actuation,
+                                 const Positions& positions, const Positions& node_gradient,
+                                 const RodConfiguration& configuration, const TangentSpace& tangent) {
+  Eigen::MatrixXd full = Eigen::MatrixXd::Zero(tangent.dimension(), tangent.dimension());
+  AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
+                        /*keep_zeros=*/false, [&](int ri, int rj, const Matrix55& block) {
+                          full.block<5, 5>(5 * ri, 5 * rj) += block;
+                        });
+  return full;
+}
+
 Eigen::SparseMatrix<double> ReducedHessianSparse(const Structure& structure,
                                                  const Eigen::VectorXd& actuation,
                                                  const Positions& positions,

@@ -114,6 +114,13 @@ Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::Vec
                                     const Positions& positions, const Positions& node_gradient,
                                     const RodConfiguration& configuration,
                                     const TangentSpace& tangent);
+// The same Riemannian Hessian in all dimension() tangent coordinates (no gauge), dense. With
+// `node_gradient` the node gradient of a Lagrangian E + (terms linear in x: gravity, ground
+// constraints times their multipliers) it is that Lagrangian's Hessian (the linear terms enter
+// only through the sphere-curvature term); optim/grounded_statics.h uses it so.
+Eigen::MatrixXd FullHessianDense(const Structure& structure, const Eigen::VectorXd& actuation,
+                                 const Positions& positions, const Positions& node_gradient,
+                                 const RodConfiguration& configuration, const TangentSpace& tangent);
 Eigen::SparseMatrix<double> ReducedHessianSparse(const Structure& structure,
                                                  const Eigen::VectorXd& actuation,
                                                  const Positions& positions,
