@@ -23,7 +23,9 @@
 #include "formfind/evaluation.h"
 #include "formfind/model_json.h"
 #include "formfind/model_spec.h"
+#include "formfind/robot_presets.h"
 #include "optim/equilibrium_solvers.h"
+#include "optim/grounded_statics.h"
 #include "search/strategy_registry.h"
 
 namespace tensegrity::cli {
@@ -53,12 +55,54 @@ Structure WithRodRadius(const Structure& structure, double radius) {
                    structure.mass_model());
 }
 
+// --robot, then --rod-mass, --end-cap-mass, --actuator-mass, --gravity, --ground-friction.
+Structure WithMasses(Structure structure, const ModelArgs& args) {
+  if (!args.robot.empty()) structure = ApplyRobotPreset(structure, args.robot);
+  if (args.rod_mass) {
+    if (!(*args.rod_mass > 0)) {
+      throw std::invalid_argument("--rod-mass = " + std::to_string(*args.rod_mass) + " kg; must be > 0");
+    }
+    std::vector<Rod> rods = structure.rods();
+    for (Rod& rod : rods) rod.mass = *args.rod_mass;
+    structure = Structure(structure.node_names(), structure.initial_positions(), rods,
+                          structure.cables(), structure.mass_model());
+  }
+  MassModel m = structure.mass_model();
+  if (args.end_cap_mass) m.end_cap_masses.assign(structure.num_nodes(), *args.end_cap_mass);
+  if (args.actuator_mass) m.actuator_masses.assign(structure.num_cables(), *args.actuator_mass);
+  if (args.gravity) m.gravity = Eigen::Vector3d(0, 0, -*args.gravity);
+  if (args.ground_friction) m.ground_friction = *args.ground_friction;
+  try {
+    return structure.WithMassModel(std::move(m));
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("masses (--end-cap-mass, --actuator-mass, --gravity, "
+                                            "--ground-friction): ") + e.what());
+  }
+}
+
 std::shared_ptr<const Structure> LoadStructure(const ModelArgs& args) {
   ModelLoadOptions options;
   options.ntrt.length_scale = args.length_scale;
   Structure structure = LoadModel(args.spec, options);
   if (args.rod_radius) structure = WithRodRadius(structure, *args.rod_radius);
+  structure = WithMasses(std::move(structure), args);
   return std::make_shared<const Structure>(std::move(structure));
+}
+
+// With gravity the robot stands on a closed face (--target-face, default 0) and the grounded form
+// of --solver is used; without, the weightless solver.
+std::shared_ptr<const EquilibriumSolver> MakeSolver(const SolverArgs& solver, const ModelArgs& model,
+                                                    const Structure& structure,
+                                                    const EquilibriumSolverOptions& options,
+                                                    ObjectiveArgs* objective) {
+  if (!structure.mass_model().has_gravity()) return MakeEquilibriumSolver(solver.name, options);
+  if (!objective->support_face) objective->support_face = 0;
+  GroundedStaticsOptions grounded;
+  grounded.support_nodes = ClosedFaceNodes(structure, *objective->support_face);
+  grounded.contact = GroundContactFromString(model.ground_contact);
+  if (solver.tolerance) grounded.residual_tolerance = *solver.tolerance;
+  if (solver.max_iterations) grounded.max_iterations = *solver.max_iterations;
+  return MakeGroundedSolver(solver.name, grounded);
 }
 
 // --tolerance and --max-iterations apply to whichever solver is chosen.
@@ -350,8 +394,19 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   SearchRun run;
   run.structure = LoadStructure(args.model);
   const EquilibriumSolverOptions solver_options = SolverOptions(args.solver);
-  run.solver = MakeEquilibriumSolver(args.solver.name, solver_options);
-  run.problem = BuildProblem(args, run.structure, run.solver);
+  if (run.structure->mass_model().has_gravity() &&
+      (args.strategy.rfind("ipopt", 0) == 0 || args.strategy.rfind("nlopt:LD_", 0) == 0)) {
+    // src/search builds the weightless EquilibriumSensitivity (and polishes with the weightless
+    // Newton solver): its gradients would belong to another problem.
+    throw std::invalid_argument(
+        "--strategy " + args.strategy + " with --gravity: gradient strategies do not yet use the "
+        "grounded gradients (optim/grounded_statics.h, GroundedSensitivity); use evolution, cmaes "
+        "or a derivative-free nlopt:LN_ algorithm");
+  }
+  SearchArgs grounded_args = args;  // with gravity: the support face the robot stands on
+  run.solver = MakeSolver(args.solver, args.model, *run.structure, solver_options,
+                          &grounded_args.objective);
+  run.problem = BuildProblem(grounded_args, run.structure, run.solver);
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
   RunOptions run_options = MakeRunOptions(args, quiet);
@@ -462,14 +517,15 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
 int RunSolve(const SolveArgs& args, bool quiet) {
   auto structure = LoadStructure(args.model);
   const EquilibriumSolverOptions solver_options = SolverOptions(args.solver);
-  auto solver = MakeEquilibriumSolver(args.solver.name, solver_options);
+  ObjectiveArgs objective_args = args.objective;
+  auto solver = MakeSolver(args.solver, args.model, *structure, solver_options, &objective_args);
   Eigen::VectorXd forces;
   if (args.forces == "zero") {
     forces = Eigen::VectorXd::Zero(structure->num_cables());
   } else {
     forces = LoadForcesJson(args.forces, structure->num_cables());
   }
-  const EvaluationOptions objective = Objective(args.objective);
+  const EvaluationOptions objective = Objective(objective_args);
   std::string why;
   if (!objective.IsValid(*structure, &why)) throw std::invalid_argument(why);
   SolveOptions options;
@@ -486,6 +542,23 @@ int RunSolve(const SolveArgs& args, bool quiet) {
   document["solver"] = SolverJson(args.solver, solver_options);
   document.update(EquilibriumJson(*structure, forces, equilibrium,
                                   evaluation ? &*evaluation : nullptr, &clearance));
+  if (structure->mass_model().has_gravity() && equilibrium.converged()) {
+    const GroundReactions g = ComputeGroundReactions(
+        *structure, forces, equilibrium.positions, ClosedFaceNodes(*structure, *objective_args.support_face),
+        GroundContactFromString(args.model.ground_contact));
+    document["ground"] = {{"support_face", *objective_args.support_face},
+                          {"support_nodes", g.nodes},
+                          {"contact", args.model.ground_contact},
+                          {"normal_reactions", {g.normal[0], g.normal[1], g.normal[2]}},
+                          {"tangential_reactions", {g.tangential[0], g.tangential[1], g.tangential[2]}},
+                          {"weight", g.weight},
+                          {"tipped", g.tipped},
+                          {"friction_needed", Number(g.friction_needed)},
+                          {"friction_holds", g.friction_holds},
+                          {"com_height", g.com_height},
+                          {"min_node_height", Number(g.min_node_height)},
+                          {"below_ground", g.below_ground}};
+  }
   WriteFileAtomically(args.out, Dump(document));
   if (!quiet) {
     std::cerr << args.solver.name << ": " << equilibrium.BriefReport() << "\n";

@@ -15,6 +15,14 @@ struct ModelArgs {
   std::string spec = "six-strut";  // six-strut, prism:N, file.yaml, file.json
   double length_scale = 1.0;       // NTRT YAML only
   std::optional<double> rod_radius;  // override of every rod's radius, m
+  // Masses and gravity (docs/masses-and-gravity.md): a named robot first, then the overrides.
+  std::string robot;                     // a preset (formfind/robot_presets.h); empty: none
+  std::optional<double> rod_mass;        // kg per rod
+  std::optional<double> end_cap_mass;    // kg at every node
+  std::optional<double> actuator_mass;   // kg per cable, half at each end
+  std::optional<double> gravity;         // m/s² along −z; > 0 picks the grounded solvers
+  std::optional<double> ground_friction; // Coulomb coefficient
+  std::string ground_contact = "sliding";  // grounded solvers: sliding or sticking
 };
 
 struct SolverArgs {

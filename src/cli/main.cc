@@ -42,6 +42,22 @@ void AddModelOptions(CLI::App* app, tensegrity::cli::ModelArgs* args) {
   app->add_option("--rod-radius", args->rod_radius,
                   "override every rod's radius, m (validity: rod axes >= 2 x radius apart)")
       ->check(kFinite);
+  app->add_option("--robot", args->robot,
+                  "masses and gravity of a named robot: six-strut-berkeley (estimates; "
+                  "docs/masses-and-gravity.md)");
+  app->add_option("--rod-mass", args->rod_mass, "every rod's mass, kg")->check(kFinite);
+  app->add_option("--end-cap-mass", args->end_cap_mass, "a point mass at every node, kg")->check(kFinite);
+  app->add_option("--actuator-mass", args->actuator_mass,
+                  "an actuator mass on every cable, kg (half at each end)")->check(kFinite);
+  app->add_option("--gravity", args->gravity,
+                  "gravity along -z, m/s^2 (9.81: Earth): the robot stands on its support face "
+                  "(--target-face, default 0) and the statics are solved on the ground")
+      ->check(kFinite);
+  app->add_option("--ground-friction", args->ground_friction, "Coulomb friction with the ground")
+      ->check(kFinite);
+  app->add_option("--ground-contact", args->ground_contact,
+                  "with gravity: sliding (frictionless feet) or sticking (feet held)")
+      ->capture_default_str();
 }
 
 void AddSolverOptions(CLI::App* app, tensegrity::cli::SolverArgs* args) {

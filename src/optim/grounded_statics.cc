@@ -358,6 +358,13 @@ GroundReactions ComputeGroundReactions(const Structure& structure, const Eigen::
     }
   }
   r.tipped = r.min_normal < 0;
+  r.com_height = -ground.down.dot(CenterOfMass(structure, on_rods) - ground.anchors.col(0));
+  r.min_node_height = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < structure.num_nodes(); ++i) {
+    if (i == support_nodes[0] || i == support_nodes[1] || i == support_nodes[2]) continue;
+    r.min_node_height = std::min(r.min_node_height, -ground.down.dot(on_rods.col(i) - ground.anchors.col(0)));
+  }
+  r.below_ground = r.min_node_height < -1e-9 || !(r.com_height > 0);
   r.friction_holds = r.friction_needed <= structure.mass_model().ground_friction;
   return r;
 }

@@ -64,6 +64,12 @@ struct GroundReactions {
   bool tipped = false;          // some normal reaction < 0: the robot has already tipped
   int lifting_node = -1;        // the node with the smallest normal reaction
   double min_normal = std::numeric_limits<double>::quiet_NaN();  // N
+  // Only the support nodes touch the ground in this model (no contact for the others): a
+  // structure too soft to carry its weight can fold through the ground plane, hanging from its
+  // support nodes. These say so: the CoM's height and the lowest other node's, m (< 0: below).
+  double com_height = std::numeric_limits<double>::quiet_NaN();
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();
+  bool below_ground = false;    // min_node_height < −1e-9 m or com_height <= 0: not standing
 };
 
 // Options of both grounded solvers.
@@ -87,8 +93,8 @@ struct GroundedStaticsOptions {
 
   // Checks the fields that do not need the structure.
   bool IsValid(std::string* why) const;
-  // Also the support nodes against the structure (in range, distinct, not collinear in the
-  // structure's start configuration is not required: checked per solve).
+  // Also the support nodes against the structure (in range). Collinear support nodes are refused
+  // per solve (PlaceOnGround), since they depend on the start configuration.
   bool IsValid(const Structure& structure, std::string* why) const;
 };
 

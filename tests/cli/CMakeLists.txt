@@ -22,7 +22,8 @@ set(cli_cases
   InterruptedSearchResumedEqualsUninterruptedRun
   ResumeRefusesOtherSettingsWithoutTouchingOutput
   TimeLimitStopsSearchKeepingTheBestSoFar
-  SolveWithStiffnessMassesMatchesUniformDrInFewerIterations)
+  SolveWithStiffnessMassesMatchesUniformDrInFewerIterations
+  SolveWithGravityStandsOnItsFaceAndReportsReactions)
 foreach(case ${cli_cases})
   add_test(NAME Cli.${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tensegrity> ${case}

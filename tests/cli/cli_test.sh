@@ -20,6 +20,25 @@ expect_err() { grep -q -- "$1" err.txt || fail "stderr lacks '$1'"; }
 json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
 
 case $case in
+  SolveWithGravityStandsOnItsFaceAndReportsReactions)
+    for solver in newton dr; do
+      expect_status 0 "$bin" solve --gravity 9.81 --rod-mass 0.5 --solver $solver --tolerance 1e-8 \
+        --forces zero --out g_$solver.json
+    done
+    python3 - <<'PY' || fail "grounded solve does not stand on face 0 with equal reactions"
+import json
+for solver in ["newton", "dr"]:
+    d = json.load(open(f"g_{solver}.json"))
+    g = d["ground"]
+    assert d["converged"] is True and g["support_face"] == 0 and g["tipped"] is False, g
+    weight = 6 * 0.5 * 9.81
+    assert abs(g["weight"] - weight) < 1e-9 and abs(sum(g["normal_reactions"]) - weight) < 1e-6, g
+    assert all(abs(n - weight / 3) < 1e-5 for n in g["normal_reactions"]), g
+    assert d["score"] > 0 and d["model"]["gravity"] == [0, 0, -9.81], d["score"]
+PY
+    expect_status 2 "$bin" search --gravity 9.81 --strategy nlopt:LD_SLSQP --out s.json
+    expect_err "gradient strategies"
+    ;;
   SolveZeroForcesWritesExpandedOctahedron)
     expect_status 0 "$bin" solve --model six-strut --forces zero --out eq.json
     python3 - <<'PY' || fail "not the expanded octahedron"

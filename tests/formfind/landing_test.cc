@@ -107,7 +107,9 @@ TEST(Landing, BadInputIsRefused) {
   EXPECT_THROW(PredictLanding(octahedron, octahedron.initial_positions(), {0, 2, 2}, 0), std::invalid_argument);
   EXPECT_THROW(PredictLanding(octahedron, octahedron.initial_positions(), {0, 2, 4}, 3), std::invalid_argument);
   EXPECT_THROW(PredictLanding(octahedron, octahedron.initial_positions(), {0, 2, 9}, 0), std::invalid_argument);
-  EXPECT_THROW(PredictLanding(octahedron, octahedron.initial_positions(), {0, 1, 2}, 0), std::invalid_argument);
+  Positions collinear = octahedron.initial_positions();
+  collinear.col(2).setZero();  // between +x and −x
+  EXPECT_THROW(PredictLanding(octahedron, collinear, {0, 1, 2}, 0), std::invalid_argument);
   EXPECT_THROW(PredictLanding(octahedron, Positions(3, 5), {0, 2, 4}, 0), std::invalid_argument);
 }
 

@@ -58,6 +58,8 @@ TEST(GroundStatics, SymmetricStructureHasEqualReactionsSummingToWeight) {
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(g.normal[k], weight / 3, 1e-8 * weight) << k;
     EXPECT_NEAR(g.normal.sum(), weight, 1e-9 * weight);
     EXPECT_FALSE(g.tipped);
+    EXPECT_FALSE(g.below_ground);
+    EXPECT_GT(g.com_height, 0.2);
     EXPECT_NEAR(g.friction_needed, 0.0, 1e-9);
     // The support nodes lie on the ground plane z = 0 and nothing is below it.
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(r.positions(2, g.nodes[k]), 0.0, 1e-12);
@@ -157,6 +159,7 @@ TEST(GroundStatics, ZeroActuationStaysOnItsFaceForRodMassesFrom20GramsTo2Kilogra
       const GroundReactions g = ComputeGroundReactions(ball, Eigen::VectorXd::Zero(24), r.positions,
                                                        solver.options().support_nodes, GroundContact::kSliding);
       EXPECT_FALSE(g.tipped) << rod_mass;
+      EXPECT_FALSE(g.below_ground) << rod_mass << ": CoM " << g.com_height << " m, lowest node " << g.min_node_height;
       EXPECT_GT(g.min_normal, 0.0) << rod_mass;
       EXPECT_GT(Evaluate(ball, r.positions, {.support_face = face}).score, 0.0) << rod_mass;
     }
@@ -287,6 +290,11 @@ TEST(Viability, SlackCableShapesAreReportedWithTheirReasons) {
     start.start = octahedron;
     const EquilibriumResult r = solver.Solve(ball, forces, start);
     if (!r.converged()) continue;
+    const GroundReactions standing = ComputeGroundReactions(ball, forces, r.positions, solver.options().support_nodes,
+                                                            GroundContact::kSliding);
+    std::cout << "subset " << subset << " on face 0: CoM height " << standing.com_height
+              << " m, lowest other node " << standing.min_node_height << " m"
+              << (standing.below_ground ? " (below the ground: it cannot stand on face 0)" : "") << "\n";
     const Evaluation on_face = Evaluate(ball, r.positions, {.support_face = 0});
     const LandingPrediction landing = PredictLanding(ball, r.positions, 0, on_face.edge);
     const ViabilityReport report = CheckViability(ball, forces, landing.landed_positions, landing.landing_nodes);
