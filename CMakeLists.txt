@@ -63,6 +63,17 @@ if(TENSEGRITY_WITH_MUJOCO)
   message(STATUS "MuJoCo ${mujoco_VERSION}: bench/mujoco_benchmark.cc is built against it")
 endif()
 
+# Open MPI (Debian: libopenmpi-dev, openmpi-bin), for `tensegrity sweep` across processes and
+# machines (src/study/mpi_transport.cc). ON by default when found; OFF runs a study's tasks in one
+# process (threads).
+find_package(MPI COMPONENTS CXX QUIET)
+option(TENSEGRITY_WITH_MPI "Run studies (tensegrity sweep) over MPI (default: ON if found)"
+       ${MPI_CXX_FOUND})
+if(TENSEGRITY_WITH_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "TENSEGRITY_WITH_MPI is ON but MPI was not found: apt-get install "
+                      "libopenmpi-dev openmpi-bin, or configure with -DTENSEGRITY_WITH_MPI=OFF")
+endif()
+
 # ---- Sanitizers and fuzzing instrumentation (before any target, so every target gets them) -------
 if(TENSEGRITY_SANITIZE)
   list(JOIN TENSEGRITY_SANITIZE "," tensegrity_sanitizers)
@@ -82,6 +93,7 @@ endif()
 add_subdirectory(src/formfind)
 add_subdirectory(src/optim)
 add_subdirectory(src/search)
+add_subdirectory(src/study)
 if(TENSEGRITY_BUILD_CLI)
   add_subdirectory(src/cli)
 endif()

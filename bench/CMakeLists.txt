@@ -2,7 +2,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 set(bench_libs Tensegrity::formfind nlohmann_json::nlohmann_json benchmark::benchmark)
-foreach(lib optim search)
+foreach(lib optim search study)
   if(TARGET Tensegrity::${lib})
     list(APPEND bench_libs Tensegrity::${lib})
   endif()
@@ -46,6 +46,11 @@ if(TENSEGRITY_BUILD_TESTS)
     elseif(name STREQUAL "solver_sweep_benchmark")
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --vectors 50
                --json ${CMAKE_CURRENT_BINARY_DIR}/solver_sweep_smoke.json)
+    elseif(name STREQUAL "sweep_benchmark")
+      # 20 tasks on 1 process, 2 MPI processes (when built with MPI and mpirun is found) and 2
+      # threads.
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --tasks 20
+               --json ${CMAKE_CURRENT_BINARY_DIR}/sweep_smoke.json)
     elseif(name STREQUAL "growth_benchmark")
       # The two smallest towers only.
       add_test(NAME BenchSmoke.${name}

@@ -5,7 +5,7 @@
 # Usage: scripts/benchmarks.sh [BUILD_DIR]   (default build-bench; binaries in BUILD_DIR/bench)
 # Environment: REPS (Google Benchmark repetitions, default 5), MIN_TIME (default 0.5 s),
 #              SEEDS (paper reproduction seeds, default 3), OUT (output folder),
-#              PAPER_ARGS / STRATEGY_ARGS / MUJOCO_ARGS / SWEEP_ARGS (replace the drivers'
+#              PAPER_ARGS / STRATEGY_ARGS / MUJOCO_ARGS / SWEEP_ARGS / STUDY_ARGS (replace the drivers'
 #              arguments, e.g. for a quick run).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -43,6 +43,8 @@ fi
 (cd "$out" && run mujoco_benchmark ${MUJOCO_ARGS:---samples 200 --repeat 3} --json "$out/mujoco_benchmark.json")
 # shellcheck disable=SC2086
 run solver_sweep_benchmark ${SWEEP_ARGS:---vectors 10000} --json "$out/solver_sweep_benchmark.json"
+# shellcheck disable=SC2086
+run sweep_benchmark ${STUDY_ARGS:---tasks 10000} --json "$out/sweep_benchmark.json"
 
 /usr/bin/python3 "$root/scripts/benchmark_report.py" "$out" "$build" "$root/BENCHMARKS.md"
 echo "wrote $root/BENCHMARKS.md" >&2

@@ -28,6 +28,9 @@ endif()
 if(TARGET Tensegrity::search)
   tensegrity_add_test_suite(search Tensegrity::search Tensegrity::formfind)
 endif()
+if(TARGET Tensegrity::study)
+  tensegrity_add_test_suite(study Tensegrity::study Tensegrity::search Tensegrity::formfind)
+endif()
 if(TARGET tensegrity_cli)
   add_subdirectory(cli)
 endif()
@@ -38,4 +41,14 @@ add_test(NAME InstalledPackage.BuildsAndRunsExamplesWithFindPackage
 set_tests_properties(InstalledPackage.BuildsAndRunsExamplesWithFindPackage PROPERTIES TIMEOUT 600)
 if(TENSEGRITY_BUILD_FUZZERS)
   add_subdirectory(fuzz)
+endif()
+
+# `tensegrity sweep` end to end: one process (resume, refusals) and mpirun -n 2 against one process.
+if(TARGET tensegrity_cli AND TARGET Tensegrity::study)
+  foreach(case SingleProcessResumesAndRefusesBadSpecs MpiTwoProcessesMatchOneProcess)
+    add_test(NAME Sweep.${case}
+             COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/study/sweep_test.sh $<TARGET_FILE:tensegrity>
+                     ${case} $<IF:$<BOOL:${TENSEGRITY_WITH_MPI}>,ON,OFF>)
+    set_tests_properties(Sweep.${case} PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+  endforeach()
 endif()

@@ -7,7 +7,7 @@ find_package(CLI11 REQUIRED)
 add_executable(tensegrity ${cli_sources})
 add_executable(tensegrity_cli ALIAS tensegrity)
 target_include_directories(tensegrity PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(tensegrity PRIVATE Tensegrity::formfind Tensegrity::search
+target_link_libraries(tensegrity PRIVATE Tensegrity::formfind Tensegrity::search Tensegrity::study
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(tensegrity PRIVATE
   TENSEGRITY_VERSION="${PROJECT_VERSION}"

@@ -25,6 +25,7 @@
 #include "formfind/model_spec.h"
 #include "optim/equilibrium_solvers.h"
 #include "search/strategy_registry.h"
+#include "study/study_runner.h"
 
 namespace tensegrity::cli {
 namespace {
@@ -551,6 +552,19 @@ int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& comma
     }
   }
   return run.result.found() ? 0 : 3;
+}
+
+int RunSweep(const SweepArgs& args, bool quiet) {
+  InstallSignalHandlers();
+  study::StudyRunOptions options;
+  options.spec_path = args.spec;
+  options.out = args.out;
+  options.threads = args.threads;
+  if (args.max_tasks != 0) options.max_tasks = args.max_tasks;
+  options.use_mpi = !args.no_mpi;
+  options.quiet = quiet;
+  options.interrupt = &g_interrupt;
+  return study::RunStudy(options, std::cout).exit_status;
 }
 
 int RunList() {

@@ -78,6 +78,14 @@ struct ReproduceArgs {
   bool no_figures = false;
 };
 
+struct SweepArgs {
+  std::string spec;             // the study spec file, JSON (docs/sweep.md)
+  std::string out;              // output folder: study.json, tasks/, summary.csv/json
+  int threads = 1;              // worker threads per process
+  std::int64_t max_tasks = 0;   // run at most this many pending tasks now; 0 = all
+  bool no_mpi = false;          // run in this process even when started by mpirun
+};
+
 // Adds the search flags (strategy, generations, samples, seed, threads, bounds, validity...).
 void AddSearchOptions(CLI::App* app, SearchArgs* args);
 std::string SolverNamesHelp();
@@ -88,6 +96,9 @@ std::string CommandLine(int argc, char** argv);
 int RunSolve(const SolveArgs& args, bool quiet);
 int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_line);
 int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& command_line);
+// `sweep`: a study over MPI processes (when started by mpirun) or in one process; see
+// study/study_runner.h. 0: every task has a result; 3: tasks remain; 130: interrupted.
+int RunSweep(const SweepArgs& args, bool quiet);
 int RunList();
 
 }  // namespace tensegrity::cli

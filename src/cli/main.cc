@@ -124,6 +124,20 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   reproduce_cmd->add_flag("--no-figures", reproduce.no_figures, "skip the figures");
 
+  // ---- sweep ----
+  cli::SweepArgs sweep;
+  CLI::App* sweep_cmd = app.add_subcommand(
+      "sweep",
+      "run a study (grid / Monte Carlo of solves or searches, docs/sweep.md) as independent "
+      "tasks, over MPI when started by mpirun; resumable; writes one file per task and a summary");
+  sweep_cmd->add_option("spec", sweep.spec, "study spec, JSON (docs/sweep.md)")->required();
+  sweep_cmd->add_option("--out", sweep.out, "output folder (shared by every node)")->required();
+  sweep_cmd->add_option("--threads", sweep.threads, "worker threads per process")->capture_default_str();
+  sweep_cmd->add_option("--max-tasks", sweep.max_tasks,
+                        "run at most this many pending tasks now (0: all); resume later")
+      ->capture_default_str();
+  sweep_cmd->add_flag("--no-mpi", sweep.no_mpi, "run in this process even under mpirun");
+
   // ---- list ----
   CLI::App* list_cmd = app.add_subcommand("list", "list the equilibrium solvers and strategies");
 
@@ -136,6 +150,7 @@ int main(int argc, char** argv) {
     if (*solve_cmd) return cli::RunSolve(solve, quiet);
     if (*search_cmd) return cli::RunSearch(search, quiet, cli::CommandLine(argc, argv));
     if (*reproduce_cmd) return cli::RunReproduce(reproduce, quiet, cli::CommandLine(argc, argv));
+    if (*sweep_cmd) return cli::RunSweep(sweep, quiet);
     if (*list_cmd) return cli::RunList();
   } catch (const std::invalid_argument& e) {
     std::cerr << "tensegrity: error: " << e.what() << "\n";

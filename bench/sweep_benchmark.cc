@@ -1,0 +1,198 @@
+// Throughput of a study of many cheap tasks (study/study_runner.h, the engine of `tensegrity
+// sweep`) on 1 and 2 processes, and the overhead per task against the tasks' own compute time.
+//
+// The study: --tasks Monte Carlo solves of the six-strut ball (Table 1), each under random
+// actuation forces uniform in [0, 30] N and a random stiffness in [400, 500] N/m, by dynamic
+// relaxation with Barnes' stiffness masses and back-step (tens of iterations per solve: a cheap
+// task, so the engine's own cost shows). Configurations, each into a fresh output folder:
+//   1 process   RunStudy in this process, one worker thread (the baseline);
+//   2 processes mpirun --allow-run-as-root --oversubscribe -n 2 of this binary (--child), one
+//               worker thread per process, rank 0 handing out chunks (skipped without mpirun or
+//               without MPI in this build);
+//   1 process, 2 threads  for comparison.
+// Before a time is reported, every configuration's task files are checked to be identical to the
+// baseline's (less time_s) and complete; the program exits with 1 otherwise.
+// Per configuration: wall time (after MPI start-up, to the summary written), tasks/s, parallel
+// efficiency = T(1 process) / (workers × T), the tasks' own compute time (the sum of their
+// time_s: building the structure, the solve, the evaluation) per task, and the overhead per task
+// = (workers × wall − Σ time_s) / tasks: handing out, expanding, serialising and atomically
+// writing (fsync) each result file, and reading them all back for the summary.
+//
+// Usage: sweep_benchmark [--tasks N] [--json FILE] [--keep DIR]
+// Defaults: 10,000 tasks; the output folders go to a temporary directory removed at the end.
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "formfind/atomic_file.h"
+#include "study/result_store.h"
+#include "study/study_runner.h"
+#include "study/transport.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace tensegrity::study;
+
+struct Measurement {
+  std::string name;
+  int workers = 1;
+  double wall_s = 0;
+  double task_time_s = 0;
+  std::int64_t tasks = 0;
+};
+
+std::string Spec(std::int64_t tasks) {
+  return json{{"name", "sweep benchmark"},
+              {"seed", 1},
+              {"task", "solve"},
+              {"solver", {{"mass_scheme", "stiffness"}, {"back_step", true}}},
+              {"monte_carlo",
+               {{"samples", tasks}, {"uniform", {{"stiffness", {400, 500}}}}, {"random_forces", {0, 30}}}}}
+      .dump(2);
+}
+
+Measurement FromSummary(const std::string& name, int workers, const fs::path& out) {
+  const json summary = json::parse(tensegrity::ReadFile((out / "summary.json").string()));
+  Measurement m;
+  m.name = name;
+  m.workers = workers;
+  m.wall_s = summary["timing"]["wall_time_s"].get<double>();
+  m.task_time_s = summary["timing"]["task_time_s"].get<double>();
+  m.tasks = summary["aggregates"]["complete_tasks"].get<std::int64_t>();
+  return m;
+}
+
+std::string WithoutTime(const std::string& text) {
+  const std::size_t at = text.find("\"time_s\":");
+  if (at == std::string::npos) return text;
+  const std::size_t end = text.find_first_of(",}", at);
+  return text.substr(0, at) + text.substr(end);
+}
+
+// Every task file of `out` equals the baseline's, less time_s.
+void CheckSame(const StudySpec& spec, const fs::path& baseline, const fs::path& out) {
+  const ResultStore a(baseline.string(), spec), b(out.string(), spec);
+  for (std::int64_t i = 0; i < spec.NumTasks(); ++i) {
+    const std::string x = WithoutTime(tensegrity::ReadFile(a.TaskPath(i)));
+    const std::string y = WithoutTime(tensegrity::ReadFile(b.TaskPath(i)));
+    if (x != y) throw std::runtime_error("task " + std::to_string(i) + " differs in " + out.string());
+  }
+}
+
+std::string SelfPath() {
+  return fs::read_symlink("/proc/self/exe").string();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::int64_t tasks = 10000;
+  std::string json_path, keep, spec_path, out;
+  bool child = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "--tasks") tasks = std::stoll(value());
+    else if (arg == "--json") json_path = value();
+    else if (arg == "--keep") keep = value();
+    else if (arg == "--child") child = true;
+    else if (arg == "--spec") spec_path = value();
+    else if (arg == "--out") out = value();
+    else {
+      std::cerr << "usage: sweep_benchmark [--tasks N] [--json FILE] [--keep DIR]\n";
+      return 2;
+    }
+  }
+  if (child) {  // one rank of the mpirun configuration
+    std::ostringstream table;
+    return RunStudy({.spec_path = spec_path, .out = out, .quiet = true}, table).exit_status;
+  }
+  if (tasks < 1) {
+    std::cerr << "--tasks = " << tasks << "; must be >= 1\n";
+    return 2;
+  }
+  const fs::path root = keep.empty() ? fs::temp_directory_path() /
+                                           ("tensegrity_sweep_benchmark_" + std::to_string(::getpid()))
+                                     : fs::path(keep);
+  fs::remove_all(root);
+  fs::create_directories(root);
+  const std::string spec_file = (root / "spec.json").string();
+  tensegrity::WriteFileAtomically(spec_file, Spec(tasks));
+  const StudySpec spec = LoadStudySpec(spec_file);
+  std::vector<Measurement> results;
+  int status = 0;
+  try {
+    auto run_here = [&](const std::string& name, int threads) {
+      const fs::path folder = root / ("out_" + std::to_string(results.size()));
+      std::ostringstream table;
+      const StudyRunReport report = RunStudy(
+          {.spec_path = spec_file, .out = folder.string(), .threads = threads, .use_mpi = false,
+           .quiet = true},
+          table);
+      if (report.exit_status != 0 || !report.summary.complete()) {
+        throw std::runtime_error(name + ": the study did not complete");
+      }
+      results.push_back(FromSummary(name, threads, folder));
+      return folder;
+    };
+    const fs::path baseline = run_here("1 process", 1);
+    if (MpiCompiled() && std::system("command -v mpirun > /dev/null 2>&1") == 0) {
+      const fs::path folder = root / "out_mpi";
+      // Open MPI's own allocations are not ours to report under LeakSanitizer (sanitizer builds).
+      const char* asan = std::getenv("ASAN_OPTIONS");
+      ::setenv("ASAN_OPTIONS", (std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0").c_str(), 1);
+      const std::string command = "mpirun --allow-run-as-root --oversubscribe -n 2 '" + SelfPath() +
+                                  "' --child --spec '" + spec_file + "' --out '" + folder.string() + "'";
+      if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);
+      CheckSame(spec, baseline, folder);
+      results.push_back(FromSummary("2 processes (MPI)", 2, folder));
+      if (results.back().tasks != tasks) throw std::runtime_error("2 processes: study incomplete");
+    } else {
+      std::cout << "(no MPI in this build or no mpirun: the 2-process run is skipped)\n";
+    }
+    CheckSame(spec, baseline, run_here("1 process, 2 threads", 2));
+  } catch (const std::exception& e) {
+    std::cerr << "sweep_benchmark: " << e.what() << "\n";
+    status = 1;
+  }
+  if (status == 0) {
+    const double t1 = results.front().wall_s;
+    std::printf("%lld tasks (six-strut DR solves, stiffness masses + back-step); results identical "
+                "in every configuration\n",
+                static_cast<long long>(tasks));
+    std::printf("%-22s %8s %10s %10s %12s %14s %14s\n", "configuration", "workers", "wall_s",
+                "tasks/s", "efficiency", "task_us/task", "overhead_us");
+    json out = json::array();
+    for (const Measurement& m : results) {
+      const double efficiency = t1 / (m.workers * m.wall_s);
+      const double compute_us = 1e6 * m.task_time_s / static_cast<double>(m.tasks);
+      const double overhead_us = 1e6 * (m.workers * m.wall_s - m.task_time_s) / static_cast<double>(m.tasks);
+      std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f\n", m.name.c_str(), m.workers,
+                  m.wall_s, static_cast<double>(m.tasks) / m.wall_s, efficiency, compute_us, overhead_us);
+      out.push_back({{"configuration", m.name}, {"workers", m.workers}, {"wall_s", m.wall_s},
+                     {"tasks_per_s", static_cast<double>(m.tasks) / m.wall_s},
+                     {"efficiency", efficiency}, {"compute_us_per_task", compute_us},
+                     {"overhead_us_per_task", overhead_us}});
+    }
+    if (!json_path.empty()) {
+      tensegrity::WriteFileAtomically(json_path, json{{"tasks", tasks}, {"results", out}}.dump(2) + "\n");
+    }
+  }
+  if (keep.empty()) fs::remove_all(root);
+  return status;
+}
