@@ -16,12 +16,16 @@
 // efficiency = T(1 process) / (workers × T), the tasks' own compute time (the sum of their
 // time_s: building the structure, the solve, the evaluation) per task, and the overhead per task
 // = (workers × wall − Σ time_s) / tasks: handing out, expanding, serialising and atomically
-// writing (fsync) each result file, and reading them all back for the summary.
+// writing (fsync) each result file, and reading them all back for the summary. For scale, the
+// time of one WriteFileAtomically of a file of the same size (temporary file, fsync, rename,
+// directory fsync) is measured in the same run (the mean of 200 writes into a fresh folder),
+// as is the rest of the overhead less that write.
 //
 // Usage: sweep_benchmark [--tasks N] [--json FILE] [--keep DIR]
 // Defaults: 10,000 tasks; the output folders go to a temporary directory removed at the end.
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -136,6 +140,8 @@ int main(int argc, char** argv) {
   const StudySpec spec = LoadStudySpec(spec_file);
   std::vector<Measurement> results;
   int status = 0;
+  double write_us = 0;
+  std::size_t sample_bytes = 0;
   try {
     auto run_here = [&](const std::string& name, int threads) {
       const fs::path folder = root / ("out_" + std::to_string(results.size()));
@@ -166,6 +172,15 @@ int main(int argc, char** argv) {
       std::cout << "(no MPI in this build or no mpirun: the 2-process run is skipped)\n";
     }
     CheckSame(spec, baseline, run_here("1 process, 2 threads", 2));
+    // The atomic write alone: 200 files of a task file's size.
+    const std::string sample = tensegrity::ReadFile(ResultStore(baseline.string(), spec).TaskPath(0));
+    fs::create_directories(root / "writes");
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < 200; ++i) {
+      tensegrity::WriteFileAtomically((root / "writes" / ("w" + std::to_string(i) + ".json")).string(), sample);
+    }
+    sample_bytes = sample.size();
+    write_us = 1e6 * std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / 200;
   } catch (const std::exception& e) {
     std::cerr << "sweep_benchmark: " << e.what() << "\n";
     status = 1;
@@ -178,10 +193,15 @@ int main(int argc, char** argv) {
     std::printf("%-22s %8s %10s %10s %12s %14s %14s\n", "configuration", "workers", "wall_s",
                 "tasks/s", "efficiency", "task_us/task", "overhead_us");
     json out = json::array();
+    std::string rest;
     for (const Measurement& m : results) {
       const double efficiency = t1 / (m.workers * m.wall_s);
       const double compute_us = 1e6 * m.task_time_s / static_cast<double>(m.tasks);
       const double overhead_us = 1e6 * (m.workers * m.wall_s - m.task_time_s) / static_cast<double>(m.tasks);
+      char text[64];
+      std::snprintf(text, sizeof text, "%s%.1f (%s)", rest.empty() ? "" : ", ", overhead_us - write_us,
+                    m.name.c_str());
+      rest += text;
       std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f\n", m.name.c_str(), m.workers,
                   m.wall_s, static_cast<double>(m.tasks) / m.wall_s, efficiency, compute_us, overhead_us);
       out.push_back({{"configuration", m.name}, {"workers", m.workers}, {"wall_s", m.wall_s},
@@ -189,8 +209,12 @@ int main(int argc, char** argv) {
                      {"efficiency", efficiency}, {"compute_us_per_task", compute_us},
                      {"overhead_us_per_task", overhead_us}});
     }
+    std::printf("one atomic write of a task file (%zu bytes: temporary file, fsync, rename, directory "
+                "fsync): %.1f us; the overhead less that write: %s us per task\n",
+                sample_bytes, write_us, rest.c_str());
     if (!json_path.empty()) {
-      tensegrity::WriteFileAtomically(json_path, json{{"tasks", tasks}, {"results", out}}.dump(2) + "\n");
+      tensegrity::WriteFileAtomically(
+          json_path, json{{"tasks", tasks}, {"results", out}, {"atomic_write_us", write_us}}.dump(2) + "\n");
     }
   }
   if (keep.empty()) fs::remove_all(root);

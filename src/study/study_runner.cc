@@ -122,7 +122,11 @@ StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
       }
       const StudySpec spec = ParseStudySpec(text, options.spec_path,
                                             fs::path(options.spec_path).parent_path().string());
-      context = StudyContext::Make(spec);
+      try {
+        context = StudyContext::Make(spec);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(options.spec_path + ": " + e.what());
+      }
       const ResultStore store(options.out, spec);
       store.Prepare();
       pending = store.PendingTasks();
@@ -182,7 +186,7 @@ StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
         }
         const std::int64_t done = ++ran;
         if (!options.quiet && root && (done % 100 == 0 || done == limit)) {
-          std::cerr << "\r  " << done << " tasks run by rank 0 (" << limit << " pending in all)   "
+          std::cerr << "\r  " << done << " tasks run by this process (" << limit << " pending in all)   "
                     << std::flush;
         }
       }

@@ -93,9 +93,9 @@ MpiTwoProcessesMatchOneProcess)
     same_tasks one_$study two_$study
     same_summary one_$study two_$study
   done
-  # Resumed under MPI after a stop and a lost file.
-  set +e; "${mpi[@]}" "$bin" --quiet sweep solve.json --out part --max-tasks 4 > /dev/null 2> part.err; rc=$?; set -e
-  [[ $rc -ne 0 ]] || fail "a partial MPI run exited 0"
+  # A study stopped after 4 tasks, a lost file, resumed under MPI with 2 threads per process.
+  set +e; "$bin" --quiet sweep solve.json --out part --no-mpi --max-tasks 4 > /dev/null; rc=$?; set -e
+  [[ $rc -eq 3 ]] || fail "a partial run exited $rc; expected 3"
   rm -f part/tasks/task-000001.json
   "${mpi[@]}" "$bin" --quiet sweep solve.json --out part --threads 2 > /dev/null
   same_tasks one_solve part
