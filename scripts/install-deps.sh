@@ -9,6 +9,7 @@ packages=(
   libpagmo-dev libtbb-dev python3-matplotlib
   clang-14 libclang-rt-14-dev  # scripts/fuzz.sh (libFuzzer) and scripts/sanitizers.sh with clang
   libmujoco-dev                # bench/mujoco_benchmark.cc, the physics-engine peer comparison
+  libopenmpi-dev openmpi-bin   # tensegrity sweep over MPI (src/study/mpi_transport.cc)
 )
 missing=()
 for p in "${packages[@]}"; do

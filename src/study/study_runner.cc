@@ -146,9 +146,23 @@ StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
   }
   transport->Broadcast(&text);
   transport->Broadcast(&pending);
+  // The other ranks build their own context (a model file must be readable on every node); if
+  // one cannot, every rank stops before any task is handed out.
+  std::string local_failure;
   if (!root) {
-    context = StudyContext::Make(ParseStudySpec(
-        text, options.spec_path, fs::path(options.spec_path).parent_path().string()));
+    try {
+      context = StudyContext::Make(ParseStudySpec(
+          text, options.spec_path, fs::path(options.spec_path).parent_path().string()));
+    } catch (const std::exception& e) {
+      local_failure = e.what();
+    }
+  }
+  if (transport->Max(local_failure.empty() ? 0 : 1) != 0) {
+    std::cerr << "tensegrity: rank " << transport->rank() << ": "
+              << (local_failure.empty() ? "another rank could not prepare the study" : local_failure)
+              << "\n";
+    report.exit_status = 1;
+    return report;
   }
   const StudySpec& spec = context->spec;
   const ResultStore store(options.out, spec);
