@@ -16,15 +16,21 @@
 // efficiency = T(1 process) / (workers × T), the tasks' own compute time (the sum of their
 // time_s: building the structure, the solve, the evaluation) per task, and the overhead per task
 // = (workers × wall − Σ time_s) / tasks: handing out, expanding, serialising and atomically
-// writing (fsync) each result file, and reading them all back for the summary. For scale, the
-// time of one WriteFileAtomically of a file of the same size (temporary file, fsync, rename,
-// directory fsync) is measured in the same run (the mean of 200 writes into a fresh folder),
-// as is the rest of the overhead less that write.
+// writing (fsync) each result file, and reading them all back for the summary; and the CPU time
+// (user + system) per task of the configuration's processes (for mpirun: mpirun and both ranks,
+// start-up included), which waiting for a busy machine's cores does not inflate. For scale, the
+// time of one WriteFileAtomically of a task file's size (temporary file, fsync, rename,
+// directory fsync; the mean of min(200, tasks) writes into a fresh folder) is measured before
+// and after the configurations: on a disk shared with other work it varies by a large factor, so
+// --folder /dev/shm (tmpfs, where fsync costs next to nothing) isolates the engine's own cost.
 //
-// Usage: sweep_benchmark [--tasks N] [--json FILE] [--keep DIR]
-// Defaults: 10,000 tasks; the output folders go to a temporary directory removed at the end.
+// Usage: sweep_benchmark [--tasks N] [--folder DIR] [--json FILE]
+// Defaults: 10,000 tasks; the output folders go to a new directory under --folder (default: the
+// system's temporary directory), removed at the end.
+#include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -55,7 +61,17 @@ struct Measurement {
   double wall_s = 0;
   double task_time_s = 0;
   std::int64_t tasks = 0;
+  double cpu_s = 0;  // user + system CPU time of the configuration's processes
 };
+
+// User + system CPU time so far of this process (RUSAGE_SELF, every thread) or of its waited-for
+// children (RUSAGE_CHILDREN: mpirun and the ranks), s.
+double CpuSeconds(int who) {
+  rusage usage{};
+  getrusage(who, &usage);
+  auto s = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * t.tv_usec; };
+  return s(usage.ru_utime) + s(usage.ru_stime);
+}
 
 std::string Spec(std::int64_t tasks) {
   return json{{"name", "sweep benchmark"},
@@ -95,6 +111,19 @@ void CheckSame(const StudySpec& spec, const fs::path& baseline, const fs::path& 
   }
 }
 
+// Mean time of one WriteFileAtomically of `bytes` bytes: `count` files into a fresh `folder`.
+double AtomicWriteUs(const fs::path& folder, std::size_t bytes, int count) {
+  fs::create_directories(folder);
+  const std::string contents(bytes, 'x');
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < count; ++i) {
+    tensegrity::WriteFileAtomically((folder / ("w" + std::to_string(i))).string(), contents);
+  }
+  const double us = 1e6 * std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / count;
+  fs::remove_all(folder);
+  return us;
+}
+
 std::string SelfPath() {
   return fs::read_symlink("/proc/self/exe").string();
 }
@@ -103,7 +132,7 @@ std::string SelfPath() {
 
 int main(int argc, char** argv) {
   std::int64_t tasks = 10000;
-  std::string json_path, keep, spec_path, out;
+  std::string json_path, folder_arg, spec_path, out;
   bool child = false;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -113,12 +142,12 @@ int main(int argc, char** argv) {
     };
     if (arg == "--tasks") tasks = std::stoll(value());
     else if (arg == "--json") json_path = value();
-    else if (arg == "--keep") keep = value();
+    else if (arg == "--folder") folder_arg = value();
     else if (arg == "--child") child = true;
     else if (arg == "--spec") spec_path = value();
     else if (arg == "--out") out = value();
     else {
-      std::cerr << "usage: sweep_benchmark [--tasks N] [--json FILE] [--keep DIR]\n";
+      std::cerr << "usage: sweep_benchmark [--tasks N] [--folder DIR] [--json FILE]\n";
       return 2;
     }
   }
@@ -130,9 +159,8 @@ int main(int argc, char** argv) {
     std::cerr << "--tasks = " << tasks << "; must be >= 1\n";
     return 2;
   }
-  const fs::path root = keep.empty() ? fs::temp_directory_path() /
-                                           ("tensegrity_sweep_benchmark_" + std::to_string(::getpid()))
-                                     : fs::path(keep);
+  const fs::path root = (folder_arg.empty() ? fs::temp_directory_path() : fs::path(folder_arg)) /
+                        ("sweep_benchmark_" + std::to_string(::getpid()));
   fs::remove_all(root);
   fs::create_directories(root);
   const std::string spec_file = (root / "spec.json").string();
@@ -140,12 +168,14 @@ int main(int argc, char** argv) {
   const StudySpec spec = LoadStudySpec(spec_file);
   std::vector<Measurement> results;
   int status = 0;
-  double write_us = 0;
-  std::size_t sample_bytes = 0;
+  double write_before_us = 0, write_after_us = 0;
+  const std::size_t sample_bytes = 1900;  // about a task file of this study
+  const int writes = static_cast<int>(std::min<std::int64_t>(200, tasks));
   try {
     auto run_here = [&](const std::string& name, int threads) {
       const fs::path folder = root / ("out_" + std::to_string(results.size()));
       std::ostringstream table;
+      const double cpu_start = CpuSeconds(RUSAGE_SELF);
       const StudyRunReport report = RunStudy(
           {.spec_path = spec_file, .out = folder.string(), .threads = threads, .use_mpi = false,
            .quiet = true},
@@ -153,9 +183,12 @@ int main(int argc, char** argv) {
       if (report.exit_status != 0 || !report.summary.complete()) {
         throw std::runtime_error(name + ": the study did not complete");
       }
+      const double cpu = CpuSeconds(RUSAGE_SELF) - cpu_start;
       results.push_back(FromSummary(name, threads, folder));
+      results.back().cpu_s = cpu;
       return folder;
     };
+    write_before_us = AtomicWriteUs(root / "writes_before", sample_bytes, writes);
     const fs::path baseline = run_here("1 process", 1);
     if (MpiCompiled() && std::system("command -v mpirun > /dev/null 2>&1") == 0) {
       const fs::path folder = root / "out_mpi";
@@ -164,23 +197,18 @@ int main(int argc, char** argv) {
       ::setenv("ASAN_OPTIONS", (std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0").c_str(), 1);
       const std::string command = "mpirun --allow-run-as-root --oversubscribe -n 2 '" + SelfPath() +
                                   "' --child --spec '" + spec_file + "' --out '" + folder.string() + "'";
+      const double cpu_start = CpuSeconds(RUSAGE_CHILDREN);
       if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);
+      const double cpu = CpuSeconds(RUSAGE_CHILDREN) - cpu_start;
       CheckSame(spec, baseline, folder);
       results.push_back(FromSummary("2 processes (MPI)", 2, folder));
+      results.back().cpu_s = cpu;
       if (results.back().tasks != tasks) throw std::runtime_error("2 processes: study incomplete");
     } else {
       std::cout << "(no MPI in this build or no mpirun: the 2-process run is skipped)\n";
     }
     CheckSame(spec, baseline, run_here("1 process, 2 threads", 2));
-    // The atomic write alone: 200 files of a task file's size.
-    const std::string sample = tensegrity::ReadFile(ResultStore(baseline.string(), spec).TaskPath(0));
-    fs::create_directories(root / "writes");
-    const auto start = std::chrono::steady_clock::now();
-    for (int i = 0; i < 200; ++i) {
-      tensegrity::WriteFileAtomically((root / "writes" / ("w" + std::to_string(i) + ".json")).string(), sample);
-    }
-    sample_bytes = sample.size();
-    write_us = 1e6 * std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / 200;
+    write_after_us = AtomicWriteUs(root / "writes_after", sample_bytes, writes);
   } catch (const std::exception& e) {
     std::cerr << "sweep_benchmark: " << e.what() << "\n";
     status = 1;
@@ -190,33 +218,30 @@ int main(int argc, char** argv) {
     std::printf("%lld tasks (six-strut DR solves, stiffness masses + back-step); results identical "
                 "in every configuration\n",
                 static_cast<long long>(tasks));
-    std::printf("%-22s %8s %10s %10s %12s %14s %14s\n", "configuration", "workers", "wall_s",
-                "tasks/s", "efficiency", "task_us/task", "overhead_us");
+    std::printf("%-22s %8s %10s %10s %12s %14s %14s %12s\n", "configuration", "workers", "wall_s",
+                "tasks/s", "efficiency", "task_us/task", "overhead_us", "cpu_us/task");
     json out = json::array();
-    std::string rest;
     for (const Measurement& m : results) {
       const double efficiency = t1 / (m.workers * m.wall_s);
       const double compute_us = 1e6 * m.task_time_s / static_cast<double>(m.tasks);
       const double overhead_us = 1e6 * (m.workers * m.wall_s - m.task_time_s) / static_cast<double>(m.tasks);
-      char text[64];
-      std::snprintf(text, sizeof text, "%s%.1f (%s)", rest.empty() ? "" : ", ", overhead_us - write_us,
-                    m.name.c_str());
-      rest += text;
-      std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f\n", m.name.c_str(), m.workers,
-                  m.wall_s, static_cast<double>(m.tasks) / m.wall_s, efficiency, compute_us, overhead_us);
+      const double cpu_us = 1e6 * m.cpu_s / static_cast<double>(m.tasks);
+      std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f %12.1f\n", m.name.c_str(), m.workers,
+                  m.wall_s, static_cast<double>(m.tasks) / m.wall_s, efficiency, compute_us, overhead_us,
+                  cpu_us);
       out.push_back({{"configuration", m.name}, {"workers", m.workers}, {"wall_s", m.wall_s},
                      {"tasks_per_s", static_cast<double>(m.tasks) / m.wall_s},
                      {"efficiency", efficiency}, {"compute_us_per_task", compute_us},
-                     {"overhead_us_per_task", overhead_us}});
+                     {"overhead_us_per_task", overhead_us}, {"cpu_us_per_task", cpu_us}});
     }
-    std::printf("one atomic write of a task file (%zu bytes: temporary file, fsync, rename, directory "
-                "fsync): %.1f us; the overhead less that write: %s us per task\n",
-                sample_bytes, write_us, rest.c_str());
+    std::printf("one atomic write of %zu bytes into %s (temporary file, fsync, rename, directory "
+                "fsync): %.1f us before the runs, %.1f us after\n",
+                sample_bytes, root.parent_path().c_str(), write_before_us, write_after_us);
     if (!json_path.empty()) {
       tensegrity::WriteFileAtomically(
-          json_path, json{{"tasks", tasks}, {"results", out}, {"atomic_write_us", write_us}}.dump(2) + "\n");
+          json_path, json{{"tasks", tasks}, {"results", out}, {"atomic_write_us_before", write_before_us}, {"atomic_write_us_after", write_after_us}}.dump(2) + "\n");
     }
   }
-  if (keep.empty()) fs::remove_all(root);
+  fs::remove_all(root);
   return status;
 }

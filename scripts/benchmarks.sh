@@ -44,7 +44,7 @@ fi
 # shellcheck disable=SC2086
 run solver_sweep_benchmark ${SWEEP_ARGS:---vectors 10000} --json "$out/solver_sweep_benchmark.json"
 # shellcheck disable=SC2086
-run sweep_benchmark ${STUDY_ARGS:---tasks 10000} --json "$out/sweep_benchmark.json"
+run sweep_benchmark ${STUDY_ARGS:---tasks 10000 --folder /dev/shm} --json "$out/sweep_benchmark.json"
 
 /usr/bin/python3 "$root/scripts/benchmark_report.py" "$out" "$build" "$root/BENCHMARKS.md"
 echo "wrote $root/BENCHMARKS.md" >&2

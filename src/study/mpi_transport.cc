@@ -3,8 +3,9 @@
 // Protocol (dynamic load balancing): a worker on rank r > 0 sends rank 0 a request (tag
 // kRequestTag: one int64, 1 = stopping) and gets a chunk back (tag kReplyTag: two int64, the
 // [begin, end) positions in the pending list; empty = no more work). Rank 0's main thread polls
-// for requests with MPI_Iprobe and sleeps briefly when there are none, and waits at collectives
-// with MPI_Ibarrier/MPI_Test and short sleeps, so that no process spins a core that a worker needs.
+// for requests with MPI_Iprobe and sleeps when there are none (20 us, doubling up to 1 ms), and
+// every wait (replies, collectives: MPI_Ibcast, MPI_Iallreduce, MPI_Ibarrier) is MPI_Test with the
+// same sleeps, so that no process spins a core that a worker needs.
 //
 // Every call goes through its PMPI_ name (the MPI standard's profiling interface, the same
 // functions): Ipopt's sequential MUMPS brings libmpiseq, whose stub MPI_Init, MPI_Comm_rank
@@ -12,6 +13,7 @@
 // make every process rank 0.
 #include <mpi.h>
 
+#include <algorithm>
 #include <chrono>
 #include <mutex>
 #include <stdexcept>
@@ -25,11 +27,26 @@ namespace {
 constexpr int kRequestTag = 701;
 constexpr int kReplyTag = 702;
 
+// Sleeps between polls: 20 us at first, doubling up to 1 ms, so that a process waiting for long
+// (at the final barrier, or for a reply while rank 0 computes) costs next to no CPU.
+class Backoff {
+ public:
+  void Sleep() {
+    std::this_thread::sleep_for(std::chrono::microseconds(us_));
+    us_ = std::min(us_ * 2, 1000);
+  }
+  void Reset() { us_ = 20; }
+
+ private:
+  int us_ = 20;
+};
+
 void Wait(MPI_Request* request) {
   int done = 0;
+  Backoff backoff;
   PMPI_Test(request, &done, MPI_STATUS_IGNORE);
   while (!done) {
-    std::this_thread::sleep_for(std::chrono::microseconds(20));
+    backoff.Sleep();
     PMPI_Test(request, &done, MPI_STATUS_IGNORE);
   }
 }
@@ -85,14 +102,16 @@ class MpiTransport final : public Transport {
 
   void Serve(std::int64_t remote_workers, const std::function<Chunk(bool)>& next) override {
     std::int64_t finished = 0;
+    Backoff backoff;
     while (finished < remote_workers) {
       int arrived = 0;
       MPI_Status status;
       PMPI_Iprobe(MPI_ANY_SOURCE, kRequestTag, MPI_COMM_WORLD, &arrived, &status);
       if (!arrived) {
-        std::this_thread::sleep_for(std::chrono::microseconds(50));
+        backoff.Sleep();
         continue;
       }
+      backoff.Reset();
       std::int64_t flag = 0;
       PMPI_Recv(&flag, 1, MPI_INT64_T, status.MPI_SOURCE, kRequestTag, MPI_COMM_WORLD,
                MPI_STATUS_IGNORE);

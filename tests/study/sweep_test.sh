@@ -71,6 +71,8 @@ SingleProcessResumesAndRefusesBadSpecs)
   [[ $rc -eq 2 ]] || fail "a changed spec exited $rc; expected 2"
   grep -q "study spec changed.*seed = 11.*12" changed.err || fail "message: $(cat changed.err)"
   cmp -s study.before full/study.json || fail "study.json was overwritten"
+  # summary.json records what this run did.
+  grep -q '"ran": 9' part/summary.json || fail "summary.json of the resumed run: $(grep ran part/summary.json)"
   # Bad specs: exit 2, the item, value and rule named, no output folder.
   echo '{"grid": {"stiffness": [400, -1]}}' > bad.json
   set +e; "$bin" sweep bad.json --out bad_out 2> bad.err; rc=$?; set -e
