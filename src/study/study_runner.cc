@@ -98,6 +98,10 @@ bool StudyRunOptions::IsValid(std::string* why) const {
 StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  if (options.use_mpi && !MpiCompiled() && LaunchedByMpiLauncher()) {
+    std::cerr << "tensegrity: warning: started by an MPI launcher, but this build has no MPI "
+                 "(configure with -DTENSEGRITY_WITH_MPI=ON): every process runs the whole study\n";
+  }
   bool threads_ok = true;
   std::unique_ptr<Transport> transport =
       options.use_mpi && MpiCompiled() && LaunchedByMpiLauncher() ? MakeMpiTransport(&threads_ok)
