@@ -1,0 +1,1048 @@
+#include "step/step_check.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
+
+#include "formfind/statics.h"
+#include "optim/implicit_gradient.h"
+#include "optim/newton_solver.h"
+#include "optim/rod_coordinates.h"
+
+namespace tensegrity {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+std::string Fmt(double v) {
+  std::ostringstream os;
+  os.precision(4);
+  os << v;
+  return os.str();
+}
+
+void CheckPositions(const Structure& structure, const Positions& positions, const std::string& who) {
+  if (positions.cols() != structure.num_nodes()) {
+    throw std::invalid_argument(who + ": " + std::to_string(positions.cols()) +
+                                " node positions for " + std::to_string(structure.num_nodes()) +
+                                " nodes; must be one per node");
+  }
+  if (!positions.allFinite()) {
+    throw std::invalid_argument(who + ": a node coordinate is not finite; all must be");
+  }
+}
+
+// The largest distance a node moved between two configurations of the same gauge, m.
+double LargestNodeMove(const Positions& a, const Positions& b) {
+  return (a - b).colwise().norm().maxCoeff();
+}
+
+// The shape metric of the stability margin at one configuration: B maps the free tangent
+// coordinates to node displacements (3 · #nodes × m), Q is an orthonormal basis of the rigid node
+// motions (3 · #nodes × 6); M = Bᵀ (I − Q Qᵀ) B.
+struct ShapeMetric {
+  Eigen::MatrixXd node_map;
+  Eigen::MatrixXd rigid;
+  ShapeMetric(const Structure& structure, const Positions& positions, const TangentSpace& tangent) {
+    const int m = tangent.reduced_dimension();
+    const int n = structure.num_nodes();
+    node_map = Eigen::MatrixXd::Zero(3 * n, m);
+    const std::vector<int>& index = tangent.reduced_index();
+    for (int i = 0; i < n; ++i) {
+      const int r = structure.RodOfNode(i);
+      const Eigen::Matrix<double, 3, 5> jacobian = tangent.NodeJacobian(structure, i);
+      for (int k = 0; k < 5; ++k) {
+        const int j = index[5 * r + k];
+        if (j >= 0) node_map.block<3, 1>(3 * i, j) = jacobian.col(k);
+      }
+    }
+    const Eigen::Vector3d centroid = positions.rowwise().mean();
+    Eigen::MatrixXd motions(3 * n, 6);
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d arm = positions.col(i) - centroid;
+      for (int k = 0; k < 3; ++k) {
+        motions.block<3, 1>(3 * i, k) = Eigen::Vector3d::Unit(k);
+        motions.block<3, 1>(3 * i, 3 + k) = Eigen::Vector3d::Unit(k).cross(arm);
+      }
+    }
+    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(motions);
+    rigid = qr.householderQ() * Eigen::MatrixXd::Identity(3 * n, 6);
+  }
+  Eigen::MatrixXd Matrix() const {
+    const Eigen::MatrixXd qb = rigid.transpose() * node_map;
+    return node_map.transpose() * node_map - qb.transpose() * qb;
+  }
+  Eigen::VectorXd Apply(const Eigen::VectorXd& v) const {
+    Eigen::VectorXd x = node_map * v;
+    x -= rigid * (rigid.transpose() * x);
+    return node_map.transpose() * x;
+  }
+};
+
+// The gauge-independent stability margin (see StabilityMargin): the smallest generalised
+// eigenvalue of H v = μ M v, exactly (dense). `vector`, when not null, receives its eigenvector.
+double MarginFromHessian(const Structure& structure, const Positions& positions,
+                         const TangentSpace& tangent, const Eigen::MatrixXd& hessian,
+                         Eigen::VectorXd* vector = nullptr) {
+  if (tangent.reduced_dimension() == 0) return kNaN;
+  const ShapeMetric shape(structure, positions, tangent);
+  const Eigen::LLT<Eigen::MatrixXd> llt(shape.Matrix());
+  if (llt.info() != Eigen::Success) return kNaN;
+  const Eigen::MatrixXd left = llt.matrixL().solve(hessian);
+  const Eigen::MatrixXd whitened = llt.matrixL().solve(left.transpose());
+  const Eigen::MatrixXd symmetric = 0.5 * (whitened + whitened.transpose());
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(
+      symmetric, vector ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
+  if (eigen.info() != Eigen::Success) return kNaN;
+  if (vector) *vector = llt.matrixU().solve(eigen.eigenvectors().col(0));
+  return eigen.eigenvalues()(0);
+}
+
+// The same margin by inverse iteration (v ← H⁻¹ M v, Rayleigh quotient) with the factor of a
+// positive definite H, warm-started from `vector` (the previous point's eigenvector, updated):
+// along a path the eigenvector moves little, and near a fold (μ → 0) the iteration converges
+// fastest. Stops when the quotient changes by less than `relative_tolerance`.
+double MarginByInverseIteration(const Structure& structure, const Positions& positions,
+                                const TangentSpace& tangent, const Eigen::MatrixXd& hessian,
+                                const Eigen::LLT<Eigen::MatrixXd>& factor, Eigen::VectorXd* vector,
+                                double relative_tolerance = 1e-4, int max_iterations = 20) {
+  if (tangent.reduced_dimension() == 0 || vector->size() != tangent.reduced_dimension()) return kNaN;
+  const ShapeMetric shape(structure, positions, tangent);
+  Eigen::VectorXd v = *vector;
+  double quotient = kNaN;
+  for (int k = 0; k < max_iterations; ++k) {
+    const Eigen::VectorXd mv = shape.Apply(v);
+    const double norm = std::sqrt(std::max(v.dot(mv), 0.0));
+    if (!(norm > 0)) return kNaN;
+    v /= norm;
+    const double next = v.dot(hessian * v);
+    if (std::abs(next - quotient) <= relative_tolerance * std::abs(next)) {
+      quotient = next;
+      break;
+    }
+    quotient = next;
+    v = factor.solve(shape.Apply(v));
+  }
+  *vector = v;
+  // A Rayleigh quotient is never below the smallest eigenvalue; Sylvester's law certifies it is
+  // within 0.1 % above: H − 0.999 μ M positive definite means μ₁ > 0.999 μ. Else: exactly.
+  const Eigen::LLT<Eigen::MatrixXd> certificate(hessian - (1 - 1e-3) * quotient * shape.Matrix());
+  if (std::isfinite(quotient) && certificate.info() == Eigen::Success) return quotient;
+  return MarginFromHessian(structure, positions, tangent, hessian, vector);
+}
+
+// The ramp's Newton system at one point: gradient, reduced Hessian and its Cholesky factor.
+struct Linearisation {
+  RodConfiguration configuration;
+  Positions positions;
+  Positions node_gradient;
+  double residual = kInf;
+  std::unique_ptr<TangentSpace> tangent;
+  Eigen::VectorXd gradient;  // reduced
+  Eigen::MatrixXd hessian;   // reduced, dense
+  Eigen::LLT<Eigen::MatrixXd> llt;
+  bool positive_definite = false;
+};
+
+class RampSystem {
+ public:
+  RampSystem(const Structure& structure, const Eigen::VectorXd& start, const Eigen::VectorXd& end)
+      : structure_(structure), start_(start), delta_(end - start) {}
+
+  Eigen::VectorXd Actuation(double lambda) const { return start_ + lambda * delta_; }
+
+  // Gradient, Hessian and factorisation at (configuration, λ).
+  void Linearise(double lambda, RodConfiguration configuration, Linearisation* out) const {
+    const Eigen::VectorXd actuation = Actuation(lambda);
+    out->configuration = std::move(configuration);
+    NodePositions(structure_, out->configuration, &out->positions);
+    EnergyAndNodeGradient(structure_, actuation, out->positions, &out->node_gradient);
+    out->residual = MaxResidualFromNodeGradient(structure_, out->configuration, out->node_gradient);
+    out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
+    out->gradient = out->tangent->Reduce(out->tangent->PullBack(structure_, out->node_gradient));
+    out->hessian = ReducedHessianDense(structure_, actuation, out->positions, out->node_gradient,
+                                       out->configuration, *out->tangent);
+    out->llt.compute(out->hessian);
+    out->positive_definite = out->llt.info() == Eigen::Success && out->hessian.allFinite();
+  }
+
+  // dq/dλ = −H⁻¹ ∂g/∂λ at a linearised point (reduced coordinates), ∂g/∂λ = Σ_c ΔF_c ∇_q l_c.
+  Eigen::VectorXd Tangent(const Linearisation& at) const {
+    Positions length_gradient = Positions::Zero(3, structure_.num_nodes());
+    for (int c = 0; c < structure_.num_cables(); ++c) {
+      const Cable& cable = structure_.cable(c);
+      const Eigen::Vector3d d = at.positions.col(cable.node_b) - at.positions.col(cable.node_a);
+      const double length = d.norm();
+      if (!(length > 0)) continue;
+      const Eigen::Vector3d g = (delta_[c] / length) * d;
+      length_gradient.col(cable.node_b) += g;
+      length_gradient.col(cable.node_a) -= g;
+    }
+    const Eigen::VectorXd rhs = at.tangent->Reduce(at.tangent->PullBack(structure_, length_gradient));
+    return -at.llt.solve(rhs);
+  }
+
+  // Gradient only (no Hessian) at (configuration, λ): the chord iterations' evaluation.
+  void Gradient(double lambda, RodConfiguration configuration, Linearisation* out) const {
+    const Eigen::VectorXd actuation = Actuation(lambda);
+    out->configuration = std::move(configuration);
+    NodePositions(structure_, out->configuration, &out->positions);
+    EnergyAndNodeGradient(structure_, actuation, out->positions, &out->node_gradient);
+    out->residual = MaxResidualFromNodeGradient(structure_, out->configuration, out->node_gradient);
+    out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
+    out->gradient = out->tangent->Reduce(out->tangent->PullBack(structure_, out->node_gradient));
+    out->positive_definite = false;
+  }
+
+  // Newton corrector at λ from `start`: chord iterations with the Hessian factorised at `start`
+  // while they contract the residual at least twofold, full Newton steps otherwise. On success
+  // `out` is linearised (Hessian and factor) at the converged point. Returns the iterations used,
+  // or −1 when it did not converge (or met a Hessian that is not positive definite: the iterate
+  // left the stable branch).
+  int Correct(double lambda, const RodConfiguration& start, double tolerance, int max_iterations,
+              Linearisation* out) const {
+    Linearise(lambda, start, out);
+    if (!std::isfinite(out->residual)) return -1;
+    if (out->residual <= tolerance) return out->positive_definite ? 0 : -1;
+    if (!out->positive_definite) return -1;
+    const Eigen::LLT<Eigen::MatrixXd> chord = out->llt;
+    bool full = true;  // `out` holds a factor at the current iterate
+    bool use_chord = true;
+    double last_residual = out->residual;
+    for (int iteration = 1; iteration <= max_iterations; ++iteration) {
+      const Eigen::VectorXd step =
+          -((full && !use_chord) ? out->llt.solve(out->gradient) : chord.solve(out->gradient));
+      if (!step.allFinite()) return -1;
+      const Eigen::VectorXd expanded = out->tangent->Expand(step);
+      // Refuse steps that turn a rod by more than half a radian: far from the branch.
+      for (int r = 0; r < structure_.num_rods(); ++r) {
+        if (expanded.segment<2>(5 * r + 3).norm() > 0.5) return -1;
+      }
+      RodConfiguration next = out->tangent->Retract(out->configuration, expanded);
+      if (use_chord) {
+        Gradient(lambda, std::move(next), out);
+        full = false;
+        if (!std::isfinite(out->residual)) return -1;
+        if (out->residual <= tolerance) {
+          Linearise(lambda, out->configuration, out);
+          return out->positive_definite ? iteration : -1;
+        }
+        if (out->residual > 0.5 * last_residual) {
+          use_chord = false;
+          Linearise(lambda, out->configuration, out);
+          full = true;
+          if (!out->positive_definite) return -1;
+        }
+      } else {
+        Linearise(lambda, std::move(next), out);
+        full = true;
+        if (!std::isfinite(out->residual)) return -1;
+        if (out->residual <= tolerance) return out->positive_definite ? iteration : -1;
+        if (!out->positive_definite) return -1;
+      }
+      last_residual = out->residual;
+    }
+    return -1;
+  }
+
+  RodConfiguration Predict(const Linearisation& at, const Eigen::VectorXd& tangent, double h) const {
+    return at.tangent->Retract(at.configuration, at.tangent->Expand(h * tangent));
+  }
+
+  const Structure& structure() const { return structure_; }
+
+ private:
+  const Structure& structure_;
+  Eigen::VectorXd start_, delta_;
+};
+
+// One accepted point with what the path needs from it.
+struct PathState {
+  double lambda = 0;
+  Linearisation lin;
+  Eigen::VectorXd tangent;
+  Evaluation evaluation;
+};
+
+// The reduced gradient of the score's active (face, edge) distance, dotted with the tangent.
+double ScoreSlope(const Structure& structure, const PathState& state) {
+  if (state.evaluation.face < 0) return kNaN;
+  Positions node_gradient;
+  EdgeDistanceFunction(state.evaluation.face, state.evaluation.edge)
+      .Evaluate(structure, state.lin.positions, &node_gradient);
+  const Eigen::VectorXd gradient =
+      state.lin.tangent->Reduce(state.lin.tangent->PullBack(structure, node_gradient));
+  return gradient.dot(state.tangent);
+}
+
+}  // namespace
+
+// ---- Standing -----------------------------------------------------------------------------------
+
+StandingResult CheckStanding(const Structure& structure, const Positions& positions, int face,
+                             double min_node_height) {
+  const int faces = static_cast<int>(structure.closed_faces().size());
+  if (face < 0 || face >= faces) {
+    throw std::invalid_argument("standing: face = " + std::to_string(face) + "; must be in [0, " +
+                                std::to_string(faces - 1) + "]");
+  }
+  if (!std::isfinite(min_node_height)) {
+    throw std::invalid_argument("standing: min_node_height = " + Fmt(min_node_height) +
+                                " m; must be finite");
+  }
+  CheckPositions(structure, positions, "standing");
+  const Face& f = structure.closed_faces()[face];
+  const Eigen::Vector3d a = positions.col(f.nodes[0]);
+  Eigen::Vector3d normal = (positions.col(f.nodes[1]) - a).cross(positions.col(f.nodes[2]) - a);
+  StandingResult result;
+  result.face = face;
+  const double size = normal.norm();
+  if (!(size > 0)) {
+    result.min_node_height = -kInf;
+    return result;
+  }
+  normal /= size;
+  const Eigen::Vector3d com = CenterOfMass(structure, positions);
+  double com_height = normal.dot(com - a);
+  if (com_height < 0) {
+    normal = -normal;
+    com_height = -com_height;
+  }
+  result.center_of_mass_height = com_height;
+  result.min_node_height = kInf;
+  for (int i = 0; i < structure.num_nodes(); ++i) {
+    if (i == f.nodes[0] || i == f.nodes[1] || i == f.nodes[2]) continue;
+    const double height = normal.dot(positions.col(i) - a);
+    if (height < result.min_node_height) {
+      result.min_node_height = height;
+      result.lowest_node = i;
+    }
+  }
+  result.standing = com_height > 0 && result.min_node_height >= min_node_height;
+  return result;
+}
+
+// ---- Stability margin -------------------------------------------------------------------------
+
+double StabilityMargin(const Structure& structure, const Eigen::VectorXd& actuation,
+                       const Positions& positions) {
+  ValidateActuation(structure, actuation);
+  CheckPositions(structure, positions, "stability margin");
+  const RodConfiguration configuration = RodConfigurationFromPositions(structure, positions);
+  const Positions projected = NodePositions(structure, configuration);
+  Positions node_gradient;
+  EnergyAndNodeGradient(structure, actuation, projected, &node_gradient);
+  const TangentSpace tangent(structure, configuration);
+  const Eigen::MatrixXd hessian = ReducedHessianDense(structure, actuation, projected, node_gradient,
+                                                      configuration, tangent);
+  return MarginFromHessian(structure, projected, tangent, hessian);
+}
+
+// ---- The ramp -----------------------------------------------------------------------------------
+
+bool RampOptions::IsValid(std::string* why) const {
+  auto bad = [&](const std::string& m) {
+    if (why) *why = "ramp: " + m;
+    return false;
+  };
+  if (!(initial_step > 0 && initial_step <= 1)) {
+    return bad("initial_step = " + Fmt(initial_step) + "; must be in (0, 1]");
+  }
+  if (!(min_step > 0 && min_step <= initial_step)) {
+    return bad("min_step = " + Fmt(min_step) + "; must be in (0, initial_step]");
+  }
+  if (!(max_step >= min_step && max_step <= 1)) {
+    return bad("max_step = " + Fmt(max_step) + "; must be in [min_step, 1]");
+  }
+  if (!(std::isfinite(residual_tolerance) && residual_tolerance > 0)) {
+    return bad("residual_tolerance = " + Fmt(residual_tolerance) + " N; must be finite and > 0");
+  }
+  if (max_corrector_iterations < 1) {
+    return bad("max_corrector_iterations = " + std::to_string(max_corrector_iterations) +
+               "; must be >= 1");
+  }
+  if (!(max_correction_ratio > 0 && max_correction_ratio <= 10)) {
+    return bad("max_correction_ratio = " + Fmt(max_correction_ratio) + "; must be in (0, 10]");
+  }
+  if (!(std::isfinite(corrector_floor) && corrector_floor >= 0)) {
+    return bad("corrector_floor = " + Fmt(corrector_floor) + " m; must be finite and >= 0");
+  }
+  if (!(std::isfinite(snap_distance) && snap_distance > 0)) {
+    return bad("snap_distance = " + Fmt(snap_distance) + " m; must be finite and > 0");
+  }
+  if (!(tipping_tolerance > 0 && tipping_tolerance <= 0.01)) {
+    return bad("tipping_tolerance = " + Fmt(tipping_tolerance) + "; must be in (0, 0.01]");
+  }
+  if (!std::isfinite(min_node_height)) {
+    return bad("min_node_height = " + Fmt(min_node_height) + " m; must be finite");
+  }
+  return true;
+}
+
+RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
+                      const Positions& start_positions, const Eigen::VectorXd& actuation,
+                      const EvaluationOptions& evaluation, const RampOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  if (!evaluation.IsValid(structure, &why)) throw std::invalid_argument("ramp: " + why);
+  ValidateActuation(structure, start_actuation);
+  ValidateActuation(structure, actuation);
+  CheckPositions(structure, start_positions, "ramp start");
+  const int faces = static_cast<int>(structure.closed_faces().size());
+  if (options.standing_face >= faces || options.standing_face < -1) {
+    throw std::invalid_argument("ramp: standing_face = " + std::to_string(options.standing_face) +
+                                "; must be -1 or in [0, " + std::to_string(faces - 1) + "]");
+  }
+  const RampSystem system(structure, start_actuation, actuation);
+  RampResult result;
+  const double tol = options.residual_tolerance;
+  const int max_it = options.max_corrector_iterations;
+
+  Eigen::VectorXd margin_vector;  // the margin's eigenvector at the previous point
+  auto record = [&](PathState& state) {
+    state.evaluation = Evaluate(structure, state.lin.positions, evaluation);
+    state.tangent = system.Tangent(state.lin);
+    RampPoint point;
+    point.fraction = state.lambda;
+    point.score = state.evaluation.score;
+    if (options.compute_margin) {
+      // Exact at the start and the end, inverse iteration warm-started in between.
+      if (margin_vector.size() == 0 || state.lambda >= 1.0) {
+        point.stability_margin = MarginFromHessian(structure, state.lin.positions, *state.lin.tangent,
+                                                   state.lin.hessian, &margin_vector);
+      } else {
+        point.stability_margin =
+            MarginByInverseIteration(structure, state.lin.positions, *state.lin.tangent,
+                                     state.lin.hessian, state.lin.llt, &margin_vector);
+      }
+      if (std::isnan(result.min_stability_margin) ||
+          !(point.stability_margin >= result.min_stability_margin)) {
+        result.min_stability_margin = point.stability_margin;
+        result.min_margin_fraction = state.lambda;
+      }
+    }
+    if (structure.num_rods() > 1) {
+      point.rod_gap = MinimumRodClearance(structure, state.lin.positions).gap;
+      if (std::isnan(result.min_rod_gap) || point.rod_gap < result.min_rod_gap) {
+        result.min_rod_gap = point.rod_gap;
+        result.min_rod_gap_fraction = state.lambda;
+      }
+    }
+    if (options.standing_face >= 0) {
+      point.min_node_height =
+          CheckStanding(structure, state.lin.positions, options.standing_face, options.min_node_height)
+              .min_node_height;
+      if (std::isnan(result.min_node_height) || point.min_node_height < result.min_node_height) {
+        result.min_node_height = point.min_node_height;
+        result.min_node_height_fraction = state.lambda;
+      }
+    }
+    if (options.record_points) result.points.push_back(point);
+  };
+
+  // The start, corrected at λ = 0 (an energy-descending Newton solve when the corrector fails).
+  PathState current;
+  {
+    const RodConfiguration start = RodConfigurationFromPositions(structure, start_positions);
+    int used = system.Correct(0.0, start, tol, 4 * max_it, &current.lin);
+    if (used < 0) {
+      const NewtonSolver newton({.residual_tolerance = tol});
+      const EquilibriumResult solved =
+          newton.Solve(structure, start_actuation, {.start = start_positions});
+      if (!solved.converged()) {
+        result.message = "the state before the step is not an equilibrium and Newton from it " +
+                         std::string(ToString(solved.termination)) + ": " + solved.message;
+        result.end_positions = start_positions;
+        return result;
+      }
+      used = system.Correct(0.0, RodConfigurationFromPositions(structure, solved.positions), tol,
+                            max_it, &current.lin);
+      if (used < 0) {
+        result.message = "the state before the step is not a stable equilibrium";
+        result.end_positions = solved.positions;
+        return result;
+      }
+    }
+    result.corrector_iterations += used;
+    current.lambda = 0;
+    record(current);
+  }
+
+  auto note_crossing = [&](const PathState& before, PathState& after, bool by_snap,
+                           double snap_fraction) {
+    if (!std::isnan(result.tipping_fraction) || !options.find_tipping) return;
+    if (!(after.evaluation.score <= 0)) return;
+    if (before.lambda == 0 && before.evaluation.score <= 0 && &before == &after) {
+      result.tipping_fraction = 0;
+      result.tipping_slope = ScoreSlope(structure, after);
+      return;
+    }
+    if (!(before.evaluation.score > 0)) return;
+    if (by_snap) {
+      result.tipping_fraction = snap_fraction;
+      result.tipping_by_snap = true;
+      return;
+    }
+    // Newton on the score in λ (its slope from the path's tangent), started at the root of the
+    // cubic Hermite interpolant of the two points' scores and slopes, safeguarded by bisection
+    // inside the bracket; each value is a predictor from the nearer end and a corrector.
+    double a = before.lambda, b = after.lambda;
+    const double fa0 = before.evaluation.score, fb0 = after.evaluation.score;
+    const double width = b - a;
+    const double da = ScoreSlope(structure, before) * width, db = ScoreSlope(structure, after) * width;
+    double x = a + width * fa0 / (fa0 - fb0);  // secant, the fallback
+    if (std::isfinite(da) && std::isfinite(db)) {
+      // Hermite on t in [0, 1]: p(t) = h00 fa + h10 da + h01 fb + h11 db; bisect it (cheap).
+      auto hermite = [&](double t) {
+        const double t2 = t * t, t3 = t2 * t;
+        return (2 * t3 - 3 * t2 + 1) * fa0 + (t3 - 2 * t2 + t) * da + (-2 * t3 + 3 * t2) * fb0 +
+               (t3 - t2) * db;
+      };
+      double lo = 0, hi = 1;
+      for (int k = 0; k < 40; ++k) {
+        const double mid = 0.5 * (lo + hi);
+        (hermite(mid) > 0 ? lo : hi) = mid;
+      }
+      x = a + width * 0.5 * (lo + hi);
+    }
+    PathState probe;
+    bool have_probe = false;
+    for (int k = 0; k < 30; ++k) {
+      if (!(x > a && x < b)) x = 0.5 * (a + b);
+      const PathState& base = x - before.lambda <= after.lambda - x ? before : after;
+      const RodConfiguration predicted = system.Predict(base.lin, base.tangent, x - base.lambda);
+      const int used = system.Correct(x, predicted, tol, max_it, &probe.lin);
+      if (used < 0) break;
+      result.corrector_iterations += used;
+      probe.lambda = x;
+      probe.evaluation = Evaluate(structure, probe.lin.positions, evaluation);
+      probe.tangent = system.Tangent(probe.lin);
+      have_probe = true;
+      const double fx = probe.evaluation.score;
+      (fx > 0 ? a : b) = x;
+      const double slope = ScoreSlope(structure, probe);
+      const double next = x - fx / slope;
+      if (std::abs(next - x) <= options.tipping_tolerance || b - a <= options.tipping_tolerance) {
+        x = std::clamp(next, a, b);
+        break;
+      }
+      x = (std::isfinite(next) && next > a && next < b) ? next : 0.5 * (a + b);
+    }
+    result.tipping_fraction = x;
+    result.tipping_slope = have_probe ? ScoreSlope(structure, probe) : ScoreSlope(structure, after);
+  };
+  if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
+
+  double h = std::min(options.initial_step, options.max_step);
+  constexpr int kMaxSteps = 100000;
+  PathState trial;
+  for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
+    const double step = std::min(h, 1.0 - current.lambda);
+    const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
+    const RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
+    const Positions predicted_positions = NodePositions(structure, predicted);
+    const int used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
+    bool accepted = used >= 0;
+    if (accepted) {
+      const double predicted_move = LargestNodeMove(predicted_positions, current.lin.positions);
+      const double correction = LargestNodeMove(trial.lin.positions, predicted_positions);
+      accepted = correction <= options.max_correction_ratio * predicted_move + options.corrector_floor;
+    }
+    if (accepted) {
+      result.corrector_iterations += used;
+      ++result.steps;
+      trial.lambda = lambda;
+      record(trial);
+      note_crossing(current, trial, false, 0);
+      std::swap(current, trial);
+      if (used <= 3) h = std::min(2 * h, options.max_step);
+      continue;
+    }
+    ++result.rejected_steps;
+    if (step > options.min_step) {
+      h = std::max(0.5 * step, options.min_step);
+      continue;
+    }
+    // The branch ends within min_step: let the robot settle where an energy-descending solve from
+    // the last state lands, just past the end.
+    const double past = std::min(1.0, current.lambda + 2 * options.min_step);
+    const NewtonSolver newton({.residual_tolerance = tol});
+    const EquilibriumResult settled =
+        newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
+    PathState landed;
+    int used_landing = -1;
+    if (settled.converged()) {
+      used_landing = system.Correct(past, RodConfigurationFromPositions(structure, settled.positions),
+                                    tol, max_it, &landed.lin);
+    }
+    if (used_landing < 0) {
+      result.message = "the path ends at fraction " + Fmt(current.lambda) +
+                       " and no stable equilibrium was found just past it";
+      break;
+    }
+    result.corrector_iterations += used_landing + settled.iterations;
+    landed.lambda = past;
+    record(landed);
+    const double jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+    if (jump > options.snap_distance) {
+      RampSnap snap{.fraction = current.lambda,
+                    .jump = jump,
+                    .score_before = current.evaluation.score,
+                    .score_after = landed.evaluation.score};
+      result.snaps.push_back(snap);
+      if (std::isnan(result.fold_fraction)) result.fold_fraction = current.lambda;
+      result.max_jump = std::max(result.max_jump, jump);
+      note_crossing(current, landed, true, current.lambda);
+    } else {
+      note_crossing(current, landed, false, 0);
+    }
+    ++result.steps;
+    std::swap(current, landed);
+    h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
+  }
+
+  result.end_fraction = current.lambda;
+  result.end_positions = current.lin.positions;
+  result.end_evaluation = current.evaluation;
+  result.completed = current.lambda >= 1.0;
+  if (!result.completed && result.message.empty()) {
+    result.message = "the path stopped at fraction " + Fmt(current.lambda);
+  }
+  result.smooth = result.completed && result.snaps.empty();
+  if (result.completed && !result.snaps.empty()) {
+    result.message = "snap-through at fraction " + Fmt(result.snaps.front().fraction) + " (jump " +
+                     Fmt(result.snaps.front().jump) + " m, score " +
+                     Fmt(result.snaps.front().score_before) + " -> " +
+                     Fmt(result.snaps.front().score_after) + " m)";
+  }
+  return result;
+}
+
+// ---- Options ------------------------------------------------------------------------------------
+
+bool RobustnessOptions::IsValid(std::string* why) const {
+  auto bad = [&](const std::string& m) {
+    if (why) *why = "robustness: " + m;
+    return false;
+  };
+  if (!(std::isfinite(actuator_error) && actuator_error >= 0)) {
+    return bad("actuator_error = " + Fmt(actuator_error) + " N; must be finite and >= 0");
+  }
+  if (!(stiffness_error >= 0 && stiffness_error < 1)) {
+    return bad("stiffness_error = " + Fmt(stiffness_error) + "; must be in [0, 1)");
+  }
+  if (!(rest_length_error >= 0 && rest_length_error < 1)) {
+    return bad("rest_length_error = " + Fmt(rest_length_error) + "; must be in [0, 1)");
+  }
+  if (!std::isfinite(force_min)) return bad("force_min = " + Fmt(force_min) + " N; must be finite");
+  if (samples < 0) return bad("samples = " + std::to_string(samples) + "; must be >= 0");
+  if (threads < 1) return bad("threads = " + std::to_string(threads) + "; must be >= 1");
+  return true;
+}
+
+bool StepCheckOptions::IsValid(std::string* why) const {
+  auto bad = [&](const std::string& m) {
+    if (why) *why = "step check: " + m;
+    return false;
+  };
+  if (!(std::isnan(min_node_height) || std::isfinite(min_node_height))) {
+    return bad("min_node_height = " + Fmt(min_node_height) + " m; must be finite (or NaN: rod radius)");
+  }
+  if (!(std::isfinite(branch_tolerance) && branch_tolerance > 0)) {
+    return bad("branch_tolerance = " + Fmt(branch_tolerance) + " m; must be finite and > 0");
+  }
+  if (!(std::isfinite(min_stability_margin) && min_stability_margin >= 0)) {
+    return bad("min_stability_margin = " + Fmt(min_stability_margin) + " N/m; must be finite and >= 0");
+  }
+  if (std::isnan(min_rod_gap) || min_rod_gap == kInf) {
+    return bad("min_rod_gap = " + Fmt(min_rod_gap) + " m; must be finite or -infinity");
+  }
+  if (!ramp.IsValid(why)) return false;
+  if (!robustness.IsValid(why)) return false;
+  return true;
+}
+
+// ---- Report ---------------------------------------------------------------------------------------
+
+std::string StepReport::Reason() const {
+  std::string joined;
+  for (const std::string& f : failures) joined += (joined.empty() ? "" : "; ") + f;
+  return joined;
+}
+
+std::string StepReport::BriefReport() const {
+  std::ostringstream os;
+  os.precision(4);
+  os << (passed ? "step passes" : "step fails: " + Reason()) << " | score " << score << " m";
+  if (standing_checked) os << ", lowest node " << min_node_height << " m";
+  if (reachability_checked) {
+    os << ", reachable " << (reachable ? "yes" : "no") << ", tipping at " << tipping_fraction
+       << ", path margin " << path_min_stability_margin << " N/m, path rod gap " << path_min_rod_gap
+       << " m";
+  }
+  if (robustness_checked) {
+    os << ", robust bound " << robust_bound << " m, p95 " << robust_p95 << " m (" << robust_samples
+       << " samples)";
+  }
+  return os.str();
+}
+
+// ---- The step check -----------------------------------------------------------------------------
+
+namespace {
+
+// SplitMix64: the per-sample streams (sample i depends only on (seed, i)).
+std::uint64_t SplitMix(std::uint64_t* state) {
+  std::uint64_t z = (*state += 0x9E3779B97F4A7C15ULL);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+double Uniform(std::uint64_t* state) {  // in [-1, 1)
+  return 2.0 * (static_cast<double>(SplitMix(state) >> 11) * 0x1.0p-53) - 1.0;
+}
+
+// One perturbation of the step: relative stiffness and rest-length errors, force error.
+struct Perturbation {
+  Eigen::VectorXd force;      // N, added (then clipped)
+  Eigen::VectorXd stiffness;  // relative
+  Eigen::VectorXd rest;       // relative
+};
+
+Structure Perturbed(const Structure& structure, const Perturbation& p) {
+  std::vector<Cable> cables = structure.cables();
+  for (int c = 0; c < static_cast<int>(cables.size()); ++c) {
+    cables[c].stiffness *= 1 + p.stiffness[c];
+    cables[c].rest_length *= 1 + p.rest[c];
+  }
+  return Structure(structure.node_names(), structure.initial_positions(), structure.rods(),
+                   std::move(cables));
+}
+
+double Percentile(std::vector<double> values, double p) {
+  if (values.empty()) return kNaN;
+  std::sort(values.begin(), values.end());
+  const double position = p * (static_cast<double>(values.size()) - 1);
+  const auto below = static_cast<std::size_t>(std::floor(position));
+  const std::size_t above = std::min(values.size() - 1, below + 1);
+  const double t = position - static_cast<double>(below);
+  if (t == 0 || values[below] == values[above]) return values[below];
+  return values[below] + t * (values[above] - values[below]);
+}
+
+struct SampleOutcome {
+  double score = kInf;
+  bool valid = false;
+  bool same_edge = false;
+  bool smooth = false;
+};
+
+}  // namespace
+
+StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& options)
+    : structure_(structure), options_(options) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument(why);
+  if (!options_.evaluation.IsValid(structure_, &why)) throw std::invalid_argument("step check: " + why);
+  min_node_height_ = options_.min_node_height;
+  if (std::isnan(min_node_height_)) {
+    min_node_height_ = 0;
+    for (const Rod& rod : structure_.rods()) min_node_height_ = std::max(min_node_height_, rod.radius);
+  }
+  start_actuation_ = options_.start.actuation.size() == 0
+                         ? Eigen::VectorXd::Zero(structure_.num_cables())
+                         : options_.start.actuation;
+  ValidateActuation(structure_, start_actuation_);
+  if (options_.start.positions.cols() == 0) {
+    const NewtonSolver newton({.residual_tolerance = options_.ramp.residual_tolerance});
+    const EquilibriumResult solved = newton.Solve(structure_, start_actuation_);
+    if (!solved.converged()) {
+      throw std::invalid_argument("step check: the state before the step (Newton from the initial "
+                                  "positions) did not converge: " + solved.message);
+    }
+    start_positions_ = solved.positions;
+  } else {
+    CheckPositions(structure_, options_.start.positions, "step check start");
+    start_positions_ = options_.start.positions;
+  }
+}
+
+StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions& positions) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  ValidateActuation(structure_, actuation);
+  CheckPositions(structure_, positions, "step check");
+  const StepCheckOptions& o = options_;
+  StepReport report;
+  report.standing_checked = o.check_standing;
+  report.reachability_checked = o.check_reachability;
+  report.robustness_checked = o.check_robustness;
+
+  const Evaluation ev = Evaluate(structure_, positions, o.evaluation);
+  report.score = ev.score;
+  report.face = ev.face;
+  report.edge = ev.edge;
+  const Eigen::VectorXd lengths = CableLengths(structure_, positions);
+  report.min_cable_length = lengths.minCoeff();
+  report.max_cable_length = lengths.maxCoeff();
+  report.min_length_over_rest = kInf;
+  report.max_length_over_rest = -kInf;
+  for (int c = 0; c < structure_.num_cables(); ++c) {
+    const double ratio = lengths[c] / structure_.cable(c).rest_length;
+    report.min_length_over_rest = std::min(report.min_length_over_rest, ratio);
+    report.max_length_over_rest = std::max(report.max_length_over_rest, ratio);
+  }
+  report.stability_margin = StabilityMargin(structure_, actuation, positions);
+  const double residual = MaxResidualForce(structure_, positions, actuation);
+  if (!(residual <= 1e-3)) {
+    report.failures.push_back("equilibrium: residual force " + Fmt(residual) + " N > 1e-3 N");
+  }
+  if (o.check_reachability && !(report.stability_margin > o.min_stability_margin)) {
+    report.failures.push_back("stability: margin " + Fmt(report.stability_margin) +
+                              " N/m at the answer; must be > " + Fmt(o.min_stability_margin));
+  }
+
+  report.required_node_height = min_node_height_;
+  if (o.check_standing) {
+    const StandingResult standing = CheckStanding(structure_, positions, ev.face, min_node_height_);
+    report.standing = standing.standing;
+    report.min_node_height = standing.min_node_height;
+    report.lowest_node = standing.lowest_node;
+    if (!standing.standing) {
+      report.failures.push_back(
+          "standing: node " + std::to_string(standing.lowest_node) + " is " +
+          Fmt(standing.min_node_height) + " m above the plane of face " + std::to_string(ev.face) +
+          " (needs >= " + Fmt(min_node_height_) + " m)");
+    }
+  }
+
+  RampOptions ramp = o.ramp;
+  ramp.standing_face = o.check_standing ? ev.face : -1;
+  ramp.min_node_height = min_node_height_;
+  if (o.check_reachability) {
+    const RampResult path =
+        FollowRamp(structure_, start_actuation_, start_positions_, actuation, o.evaluation, ramp);
+    report.path_steps = path.steps;
+    report.path_corrector_iterations = path.corrector_iterations;
+    report.path_rejected_steps = path.rejected_steps;
+    report.path_min_stability_margin = path.min_stability_margin;
+    report.path_min_margin_fraction = path.min_margin_fraction;
+    report.path_min_rod_gap = path.min_rod_gap;
+    report.path_min_node_height = path.min_node_height;
+    report.fold_fraction = path.fold_fraction;
+    report.snap_jump = path.max_jump;
+    report.snaps = static_cast<int>(path.snaps.size());
+    report.tipping_fraction = path.tipping_fraction;
+    report.tipping_slope = path.tipping_slope;
+    report.tipping_by_snap = path.tipping_by_snap;
+    report.reachable_score = path.end_evaluation.score;
+    report.reachable_face = path.end_evaluation.face;
+    report.reachable_edge = path.end_evaluation.edge;
+    if (path.end_positions.cols() == positions.cols()) {
+      report.branch_distance = AlignedMaxDistance(path.end_positions, positions);
+    }
+    bool ok = path.smooth;
+    if (!path.completed) {
+      report.failures.push_back("reachability: " + path.message);
+    } else if (!path.smooth) {
+      report.failures.push_back("reachability: " + path.message);
+    }
+    if (path.completed && !(report.branch_distance <= o.branch_tolerance)) {
+      ok = false;
+      report.failures.push_back("not reachable: the solver's equilibrium is another branch (the ramp "
+                                "ends " + Fmt(report.branch_distance) + " m away, at score " +
+                                Fmt(report.reachable_score) + " m)");
+    }
+    if (!(path.min_stability_margin > o.min_stability_margin)) {
+      ok = false;
+      report.failures.push_back("reachability: stability margin " + Fmt(path.min_stability_margin) +
+                                " N/m at fraction " + Fmt(path.min_margin_fraction) +
+                                "; must be > " + Fmt(o.min_stability_margin));
+    }
+    if (o.min_rod_gap > -kInf && path.min_rod_gap < o.min_rod_gap) {
+      ok = false;
+      report.failures.push_back("reachability: rods " + Fmt(path.min_rod_gap) +
+                                " m apart (surface gap) at fraction " +
+                                Fmt(path.min_rod_gap_fraction) + "; must be >= " + Fmt(o.min_rod_gap));
+    }
+    if (o.check_standing && path.min_node_height < min_node_height_) {
+      ok = false;
+      report.failures.push_back("reachability: face " + std::to_string(ev.face) +
+                                " stops being a face of the hull at fraction " +
+                                Fmt(path.min_node_height_fraction) + " (node height " +
+                                Fmt(path.min_node_height) + " m)");
+    }
+    report.reachable = ok;
+  }
+
+  if (o.check_robustness) {
+    const RobustnessOptions& r = o.robustness;
+    const int cables = structure_.num_cables();
+    // First order: every considered (face, edge) distance with its exact force gradient; the
+    // stiffness and rest-length errors act as force errors k_c (l_c − l0_c)₊ ε_c and
+    // −k_c l0_c η_c on taut cables (∂g/∂k_c = (l_c − l0_c)₊ ∇l_c, ∂g/∂l0_c = −k_c ∇l_c).
+    std::vector<std::pair<int, int>> pairs;
+    const int faces = static_cast<int>(structure_.closed_faces().size());
+    for (int f = 0; f < faces; ++f) {
+      if (o.evaluation.support_face && *o.evaluation.support_face != f) continue;
+      for (int e = 0; e < 3; ++e) {
+        if (o.evaluation.target_edge && *o.evaluation.target_edge != e) continue;
+        pairs.emplace_back(f, e);
+      }
+    }
+    Eigen::VectorXd stiffness_scale(cables), rest_scale(cables);
+    for (int c = 0; c < cables; ++c) {
+      const Cable& cable = structure_.cable(c);
+      const double stretch = lengths[c] - cable.rest_length;
+      stiffness_scale[c] = stretch > 0 ? cable.stiffness * stretch : 0.0;
+      rest_scale[c] = stretch > 0 ? -cable.stiffness * cable.rest_length : 0.0;
+    }
+    Eigen::MatrixXd gradients;  // #cables × #pairs
+    Eigen::VectorXd values(static_cast<int>(pairs.size()));
+    bool have_gradients = false;
+    try {
+      const EquilibriumSensitivity sensitivity(structure_, actuation, positions);
+      if (sensitivity.nonsingular()) {
+        std::vector<EdgeDistanceFunction> functions;
+        for (const auto& [f, e] : pairs) functions.emplace_back(f, e);
+        std::vector<const PositionFunction*> pointers;
+        for (const auto& fn : functions) pointers.push_back(&fn);
+        gradients = sensitivity.Gradients(pointers);
+        for (int p = 0; p < static_cast<int>(pairs.size()); ++p) values[p] = sensitivity.Value(functions[p]);
+        have_gradients = gradients.allFinite();
+      }
+    } catch (const std::invalid_argument&) {
+      have_gradients = false;
+    }
+    Perturbation corner;
+    if (have_gradients) {
+      report.robust_bound = kInf;
+      for (int p = 0; p < static_cast<int>(pairs.size()); ++p) {
+        double worst = values[p];
+        Perturbation candidate{Eigen::VectorXd::Zero(cables), Eigen::VectorXd::Zero(cables),
+                               Eigen::VectorXd::Zero(cables)};
+        for (int c = 0; c < cables; ++c) {
+          const double g = gradients(c, p);
+          const double low = std::max(-r.actuator_error, r.force_min - actuation[c]);
+          const double high = r.actuator_error;
+          // Lower scores are better: the worst error raises the distance.
+          const double force_change = g * low > g * high ? low : high;
+          worst += std::max(g * low, g * high);
+          const double gs = g * stiffness_scale[c], gr = g * rest_scale[c];
+          worst += std::abs(gs) * r.stiffness_error + std::abs(gr) * r.rest_length_error;
+          candidate.force[c] = force_change;
+          candidate.stiffness[c] = gs > 0 ? r.stiffness_error : -r.stiffness_error;
+          candidate.rest[c] = gr > 0 ? r.rest_length_error : -r.rest_length_error;
+        }
+        if (worst < report.robust_bound) {
+          report.robust_bound = worst;
+          corner = candidate;
+        }
+      }
+    }
+
+    // One perturbed ramp from the state before the step.
+    auto run_sample = [&](const Perturbation& p) {
+      SampleOutcome out;
+      const Structure perturbed = Perturbed(structure_, p);
+      Eigen::VectorXd forces = actuation + p.force;
+      for (int c = 0; c < cables; ++c) forces[c] = std::max(forces[c], r.force_min);
+      RampOptions sample_ramp = ramp;
+      sample_ramp.compute_margin = false;
+      sample_ramp.find_tipping = false;
+      sample_ramp.record_points = false;
+      const RampResult path = FollowRamp(perturbed, start_actuation_, start_positions_, forces,
+                                         o.evaluation, sample_ramp);
+      if (!path.completed) return out;
+      out.score = path.end_evaluation.score;
+      out.smooth = path.smooth;
+      out.same_edge = path.end_evaluation.face == ev.face && path.end_evaluation.edge == ev.edge;
+      out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
+                  (!o.check_standing || path.min_node_height >= min_node_height_);
+      return out;
+    };
+    if (have_gradients && !r.Zero()) report.robust_corner_score = run_sample(corner).score;
+    if (have_gradients && r.Zero()) report.robust_corner_score = report.score;
+
+    if (r.samples > 0) {
+      std::vector<Perturbation> perturbations(r.samples);
+      for (int i = 0; i < r.samples; ++i) {
+        std::uint64_t state = r.seed * 0xD1B54A32D192ED03ULL + static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ULL;
+        SplitMix(&state);
+        Perturbation& p = perturbations[i];
+        p.force.resize(cables);
+        p.stiffness.resize(cables);
+        p.rest.resize(cables);
+        for (int c = 0; c < cables; ++c) {
+          p.force[c] = r.actuator_error * Uniform(&state);
+          p.stiffness[c] = r.stiffness_error * Uniform(&state);
+          p.rest[c] = r.rest_length_error * Uniform(&state);
+        }
+      }
+      std::vector<SampleOutcome> outcomes(r.samples);
+      std::atomic<int> next{0};
+      auto worker = [&] {
+        for (int i; (i = next.fetch_add(1)) < r.samples;) outcomes[i] = run_sample(perturbations[i]);
+      };
+      const int threads = std::min(r.threads, r.samples);
+      if (threads <= 1) {
+        worker();
+      } else {
+        std::vector<std::thread> pool;
+        for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+        for (auto& t : pool) t.join();
+      }
+      std::vector<double> scores;
+      int valid = 0, same = 0;
+      double linearisation_error = have_gradients ? 0.0 : kNaN;
+      for (int i = 0; i < r.samples; ++i) {
+        const SampleOutcome& out = outcomes[i];
+        scores.push_back(out.score);
+        valid += out.valid;
+        same += out.same_edge;
+        if (have_gradients && out.smooth && std::isfinite(out.score)) {
+          const Perturbation& p = perturbations[i];
+          double predicted = kInf;
+          for (int q = 0; q < static_cast<int>(pairs.size()); ++q) {
+            double v = values[q];
+            for (int c = 0; c < cables; ++c) {
+              const double force_change =
+                  std::max(actuation[c] + p.force[c], r.force_min) - actuation[c];
+              v += gradients(c, q) * (force_change + stiffness_scale[c] * p.stiffness[c] +
+                                      rest_scale[c] * p.rest[c]);
+            }
+            predicted = std::min(predicted, v);
+          }
+          linearisation_error = std::max(linearisation_error, std::abs(out.score - predicted));
+        }
+      }
+      report.robust_samples = r.samples;
+      report.robust_p95 = Percentile(scores, 0.95);
+      report.robust_median = Percentile(scores, 0.5);
+      report.robust_worst = *std::max_element(scores.begin(), scores.end());
+      report.robust_valid_fraction = static_cast<double>(valid) / r.samples;
+      report.robust_same_edge_fraction = static_cast<double>(same) / r.samples;
+      report.robust_linearisation_error = linearisation_error;
+    }
+  }
+
+  report.passed = report.failures.empty();
+  report.wall_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
+}
+
+StepReport CheckStep(const Structure& structure, const Eigen::VectorXd& actuation,
+                     const Positions& positions, const StepCheckOptions& options) {
+  return StepChecker(structure, options).Check(actuation, positions);
+}
+
+}  // namespace tensegrity

@@ -1,0 +1,323 @@
+// Whether a basic step (an actuation and the equilibrium a solver found for it) is one a robot can
+// execute (docs: "A score is not yet a step"): it stands on its support face, the equilibrium is
+// the one a slow ramp of the actuation reaches from the robot's state before the step (no fold,
+// no snap-through on the way), where along the ramp the robot starts to tip, and how much actuator,
+// stiffness and rest-length error the step survives.
+//
+// The ramp: actuation(λ) = F_start + λ (F − F_start), λ from 0 (the state before the step) to 1
+// (the commanded forces). Natural-parameter continuation in λ on the Newton system of the rod
+// manifold (optim/rod_coordinates.h): tangent predictor dq/dλ = −H⁻¹ ∂g/∂λ from the reduced
+// Hessian H, Newton corrector, step halving and doubling. A quasi-static ramp follows a stable
+// branch in λ until that branch ends in a fold; what the robot does there (it snaps to another
+// equilibrium) is what an energy-descending solve from the fold's last state finds.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "formfind/evaluation.h"
+#include "formfind/structure.h"
+
+namespace tensegrity {
+
+// ---- Standing -----------------------------------------------------------------------------------
+
+// The heights of the nodes above the plane of one closed face, on the centre of mass's side.
+struct StandingResult {
+  // Whether every node off the face is at least the required height above its plane.
+  bool standing = false;
+  // The smallest height (m) of a node not on the face above the face's plane, positive on the
+  // centre of mass's side (negative: the node is under the ground the face stands on).
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();
+  int lowest_node = -1;  // the node with that height
+  int face = -1;         // the closed face examined
+  // Height of the centre of mass above the face's plane, m (> 0 by the choice of side).
+  double center_of_mass_height = std::numeric_limits<double>::quiet_NaN();
+};
+
+// The support face is a face of the convex hull when every other node lies at least
+// `min_node_height` (m, finite) above its plane on the centre of mass's side (an end cap of radius
+// r touches the ground otherwise when min_node_height = r). positions: 3 × #nodes, m. Throws
+// std::invalid_argument for a face index out of range, positions of the wrong shape or a
+// non-finite height.
+StandingResult CheckStanding(const Structure& structure, const Positions& positions, int face,
+                             double min_node_height);
+
+// ---- Stability margin -------------------------------------------------------------------------
+
+// The stability margin of an equilibrium, N/m: the smallest eigenvalue of the reduced Hessian of
+// the potential energy (rigid motions removed) measured against node displacements: the minimum
+// over shape changes δ (not a rigid motion) of δᵀHδ / |P δx|², δx the node displacement (m) and P
+// the projection that removes its rigid-motion part. Independent of the gauge; > 0 at a stable
+// equilibrium, 0 at a fold, < 0 at a saddle. NaN when the structure has no shape coordinates.
+// positions: 3 × #nodes (put back on the rod lengths first). Throws std::invalid_argument for
+// shapes that do not fit the structure.
+double StabilityMargin(const Structure& structure, const Eigen::VectorXd& actuation,
+                       const Positions& positions);
+
+// ---- The ramp -----------------------------------------------------------------------------------
+
+struct RampOptions {
+  // First continuation step in λ; in (0, 1].
+  double initial_step = 0.25;
+  // Largest step in λ; in [min_step, 1].
+  double max_step = 0.5;
+  // Below this step in λ the branch counts as ended (a fold, or a kink the corrector cannot
+  // cross); in (0, initial_step].
+  double min_step = 1e-4;
+  // The corrector's convergence: largest residual nodal force (MaxResidualForce), N; > 0.
+  double residual_tolerance = 1e-8;
+  // Newton corrector iterations before a step is rejected and halved; >= 1.
+  int max_corrector_iterations = 8;
+  // A step is rejected when the corrector moves a node further than this fraction of the
+  // predictor's largest node move (plus corrector_floor): it landed far from the predicted
+  // point, on another branch; in (0, 10].
+  double max_correction_ratio = 0.5;
+  // Absolute allowance for the corrector's move, m; >= 0.
+  double corrector_floor = 1e-4;
+  // A change of shape across a branch's end larger than this (largest node distance after
+  // alignment, m) is a snap-through; smaller ones (a cable going slack, which E only has C¹
+  // across) are continued through; > 0.
+  double snap_distance = 1e-3;
+  // Tolerance in λ of the tipping point (where the score crosses zero); in (0, 0.01].
+  double tipping_tolerance = 1e-7;
+  // Record every accepted point in RampResult::points.
+  bool record_points = false;
+  // Compute the stability margin at every accepted point: exactly at the start and the end, by
+  // inverse iteration warm-started from the previous point in between, each certified to 0.1 %
+  // by Sylvester's law (else computed exactly).
+  bool compute_margin = true;
+  // Root-find the tipping point (where the score crosses zero) between path points.
+  bool find_tipping = true;
+  // The step checks along the path: the face whose standing is tracked (-1: the score's face at
+  // the end of the ramp is not known in advance, so none is tracked) and the node height (m).
+  int standing_face = -1;
+  double min_node_height = 0.0;
+
+  bool IsValid(std::string* why) const;
+};
+
+// One accepted point of the ramp.
+struct RampPoint {
+  double fraction = 0;  // λ
+  double score = std::numeric_limits<double>::quiet_NaN();             // m
+  double stability_margin = std::numeric_limits<double>::quiet_NaN();  // N/m
+  double rod_gap = std::numeric_limits<double>::quiet_NaN();           // m
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();   // m, standing_face
+};
+
+// A place where the followed branch ended and the state jumped to another equilibrium.
+struct RampSnap {
+  double fraction = std::numeric_limits<double>::quiet_NaN();  // λ where the branch ended
+  double jump = std::numeric_limits<double>::quiet_NaN();      // aligned largest node move, m
+  double score_before = std::numeric_limits<double>::quiet_NaN();
+  double score_after = std::numeric_limits<double>::quiet_NaN();
+};
+
+struct RampResult {
+  // λ = 1 reached (possibly through snaps).
+  bool completed = false;
+  // No snap-through on the way (and completed).
+  bool smooth = false;
+  std::string message;  // why not completed or not smooth; empty otherwise
+  Positions end_positions;  // the equilibrium reached at λ = 1 (or the last one), 3 × #nodes
+  Evaluation end_evaluation;
+  double end_fraction = 0;  // the last λ reached
+  // Over the accepted points: the smallest stability margin (N/m) and its λ.
+  double min_stability_margin = std::numeric_limits<double>::quiet_NaN();
+  double min_margin_fraction = std::numeric_limits<double>::quiet_NaN();
+  double min_rod_gap = std::numeric_limits<double>::quiet_NaN();      // m
+  double min_rod_gap_fraction = std::numeric_limits<double>::quiet_NaN();
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();  // m, standing_face
+  double min_node_height_fraction = std::numeric_limits<double>::quiet_NaN();
+  // The first λ at which the score crosses zero from above (NaN: it never does), the score's
+  // slope dscore/dλ there (m; NaN when the crossing is a snap), and whether it crossed by a snap.
+  double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
+  double tipping_slope = std::numeric_limits<double>::quiet_NaN();
+  bool tipping_by_snap = false;
+  std::vector<RampSnap> snaps;
+  // The first fold (the branch's end where a snap happened), NaN when none.
+  double fold_fraction = std::numeric_limits<double>::quiet_NaN();
+  double max_jump = 0;  // largest snap, m (0: none)
+  int steps = 0;                   // accepted continuation steps
+  int rejected_steps = 0;          // halved steps
+  int corrector_iterations = 0;    // Newton iterations, all steps
+  std::vector<RampPoint> points;   // when record_points
+};
+
+// Follows the ramp from (start_actuation, start_positions), an equilibrium, to `actuation`
+// (one force per cable, N). The score is Evaluate(…, evaluation). Throws std::invalid_argument
+// for invalid options, shapes that do not fit or non-finite values; a start that is not an
+// equilibrium is first solved by Newton from it (when that fails: completed = false).
+RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
+                      const Positions& start_positions, const Eigen::VectorXd& actuation,
+                      const EvaluationOptions& evaluation = {}, const RampOptions& options = {});
+
+// ---- The step check -----------------------------------------------------------------------------
+
+// The robot's state before the step.
+struct StepStart {
+  // Forces before the step, one per cable, N; empty: zero actuation.
+  Eigen::VectorXd actuation;
+  // Its equilibrium, 3 × #nodes; empty: solved by Newton from the structure's initial positions
+  // (for the six-strut ball and zero forces: the expanded octahedron).
+  Positions positions;
+};
+
+// Errors between the commanded step and the robot: a box around the nominal values.
+struct RobustnessOptions {
+  // Actuator error per cable, N: the force is F_c + δ_c, δ_c in [−D, D]; >= 0.
+  double actuator_error = 0.0;
+  // Relative stiffness error: k_c (1 + ε_c), ε_c in [−s, s]; in [0, 1).
+  double stiffness_error = 0.0;
+  // Relative rest-length error: l0_c (1 + η_c), η_c in [−r, r]; in [0, 1).
+  double rest_length_error = 0.0;
+  // Actuation never goes below this (cables only pull), N; perturbed forces are clipped.
+  double force_min = 0.0;
+  // Samples of the sampled check, each re-solved along the ramp; >= 0 (0: bound only).
+  int samples = 200;
+  // Seed of the samples; sample i depends only on (seed, i).
+  std::uint64_t seed = 1;
+  // Threads for the samples; >= 1. The result does not depend on it.
+  int threads = 1;
+
+  bool IsValid(std::string* why) const;
+  // True when the box has zero width.
+  bool Zero() const { return actuator_error == 0 && stiffness_error == 0 && rest_length_error == 0; }
+};
+
+struct StepCheckOptions {
+  // The score's faces and edges (as the search's objective).
+  EvaluationOptions evaluation;
+  // Standing on the answer's support face.
+  bool check_standing = true;
+  // Required height of every node off the support face, m; NaN: the largest rod radius.
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();
+  // Reachability (the ramp) and, with it, the tipping point and the margins along the path.
+  bool check_reachability = true;
+  // Largest aligned node distance (m) between the ramp's end and the given equilibrium for them
+  // to count as the same shape; > 0.
+  double branch_tolerance = 1e-4;
+  // Smallest acceptable stability margin along the path and at the answer, N/m; >= 0.
+  double min_stability_margin = 0.0;
+  // Smallest acceptable rod surface gap along the path, m (rods of the structure's radii);
+  // -infinity switches the rod check along the path off.
+  double min_rod_gap = 0.0;
+  RampOptions ramp;
+  StepStart start;
+  // Robustness: the first-order bound always when the box is not zero; samples when > 0.
+  bool check_robustness = true;
+  RobustnessOptions robustness;
+
+  bool IsValid(std::string* why) const;
+};
+
+// Everything the step check found. NaN: not computed.
+struct StepReport {
+  // Which checks were on.
+  bool standing_checked = false;
+  bool reachability_checked = false;
+  bool robustness_checked = false;  // bound (and samples when robust_samples > 0)
+
+  // The verdict: every check that was on passed. `failures` holds one reason per failed check
+  // ("standing: node 1 is 0.016 m under the plane of face 3 (needs 0.00635 m above)").
+  bool passed = false;
+  std::vector<std::string> failures;
+  std::string Reason() const;  // failures joined by "; " (empty when passed)
+
+  // The answer as given.
+  double score = std::numeric_limits<double>::quiet_NaN();  // m
+  int face = -1, edge = -1;
+  double stability_margin = std::numeric_limits<double>::quiet_NaN();  // N/m, at the answer
+
+  // Standing.
+  bool standing = false;
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();  // m
+  int lowest_node = -1;
+  double required_node_height = std::numeric_limits<double>::quiet_NaN();  // m
+
+  // Reachability.
+  bool reachable = false;
+  // Aligned largest node distance between the ramp's end and the given answer, m.
+  double branch_distance = std::numeric_limits<double>::quiet_NaN();
+  double reachable_score = std::numeric_limits<double>::quiet_NaN();  // the ramp's end, m
+  int reachable_face = -1, reachable_edge = -1;
+  double path_min_stability_margin = std::numeric_limits<double>::quiet_NaN();  // N/m
+  double path_min_margin_fraction = std::numeric_limits<double>::quiet_NaN();   // λ
+  double path_min_rod_gap = std::numeric_limits<double>::quiet_NaN();           // m
+  double path_min_node_height = std::numeric_limits<double>::quiet_NaN();       // m
+  double fold_fraction = std::numeric_limits<double>::quiet_NaN();  // first fold's λ
+  double snap_jump = std::numeric_limits<double>::quiet_NaN();      // largest snap, m (0: none)
+  int snaps = 0;
+  int path_steps = 0;
+  int path_corrector_iterations = 0;
+  int path_rejected_steps = 0;
+
+  // Tipping point along the ramp: λ* where the score crosses zero, dscore/dλ there (m).
+  double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
+  double tipping_slope = std::numeric_limits<double>::quiet_NaN();
+  bool tipping_by_snap = false;
+
+  // Robustness over the error box.
+  // First-order worst score over the box (lower is better, so the worst is the highest):
+  // min over the considered (face, edge) pairs p of φ_p + Σ_c max over the box of g_pc δ_c, with
+  // g_p the exact adjoint gradient; an estimate of the worst case (pessimistic against samples,
+  // which rarely reach the box's corners), m.
+  double robust_bound = std::numeric_limits<double>::quiet_NaN();
+  // The score re-solved at the box corner that the first-order bound picks, m.
+  double robust_corner_score = std::numeric_limits<double>::quiet_NaN();
+  int robust_samples = 0;
+  double robust_p95 = std::numeric_limits<double>::quiet_NaN();     // 95th percentile, m
+  double robust_median = std::numeric_limits<double>::quiet_NaN();  // m
+  double robust_worst = std::numeric_limits<double>::quiet_NaN();   // largest sampled score, m
+  double robust_same_edge_fraction = std::numeric_limits<double>::quiet_NaN();  // tips over the same (face, edge)
+  double robust_valid_fraction = std::numeric_limits<double>::quiet_NaN();  // smooth ramp, standing, rods clear
+  // The largest difference between a sample's score and its first-order prediction, m.
+  double robust_linearisation_error = std::numeric_limits<double>::quiet_NaN();
+
+  // Cable stroke at the answer: shortest and longest cable (m) and their ratios to the rest length.
+  double min_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double max_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double min_length_over_rest = std::numeric_limits<double>::quiet_NaN();
+  double max_length_over_rest = std::numeric_limits<double>::quiet_NaN();
+
+  double wall_time_s = std::numeric_limits<double>::quiet_NaN();
+
+  std::string BriefReport() const;
+};
+
+// Checks steps of one structure against one set of options; resolves the state before the step
+// once. Immutable after construction: Check() may be called from several threads.
+class StepChecker {
+ public:
+  // Throws std::invalid_argument for invalid options or a start that does not fit the structure
+  // or does not converge.
+  StepChecker(const Structure& structure, const StepCheckOptions& options = {});
+
+  // Checks the step `actuation` (one force per cable, N) whose equilibrium a solver reported at
+  // `positions` (3 × #nodes). Throws std::invalid_argument for shapes that do not fit or
+  // non-finite values; an equilibrium that is not one (residual above 1e-3 N) fails the checks.
+  StepReport Check(const Eigen::VectorXd& actuation, const Positions& positions) const;
+
+  const Structure& structure() const { return structure_; }
+  const StepCheckOptions& options() const { return options_; }
+  const Eigen::VectorXd& start_actuation() const { return start_actuation_; }
+  const Positions& start_positions() const { return start_positions_; }
+
+ private:
+  Structure structure_;
+  StepCheckOptions options_;
+  double min_node_height_;
+  Eigen::VectorXd start_actuation_;
+  Positions start_positions_;
+};
+
+// One-shot form of StepChecker(structure, options).Check(actuation, positions).
+StepReport CheckStep(const Structure& structure, const Eigen::VectorXd& actuation,
+                     const Positions& positions, const StepCheckOptions& options = {});
+
+}  // namespace tensegrity

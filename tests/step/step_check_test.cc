@@ -1,0 +1,238 @@
+#include "step/step_check.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <gtest/gtest.h>
+
+#include "formfind/evaluation.h"
+#include "formfind/statics.h"
+#include "optim/newton_solver.h"
+
+namespace tensegrity {
+namespace {
+
+const Structure& Ball() {
+  static const Structure ball = SixStrutBall();
+  return ball;
+}
+
+Positions Solve(const Eigen::VectorXd& forces) {
+  const EquilibriumResult eq = NewtonSolver({.residual_tolerance = 1e-10}).Solve(Ball(), forces);
+  EXPECT_TRUE(eq.converged()) << eq.message;
+  return eq.positions;
+}
+
+// A paper-style step (nlopt:LN_COBYLA, 300 solves, seed 9 on main): its score crosses zero
+// smoothly along the ramp.
+Eigen::VectorXd PaperStyleForces() {
+  Eigen::VectorXd f(24);
+  f << PAPER_STYLE_FORCES;
+  return f;
+}
+
+// A deep answer of the issue (nlopt:LN_COBYLA, 2000 solves, --rod-radius 0.00635, seed 9 on main:
+// score −0.165 m) that sits just past a snap-through of the ramp.
+Eigen::VectorXd FoldForces() {
+  Eigen::VectorXd f(24);
+  f << FOLD_FORCES;
+  return f;
+}
+
+TEST(Standing, ExpandedOctahedronStandsOnEveryClosedFace) {
+  const Positions octahedron = Solve(Eigen::VectorXd::Zero(24));
+  for (int face = 0; face < 8; ++face) {
+    const StandingResult s = CheckStanding(Ball(), octahedron, face, 0.00635);
+    EXPECT_TRUE(s.standing) << "face " << face;
+    EXPECT_GT(s.min_node_height, 0.1);
+    EXPECT_GT(s.center_of_mass_height, 0.1);
+  }
+}
+
+TEST(Standing, NodeUnderTheSupportPlaneIsRefusedAndNamed) {
+  Positions shape = Solve(Eigen::VectorXd::Zero(24));
+  const int face = 2;
+  const Face& f = Ball().closed_faces()[face];
+  const StandingResult before = CheckStanding(Ball(), shape, face, 0.00635);
+  ASSERT_TRUE(before.standing);
+  // Push the lowest node 16 mm through the plane (the issue's nlopt:LD_SLSQP seed 3 answer).
+  const Eigen::Vector3d a = shape.col(f.nodes[0]);
+  Eigen::Vector3d normal = (shape.col(f.nodes[1]) - a).cross(shape.col(f.nodes[2]) - a).normalized();
+  if (normal.dot(CenterOfMass(Ball(), shape) - a) < 0) normal = -normal;
+  const int node = before.lowest_node;
+  shape.col(node) -= (normal.dot(shape.col(node) - a) + 0.016) * normal;
+  const StandingResult after = CheckStanding(Ball(), shape, face, 0.00635);
+  EXPECT_FALSE(after.standing);
+  EXPECT_EQ(after.lowest_node, node);
+  EXPECT_NEAR(after.min_node_height, -0.016, 0.002);  // the CoM moved a little with the node
+  // A node just above the plane but within the rod radius is refused too.
+  shape.col(node) += 0.019 * normal;
+  const StandingResult close = CheckStanding(Ball(), shape, face, 0.00635);
+  EXPECT_GT(close.min_node_height, 0);
+  EXPECT_LT(close.min_node_height, 0.00635);
+  EXPECT_FALSE(close.standing);
+}
+
+TEST(Standing, RejectsFaceOutOfRange) {
+  const Positions shape = Ball().initial_positions();
+  EXPECT_THROW(CheckStanding(Ball(), shape, 8, 0.0), std::invalid_argument);
+  EXPECT_THROW(CheckStanding(Ball(), shape, 0, std::nan("")), std::invalid_argument);
+}
+
+TEST(StabilityMargin, PositiveAtTheExpandedOctahedronAndIndependentOfPlacement) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Positions octahedron = Solve(zero);
+  const double margin = StabilityMargin(Ball(), zero, octahedron);
+  EXPECT_GT(margin, 1.0);
+  // A rigid motion changes the gauge's pinned coordinates, not the margin.
+  const Eigen::Matrix3d rotation =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Positions moved = (rotation * octahedron).colwise() + Eigen::Vector3d(0.3, -1.0, 2.0);
+  EXPECT_NEAR(StabilityMargin(Ball(), zero, moved), margin, 1e-8 * margin);
+}
+
+TEST(FollowRamp, AgreesWithColdSolvesWhereThePathHasNoFold) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Positions octahedron = Solve(zero);
+  const Eigen::VectorXd forces = PaperStyleForces();
+  for (double fraction : {0.3, 0.6, 1.0}) {
+    const RampResult path = FollowRamp(Ball(), zero, octahedron, fraction * forces);
+    ASSERT_TRUE(path.smooth) << path.message;
+    EXPECT_GE(path.steps, 2);
+    const Positions cold = Solve(fraction * forces);
+    EXPECT_LT(AlignedMaxDistance(path.end_positions, cold), 1e-7) << "fraction " << fraction;
+  }
+}
+
+TEST(FollowRamp, TippingPointIsWhereAColdSolveScoresZeroWithItsSlope) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const RampResult path = FollowRamp(Ball(), zero, Solve(zero), forces, {}, {.record_points = true});
+  ASSERT_TRUE(path.smooth) << path.message;
+  ASSERT_TRUE(std::isfinite(path.tipping_fraction));
+  EXPECT_GT(path.tipping_fraction, 0.5);
+  EXPECT_LT(path.tipping_fraction, 1.0);
+  EXPECT_FALSE(path.tipping_by_snap);
+  const double at = path.tipping_fraction;
+  EXPECT_NEAR(Evaluate(Ball(), Solve(at * forces)).score, 0.0, 1e-7);
+  const double h = 1e-4;
+  const double slope = (Evaluate(Ball(), Solve((at + h) * forces)).score -
+                        Evaluate(Ball(), Solve((at - h) * forces)).score) / (2 * h);
+  EXPECT_LT(path.tipping_slope, 0);
+  EXPECT_NEAR(path.tipping_slope, slope, 1e-3 * std::abs(slope));
+  // The recorded points: λ increasing from 0 to 1, stable all along.
+  ASSERT_GE(path.points.size(), 3u);
+  EXPECT_EQ(path.points.front().fraction, 0.0);
+  EXPECT_EQ(path.points.back().fraction, 1.0);
+  for (const RampPoint& p : path.points) EXPECT_GT(p.stability_margin, 0);
+}
+
+TEST(StepCheck, PaperStyleStepPassesEveryCheck) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const StepReport r = CheckStep(Ball(), forces, Solve(forces), {.robustness = {.samples = 0}});
+  EXPECT_TRUE(r.passed) << r.Reason();
+  EXPECT_TRUE(r.standing_checked && r.reachability_checked && r.robustness_checked);
+  EXPECT_TRUE(r.standing);
+  EXPECT_TRUE(r.reachable);
+  EXPECT_LT(r.branch_distance, 1e-6);
+  EXPECT_EQ(r.snaps, 0);
+  EXPECT_GT(r.path_min_stability_margin, 0);
+  EXPECT_GT(r.path_min_rod_gap, 0);
+  EXPECT_NEAR(r.reachable_score, r.score, 1e-8);
+  EXPECT_LT(r.min_length_over_rest, r.max_length_over_rest);
+}
+
+TEST(StepCheck, StepJustPastASnapThroughIsNotReachableWithTheRampFraction) {
+  const Eigen::VectorXd forces = FoldForces();
+  const Positions answer = Solve(forces);  // the project's solvers from the icosahedron
+  const StepReport r = CheckStep(Ball(), forces, answer, {.robustness = {.samples = 0}});
+  EXPECT_FALSE(r.passed);
+  EXPECT_FALSE(r.reachable);
+  EXPECT_GE(r.snaps, 1);
+  EXPECT_GT(r.snap_jump, 0.01);
+  EXPECT_GT(r.fold_fraction, 0.9);
+  EXPECT_LT(r.fold_fraction, 1.0);
+  EXPECT_NE(r.Reason().find("snap-through at fraction"), std::string::npos) << r.Reason();
+}
+
+TEST(StepCheck, RobustScoreEqualsNominalAtZeroError) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const StepReport r = CheckStep(Ball(), forces, Solve(forces),
+                                 {.robustness = {.actuator_error = 0.0, .samples = 4}});
+  EXPECT_EQ(r.robust_samples, 4);
+  EXPECT_NEAR(r.robust_bound, r.score, 1e-12);
+  EXPECT_NEAR(r.robust_p95, r.score, 1e-8);
+  EXPECT_NEAR(r.robust_median, r.score, 1e-8);
+  EXPECT_EQ(r.robust_same_edge_fraction, 1.0);
+  EXPECT_EQ(r.robust_valid_fraction, 1.0);
+}
+
+TEST(StepCheck, FirstOrderBoundAgreesWithSolvedWorstCaseForSmallErrors) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const Positions answer = Solve(forces);
+  for (double d : {0.02, 0.1}) {
+    const StepReport r = CheckStep(Ball(), forces, answer,
+                                   {.check_standing = false,
+                                    .check_reachability = false,
+                                    .robustness = {.actuator_error = d,
+                                                   .stiffness_error = 0.002,
+                                                   .rest_length_error = 0.0005,
+                                                   .samples = 40}});
+    const double width = r.robust_bound - r.score;  // the first-order worst-case rise
+    ASSERT_GT(width, 0);
+    // The box corner the bound picks, re-solved along the ramp: within 3 % of the rise.
+    EXPECT_NEAR(r.robust_corner_score, r.robust_bound, 0.03 * width) << "D = " << d;
+    // Every sample: its score against its first-order prediction, within 3 % of the rise.
+    EXPECT_LT(r.robust_linearisation_error, 0.03 * width) << "D = " << d;
+    // Samples stay inside the first-order box (up to the linearisation error).
+    EXPECT_LE(r.robust_worst, r.robust_bound + r.robust_linearisation_error);
+    EXPECT_GT(r.robust_p95, r.score);
+  }
+}
+
+TEST(StepCheck, SampledRobustnessIsTheSameForAnyThreadCount) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const Positions answer = Solve(forces);
+  StepCheckOptions options{.check_standing = false,
+                           .check_reachability = false,
+                           .robustness = {.actuator_error = 3.0, .samples = 12, .seed = 7}};
+  const StepReport one = CheckStep(Ball(), forces, answer, options);
+  options.robustness.threads = 3;
+  const StepReport three = CheckStep(Ball(), forces, answer, options);
+  EXPECT_EQ(one.robust_p95, three.robust_p95);
+  EXPECT_EQ(one.robust_median, three.robust_median);
+  EXPECT_EQ(one.robust_worst, three.robust_worst);
+  EXPECT_EQ(one.robust_valid_fraction, three.robust_valid_fraction);
+  options.robustness.seed = 8;
+  EXPECT_NE(CheckStep(Ball(), forces, answer, options).robust_median, one.robust_median);
+}
+
+TEST(StepCheck, ChecksTurnedOffAreReportedOffAndNotComputed) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const StepReport r = CheckStep(Ball(), forces, Solve(forces),
+                                 {.check_standing = false, .check_reachability = false,
+                                  .check_robustness = false});
+  EXPECT_FALSE(r.standing_checked || r.reachability_checked || r.robustness_checked);
+  EXPECT_TRUE(r.passed);
+  EXPECT_TRUE(std::isnan(r.min_node_height));
+  EXPECT_TRUE(std::isnan(r.tipping_fraction));
+  EXPECT_TRUE(std::isnan(r.robust_bound));
+  EXPECT_TRUE(std::isfinite(r.stability_margin));
+}
+
+TEST(StepCheck, RejectsInvalidOptionsNamingTheField) {
+  try {
+    StepChecker(Ball(), {.robustness = {.actuator_error = -1.0}});
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("actuator_error = -1"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(StepChecker(Ball(), {.ramp = {.min_step = 0.0}}), std::invalid_argument);
+  EXPECT_THROW(StepChecker(Ball(), {.robustness = {.samples = -3}}), std::invalid_argument);
+  const StepChecker checker(Ball());
+  EXPECT_THROW(checker.Check(Eigen::VectorXd::Zero(23), Ball().initial_positions()),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace tensegrity
