@@ -81,6 +81,7 @@ endif()
 # ---- Libraries --------------------------------------------------------------------------------
 add_subdirectory(src/formfind)
 add_subdirectory(src/optim)
+add_subdirectory(src/step)
 add_subdirectory(src/search)
 if(TENSEGRITY_BUILD_CLI)
   add_subdirectory(src/cli)

@@ -2,7 +2,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 set(bench_libs Tensegrity::formfind nlohmann_json::nlohmann_json benchmark::benchmark)
-foreach(lib optim search)
+foreach(lib optim step search)
   if(TARGET Tensegrity::${lib})
     list(APPEND bench_libs Tensegrity::${lib})
   endif()
@@ -43,6 +43,8 @@ if(TENSEGRITY_BUILD_TESTS)
                WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
       set_tests_properties(BenchSmoke.${name} BenchSmoke.${name}_prism PROPERTIES
                            SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS bench_smoke)
+    elseif(name STREQUAL "step_benchmark")
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --repeats 2 --samples 10)
     elseif(name STREQUAL "solver_sweep_benchmark")
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --vectors 50
                --json ${CMAKE_CURRENT_BINARY_DIR}/solver_sweep_smoke.json)

@@ -1,18 +1,18 @@
 // The cost of the step checks (src/step) on the six-strut ball: the reachability check (the ramp
 // from the expanded octahedron by path following, with the tipping point and the margins along
 // it) and the sampled robustness check (each sample re-solved along the ramp), against a baseline
-// measured in the same run (thread CPU time): one Newton solve of the same forces from the icosahedron. Every timed
-// check is first verified: the ramp must end on the solver's equilibrium for the smooth steps and
-// the robust score at zero error must equal the nominal one.
+// measured in the same run (thread CPU time): one Newton solve of the same forces from the
+// icosahedron. Every timed check is first verified: the ramp must end on the solver's equilibrium
+// for the smooth steps and the robust score at zero error must equal the nominal one.
 //
 // Usage: step_benchmark [--repeats N] [--samples S] [--actuator-error D] [--forces FILE ...]
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
 // CI smoke run: step_benchmark --repeats 2 --samples 10
 #include <algorithm>
-#include <ctime>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -64,23 +64,30 @@ int Main(int argc, char** argv) {
       if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
       return argv[++i];
     };
-    if (arg == "--repeats") repeats = std::stoi(next());
-    else if (arg == "--samples") samples = std::stoi(next());
-    else if (arg == "--actuator-error") actuator_error = std::stod(next());
-    else if (arg == "--forces") files.push_back(next());
-    else throw std::invalid_argument("unknown argument " + arg);
+    if (arg == "--repeats")
+      repeats = std::stoi(next());
+    else if (arg == "--samples")
+      samples = std::stoi(next());
+    else if (arg == "--actuator-error")
+      actuator_error = std::stod(next());
+    else if (arg == "--forces")
+      files.push_back(next());
+    else
+      throw std::invalid_argument("unknown argument " + arg);
   }
   if (repeats < 1 || samples < 0) throw std::invalid_argument("--repeats >= 1, --samples >= 0");
   const Structure ball = SixStrutBall();
   std::vector<std::pair<std::string, Eigen::VectorXd>> steps;
-  for (const std::string& file : files) steps.emplace_back(file, LoadForcesJson(file, ball.num_cables()));
+  for (const std::string& file : files)
+    steps.emplace_back(file, LoadForcesJson(file, ball.num_cables()));
   if (steps.empty()) steps = BuiltInSteps();
 
   const NewtonSolver newton;
   const StepChecker reach(ball, {.check_robustness = false});
-  const StepChecker robust(ball, {.check_standing = false,
-                                  .check_reachability = false,
-                                  .robustness = {.actuator_error = actuator_error, .samples = samples}});
+  const StepChecker robust(ball,
+                           {.check_standing = false,
+                            .check_reachability = false,
+                            .robustness = {.actuator_error = actuator_error, .samples = samples}});
   const StepChecker zero(ball, {.check_standing = false,
                                 .check_reachability = false,
                                 .robustness = {.actuator_error = 0.0, .samples = 3}});
@@ -132,21 +139,24 @@ int Main(int argc, char** argv) {
                 r.path_min_rod_gap, rr.robust_bound, rr.robust_p95, rr.robust_valid_fraction,
                 newton_ms, reach_ms);
     if (!r.passed) std::printf("    fails: %s\n", r.Reason().c_str());
-    std::printf("    path: %d steps (%d rejected), %d corrector iterations, %d snaps (largest %.4f m, fold at %.4f)"
-                "; robust: median %.4f m, worst %.4f m, corner %.4f m, same edge %.2f, "
-                "linearisation error %.2g m, %.2f ms for %d samples\n",
-                r.path_steps, r.path_rejected_steps, r.path_corrector_iterations, r.snaps, r.snap_jump, r.fold_fraction,
-                rr.robust_median, rr.robust_worst, rr.robust_corner_score,
-                rr.robust_same_edge_fraction, rr.robust_linearisation_error, robust_ms, samples);
+    std::printf(
+        "    path: %d steps (%d rejected), %d corrector iterations, %d snaps (largest %.4f m, fold "
+        "at %.4f)"
+        "; robust: median %.4f m, worst %.4f m, corner %.4f m, same edge %.2f, "
+        "linearisation error %.2g m, %.2f ms for %d samples\n",
+        r.path_steps, r.path_rejected_steps, r.path_corrector_iterations, r.snaps, r.snap_jump,
+        r.fold_fraction, rr.robust_median, rr.robust_worst, rr.robust_corner_score,
+        rr.robust_same_edge_fraction, rr.robust_linearisation_error, robust_ms, samples);
     ratios_reach.push_back(reach_ms / newton_ms);
     if (samples > 0) ratios_robust.push_back(robust_ms / newton_ms);
     reach_ms_all.push_back(reach_ms);
     if (samples > 0) robust_ms_all.push_back(robust_ms);
   }
-  std::printf("\nmedian over steps (one thread, CPU time): reachability %.3f ms (%.1f x one Newton solve), "
-              "robustness with %d samples %.2f ms (%.1f x)\n",
-              Median(reach_ms_all), Median(ratios_reach), samples, Median(robust_ms_all),
-              Median(ratios_robust));
+  std::printf(
+      "\nmedian over steps (one thread, CPU time): reachability %.3f ms (%.1f x one Newton solve), "
+      "robustness with %d samples %.2f ms (%.1f x)\n",
+      Median(reach_ms_all), Median(ratios_reach), samples, Median(robust_ms_all),
+      Median(ratios_robust));
   return 0;
 }
 

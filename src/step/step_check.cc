@@ -1,5 +1,8 @@
 #include "step/step_check.h"
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/QR>
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -7,10 +10,6 @@
 #include <sstream>
 #include <stdexcept>
 #include <thread>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
-#include <Eigen/QR>
 
 #include "formfind/statics.h"
 #include "optim/implicit_gradient.h"
@@ -30,7 +29,8 @@ std::string Fmt(double v) {
   return os.str();
 }
 
-void CheckPositions(const Structure& structure, const Positions& positions, const std::string& who) {
+void CheckPositions(const Structure& structure, const Positions& positions,
+                    const std::string& who) {
   if (positions.cols() != structure.num_nodes()) {
     throw std::invalid_argument(who + ": " + std::to_string(positions.cols()) +
                                 " node positions for " + std::to_string(structure.num_nodes()) +
@@ -115,7 +115,8 @@ double MarginByInverseIteration(const Structure& structure, const Positions& pos
                                 const TangentSpace& tangent, const Eigen::MatrixXd& hessian,
                                 const Eigen::LLT<Eigen::MatrixXd>& factor, Eigen::VectorXd* vector,
                                 double relative_tolerance = 1e-4, int max_iterations = 20) {
-  if (tangent.reduced_dimension() == 0 || vector->size() != tangent.reduced_dimension()) return kNaN;
+  if (tangent.reduced_dimension() == 0 || vector->size() != tangent.reduced_dimension())
+    return kNaN;
   const ShapeMetric shape(structure, positions, tangent);
   Eigen::VectorXd v = *vector;
   double quotient = kNaN;
@@ -187,7 +188,8 @@ class RampSystem {
       length_gradient.col(cable.node_b) += g;
       length_gradient.col(cable.node_a) -= g;
     }
-    const Eigen::VectorXd rhs = at.tangent->Reduce(at.tangent->PullBack(structure_, length_gradient));
+    const Eigen::VectorXd rhs =
+        at.tangent->Reduce(at.tangent->PullBack(structure_, length_gradient));
     return -at.llt.solve(rhs);
   }
 
@@ -254,7 +256,8 @@ class RampSystem {
     return -1;
   }
 
-  RodConfiguration Predict(const Linearisation& at, const Eigen::VectorXd& tangent, double h) const {
+  RodConfiguration Predict(const Linearisation& at, const Eigen::VectorXd& tangent,
+                           double h) const {
     return at.tangent->Retract(at.configuration, at.tangent->Expand(h * tangent));
   }
 
@@ -342,8 +345,8 @@ double StabilityMargin(const Structure& structure, const Eigen::VectorXd& actuat
   Positions node_gradient;
   EnergyAndNodeGradient(structure, actuation, projected, &node_gradient);
   const TangentSpace tangent(structure, configuration);
-  const Eigen::MatrixXd hessian = ReducedHessianDense(structure, actuation, projected, node_gradient,
-                                                      configuration, tangent);
+  const Eigen::MatrixXd hessian =
+      ReducedHessianDense(structure, actuation, projected, node_gradient, configuration, tangent);
   return MarginFromHessian(structure, projected, tangent, hessian);
 }
 
@@ -417,8 +420,8 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     if (options.compute_margin) {
       // Exact at the start and the end, inverse iteration warm-started in between.
       if (margin_vector.size() == 0 || state.lambda >= 1.0) {
-        point.stability_margin = MarginFromHessian(structure, state.lin.positions, *state.lin.tangent,
-                                                   state.lin.hessian, &margin_vector);
+        point.stability_margin = MarginFromHessian(
+            structure, state.lin.positions, *state.lin.tangent, state.lin.hessian, &margin_vector);
       } else {
         point.stability_margin =
             MarginByInverseIteration(structure, state.lin.positions, *state.lin.tangent,
@@ -438,9 +441,9 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
       }
     }
     if (options.standing_face >= 0) {
-      point.min_node_height =
-          CheckStanding(structure, state.lin.positions, options.standing_face, options.min_node_height)
-              .min_node_height;
+      point.min_node_height = CheckStanding(structure, state.lin.positions, options.standing_face,
+                                            options.min_node_height)
+                                  .min_node_height;
       if (std::isnan(result.min_node_height) || point.min_node_height < result.min_node_height) {
         result.min_node_height = point.min_node_height;
         result.min_node_height_fraction = state.lambda;
@@ -498,7 +501,8 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     double a = before.lambda, b = after.lambda;
     const double fa0 = before.evaluation.score, fb0 = after.evaluation.score;
     const double width = b - a;
-    const double da = ScoreSlope(structure, before) * width, db = ScoreSlope(structure, after) * width;
+    const double da = ScoreSlope(structure, before) * width,
+                 db = ScoreSlope(structure, after) * width;
     double x = a + width * fa0 / (fa0 - fb0);  // secant, the fallback
     if (std::isfinite(da) && std::isfinite(db)) {
       // Hermite on t in [0, 1]: p(t) = h00 fa + h10 da + h01 fb + h11 db; bisect it (cheap).
@@ -554,8 +558,12 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     bool accepted = used >= 0;
     if (accepted) {
       const double predicted_move = LargestNodeMove(predicted_positions, current.lin.positions);
-      const double correction = LargestNodeMove(trial.lin.positions, predicted_positions);
-      accepted = correction <= options.max_correction_ratio * predicted_move + options.corrector_floor;
+      const double allowed =
+          options.max_correction_ratio * predicted_move + options.corrector_floor;
+      // The corrector's gauge may pin another coordinate than the predictor's (the spin pin goes
+      // to whichever rod the spin moves most): compare shapes, rigid motions aside.
+      accepted = LargestNodeMove(trial.lin.positions, predicted_positions) <= allowed ||
+                 AlignedMaxDistance(trial.lin.positions, predicted_positions) <= allowed;
     }
     if (accepted) {
       result.corrector_iterations += used;
@@ -581,8 +589,9 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     PathState landed;
     int used_landing = -1;
     if (settled.converged()) {
-      used_landing = system.Correct(past, RodConfigurationFromPositions(structure, settled.positions),
-                                    tol, max_it, &landed.lin);
+      used_landing =
+          system.Correct(past, RodConfigurationFromPositions(structure, settled.positions), tol,
+                         max_it, &landed.lin);
     }
     if (used_landing < 0) {
       result.message = "the path ends at fraction " + Fmt(current.lambda) +
@@ -655,13 +664,15 @@ bool StepCheckOptions::IsValid(std::string* why) const {
     return false;
   };
   if (!(std::isnan(min_node_height) || std::isfinite(min_node_height))) {
-    return bad("min_node_height = " + Fmt(min_node_height) + " m; must be finite (or NaN: rod radius)");
+    return bad("min_node_height = " + Fmt(min_node_height) +
+               " m; must be finite (or NaN: rod radius)");
   }
   if (!(std::isfinite(branch_tolerance) && branch_tolerance > 0)) {
     return bad("branch_tolerance = " + Fmt(branch_tolerance) + " m; must be finite and > 0");
   }
   if (!(std::isfinite(min_stability_margin) && min_stability_margin >= 0)) {
-    return bad("min_stability_margin = " + Fmt(min_stability_margin) + " N/m; must be finite and >= 0");
+    return bad("min_stability_margin = " + Fmt(min_stability_margin) +
+               " N/m; must be finite and >= 0");
   }
   if (std::isnan(min_rod_gap) || min_rod_gap == kInf) {
     return bad("min_rod_gap = " + Fmt(min_rod_gap) + " m; must be finite or -infinity");
@@ -671,7 +682,8 @@ bool StepCheckOptions::IsValid(std::string* why) const {
   return true;
 }
 
-// ---- Report ---------------------------------------------------------------------------------------
+// ---- Report
+// ---------------------------------------------------------------------------------------
 
 std::string StepReport::Reason() const {
   std::string joined;
@@ -752,11 +764,13 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     : structure_(structure), options_(options) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument(why);
-  if (!options_.evaluation.IsValid(structure_, &why)) throw std::invalid_argument("step check: " + why);
+  if (!options_.evaluation.IsValid(structure_, &why))
+    throw std::invalid_argument("step check: " + why);
   min_node_height_ = options_.min_node_height;
   if (std::isnan(min_node_height_)) {
     min_node_height_ = 0;
-    for (const Rod& rod : structure_.rods()) min_node_height_ = std::max(min_node_height_, rod.radius);
+    for (const Rod& rod : structure_.rods())
+      min_node_height_ = std::max(min_node_height_, rod.radius);
   }
   start_actuation_ = options_.start.actuation.size() == 0
                          ? Eigen::VectorXd::Zero(structure_.num_cables())
@@ -766,8 +780,10 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     const NewtonSolver newton({.residual_tolerance = options_.ramp.residual_tolerance});
     const EquilibriumResult solved = newton.Solve(structure_, start_actuation_);
     if (!solved.converged()) {
-      throw std::invalid_argument("step check: the state before the step (Newton from the initial "
-                                  "positions) did not converge: " + solved.message);
+      throw std::invalid_argument(
+          "step check: the state before the step (Newton from the initial "
+          "positions) did not converge: " +
+          solved.message);
     }
     start_positions_ = solved.positions;
   } else {
@@ -817,10 +833,10 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.min_node_height = standing.min_node_height;
     report.lowest_node = standing.lowest_node;
     if (!standing.standing) {
-      report.failures.push_back(
-          "standing: node " + std::to_string(standing.lowest_node) + " is " +
-          Fmt(standing.min_node_height) + " m above the plane of face " + std::to_string(ev.face) +
-          " (needs >= " + Fmt(min_node_height_) + " m)");
+      report.failures.push_back("standing: node " + std::to_string(standing.lowest_node) + " is " +
+                                Fmt(standing.min_node_height) + " m above the plane of face " +
+                                std::to_string(ev.face) + " (needs >= " + Fmt(min_node_height_) +
+                                " m)");
     }
   }
 
@@ -857,9 +873,10 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     }
     if (path.completed && !(report.branch_distance <= o.branch_tolerance)) {
       ok = false;
-      report.failures.push_back("not reachable: the solver's equilibrium is another branch (the ramp "
-                                "ends " + Fmt(report.branch_distance) + " m away, at score " +
-                                Fmt(report.reachable_score) + " m)");
+      report.failures.push_back(
+          "not reachable: the solver's equilibrium is another branch (the ramp "
+          "ends " +
+          Fmt(report.branch_distance) + " m away, at score " + Fmt(report.reachable_score) + " m)");
     }
     if (!(path.min_stability_margin > o.min_stability_margin)) {
       ok = false;
@@ -869,9 +886,9 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     }
     if (o.min_rod_gap > -kInf && path.min_rod_gap < o.min_rod_gap) {
       ok = false;
-      report.failures.push_back("reachability: rods " + Fmt(path.min_rod_gap) +
-                                " m apart (surface gap) at fraction " +
-                                Fmt(path.min_rod_gap_fraction) + "; must be >= " + Fmt(o.min_rod_gap));
+      report.failures.push_back(
+          "reachability: rods " + Fmt(path.min_rod_gap) + " m apart (surface gap) at fraction " +
+          Fmt(path.min_rod_gap_fraction) + "; must be >= " + Fmt(o.min_rod_gap));
     }
     if (o.check_standing && path.min_node_height < min_node_height_) {
       ok = false;
@@ -916,7 +933,8 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
         std::vector<const PositionFunction*> pointers;
         for (const auto& fn : functions) pointers.push_back(&fn);
         gradients = sensitivity.Gradients(pointers);
-        for (int p = 0; p < static_cast<int>(pairs.size()); ++p) values[p] = sensitivity.Value(functions[p]);
+        for (int p = 0; p < static_cast<int>(pairs.size()); ++p)
+          values[p] = sensitivity.Value(functions[p]);
         have_gradients = gradients.allFinite();
       }
     } catch (const std::invalid_argument&) {
@@ -975,7 +993,8 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     if (r.samples > 0) {
       std::vector<Perturbation> perturbations(r.samples);
       for (int i = 0; i < r.samples; ++i) {
-        std::uint64_t state = r.seed * 0xD1B54A32D192ED03ULL + static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ULL;
+        std::uint64_t state =
+            r.seed * 0xD1B54A32D192ED03ULL + static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ULL;
         SplitMix(&state);
         Perturbation& p = perturbations[i];
         p.force.resize(cables);
@@ -990,7 +1009,8 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       std::vector<SampleOutcome> outcomes(r.samples);
       std::atomic<int> next{0};
       auto worker = [&] {
-        for (int i; (i = next.fetch_add(1)) < r.samples;) outcomes[i] = run_sample(perturbations[i]);
+        for (int i; (i = next.fetch_add(1)) < r.samples;)
+          outcomes[i] = run_sample(perturbations[i]);
       };
       const int threads = std::min(r.threads, r.samples);
       if (threads <= 1) {
@@ -1016,8 +1036,8 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
             for (int c = 0; c < cables; ++c) {
               const double force_change =
                   std::max(actuation[c] + p.force[c], r.force_min) - actuation[c];
-              v += gradients(c, q) * (force_change + stiffness_scale[c] * p.stiffness[c] +
-                                      rest_scale[c] * p.rest[c]);
+              v += gradients(c, q) *
+                   (force_change + stiffness_scale[c] * p.stiffness[c] + rest_scale[c] * p.rest[c]);
             }
             predicted = std::min(predicted, v);
           }
@@ -1035,8 +1055,7 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
   }
 
   report.passed = report.failures.empty();
-  report.wall_time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  report.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }
 

@@ -12,12 +12,11 @@
 // equilibrium) is what an energy-descending solve from the fold's last state finds.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
@@ -76,7 +75,7 @@ struct RampOptions {
   // A step is rejected when the corrector moves a node further than this fraction of the
   // predictor's largest node move (plus corrector_floor): it landed far from the predicted
   // point, on another branch; in (0, 10].
-  double max_correction_ratio = 0.5;
+  double max_correction_ratio = 1.0;
   // Absolute allowance for the corrector's move, m; >= 0.
   double corrector_floor = 1e-4;
   // A change of shape across a branch's end larger than this (largest node distance after
@@ -103,7 +102,7 @@ struct RampOptions {
 
 // One accepted point of the ramp.
 struct RampPoint {
-  double fraction = 0;  // λ
+  double fraction = 0;                                                 // λ
   double score = std::numeric_limits<double>::quiet_NaN();             // m
   double stability_margin = std::numeric_limits<double>::quiet_NaN();  // N/m
   double rod_gap = std::numeric_limits<double>::quiet_NaN();           // m
@@ -123,14 +122,14 @@ struct RampResult {
   bool completed = false;
   // No snap-through on the way (and completed).
   bool smooth = false;
-  std::string message;  // why not completed or not smooth; empty otherwise
+  std::string message;      // why not completed or not smooth; empty otherwise
   Positions end_positions;  // the equilibrium reached at λ = 1 (or the last one), 3 × #nodes
   Evaluation end_evaluation;
   double end_fraction = 0;  // the last λ reached
   // Over the accepted points: the smallest stability margin (N/m) and its λ.
   double min_stability_margin = std::numeric_limits<double>::quiet_NaN();
   double min_margin_fraction = std::numeric_limits<double>::quiet_NaN();
-  double min_rod_gap = std::numeric_limits<double>::quiet_NaN();      // m
+  double min_rod_gap = std::numeric_limits<double>::quiet_NaN();  // m
   double min_rod_gap_fraction = std::numeric_limits<double>::quiet_NaN();
   double min_node_height = std::numeric_limits<double>::quiet_NaN();  // m, standing_face
   double min_node_height_fraction = std::numeric_limits<double>::quiet_NaN();
@@ -142,11 +141,11 @@ struct RampResult {
   std::vector<RampSnap> snaps;
   // The first fold (the branch's end where a snap happened), NaN when none.
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();
-  double max_jump = 0;  // largest snap, m (0: none)
-  int steps = 0;                   // accepted continuation steps
-  int rejected_steps = 0;          // halved steps
-  int corrector_iterations = 0;    // Newton iterations, all steps
-  std::vector<RampPoint> points;   // when record_points
+  double max_jump = 0;            // largest snap, m (0: none)
+  int steps = 0;                  // accepted continuation steps
+  int rejected_steps = 0;         // halved steps
+  int corrector_iterations = 0;   // Newton iterations, all steps
+  std::vector<RampPoint> points;  // when record_points
 };
 
 // Follows the ramp from (start_actuation, start_positions), an equilibrium, to `actuation`
@@ -187,7 +186,9 @@ struct RobustnessOptions {
 
   bool IsValid(std::string* why) const;
   // True when the box has zero width.
-  bool Zero() const { return actuator_error == 0 && stiffness_error == 0 && rest_length_error == 0; }
+  bool Zero() const {
+    return actuator_error == 0 && stiffness_error == 0 && rest_length_error == 0;
+  }
 };
 
 struct StepCheckOptions {
@@ -250,8 +251,8 @@ struct StepReport {
   double path_min_margin_fraction = std::numeric_limits<double>::quiet_NaN();   // λ
   double path_min_rod_gap = std::numeric_limits<double>::quiet_NaN();           // m
   double path_min_node_height = std::numeric_limits<double>::quiet_NaN();       // m
-  double fold_fraction = std::numeric_limits<double>::quiet_NaN();  // first fold's λ
-  double snap_jump = std::numeric_limits<double>::quiet_NaN();      // largest snap, m (0: none)
+  double fold_fraction = std::numeric_limits<double>::quiet_NaN();              // first fold's λ
+  double snap_jump = std::numeric_limits<double>::quiet_NaN();  // largest snap, m (0: none)
   int snaps = 0;
   int path_steps = 0;
   int path_corrector_iterations = 0;
@@ -274,8 +275,10 @@ struct StepReport {
   double robust_p95 = std::numeric_limits<double>::quiet_NaN();     // 95th percentile, m
   double robust_median = std::numeric_limits<double>::quiet_NaN();  // m
   double robust_worst = std::numeric_limits<double>::quiet_NaN();   // largest sampled score, m
-  double robust_same_edge_fraction = std::numeric_limits<double>::quiet_NaN();  // tips over the same (face, edge)
-  double robust_valid_fraction = std::numeric_limits<double>::quiet_NaN();  // smooth ramp, standing, rods clear
+  double robust_same_edge_fraction =
+      std::numeric_limits<double>::quiet_NaN();  // tips over the same (face, edge)
+  double robust_valid_fraction =
+      std::numeric_limits<double>::quiet_NaN();  // smooth ramp, standing, rods clear
   // The largest difference between a sample's score and its first-order prediction, m.
   double robust_linearisation_error = std::numeric_limits<double>::quiet_NaN();
 

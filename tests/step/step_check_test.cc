@@ -1,10 +1,13 @@
 #include "step/step_check.h"
 
-#include <cmath>
-#include <stdexcept>
-
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 #include "optim/newton_solver.h"
@@ -23,11 +26,14 @@ Positions Solve(const Eigen::VectorXd& forces) {
   return eq.positions;
 }
 
-// A paper-style step (nlopt:LN_COBYLA, 300 solves, seed 9 on main): its score crosses zero
-// smoothly along the ramp.
+// A paper-style step (`search --strategy evolution --generations 20 --samples 100 --seed 1` on
+// main: score −0.0348 m): its score crosses zero smoothly along the ramp.
 Eigen::VectorXd PaperStyleForces() {
   Eigen::VectorXd f(24);
-  f << PAPER_STYLE_FORCES;
+  f << 0.0, 41.97027014509158, 44.47968212636539, 0.5856644854399828, 33.81130854554618, 0.0,
+      42.97039073163127, 37.63929349139637, 0.0, 0.0, 45.0, 45.0, 45.0, 0.0, 0.0, 1.425169156876911,
+      45.0, 0.9177707617832898, 32.879473511950394, 21.82292131535924, 0.0, 19.421653990219873,
+      8.688977898348051, 45.0;
   return f;
 }
 
@@ -35,7 +41,25 @@ Eigen::VectorXd PaperStyleForces() {
 // score −0.165 m) that sits just past a snap-through of the ramp.
 Eigen::VectorXd FoldForces() {
   Eigen::VectorXd f(24);
-  f << FOLD_FORCES;
+  f << 14.187018998507956, 43.3273090041974, 21.78295622452223, 0.13126756621748012,
+      0.31016238077822966, 22.64864391487792, 43.84132301884233, 1.1200834534601274,
+      0.04999484332263627, 43.624738342920026, 44.98662913042278, 44.50714647676789,
+      44.72372461609002, 0.2891845516159571, 3.473710006385125, 0.26243633835432095,
+      44.5015373510798, 0.5369876999777351, 0.4531942811141337, 0.4266494689681477,
+      44.48098405194136, 2.623910152837066, 0.9114584344136035, 42.96606339894648;
+  return f;
+}
+
+// nlopt:LD_SLSQP, 2000 solves, seed 11 on main with the default dr solver: −0.333 m; Newton from
+// the icosahedron (and the ramp) gives +0.014 m for the same forces.
+Eigen::VectorXd TwoBranchForces() {
+  Eigen::VectorXd f(24);
+  f << 1.3672362819612164e-09, 44.99999949740481, 44.99999718448811, 42.19658656416091,
+      44.999999078804166, 9.268797202940278e-08, 44.99999999872676, 1.326600322671852e-07,
+      1.0497612197609715e-07, 4.779563463294396e-06, 1.74479422136308e-05, 2.3837682014772863,
+      44.99999999801486, 5.909715456540237e-10, 2.9311890996654942e-06, 30.813916630602705,
+      44.994980008336555, 0.014091017504278859, 0.00853388426659531, 2.942754964602387e-10,
+      6.366717273805671e-09, 6.561988579303468, 24.038366905885493, 44.99998602551126;
   return f;
 }
 
@@ -57,7 +81,8 @@ TEST(Standing, NodeUnderTheSupportPlaneIsRefusedAndNamed) {
   ASSERT_TRUE(before.standing);
   // Push the lowest node 16 mm through the plane (the nlopt:LD_SLSQP seed 3 answer).
   const Eigen::Vector3d a = shape.col(f.nodes[0]);
-  Eigen::Vector3d normal = (shape.col(f.nodes[1]) - a).cross(shape.col(f.nodes[2]) - a).normalized();
+  Eigen::Vector3d normal =
+      (shape.col(f.nodes[1]) - a).cross(shape.col(f.nodes[2]) - a).normalized();
   if (normal.dot(CenterOfMass(Ball(), shape) - a) < 0) normal = -normal;
   const int node = before.lowest_node;
   shape.col(node) -= (normal.dot(shape.col(node) - a) + 0.016) * normal;
@@ -107,7 +132,8 @@ TEST(FollowRamp, AgreesWithColdSolvesWhereThePathHasNoFold) {
 TEST(FollowRamp, TippingPointIsWhereAColdSolveScoresZeroWithItsSlope) {
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
   const Eigen::VectorXd forces = PaperStyleForces();
-  const RampResult path = FollowRamp(Ball(), zero, Solve(zero), forces, {}, {.record_points = true});
+  const RampResult path =
+      FollowRamp(Ball(), zero, Solve(zero), forces, {}, {.record_points = true});
   ASSERT_TRUE(path.smooth) << path.message;
   ASSERT_TRUE(std::isfinite(path.tipping_fraction));
   EXPECT_GT(path.tipping_fraction, 0.5);
@@ -117,7 +143,8 @@ TEST(FollowRamp, TippingPointIsWhereAColdSolveScoresZeroWithItsSlope) {
   EXPECT_NEAR(Evaluate(Ball(), Solve(at * forces)).score, 0.0, 1e-7);
   const double h = 1e-4;
   const double slope = (Evaluate(Ball(), Solve((at + h) * forces)).score -
-                        Evaluate(Ball(), Solve((at - h) * forces)).score) / (2 * h);
+                        Evaluate(Ball(), Solve((at - h) * forces)).score) /
+                       (2 * h);
   EXPECT_LT(path.tipping_slope, 0);
   EXPECT_NEAR(path.tipping_slope, slope, 1e-3 * std::abs(slope));
   // The recorded points: λ increasing from 0 to 1, stable all along.
@@ -155,6 +182,41 @@ TEST(StepCheck, StepJustPastASnapThroughIsNotReachableWithTheRampFraction) {
   EXPECT_NE(r.Reason().find("snap-through at fraction"), std::string::npos) << r.Reason();
 }
 
+TEST(StepCheck, DynamicRelaxationAnswerOnAnotherBranchIsNotReachable) {
+  const Eigen::VectorXd forces = TwoBranchForces();
+  const EquilibriumResult dr = DynamicRelaxation().Solve(Ball(), forces);
+  ASSERT_TRUE(dr.converged()) << dr.message;
+  ASSERT_LT(Evaluate(Ball(), dr.positions).score, -0.3);  // the issue's −0.333 m
+  const StepReport r = CheckStep(Ball(), forces, dr.positions, {.robustness = {.samples = 0}});
+  EXPECT_FALSE(r.reachable);
+  EXPECT_EQ(r.snaps, 0);  // the ramp itself is smooth: it just ends elsewhere
+  EXPECT_GT(r.branch_distance, 0.05);
+  EXPECT_NEAR(r.reachable_score, 0.014, 0.001);
+  EXPECT_NE(r.Reason().find("not reachable: the solver's equilibrium is another branch"),
+            std::string::npos)
+      << r.Reason();
+  // Newton's answer for the same forces is the reachable one.
+  const StepReport newton =
+      CheckStep(Ball(), forces, Solve(forces), {.robustness = {.samples = 0}});
+  EXPECT_TRUE(newton.reachable) << newton.Reason();
+}
+
+TEST(FollowRamp, MarginsAlongThePathEqualExactOnesAtColdSolves) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const RampResult path =
+      FollowRamp(Ball(), zero, Solve(zero), forces, {}, {.record_points = true});
+  ASSERT_TRUE(path.smooth);
+  double smallest = std::numeric_limits<double>::infinity();
+  for (const RampPoint& p : path.points) {
+    const Eigen::VectorXd f = p.fraction * forces;
+    const double exact = StabilityMargin(Ball(), f, Solve(f));
+    EXPECT_NEAR(p.stability_margin, exact, 2e-3 * exact) << "fraction " << p.fraction;
+    smallest = std::min(smallest, p.stability_margin);
+  }
+  EXPECT_EQ(path.min_stability_margin, smallest);
+}
+
 TEST(StepCheck, RobustScoreEqualsNominalAtZeroError) {
   const Eigen::VectorXd forces = PaperStyleForces();
   const StepReport r = CheckStep(Ball(), forces, Solve(forces),
@@ -180,10 +242,16 @@ TEST(StepCheck, FirstOrderBoundAgreesWithSolvedWorstCaseForSmallErrors) {
                                                    .samples = 40}});
     const double width = r.robust_bound - r.score;  // the first-order worst-case rise
     ASSERT_GT(width, 0);
-    // The box corner the bound picks, re-solved along the ramp: within 3 % of the rise.
-    EXPECT_NEAR(r.robust_corner_score, r.robust_bound, 0.03 * width) << "D = " << d;
-    // Every sample: its score against its first-order prediction, within 3 % of the rise.
-    EXPECT_LT(r.robust_linearisation_error, 0.03 * width) << "D = " << d;
+    std::printf(
+        "D = %g N: nominal %.6f m, bound %.6f m, corner re-solved %.6f m (%.2f %% of the "
+        "rise), largest sample linearisation error %.3g m (%.2f %%), sampled worst %.6f m\n",
+        d, r.score, r.robust_bound, r.robust_corner_score,
+        100 * std::abs(r.robust_corner_score - r.robust_bound) / width,
+        r.robust_linearisation_error, 100 * r.robust_linearisation_error / width, r.robust_worst);
+    // The box corner the bound picks, re-solved along the ramp: within 1 % of the rise.
+    EXPECT_NEAR(r.robust_corner_score, r.robust_bound, 0.01 * width) << "D = " << d;
+    // Every sample: its score against its first-order prediction, within 1 % of the rise.
+    EXPECT_LT(r.robust_linearisation_error, 0.01 * width) << "D = " << d;
     // Samples stay inside the first-order box (up to the linearisation error).
     EXPECT_LE(r.robust_worst, r.robust_bound + r.robust_linearisation_error);
     EXPECT_GT(r.robust_p95, r.score);
@@ -209,9 +277,9 @@ TEST(StepCheck, SampledRobustnessIsTheSameForAnyThreadCount) {
 
 TEST(StepCheck, ChecksTurnedOffAreReportedOffAndNotComputed) {
   const Eigen::VectorXd forces = PaperStyleForces();
-  const StepReport r = CheckStep(Ball(), forces, Solve(forces),
-                                 {.check_standing = false, .check_reachability = false,
-                                  .check_robustness = false});
+  const StepReport r =
+      CheckStep(Ball(), forces, Solve(forces),
+                {.check_standing = false, .check_reachability = false, .check_robustness = false});
   EXPECT_FALSE(r.standing_checked || r.reachability_checked || r.robustness_checked);
   EXPECT_TRUE(r.passed);
   EXPECT_TRUE(std::isnan(r.min_node_height));
