@@ -17,7 +17,7 @@ import sys
 from collections import defaultdict
 
 GBENCH = ["dr_benchmark", "equilibrium_benchmark", "growth_benchmark"]
-DRIVERS = ["paper_reproduction_benchmark", "strategy_benchmark", "mujoco_benchmark",
+DRIVERS = ["paper_reproduction_benchmark", "strategy_benchmark", "step_benchmark", "mujoco_benchmark",
            "solver_sweep_benchmark"]
 # Baseline: the paper's dynamic relaxation (its rod force, eqs. (11)-(12), Table 1's parameters)
 # on the six-strut ball: dr_benchmark's BM_PaperRodForce, measured in the same run.

@@ -40,6 +40,8 @@ if [[ -f "$out/strategy_benchmark/curves.csv" ]]; then
     --out "$root/bench_plots" >&2 || echo "strategy plots failed" >&2
 fi
 # shellcheck disable=SC2086
+run step_benchmark ${STEP_ARGS:---repeats 50 --samples 200}
+# shellcheck disable=SC2086
 (cd "$out" && run mujoco_benchmark ${MUJOCO_ARGS:---samples 200 --repeat 3} --json "$out/mujoco_benchmark.json")
 # shellcheck disable=SC2086
 run solver_sweep_benchmark ${SWEEP_ARGS:---vectors 10000} --json "$out/solver_sweep_benchmark.json"

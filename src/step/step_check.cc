@@ -976,6 +976,8 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       RampOptions sample_ramp = ramp;
       sample_ramp.compute_margin = false;
       sample_ramp.find_tipping = false;
+      sample_ramp.initial_step = std::max(ramp.initial_step, 0.5);
+      sample_ramp.max_step = 1.0;
       sample_ramp.record_points = false;
       const RampResult path = FollowRamp(perturbed, start_actuation_, start_positions_, forces,
                                          o.evaluation, sample_ramp);
