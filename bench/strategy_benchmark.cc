@@ -15,7 +15,10 @@
 // Usage: strategy_benchmark [--budget N] [--seeds K] [--first-seed S]
 //          [--strategies a,b,...] [--solver newton|dr] [--threads T] [--rod-radius R]
 //          [--targets -0.03,-0.05] [--checkpoint 500] [--out DIR]
-//          [--min-cable-length L] [--max-cable-length L] [--min-rod-clearance G]
+//          [--min-cable-length L] [--max-cable-length L] [--min-rod-clearance G] [--step-checks]
+// --step-checks: every candidate must pass the executable-step checks (standing, reachability
+//   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
+//   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy.
 // CI smoke run: strategy_benchmark --budget 40 --seeds 1 --out /tmp/strategy_smoke
 #include <algorithm>
 #include <chrono>
@@ -39,6 +42,7 @@
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
 #include "search/strategy_registry.h"
+#include "step/step_check.h"
 
 namespace tensegrity {
 namespace {
@@ -108,6 +112,10 @@ struct Args {
   double min_cable_length = std::numeric_limits<double>::quiet_NaN();
   double max_cable_length = std::numeric_limits<double>::quiet_NaN();
   double min_rod_clearance = 0.0;
+  // Executable-step checks (step/step_check.h) on every candidate, and the answer's sampled
+  // robust score (200 samples, 95th percentile) for each of these actuator errors, N.
+  bool step_checks = false;
+  std::vector<double> robust_errors = {1.0, 2.0, 3.0};
 };
 
 Args ParseArgs(int argc, char** argv) {
@@ -118,6 +126,10 @@ Args ParseArgs(int argc, char** argv) {
       if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
       return argv[++i];
     };
+    if (flag == "--step-checks") {
+      args.step_checks = true;
+      continue;
+    }
     if (flag == "--budget") {
       args.budget = std::stoi(value());
     } else if (flag == "--seeds") {
@@ -162,6 +174,7 @@ struct Run {
   SearchResult result;
   std::vector<double> times;     // per solve, s
   std::vector<int> solves_to;    // per target; 0 = not reached
+  std::vector<double> robust_p95;  // per Args::robust_errors (with --step-checks), m
   double best_at_checkpoint = std::numeric_limits<double>::infinity();
 };
 
@@ -196,6 +209,17 @@ int Main(int argc, char** argv) {
   problem.validity.min_rod_clearance = args.min_rod_clearance;
   problem.validity.min_cable_length = args.min_cable_length;
   problem.validity.max_cable_length = args.max_cable_length;
+  if (args.step_checks) {
+    problem.step_checker = std::make_shared<const StepChecker>(
+        *structure, StepCheckOptions{.robustness = {.samples = 0}});
+  }
+  std::vector<std::unique_ptr<StepChecker>> robust_checkers;
+  for (double error : args.robust_errors) {
+    robust_checkers.push_back(std::make_unique<StepChecker>(
+        *structure, StepCheckOptions{.check_standing = false,
+                                     .check_reachability = false,
+                                     .robustness = {.actuator_error = error, .samples = 200}}));
+  }
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
 
@@ -247,6 +271,14 @@ int Main(int argc, char** argv) {
         if (r.best.forces.minCoeff() < problem.force_min ||
             r.best.forces.maxCoeff() > problem.force_max) {
           throw std::runtime_error(name + ": the answer leaves the force box");
+        }
+      }
+      if (args.step_checks) {
+        for (const auto& checker : robust_checkers) {
+          run.robust_p95.push_back(
+              r.found() ? checker->Check(problem.FullActuation(r.best.forces),
+                                         r.best.equilibrium.positions).robust_p95
+                        : std::numeric_limits<double>::infinity());
         }
       }
       const std::vector<double>& curve = r.best_score_after_evaluation;
@@ -318,7 +350,8 @@ int Main(int argc, char** argv) {
                                 {"best_max_cable_length_m", Number(longest)},
                                 {"message", r.message},
                                 {"best_at_checkpoint", Number(run.best_at_checkpoint)},
-                                {"solves_to_targets", run.solves_to}});
+                                {"solves_to_targets", run.solves_to},
+                                {"robust_p95", run.robust_p95}});
   }
 
   // Per-strategy table.
@@ -330,6 +363,9 @@ int Main(int argc, char** argv) {
   for (size_t t = 0; t < args.targets.size(); ++t) table << "|---";
   table << "|---|\n";
   document["table"] = nlohmann::json::array();
+  std::ostringstream robust_table;
+  robust_table << "\n| strategy | actuator error D (N) | robust score (95th percentile of 200 "
+                  "ramps), median over seeds (m) | seeds <= -0.05 m |\n|---|---|---|---|\n";
   for (const std::string& name : strategies) {
     std::vector<double> best, wall, checkpoint;
     std::vector<std::vector<double>> reached(args.targets.size());
@@ -362,10 +398,25 @@ int Main(int argc, char** argv) {
       row["seeds_reaching_" + Fixed(args.targets[t], 2)] = reached[t].size();
     }
     table << " | " << within << "/" << seeds << " |\n";
+    if (args.step_checks) {
+      for (size_t e = 0; e < args.robust_errors.size(); ++e) {
+        std::vector<double> p95;
+        int deep = 0;
+        for (const Run& run : runs) {
+          if (run.strategy != name || run.robust_p95.size() <= e) continue;
+          p95.push_back(run.robust_p95[e]);
+          deep += run.robust_p95[e] <= -0.05;
+        }
+        robust_table << "| " << name << " | " << Fixed(args.robust_errors[e], 1) << " | "
+                     << Fixed(Median(p95)) << " | " << deep << "/" << p95.size() << " |\n";
+        row["median_robust_p95_D" + Fixed(args.robust_errors[e], 1)] = Number(Median(p95));
+      }
+    }
     document["table"].push_back(row);
   }
   std::ofstream(args.out + "/summary.json") << document.dump(2) << "\n";
   std::cout << table.str();
+  if (args.step_checks) std::cout << robust_table.str();
   std::cout << "wrote " << args.out << "/{curves.csv,summary.csv,summary.json}\n";
   return 0;
 }

@@ -193,6 +193,59 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   return problem;
 }
 
+// The step-check options of a search: per candidate (`samples` = 0: the bound only) or for the
+// answer's report (the sampled check too).
+StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure, bool for_answer) {
+  StepCheckOptions options;
+  options.evaluation = Objective(args.objective);
+  options.check_standing = !args.no_standing_check;
+  options.check_reachability = !args.no_reachability_check;
+  options.check_robustness = !args.no_robustness_check;
+  if (args.min_node_height) options.min_node_height = *args.min_node_height;
+  options.min_rod_gap = args.no_rod_check ? -std::numeric_limits<double>::infinity()
+                                          : args.min_rod_clearance;
+  options.robustness.actuator_error = args.actuator_error;
+  options.robustness.stiffness_error = args.stiffness_error;
+  options.robustness.rest_length_error = args.rest_length_error;
+  options.robustness.force_min = args.force_min;
+  options.robustness.samples = for_answer ? args.robust_samples : 0;
+  options.robustness.seed = args.seed;
+  options.robustness.threads = std::max(1, args.threads);
+  if (!args.from.empty()) {
+    std::ifstream in(args.from);
+    if (!in) throw std::invalid_argument("--from '" + args.from + "': cannot be read");
+    std::stringstream text;
+    text << in.rdbuf();
+    options.start.actuation = ForcesFromJson(text.str(), structure.num_cables(), args.from);
+    json document;
+    try {
+      document = json::parse(text.str());
+    } catch (const json::exception& e) {
+      throw std::invalid_argument("--from '" + args.from + "': " + e.what());
+    }
+    const json* nodes = nullptr;
+    if (document.contains("best") && document["best"].contains("nodes")) nodes = &document["best"]["nodes"];
+    else if (document.contains("nodes")) nodes = &document["nodes"];
+    if (nodes == nullptr || !nodes->is_array() ||
+        static_cast<int>(nodes->size()) != structure.num_nodes()) {
+      throw std::invalid_argument("--from '" + args.from + "': no \"nodes\" list of " +
+                                  std::to_string(structure.num_nodes()) +
+                                  " [x, y, z] (a solve or search result has one)");
+    }
+    Positions positions(3, structure.num_nodes());
+    for (int i = 0; i < structure.num_nodes(); ++i) {
+      const json& p = (*nodes)[i];
+      if (!p.is_array() || p.size() != 3) {
+        throw std::invalid_argument("--from '" + args.from + "': node " + std::to_string(i) +
+                                    " is not [x, y, z]");
+      }
+      for (int k = 0; k < 3; ++k) positions(k, i) = p[k].get<double>();
+    }
+    options.start.positions = positions;
+  }
+  return options;
+}
+
 StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
   StrategyConfig config;
   config.evolution.generations = args.generations;
@@ -345,12 +398,19 @@ void CheckResumeSettings(const std::string& path, const json& previous, const js
 
 // Validates everything, runs the search and builds the result document (no file written yet).
 SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::string& command_line,
-                            bool record_best_trace) {
+                            bool record_best_trace, bool check_candidates) {
   SearchRun run;
   run.structure = LoadStructure(args.model);
   const EquilibriumSolverOptions solver_options = SolverOptions(args.solver);
   run.solver = MakeEquilibriumSolver(args.solver.name, solver_options);
   run.problem = BuildProblem(args, run.structure, run.solver);
+  // The step checks: on every candidate for `search` (unless --no-step-checks), and for the
+  // answer's report in both `search` and `reproduce` (which keeps the paper's setting).
+  const StepChecker answer_checker(*run.structure, StepOptions(args, *run.structure, true));
+  if (check_candidates && !args.no_step_checks) {
+    run.problem.step_checker =
+        std::make_shared<const StepChecker>(*run.structure, StepOptions(args, *run.structure, false));
+  }
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
   RunOptions run_options = MakeRunOptions(args, quiet);
@@ -359,6 +419,11 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   run.document["solver"] = SolverJson(args.solver, solver_options);
   run.document["strategy_options"] = StrategyOptionsJson(args.strategy, config);
   run.document["problem"] = ProblemJson(run.problem);
+  run.document["problem"]["step_checks"] =
+      run.problem.step_checker
+          ? StepCheckOptionsJson(run.problem.step_checker->options(),
+                                 run.problem.step_checker->min_node_height())
+          : json(nullptr);
   SearchResult previous;
   if (!args.resume.empty()) {
     json previous_document;
@@ -382,6 +447,16 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
                                  {"max_evaluations", run_options.max_evaluations},
                                  {"time_limit_s", Number(run_options.time_limit_s)}};
   run.document.update(SearchResultJson(*run.structure, run.problem, run.result));
+  if (run.result.found()) {
+    const CandidateEvaluation& best = run.result.best;
+    if (best.step) run.document["best"]["step_check"] = StepReportJson(*best.step);
+    const StepReport report = answer_checker.Check(run.problem.FullActuation(best.forces),
+                                                   best.equilibrium.positions);
+    run.document["step_report"] = StepReportJson(report);
+    run.document["step_report"]["options"] =
+        StepCheckOptionsJson(answer_checker.options(), answer_checker.min_node_height());
+    if (!quiet) std::cerr << "step check of the answer: " << report.BriefReport() << "\n";
+  }
   return run;
 }
 
@@ -454,6 +529,29 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                 "accept shapes whose rods pass through each other (the paper's model)");
   app->add_option("--min-rod-clearance", args->min_rod_clearance,
                   "required gap between rod surfaces, m")->capture_default_str();
+  app->add_flag("--no-step-checks", args->no_step_checks,
+                "search: no executable-step checks on the candidates (the paper's setting)");
+  app->add_flag("--no-standing-check", args->no_standing_check,
+                "do not require the support face to be a face of the convex hull");
+  app->add_flag("--no-reachability-check", args->no_reachability_check,
+                "do not require the equilibrium to be the one a slow ramp of the forces reaches");
+  app->add_flag("--no-robustness-check", args->no_robustness_check,
+                "no robustness bound or samples");
+  app->add_option("--min-node-height", args->min_node_height,
+                  "standing: every node off the support face this far above its plane, m "
+                  "(default: the rod radius)");
+  app->add_option("--from", args->from,
+                  "the state before the step: a previous result's forces and shape (default: "
+                  "zero actuation, the expanded octahedron)");
+  app->add_option("--actuator-error", args->actuator_error,
+                  "robustness: actuator error per cable, N (box +-D)")->capture_default_str();
+  app->add_option("--stiffness-error", args->stiffness_error,
+                  "robustness: relative stiffness error (box +-s)")->capture_default_str();
+  app->add_option("--rest-length-error", args->rest_length_error,
+                  "robustness: relative rest-length error (box +-r)")->capture_default_str();
+  app->add_option("--robust-samples", args->robust_samples,
+                  "robustness: samples of the answer's sampled check, each re-solved along the ramp")
+      ->capture_default_str();
   app->add_option("--min-cable-length", args->min_cable_length, "actuator stroke: shortest cable, m");
   app->add_option("--max-cable-length", args->max_cable_length, "actuator stroke: longest cable, m");
 }
@@ -502,7 +600,8 @@ int RunSolve(const SolveArgs& args, bool quiet) {
 }
 
 int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_line) {
-  SearchRun run = RunSearchDocument(args, quiet, command_line, /*record_best_trace=*/false);
+  SearchRun run = RunSearchDocument(args, quiet, command_line, /*record_best_trace=*/false,
+                                    /*check_candidates=*/true);
   WriteFileAtomically(args.out, Dump(run.document));
   if (!quiet) std::cerr << run.result.BriefReport() << "\nwrote " << args.out << "\n";
   if (run.result.termination == SearchTermination::kInterrupted) return 130;
@@ -518,7 +617,8 @@ int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& comma
               << " samples on the six-strut ball (Table 1), strategy " << search.strategy
               << ", seed " << search.seed << ", " << search.threads << " thread(s)\n";
   }
-  SearchRun run = RunSearchDocument(search, quiet, command_line, /*record_best_trace=*/true);
+  SearchRun run = RunSearchDocument(search, quiet, command_line, /*record_best_trace=*/true,
+                                    /*check_candidates=*/false);
   PrintTable(run.result, std::cout);
   std::cout << run.result.BriefReport() << "\n";
   fs::create_directories(args.out);

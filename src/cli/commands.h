@@ -68,6 +68,17 @@ struct SearchArgs {
   std::optional<double> min_cable_length;
   std::optional<double> max_cable_length;
   std::string resume;       // a previous result.json to continue (evolution); empty: none
+  // Executable-step checks (step/step_check.h): on for `search`, reported only for `reproduce`.
+  bool no_step_checks = false;         // all off
+  bool no_standing_check = false;
+  bool no_reachability_check = false;
+  bool no_robustness_check = false;
+  std::optional<double> min_node_height;  // m; default the rod radius
+  std::string from;                    // a previous result: the state before the step
+  double actuator_error = 0.0;         // N per cable
+  double stiffness_error = 0.0;        // relative
+  double rest_length_error = 0.0;      // relative
+  int robust_samples = 200;            // samples of the answer's sampled robustness check
   std::string out;
 };
 

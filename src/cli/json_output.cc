@@ -172,4 +172,67 @@ std::string SamplesCsv(const SearchResult& result) {
 
 std::string Dump(const json& json) { return json.dump(1) + "\n"; }
 
+json StepReportJson(const StepReport& r) {
+  json out;
+  out["checks"] = {{"standing", r.standing_checked},
+                   {"reachability", r.reachability_checked},
+                   {"robustness", r.robustness_checked}};
+  out["passed"] = r.passed;
+  out["failures"] = r.failures;
+  out["score"] = Number(r.score);
+  out["face"] = r.face;
+  out["edge"] = r.edge;
+  out["stability_margin"] = Number(r.stability_margin);
+  out["standing"] = {{"standing", r.standing},
+                     {"min_node_height", Number(r.min_node_height)},
+                     {"lowest_node", r.lowest_node},
+                     {"required_node_height", Number(r.required_node_height)}};
+  out["reachability"] = {{"reachable", r.reachable},
+                         {"branch_distance", Number(r.branch_distance)},
+                         {"reachable_score", Number(r.reachable_score)},
+                         {"reachable_face", r.reachable_face},
+                         {"reachable_edge", r.reachable_edge},
+                         {"path_min_stability_margin", Number(r.path_min_stability_margin)},
+                         {"path_min_margin_fraction", Number(r.path_min_margin_fraction)},
+                         {"path_min_rod_gap", Number(r.path_min_rod_gap)},
+                         {"path_min_node_height", Number(r.path_min_node_height)},
+                         {"fold_fraction", Number(r.fold_fraction)},
+                         {"snap_jump", Number(r.snap_jump)},
+                         {"snaps", r.snaps},
+                         {"path_steps", r.path_steps}};
+  out["tipping"] = {{"fraction", Number(r.tipping_fraction)},
+                    {"slope", Number(r.tipping_slope)},
+                    {"by_snap", r.tipping_by_snap}};
+  out["robustness"] = {{"bound", Number(r.robust_bound)},
+                       {"corner_score", Number(r.robust_corner_score)},
+                       {"samples", r.robust_samples},
+                       {"p95", Number(r.robust_p95)},
+                       {"median", Number(r.robust_median)},
+                       {"worst", Number(r.robust_worst)},
+                       {"same_edge_fraction", Number(r.robust_same_edge_fraction)},
+                       {"valid_fraction", Number(r.robust_valid_fraction)},
+                       {"linearisation_error", Number(r.robust_linearisation_error)}};
+  out["cable_stroke"] = {{"min_length", Number(r.min_cable_length)},
+                         {"max_length", Number(r.max_cable_length)},
+                         {"min_length_over_rest", Number(r.min_length_over_rest)},
+                         {"max_length_over_rest", Number(r.max_length_over_rest)}};
+  return out;
+}
+
+json StepCheckOptionsJson(const StepCheckOptions& o, double min_node_height) {
+  return {{"standing", o.check_standing},
+          {"reachability", o.check_reachability},
+          {"robustness", o.check_robustness},
+          {"min_node_height", Number(min_node_height)},
+          {"branch_tolerance", o.branch_tolerance},
+          {"min_stability_margin", o.min_stability_margin},
+          {"min_rod_gap", Number(o.min_rod_gap)},
+          {"from_state", o.start.actuation.size() > 0 ? "given" : "zero actuation"},
+          {"actuator_error", o.robustness.actuator_error},
+          {"stiffness_error", o.robustness.stiffness_error},
+          {"rest_length_error", o.robustness.rest_length_error},
+          {"robust_samples", o.robustness.samples},
+          {"robust_seed", o.robustness.seed}};
+}
+
 }  // namespace tensegrity::cli

@@ -10,6 +10,7 @@
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
 #include "search/strategy.h"
+#include "step/step_check.h"
 
 namespace tensegrity::cli {
 
@@ -29,6 +30,12 @@ nlohmann::json EquilibriumJson(const Structure& structure, const Eigen::VectorXd
 // A search result: strategy, termination, best, generations, counts.
 nlohmann::json SearchResultJson(const Structure& structure, const SearchProblem& problem,
                                 const SearchResult& result);
+
+// The executable-step checks' report (step/step_check.h): which checks were on, the verdict and
+// every margin; NaN fields as null.
+nlohmann::json StepReportJson(const StepReport& report);
+// The options of the step checks (for the result's record of how it was made).
+nlohmann::json StepCheckOptionsJson(const StepCheckOptions& options, double min_node_height);
 
 // The CSV of every sample: generation, sample, score, converged, valid, f0..f(n-1).
 // Samples are given by the generation logs; forces are not kept per sample by the strategy, so

@@ -77,6 +77,19 @@ bool SearchProblem::IsValid(std::string* why) const {
   if (!objective.IsValid(*structure, &objective_why)) {
     return Fail(why, "objective: " + objective_why);
   }
+  if (step_checker != nullptr) {
+    const Structure& checked = step_checker->structure();
+    if (checked.num_cables() != num_cables || checked.num_nodes() != structure->num_nodes()) {
+      return Fail(why, "step_checker: built for a structure of " +
+                           std::to_string(checked.num_nodes()) + " nodes and " +
+                           std::to_string(checked.num_cables()) + " cables; must be the problem's");
+    }
+    const EvaluationOptions& e = step_checker->options().evaluation;
+    if (e.support_face != objective.support_face || e.target_edge != objective.target_edge) {
+      return Fail(why, "step_checker: its evaluation options differ from the objective; they must "
+                       "be the same");
+    }
+  }
   if (!std::isfinite(validity.min_rod_clearance)) {
     return Fail(why, "validity.min_rod_clearance = " + Num(validity.min_rod_clearance) +
                          " m; must be finite");
@@ -209,6 +222,13 @@ CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
                                  Num(problem.force_max) + "] N");
       break;
     }
+  }
+  // The executable-step checks, only for a candidate that is valid otherwise (they re-solve the
+  // ramp, so a candidate already refused is not worth it). Not counted as solves.
+  if (reasons.empty() && problem.step_checker != nullptr) {
+    candidate.step = problem.step_checker->Check(problem.FullActuation(decision),
+                                                 candidate.equilibrium.positions);
+    if (!candidate.step->passed) AppendReason(&reasons, "step: " + candidate.step->Reason());
   }
   candidate.valid = reasons.empty();
   candidate.invalid_reason = std::move(reasons);

@@ -16,6 +16,7 @@
 #include "formfind/equilibrium.h"
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
+#include "step/step_check.h"
 
 namespace tensegrity {
 
@@ -42,6 +43,11 @@ struct SearchProblem {
   double force_max = 45.0;   // f_max, N (Table 1)
   EvaluationOptions objective;  // all 24 (face, edge) pairs, or one support face / edge
   ValidityOptions validity;
+  // The executable-step checks (step/step_check.h: standing, reachability along the ramp,
+  // robustness bound) run on every candidate that is otherwise valid; one that fails is invalid
+  // with the checks' reasons and never becomes the answer. Null: no step checks (the paper's
+  // setting). Its structure and objective must be the problem's.
+  std::shared_ptr<const StepChecker> step_checker;
   // When set and true, the next candidate evaluation throws SearchInterrupted, which
   // Strategy::Run turns into SearchTermination::kInterrupted with the best so far kept (set by
   // the CLI's SIGINT/SIGTERM handler). Not owned.
@@ -87,6 +93,8 @@ struct CandidateEvaluation {
   bool converged = false;
   bool valid = false;           // converged, within bounds and physically valid
   std::string invalid_reason;   // empty when valid
+  // The step checks' report when SearchProblem::step_checker ran on this candidate.
+  std::optional<StepReport> step;
   // The score a strategy may select: evaluation.score when valid, else +infinity.
   double selectable_score() const {
     return valid ? evaluation.score : std::numeric_limits<double>::infinity();

@@ -310,6 +310,8 @@ class StepChecker {
   const StepCheckOptions& options() const { return options_; }
   const Eigen::VectorXd& start_actuation() const { return start_actuation_; }
   const Positions& start_positions() const { return start_positions_; }
+  // The node height the standing checks require, m (options' value, or the largest rod radius).
+  double min_node_height() const { return min_node_height_; }
 
  private:
   Structure structure_;

@@ -5,6 +5,7 @@
 // is absent says how to enable it. Budgets are small (tens of solves with the Newton solver) so
 // that the whole suite stays fast.
 #include <algorithm>
+#include <limits>
 #include <atomic>
 #include <cctype>
 #include <memory>
@@ -18,6 +19,7 @@
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
 #include "search/strategy_registry.h"
+#include "step/step_check.h"
 #include "search_test_util.h"
 
 namespace tensegrity {
@@ -158,6 +160,32 @@ TEST_P(StrategyConformance, KeepsTheBoundsTheBudgetAndPhysicalValidity) {
   EXPECT_TRUE(SameBits(r.best_score_after_evaluation.back(), r.best.evaluation.score));
   EXPECT_FALSE(r.generations.empty());
   EXPECT_TRUE(std::isfinite(r.wall_time_s));
+}
+
+TEST_P(StrategyConformance, AnswersOnlyStepsThatPassTheStepChecks) {
+  // Every check on (standing, reachability along the ramp, robustness bound), nominal and with a
+  // 1 N actuator error box: the answer must pass them, and a candidate that fails is invalid with
+  // the checks' reason.
+  for (double actuator_error : {0.0, 1.0}) {
+    SearchProblem problem = NewtonBallProblem();
+    problem.step_checker = std::make_shared<const StepChecker>(
+        *problem.structure,
+        StepCheckOptions{.robustness = {.actuator_error = actuator_error, .samples = 0}});
+    const SearchResult r = strategy_->Run(problem, {.seed = 5, .max_evaluations = 40});
+    ASSERT_TRUE(r.found()) << r.BriefReport();
+    ASSERT_TRUE(r.best.step.has_value());
+    const StepReport& step = *r.best.step;
+    EXPECT_TRUE(step.passed) << step.Reason();
+    EXPECT_TRUE(step.standing_checked && step.reachability_checked && step.robustness_checked);
+    EXPECT_TRUE(step.standing && step.reachable);
+    EXPECT_GE(step.min_node_height, step.required_node_height);
+    EXPECT_GT(step.path_min_stability_margin, 0);
+    EXPECT_GE(step.robust_bound, step.score - 1e-12);
+    if (actuator_error == 0.0) EXPECT_NEAR(step.robust_bound, step.score, 1e-10);
+    // Re-checked from scratch: the same verdict.
+    const CandidateEvaluation check = EvaluateCandidate(problem, r.best.forces);
+    EXPECT_TRUE(check.valid) << check.invalid_reason;
+  }
 }
 
 TEST_P(StrategyConformance, KeepsTheCableStrokeWhenBounded) {
@@ -310,6 +338,27 @@ std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
 
 INSTANTIATE_TEST_SUITE_P(EveryRegisteredStrategy, StrategyConformance,
                          ::testing::ValuesIn(StrategyNames()), TestName);
+
+TEST(StepChecksInTheSearch, CandidateJustPastASnapThroughIsInvalidWithTheReason) {
+  // The nlopt:LN_COBYLA seed 9 answer (−0.165 m): reached only through a snap-through.
+  Eigen::VectorXd forces(24);
+  forces << 14.187018998507956, 43.3273090041974, 21.78295622452223, 0.13126756621748012, 0.31016238077822966, 22.64864391487792, 43.84132301884233, 1.1200834534601274, 0.04999484332263627, 43.624738342920026, 44.98662913042278, 44.50714647676789, 44.72372461609002, 0.2891845516159571, 3.473710006385125, 0.26243633835432095, 44.5015373510798, 0.5369876999777351, 0.4531942811141337, 0.4266494689681477, 44.48098405194136, 2.623910152837066, 0.9114584344136035, 42.96606339894648;
+  SearchProblem problem = NewtonBallProblem();
+  problem.force_min = 0.0;
+  problem.force_max = 45.0;
+  const CandidateEvaluation unchecked = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(unchecked.valid) << unchecked.invalid_reason;
+  EXPECT_FALSE(unchecked.step.has_value());
+  problem.step_checker = std::make_shared<const StepChecker>(*problem.structure);
+  const CandidateEvaluation checked = EvaluateCandidate(problem, forces);
+  EXPECT_FALSE(checked.valid);
+  ASSERT_TRUE(checked.step.has_value());
+  EXPECT_FALSE(checked.step->reachable);
+  EXPECT_NE(checked.invalid_reason.find("step: reachability: snap-through at fraction"),
+            std::string::npos)
+      << checked.invalid_reason;
+  EXPECT_EQ(checked.selectable_score(), std::numeric_limits<double>::infinity());
+}
 
 TEST(StrategyRegistryConformance, AbsentBackendSaysHowToEnableIt) {
   for (const std::string& name : StrategyNames()) {
