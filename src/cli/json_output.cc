@@ -220,7 +220,9 @@ json StepReportJson(const StepReport& r) {
 }
 
 json StepCheckOptionsJson(const StepCheckOptions& o, double min_node_height) {
-  return {{"standing", o.check_standing},
+  // The samples' seed only where there are samples (the per-candidate checks have none, and the
+  // problem record must not change with the run's seed: resume compares it).
+  json out = {{"standing", o.check_standing},
           {"reachability", o.check_reachability},
           {"robustness", o.check_robustness},
           {"min_node_height", Number(min_node_height)},
@@ -231,8 +233,9 @@ json StepCheckOptionsJson(const StepCheckOptions& o, double min_node_height) {
           {"actuator_error", o.robustness.actuator_error},
           {"stiffness_error", o.robustness.stiffness_error},
           {"rest_length_error", o.robustness.rest_length_error},
-          {"robust_samples", o.robustness.samples},
-          {"robust_seed", o.robustness.seed}};
+          {"robust_samples", o.robustness.samples}};
+  if (o.robustness.samples > 0) out["robust_seed"] = o.robustness.seed;
+  return out;
 }
 
 }  // namespace tensegrity::cli
