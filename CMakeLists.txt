@@ -91,6 +91,7 @@ endif()
 # ---- Libraries --------------------------------------------------------------------------------
 add_subdirectory(src/formfind)
 add_subdirectory(src/optim)
+add_subdirectory(src/step)
 add_subdirectory(src/search)
 add_subdirectory(src/study)
 if(TENSEGRITY_BUILD_CLI)

@@ -1,0 +1,208 @@
+// The cost of the step checks (src/step) on the six-strut ball: the reachability check (the ramp
+// from the expanded octahedron by path following, with the tipping point and the margins along
+// it) and the sampled robustness check (each sample re-solved along the ramp), against a baseline
+// measured in the same run (thread CPU time): one Newton solve of the same forces from the
+// icosahedron. Every timed check is first verified: the ramp must end on the solver's equilibrium
+// for the smooth steps and the robust score at zero error must equal the nominal one.
+//
+// Usage: step_benchmark [--repeats N] [--samples S] [--actuator-error D] [--forces FILE ...]
+//   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
+//   steps below. Prints one line per step and the timing table (one thread, CPU time).
+// CI smoke run: step_benchmark --repeats 2 --samples 10
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "formfind/model_json.h"
+#include "formfind/structure.h"
+#include "optim/newton_solver.h"
+#include "step/step_check.h"
+
+namespace tensegrity {
+namespace {
+
+// CPU time of this thread: the machine may be shared, and every check here runs on one thread.
+struct Clock {
+  using time_point = double;
+  static double now() {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+  }
+};
+
+double Seconds(double t0) { return Clock::now() - t0; }
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// Built-in steps: the best forces of searches on main (the examples).
+std::vector<std::pair<std::string, Eigen::VectorXd>> BuiltInSteps() {
+  std::vector<std::pair<std::string, Eigen::VectorXd>> steps;
+  Eigen::VectorXd f(24);
+  // the paper's evolution, 20 x 100, seed 1
+  f << 0.0, 41.97027014509158, 44.47968212636539, 0.5856644854399828, 33.81130854554618, 0.0,
+      42.97039073163127, 37.63929349139637, 0.0, 0.0, 45.0, 45.0, 45.0, 0.0, 0.0, 1.425169156876911,
+      45.0, 0.9177707617832898, 32.879473511950394, 21.82292131535924, 0.0, 19.421653990219873,
+      8.688977898348051, 45.0;
+  steps.emplace_back("evolution seed 1 (-0.035 m)", f);
+  // nlopt:LN_COBYLA, 300 solves, seed 9
+  f << 0.49740756280830384, 44.99999999999969, 21.45316655984873, 1.128196039956495,
+      0.7223479316804507, 25.520665551900926, 45.0, 0.7469680597160109, 44.973566602571765,
+      41.32233996770923, 37.79713518571088, 44.99999999999997, 44.99999999999995,
+      1.6127724156156376e-13, 9.492406860545088e-14, 0.25730179705080497, 45.0,
+      1.2288439447936397e-13, 6.544622030851667e-15, 3.3938712611656467e-15, 44.99999999999997,
+      8.424843718671163e-15, 2.3520961531318252e-14, 45.0;
+  steps.emplace_back("LN_COBYLA 300 seed 9", f);
+  // nlopt:LN_COBYLA, 2000 solves, --rod-radius 0.00635, seed 9: on a fold
+  f << 14.187018998507956, 43.3273090041974, 21.78295622452223, 0.13126756621748012,
+      0.31016238077822966, 22.64864391487792, 43.84132301884233, 1.1200834534601274,
+      0.04999484332263627, 43.624738342920026, 44.98662913042278, 44.50714647676789,
+      44.72372461609002, 0.2891845516159571, 3.473710006385125, 0.26243633835432095,
+      44.5015373510798, 0.5369876999777351, 0.4531942811141337, 0.4266494689681477,
+      44.48098405194136, 2.623910152837066, 0.9114584344136035, 42.96606339894648;
+  steps.emplace_back("LN_COBYLA 2000 seed 9", f);
+  // nlopt:LD_SLSQP, 2000 solves, seed 3: a node under the support face
+  f << 20.644949094008986, 0.0005251450592792694, 43.85580062744933, 30.516703659401177,
+      5.988276047630289, 44.99993393820524, 0.015471913419467105, 0.0007583936153845472,
+      43.36823800539149, 0.0008469670513649135, 0.0035488498067285626, 21.03162198928244,
+      13.516306248679488, 19.9630335335107, 4.372060795278278, 43.843429282928405,
+      5.003995231784266, 44.95077476301428, 26.78300851105912, 0.031464317877369384,
+      0.0007814935630923188, 1.7739053933661535, 16.969325851488005, 0.000599113523180766;
+  steps.emplace_back("LD_SLSQP 2000 seed 3", f);
+  // nlopt:LD_SLSQP, 2000 solves, seed 11: DR and Newton on two branches
+  f << 1.3672362819612164e-09, 44.99999949740481, 44.99999718448811, 42.19658656416091,
+      44.999999078804166, 9.268797202940278e-08, 44.99999999872676, 1.326600322671852e-07,
+      1.0497612197609715e-07, 4.779563463294396e-06, 1.74479422136308e-05, 2.3837682014772863,
+      44.99999999801486, 5.909715456540237e-10, 2.9311890996654942e-06, 30.813916630602705,
+      44.994980008336555, 0.014091017504278859, 0.00853388426659531, 2.942754964602387e-10,
+      6.366717273805671e-09, 6.561988579303468, 24.038366905885493, 44.99998602551126;
+  steps.emplace_back("LD_SLSQP 2000 seed 11", f);
+  return steps;
+}
+
+int Main(int argc, char** argv) {
+  int repeats = 20, samples = 200;
+  double actuator_error = 2.0;
+  std::vector<std::string> files;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "--repeats")
+      repeats = std::stoi(next());
+    else if (arg == "--samples")
+      samples = std::stoi(next());
+    else if (arg == "--actuator-error")
+      actuator_error = std::stod(next());
+    else if (arg == "--forces")
+      files.push_back(next());
+    else
+      throw std::invalid_argument("unknown argument " + arg);
+  }
+  if (repeats < 1 || samples < 0) throw std::invalid_argument("--repeats >= 1, --samples >= 0");
+  const Structure ball = SixStrutBall();
+  std::vector<std::pair<std::string, Eigen::VectorXd>> steps;
+  for (const std::string& file : files)
+    steps.emplace_back(file, LoadForcesJson(file, ball.num_cables()));
+  if (steps.empty()) steps = BuiltInSteps();
+
+  const NewtonSolver newton;
+  const StepChecker reach(ball, {.check_robustness = false});
+  const StepChecker robust(ball,
+                           {.check_standing = false,
+                            .check_reachability = false,
+                            .robustness = {.actuator_error = actuator_error, .samples = samples}});
+  const StepChecker zero(ball, {.check_standing = false,
+                                .check_reachability = false,
+                                .robustness = {.actuator_error = 0.0, .samples = 3}});
+  std::printf("%-28s %9s %9s %7s %9s %9s %9s %9s %9s %8s %9s %9s\n", "step", "score_m", "reach_m",
+              "tip_at", "slope_m", "margin", "gap_m", "bound_m", "p95_m", "valid", "newton_ms",
+              "reach_ms");
+  std::vector<double> ratios_reach, ratios_robust, reach_ms_all, robust_ms_all;
+  for (const auto& [name, forces] : steps) {
+    const EquilibriumResult eq = newton.Solve(ball, forces);
+    if (!eq.converged()) {
+      std::printf("%-28s Newton did not converge: %s\n", name.c_str(), eq.message.c_str());
+      continue;
+    }
+    std::vector<double> newton_s, reach_s, robust_s;
+    StepReport r, rr;
+    for (int k = 0; k < repeats; ++k) {
+      double t0 = Clock::now();
+      const EquilibriumResult again = newton.Solve(ball, forces);
+      newton_s.push_back(Seconds(t0));
+      if (!again.converged()) return 1;
+      t0 = Clock::now();
+      r = reach.Check(forces, eq.positions);
+      reach_s.push_back(Seconds(t0));
+    }
+    const int robust_repeats = std::max(1, repeats / 10);
+    for (int k = 0; k < robust_repeats && samples > 0; ++k) {
+      const double t0 = Clock::now();
+      rr = robust.Check(forces, eq.positions);
+      robust_s.push_back(Seconds(t0));
+    }
+    // Verification before reporting: a smooth ramp ends on the solver's equilibrium; zero error
+    // gives the nominal score.
+    if (r.snaps == 0 && r.path_steps > 0 && !(r.branch_distance <= 1e-4)) {
+      std::fprintf(stderr, "%s: smooth ramp ends %g m from Newton's answer\n", name.c_str(),
+                   r.branch_distance);
+      return 1;
+    }
+    const StepReport z = zero.Check(forces, eq.positions);
+    if (r.snaps == 0 && std::abs(z.robust_p95 - z.score) > 1e-7) {
+      std::fprintf(stderr, "%s: robust score at zero error %g != nominal %g\n", name.c_str(),
+                   z.robust_p95, z.score);
+      return 1;
+    }
+    const double newton_ms = 1e3 * Median(newton_s), reach_ms = 1e3 * Median(reach_s);
+    const double robust_ms = 1e3 * Median(robust_s);
+    std::printf("%-28s %9.4f %9.4f %7.4f %9.4f %9.1f %9.4f %9.4f %9.4f %8.2f %9.3f %9.3f\n",
+                name.substr(std::max<int>(0, static_cast<int>(name.size()) - 28)).c_str(), r.score,
+                r.reachable_score, r.tipping_fraction, r.tipping_slope, r.path_min_stability_margin,
+                r.path_min_rod_gap, rr.robust_bound, rr.robust_p95, rr.robust_valid_fraction,
+                newton_ms, reach_ms);
+    if (!r.passed) std::printf("    fails: %s\n", r.Reason().c_str());
+    std::printf(
+        "    path: %d steps (%d rejected), %d corrector iterations, %d snaps (largest %.4f m, fold "
+        "at %.4f)"
+        "; robust: median %.4f m, worst %.4f m, corner %.4f m, same edge %.2f, "
+        "linearisation error %.2g m, %.2f ms for %d samples\n",
+        r.path_steps, r.path_rejected_steps, r.path_corrector_iterations, r.snaps, r.snap_jump,
+        r.fold_fraction, rr.robust_median, rr.robust_worst, rr.robust_corner_score,
+        rr.robust_same_edge_fraction, rr.robust_linearisation_error, robust_ms, samples);
+    ratios_reach.push_back(reach_ms / newton_ms);
+    if (samples > 0) ratios_robust.push_back(robust_ms / newton_ms);
+    reach_ms_all.push_back(reach_ms);
+    if (samples > 0) robust_ms_all.push_back(robust_ms);
+  }
+  std::printf(
+      "\nmedian over steps (one thread, CPU time): reachability %.3f ms (%.1f x one Newton solve), "
+      "robustness with %d samples %.2f ms (%.1f x)\n",
+      Median(reach_ms_all), Median(ratios_reach), samples, Median(robust_ms_all),
+      Median(ratios_robust));
+  return 0;
+}
+
+}  // namespace
+}  // namespace tensegrity
+
+int main(int argc, char** argv) {
+  try {
+    return tensegrity::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "step_benchmark: %s\n", e.what());
+    return 2;
+  }
+}
