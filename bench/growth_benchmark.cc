@@ -1,6 +1,7 @@
-// Growth study: dynamic relaxation and Newton (dense and sparse linear algebra) on stacked prism
-// towers (formfind/tower.h, 4 struts per stage, no actuation) of growing size, 40 to 1,000
-// members (rods + cables). Before any timing counts, each case is solved once and checked:
+// Growth study: dynamic relaxation and Newton (line search with dense and sparse linear algebra,
+// and the sparse trust region) on stacked prism towers (formfind/tower.h, 4 struts per stage, no
+// actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's largest size
+// is set below. Before any timing counts, each case is solved once and checked:
 // converged, largest residual nodal force within the solver's tolerance, rods at their lengths
 // (relative error < 1e-9); a failure stops the case with an error.
 //
@@ -9,6 +10,8 @@
 //   solver_iterations  solver iterations per equilibrium (DR time steps, Newton steps)
 //   us_per_equil   wall time of one equilibrium, µs (mean over the benchmark's iterations)
 //   ns_per_iter    us_per_equil / iterations, ns
+//   cpu_us_per_equil  CPU time of the solving thread per equilibrium, µs (the wall time less what
+//                  other processes took from the core)
 //   heap_peak_kb   the most heap bytes live at once during the checking solve, above what was
 //                  live before it, kB (every allocation counted: bench/heap_counter.h; exact
 //                  and repeatable, unlike the resident set size)
@@ -22,6 +25,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <map>
 #include <memory>
 #include <string>
@@ -37,6 +41,14 @@ namespace tensegrity {
 namespace {
 
 constexpr int kStruts = 4;
+
+// CPU time of the calling thread, s: on a shared, loaded machine the wall time per equilibrium
+// includes the time other processes held the core.
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 // (quantity, solver name) -> (members -> value), filled by the cases for the final fits.
 std::map<std::pair<std::string, std::string>, std::map<int, double>>& Samples() {
@@ -54,9 +66,12 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
   }
   NewtonSolverOptions options{.linear_solver = name == "newton_dense" ? LinearSolverType::kDense
                                                                        : LinearSolverType::kSparse,
+                              .globalization = name == "newton_trust_region"
+                                                   ? NewtonGlobalization::kTrustRegion
+                                                   : NewtonGlobalization::kLineSearch,
                               .compute_stability = false};
-  // Large towers take more steps from the start positions than the default cap of 100 (the
-  // steps are shortened to max_step): 62 at 232 members.
+  // Large towers take more steps from the start positions than the default cap of 100: the line
+  // search's steps are shortened to max_step (62 at 232 members).
   options.max_iterations = 2000;
   *tolerance = options.residual_tolerance;
   return std::make_unique<NewtonSolver>(options);
@@ -81,31 +96,48 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
     return;
   }
 
-  double seconds = 0;
+  double seconds = 0, cpu_seconds = 0;
   long solves = 0, iterations = 0;
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
+    const double cpu_start = ThreadCpuSeconds();
     const EquilibriumResult r = solver->Solve(tower, actuation);
+    cpu_seconds += ThreadCpuSeconds() - cpu_start;
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     iterations += r.iterations;
     ++solves;
     benchmark::DoNotOptimize(r.positions.data());
   }
   const double us_per_equil = 1e6 * seconds / solves;
+  const double cpu_us_per_equil = 1e6 * cpu_seconds / solves;
   const double iters = static_cast<double>(iterations) / solves;
   const double ns_per_iter = 1e3 * us_per_equil / iters;
   state.counters["members"] = members;
   state.counters["solver_iterations"] = iters;
   state.counters["us_per_equil"] = us_per_equil;
   state.counters["ns_per_iter"] = ns_per_iter;
+  state.counters["cpu_us_per_equil"] = cpu_us_per_equil;
   state.counters["heap_peak_kb"] = heap_peak_kb;
   state.counters["allocations"] = allocations;
   Samples()[{"ns_per_iter", solver_name}][members] = ns_per_iter;
   Samples()[{"us_per_equil", solver_name}][members] = us_per_equil;
   Samples()[{"heap_peak_kb", solver_name}][members] = heap_peak_kb;
+  Samples()[{"cpu_us_per_equil", solver_name}][members] = cpu_us_per_equil;
 }
 
-// Stages 2..42: 40, 112, 232, 496, 1,000 members.
+// Stages 2..417: 40, 112, 232, 496, 1,000, 2,008, 4,000, 10,000 members (24 k − 8).
+void AllSizes(benchmark::internal::Benchmark* b) {
+  for (int k : {2, 5, 10, 21, 42, 84, 167, 417}) b->Arg(k);
+  b->Unit(benchmark::kMillisecond);
+}
+// DR stops at 4,000 members: its iterations grow with the tower's height (waves cross it), and
+// at 10,000 one equilibrium would dominate the run.
+void DrSizes(benchmark::internal::Benchmark* b) {
+  for (int k : {2, 5, 10, 21, 42, 84, 167}) b->Arg(k);
+  b->Unit(benchmark::kMillisecond);
+}
+// The line-search Newton stops at 1,000 members: its steps grow about linearly with the height
+// (438 at 1,000), so 10,000 would take minutes per equilibrium.
 void Sizes(benchmark::internal::Benchmark* b) {
   for (int k : {2, 5, 10, 21, 42}) b->Arg(k);
   b->Unit(benchmark::kMillisecond);
@@ -117,9 +149,11 @@ void DenseSizes(benchmark::internal::Benchmark* b) {
   b->Unit(benchmark::kMillisecond);
 }
 
-BENCHMARK_CAPTURE(BM_Tower, dr, std::string("dr"))->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_Tower, dr, std::string("dr"))->Apply(DrSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_dense, std::string("newton_dense"))->Apply(DenseSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_sparse, std::string("newton_sparse"))->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_trust_region, std::string("newton_trust_region"))
+    ->Apply(AllSizes);
 
 // Least-squares slope of log(y) against log(x).
 double LogLogSlope(const std::map<int, double>& points) {

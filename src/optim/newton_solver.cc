@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 
@@ -33,6 +34,24 @@ Stability ClassifyStability(const Structure& structure, const Eigen::VectorXd& a
 
 }  // namespace
 
+const char* ToString(NewtonGlobalization globalization) {
+  switch (globalization) {
+    case NewtonGlobalization::kAuto: return "auto";
+    case NewtonGlobalization::kLineSearch: return "line_search";
+    case NewtonGlobalization::kTrustRegion: return "trust_region";
+  }
+  return "unknown";
+}
+
+NewtonGlobalization NewtonGlobalizationFromString(const std::string& name) {
+  for (auto g : {NewtonGlobalization::kAuto, NewtonGlobalization::kLineSearch,
+                 NewtonGlobalization::kTrustRegion}) {
+    if (name == ToString(g)) return g;
+  }
+  throw std::invalid_argument("newton globalization '" + name +
+                              "': unknown; must be auto, line_search or trust_region");
+}
+
 bool NewtonSolverOptions::IsValid(std::string* why) const {
   auto bad = [&](const std::string& m) {
     if (why) *why = "newton: " + m;
@@ -56,6 +75,14 @@ bool NewtonSolverOptions::IsValid(std::string* why) const {
   if (!(std::isfinite(max_damping) && max_damping > initial_damping)) {
     return bad("max_damping = " + Fmt(max_damping) + "; must be finite and > initial_damping");
   }
+  if (!(std::isfinite(trust_region_initial_damping) && trust_region_initial_damping > 0)) {
+    return bad("trust_region_initial_damping = " + Fmt(trust_region_initial_damping) +
+               "; must be finite and > 0");
+  }
+  if (!(trust_region_min_gain_ratio >= 0 && trust_region_min_gain_ratio < 0.25)) {
+    return bad("trust_region_min_gain_ratio = " + Fmt(trust_region_min_gain_ratio) +
+               "; must be in [0, 0.25)");
+  }
   if (!(stability_tolerance >= 0 && stability_tolerance < 1)) {
     return bad("stability_tolerance = " + Fmt(stability_tolerance) + "; must be in [0, 1)");
   }
@@ -67,10 +94,12 @@ NewtonSolver::NewtonSolver(const NewtonSolverOptions& options) : options_(option
   if (!options_.IsValid(&why)) throw std::invalid_argument(why);
 }
 
-EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
-                                        const Eigen::VectorXd& actuation, const Positions& start,
-                                        const SolveControl& control) const {
-  const NewtonSolverOptions& o = options_;
+namespace {
+
+// The line-search path (NewtonGlobalization::kLineSearch).
+EquilibriumResult SolveByLineSearch(const NewtonSolverOptions& o, const Structure& structure,
+                                    const Eigen::VectorXd& actuation, const Positions& start,
+                                    const SolveControl& control) {
   EquilibriumResult result;
   RodConfiguration configuration = RodConfigurationFromPositions(structure, start);
   Positions positions = NodePositions(structure, configuration);
@@ -186,6 +215,147 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
                      (hessian.sparse() ? "sparse" : "dense") + ")";
   }
   return result;
+}
+
+// The trust-region path (NewtonGlobalization::kTrustRegion): Levenberg–Marquardt steps
+// (H + λ·scale I) δ = −g with the gain-ratio update of λ, on the corotational retraction.
+EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structure& structure,
+                                     const Eigen::VectorXd& actuation, const Positions& start,
+                                     const SolveControl& control) {
+  EquilibriumResult result;
+  RodConfiguration configuration = RodConfigurationFromPositions(structure, start);
+  Positions positions = NodePositions(structure, configuration);
+  Positions node_gradient;
+  double energy = EnergyAndNodeGradient(structure, actuation, positions, &node_gradient);
+  double residual = MaxResidualFromNodeGradient(structure, configuration, node_gradient);
+
+  const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
+  ReducedHessian hessian(UseSparse(o.linear_solver, o.dense_max_dimension, reduced_dimension));
+  const CorotationalRetraction retraction(structure);
+
+  Positions trial_positions, trial_gradient;
+  std::unique_ptr<TangentSpace> tangent;
+  Eigen::VectorXd gradient;
+  double scale = 1;
+  bool assembled = false;
+  double damping = o.trust_region_initial_damping, growth = 2;
+  int iteration = 0;
+  result.termination = EquilibriumTermination::kMaxIterations;
+  for (;; ++iteration) {
+    if (!std::isfinite(energy) || !std::isfinite(residual)) {
+      result.termination = EquilibriumTermination::kDiverged;
+      result.message = "non-finite energy or force after " + std::to_string(iteration) + " steps";
+      break;
+    }
+    if (residual <= o.residual_tolerance) {
+      result.termination = EquilibriumTermination::kConverged;
+      break;
+    }
+    if (iteration >= o.max_iterations) {
+      result.message = "residual " + Fmt(residual) + " N after " + std::to_string(iteration) +
+                       " Newton steps (tolerance " + Fmt(o.residual_tolerance) + " N)";
+      break;
+    }
+    if (control.TimeUp()) {
+      result.termination = EquilibriumTermination::kTimeLimit;
+      result.message = "wall-clock limit reached after " + std::to_string(iteration) +
+                       " Newton steps at residual " + Fmt(residual) + " N";
+      break;
+    }
+    if (!assembled) {
+      tangent = std::make_unique<TangentSpace>(structure, configuration);
+      gradient = tangent->Reduce(tangent->PullBack(structure, node_gradient));
+      hessian.Assemble(structure, actuation, positions, node_gradient, configuration, *tangent);
+      scale = std::max(hessian.MaxAbsDiagonal(), 1e-300);
+      assembled = true;
+    }
+    // The smallest damping of the schedule at which H + λ·scale I is positive definite.
+    bool factored;
+    while (!(factored = hessian.FactorizeCholesky(damping * scale)) && damping <= o.max_damping) {
+      damping = std::max(4 * damping, o.initial_damping);
+    }
+    if (!factored) {
+      result.termination = EquilibriumTermination::kFailed;
+      result.message = "the damped Hessian stayed indefinite up to damping " + Fmt(o.max_damping);
+      break;
+    }
+    const Eigen::VectorXd step = -hessian.Solve(gradient);
+    const Eigen::VectorXd curvature = hessian.sparse()
+                                          ? Eigen::VectorXd(hessian.sparse_matrix() * step)
+                                          : Eigen::VectorXd(hessian.dense_matrix() * step);
+    // Decrease of the quadratic model m(δ) = E + gᵀδ + ½ δᵀHδ.
+    const double predicted = -(gradient.dot(step) + 0.5 * step.dot(curvature));
+    if (!step.allFinite() || !(gradient.dot(step) < 0)) {
+      result.termination = EquilibriumTermination::kFailed;
+      result.message = "the Newton step is not a descent direction (linear solve failed)";
+      break;
+    }
+    const RodConfiguration trial = retraction.Retract(structure, *tangent, configuration,
+                                                      positions, tangent->Expand(step));
+    NodePositions(structure, trial, &trial_positions);
+    const double trial_energy =
+        EnergyAndNodeGradient(structure, actuation, trial_positions, &trial_gradient);
+    const double gain_ratio = (energy - trial_energy) / predicted;
+    // Near convergence E changes below its rounding noise: a step is then accepted when it
+    // lowers the residual force.
+    const double noise = 1e-13 * (std::abs(energy) + 1e-12);
+    bool accepted = std::isfinite(trial_energy) && gain_ratio > o.trust_region_min_gain_ratio;
+    double trial_residual = 0;
+    if (std::isfinite(trial_energy) && (accepted || trial_energy <= energy + noise)) {
+      trial_residual = MaxResidualFromNodeGradient(structure, trial, trial_gradient);
+      accepted = accepted || trial_residual < residual;
+    }
+    if (accepted) {
+      configuration = trial;
+      std::swap(positions, trial_positions);
+      std::swap(node_gradient, trial_gradient);
+      energy = trial_energy;
+      residual = trial_residual;
+      assembled = false;
+      const double ratio = std::isfinite(gain_ratio) ? std::min(gain_ratio, 1.0) : 1.0;
+      damping *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * ratio - 1.0, 3));
+      if (damping < 1e-12) damping = 0;
+      growth = 2;
+    } else {
+      damping = std::max(damping * growth, o.initial_damping);
+      growth *= 2;
+      if (damping > o.max_damping) {
+        result.termination = EquilibriumTermination::kFailed;
+        result.message = "the trust region shrank to nothing at residual " + Fmt(residual) + " N";
+        break;
+      }
+    }
+  }
+
+  result.iterations = iteration;
+  result.positions = NodePositions(structure, configuration);
+  if (result.converged() && o.compute_stability) {
+    result.stability =
+        ClassifyStability(structure, actuation, configuration, o.stability_tolerance, &hessian);
+  }
+  if (result.message.empty()) {
+    result.message = std::string(ToString(result.termination)) + " in " +
+                     std::to_string(iteration) + " Newton steps (" +
+                     (hessian.sparse() ? "sparse" : "dense") + ", trust region)";
+  }
+  return result;
+}
+
+}  // namespace
+
+EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
+                                        const Eigen::VectorXd& actuation, const Positions& start,
+                                        const SolveControl& control) const {
+  NewtonGlobalization globalization = options_.globalization;
+  if (globalization == NewtonGlobalization::kAuto) {
+    const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
+    globalization = reduced_dimension > options_.dense_max_dimension
+                        ? NewtonGlobalization::kTrustRegion
+                        : NewtonGlobalization::kLineSearch;
+  }
+  return globalization == NewtonGlobalization::kTrustRegion
+             ? SolveByTrustRegion(options_, structure, actuation, start, control)
+             : SolveByLineSearch(options_, structure, actuation, start, control);
 }
 
 Stability EquilibriumStability(const Structure& structure, const Eigen::VectorXd& actuation,

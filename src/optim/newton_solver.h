@@ -11,6 +11,20 @@
 
 namespace tensegrity {
 
+// How a Newton step is globalised (made to decrease E from far away).
+enum class NewtonGlobalization {
+  kAuto,                // the line search up to dense_max_dimension free coordinates, the trust
+                        // region above (the line search is the original path: the small systems'
+                        // results stay as they were)
+  kLineSearch,          // damped Newton direction, step shortened to max_step, Armijo backtracking,
+                        // linear retraction
+  kTrustRegion,         // Levenberg–Marquardt trust region with a gain-ratio update of the
+                        // damping and the corotational retraction (rod_coordinates.h)
+};
+const char* ToString(NewtonGlobalization globalization);
+// Throws std::invalid_argument for an unknown name ("auto", "line_search", "trust_region").
+NewtonGlobalization NewtonGlobalizationFromString(const std::string& name);
+
 struct NewtonSolverOptions {
   // Converged when the largest residual nodal force after the rods' reactions (MaxResidualForce,
   // formfind/statics.h, the measure every solver uses) is at most this, N; > 0.
@@ -21,6 +35,8 @@ struct NewtonSolverOptions {
   LinearSolverType linear_solver = LinearSolverType::kAuto;
   // kAuto: dense up to this many free tangent coordinates (5 × #rods − 6), sparse above; >= 0.
   int dense_max_dimension = kDefaultDenseMaxDimension;
+  // Line search or trust region (NewtonGlobalization).
+  NewtonGlobalization globalization = NewtonGlobalization::kAuto;
   // Armijo sufficient-decrease constant of the backtracking line search on E, in (0, 0.5).
   double armijo = 1e-4;
   // Halvings of the step before the line search gives up; >= 1.
@@ -33,6 +49,14 @@ struct NewtonSolverOptions {
   double initial_damping = 1e-10;
   // Relative damping beyond which the step fails (kFailed); > initial_damping.
   double max_damping = 1e10;
+  // Trust region: the damping λ (relative to the largest |diagonal entry| of H) of the first
+  // step, (H + λ·scale I) δ = −g; then λ ← λ·max(1/3, 1 − (2ρ − 1)³) after a step with gain
+  // ratio ρ = actual / predicted decrease of E > trust_region_min_gain_ratio (λ below 1e-12 is
+  // dropped to 0: the pure Newton step), λ ← λ·ν, ν ← 2ν after a rejected one (Nielsen's update,
+  // ν reset to 2 on success), ×4 while H + λ·scale I is not positive definite; > 0.
+  double trust_region_initial_damping = 1e-3;
+  // Smallest gain ratio at which a trust-region step is accepted; in [0, 0.25).
+  double trust_region_min_gain_ratio = 1e-4;
   // Stability: kStable when every LDLᵀ pivot of the reduced Hessian at the solution exceeds this
   // times the largest |pivot| (positive definite, rigid motions removed); in [0, 1).
   double stability_tolerance = 1e-10;
@@ -42,12 +66,15 @@ struct NewtonSolverOptions {
   bool IsValid(std::string* why) const;
 };
 
-// Newton's method with a backtracking line search and Levenberg–Marquardt damping (registry name
-// "newton"). Each step solves (H + μ I) δ = −g in the free tangent coordinates, μ = 0 when the
-// reduced Hessian H is positive definite, and retracts c ← c + δc, u ← normalise(u + B ξ). Slack
-// cables contribute only their actuation term to H (E is C¹ there). Converges on the residual
-// measure shared by every solver; reports stability from the reduced Hessian's inertia. Finds
-// local minima of E (stable equilibria) from the given start. Const and thread-safe.
+// Newton's method (registry name "newton") on the rod manifold. Line search: each step solves
+// (H + μ I) δ = −g in the free tangent coordinates, μ = 0 when the reduced Hessian H is positive
+// definite, shortens the step to max_step, backtracks (Armijo) and retracts c ← c + δc,
+// u ← normalise(u + B ξ). Trust region: Levenberg–Marquardt steps (H + λ I) δ = −g, λ updated
+// from the gain ratio, retracted by CorotationalRetraction, so that parts of a large structure
+// may turn far in one step. Slack cables contribute only their actuation term to H (E is C¹
+// there). Converges on the residual measure shared by every solver; reports stability from the
+// reduced Hessian's inertia. Finds local minima of E (stable equilibria) from the given start.
+// Const and thread-safe.
 class NewtonSolver : public EquilibriumSolver {
  public:
   // Throws std::invalid_argument when the options are invalid.

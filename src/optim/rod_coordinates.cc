@@ -248,6 +248,110 @@ Eigen::VectorXd TangentSpace::Expand(const Eigen::VectorXd& reduced) const {
   return full;
 }
 
+namespace {
+
+// The rotation matrix of the rotation vector w (axis w / |w|, angle |w|).
+Eigen::Matrix3d RotationOf(const Eigen::Vector3d& w) {
+  const double angle = w.norm();
+  if (!(angle > 0)) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
+}
+
+}  // namespace
+
+CorotationalRetraction::CorotationalRetraction(const Structure& structure)
+    : parent_(structure.num_rods(), -2), fit_nodes_(structure.num_rods()) {
+  const int num_rods = structure.num_rods();
+  std::vector<std::vector<int>> rod_neighbours(num_rods);
+  for (int r = 0; r < num_rods; ++r) {
+    fit_nodes_[r] = {structure.rod(r).node_a, structure.rod(r).node_b};
+  }
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const int a = structure.cable(c).node_a, b = structure.cable(c).node_b;
+    const int ra = structure.RodOfNode(a), rb = structure.RodOfNode(b);
+    fit_nodes_[ra].push_back(b);
+    fit_nodes_[rb].push_back(a);
+    if (ra != rb) {
+      rod_neighbours[ra].push_back(rb);
+      rod_neighbours[rb].push_back(ra);
+    }
+  }
+  order_.reserve(num_rods);
+  for (int root = 0; root < num_rods; ++root) {
+    if (parent_[root] != -2) continue;
+    parent_[root] = -1;
+    std::size_t head = order_.size();
+    order_.push_back(root);
+    while (head < order_.size()) {
+      const int p = order_[head++];
+      for (int q : rod_neighbours[p]) {
+        if (parent_[q] != -2) continue;
+        parent_[q] = p;
+        order_.push_back(q);
+      }
+    }
+  }
+}
+
+RodConfiguration CorotationalRetraction::Retract(const Structure& structure,
+                                                 const TangentSpace& tangent,
+                                                 const RodConfiguration& configuration,
+                                                 const Positions& positions,
+                                                 const Eigen::VectorXd& step) const {
+  const int num_rods = structure.num_rods();
+  Eigen::Matrix3Xd center_steps(3, num_rods), rotations(3, num_rods);
+  Positions node_steps(3, structure.num_nodes());
+  for (int r = 0; r < num_rods; ++r) {
+    const Rod& rod = structure.rod(r);
+    const Eigen::Vector3d dc = tangent.center_frame(r) * step.segment<3>(5 * r);
+    const Eigen::Vector3d du =
+        (0.5 * rod.length) * (tangent.direction_basis(r) * step.segment<2>(5 * r + 3));
+    center_steps.col(r) = dc;
+    node_steps.col(rod.node_a) = dc - du;
+    node_steps.col(rod.node_b) = dc + du;
+  }
+  for (int r = 0; r < num_rods; ++r) {
+    // Least-squares rigid motion (t, ω) of the rod's neighbourhood: δx_i ≈ t + ω × (x_i − x̄).
+    const std::vector<int>& nodes = fit_nodes_[r];
+    Eigen::Vector3d mean_position = Eigen::Vector3d::Zero(), mean_step = Eigen::Vector3d::Zero();
+    for (int i : nodes) {
+      mean_position += positions.col(i);
+      mean_step += node_steps.col(i);
+    }
+    mean_position /= static_cast<double>(nodes.size());
+    mean_step /= static_cast<double>(nodes.size());
+    Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+    for (int i : nodes) {
+      const Eigen::Vector3d p = positions.col(i) - mean_position;
+      inertia += p.squaredNorm() * Eigen::Matrix3d::Identity() - p * p.transpose();
+      moment += p.cross(node_steps.col(i) - mean_step);
+    }
+    // Collinear neighbourhoods leave the spin about their line free: a tiny ridge picks the
+    // smallest rotation.
+    inertia.diagonal().array() += 1e-12 * inertia.trace() + 1e-300;
+    rotations.col(r) = inertia.ldlt().solve(moment);
+  }
+  RodConfiguration moved = configuration;
+  for (int q : order_) {
+    const int p = parent_[q];
+    if (p < 0) {
+      moved.centers.col(q) = configuration.centers.col(q) + center_steps.col(q);
+    } else {
+      const Eigen::Vector3d offset = configuration.centers.col(q) - configuration.centers.col(p);
+      const Eigen::Vector3d offset_step = center_steps.col(q) - center_steps.col(p);
+      const Eigen::Vector3d mean_rotation = 0.5 * (rotations.col(p) + rotations.col(q));
+      moved.centers.col(q) = moved.centers.col(p) + RotationOf(mean_rotation) * offset +
+                             (offset_step - mean_rotation.cross(offset));
+    }
+    const Eigen::Vector3d u = configuration.directions.col(q);
+    const Eigen::Vector3d du = tangent.direction_basis(q) * step.segment<2>(5 * q + 3);
+    const Eigen::Vector3d w = rotations.col(q);
+    moved.directions.col(q) = (RotationOf(w) * u + (du - w.cross(u))).normalized();
+  }
+  return moved;
+}
+
 double EnergyAndNodeGradient(const Structure& structure, const Eigen::VectorXd& actuation,
                              const Positions& positions, Positions* node_gradient) {
   node_gradient->setZero(3, structure.num_nodes());
@@ -372,6 +476,10 @@ struct SparseFactors {
   Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> cholmod;
   bool cholmod_analysed = false;
   std::vector<int> analysed_index;  // the gauge (reduced_index) the CHOLMOD analysis was made for
+  // Fixed-pattern assembly: for the gauge `slots_index`, the position in sparse_matrix_'s value
+  // array of every entry AssembleHessianBlocks visits (in its order), −1 for pinned ones.
+  std::vector<int> slots;
+  std::vector<int> slots_index;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> ldlt;
 };
 
@@ -400,12 +508,54 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
                               const RodConfiguration& configuration, const TangentSpace& tangent) {
   factors_->kind = Factors::Kind::kNone;
   if (sparse_) {
-    sparse_matrix_ = ReducedHessianSparse(structure, actuation, positions, node_gradient,
-                                          configuration, tangent);
+    SparseFactors& sparse = *factors_->sparse;
+    const std::vector<int>& index = tangent.reduced_index();
+    if (sparse.slots.empty() || sparse.slots_index != index) {
+      // First assembly for this gauge: by triplets, then the value slot of every visited entry,
+      // so that later assemblies add in place (the same sums in the same order).
+      sparse_matrix_ = ReducedHessianSparse(structure, actuation, positions, node_gradient,
+                                            configuration, tangent);
+      sparse.slots.clear();
+      AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
+                            /*keep_zeros=*/true, [&](int ri, int rj, const Matrix55&) {
+                              for (int b = 0; b < 5; ++b) {
+                                const int j = index[5 * rj + b];
+                                for (int a = 0; a < 5; ++a) {
+                                  const int i = index[5 * ri + a];
+                                  if (i < 0 || j < 0) {
+                                    sparse.slots.push_back(-1);
+                                    continue;
+                                  }
+                                  const int* begin = sparse_matrix_.innerIndexPtr() +
+                                                     sparse_matrix_.outerIndexPtr()[j];
+                                  const int* end = sparse_matrix_.innerIndexPtr() +
+                                                   sparse_matrix_.outerIndexPtr()[j + 1];
+                                  sparse.slots.push_back(static_cast<int>(
+                                      std::lower_bound(begin, end, i) -
+                                      sparse_matrix_.innerIndexPtr()));
+                                }
+                              }
+                            });
+      sparse.slots_index = index;
+    } else {
+      std::fill(sparse_matrix_.valuePtr(), sparse_matrix_.valuePtr() + sparse_matrix_.nonZeros(),
+                0.0);
+      double* values = sparse_matrix_.valuePtr();
+      std::size_t next = 0;
+      AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
+                            /*keep_zeros=*/true, [&](int, int, const Matrix55& block) {
+                              for (int b = 0; b < 5; ++b) {
+                                for (int a = 0; a < 5; ++a) {
+                                  const int slot = sparse.slots[next++];
+                                  if (slot >= 0) values[slot] += block(a, b);
+                                }
+                              }
+                            });
+    }
     // The pattern depends only on the structure and the gauge: re-analyse when the gauge moved.
-    if (!factors_->sparse->cholmod_analysed || factors_->sparse->analysed_index != tangent.reduced_index()) {
-      factors_->sparse->cholmod_analysed = false;
-      factors_->sparse->analysed_index = tangent.reduced_index();
+    if (!sparse.cholmod_analysed || sparse.analysed_index != index) {
+      sparse.cholmod_analysed = false;
+      sparse.analysed_index = index;
     }
   } else {
     dense_ = ReducedHessianDense(structure, actuation, positions, node_gradient, configuration,

@@ -92,6 +92,34 @@ class TangentSpace {
   int reduced_dimension_ = 0;
 };
 
+// A retraction that follows large rigid rotations of parts of a structure: the linear
+// retraction (TangentSpace::Retract) moves every centre along a straight line, so a part that
+// turns by an angle φ about a distant axis is stretched by O(φ²) and a step may turn it only a
+// little; on a tall tower, whose stages turn progressively, the steps needed then grow with its
+// height. Here each rod r gets the rotation ω_r that best fits (least squares) the linear
+// displacements of its two nodes and of the nodes joined to them by cables; centres are placed
+// along a breadth-first spanning tree of the rods (rods adjacent when a cable joins them, each
+// connected component rooted at its lowest-numbered rod, whose centre moves linearly): a child's
+// offset d from its parent becomes R(ω̄) d + (δd − ω̄ × d), ω̄ the mean of the two rotations,
+// and a direction u becomes normalise(R(ω_r) u + (δu − ω_r × u)). To first order this is the
+// linear retraction (so Newton's local convergence is unchanged), and a rigid rotation of a
+// part is followed exactly. Immutable after construction; thread-safe.
+class CorotationalRetraction {
+ public:
+  explicit CorotationalRetraction(const Structure& structure);
+
+  // The configuration reached from `configuration` (node positions `positions`, 3 × #nodes) by
+  // the tangent step `step` (tangent.dimension() entries, in tangent's coordinates).
+  RodConfiguration Retract(const Structure& structure, const TangentSpace& tangent,
+                           const RodConfiguration& configuration, const Positions& positions,
+                           const Eigen::VectorXd& step) const;
+
+ private:
+  std::vector<int> order_;                    // rods in breadth-first order, roots first in each tree
+  std::vector<int> parent_;                   // parent rod in the tree, −1 for a root
+  std::vector<std::vector<int>> fit_nodes_;   // per rod: its nodes and their cable neighbours
+};
+
 // Potential energy (J) and its node gradient ∂E/∂x (3 × #nodes, N; minus the cable forces).
 // Cables whose ends coincide contribute their energy and no force.
 double EnergyAndNodeGradient(const Structure& structure, const Eigen::VectorXd& actuation,

@@ -19,14 +19,37 @@ TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibriu
     const EquilibriumResult a = dr.Solve(tower, actuation);
     ASSERT_TRUE(a.converged()) << a.BriefReport();
     for (LinearSolverType type : {LinearSolverType::kDense, LinearSolverType::kSparse}) {
-      const NewtonSolver newton({.linear_solver = type});
-      const EquilibriumResult b = newton.Solve(tower, actuation);
-      ASSERT_TRUE(b.converged()) << b.BriefReport();
-      EXPECT_EQ(b.stability, Stability::kStable);
-      EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
-      EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
-          << "k = " << k;
+      for (NewtonGlobalization globalization :
+           {NewtonGlobalization::kLineSearch, NewtonGlobalization::kTrustRegion}) {
+        const NewtonSolver newton({.linear_solver = type, .globalization = globalization});
+        const EquilibriumResult b = newton.Solve(tower, actuation);
+        ASSERT_TRUE(b.converged()) << b.BriefReport();
+        EXPECT_EQ(b.stability, Stability::kStable);
+        EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
+        EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
+            << "k = " << k << ", " << ToString(type) << ", " << ToString(globalization);
+      }
     }
+  }
+}
+
+// The trust region (the default above 60 free coordinates) on taller towers, up to 1,000 members
+// (42 stages): the same equilibrium as DR, with rod lengths exact.
+TEST(PrismTowerAgreement, TrustRegionNewtonMatchesDynamicRelaxationOnTallTowers) {
+  for (int k : {10, 21, 42}) {
+    const Structure tower = PrismTower({.num_stages = k, .num_struts = 4});
+    const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
+    const DynamicRelaxation dr({.time_step = 0.01, .force_tolerance = 1e-8, .max_iterations = 200000});
+    const EquilibriumResult a = dr.Solve(tower, actuation);
+    ASSERT_TRUE(a.converged()) << a.BriefReport();
+    const NewtonSolver newton({.max_iterations = 1000});
+    const EquilibriumResult b = newton.Solve(tower, actuation);
+    ASSERT_TRUE(b.converged()) << "k = " << k << ": " << b.BriefReport();
+    EXPECT_NE(b.message.find("trust region"), std::string::npos) << b.message;
+    EXPECT_EQ(b.stability, Stability::kStable);
+    EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
+    EXPECT_LT(b.max_rod_length_error, 1e-12);
+    EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6) << "k = " << k;
   }
 }
 
