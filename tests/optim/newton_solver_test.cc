@@ -135,8 +135,41 @@ TEST(NewtonSolver, RejectsInvalidOptionsNamingTheField) {
   EXPECT_FALSE(NewtonSolverOptions{.max_step = -1}.IsValid(&why));
   EXPECT_FALSE((NewtonSolverOptions{.initial_damping = 1, .max_damping = 0.5}.IsValid(&why)));
   EXPECT_NE(why.find("max_damping"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.trust_region_initial_damping = 0}.IsValid(&why));
+  EXPECT_NE(why.find("trust_region_initial_damping"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.trust_region_min_gain_ratio = 0.5}.IsValid(&why));
+  EXPECT_NE(why.find("trust_region_min_gain_ratio"), std::string::npos) << why;
   EXPECT_TRUE(NewtonSolverOptions{}.IsValid(&why));
   EXPECT_THROW(NewtonSolver({.residual_tolerance = -1}), std::invalid_argument);
+}
+
+TEST(NewtonSolver, NamesItsGlobalizationsBothWays) {
+  for (NewtonGlobalization g : {NewtonGlobalization::kAuto, NewtonGlobalization::kLineSearch,
+                                NewtonGlobalization::kTrustRegion}) {
+    EXPECT_EQ(NewtonGlobalizationFromString(ToString(g)), g);
+  }
+  EXPECT_THROW(NewtonGlobalizationFromString("dogleg"), std::invalid_argument);
+}
+
+// The trust region and the line search reach the same equilibria of the six-strut ball (the
+// trust region's corotational retraction lets the gauge drift at second order, so cable lengths
+// are compared), both with rod lengths exact.
+TEST(NewtonSolver, TrustRegionReachesTheLineSearchEquilibriaOnTheSixStrutBall) {
+  const Structure ball = SixStrutBall();
+  const NewtonSolver line_search({.globalization = NewtonGlobalization::kLineSearch});
+  const NewtonSolver trust_region({.globalization = NewtonGlobalization::kTrustRegion});
+  std::mt19937 rng(5);
+  for (int trial = 0; trial < 30; ++trial) {
+    const Eigen::VectorXd forces = RandomForces(&rng, 24);
+    const EquilibriumResult a = line_search.Solve(ball, forces);
+    const EquilibriumResult b = trust_region.Solve(ball, forces);
+    ASSERT_TRUE(a.converged()) << a.BriefReport();
+    ASSERT_TRUE(b.converged()) << "trial " << trial << ": " << b.BriefReport();
+    EXPECT_LE(b.residual, 1e-9);
+    EXPECT_LT(b.max_rod_length_error, 1e-13);
+    EXPECT_EQ(b.stability, Stability::kStable);
+    EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+  }
 }
 
 TEST(NewtonSolver, RejectsActuationOfTheWrongSize) {
