@@ -185,6 +185,9 @@ class ReducedHessian {
   int dimension() const;
 
   // Assembles the matrix of ReducedHessianDense / ReducedHessianSparse; drops any factorisation.
+  // Sparse: the first assembly for a gauge (TangentSpace::reduced_index) builds the pattern and
+  // the value slot of every entry; later ones add in place into the same pattern (the same sums
+  // in the same order), and the CHOLMOD symbolic analysis is kept until the gauge changes.
   void Assemble(const Structure& structure, const Eigen::VectorXd& actuation,
                 const Positions& positions, const Positions& node_gradient,
                 const RodConfiguration& configuration, const TangentSpace& tangent);
