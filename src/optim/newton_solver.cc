@@ -306,16 +306,19 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
       accepted = accepted || trial_residual < residual;
     }
     if (accepted) {
+      // A change of E within its rounding noise says nothing about the model: a full step then.
+      const double ratio = std::abs(energy - trial_energy) <= noise || !std::isfinite(gain_ratio)
+                               ? 1.0
+                               : std::clamp(gain_ratio, 0.0, 1.0);
+      damping *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * ratio - 1.0, 3));
+      if (damping < 1e-12) damping = 0;
+      growth = 2;
       configuration = trial;
       std::swap(positions, trial_positions);
       std::swap(node_gradient, trial_gradient);
       energy = trial_energy;
       residual = trial_residual;
       assembled = false;
-      const double ratio = std::isfinite(gain_ratio) ? std::min(gain_ratio, 1.0) : 1.0;
-      damping *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * ratio - 1.0, 3));
-      if (damping < 1e-12) damping = 0;
-      growth = 2;
     } else {
       damping = std::max(damping * growth, o.initial_damping);
       growth *= 2;
