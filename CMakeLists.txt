@@ -37,11 +37,14 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
 
-# MuJoCo, only for bench/mujoco_benchmark.cc (a peer comparison: the same equilibria settled by a
-# physics engine). ON by default when its CMake package is found (Debian: libmujoco-dev); OFF
-# builds that benchmark as a stub that says how to enable it and exits with 77 (CTest: skipped).
+# MuJoCo, for src/simulate (the physics-engine check of a step, the MJCF export) and
+# bench/mujoco_benchmark.cc (a peer comparison: the same equilibria settled by a physics engine).
+# ON by default when its CMake package is found (Debian: libmujoco-dev); OFF leaves out
+# src/simulate (the CLI's simulate and export --format mjcf then say how to enable it) and builds
+# that benchmark as a stub that says how to enable it and exits with 77 (CTest: skipped).
 find_package(mujoco CONFIG QUIET)
-option(TENSEGRITY_WITH_MUJOCO "Build bench/mujoco_benchmark.cc against MuJoCo (default: ON if found)"
+option(TENSEGRITY_WITH_MUJOCO
+       "Build src/simulate and bench/mujoco_benchmark.cc against MuJoCo (default: ON if found)"
        ${mujoco_FOUND})
 if(TENSEGRITY_WITH_MUJOCO)
   if(NOT mujoco_FOUND)
@@ -60,7 +63,7 @@ if(TENSEGRITY_WITH_MUJOCO)
   endforeach()
   set_target_properties(mujoco::mujoco PROPERTIES
     INTERFACE_INCLUDE_DIRECTORIES "${mujoco_existing_include_dirs}")
-  message(STATUS "MuJoCo ${mujoco_VERSION}: bench/mujoco_benchmark.cc is built against it")
+  message(STATUS "MuJoCo ${mujoco_VERSION}: src/simulate and bench/mujoco_benchmark.cc are built")
 endif()
 
 # ---- Sanitizers and fuzzing instrumentation (before any target, so every target gets them) -------
@@ -82,6 +85,9 @@ endif()
 add_subdirectory(src/formfind)
 add_subdirectory(src/optim)
 add_subdirectory(src/search)
+if(TENSEGRITY_WITH_MUJOCO)
+  add_subdirectory(src/simulate)
+endif()
 if(TENSEGRITY_BUILD_CLI)
   add_subdirectory(src/cli)
 endif()

@@ -2,7 +2,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 set(bench_libs Tensegrity::formfind nlohmann_json::nlohmann_json benchmark::benchmark)
-foreach(lib optim search)
+foreach(lib optim search simulate)
   if(TARGET Tensegrity::${lib})
     list(APPEND bench_libs Tensegrity::${lib})
   endif()
@@ -12,13 +12,14 @@ foreach(source ${bench_sources})
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE ${bench_libs})
   target_compile_definitions(${name} PRIVATE
-    TENSEGRITY_SHARED_MODELS_DIR="${PROJECT_SOURCE_DIR}/tests/data/ntrt")
+    TENSEGRITY_SHARED_MODELS_DIR="${PROJECT_SOURCE_DIR}/tests/data/ntrt"
+    TENSEGRITY_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data")
 endforeach()
-# The MuJoCo peer comparison: built against MuJoCo when TENSEGRITY_WITH_MUJOCO is ON; otherwise the
-# same source builds a stub that prints how to enable it and exits with 77.
+# The MuJoCo benchmarks: built against MuJoCo (and src/simulate, which defines
+# TENSEGRITY_WITH_MUJOCO for them) when TENSEGRITY_WITH_MUJOCO is ON; otherwise the same sources
+# build stubs that print how to enable it and exit with 77.
 if(TENSEGRITY_WITH_MUJOCO)
   target_link_libraries(mujoco_benchmark PRIVATE mujoco::mujoco)
-  target_compile_definitions(mujoco_benchmark PRIVATE TENSEGRITY_WITH_MUJOCO)
 endif()
 
 # Smoke runs (CTest): every benchmark binary with a tiny budget, so none of them rots.
@@ -43,6 +44,11 @@ if(TENSEGRITY_BUILD_TESTS)
                WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
       set_tests_properties(BenchSmoke.${name} BenchSmoke.${name}_prism PROPERTIES
                            SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS bench_smoke)
+    elseif(name STREQUAL "step_simulation_benchmark")
+      # One zero and one tipping step, fast setting against the reference.
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --steps zero,tipping --ramp-time 0.5
+               WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+      set_tests_properties(BenchSmoke.${name} PROPERTIES SKIP_RETURN_CODE 77)
     elseif(name STREQUAL "solver_sweep_benchmark")
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --vectors 50
                --json ${CMAKE_CURRENT_BINARY_DIR}/solver_sweep_smoke.json)

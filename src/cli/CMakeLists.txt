@@ -12,4 +12,7 @@ target_link_libraries(tensegrity PRIVATE Tensegrity::formfind Tensegrity::search
 target_compile_definitions(tensegrity PRIVATE
   TENSEGRITY_VERSION="${PROJECT_VERSION}"
   TENSEGRITY_FIGURES_SCRIPT="${PROJECT_SOURCE_DIR}/scripts/figures.py")
+if(TARGET Tensegrity::simulate)
+  target_link_libraries(tensegrity PRIVATE Tensegrity::simulate)
+endif()
 install(TARGETS tensegrity RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -398,6 +398,8 @@ void PrintTable(const SearchResult& result, std::ostream& os) {
 
 }  // namespace
 
+std::shared_ptr<const Structure> LoadModelArgs(const ModelArgs& args) { return LoadStructure(args); }
+
 std::string SolverNamesHelp() {
   std::string names;
   for (const std::string& name : EquilibriumSolverNames()) names += (names.empty() ? "" : ", ") + name;

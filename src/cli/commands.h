@@ -2,11 +2,16 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 
 namespace CLI {
 class App;
+}
+
+namespace tensegrity {
+class Structure;
 }
 
 namespace tensegrity::cli {
@@ -82,6 +87,9 @@ struct ReproduceArgs {
 void AddSearchOptions(CLI::App* app, SearchArgs* args);
 std::string SolverNamesHelp();
 std::string CommandLine(int argc, char** argv);
+
+// The structure named by the --model flags (LoadModel, with the --rod-radius override).
+std::shared_ptr<const Structure> LoadModelArgs(const ModelArgs& args);
 
 // Each returns the process exit status. Throws std::invalid_argument for bad input (the caller
 // prints it and exits 2) and std::runtime_error for I/O failures.

@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
+#include "cli/simulate_commands.h"
 
 namespace {
 
@@ -124,6 +125,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   reproduce_cmd->add_flag("--no-figures", reproduce.no_figures, "skip the figures");
 
+  // ---- simulate, export ----
+  cli::SimulateCommands simulate;
+  cli::AddSimulateCommands(&app, &simulate, &AddModelOptions);
+
   // ---- list ----
   CLI::App* list_cmd = app.add_subcommand("list", "list the equilibrium solvers and strategies");
 
@@ -137,6 +142,10 @@ int main(int argc, char** argv) {
     if (*search_cmd) return cli::RunSearch(search, quiet, cli::CommandLine(argc, argv));
     if (*reproduce_cmd) return cli::RunReproduce(reproduce, quiet, cli::CommandLine(argc, argv));
     if (*list_cmd) return cli::RunList();
+    if (*simulate.simulate) {
+      return cli::RunSimulate(simulate.simulate_args, quiet, cli::CommandLine(argc, argv));
+    }
+    if (*simulate.export_model) return cli::RunExport(simulate.export_args, quiet);
   } catch (const std::invalid_argument& e) {
     std::cerr << "tensegrity: error: " << e.what() << "\n";
     return 2;

@@ -1,0 +1,62 @@
+// The `simulate` and `export` subcommands: the MuJoCo step simulation (simulate/step_simulation.h)
+// and the MJCF export (simulate/mjcf_export.h). Without MuJoCo at configure time both refuse with
+// how to enable it.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "cli/commands.h"
+
+namespace CLI {
+class App;
+}
+
+namespace tensegrity::cli {
+
+struct SimulateArgs {
+  ModelArgs model;
+  std::string forces = "zero";       // the step's actuation: zero or a forces/result JSON file
+  std::string from = "zero";         // the starting actuation
+  std::optional<int> support_face;   // default: the face of the step's weightless score
+  std::optional<std::string> predicted_face;  // "a,b,c" node indices
+  double ramp_time = 2.0;            // s
+  double time_limit = 30.0;          // s after the ramp starts
+  double time_step = 0.001;          // s
+  double ground_friction = 1.0;
+  double gravity = 9.81;             // m/s²
+  double node_mass = 0.0;            // kg at every node (end caps, actuators)
+  double sample_interval = 0.02;     // s
+  std::string out;
+};
+
+struct ExportArgs {
+  ModelArgs model;
+  std::string format = "mjcf";
+  std::string forces = "zero";
+  int support_face = 0;
+  double ground_friction = 1.0;
+  double gravity = 9.81;
+  double node_mass = 0.0;
+  double time_step = 0.001;
+  std::string out;
+};
+
+// The two subcommands and their arguments, added to the program by AddSimulateCommands.
+struct SimulateCommands {
+  CLI::App* simulate = nullptr;
+  CLI::App* export_model = nullptr;
+  SimulateArgs simulate_args;
+  ExportArgs export_args;
+};
+
+// Adds `simulate` and `export` to `app`; add_model_options adds the --model flags.
+void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
+                         void (*add_model_options)(CLI::App*, ModelArgs*));
+
+// Exit status as RunSolve's: 0 at rest, 3 not at rest / unstable / start not at rest (the file
+// says which), 2 bad input (std::invalid_argument), 1 other failures.
+int RunSimulate(const SimulateArgs& args, bool quiet, const std::string& command_line);
+int RunExport(const ExportArgs& args, bool quiet);
+
+}  // namespace tensegrity::cli
