@@ -3,15 +3,15 @@
 // add damping and simulate until the structure comes to rest) against this toolkit's equilibrium
 // solvers (optim/equilibrium_solvers.h), on the same inputs.
 //
-// The MuJoCo model (ModelXml, generated for any Structure of isolated rods): each rod a capsule
-// body of the rod's mass and radius on a free joint with viscous damping (the same coefficient on
-// all six of its degrees of freedom: N·s/m and N·m·s/rad), a site at each rod end; gravity 0 and
-// contacts disabled, so the model has no rod-rod contact, like the toolkit's (NOTES.md, "Physical
-// validity"). Cables are not MuJoCo tendons: a 2.2 tendon spring is two-sided (it would push when
-// slack), and an actuated cable here keeps pulling when slack (NOTES.md, "Statics"). Instead a
-// passive-force callback (mjcb_passive) applies the tension F^a_c + k_c max(l_c − l0_c, 0)
-// (statics.h, CableTension) between the two end sites at every force evaluation, so it works with
-// every integrator, RK4's intermediate stages included.
+// The MuJoCo model is the library's (simulate/mujoco_model.h, MujocoModelXml and
+// MujocoCableModel, generated for any Structure of isolated rods): each rod a capsule body of the
+// rod's mass and radius on a free joint with viscous damping (the same coefficient on all six of
+// its degrees of freedom: N·s/m and N·m·s/rad, --damping per kg of rod mass), a site at each rod
+// end; gravity 0 and contacts disabled, so the model has no rod-rod contact, like the toolkit's
+// (NOTES.md, "Physical validity"). The cables are tension-only forces F^a_c + k_c max(l_c − l0_c,
+// 0) (statics.h, CableTension) applied by a passive-force callback (mjcb_passive) between the two
+// end sites at every force evaluation, so it works with every integrator, RK4's intermediate
+// stages included.
 //
 // Convergence is tested on the current state: each step runs mj_step1 (kinematics and passive
 // forces of the state about to be integrated; for RK4, which mj_step2 does not support,
@@ -104,6 +104,7 @@ int main() {
 #include "formfind/statics.h"
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
+#include "simulate/mujoco_model.h"
 
 namespace tensegrity {
 namespace {
@@ -118,57 +119,17 @@ constexpr double kDifferentEquilibrium = 1e-3;
 constexpr double kClosedFormTolerance = 1e-5;
 constexpr double kTwistTolerance = 1e-3;
 
-// ---- MuJoCo messages ----------------------------------------------------------------------------
-
-// Warnings since the last ResetMujocoWarnings(). MuJoCo's handlers are process-wide C function
-// pointers, so these are too; the benchmark is single-threaded.
-int mujoco_warnings = 0;
-std::string mujoco_last_warning;
-
-void OnMujocoWarning(const char* message) {
-  ++mujoco_warnings;
-  mujoco_last_warning = message;
-}
-
-// MuJoCo's error handler must not return into the engine; no C++ exception may cross its C frames.
-[[noreturn]] void OnMujocoError(const char* message) {
-  std::fprintf(stderr, "mujoco_benchmark: MuJoCo error: %s\n", message);
-  std::exit(1);
-}
-
-void ResetMujocoWarnings() {
-  mujoco_warnings = 0;
-  mujoco_last_warning.clear();
-}
-
 // ---- The MuJoCo model ---------------------------------------------------------------------------
 
-enum class Integrator { kEuler, kImplicit, kRk4 };
-
-const char* ToString(Integrator integrator) {
-  switch (integrator) {
-    case Integrator::kEuler: return "euler";
-    case Integrator::kImplicit: return "implicit";
-    case Integrator::kRk4: return "rk4";
-  }
-  return "?";
-}
+// The model is the library's (simulate/mujoco_model.h): free joints, no gravity, no contact.
+using Integrator = MujocoIntegrator;
 
 Integrator IntegratorFromString(const std::string& name) {
-  if (name == "euler") return Integrator::kEuler;
-  if (name == "implicit") return Integrator::kImplicit;
-  if (name == "rk4") return Integrator::kRk4;
-  throw std::invalid_argument("--integrator '" + name + "': must be euler, implicit or rk4");
-}
-
-// MJCF's name of the integrator.
-const char* MjcfName(Integrator integrator) {
-  switch (integrator) {
-    case Integrator::kEuler: return "Euler";
-    case Integrator::kImplicit: return "implicit";
-    case Integrator::kRk4: return "RK4";
+  try {
+    return MujocoIntegratorFromString(name);
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("--integrator '" + name + "': must be euler, implicit or rk4");
   }
-  return "?";
 }
 
 // Defaults chosen with --scan on the six-strut ball (Table 1, rods 1 kg, radius 6.35 mm) under
@@ -192,7 +153,8 @@ struct MujocoOptions {
   Integrator integrator = Integrator::kEuler;
   // Time step, s, > 0.
   double timestep = 0.02;
-  // Viscous damping of every free-joint degree of freedom (N·s/m, N·m·s/rad), >= 0.
+  // Viscous damping of every free-joint degree of freedom per kg of the rod's mass (N·s/m and
+  // N·m·s/rad per kg: the coefficient is this × the mass; 1 kg rods here), >= 0.
   double damping = 12.0;
   // Converged when the largest residual nodal force is below this, N, > 0 (DR's default).
   double force_tolerance = 1e-4;
@@ -219,48 +181,18 @@ void Validate(const MujocoOptions& o) {
   if (o.max_steps < 1) fail("--max-steps " + std::to_string(o.max_steps) + ": must be >= 1");
 }
 
-std::string Number17(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof buffer, "%.17g", v);
-  return buffer;
+MujocoModelOptions ModelOptions(const MujocoOptions& options) {
+  return {.integrator = options.integrator,
+          .time_step = options.timestep,
+          .joint = RodJoint::kFree,
+          .translational_damping_rate = options.damping};
 }
 
-std::string Vector3Text(const Eigen::Vector3d& v) {
-  return Number17(v.x()) + " " + Number17(v.y()) + " " + Number17(v.z());
-}
-
-// The MJCF model of `structure` starting from `start` (3 × #nodes, rods at their lengths): body
-// "rod<r>" at the midpoint of rod r, axes parallel to the world's, with a free joint, a capsule
-// from end to end (the rod's radius; 1e-3 × its length when the radius is 0, which only changes
-// the inertia a little, since the model has no contact) and sites "node<i>" at its two ends.
-std::string ModelXml(const Structure& structure, const Positions& start,
-                     const MujocoOptions& options) {
-  std::ostringstream xml;
-  xml << "<mujoco model=\"tensegrity\">\n"
-      << "  <!-- Generated by bench/mujoco_benchmark.cc. Cable forces are applied by the program"
-         " (mjcb_passive), not by this file. -->\n"
-      << "  <option timestep=\"" << Number17(options.timestep) << "\" gravity=\"0 0 0\""
-      << " integrator=\"" << MjcfName(options.integrator) << "\">\n"
-      << "    <flag contact=\"disable\"/>\n"
-      << "  </option>\n"
-      << "  <worldbody>\n";
-  for (int r = 0; r < structure.num_rods(); ++r) {
-    const Rod& rod = structure.rod(r);
-    const Eigen::Vector3d a = start.col(rod.node_a), b = start.col(rod.node_b);
-    const Eigen::Vector3d half = 0.5 * (b - a);
-    const double radius = rod.radius > 0 ? rod.radius : 1e-3 * rod.length;
-    xml << "    <body name=\"rod" << r << "\" pos=\"" << Vector3Text(0.5 * (a + b)) << "\">\n"
-        << "      <joint name=\"rod" << r << "\" type=\"free\" damping=\""
-        << Number17(options.damping) << "\"/>\n"
-        << "      <geom type=\"capsule\" size=\"" << Number17(radius) << "\" fromto=\""
-        << Vector3Text(-half) << " " << Vector3Text(half) << "\" mass=\"" << Number17(rod.mass)
-        << "\"/>\n"
-        << "      <site name=\"node" << rod.node_a << "\" pos=\"" << Vector3Text(-half) << "\"/>\n"
-        << "      <site name=\"node" << rod.node_b << "\" pos=\"" << Vector3Text(half) << "\"/>\n"
-        << "    </body>\n";
-  }
-  xml << "  </worldbody>\n</mujoco>\n";
-  return xml.str();
+// The structure's start positions, projected onto the rod lengths: the pose of the model.
+Positions StartPose(const Structure& structure) {
+  Positions start = structure.initial_positions();
+  ProjectOntoRodLengths(structure, &start);
+  return start;
 }
 
 enum class MujocoTermination { kConverged, kMaxSteps, kUnstable };
@@ -285,89 +217,47 @@ struct MujocoResult {
   bool converged() const { return termination == MujocoTermination::kConverged; }
 };
 
-class MujocoCableModel;
-// The model whose cables the passive callback applies (one at a time; see mujoco_warnings).
-const MujocoCableModel* active_model = nullptr;
-
 // One structure compiled once into a MuJoCo model; Settle() runs one equilibrium.
-class MujocoCableModel {
+class MujocoSettler {
  public:
-  // Compiles the model of `structure` from its start positions (projected onto the rod lengths)
-  // through an in-memory file (mjVFS). Throws std::runtime_error with MuJoCo's message if it does
-  // not compile, or if MuJoCo warns while compiling.
-  MujocoCableModel(const Structure& structure, const MujocoOptions& options)
-      : structure_(structure), options_(options) {
+  // Throws std::runtime_error with MuJoCo's message if the model does not compile, or if MuJoCo
+  // warns while compiling.
+  MujocoSettler(const Structure& structure, const MujocoOptions& options)
+      : structure_(structure),
+        options_(options),
+        model_(structure, StartPose(structure), ModelOptions(options)) {
     Validate(options);
-    Positions start = structure.initial_positions();
-    ProjectOntoRodLengths(structure, &start);
-    xml_ = ModelXml(structure, start, options);
-
-    const auto t0 = Clock::now();
-    ResetMujocoWarnings();
-    auto vfs = std::make_unique<mjVFS>();  // ~2 MB in 2.2: not on the stack
-    mj_defaultVFS(vfs.get());
-    const char* kFile = "tensegrity.xml";
-    if (mj_makeEmptyFileVFS(vfs.get(), kFile, static_cast<int>(xml_.size())) != 0) {
-      throw std::runtime_error("MuJoCo: cannot make the in-memory model file");
-    }
-    const int index = mj_findFileVFS(vfs.get(), kFile);
-    std::memcpy(vfs->filedata[index], xml_.data(), xml_.size());
-    char error[1000] = "";
-    model_.reset(mj_loadXML(kFile, vfs.get(), error, sizeof error));
-    mj_deleteVFS(vfs.get());
-    if (model_ == nullptr) throw std::runtime_error(std::string("MuJoCo: ") + error);
-    if (mujoco_warnings > 0) {
-      throw std::runtime_error("MuJoCo warned while compiling: " + mujoco_last_warning);
-    }
-    data_.reset(mj_makeData(model_.get()));
-    compile_time_s_ = std::chrono::duration<double>(Clock::now() - t0).count();
-
-    const int n = structure.num_nodes();
-    site_.resize(n);
-    body_.resize(n);
-    for (int i = 0; i < n; ++i) {
-      const std::string name = "node" + std::to_string(i);
-      site_[i] = mj_name2id(model_.get(), mjOBJ_SITE, name.c_str());
-      if (site_[i] < 0) throw std::logic_error("MuJoCo model lacks site " + name);
-      body_[i] = model_->site_bodyid[site_[i]];
-    }
   }
-  ~MujocoCableModel() {
-    if (active_model == this) active_model = nullptr;
-  }
-  MujocoCableModel(const MujocoCableModel&) = delete;
-  MujocoCableModel& operator=(const MujocoCableModel&) = delete;
 
-  const std::string& xml() const { return xml_; }
-  double compile_time_s() const { return compile_time_s_; }
+  double compile_time_s() const { return model_.compile_time_s(); }
 
   // Settles the structure under `actuation` (N, one per cable) from the start positions.
+  // Convergence is tested on the current state: each step runs mj_step1 (kinematics and passive
+  // forces of the state about to be integrated; for RK4, which mj_step2 does not support,
+  // mj_kinematics before mj_step).
   MujocoResult Settle(const Eigen::VectorXd& actuation) {
-    ValidateActuation(structure_, actuation);
-    actuation_ = actuation;
-    active_model = this;
-    mjcb_passive = &PassiveCallback;
-    wrench_.resize(6, structure_.num_rods());
-    mjModel* m = model_.get();
-    mjData* d = data_.get();
-    mj_resetData(m, d);
-    ResetMujocoWarnings();
-
+    model_.Reset();
+    model_.SetActuation(actuation);
     MujocoResult result;
-    result.positions.resize(3, structure_.num_nodes());
     const bool rk4 = options_.integrator == Integrator::kRk4;
+    std::string warning;
+    auto unstable = [&]() {
+      if (!model_.Warned(&warning)) return false;
+      result.termination = MujocoTermination::kUnstable;
+      result.message = "MuJoCo warning: " + warning;
+      return true;
+    };
     for (int step = 0;; ++step) {
-      // Kinematics (and for Euler/implicit the forces) of the state about to be integrated.
       if (rk4) {
-        mj_kinematics(m, d);
+        model_.Kinematics();
       } else {
-        mj_step1(m, d);
+        model_.Step1();
       }
-      if (Unstable(&result)) break;
-      ReadPositions(&result.positions);
+      if (unstable()) break;
+      model_.NodePositions(&result.positions);
       result.steps = step;
-      result.residual = MaxResidualForce(structure_, result.positions, actuation_);
-      result.max_speed = MaxNodeSpeed();
+      result.residual = MaxResidualForce(structure_, result.positions, actuation);
+      result.max_speed = model_.MaxNodeSpeed();
       if (!std::isfinite(result.residual) || !std::isfinite(result.max_speed)) {
         result.termination = MujocoTermination::kUnstable;
         result.message = "non-finite state at step " + std::to_string(step);
@@ -388,105 +278,19 @@ class MujocoCableModel {
         break;
       }
       if (rk4) {
-        mj_step(m, d);
+        model_.Step();
       } else {
-        mj_step2(m, d);
+        model_.Step2();
       }
-      if (Unstable(&result)) break;
+      if (unstable()) break;
     }
-    active_model = nullptr;
-    mjcb_passive = nullptr;
     return result;
   }
 
  private:
-  static void PassiveCallback(const mjModel* m, mjData* d) {
-    if (active_model != nullptr && active_model->model_.get() == m) {
-      active_model->AddCableForces(d);
-    }
-  }
-
-  // Adds every cable's tension, applied at its two end sites, to qfrc_passive (the site
-  // positions are those of the state being evaluated: mj_passive runs after the kinematics). The
-  // forces on each rod are summed into one wrench about its centre of mass first: one
-  // mj_applyFT (a dense Jacobian over every degree of freedom) per rod instead of per cable end.
-  void AddCableForces(mjData* d) const {
-    wrench_.setZero();  // per rod: force (rows 0-2) and torque about the centre of mass (3-5)
-    auto add = [&](int node, const Eigen::Vector3d& point, const Eigen::Vector3d& force) {
-      const int rod = structure_.RodOfNode(node);
-      const Eigen::Map<const Eigen::Vector3d> com(d->xipos + 3 * body_[node]);
-      wrench_.col(rod).head<3>() += force;
-      wrench_.col(rod).tail<3>() += (point - com).cross(force);
-    };
-    for (int c = 0; c < structure_.num_cables(); ++c) {
-      const Cable& cable = structure_.cable(c);
-      const Eigen::Map<const Eigen::Vector3d> pa(d->site_xpos + 3 * site_[cable.node_a]);
-      const Eigen::Map<const Eigen::Vector3d> pb(d->site_xpos + 3 * site_[cable.node_b]);
-      const Eigen::Vector3d delta = pb - pa;
-      const double length = delta.norm();
-      if (!(length > 0)) continue;  // coincident ends: no direction
-      const Eigen::Vector3d f = CableTension(cable, length, actuation_[c]) / length * delta;
-      add(cable.node_a, pa, f);
-      add(cable.node_b, pb, -f);
-    }
-    for (int r = 0; r < structure_.num_rods(); ++r) {
-      const int body = body_[structure_.rod(r).node_a];
-      const Eigen::Vector3d force = wrench_.col(r).head<3>(), torque = wrench_.col(r).tail<3>();
-      mj_applyFT(model_.get(), d, force.data(), torque.data(), d->xipos + 3 * body, body,
-                 d->qfrc_passive);
-    }
-  }
-
-  void ReadPositions(Positions* positions) const {
-    for (int i = 0; i < structure_.num_nodes(); ++i) {
-      const mjtNum* p = data_->site_xpos + 3 * site_[i];
-      positions->col(i) = Eigen::Vector3d(p[0], p[1], p[2]);
-    }
-  }
-
-  // The fastest node's speed, m/s: a free joint's qvel is the body origin's linear velocity in
-  // the world frame and the angular velocity ω in the body frame, so a site at body-frame offset
-  // s moves at v + R (ω × s), R the body's orientation (xmat, current after the kinematics).
-  double MaxNodeSpeed() const {
-    double fastest = 0;
-    for (int i = 0; i < structure_.num_nodes(); ++i) {
-      const int body = body_[i];
-      const int dof = model_->jnt_dofadr[model_->body_jntadr[body]];
-      const Eigen::Vector3d v(data_->qvel[dof], data_->qvel[dof + 1], data_->qvel[dof + 2]);
-      const Eigen::Vector3d omega(data_->qvel[dof + 3], data_->qvel[dof + 4], data_->qvel[dof + 5]);
-      const mjtNum* s = model_->site_pos + 3 * site_[i];
-      using RowMajor3d = Eigen::Matrix<mjtNum, 3, 3, Eigen::RowMajor>;  // MuJoCo's xmat layout
-      const Eigen::Map<const RowMajor3d> rotation(data_->xmat + 9 * body);
-      const Eigen::Vector3d node_velocity =
-          v + rotation * omega.cross(Eigen::Vector3d(s[0], s[1], s[2]));
-      fastest = std::max(fastest, node_velocity.norm());
-    }
-    return fastest;
-  }
-
-  // True (and the result marked unstable) when MuJoCo warned: after a bad qpos, qvel or qacc it
-  // resets the simulation to the start without saying so, except through a warning.
-  bool Unstable(MujocoResult* result) const {
-    int counted = 0;
-    for (int w = 0; w < mjNWARNING; ++w) counted += data_->warning[w].number;
-    if (mujoco_warnings == 0 && counted == 0) return false;
-    result->termination = MujocoTermination::kUnstable;
-    result->message =
-        "MuJoCo warning: " + (mujoco_last_warning.empty() ? std::string("(counted in mjData only)")
-                                                          : mujoco_last_warning);
-    return true;
-  }
-
   const Structure& structure_;
   MujocoOptions options_;
-  std::string xml_;
-  std::unique_ptr<mjModel, decltype(&mj_deleteModel)> model_{nullptr, &mj_deleteModel};
-  std::unique_ptr<mjData, decltype(&mj_deleteData)> data_{nullptr, &mj_deleteData};
-  double compile_time_s_ = kNaN;
-  std::vector<int> site_;  // per node: its site
-  std::vector<int> body_;  // per node: the body (rod) it is on
-  Eigen::VectorXd actuation_;
-  mutable Eigen::Matrix<double, 6, Eigen::Dynamic> wrench_;  // scratch of AddCableForces
+  MujocoCableModel model_;
 };
 
 // ---- Helpers ------------------------------------------------------------------------------------
@@ -755,7 +559,7 @@ Outcome SolveToolkit(const EquilibriumSolver& solver, const Structure& structure
   return outcome;
 }
 
-Outcome SolveMujoco(MujocoCableModel* model, const Eigen::VectorXd& forces, int repeat) {
+Outcome SolveMujoco(MujocoSettler* model, const Eigen::VectorXd& forces, int repeat) {
   Outcome outcome;
   for (int r = 0; r < repeat; ++r) {
     const auto t0 = Clock::now();
@@ -789,7 +593,7 @@ int Scan(const Args& args, const Structure& structure, const std::vector<Eigen::
         options.integrator = integrator;
         options.timestep = dt;
         options.damping = damping;
-        MujocoCableModel model(structure, options);
+        MujocoSettler model(structure, options);
         int converged = 0, unstable = 0, capped = 0;
         std::vector<double> steps, times;
         for (const Eigen::VectorXd& f : forces) {
@@ -821,16 +625,12 @@ int Scan(const Args& args, const Structure& structure, const std::vector<Eigen::
 int Main(int argc, char** argv) {
   const Args args = ParseArgs(argc, argv);
   const bool had_log = std::filesystem::exists("MUJOCO_LOG.TXT");
-  mju_user_warning = &OnMujocoWarning;
-  mju_user_error = &OnMujocoError;
 
   const Structure structure = MakeStructure(args.structure, args.rod_radius);
   const std::vector<Eigen::VectorXd> forces =
       ForceVectors(structure.num_cables(), args.samples, args.seed, args.force_max);
   if (args.print_xml) {
-    Positions start = structure.initial_positions();
-    ProjectOntoRodLengths(structure, &start);
-    std::cout << ModelXml(structure, start, args.mujoco);
+    std::cout << MujocoModelXml(structure, StartPose(structure), ModelOptions(args.mujoco));
     return 0;
   }
   int status = 0;
@@ -861,7 +661,7 @@ int Main(int argc, char** argv) {
     if (std::find(names.begin(), names.end(), "ceres") != names.end()) {
       add("ceres", "ceres", defaults, defaults.ceres.residual_tolerance);
     }
-    MujocoCableModel model(structure, args.mujoco);
+    MujocoSettler model(structure, args.mujoco);
     {
       SolverRow row;
       row.name = "mujoco";
