@@ -1,6 +1,8 @@
 // Speed and correctness of the MuJoCo step simulation (simulate/step_simulation.h): simulated
 // seconds per wall-clock second for one step on one core, for the default settings (the fast
-// model) and for a reference setting (a 4× smaller time step with 4× stiffer contacts), on the
+// model) and for a reference setting (time step 0.25 ms, 8× smaller, the same contact model unless
+// --reference-contact-time-constant asks for another, e.g. 0.001 s, the stiff contact of issue
+// 11's reference simulation, to see what the contact stiffness changes), on the
 // same steps, with the agreement between the two shown beside the speed.
 //
 // Steps, on the six-strut ball (Table 1) with --rod-mass kg per rod, each from zero actuation on
@@ -13,12 +15,16 @@
 // Reported per step and setting: the outcome (tipped, edge, rest face), the simulated time to
 // rest, wall time, simulated/wall ratio, deepest rod–rod contact, and between the settings: same
 // tipping edge and rest face, centre-of-mass end positions apart (m), tipping times apart (s).
+// Also shown: whether the weightless score's prediction (tips over its edge when negative, stands
+// when positive) holds; with heavy rods it need not (issue 11's measurements).
 // The program fails (exit 1) when the fast setting is unstable, or disagrees with the reference
 // on whether and over which edge the robot tips and on the face it rests on, or when zero
 // actuation tips: so the smoke run cannot rot.
 //
 // Usage: step_simulation_benchmark [--rod-mass M] [--ramp-time T] [--time-step DT]
-//          [--contact-time-constant TC] [--reference-time-step DT] [--repeat R] [--steps a,b]
+//          [--contact-time-constant TC] [--reference-time-step DT]
+//          [--reference-contact-time-constant TC] [--cable-damping Z] [--damping-rate R]
+//          [--integrator euler|implicit] [--iterations N] [--repeat R] [--steps a,b]
 //          [--no-reference] [--json FILE]
 // Smoke run (CTest): step_simulation_benchmark --steps zero,tipping --ramp-time 0.5
 //
@@ -44,9 +50,11 @@ int main() {
 #include <cstdlib>
 #include <ctime>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -69,6 +77,7 @@ struct Args {
   double ramp_time = 2.0;
   StepSimulationOptions fast;
   double reference_time_step = 0.00025;
+  double reference_contact_time_constant = std::numeric_limits<double>::quiet_NaN();  // NaN: fast's
   bool reference = true;
   int repeat = 1;
   std::vector<std::string> steps = {"zero", "tipping", "standing"};
@@ -111,6 +120,8 @@ Args ParseArgs(int argc, char** argv) {
       args.fast.integrator = MujocoIntegratorFromString(value());
     } else if (flag == "--reference-time-step") {
       args.reference_time_step = std::stod(value());
+    } else if (flag == "--reference-contact-time-constant") {
+      args.reference_contact_time_constant = std::stod(value());
     } else if (flag == "--no-reference") {
       args.reference = false;
     } else if (flag == "--repeat") {
@@ -177,11 +188,18 @@ int Main(int argc, char** argv) {
   const DynamicRelaxation dr({.time_step = 0.02});
   StepSimulationOptions reference = args.fast;
   reference.time_step = args.reference_time_step;
-  reference.contact_time_constant =
-      args.fast.contact_time_constant * args.reference_time_step / args.fast.time_step;
+  if (!std::isnan(args.reference_contact_time_constant)) {
+    reference.contact_time_constant = args.reference_contact_time_constant;
+  }
 
-  std::printf("Step simulation (MuJoCo, one core): six-strut ball, %g kg per rod, ramp %g s.\n",
-              args.rod_mass, args.ramp_time);
+  std::string load = "n/a";
+  if (std::ifstream loadavg("/proc/loadavg"); loadavg) std::getline(loadavg, load);
+  std::printf("Step simulation (MuJoCo %s, one thread): six-strut ball, %g kg per rod, ramp %g s. "
+              "Machine: %u hardware threads, /proc/loadavg at start: %s. x_real: simulated / "
+              "wall-clock seconds; x_cpu: simulated / this thread's CPU seconds (what one core "
+              "gives on a machine shared with other work); settling included.\n",
+              MujocoVersion().c_str(), args.rod_mass, args.ramp_time,
+              std::thread::hardware_concurrency(), load.c_str());
   std::printf("fast: %s, dt %g s, contact time constant %g s, %d solver iterations; reference: dt "
               "%g s, contact time constant %g s. Fastest of %d run(s).\n\n",
               ToString(args.fast.integrator), args.fast.time_step, args.fast.contact_time_constant,
@@ -257,12 +275,13 @@ int Main(int argc, char** argv) {
       std::printf("FAILED: zero actuation tipped\n");
       status = 1;
     }
-    if (name == "tipping" && !(fast.tipped && fast.tipping_edge[0] == std::min(a, b) &&
-                               fast.tipping_edge[1] == std::max(a, b))) {
-      std::printf("FAILED: tipping: did not tip over the score's edge n%d-n%d\n", std::min(a, b),
-                  std::max(a, b));
-      status = 1;
-    }
+    const bool as_predicted = evaluation.score < 0
+                                  ? fast.tipped && fast.tipping_edge[0] == std::min(a, b) &&
+                                        fast.tipping_edge[1] == std::max(a, b)
+                                  : !fast.tipped;
+    std::printf("%-9s weightless prediction: %s (edge n%d-n%d): %s\n", name.c_str(),
+                evaluation.score < 0 ? "tips" : "stands", std::min(a, b), std::max(a, b),
+                as_predicted ? "as simulated" : "NOT as simulated");
     if (runs.size() == 2) {
       const StepSimulationResult& ref = runs[1].second.result;
       const bool same = fast.tipped == ref.tipped && fast.tipping_edge == ref.tipping_edge &&

@@ -18,7 +18,7 @@ from collections import defaultdict
 
 GBENCH = ["dr_benchmark", "equilibrium_benchmark", "growth_benchmark"]
 DRIVERS = ["paper_reproduction_benchmark", "strategy_benchmark", "mujoco_benchmark",
-           "solver_sweep_benchmark"]
+           "step_simulation_benchmark", "solver_sweep_benchmark"]
 # Baseline: the paper's dynamic relaxation (its rod force, eqs. (11)-(12), Table 1's parameters)
 # on the six-strut ball: dr_benchmark's BM_PaperRodForce, measured in the same run.
 BASELINE = "BM_PaperRodForce"

@@ -5,7 +5,7 @@
 # Usage: scripts/benchmarks.sh [BUILD_DIR]   (default build-bench; binaries in BUILD_DIR/bench)
 # Environment: REPS (Google Benchmark repetitions, default 5), MIN_TIME (default 0.5 s),
 #              SEEDS (paper reproduction seeds, default 3), OUT (output folder),
-#              PAPER_ARGS / STRATEGY_ARGS / MUJOCO_ARGS / SWEEP_ARGS (replace the drivers'
+#              PAPER_ARGS / STRATEGY_ARGS / MUJOCO_ARGS / STEP_SIM_ARGS / SWEEP_ARGS (replace the drivers'
 #              arguments, e.g. for a quick run).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -41,6 +41,8 @@ if [[ -f "$out/strategy_benchmark/curves.csv" ]]; then
 fi
 # shellcheck disable=SC2086
 (cd "$out" && run mujoco_benchmark ${MUJOCO_ARGS:---samples 200 --repeat 3} --json "$out/mujoco_benchmark.json")
+# shellcheck disable=SC2086
+run step_simulation_benchmark ${STEP_SIM_ARGS:---rod-mass 0.3 --repeat 3} --json "$out/step_simulation_benchmark.json"
 # shellcheck disable=SC2086
 run solver_sweep_benchmark ${SWEEP_ARGS:---vectors 10000} --json "$out/solver_sweep_benchmark.json"
 

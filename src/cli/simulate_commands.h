@@ -22,7 +22,7 @@ struct SimulateArgs {
   std::optional<std::string> predicted_face;  // "a,b,c" node indices
   double ramp_time = 2.0;            // s
   double time_limit = 30.0;          // s after the ramp starts
-  double time_step = 0.001;          // s
+  double time_step = 0.002;          // s
   double ground_friction = 1.0;
   double gravity = 9.81;             // m/s²
   double node_mass = 0.0;            // kg at every node (end caps, actuators)
@@ -38,7 +38,7 @@ struct ExportArgs {
   double ground_friction = 1.0;
   double gravity = 9.81;
   double node_mass = 0.0;
-  double time_step = 0.001;
+  double time_step = 0.002;
   std::string out;
 };
 

@@ -70,6 +70,10 @@ std::string Vector3Text(const Eigen::Vector3d& v) {
   return MjcfNumber(v.x()) + " " + MjcfNumber(v.y()) + " " + MjcfNumber(v.z());
 }
 
+// The cable damping is capped for stability at this time step or the model's, whichever is larger,
+// so that every time step up to it simulates the same model.
+constexpr double kDampingTimeStep = 0.004;
+
 double CapsuleRadius(const Rod& rod) { return rod.radius > 0 ? rod.radius : 1e-3 * rod.length; }
 
 }  // namespace
@@ -112,6 +116,8 @@ const char* ToString(RodJoint joint) {
   }
   return "?";
 }
+
+std::string MujocoVersion() { return mj_versionString(); }
 
 std::string MjcfNumber(double v) {
   char buffer[32];
@@ -274,7 +280,7 @@ Eigen::VectorXd CableDampingCoefficients(const Structure& structure,
     const double mb = body_mass[structure.RodOfNode(cable.node_b)];
     const double reduced = ma + mb > 0 ? ma * mb / (ma + mb) : 0.0;
     damping[c] = std::min(options.cable_damping_ratio * 2 * std::sqrt(cable.stiffness * reduced),
-                          reduced / (16 * options.time_step));
+                          reduced / (16 * std::max(options.time_step, kDampingTimeStep)));
   }
   return damping;
 }

@@ -73,8 +73,9 @@ struct MujocoModelOptions {
   // 2 sqrt(k_c m) of the cable's stiffness with the reduced mass m of the two bodies it joins,
   // >= 0: the tension becomes F^a + max(k (l − l0) + c l̇, 0) while l > l0. It damps the
   // structure's own vibrations and leaves the equilibria (l̇ = 0) as they are. The force is
-  // explicit in the velocity, so c is capped at m / (16 time_step), which keeps it stable with
-  // up to four cables on a rod end (light rods get less than the asked fraction).
+  // explicit in the velocity, so c is capped at m / (16 max(time_step, 4 ms)), which keeps it
+  // stable with up to four cables on a rod end and is the same model for every time step up to
+  // 4 ms (light rods get less than the asked fraction).
   double cable_damping_ratio = 0.0;
   // Gravity, m/s², finite; zero for the weightless model of the paper.
   Eigen::Vector3d gravity = Eigen::Vector3d::Zero();
@@ -112,6 +113,9 @@ std::string MujocoModelXml(const Structure& structure, const Positions& pose,
 // Throws std::invalid_argument as MujocoModelXml.
 Eigen::VectorXd CableDampingCoefficients(const Structure& structure,
                                          const MujocoModelOptions& options);
+
+// MuJoCo's version ("2.2.2").
+std::string MujocoVersion();
 
 // The number formatting of the generated files: shortest round-trip ("%.17g").
 std::string MjcfNumber(double v);

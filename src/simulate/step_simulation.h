@@ -56,7 +56,7 @@ struct StepSimulationOptions {
   std::vector<double> node_masses;
   // MuJoCo integrator and time step, s, > 0 (see BENCHMARKS.md for the speed/accuracy trade-off).
   MujocoIntegrator integrator = MujocoIntegrator::kEuler;
-  double time_step = 0.001;
+  double time_step = 0.002;
   // Contact softness (MuJoCo solref): time constant, s, > 0, and damping ratio, > 0.
   double contact_time_constant = 0.004;
   double contact_damping_ratio = 1.0;
