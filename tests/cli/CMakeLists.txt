@@ -23,6 +23,11 @@ set(cli_cases
   ResumeRefusesOtherSettingsWithoutTouchingOutput
   TimeLimitStopsSearchKeepingTheBestSoFar
   SolveWithStiffnessMassesMatchesUniformDrInFewerIterations)
+if(TARGET Tensegrity::simulate)
+  list(APPEND cli_cases
+    SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure
+    ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)
+endif()
 foreach(case ${cli_cases})
   add_test(NAME Cli.${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:tensegrity> ${case}

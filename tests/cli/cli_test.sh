@@ -225,6 +225,35 @@ PY
     expect_status 2 "$bin" solve --mass-scheme stiffness --rod-constraint paper --out x.json
     [ ! -e x.json ] || fail "x.json written on bad input"
     ;;
+  SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure)
+    expect_status 0 "$bin" simulate --model six-strut --forces "$data/simulate/tipping_forces.json" \
+      --ramp-time 0.5 --time-limit 15 --quiet --out sim.json
+    python3 - <<'PY' || fail "simulation result malformed or not as predicted"
+import json
+d = json.load(open("sim.json"))
+s, p = d["simulation"], d["weightless_prediction"]
+assert s["termination"] == "at_rest" and s["valid"] is True, s["message"]
+assert p["tips"] is True and s["support_face"] == p["face"]
+assert s["tipped"] is True and s["tipping_edge"] == sorted(p["edge_nodes"]), (s["tipping_edge"], p)
+assert 0 < s["tipping_time_s"] < s["rest_time_s"]
+assert len(s["samples"]) > 10 and len(s["samples"][0]["nodes"]) == 12
+assert s["max_rod_penetration_m"] < 3.5e-3
+PY
+    if /usr/bin/python3 -c "import matplotlib" 2>/dev/null; then
+      /usr/bin/python3 "$data/../../scripts/simulation_figure.py" sim.json --out fig --no-gif \
+        > /dev/null 2> err.txt || fail "figure script failed"
+      [ -s fig.png ] || fail "no figure"
+    fi
+    ;;
+  ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)
+    expect_status 0 "$bin" export --format mjcf --model six-strut --forces zero --quiet --out robot.xml
+    [ "$(grep -c '<spatial name="cable' robot.xml)" = 24 ] || fail "not 24 cable tendons"
+    [ "$(grep -c '<motor name="actuation' robot.xml)" = 24 ] || fail "not 24 actuation motors"
+    grep -q '<key name="step"' robot.xml || fail "no keyframe"
+    expect_status 2 "$bin" export --format urdf --model six-strut --out other.xml
+    expect_err "must be mjcf"
+    [ ! -e other.xml ] || fail "wrote a file for a refused format"
+    ;;
   *) fail "unknown case" ;;
 esac
 echo "PASS [$case]"
