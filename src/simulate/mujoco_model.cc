@@ -72,7 +72,7 @@ std::string Vector3Text(const Eigen::Vector3d& v) {
 
 // The cable damping is capped for stability at this time step or the model's, whichever is larger,
 // so that every time step up to it simulates the same model.
-constexpr double kDampingTimeStep = 0.004;
+constexpr double kDampingTimeStep = 0.002;
 
 double CapsuleRadius(const Rod& rod) { return rod.radius > 0 ? rod.radius : 1e-3 * rod.length; }
 
@@ -280,7 +280,7 @@ Eigen::VectorXd CableDampingCoefficients(const Structure& structure,
     const double mb = body_mass[structure.RodOfNode(cable.node_b)];
     const double reduced = ma + mb > 0 ? ma * mb / (ma + mb) : 0.0;
     damping[c] = std::min(options.cable_damping_ratio * 2 * std::sqrt(cable.stiffness * reduced),
-                          reduced / (16 * std::max(options.time_step, kDampingTimeStep)));
+                          reduced / (8 * std::max(options.time_step, kDampingTimeStep)));
   }
   return damping;
 }

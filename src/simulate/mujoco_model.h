@@ -73,9 +73,9 @@ struct MujocoModelOptions {
   // 2 sqrt(k_c m) of the cable's stiffness with the reduced mass m of the two bodies it joins,
   // >= 0: the tension becomes F^a + max(k (l − l0) + c l̇, 0) while l > l0. It damps the
   // structure's own vibrations and leaves the equilibria (l̇ = 0) as they are. The force is
-  // explicit in the velocity, so c is capped at m / (16 max(time_step, 4 ms)), which keeps it
-  // stable with up to four cables on a rod end and is the same model for every time step up to
-  // 4 ms (light rods get less than the asked fraction).
+  // explicit in the velocity, so c is capped at m / (8 max(time_step, 2 ms)), half the stability
+  // bound with four cables on a rod end (whose effective mass is a quarter of the rod's), the
+  // same model for every time step up to 2 ms (light rods get less than the asked fraction).
   double cable_damping_ratio = 0.0;
   // Gravity, m/s², finite; zero for the weightless model of the paper.
   Eigen::Vector3d gravity = Eigen::Vector3d::Zero();
