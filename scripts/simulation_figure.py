@@ -155,7 +155,7 @@ def main():
               file=sys.stderr)
         return 0
     fig, ax = plt.subplots(figsize=(5, 4))
-    stride = max(1, len(samples) // 150)
+    stride = max(1, len(samples) // 80)
     frames = samples[::stride]
 
     def update(k):
