@@ -36,11 +36,14 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
 
-# MuJoCo, only for bench/mujoco_benchmark.cc (a peer comparison: the same equilibria settled by a
-# physics engine). ON by default when its CMake package is found (Debian: libmujoco-dev); OFF
-# builds that benchmark as a stub that says how to enable it and exits with 77 (CTest: skipped).
+# MuJoCo, for src/simulate (the physics-engine check of a step, the MJCF export) and
+# bench/mujoco_benchmark.cc (a peer comparison: the same equilibria settled by a physics engine).
+# ON by default when its CMake package is found (Debian: libmujoco-dev); OFF leaves out
+# src/simulate (the CLI's simulate and export --format mjcf then say how to enable it) and builds
+# that benchmark as a stub that says how to enable it and exits with 77 (CTest: skipped).
 find_package(mujoco CONFIG QUIET)
-option(TENSEGRITY_WITH_MUJOCO "Build bench/mujoco_benchmark.cc against MuJoCo (default: ON if found)"
+option(TENSEGRITY_WITH_MUJOCO
+       "Build src/simulate and bench/mujoco_benchmark.cc against MuJoCo (default: ON if found)"
        ${mujoco_FOUND})
 if(TENSEGRITY_WITH_MUJOCO)
   if(NOT mujoco_FOUND)
@@ -59,7 +62,7 @@ if(TENSEGRITY_WITH_MUJOCO)
   endforeach()
   set_target_properties(mujoco::mujoco PROPERTIES
     INTERFACE_INCLUDE_DIRECTORIES "${mujoco_existing_include_dirs}")
-  message(STATUS "MuJoCo ${mujoco_VERSION}: bench/mujoco_benchmark.cc is built against it")
+  message(STATUS "MuJoCo ${mujoco_VERSION}: src/simulate and bench/mujoco_benchmark.cc are built")
 endif()
 
 # Open MPI (Debian: libopenmpi-dev, openmpi-bin), for `tensegrity sweep` across processes and
@@ -94,6 +97,9 @@ add_subdirectory(src/optim)
 add_subdirectory(src/step)
 add_subdirectory(src/search)
 add_subdirectory(src/study)
+if(TENSEGRITY_WITH_MUJOCO)
+  add_subdirectory(src/simulate)
+endif()
 if(TENSEGRITY_BUILD_CLI)
   add_subdirectory(src/cli)
 endif()

@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
+#include "cli/simulate_commands.h"
 
 namespace {
 
@@ -153,6 +154,9 @@ int main(int argc, char** argv) {
                         "run at most this many pending tasks now (0: all); resume later")
       ->capture_default_str();
   sweep_cmd->add_flag("--no-mpi", sweep.no_mpi, "run in this process even under mpirun");
+  // ---- simulate, export ----
+  cli::SimulateCommands simulate;
+  cli::AddSimulateCommands(&app, &simulate, &AddModelOptions);
 
   // ---- list ----
   CLI::App* list_cmd = app.add_subcommand("list", "list the equilibrium solvers and strategies");
@@ -168,6 +172,10 @@ int main(int argc, char** argv) {
     if (*reproduce_cmd) return cli::RunReproduce(reproduce, quiet, cli::CommandLine(argc, argv));
     if (*sweep_cmd) return cli::RunSweep(sweep, quiet);
     if (*list_cmd) return cli::RunList();
+    if (*simulate.simulate) {
+      return cli::RunSimulate(simulate.simulate_args, quiet, cli::CommandLine(argc, argv));
+    }
+    if (*simulate.export_model) return cli::RunExport(simulate.export_args, quiet);
   } catch (const std::invalid_argument& e) {
     std::cerr << "tensegrity: error: " << e.what() << "\n";
     return 2;
