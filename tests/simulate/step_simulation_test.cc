@@ -76,7 +76,7 @@ TEST(StepSimulation, WeightlessRunSettlesToTheStaticsEquilibrium) {
   options.time_limit = 20;
   const StepSimulationResult r = SimulateStep(ball, Zero(ball), forces, 0, options);
   ASSERT_EQ(r.termination, StepSimulationTermination::kAtRest) << r.message;
-  const DynamicRelaxation dr({.time_step = 0.02, .force_tolerance = 1e-7});
+  const DynamicRelaxation dr({.time_step = 0.02, .residual_tolerance = 1e-7});
   const EquilibriumResult eq = dr.Solve(ball, forces);
   ASSERT_TRUE(eq.converged());
   EXPECT_LT(AlignedMaxDistance(eq.positions, r.final_positions), 1e-3);
