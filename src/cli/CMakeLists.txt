@@ -9,6 +9,7 @@ add_executable(tensegrity_cli ALIAS tensegrity)
 target_include_directories(tensegrity PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(tensegrity PRIVATE Tensegrity::formfind Tensegrity::search
   CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(tensegrity PRIVATE Tensegrity::locomotion)  # step-library, plan
 target_compile_definitions(tensegrity PRIVATE
   TENSEGRITY_VERSION="${PROJECT_VERSION}"
   TENSEGRITY_FIGURES_SCRIPT="${PROJECT_SOURCE_DIR}/scripts/figures.py")

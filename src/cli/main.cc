@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
+#include "cli/locomotion_commands.h"
 
 namespace {
 
@@ -127,6 +128,9 @@ int main(int argc, char** argv) {
   // ---- list ----
   CLI::App* list_cmd = app.add_subcommand("list", "list the equilibrium solvers and strategies");
 
+  // ---- step-library, plan (src/cli/locomotion_commands.cc) ----
+  const auto locomotion = cli::AddLocomotionCommands(&app);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -137,6 +141,9 @@ int main(int argc, char** argv) {
     if (*search_cmd) return cli::RunSearch(search, quiet, cli::CommandLine(argc, argv));
     if (*reproduce_cmd) return cli::RunReproduce(reproduce, quiet, cli::CommandLine(argc, argv));
     if (*list_cmd) return cli::RunList();
+    if (auto rc = cli::RunLocomotionCommands(*locomotion, quiet, cli::CommandLine(argc, argv))) {
+      return *rc;
+    }
   } catch (const std::invalid_argument& e) {
     std::cerr << "tensegrity: error: " << e.what() << "\n";
     return 2;

@@ -21,6 +21,9 @@ bool StepLibraryOptions::IsValid(std::string* why) const {
     return fail("max_evaluations = " + std::to_string(max_evaluations) + "; must be >= 1");
   }
   if (threads < 1) return fail("threads = " + std::to_string(threads) + "; must be >= 1");
+  if (!std::isnan(min_node_height) && !std::isfinite(min_node_height)) {
+    return fail("min_node_height = " + std::to_string(min_node_height) + " m; must be finite or NaN");
+  }
   if (!std::isfinite(force_min) || !std::isfinite(force_max) || !(force_min <= force_max) ||
       force_min < 0) {
     return fail("force range [" + std::to_string(force_min) + ", " + std::to_string(force_max) +
@@ -91,6 +94,11 @@ StepLibrary BuildStepLibrary(const Structure& structure,
   for (const std::string& name : options.strategies) {
     strategies.push_back(MakeStrategy(name, options.config));
   }
+  double min_height = options.min_node_height;
+  if (std::isnan(min_height)) {
+    min_height = 0.0;
+    for (const Rod& rod : structure.rods()) min_height = std::max(min_height, rod.radius);
+  }
   const auto start = std::chrono::steady_clock::now();
   StepLibrary library;
   library.model = model;
@@ -132,21 +140,27 @@ StepLibrary BuildStepLibrary(const Structure& structure,
         if (eq.converged()) {
           const Eigen::Vector3d com = CenterOfMass(structure, eq.positions);
           attempt.score = HullSignedEdgeDistance(graph, cls.face, cls.edge, eq.positions, com);
-          if (!entry.found || attempt.score < entry.score) {
+          const auto& n = graph.faces[cls.face].nodes;
+          const Eigen::Vector3d a = eq.positions.col(n[0]);
+          Eigen::Vector3d normal =
+              (eq.positions.col(n[1]) - a).cross(eq.positions.col(n[2]) - a).normalized();
+          if (normal.dot(com - a) < 0) normal = -normal;
+          double lowest = std::numeric_limits<double>::infinity();
+          for (int i = 0; i < structure.num_nodes(); ++i) {
+            if (i == n[0] || i == n[1] || i == n[2]) continue;
+            lowest = std::min(lowest, normal.dot(eq.positions.col(i) - a));
+          }
+          attempt.min_node_height = lowest;
+          const bool standing = lowest >= min_height;
+          // Standing beats not standing; then the lower score; ties keep the earlier strategy.
+          if (!entry.found || (standing && !entry.standing) ||
+              (standing == entry.standing && attempt.score < entry.score)) {
             entry.found = true;
             entry.forces = forces;
             entry.score = attempt.score;
             entry.strategy = attempt.strategy;
-            const auto& n = graph.faces[cls.face].nodes;
-            const Eigen::Vector3d a = eq.positions.col(n[0]);
-            Eigen::Vector3d normal = (eq.positions.col(n[1]) - a).cross(eq.positions.col(n[2]) - a).normalized();
-            if (normal.dot(com - a) < 0) normal = -normal;
-            double lowest = std::numeric_limits<double>::infinity();
-            for (int i = 0; i < structure.num_nodes(); ++i) {
-              if (i == n[0] || i == n[1] || i == n[2]) continue;
-              lowest = std::min(lowest, normal.dot(eq.positions.col(i) - a));
-            }
             entry.min_node_height = lowest;
+            entry.standing = standing;
           }
         }
       }
@@ -205,13 +219,15 @@ nlohmann::json ToJson(const StepLibrary& library) {
     e["forces"] = std::vector<double>(s.forces.data(), s.forces.data() + s.forces.size());
     e["score"] = Number(s.score);
     e["min_node_height"] = Number(s.min_node_height);
+    e["standing"] = s.standing;
     e["provenance"] = {{"strategy", s.strategy}, {"seed", s.seed}, {"budget", s.budget},
                        {"solver", library.solver},
                        {"checks", nullptr}};  // executable-step checks: not on main yet
     e["attempts"] = nlohmann::json::array();
     for (const StepAttempt& a : s.attempts) {
       e["attempts"].push_back({{"strategy", a.strategy}, {"termination", a.termination},
-                               {"evaluations", a.evaluations}, {"score", Number(a.score)}});
+                               {"evaluations", a.evaluations}, {"score", Number(a.score)},
+                               {"min_node_height", Number(a.min_node_height)}});
     }
     out["steps"].push_back(e);
   }
@@ -246,6 +262,8 @@ StepLibrary StepLibraryFromJson(const nlohmann::json& d, int num_cables, int num
       const std::vector<double> f = e.at("forces").get<std::vector<double>>();
       s.forces = Eigen::Map<const Eigen::VectorXd>(f.data(), static_cast<Eigen::Index>(f.size()));
       s.score = NumberFrom(e.at("score"));
+      s.min_node_height = NumberFrom(e.at("min_node_height"));
+      s.standing = e.at("standing").get<bool>();
       s.strategy = e.at("provenance").at("strategy").get<std::string>();
       s.seed = e.at("provenance").at("seed").get<std::uint64_t>();
       s.budget = e.at("provenance").at("budget").get<int>();

@@ -25,17 +25,16 @@ struct StepLibraryOptions {
   // Registered strategy names (search/strategy_registry.h) tried on every class; the best
   // verified score wins, ties to the earlier strategy.
   std::vector<std::string> strategies = {"evolution", "cmaes"};
-  StrategyConfig config = [] {
-    StrategyConfig c;
-    c.evolution.generations = 5;  // a small default budget: 5 x 20 solves per class
-    c.evolution.samples = 20;
-    return c;
-  }();
-  int max_evaluations = 100;  // equilibrium solves per strategy per class, >= 1
+  StrategyConfig config;       // the strategies' options (evolution: the paper's 20 x 100)
+  int max_evaluations = 2000;  // equilibrium solves per strategy per class, >= 1
   std::uint64_t seed = 1;     // every strategy's seed
   int threads = 1;            // >= 1; results do not depend on it
   double force_min = 0.0;     // N (Table 1)
   double force_max = 45.0;    // N (Table 1)
+  // A step stands on its face when every other node is at least this far above the face's plane
+  // on the re-solved shape, m; NaN: the largest rod radius (an end cap would touch otherwise).
+  // Standing steps win over any step that does not stand, whatever the scores.
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();
   bool IsValid(std::string* why) const;
 };
 
@@ -45,6 +44,7 @@ struct StepAttempt {
   std::string termination;  // SearchTermination name
   int evaluations = 0;
   double score = std::numeric_limits<double>::quiet_NaN();  // verified score, m; NaN: none found
+  double min_node_height = std::numeric_limits<double>::quiet_NaN();  // m, as in StepEntry
 };
 
 struct StepEntry {
@@ -60,6 +60,7 @@ struct StepEntry {
   // Smallest height of the other nodes above the support face's plane on the re-solved shape,
   // m (> 0: the face is still a hull face it can stand on).
   double min_node_height = std::numeric_limits<double>::quiet_NaN();
+  bool standing = false;      // min_node_height >= the options' min_node_height
   std::string strategy;       // the winning strategy
   std::uint64_t seed = 0;
   int budget = 0;             // max_evaluations per strategy
