@@ -2,7 +2,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 set(bench_libs Tensegrity::formfind nlohmann_json::nlohmann_json benchmark::benchmark)
-foreach(lib optim search)
+foreach(lib optim search locomotion)
   if(TARGET Tensegrity::${lib})
     list(APPEND bench_libs Tensegrity::${lib})
   endif()
@@ -46,6 +46,10 @@ if(TENSEGRITY_BUILD_TESTS)
     elseif(name STREQUAL "solver_sweep_benchmark")
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --vectors 50
                --json ${CMAKE_CURRENT_BINARY_DIR}/solver_sweep_smoke.json)
+    elseif(name STREQUAL "locomotion_benchmark")
+      # The 3 m plans and the smallest library budget only.
+      add_test(NAME BenchSmoke.${name}
+               COMMAND ${name} ${smoke_gbench_args} "--benchmark_filter=Baseline|FaceGraph|Plan/3/|StepLibraryBuild/50$")
     elseif(name STREQUAL "growth_benchmark")
       # The two smallest towers only.
       add_test(NAME BenchSmoke.${name}

@@ -2,7 +2,8 @@
 
 #include <cmath>
 #include <queue>
-#include <set>
+#include <array>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -113,8 +114,39 @@ Plan PlanSteps(const FaceGraph& graph, const PlanOptions& options) {
   };
   std::vector<Node> nodes;
   auto distance = [&](const RobotState& s) { return (s.pose.translation - plan.goal).norm(); };
+  // reach[n]: the farthest any sequence of at most n rolls (n <= kBlock) moves the CoM, from any
+  // face. A plan of n = q kBlock + r steps moves it at most q reach[kBlock] + reach[r] (the
+  // triangle inequality over blocks), so the fewest n with that >= d - tol is a lower bound on the
+  // steps left: admissible. (It is not consistent, so states are reopened when reached cheaper.)
+  constexpr int kBlock = 8;
+  std::array<double, kBlock + 1> reach{};
+  {
+    std::vector<std::pair<int, Pose2>> layer;
+    for (std::size_t f = 0; f < graph.faces.size(); ++f) layer.push_back({static_cast<int>(f), Pose2{}});
+    for (int n = 1; n <= kBlock; ++n) {
+      std::vector<std::pair<int, Pose2>> next;
+      next.reserve(3 * layer.size());
+      reach[n] = reach[n - 1];
+      for (const auto& [face, pose] : layer) {
+        for (int e = 0; e < 3; ++e) {
+          const Pose2 p = pose.Compose(graph.rolls[face][e].motion);
+          reach[n] = std::max(reach[n], p.translation.norm());
+          next.push_back({graph.rolls[face][e].to, p});
+        }
+      }
+      layer = std::move(next);
+    }
+  }
+  (void)L;
   auto heuristic = [&](double d) {
-    return d <= tol ? 0 : static_cast<int>(std::ceil((d - tol) / L - 1e-12));
+    const double need = d - tol;
+    if (need <= 0) return 0;
+    const int blocks = static_cast<int>(std::floor(need / reach[kBlock]));
+    double covered = blocks * reach[kBlock];
+    int n = blocks * kBlock;
+    int r = 0;
+    while (covered + reach[r] < need - 1e-12) ++r;  // r <= kBlock: reach[kBlock] covers the rest
+    return n + r;
   };
   using Key = std::tuple<int, long long, long long, long long>;
   auto key = [&](const RobotState& s) {
@@ -125,15 +157,16 @@ Plan PlanSteps(const FaceGraph& graph, const PlanOptions& options) {
   // Queue entries: (f, distance, insertion index).
   using Entry = std::tuple<int, double, int>;
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
-  std::set<Key> closed;
+  std::map<Key, int> best_g;  // fewest steps found to each state
   nodes.push_back(Node{.state = plan.start});
+  best_g[key(plan.start)] = 0;
   open.push({heuristic(distance(plan.start)), distance(plan.start), 0});
   int goal_node = -1;
   while (!open.empty()) {
     const auto [f, d, index] = open.top();
     open.pop();
     const Node current = nodes[index];
-    if (!closed.insert(key(current.state)).second) continue;
+    if (best_g[key(current.state)] < current.g) continue;  // reached cheaper since
     if (d <= tol) {
       goal_node = index;
       break;
@@ -148,7 +181,10 @@ Plan PlanSteps(const FaceGraph& graph, const PlanOptions& options) {
       next.parent = index;
       next.edge = e;
       next.g = current.g + 1;
-      if (closed.count(key(next.state))) continue;
+      const Key next_key = key(next.state);
+      const auto found = best_g.find(next_key);
+      if (found != best_g.end() && found->second <= next.g) continue;
+      best_g[next_key] = next.g;
       const double dn = distance(next.state);
       nodes.push_back(next);
       open.push({next.g + heuristic(dn), dn, static_cast<int>(nodes.size()) - 1});

@@ -29,3 +29,12 @@ foreach(case ${cli_cases})
                    ${CMAKE_CURRENT_SOURCE_DIR}/../data)
   set_tests_properties(Cli.${case} PROPERTIES TIMEOUT 300)
 endforeach()
+
+# step-library and plan (src/cli/locomotion_commands.cc).
+foreach(case StepLibraryThenPlanWritesStepsWithMappedForces PlanToGoalAtStartIsEmpty
+             PlanRefusesNonFiniteGoalWithoutWritingOutput)
+  add_test(NAME Cli.Locomotion.${case}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/locomotion_cli_test.sh $<TARGET_FILE:tensegrity>
+                   ${case} ${PROJECT_SOURCE_DIR}/scripts/plot_plan.py)
+  set_tests_properties(Cli.Locomotion.${case} PROPERTIES TIMEOUT 120)
+endforeach()
