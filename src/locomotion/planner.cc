@@ -1,9 +1,10 @@
 #include "locomotion/planner.h"
 
-#include <cmath>
-#include <queue>
 #include <array>
+#include <cmath>
+#include <cstdio>
 #include <map>
+#include <queue>
 #include <stdexcept>
 #include <string>
 #include <tuple>

@@ -6,14 +6,19 @@
 // the face's ground frame by a fixed planar motion known in f's frame (FaceGraph::rolls), so a
 // state's successors are exact; the states are continuous, and two states whose face agrees and
 // whose pose agrees to within `position_resolution` and `heading_resolution` are taken as one
-// (the closed set), which keeps the search finite. The heuristic ceil((d − tol) / L), with d the
-// CoM's distance to the goal and L the longest single roll, is admissible (no roll moves the CoM
-// further than L) and consistent (it drops by at most one per step), so the first goal state
-// taken off the queue is a shortest plan. Ties go to the smaller distance, then to the earlier
-// state, so plans are deterministic. The default tolerance is half the longest roll, the "half a step"
-// a robot that moves a step at a time can promise; that some reachable CoM position lies within
-// it of every goal is not guaranteed for every structure, so the search reports kExpansionLimit
-// when it gives up.
+// (a map from state to the fewest steps found), which keeps the search finite; it is a pruning
+// at that resolution, not an exact identity.
+// Heuristic: the fewest steps that could cover d − tol (d: the CoM's distance to the goal, tol the
+// tolerance), from reach[n], the farthest the CoM moves in any sequence of at most n <= 8 rolls
+// from any face, chained in blocks of 8 (triangle inequality). It is admissible, and much tighter
+// than the plain ceil((d − tol) / L) with L the longest single roll, because rolls zigzag: with
+// the plain bound a 10 m plan did not finish in 200 000 expansions, with this one it takes about
+// 5 000. It is not consistent, so a state reached in fewer steps is reopened; the first goal
+// state taken off the queue is then a shortest plan (tests check it against breadth-first
+// search). Ties go to the smaller distance, then to the earlier state: plans are deterministic.
+// The default tolerance is half the longest roll (half a step: a robot that moves a step at a
+// time cannot promise better); that some reachable CoM position lies within it of every goal is
+// not guaranteed for every structure, so the search stops with kExpansionLimit when it gives up.
 #pragma once
 
 #include <array>
