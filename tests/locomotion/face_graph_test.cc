@@ -78,6 +78,28 @@ TEST(FaceGraph, HullSignedDistanceEqualsClosedFaceDistance) {
   }
 }
 
+// Open faces (no closed-face reference): positive at the centroid; across an edge, minus the
+// distance from the edge; and the distance of the opposite vertex is the triangle's height there.
+TEST(FaceGraph, HullSignedDistanceOnOpenFacesIsPositiveInsideAndNegativeBeyondTheEdge) {
+  const FaceGraph& g = BallGraph();
+  for (std::size_t f = 0; f < g.faces.size(); ++f) {
+    const HullFace& face = g.faces[f];
+    if (face.closed) continue;
+    const Eigen::Vector3d a = g.shape.col(face.nodes[0]), b = g.shape.col(face.nodes[1]),
+                          c = g.shape.col(face.nodes[2]);
+    const Eigen::Vector3d centroid = (a + b + c) / 3;
+    const double area2 = (b - a).cross(c - a).norm();
+    for (int e = 0; e < 3; ++e) {
+      const Eigen::Vector3d p = g.shape.col(face.nodes[e]), q = g.shape.col(face.nodes[(e + 1) % 3]);
+      const double height = area2 / (q - p).norm();
+      EXPECT_NEAR(HullSignedEdgeDistance(g, f, e, g.shape, centroid), height / 3, 1e-12);
+      // Mirror the centroid through the edge's midpoint, off the plane along the normal too.
+      const Eigen::Vector3d mirrored = p + q - centroid + 0.1 * face.outward_normal;
+      EXPECT_NEAR(HullSignedEdgeDistance(g, f, e, g.shape, mirrored), -height / 3, 1e-12);
+    }
+  }
+}
+
 // The roll's planar motion against an independent construction: rotate the body placed on face A
 // about the edge, by the angle that brings face B's third node down to the ground, and compare
 // face B's nodes and the CoM with where the roll's planar motion puts them.
