@@ -2,7 +2,7 @@
 find_package(benchmark REQUIRED)
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 set(bench_libs Tensegrity::formfind nlohmann_json::nlohmann_json benchmark::benchmark)
-foreach(lib optim search locomotion)
+foreach(lib optim step search study locomotion)
   if(TARGET Tensegrity::${lib})
     list(APPEND bench_libs Tensegrity::${lib})
   endif()
@@ -43,6 +43,8 @@ if(TENSEGRITY_BUILD_TESTS)
                WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
       set_tests_properties(BenchSmoke.${name} BenchSmoke.${name}_prism PROPERTIES
                            SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS bench_smoke)
+    elseif(name STREQUAL "step_benchmark")
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --repeats 2 --samples 10)
     elseif(name STREQUAL "solver_sweep_benchmark")
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --vectors 50
                --json ${CMAKE_CURRENT_BINARY_DIR}/solver_sweep_smoke.json)
@@ -50,6 +52,11 @@ if(TENSEGRITY_BUILD_TESTS)
       # The 3 m plans and the smallest library budget only.
       add_test(NAME BenchSmoke.${name}
                COMMAND ${name} ${smoke_gbench_args} "--benchmark_filter=Baseline|FaceGraph|Plan/3/|StepLibraryBuild/50$")
+    elseif(name STREQUAL "sweep_benchmark")
+      # 20 tasks on 1 process, 2 MPI processes (when built with MPI and mpirun is found) and 2
+      # threads.
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --tasks 20
+               --json ${CMAKE_CURRENT_BINARY_DIR}/sweep_smoke.json)
     elseif(name STREQUAL "growth_benchmark")
       # The two smallest towers only.
       add_test(NAME BenchSmoke.${name}
