@@ -24,7 +24,7 @@ EquilibriumSolverOptions SolverOptions(const StudySolver& s) {
   options.dr.mass_scheme = MassSchemeFromString(s.mass_scheme);
   options.dr.mass_safety_factor = s.mass_safety_factor;
   if (s.tolerance) {
-    options.dr.force_tolerance = *s.tolerance;
+    options.dr.residual_tolerance = *s.tolerance;
     options.newton.residual_tolerance = *s.tolerance;
     options.ceres.residual_tolerance = *s.tolerance;
     options.ceres.polish_residual = std::max(options.ceres.polish_residual, *s.tolerance);
