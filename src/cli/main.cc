@@ -13,6 +13,7 @@
 
 #include "cli/commands.h"
 #include "cli/simulate_commands.h"
+#include "cli/locomotion_commands.h"
 
 namespace {
 
@@ -161,6 +162,9 @@ int main(int argc, char** argv) {
   // ---- list ----
   CLI::App* list_cmd = app.add_subcommand("list", "list the equilibrium solvers and strategies");
 
+  // ---- step-library, plan (src/cli/locomotion_commands.cc) ----
+  const auto locomotion = cli::AddLocomotionCommands(&app);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -176,6 +180,9 @@ int main(int argc, char** argv) {
       return cli::RunSimulate(simulate.simulate_args, quiet, cli::CommandLine(argc, argv));
     }
     if (*simulate.export_model) return cli::RunExport(simulate.export_args, quiet);
+    if (auto rc = cli::RunLocomotionCommands(*locomotion, quiet, cli::CommandLine(argc, argv))) {
+      return *rc;
+    }
   } catch (const std::invalid_argument& e) {
     std::cerr << "tensegrity: error: " << e.what() << "\n";
     return 2;
