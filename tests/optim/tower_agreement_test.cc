@@ -39,7 +39,7 @@ TEST(PrismTowerAgreement, TrustRegionNewtonMatchesDynamicRelaxationOnTallTowers)
   for (int k : {10, 21, 42}) {
     const Structure tower = PrismTower({.num_stages = k, .num_struts = 4});
     const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
-    const DynamicRelaxation dr({.time_step = 0.01, .force_tolerance = 1e-8, .max_iterations = 200000});
+    const DynamicRelaxation dr({.time_step = 0.01, .residual_tolerance = 1e-8, .max_iterations = 200000});
     const EquilibriumResult a = dr.Solve(tower, actuation);
     ASSERT_TRUE(a.converged()) << a.BriefReport();
     const NewtonSolver newton({.max_iterations = 1000});
