@@ -8,7 +8,7 @@
 // rod's mass and radius on a free joint with viscous damping (the same coefficient on all six of
 // its degrees of freedom: N·s/m and N·m·s/rad, --damping per kg of rod mass), a site at each rod
 // end; gravity 0 and contacts disabled, so the model has no rod-rod contact, like the toolkit's
-// (NOTES.md, "Physical validity"). The cables are tension-only forces F^a_c + k_c max(l_c − l0_c,
+// (docs/architecture.md, "When a shape is a step"). The cables are tension-only forces F^a_c + k_c max(l_c − l0_c,
 // 0) (statics.h, CableTension) applied by a passive-force callback (mjcb_passive) between the two
 // end sites at every force evaluation, so it works with every integrator, RK4's intermediate
 // stages included.
@@ -25,7 +25,7 @@
 // never scored.
 //
 // The benchmark: the zero-force case (closed form: on the ball the expanded octahedron, every
-// cable √6/4·R0 long, NOTES.md; on a prism the twist) and --samples random force vectors uniform in
+// cable √6/4·R0 long, docs/architecture.md; on a prism the twist) and --samples random force vectors uniform in
 // [0, --force-max]^#cables (fixed --seed), each settled by MuJoCo and by every toolkit solver
 // from the structure's start positions. Solvers: dynamic relaxation with the paper's parameters
 // (Table 1: Δt 0.001 s, nodal mass 1 kg; the toolkit's defaults, rod projection), the baseline
@@ -326,7 +326,7 @@ double Score(const Structure& structure, const Positions& positions) {
   return Evaluate(structure, positions).score;
 }
 
-// The closed-form zero-force equilibrium of the six-strut ball (NOTES.md): the expanded
+// The closed-form zero-force equilibrium of the six-strut ball (docs/architecture.md): the expanded
 // octahedron, reached from the icosahedron start by symmetry. The start's coordinates are 0, ±s
 // and ±φs; at the equilibrium the rods keep their axes and signs, φs → R0/2 (the rod's half
 // length) and s → R0/4 (parallel rods R0/2 apart). Checked before use: every cable √6/4·R0 long

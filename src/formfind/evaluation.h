@@ -1,6 +1,6 @@
 // Evaluation of an equilibrium (paper Sect. 3.1): centre of mass, its projection on the planes of
 // the closed faces, the signed distances to their edges, and the score; plus the rods' clearance,
-// which decides whether a shape is physically realisable (NOTES.md, "Physical validity").
+// which decides whether a shape is physically realisable (docs/architecture.md, "When a shape is a step").
 #pragma once
 
 #include <limits>

@@ -1,6 +1,6 @@
 // Statics shared by every equilibrium solver: cable tensions, nodal forces, rod reactions and the
 // residual that defines convergence, and the potential energy whose stationary points are the
-// equilibria (NOTES.md, "Statics").
+// equilibria (docs/architecture.md, "Statics").
 #pragma once
 
 #include <Eigen/Core>

@@ -146,7 +146,7 @@ struct SixStrutOptions {
 };
 
 // The six-strut ball robot (6 rods, 24 cables, 12 nodes) starting from the regular icosahedron
-// scaled so that each rod is R0 long (NOTES.md): nodes (0, ±1, ±φ), (±1, ±φ, 0), (±φ, 0, ±1);
+// scaled so that each rod is R0 long (docs/architecture.md): nodes (0, ±1, ±φ), (±1, ±φ, 0), (±φ, 0, ±1);
 // rods join the points that differ only in the sign of the φ coordinate; cables are the
 // icosahedron's edges less the 6 short edges between parallel rods.
 // Throws std::invalid_argument if the options are invalid.

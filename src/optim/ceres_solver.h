@@ -1,6 +1,6 @@
 // Exact statics with Ceres Solver: rods as centre + unit direction on ceres::SphereManifold<3>.
 // Two stages: (1) minimise the potential energy E(x) = Σ_c [F^a_c l_c + k_c/2 max(l_c − l0_c, 0)²]
-// (NOTES.md, "Statics") as a ceres::GradientProblem with L-BFGS, which walks downhill to a local
+// (docs/architecture.md, "Statics") as a ceres::GradientProblem with L-BFGS, which walks downhill to a local
 // minimum (a stable equilibrium, like dynamic relaxation); (2) once the residual force is small,
 // polish with Levenberg–Marquardt on the force-balance residuals (each node's residual force after
 // its rod's reaction, automatic derivatives), which converges quadratically where the energy's

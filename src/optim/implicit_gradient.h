@@ -1,5 +1,5 @@
 // Exact gradients of functions of an equilibrium with respect to the actuation forces, by the
-// implicit function theorem (NOTES.md, "Statics"): at an equilibrium x*(F) the manifold gradient
+// implicit function theorem (docs/architecture.md, "Statics"): at an equilibrium x*(F) the manifold gradient
 // g(q, F) of the potential energy vanishes, ∂g/∂F_c = ∇_q l_c (since ∂E/∂F_c = l_c), so
 //   dq/dF_c = −H⁻¹ ∇_q l_c   and   dφ/dF_c = −λᵀ ∇_q l_c  with  H λ = ∇_q φ  (adjoint),
 // H the Riemannian Hessian of E in the tangent coordinates of optim/rod_coordinates.h. The six

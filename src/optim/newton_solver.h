@@ -1,7 +1,7 @@
 // Exact statics by Newton's method on the rod manifold (R³ × S²)^#rods: each rod is a centre and a
 // unit direction, so rod lengths hold exactly; the potential energy
 // E(x) = Σ_c [F^a_c l_c + k_c/2 max(l_c − l0_c, 0)²] is minimised with its exact gradient and
-// Riemannian Hessian (NOTES.md, "Statics"), the six rigid motions removed by a gauge.
+// Riemannian Hessian (docs/architecture.md, "Statics"), the six rigid motions removed by a gauge.
 #pragma once
 
 #include <string>

@@ -1,7 +1,7 @@
 // Rods as centre + unit direction: the configuration manifold (R³ × S²)^#rods on which the Newton
 // solver, the Ceres solver and the implicit gradients work, with the exact gradient and Riemannian
 // Hessian of the potential energy E(x) = Σ_c [F^a_c l_c + k_c/2 max(l_c − l0_c, 0)²]
-// (NOTES.md, "Statics"), and a gauge that removes the six rigid-body motions.
+// (docs/architecture.md, "Statics"), and a gauge that removes the six rigid-body motions.
 //
 // Rod r has centre c_r and unit direction u_r (from node_a to node_b); its nodes are
 // x_a = c_r − h_r u_r and x_b = c_r + h_r u_r with h_r = R0_r / 2, so every rod keeps its length

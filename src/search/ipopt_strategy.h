@@ -1,6 +1,6 @@
 // Gradient-based force search with Ipopt (registry name "ipopt"): the score is the minimum of
 // the signed edge distances d_fe(x*(F)) of the equilibrium x*(F), and minimising a minimum is
-// minimising each (face, edge) distance and keeping the best (NOTES.md, "Score"), so every
+// minimising each (face, edge) distance and keeping the best (docs/architecture.md, "The score"), so every
 // sub-problem is smooth:
 //
 //   minimise d_fe(x*(F))  over F in [f_min, f_max]^n

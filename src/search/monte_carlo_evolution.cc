@@ -68,7 +68,7 @@ namespace {
 // Draws one generation's decision vectors on the calling thread, in a fixed order: with an
 // elite carried, the centre itself first; then sample by sample, component by component,
 // uniform in [f_min, f_max] (no centre yet) or in [centre − δF, centre + δF] clipped to the
-// actuator range (NOTES.md).
+// actuator range (docs/architecture.md).
 std::vector<Eigen::VectorXd> DrawGeneration(std::mt19937_64* rng, const Eigen::VectorXd& center,
                                             int count, bool carry_elite, int dimension,
                                             double f_min, double f_max, double delta) {

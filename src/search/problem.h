@@ -20,7 +20,7 @@
 
 namespace tensegrity {
 
-// Physical validity of a shape offered as a step (NOTES.md, "Physical validity").
+// Physical validity of a shape offered as a step (docs/architecture.md, "When a shape is a step").
 struct ValidityOptions {
   // Minimum rod surface-to-surface clearance, m: rods must not come closer than axis distance
   // 2 × rod radius plus this. Rod radii come from the structure (default 6.35 mm).

@@ -9,7 +9,7 @@
 // Joints: either one free joint (one damping value for its six degrees of freedom: MuJoCo 2.2's
 // free joint has a single damping) or three slide joints and a ball joint, damped separately.
 // Cables are not MuJoCo tendons: a 2.2 tendon spring is two-sided (it would push when slack), and
-// an actuated cable keeps pulling when slack (NOTES.md, "Statics"). Instead a passive-force
+// an actuated cable keeps pulling when slack (docs/architecture.md, "Statics"). Instead a passive-force
 // callback (mjcb_passive) applies the tension F^a_c + k_c max(l_c − l0_c, 0) (formfind/statics.h,
 // CableTension) between the two end sites at every force evaluation, so it works with every
 // integrator, RK4's intermediate stages included.

@@ -93,7 +93,7 @@ std::pair<double, double> PrismTwist(const Positions& x, int n) {
 
 void ExpectExpandedOctahedron(const Structure& s, const EquilibriumResult& r, double tolerance) {
   ASSERT_TRUE(r.converged()) << r.BriefReport();
-  const double edge = std::sqrt(6.0) / 4.0 * kR0;  // NOTES.md: 0.42254 m
+  const double edge = std::sqrt(6.0) / 4.0 * kR0;  // docs/architecture.md: 0.42254 m
   EXPECT_NEAR(edge, 0.42254, 5e-6);
   for (int c = 0; c < s.num_cables(); ++c) {
     EXPECT_NEAR(r.cable_lengths[c], edge, tolerance) << s.CableLabel(c);

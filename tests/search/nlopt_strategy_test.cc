@@ -196,7 +196,7 @@ TEST(NloptStrategy, ReachesTheTargetEdgesOptimumWithExactGradients) {
 }
 
 TEST(NloptStrategy, HoldsTheRodClearanceAsAConstraintWhichTheOptimumOtherwiseViolates) {
-  // Unchecked (the paper's model), the optimisers push rods through each other (NOTES.md).
+  // Unchecked (the paper's model), the optimisers push rods through each other (docs/architecture.md).
   SearchProblem unchecked = BallProblem();
   unchecked.validity.check_rod_clearance = false;
   SearchProblem checked = BallProblem();

@@ -145,7 +145,7 @@ TEST(EvaluateCandidate, ZeroForcesGiveTheExpandedOctahedronScoredByTheObjective)
   ASSERT_TRUE(c.converged) << c.equilibrium.BriefReport();
   EXPECT_TRUE(c.valid) << c.invalid_reason;
   EXPECT_TRUE(c.invalid_reason.empty());
-  // NOTES.md oracle: every cable sqrt(6)/4 R0 long.
+  // closed-form oracle (docs/architecture.md): every cable sqrt(6)/4 R0 long.
   const double expected = std::sqrt(6.0) / 4.0 * 0.69;
   for (int i = 0; i < 24; ++i) EXPECT_NEAR(c.equilibrium.cable_lengths[i], expected, 1e-5);
   const Evaluation direct = Evaluate(*problem.structure, c.equilibrium.positions);
