@@ -27,14 +27,24 @@ Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) 
   return LoadForcesJson(value, structure.num_cables());
 }
 
-[[maybe_unused]] std::vector<double> NodeMasses(const Structure& structure, double node_mass) {
-  if (!(std::isfinite(node_mass) && node_mass >= 0)) {
-    std::ostringstream os;
-    os << "--node-mass = " << node_mass << " kg; must be finite and >= 0";
-    throw std::invalid_argument(os.str());
+// The model's point masses (end caps and lumped actuators, formfind MassModel) per node, kg; empty
+// when there are none.
+[[maybe_unused]] std::vector<double> PointMasses(const Structure& structure) {
+  // NodeMasses lumps half of each rod at its ends too; the simulation has the rods as bodies.
+  Eigen::VectorXd masses = tensegrity::NodeMasses(structure);
+  for (const Rod& rod : structure.rods()) {
+    masses[rod.node_a] -= 0.5 * rod.mass;
+    masses[rod.node_b] -= 0.5 * rod.mass;
   }
-  if (node_mass == 0) return {};
-  return std::vector<double>(structure.num_nodes(), node_mass);
+  masses = masses.cwiseMax(0.0);  // rounding of the subtraction
+  if (masses.maxCoeff() <= 1e-12 * structure.total_mass()) return {};
+  return std::vector<double>(masses.data(), masses.data() + masses.size());
+}
+
+// A simulated step is under gravity: the model's (--gravity, --robot), else Earth's.
+[[maybe_unused]] double GravityOf(const Structure& structure) {
+  const MassModel& m = structure.mass_model();
+  return m.has_gravity() ? m.gravity.norm() : 9.81;
 }
 
 [[noreturn]] void NeedsMujoco(const std::string& what) {
@@ -120,11 +130,6 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
   sim->add_option("--time-limit", s.time_limit, "simulated time after the ramp starts, s")
       ->capture_default_str();
   sim->add_option("--time-step", s.time_step, "MuJoCo time step, s")->capture_default_str();
-  sim->add_option("--ground-friction", s.ground_friction, "rod-ground Coulomb friction")
-      ->capture_default_str();
-  sim->add_option("--gravity", s.gravity, "m/s^2 (0: weightless)")->capture_default_str();
-  sim->add_option("--node-mass", s.node_mass, "point mass at every node (end caps), kg")
-      ->capture_default_str();
   sim->add_option("--sample-interval", s.sample_interval, "s between recorded samples")
       ->capture_default_str();
   sim->add_option("--out", s.out, "result JSON file (written atomically)")->required();
@@ -138,10 +143,6 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
   exp->add_option("--forces", e.forces, "actuation: 'zero' or a forces/result JSON file")
       ->capture_default_str();
   exp->add_option("--support-face", e.support_face, "closed face it stands on")->capture_default_str();
-  exp->add_option("--ground-friction", e.ground_friction, "rod-ground Coulomb friction")
-      ->capture_default_str();
-  exp->add_option("--gravity", e.gravity, "m/s^2")->capture_default_str();
-  exp->add_option("--node-mass", e.node_mass, "point mass at every node, kg")->capture_default_str();
   exp->add_option("--time-step", e.time_step, "MuJoCo time step, s")->capture_default_str();
   exp->add_option("--out", e.out, "output file")->required();
   commands->export_model = exp;
@@ -159,9 +160,9 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   options.ramp_time = args.ramp_time;
   options.time_limit = args.time_limit;
   options.time_step = args.time_step;
-  options.ground_friction = args.ground_friction;
-  options.gravity = args.gravity;
-  options.node_masses = NodeMasses(*structure, args.node_mass);
+  options.ground_friction = structure->mass_model().ground_friction;
+  options.gravity = GravityOf(*structure);
+  options.node_masses = PointMasses(*structure);
   options.sample_interval = args.sample_interval;
   if (args.predicted_face) {
     std::array<int, 3> nodes{};
@@ -204,7 +205,7 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
                          {"gravity_m_per_s2", options.gravity},
                          {"ground_friction", options.ground_friction},
                          {"rod_friction", options.rod_friction},
-                         {"node_mass_kg", args.node_mass},
+                         {"node_masses_kg", options.node_masses},
                          {"translational_damping_rate_per_s", options.translational_damping_rate},
                          {"rotational_damping_rate_per_s", options.rotational_damping_rate}};
   if (evaluation) {
@@ -234,10 +235,10 @@ int RunExport([[maybe_unused]] const ExportArgs& args, [[maybe_unused]] bool qui
   const Eigen::VectorXd forces = ForcesArg(args.forces, *structure);
   MjcfExportOptions options;
   options.support_face = args.support_face;
-  options.physics.ground_friction = args.ground_friction;
-  options.physics.gravity = args.gravity;
+  options.physics.ground_friction = structure->mass_model().ground_friction;
+  options.physics.gravity = GravityOf(*structure);
   options.physics.time_step = args.time_step;
-  options.physics.node_masses = NodeMasses(*structure, args.node_mass);
+  options.physics.node_masses = PointMasses(*structure);
   WriteFileAtomically(args.out, ExportMjcf(*structure, forces, options));
   if (!quiet) std::cerr << "export: wrote " << args.out << " (MuJoCo MJCF)\n";
   return 0;

@@ -23,9 +23,8 @@ struct SimulateArgs {
   double ramp_time = 2.0;            // s
   double time_limit = 30.0;          // s after the ramp starts
   double time_step = 0.002;          // s
-  double ground_friction = 1.0;
-  double gravity = 9.81;             // m/s²
-  double node_mass = 0.0;            // kg at every node (end caps, actuators)
+  // Gravity, ground friction and point masses come from the model (--gravity, default 9.81 for
+  // a simulation; --ground-friction; --robot, --end-cap-mass, --actuator-mass, --rod-mass).
   double sample_interval = 0.02;     // s
   std::string out;
 };
@@ -35,9 +34,6 @@ struct ExportArgs {
   std::string format = "mjcf";
   std::string forces = "zero";
   int support_face = 0;
-  double ground_friction = 1.0;
-  double gravity = 9.81;
-  double node_mass = 0.0;
   double time_step = 0.002;
   std::string out;
 };
