@@ -221,6 +221,12 @@ EvaluationOptions Objective(const ObjectiveArgs& args) {
   return objective;
 }
 
+// --actuator-error, or its default: 2 N for the robust objective, else 0.
+double ActuatorError(const SearchArgs& args) {
+  if (args.actuator_error) return *args.actuator_error;
+  return args.objective_kind == "robust" ? 2.0 : 0.0;
+}
+
 SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structure> structure,
                            std::shared_ptr<const EquilibriumSolver> solver) {
   SearchProblem problem;
@@ -234,6 +240,13 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   problem.validity.min_rod_clearance = args.min_rod_clearance;
   if (args.min_cable_length) problem.validity.min_cable_length = *args.min_cable_length;
   if (args.max_cable_length) problem.validity.max_cable_length = *args.max_cable_length;
+  try {
+    problem.objective_kind = ObjectiveKindFromString(args.objective_kind);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("--objective: ") + e.what());
+  }
+  problem.objective_actuator_error =
+      problem.objective_kind == ObjectiveKind::kRobust ? ActuatorError(args) : 0.0;
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
   return problem;
@@ -250,7 +263,7 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
   if (args.min_node_height) options.min_node_height = *args.min_node_height;
   options.min_rod_gap = args.no_rod_check ? -std::numeric_limits<double>::infinity()
                                           : args.min_rod_clearance;
-  options.robustness.actuator_error = args.actuator_error;
+  options.robustness.actuator_error = ActuatorError(args);
   options.robustness.stiffness_error = args.stiffness_error;
   options.robustness.rest_length_error = args.rest_length_error;
   options.robustness.force_min = args.force_min;
@@ -321,6 +334,8 @@ json ProblemJson(const SearchProblem& problem) {
   out["min_rod_clearance"] = problem.validity.min_rod_clearance;
   out["min_cable_length"] = Number(problem.validity.min_cable_length);
   out["max_cable_length"] = Number(problem.validity.max_cable_length);
+  out["objective_kind"] = ToString(problem.objective_kind);
+  out["objective_actuator_error"] = problem.objective_actuator_error;
   return out;
 }
 
@@ -507,6 +522,8 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   if (run.result.found()) {
     const CandidateEvaluation& best = run.result.best;
     if (best.step) run.document["best"]["step_check"] = StepReportJson(*best.step);
+    run.document["best"]["objective_kind"] = ToString(run.problem.objective_kind);
+    run.document["best"]["objective_value"] = Number(best.objective_value);
     const StepReport report = answer_checker.Check(run.problem.FullActuation(best.forces),
                                                    best.equilibrium.positions);
     run.document["step_report"] = StepReportJson(report);
@@ -602,8 +619,17 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--from", args->from,
                   "the state before the step: a previous result's forces and shape (default: "
                   "zero actuation, the expanded octahedron)");
+  app->add_option("--objective", args->objective_kind,
+                  "what the search minimises: nominal (the score), robust (the linearised worst "
+                  "score over the actuator-error box +-D, D = --actuator-error, default 2 N), or "
+                  "tipping (the ramp fraction at which the robot tips; needs the reachability "
+                  "check). robust and tipping: derivative-free strategies only (evolution, cmaes, "
+                  "nlopt:LN_*)")
+      ->check(CLI::IsMember({"nominal", "robust", "tipping"}))
+      ->capture_default_str();
   app->add_option("--actuator-error", args->actuator_error,
-                  "robustness: actuator error per cable, N (box +-D)")->capture_default_str();
+                  "robustness: actuator error per cable, N (box +-D; default 0, or 2 N with "
+                  "--objective robust)");
   app->add_option("--stiffness-error", args->stiffness_error,
                   "robustness: relative stiffness error (box +-s)")->capture_default_str();
   app->add_option("--rest-length-error", args->rest_length_error,

@@ -88,7 +88,9 @@ struct SearchArgs {
   bool no_robustness_check = false;
   std::optional<double> min_node_height;  // m; default the rod radius
   std::string from;                    // a previous result: the state before the step
-  double actuator_error = 0.0;         // N per cable
+  // N per cable; unset: 2 N with --objective robust, else 0.
+  std::optional<double> actuator_error;
+  std::string objective_kind = "nominal";  // what the search minimises: nominal, robust, tipping
   double stiffness_error = 0.0;        // relative
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check

@@ -107,6 +107,9 @@ CandidateEvaluator::Entry* CandidateEvaluator::Insert(CandidateEvaluation candid
     point.positions = candidate.equilibrium.positions;
     point.score = candidate.evaluation.score;
     point.distances = candidate.evaluation.distances;
+    point.objective_distances = candidate.objective_distances;
+    point.objective = std::isnan(candidate.objective_value) ? point.score
+                                                            : candidate.objective_value;
     point.constraint_values = constraints_.Values(*problem_.structure, point.positions);
     point.constraints = constraints_.Violations(point.constraint_values);
     if (!point.distances.allFinite() || !point.constraints.allFinite()) {
@@ -269,12 +272,36 @@ std::vector<std::shared_ptr<const PositionFunction>> CandidateEvaluator::Objecti
   return {std::make_shared<EdgeDistanceFunction>(p.face, p.edge)};
 }
 
+bool CandidateEvaluator::NominalObjective(const EvaluatedPoint& point) {
+  if (problem_.objective_kind == ObjectiveKind::kNominal) return true;
+  EntryOf(point)->point.message = std::string("objective ") +
+                                  ToString(problem_.objective_kind) +
+                                  " has no exact gradient (derivative-free strategies only)";
+  return false;
+}
+
+void RequireNominalForGradients(const SearchProblem& problem, const std::string& strategy) {
+  if (problem.objective_kind == ObjectiveKind::kNominal) return;
+  throw std::invalid_argument(
+      "strategy " + strategy + ": objective " + ToString(problem.objective_kind) +
+      " has no exact gradient here (the robust value's needs the second-order adjoint, the "
+      "tipping point's the ramp's derivative); use a derivative-free strategy (cmaes, "
+      "evolution, nlopt:LN_COBYLA, nlopt:LN_BOBYQA)");
+}
+
 double CandidateEvaluator::Objective(const EvaluatedPoint& point, int pair) const {
+  if (problem_.objective_kind != ObjectiveKind::kNominal) {
+    // Invalid points carry no objective values: the nominal distance stands in (the point is
+    // never selected; a derivative-free model only sees a value).
+    if (point.objective_distances.size() == 0) return point.distances[pairs_.at(pair).index()];
+    return point.objective_distances[pairs_.at(pair).index()];
+  }
   return point.distances[pairs_.at(pair).index()];
 }
 
 bool CandidateEvaluator::ObjectiveGradient(const EvaluatedPoint& point, int pair,
                                            Eigen::VectorXd* gradient) {
+  if (!NominalObjective(point)) return false;
   const auto functions = ObjectiveFunctions(pair);
   Eigen::MatrixXd gradients;
   if (!DecisionGradients(EntryOf(point), {functions[0].get()}, &gradients)) return false;
@@ -284,6 +311,7 @@ bool CandidateEvaluator::ObjectiveGradient(const EvaluatedPoint& point, int pair
 
 bool CandidateEvaluator::ObjectiveGradients(const EvaluatedPoint& point,
                                             Eigen::MatrixXd* gradients) {
+  if (!NominalObjective(point)) return false;
   std::vector<std::shared_ptr<const PositionFunction>> owned;
   std::vector<const PositionFunction*> functions;
   for (int p = 0; p < static_cast<int>(pairs_.size()); ++p) {
@@ -316,6 +344,7 @@ bool CandidateEvaluator::ConstraintJacobian(const EvaluatedPoint& point,
 bool CandidateEvaluator::ObjectiveAndFunctionGradients(const EvaluatedPoint& point, int pair,
                                                        Eigen::VectorXd* objective_gradient,
                                                        Eigen::MatrixXd* function_jacobian) {
+  if (!NominalObjective(point)) return false;
   const auto objective = ObjectiveFunctions(pair);
   std::vector<const PositionFunction*> functions{objective[0].get()};
   for (const ValidityConstraint& c : constraints_.constraints()) functions.push_back(c.function.get());

@@ -84,8 +84,14 @@ struct EvaluatedPoint {
   bool converged = false;    // the equilibrium solve converged (and every value is finite)
   bool valid = false;        // the candidate is valid (CandidateEvaluation::valid)
   double score = std::numeric_limits<double>::quiet_NaN();  // the candidate's score, m
+  // What the strategy minimises at this point: the objective kind's value
+  // (CandidateEvaluation::objective_value) where computed, else `score`.
+  double objective = std::numeric_limits<double>::quiet_NaN();
   Positions positions;          // the equilibrium, 3 × #nodes (empty when not converged)
   Eigen::VectorXd distances;    // every (face, edge) distance, m (Evaluation::distances)
+  // The objective kind's per-pair values (CandidateEvaluation::objective_distances); empty for
+  // the nominal objective, whose per-pair values are `distances`.
+  Eigen::VectorXd objective_distances;
   Eigen::VectorXd constraint_values;  // φ_k, m (ValidityConstraints::Values)
   Eigen::VectorXd constraints;        // g_s, m; <= 0 is feasible (ValidityConstraints::Violations)
   std::string message;          // why the point is not usable by an optimiser, when it is not
@@ -167,6 +173,9 @@ class CandidateEvaluator {
   Entry* Insert(CandidateEvaluation candidate);
   const EquilibriumSensitivity* Sensitivity(Entry* entry);
   Entry* EntryOf(const EvaluatedPoint& point);
+  // True for the nominal objective; else false with the point's message saying why there is no
+  // gradient.
+  bool NominalObjective(const EvaluatedPoint& point);
   // dφ/dF (dimension() × #functions) of `functions` at the entry; false with the message set.
   bool DecisionGradients(Entry* entry, const std::vector<const PositionFunction*>& functions,
                          Eigen::MatrixXd* gradients);
@@ -183,6 +192,10 @@ class CandidateEvaluator {
   std::deque<std::unique_ptr<Entry>> cache_;    // latest points, newest at the back
   GenerationLog log_;
 };
+
+// Gradient strategies call this first: throws std::invalid_argument naming `strategy` when the
+// problem's objective kind is not kNominal (robust and tipping have no exact gradient here).
+void RequireNominalForGradients(const SearchProblem& problem, const std::string& strategy);
 
 // Random starts in the force box: each component f_min + (f_max − f_min) · UnitUniform(rng()),
 // component by component, start by start.

@@ -177,8 +177,8 @@ void CmaesStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     for (int k = 0; k < count; ++k) {
       const EvaluatedPoint* p = points[k];
       double f = options_.failure_value;
-      if (p != nullptr && p->converged && std::isfinite(p->score)) {
-        f = p->score + options_.penalty_weight * p->constraints.cwiseMax(0.0).sum();
+      if (p != nullptr && p->converged && std::isfinite(p->objective)) {
+        f = p->objective + options_.penalty_weight * p->constraints.cwiseMax(0.0).sum();
       }
       f += options_.bounds_penalty * (us[k] - us[k].cwiseMax(0.0).cwiseMin(1.0)).squaredNorm();
       fitness[k] = f;

@@ -460,6 +460,7 @@ IpoptStrategy::IpoptStrategy(IpoptStrategyOptions options) : options_(std::move(
 void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& options,
                           SearchResult* result) const {
   using namespace ipopt_internal;
+  RequireNominalForGradients(problem, Name());
   const auto t0 = std::chrono::steady_clock::now();
   const int budget =
       options.max_evaluations > 0 ? options.max_evaluations : options_.default_max_evaluations;

@@ -1,5 +1,8 @@
 #include "search/problem.h"
 
+#include "optim/implicit_gradient.h"
+#include "search/candidate_evaluator.h"
+
 #include <algorithm>
 #include <chrono>
 
@@ -11,6 +14,57 @@
 
 namespace tensegrity {
 namespace {
+
+// kRobust: every objective pair's linearised worst distance over the actuator-error box, indexed
+// as Evaluation::distances (+infinity outside the objective). False with `why` when the exact
+// gradients are undefined at the candidate.
+bool LinearisedWorstDistances(const SearchProblem& problem, const Eigen::VectorXd& actuation,
+                              const Positions& positions, Eigen::VectorXd* worst,
+                              std::string* why) {
+  const Structure& structure = *problem.structure;
+  const std::vector<FaceEdge> pairs = ObjectivePairs(structure, problem.objective);
+  int size = 0;
+  for (const FaceEdge& p : pairs) size = std::max(size, p.index() + 1);
+  *worst = Eigen::VectorXd::Constant(size, std::numeric_limits<double>::infinity());
+  try {
+    const EquilibriumSensitivity sensitivity(structure, actuation, positions);
+    if (!sensitivity.nonsingular()) {
+      *why = "robust objective: singular reduced Hessian, no gradient";
+      return false;
+    }
+    std::vector<EdgeDistanceFunction> functions;
+    for (const FaceEdge& p : pairs) functions.emplace_back(p.face, p.edge);
+    std::vector<const PositionFunction*> pointers;
+    for (const auto& f : functions) pointers.push_back(&f);
+    const Eigen::MatrixXd gradients = sensitivity.Gradients(pointers);  // #cables × #pairs
+    const double d = problem.objective_actuator_error;
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      double value = sensitivity.Value(functions[k]);
+      if (d > 0) {
+        for (int c = 0; c < actuation.size(); ++c) {
+          const double g = gradients(c, static_cast<int>(k));
+          const double low = std::max(-d, problem.force_min - actuation[c]);
+          value += std::max(g * low, g * d);  // lower is better: the worst raises the distance
+        }
+      }
+      (*worst)[pairs[k].index()] = value;
+    }
+  } catch (const std::invalid_argument& e) {
+    *why = std::string("robust objective: ") + e.what();
+    return false;
+  }
+  if (!worst->allFinite() && worst->minCoeff() == std::numeric_limits<double>::infinity()) {
+    *why = "robust objective: no finite pair value";
+    return false;
+  }
+  for (int i = 0; i < worst->size(); ++i) {
+    if (std::isnan((*worst)[i])) {
+      *why = "robust objective: gradient not finite";
+      return false;
+    }
+  }
+  return true;
+}
 
 bool Fail(std::string* why, const std::string& message) {
   if (why != nullptr) *why = message;
@@ -35,6 +89,24 @@ void AppendReason(std::string* reasons, const std::string& reason) {
 int SearchProblem::dimension() const {
   if (!actuated_cables.empty()) return static_cast<int>(actuated_cables.size());
   return structure == nullptr ? 0 : structure->num_cables();
+}
+
+const char* ToString(ObjectiveKind kind) {
+  switch (kind) {
+    case ObjectiveKind::kNominal: return "nominal";
+    case ObjectiveKind::kRobust: return "robust";
+    case ObjectiveKind::kTipping: return "tipping";
+  }
+  return "unknown";
+}
+
+ObjectiveKind ObjectiveKindFromString(const std::string& name) {
+  for (ObjectiveKind kind :
+       {ObjectiveKind::kNominal, ObjectiveKind::kRobust, ObjectiveKind::kTipping}) {
+    if (name == ToString(kind)) return kind;
+  }
+  throw std::invalid_argument("objective kind '" + name +
+                              "': must be one of nominal, robust, tipping");
 }
 
 bool SearchProblem::IsValid(std::string* why) const {
@@ -76,6 +148,15 @@ bool SearchProblem::IsValid(std::string* why) const {
   std::string objective_why;
   if (!objective.IsValid(*structure, &objective_why)) {
     return Fail(why, "objective: " + objective_why);
+  }
+  if (!std::isfinite(objective_actuator_error) || objective_actuator_error < 0) {
+    return Fail(why, "objective_actuator_error = " + Num(objective_actuator_error) +
+                         " N; must be finite and >= 0");
+  }
+  if (objective_kind == ObjectiveKind::kTipping &&
+      (step_checker == nullptr || !step_checker->options().check_reachability)) {
+    return Fail(why, "objective_kind = tipping: needs a step_checker with check_reachability "
+                     "(the tipping point comes from the ramp)");
   }
   if (step_checker != nullptr) {
     const Structure& checked = step_checker->structure();
@@ -229,6 +310,24 @@ CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
     candidate.step = problem.step_checker->Check(problem.FullActuation(decision),
                                                  candidate.equilibrium.positions);
     if (!candidate.step->passed) AppendReason(&reasons, "step: " + candidate.step->Reason());
+  }
+  if (reasons.empty() && problem.objective_kind == ObjectiveKind::kRobust) {
+    std::string why;
+    if (LinearisedWorstDistances(problem, problem.FullActuation(decision),
+                                 candidate.equilibrium.positions, &candidate.objective_distances,
+                                 &why)) {
+      candidate.objective_value = candidate.objective_distances.minCoeff();
+    } else {
+      AppendReason(&reasons, why);
+    }
+  }
+  if (reasons.empty() && problem.objective_kind == ObjectiveKind::kTipping) {
+    const double tipping = candidate.step.has_value() ? candidate.step->tipping_fraction
+                                                      : std::numeric_limits<double>::quiet_NaN();
+    candidate.objective_value =
+        std::isfinite(tipping) ? tipping : 1.0 + std::max(candidate.evaluation.score, 0.0);
+    candidate.objective_distances = Eigen::VectorXd::Constant(
+        candidate.evaluation.distances.size(), candidate.objective_value);
   }
   candidate.valid = reasons.empty();
   candidate.invalid_reason = std::move(reasons);

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -32,6 +33,26 @@ struct ValidityOptions {
   double max_cable_length = std::numeric_limits<double>::quiet_NaN();
 };
 
+// What the search minimises (docs: "Optimise what a robot needs"); lower is better for each.
+enum class ObjectiveKind {
+  // The nominal score: min over the pairs of the signed distance d_p(F), m (the paper's).
+  kNominal,
+  // The linearised worst case over the actuator-error box [−D, D] per cable (forces clipped at
+  // force_min): min over pairs p of d_p(F) + Σ_c max over δ_c of (∂d_p/∂F_c) δ_c, m, from the
+  // exact adjoint gradients at the candidate (the first-order robust bound of step/step_check.h
+  // restricted to actuator error). Derivative-free strategies only (its gradient needs the
+  // second-order adjoint, not implemented): gradient strategies refuse it.
+  kRobust,
+  // The tipping fraction λ* of the ramp from the state before the step (StepReport::
+  // tipping_fraction; needs a step checker with reachability): lower tips earlier. A candidate
+  // that never tips scores 1 + max(score, 0). Derivative-free strategies only.
+  kTipping,
+};
+// "nominal", "robust", "tipping".
+const char* ToString(ObjectiveKind kind);
+// The inverse of ToString; throws std::invalid_argument naming the value and the choices.
+ObjectiveKind ObjectiveKindFromString(const std::string& name);
+
 struct SearchProblem {
   std::shared_ptr<const Structure> structure;
   // The equilibrium solver used for every candidate.
@@ -48,6 +69,10 @@ struct SearchProblem {
   // with the checks' reasons and never becomes the answer. Null: no step checks (the paper's
   // setting). Its structure and objective must be the problem's.
   std::shared_ptr<const StepChecker> step_checker;
+  // What the strategies minimise (the candidate's selectable score and the per-pair objective).
+  ObjectiveKind objective_kind = ObjectiveKind::kNominal;
+  // kRobust: the actuator error D per cable, N; finite, >= 0 (0: the robust value is the nominal).
+  double objective_actuator_error = 0.0;
   // When set and true, the next candidate evaluation throws SearchInterrupted, which
   // Strategy::Run turns into SearchTermination::kInterrupted with the best so far kept (set by
   // the CLI's SIGINT/SIGTERM handler). Not owned.
@@ -95,9 +120,18 @@ struct CandidateEvaluation {
   std::string invalid_reason;   // empty when valid
   // The step checks' report when SearchProblem::step_checker ran on this candidate.
   std::optional<StepReport> step;
-  // The score a strategy may select: evaluation.score when valid, else +infinity.
+  // The objective kind's value (SearchProblem::objective_kind), m for kRobust, λ for kTipping;
+  // NaN for kNominal (the score is the objective) or when not computed.
+  double objective_value = std::numeric_limits<double>::quiet_NaN();
+  // kRobust: every (face, edge) pair's linearised worst distance, m, indexed as
+  // evaluation.distances (+infinity for pairs outside the objective); kTipping: objective_value
+  // for every pair. Empty for kNominal.
+  Eigen::VectorXd objective_distances;
+  // The score a strategy may select: when valid, evaluation.score (kNominal) or objective_value;
+  // else +infinity.
   double selectable_score() const {
-    return valid ? evaluation.score : std::numeric_limits<double>::infinity();
+    if (!valid) return std::numeric_limits<double>::infinity();
+    return std::isnan(objective_value) ? evaluation.score : objective_value;
   }
 };
 

@@ -5,6 +5,7 @@
 // is absent says how to enable it. Budgets are small (tens of solves with the Newton solver) so
 // that the whole suite stays fast.
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <atomic>
 #include <cctype>
@@ -186,6 +187,41 @@ TEST_P(StrategyConformance, AnswersOnlyStepsThatPassTheStepChecks) {
     const CandidateEvaluation check = EvaluateCandidate(problem, r.best.forces);
     EXPECT_TRUE(check.valid) << check.invalid_reason;
   }
+}
+
+TEST_P(StrategyConformance, MinimisesTheRobustObjectiveOrRefusesItForGradients) {
+  // The robust objective (linearised worst case over a 1 N actuator-error box) with every step
+  // check on: derivative-free strategies answer a valid step whose selectable score is the robust
+  // value, recomputed from scratch; gradient strategies refuse it before any work.
+  SearchProblem problem = NewtonBallProblem();
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.objective_actuator_error = 1.0;
+  problem.step_checker = std::make_shared<const StepChecker>(
+      *problem.structure, StepCheckOptions{.robustness = {.actuator_error = 1.0, .samples = 0}});
+  const std::string name = GetParam();
+  const bool gradients = name == "ipopt" || name.rfind("nlopt:LD_", 0) == 0;
+  if (gradients) {
+    try {
+      strategy_->Run(problem, {.seed = 5, .max_evaluations = 30});
+      FAIL() << name << " accepted the robust objective";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("objective robust"), std::string::npos) << e.what();
+    }
+    return;
+  }
+  const SearchResult r = strategy_->Run(problem, {.seed = 5, .max_evaluations = 30});
+  ASSERT_TRUE(r.found()) << r.BriefReport();
+  ASSERT_TRUE(r.best.step.has_value());
+  EXPECT_TRUE(r.best.step->passed) << r.best.step->Reason();
+  ASSERT_TRUE(std::isfinite(r.best.objective_value));
+  EXPECT_TRUE(SameBits(r.best.selectable_score(), r.best.objective_value));
+  EXPECT_GE(r.best.objective_value, r.best.evaluation.score - 1e-12);
+  // Only actuator error in the box and every pair considered: the step check's first-order bound.
+  EXPECT_NEAR(r.best.objective_value, r.best.step->robust_bound, 1e-9);
+  const CandidateEvaluation check = EvaluateCandidate(problem, r.best.forces);
+  EXPECT_TRUE(check.valid) << check.invalid_reason;
+  EXPECT_TRUE(SameBits(check.objective_value, r.best.objective_value));
+  EXPECT_TRUE(SameBits(r.best_score_after_evaluation.back(), r.best.objective_value));
 }
 
 TEST_P(StrategyConformance, KeepsTheCableStrokeWhenBounded) {
