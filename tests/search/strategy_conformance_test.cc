@@ -197,7 +197,9 @@ TEST_P(StrategyConformance, MinimisesTheRobustObjectiveOrRefusesItForGradients) 
   problem.objective_kind = ObjectiveKind::kRobust;
   problem.objective_actuator_error = 1.0;
   problem.step_checker = std::make_shared<const StepChecker>(
-      *problem.structure, StepCheckOptions{.robustness = {.actuator_error = 1.0, .samples = 0}});
+      *problem.structure,
+      StepCheckOptions{.robustness = {.actuator_error = 1.0, .force_min = problem.force_min,
+                                      .samples = 0}});
   const std::string name = GetParam();
   const bool gradients = name == "ipopt" || name.rfind("nlopt:LD_", 0) == 0;
   if (gradients) {
@@ -216,7 +218,8 @@ TEST_P(StrategyConformance, MinimisesTheRobustObjectiveOrRefusesItForGradients) 
   ASSERT_TRUE(std::isfinite(r.best.objective_value));
   EXPECT_TRUE(SameBits(r.best.selectable_score(), r.best.objective_value));
   EXPECT_GE(r.best.objective_value, r.best.evaluation.score - 1e-12);
-  // Only actuator error in the box and every pair considered: the step check's first-order bound.
+  // Only actuator error in the box (clipped at the same f_min) and every pair considered: the
+  // step check's first-order bound.
   EXPECT_NEAR(r.best.objective_value, r.best.step->robust_bound, 1e-9);
   const CandidateEvaluation check = EvaluateCandidate(problem, r.best.forces);
   EXPECT_TRUE(check.valid) << check.invalid_reason;
