@@ -1,8 +1,10 @@
 # The 'tensegrity' command-line front end: flags -> options structs; no physics here.
-file(GLOB cli_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-if(NOT cli_sources)
-  return()
-endif()
+set(cli_sources
+  commands.cc
+  json_output.cc
+  locomotion_commands.cc
+  main.cc
+  simulate_commands.cc)
 find_package(CLI11 REQUIRED)
 add_executable(tensegrity ${cli_sources})
 add_executable(tensegrity_cli ALIAS tensegrity)

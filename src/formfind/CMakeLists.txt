@@ -1,8 +1,23 @@
 # Structure model, loaders, dynamic relaxation, evaluation. Eigen and file formats only:
 # this library must never need Ceres, NLopt or Ipopt.
 # internal/: the dynamic-relaxation kernel and its helpers (not installed).
-file(GLOB formfind_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc
-     ${CMAKE_CURRENT_SOURCE_DIR}/internal/*.cc)
+set(formfind_sources
+  atomic_file.cc
+  dynamic_relaxation.cc
+  equilibrium.cc
+  evaluation.cc
+  landing.cc
+  model_json.cc
+  model_spec.cc
+  ntrt_yaml.cc
+  robot_presets.cc
+  statics.cc
+  structure.cc
+  tower.cc
+  internal/dr_problem.cc
+  internal/dr_relax.cc
+  internal/dr_kernel_avx2.cc
+  internal/dr_kernel_avx512.cc)
 tensegrity_add_library(formfind
   SOURCES ${formfind_sources}
   PUBLIC_DEPS Eigen3::Eigen

@@ -1,8 +1,10 @@
 # Exact statics (Newton, Ceres), implicit gradients.
-file(GLOB optim_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-if(NOT optim_sources)
-  return()
-endif()
+set(optim_sources
+  equilibrium_solvers.cc
+  grounded_statics.cc
+  implicit_gradient.cc
+  newton_solver.cc
+  rod_coordinates.cc)
 set(optim_deps Tensegrity::formfind)
 set(optim_private_deps)
 # SuiteSparse: no CMake package on Debian; headers in /usr/include/suitesparse.
@@ -11,8 +13,7 @@ find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
 if(TENSEGRITY_WITH_CERES)
   find_package(Ceres REQUIRED)
   list(APPEND optim_private_deps Ceres::ceres)
-else()
-  list(FILTER optim_sources EXCLUDE REGEX "ceres_")
+  list(APPEND optim_sources ceres_solver.cc)
 endif()
 tensegrity_add_library(optim
   SOURCES ${optim_sources}

@@ -1,9 +1,13 @@
 # The one Strategy interface, the paper's Monte Carlo evolution, gradient and CMA-ES strategies,
 # and the registry.
-file(GLOB search_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-if(NOT search_sources)
-  return()
-endif()
+set(search_sources
+  candidate_evaluator.cc
+  cmaes_strategy.cc
+  monte_carlo_evolution.cc
+  problem.cc
+  strategy.cc
+  strategy_registry.cc
+  validity_constraints.cc)
 set(search_deps Tensegrity::formfind Threads::Threads)
 if(TARGET Tensegrity::optim)
   list(APPEND search_deps Tensegrity::optim)
@@ -15,16 +19,14 @@ set(search_private_deps)
 if(TENSEGRITY_WITH_NLOPT)
   find_package(NLopt REQUIRED)
   list(APPEND search_private_deps NLopt::nlopt)
-else()
-  list(FILTER search_sources EXCLUDE REGEX "/nlopt_[^/]*$")
+  list(APPEND search_sources nlopt_strategy.cc)
 endif()
 if(TENSEGRITY_WITH_IPOPT)
   # Ipopt has no CMake package on Debian (coinor-libipopt-dev): pkg-config.
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
   list(APPEND search_private_deps PkgConfig::IPOPT)
-else()
-  list(FILTER search_sources EXCLUDE REGEX "/ipopt_[^/]*$")
+  list(APPEND search_sources ipopt_strategy.cc ipopt_simultaneous.cc)
 endif()
 tensegrity_add_library(search
   SOURCES ${search_sources}

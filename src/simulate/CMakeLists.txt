@@ -1,7 +1,10 @@
 # The physics-engine check: a step simulated with MuJoCo (gravity, ground and rod contact,
 # tension-only cables), the shared MuJoCo model of a tensegrity and the MJCF export. Built only
 # when TENSEGRITY_WITH_MUJOCO is ON (top-level CMakeLists.txt).
-file(GLOB simulate_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+set(simulate_sources
+  mjcf_export.cc
+  mujoco_model.cc
+  step_simulation.cc)
 tensegrity_add_library(simulate
   SOURCES ${simulate_sources}
   PUBLIC_DEPS Tensegrity::formfind

@@ -1,15 +1,16 @@
 # Studies: a grid or Monte Carlo over model parameters, forces or seeds, run as independent tasks
 # (solves, searches) over threads and MPI processes, with one result file per task and a summary.
 # mpi_transport.cc is the only file that calls MPI; without MPI the same studies run in one process.
-file(GLOB study_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
-if(NOT study_sources)
-  return()
-endif()
+set(study_sources
+  result_store.cc
+  study_runner.cc
+  study_spec.cc
+  summary.cc
+  task.cc)
 set(study_private_deps)
 if(TENSEGRITY_WITH_MPI)
   list(APPEND study_private_deps MPI::MPI_CXX)
-else()
-  list(FILTER study_sources EXCLUDE REGEX "/mpi_[^/]*$")
+  list(APPEND study_sources mpi_transport.cc)
 endif()
 tensegrity_add_library(study
   SOURCES ${study_sources}
