@@ -62,7 +62,6 @@ std::string ExportMjcf(const Structure& structure, const Eigen::VectorXd& actuat
   }
   cables << "  </tendon>\n  <actuator>\n";
   for (int c = 0; c < structure.num_cables(); ++c) {
-    const Cable& cable = structure.cable(c);
     cables << "    <motor name=\"actuation" << c << "\" tendon=\"cable" << c
            << "\" gear=\"-1\" ctrllimited=\"true\" ctrlrange=\"0 " << MjcfNumber(ctrl_max)
            << "\"/>\n";
