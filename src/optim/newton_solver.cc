@@ -18,6 +18,33 @@ std::string Fmt(double v) {
   return os.str();
 }
 
+// The stopping tests both globalisations share, checked before each step: sets the termination
+// and message and returns true when the iteration must stop.
+bool Stopped(const NewtonSolverOptions& o, const SolveControl& control, double energy,
+             double residual, int iteration, EquilibriumResult* result) {
+  if (!std::isfinite(energy) || !std::isfinite(residual)) {
+    result->termination = EquilibriumTermination::kDiverged;
+    result->message = "non-finite energy or force after " + std::to_string(iteration) + " steps";
+    return true;
+  }
+  if (residual <= o.residual_tolerance) {
+    result->termination = EquilibriumTermination::kConverged;
+    return true;
+  }
+  if (iteration >= o.max_iterations) {
+    result->message = "residual " + Fmt(residual) + " N after " + std::to_string(iteration) +
+                      " Newton steps (tolerance " + Fmt(o.residual_tolerance) + " N)";
+    return true;
+  }
+  if (control.TimeUp()) {
+    result->termination = EquilibriumTermination::kTimeLimit;
+    result->message = "wall-clock limit reached after " + std::to_string(iteration) +
+                      " Newton steps at residual " + Fmt(residual) + " N";
+    return true;
+  }
+  return false;
+}
+
 // Stability at a configuration, with an existing ReducedHessian.
 Stability ClassifyStability(const Structure& structure, const Eigen::VectorXd& actuation,
                             const RodConfiguration& configuration, double tolerance,
@@ -117,26 +144,7 @@ EquilibriumResult SolveByLineSearch(const NewtonSolverOptions& o, const Structur
   double last_damping = 0;  // relative damping of the previous step (warm start)
   result.termination = EquilibriumTermination::kMaxIterations;
   for (;; ++iteration) {
-    if (!std::isfinite(energy) || !std::isfinite(residual)) {
-      result.termination = EquilibriumTermination::kDiverged;
-      result.message = "non-finite energy or force after " + std::to_string(iteration) + " steps";
-      break;
-    }
-    if (residual <= o.residual_tolerance) {
-      result.termination = EquilibriumTermination::kConverged;
-      break;
-    }
-    if (iteration >= o.max_iterations) {
-      result.message = "residual " + Fmt(residual) + " N after " + std::to_string(iteration) +
-                       " Newton steps (tolerance " + Fmt(o.residual_tolerance) + " N)";
-      break;
-    }
-    if (control.TimeUp()) {
-      result.termination = EquilibriumTermination::kTimeLimit;
-      result.message = "wall-clock limit reached after " + std::to_string(iteration) +
-                       " Newton steps at residual " + Fmt(residual) + " N";
-      break;
-    }
+    if (Stopped(o, control, energy, residual, iteration, &result)) break;
     const TangentSpace tangent(structure, configuration);
     const Eigen::VectorXd gradient = tangent.Reduce(tangent.PullBack(structure, node_gradient));
     hessian.Assemble(structure, actuation, positions, node_gradient, configuration, tangent);
@@ -242,26 +250,7 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
   int iteration = 0;
   result.termination = EquilibriumTermination::kMaxIterations;
   for (;; ++iteration) {
-    if (!std::isfinite(energy) || !std::isfinite(residual)) {
-      result.termination = EquilibriumTermination::kDiverged;
-      result.message = "non-finite energy or force after " + std::to_string(iteration) + " steps";
-      break;
-    }
-    if (residual <= o.residual_tolerance) {
-      result.termination = EquilibriumTermination::kConverged;
-      break;
-    }
-    if (iteration >= o.max_iterations) {
-      result.message = "residual " + Fmt(residual) + " N after " + std::to_string(iteration) +
-                       " Newton steps (tolerance " + Fmt(o.residual_tolerance) + " N)";
-      break;
-    }
-    if (control.TimeUp()) {
-      result.termination = EquilibriumTermination::kTimeLimit;
-      result.message = "wall-clock limit reached after " + std::to_string(iteration) +
-                       " Newton steps at residual " + Fmt(residual) + " N";
-      break;
-    }
+    if (Stopped(o, control, energy, residual, iteration, &result)) break;
     if (!assembled) {
       tangent = std::make_unique<TangentSpace>(structure, configuration);
       gradient = tangent->Reduce(tangent->PullBack(structure, node_gradient));
