@@ -158,7 +158,9 @@ PY
     grep -q "evolution" out.txt && grep -q "newton" out.txt || fail "list incomplete"
     ;;
   InterruptedSearchWritesBestSoFarMarkedInterrupted)
-    "$bin" search --generations 2000 --samples 100 --quiet --out r.json > out.txt 2> err.txt &
+    # The interruption mechanics only: the step checks are off so that a slow (sanitized) build
+    # still has a best-so-far after 2 s (with them on, nothing may have passed yet: exit 3).
+    "$bin" search --generations 2000 --samples 100 --no-step-checks --quiet --out r.json > out.txt 2> err.txt &
     pid=$!
     sleep 2
     kill -INT $pid
@@ -214,7 +216,8 @@ PY
     [ "$(cat out.json)" = keep ] || fail "out.json was overwritten"
     ;;
   TimeLimitStopsSearchKeepingTheBestSoFar)
-    expect_status 0 "$bin" search --generations 100000 --samples 100 --time-limit 1 --quiet --out r.json
+    # As above, step checks off: under a sanitizer no candidate may pass them within 1 s.
+    expect_status 0 "$bin" search --generations 100000 --samples 100 --time-limit 1 --no-step-checks --quiet --out r.json
     python3 - <<'PY' || fail "time-limited result malformed"
 import json
 d = json.load(open("r.json"))
