@@ -18,6 +18,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/json_output.h"
+#include "cli/simulate_commands.h"
 #include "formfind/atomic_file.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
@@ -376,6 +377,8 @@ struct SearchRun {
   SearchProblem problem;
   SearchResult result;
   json document;
+  // --verify: whether the answer's verification passed; none when not verified.
+  std::optional<bool> verification_passed;
 };
 
 // Reads the search result in `path` (a result.json of `search` or `reproduce`) as far as resuming
@@ -461,6 +464,13 @@ void CheckResumeSettings(const std::string& path, const json& previous, const js
 SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::string& command_line,
                             bool record_best_trace, bool check_candidates) {
   SearchRun run;
+  if (!args.verify.empty() && args.verify != "dynamics") {
+    throw std::invalid_argument("--verify '" + args.verify + "': must be dynamics");
+  }
+  if (!args.verify.empty() && !HasDynamicsVerification()) {
+    throw std::runtime_error("--verify dynamics needs MuJoCo: apt-get install libmujoco-dev, then "
+                             "configure with -DTENSEGRITY_WITH_MUJOCO=ON");
+  }
   run.structure = LoadStructure(args.model);
   const EquilibriumSolverOptions solver_options = SolverOptions(args.solver);
   if (run.structure->mass_model().has_gravity() &&
@@ -530,6 +540,19 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
     run.document["step_report"]["options"] =
         StepCheckOptionsJson(answer_checker.options(), answer_checker.min_node_height());
     if (!quiet) std::cerr << "step check of the answer: " << report.BriefReport() << "\n";
+    if (args.verify == "dynamics" && !g_interrupt.load()) {
+      // The answer in MuJoCo from the state before the step, on the face of its score; its
+      // equilibrium is the weightless prediction's shape when the search was weightless.
+      const bool weightless = !run.structure->mass_model().has_gravity();
+      bool passed = false;
+      std::string brief;
+      run.document["verification"]["dynamics"] = VerifyDynamicsJson(
+          *run.structure, answer_checker.start_actuation(), run.problem.FullActuation(best.forces),
+          best.evaluation.face, weightless ? best.equilibrium.positions : Positions(),
+          answer_checker.start_positions(), &passed, &brief);
+      run.verification_passed = passed;
+      if (!quiet) std::cerr << "verification of the answer: " << brief << "\n";
+    }
   }
   return run;
 }
@@ -637,6 +660,10 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--robust-samples", args->robust_samples,
                   "robustness: samples of the answer's sampled check, each re-solved along the ramp")
       ->capture_default_str();
+  app->add_option("--verify", args->verify,
+                  "dynamics: simulate the answer in MuJoCo (gravity: the model's, else 9.81; "
+                  "ground, rod contact) and report whether the statics' predictions hold (tips, "
+                  "edge, landing face, standing at rest); exit 3 when they do not");
   app->add_option("--min-cable-length", args->min_cable_length, "actuator stroke: shortest cable, m");
   app->add_option("--max-cable-length", args->max_cable_length, "actuator stroke: longest cable, m");
 }
@@ -708,6 +735,11 @@ int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_lin
   WriteFileAtomically(args.out, Dump(run.document));
   if (!quiet) std::cerr << run.result.BriefReport() << "\nwrote " << args.out << "\n";
   if (run.result.termination == SearchTermination::kInterrupted) return 130;
+  if (run.verification_passed && !*run.verification_passed) {
+    std::cerr << "tensegrity: --verify " << args.verify << ": the answer did not pass (the result in "
+              << args.out << " says why)\n";
+    return 3;
+  }
   return run.result.found() ? 0 : 3;
 }
 

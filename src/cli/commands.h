@@ -94,6 +94,9 @@ struct SearchArgs {
   double stiffness_error = 0.0;        // relative
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check
+  // "dynamics": simulate the answer in MuJoCo and compare with the statics' predictions
+  // (simulate/step_verification.h); empty: no verification.
+  std::string verify;
   std::string out;
 };
 

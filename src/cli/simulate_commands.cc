@@ -15,6 +15,7 @@
 #ifdef TENSEGRITY_WITH_MUJOCO
 #include "simulate/mjcf_export.h"
 #include "simulate/step_simulation.h"
+#include "simulate/step_verification.h"
 #endif
 
 namespace tensegrity::cli {
@@ -25,20 +26,6 @@ using nlohmann::json;
 Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) {
   if (value == "zero") return Eigen::VectorXd::Zero(structure.num_cables());
   return LoadForcesJson(value, structure.num_cables());
-}
-
-// The model's point masses (end caps and lumped actuators, formfind MassModel) per node, kg; empty
-// when there are none.
-[[maybe_unused]] std::vector<double> PointMasses(const Structure& structure) {
-  // NodeMasses lumps half of each rod at its ends too; the simulation has the rods as bodies.
-  Eigen::VectorXd masses = tensegrity::NodeMasses(structure);
-  for (const Rod& rod : structure.rods()) {
-    masses[rod.node_a] -= 0.5 * rod.mass;
-    masses[rod.node_b] -= 0.5 * rod.mass;
-  }
-  masses = masses.cwiseMax(0.0);  // rounding of the subtraction
-  if (masses.maxCoeff() <= 1e-12 * structure.total_mass()) return {};
-  return std::vector<double>(masses.data(), masses.data() + masses.size());
 }
 
 // A simulated step is under gravity: the model's (--gravity, --robot), else Earth's.
@@ -162,7 +149,7 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   options.time_step = args.time_step;
   options.ground_friction = structure->mass_model().ground_friction;
   options.gravity = GravityOf(*structure);
-  options.node_masses = PointMasses(*structure);
+  options.node_masses = SimulationPointMasses(*structure);
   options.sample_interval = args.sample_interval;
   if (args.predicted_face) {
     std::array<int, 3> nodes{};
@@ -224,6 +211,94 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
 #endif
 }
 
+bool HasDynamicsVerification() {
+#ifdef TENSEGRITY_WITH_MUJOCO
+  return true;
+#else
+  return false;
+#endif
+}
+
+json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
+                        [[maybe_unused]] const Eigen::VectorXd& start_forces,
+                        [[maybe_unused]] const Eigen::VectorXd& forces,
+                        [[maybe_unused]] int support_face,
+                        [[maybe_unused]] const Positions& step_positions,
+                        [[maybe_unused]] const Positions& start_positions,
+                        [[maybe_unused]] bool* passed, [[maybe_unused]] std::string* brief) {
+#ifndef TENSEGRITY_WITH_MUJOCO
+  NeedsMujoco("--verify dynamics");
+#else
+  DynamicsVerificationOptions options;
+  options.simulation.gravity = GravityOf(structure);
+  options.simulation.ground_friction = structure.mass_model().ground_friction;
+  options.simulation.start_positions = start_positions;
+  options.step_positions = step_positions;
+  const DynamicsVerification v =
+      VerifyStepDynamics(structure, start_forces, forces, support_face, options);
+  const DynamicsPrediction& p = v.prediction;
+  const StepSimulationResult& s = v.simulation;
+  json landing = nullptr;
+  if (p.landing) {
+    landing = {{"tipping_edge", p.landing->tipping_edge},
+               {"landing_nodes", p.landing->landing_nodes},
+               {"landing_is_closed_face", p.landing->landing_is_closed_face},
+               {"landing_closed_face", p.landing->landing_is_closed_face
+                                           ? json(p.landing->landing_closed_face)
+                                           : json(nullptr)},
+               {"rotation_angle_rad", Number(p.landing->rotation_angle)}};
+  }
+  const ViabilityReport& viability = p.viability;
+  *passed = v.passed;
+  *brief = v.BriefReport();
+  return {
+      {"passed", v.passed},
+      {"failures", v.failures},
+      {"support_face", v.support_face},
+      {"prediction",
+       {{"weightless_score_m", Number(p.weightless_score)},
+        {"weightless_tips", p.weightless_tips},
+        {"gravity_score_m", Number(p.gravity_score)},
+        {"gravity_tips", p.gravity_computed ? json(p.gravity_tips) : json(nullptr)},
+        {"gravity_message", p.gravity_message},
+        {"tipping_edge", p.edge[0] >= 0 ? json(p.edge) : json(nullptr)},
+        {"landing", landing},
+        {"rest_nodes", p.rest_nodes},
+        {"viable", viability.viable},
+        {"viability_message", viability.message},
+        {"viability_com_margin_m", Number(viability.com_margin)},
+        {"viability_height_ratio", Number(viability.height_ratio)}}},
+      {"simulation_valid", v.simulation_valid},
+      {"standing_at_rest", v.standing_at_rest},
+      {"weightless_holds", v.weightless_holds},
+      {"gravity_holds", p.gravity_computed ? json(v.gravity_holds) : json(nullptr)},
+      {"landing_holds", v.landing_holds},
+      {"viability_holds", v.viability_holds},
+      {"simulation",
+       {{"termination", ToString(s.termination)},
+        {"message", s.message},
+        {"gravity_m_per_s2", options.simulation.gravity},
+        {"ramp_time_s", options.simulation.ramp_time},
+        {"time_limit_s", options.simulation.time_limit},
+        {"tipped", s.tipped},
+        {"tipping_edge", s.tipped ? json(s.tipping_edge) : json(nullptr)},
+        {"tipping_time_s", Number(s.tipping_time)},
+        {"touchdown_face_nodes", Triangle(s.touchdown_face_nodes)},
+        {"rest_time_s", Number(s.rest_time)},
+        {"rest_face_nodes", Triangle(s.rest_face_nodes)},
+        {"rest_face", s.rest_face >= 0 ? json(s.rest_face) : json(nullptr)},
+        {"faces_on_ground", s.faces_on_ground},
+        {"landed_on_predicted_face", s.landed_on_predicted_face ? json(*s.landed_on_predicted_face)
+                                                                : json(nullptr)},
+        {"rest_height_m", Number(s.rest_height)},
+        {"rest_center_of_mass_height_m", Number(s.rest_center_of_mass_height)},
+        {"max_rod_penetration_m", s.max_rod_penetration},
+        {"max_ground_penetration_m", s.max_ground_penetration},
+        {"simulated_time_s", s.simulated_time},
+        {"wall_time_s", Number(s.wall_time_s)}}}};
+#endif
+}
+
 int RunExport([[maybe_unused]] const ExportArgs& args, [[maybe_unused]] bool quiet) {
   if (args.format != "mjcf") {
     throw std::invalid_argument("--format '" + args.format + "': must be mjcf");
@@ -238,7 +313,7 @@ int RunExport([[maybe_unused]] const ExportArgs& args, [[maybe_unused]] bool qui
   options.physics.ground_friction = structure->mass_model().ground_friction;
   options.physics.gravity = GravityOf(*structure);
   options.physics.time_step = args.time_step;
-  options.physics.node_masses = PointMasses(*structure);
+  options.physics.node_masses = SimulationPointMasses(*structure);
   WriteFileAtomically(args.out, ExportMjcf(*structure, forces, options));
   if (!quiet) std::cerr << "export: wrote " << args.out << " (MuJoCo MJCF)\n";
   return 0;

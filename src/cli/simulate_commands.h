@@ -6,7 +6,11 @@
 #include <optional>
 #include <string>
 
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
 #include "cli/commands.h"
+#include "formfind/structure.h"
 
 namespace CLI {
 class App;
@@ -54,5 +58,19 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
 // says which), 2 bad input (std::invalid_argument), 1 other failures.
 int RunSimulate(const SimulateArgs& args, bool quiet, const std::string& command_line);
 int RunExport(const ExportArgs& args, bool quiet);
+
+// Whether this build can verify dynamics (MuJoCo at configure time).
+bool HasDynamicsVerification();
+
+// `search --verify dynamics`: the step `forces` from `start_forces` (N, one per cable) on closed
+// face `support_face`, its predictions against a MuJoCo simulation (simulate/step_verification.h).
+// `step_positions`: the weightless equilibrium of `forces` (3 × #nodes) or empty; `start_positions`
+// the start's or empty. Returns the result's `verification.dynamics` object (docs/results.md);
+// *passed says whether the verification passed, *brief is one line for stderr. Throws
+// std::runtime_error without MuJoCo.
+nlohmann::json VerifyDynamicsJson(const Structure& structure, const Eigen::VectorXd& start_forces,
+                                  const Eigen::VectorXd& forces, int support_face,
+                                  const Positions& step_positions, const Positions& start_positions,
+                                  bool* passed, std::string* brief);
 
 }  // namespace tensegrity::cli

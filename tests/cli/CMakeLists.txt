@@ -27,6 +27,7 @@ set(cli_cases
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure
+    SearchVerifyDynamicsSimulatesTheAnswerAndSaysWhichPredictionsHold
     ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)
 endif()
 foreach(case ${cli_cases})

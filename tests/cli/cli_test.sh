@@ -267,6 +267,42 @@ PY
       [ -s fig.png ] || fail "no figure"
     fi
     ;;
+  SearchVerifyDynamicsSimulatesTheAnswerAndSaysWhichPredictionsHold)
+    # Light rods (0.2 kg): the weightless answer (+5 cm) stands, as every prediction says.
+    expect_status 0 "$bin" search --rod-mass 0.2 --generations 3 --samples 10 --seed 1 \
+      --verify dynamics --quiet --out light.json
+    python3 - <<'PY' || fail "verification of a light robot's answer malformed or wrong"
+import json
+d = json.load(open("light.json"))
+v = d["verification"]["dynamics"]
+p, s = v["prediction"], v["simulation"]
+assert v["passed"] is True and v["failures"] == [], v["failures"]
+assert v["simulation_valid"] is True and s["termination"] == "at_rest", s["message"]
+assert v["support_face"] == d["best"]["face"]
+assert abs(p["weightless_score_m"] - d["best"]["score"]) < 1e-9
+assert p["weightless_tips"] is False and s["tipped"] is False and p["tipping_edge"] is None
+# Gravity moves the loaded CoM towards the edge: a smaller margin, still positive.
+assert 0 < p["gravity_score_m"] < p["weightless_score_m"], p
+assert p["rest_nodes"] == sorted(s["rest_face_nodes"]) and s["landed_on_predicted_face"] is True
+assert p["viable"] is True and v["standing_at_rest"] is True and v["viability_holds"] is True
+assert v["weightless_holds"] and v["gravity_holds"] and v["landing_holds"]
+PY
+    # 1 kg rods: a +4 cm weightless answer tips all the same, and folds: exit 3, the file says why.
+    expect_status 3 "$bin" search --generations 1 --samples 6 --seed 2 --no-step-checks \
+      --verify dynamics --quiet --out heavy.json
+    expect_err "did not pass"
+    python3 - <<'PY' || fail "verification of a heavy robot's answer malformed or wrong"
+import json
+d = json.load(open("heavy.json"))
+v = d["verification"]["dynamics"]
+assert d["best"]["score"] > 0.03 and v["prediction"]["weightless_tips"] is False
+assert v["simulation_valid"] is True and v["simulation"]["tipped"] is True
+assert v["passed"] is False and v["weightless_holds"] is False and len(v["failures"]) >= 1
+assert any("predicts no tip" in f for f in v["failures"]), v["failures"]
+PY
+    expect_status 2 "$bin" search --generations 1 --samples 4 --verify statics --out bad.json
+    [ ! -e bad.json ] || fail "bad.json written on bad input"
+    ;;
   ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)
     expect_status 0 "$bin" export --format mjcf --model six-strut --forces zero --quiet --out robot.xml
     [ "$(grep -c '<spatial name="cable' robot.xml)" = 24 ] || fail "not 24 cable tendons"

@@ -1,0 +1,220 @@
+#include "simulate/step_verification.h"
+
+#include <algorithm>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include "formfind/dynamic_relaxation.h"
+#include "formfind/evaluation.h"
+#include "formfind/statics.h"
+
+namespace tensegrity {
+namespace {
+
+std::string Text(double v) {
+  std::ostringstream os;
+  os.precision(4);
+  os << v;
+  return os.str();
+}
+
+std::array<int, 3> Sorted(std::array<int, 3> t) {
+  std::sort(t.begin(), t.end());
+  return t;
+}
+
+std::array<int, 2> EdgeNodes(const Structure& structure, int face, int edge) {
+  const Face& f = structure.closed_faces()[face];
+  const int a = f.nodes[edge], b = f.nodes[(edge + 1) % 3];
+  return {std::min(a, b), std::max(a, b)};
+}
+
+std::string TriangleText(const std::array<int, 3>& t) {
+  std::ostringstream os;
+  os << "(" << t[0] << ", " << t[1] << ", " << t[2] << ")";
+  return os.str();
+}
+
+// Tips or not as predicted, over the predicted edge when both tip.
+bool TippingHolds(const StepSimulationResult& simulation, bool tips, const std::array<int, 2>& edge) {
+  if (simulation.tipped != tips) return false;
+  return !tips || simulation.tipping_edge == edge;
+}
+
+}  // namespace
+
+bool DynamicsVerificationOptions::IsValid(std::string* why) const {
+  if (!simulation.IsValid(why)) return false;
+  if (!viability.IsValid(why)) return false;
+  if (!(min_rest_height_ratio >= 0 && min_rest_height_ratio <= 1)) {
+    if (why) *why = "verification: min_rest_height_ratio = " + Text(min_rest_height_ratio) + "; must be in [0, 1]";
+    return false;
+  }
+  return true;
+}
+
+std::string DynamicsVerification::BriefReport() const {
+  std::ostringstream os;
+  os << (passed ? "dynamics verified" : "dynamics not verified: ");
+  for (size_t k = 0; k < failures.size(); ++k) os << (k ? "; " : "") << failures[k];
+  os << " | simulated: " << (simulation.tipped ? "tipped" : "did not tip");
+  if (simulation.tipped) {
+    os << " over (" << simulation.tipping_edge[0] << ", " << simulation.tipping_edge[1] << ")";
+  }
+  os << ", rests on " << TriangleText(simulation.rest_face_nodes)
+     << (standing_at_rest ? ", standing" : ", not standing") << " | predicted: "
+     << (prediction.edge[0] >= 0 ? "tips" : "stays") << ", rests on "
+     << TriangleText(prediction.rest_nodes) << (prediction.viability.viable ? ", viable" : ", not viable");
+  return os.str();
+}
+
+std::vector<double> SimulationPointMasses(const Structure& structure) {
+  Eigen::VectorXd masses = NodeMasses(structure);
+  for (const Rod& rod : structure.rods()) {
+    masses[rod.node_a] -= 0.5 * rod.mass;
+    masses[rod.node_b] -= 0.5 * rod.mass;
+  }
+  masses = masses.cwiseMax(0.0);  // rounding of the subtraction
+  if (masses.size() == 0 || masses.maxCoeff() <= 1e-12 * structure.total_mass()) return {};
+  return std::vector<double>(masses.data(), masses.data() + masses.size());
+}
+
+DynamicsVerification VerifyStepDynamics(const Structure& structure,
+                                        const Eigen::VectorXd& start_actuation,
+                                        const Eigen::VectorXd& step_actuation, int support_face,
+                                        const DynamicsVerificationOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  ValidateActuation(structure, start_actuation);
+  ValidateActuation(structure, step_actuation);
+  const int faces = static_cast<int>(structure.closed_faces().size());
+  if (support_face < 0 || support_face >= faces) {
+    throw std::invalid_argument("verification: support_face = " + std::to_string(support_face) +
+                                "; must be in [0, " + std::to_string(faces - 1) + "]");
+  }
+  for (const Positions* p : {&options.step_positions, &options.tipping_positions}) {
+    if (p->size() != 0 && (p->rows() != 3 || p->cols() != structure.num_nodes() || !p->allFinite())) {
+      throw std::invalid_argument("verification: step/tipping positions must be 3 x " +
+                                  std::to_string(structure.num_nodes()) + " and finite");
+    }
+  }
+  DynamicsVerification out;
+  out.support_face = support_face;
+  DynamicsPrediction& p = out.prediction;
+  const std::array<int, 3> support = ClosedFaceNodes(structure, support_face);
+  EvaluationOptions on_face;
+  on_face.support_face = support_face;
+
+  // The simulation's physics as a mass model: the gravity-aware statics use the same.
+  StepSimulationOptions simulation = options.simulation;
+  if (simulation.node_masses.empty()) simulation.node_masses = SimulationPointMasses(structure);
+  MassModel weightless_masses = structure.mass_model();
+  weightless_masses.gravity = Eigen::Vector3d::Zero();
+  const Structure weightless = structure.WithMassModel(weightless_masses);
+  MassModel heavy_masses = structure.mass_model();
+  heavy_masses.gravity = Eigen::Vector3d(0, 0, -simulation.gravity);
+  heavy_masses.ground_friction = simulation.ground_friction;
+  const Structure heavy = structure.WithMassModel(heavy_masses);
+
+  // Weightless.
+  Positions weightless_shape = options.step_positions;
+  if (weightless_shape.size() == 0) {
+    const EquilibriumResult eq = DynamicRelaxation({.time_step = 0.02}).Solve(weightless, step_actuation);
+    weightless_shape = eq.positions;
+  }
+  const Evaluation weightless_evaluation = Evaluate(weightless, weightless_shape, on_face);
+  p.weightless_score = weightless_evaluation.score;
+  p.weightless_edge = weightless_evaluation.edge;
+  p.weightless_tips = weightless_evaluation.score < 0;
+
+  // Gravity-aware (only with gravity: with g = 0 the grounded statics is the weightless one).
+  Positions grounded_shape;
+  if (heavy.mass_model().has_gravity()) {
+    const GroundedNewtonSolver solver({.support_nodes = support,
+                                       .residual_tolerance = options.viability.residual_tolerance,
+                                       .max_iterations = options.viability.max_iterations});
+    SolveOptions solve;
+    solve.start = weightless_shape;
+    const EquilibriumResult eq = solver.Solve(heavy, step_actuation, solve);
+    if (eq.converged()) {
+      const Evaluation e = Evaluate(heavy, eq.positions, on_face);
+      p.gravity_computed = true;
+      p.gravity_score = e.score;
+      p.gravity_edge = e.edge;
+      p.gravity_tips = e.score < 0;
+      grounded_shape = eq.positions;
+    } else {
+      p.gravity_message = std::string(ToString(eq.termination)) + ": " + eq.message;
+    }
+  }
+
+  // Edge, landing and viability from the tipping shape.
+  const bool tips = p.gravity_computed ? p.gravity_tips : p.weightless_tips;
+  const int edge = p.gravity_computed ? p.gravity_edge : p.weightless_edge;
+  const Positions& tipping_shape = options.tipping_positions.size() != 0 ? options.tipping_positions
+                                   : p.gravity_computed                  ? grounded_shape
+                                                                         : weightless_shape;
+  Positions rest_shape = tipping_shape;
+  if (tips) {
+    p.edge = EdgeNodes(structure, support_face, edge);
+    p.landing = PredictLanding(heavy, tipping_shape, support_face, edge);
+    p.rest_nodes = Sorted(p.landing->landing_nodes);
+    rest_shape = p.landing->landed_positions;
+  } else {
+    p.rest_nodes = Sorted(support);
+  }
+  p.viability = CheckViability(heavy, step_actuation, rest_shape, p.rest_nodes, options.viability);
+
+  // The simulation.
+  simulation.predicted_face = p.rest_nodes;
+  out.simulation = SimulateStep(structure, start_actuation, step_actuation, support_face, simulation);
+  const StepSimulationResult& s = out.simulation;
+  out.simulation_valid = s.valid();
+  if (!out.simulation_valid) {
+    out.failures.push_back("simulation " + std::string(ToString(s.termination)) + ": " + s.message);
+    return out;
+  }
+  const double start_com_height =
+      s.center_of_mass_path.empty() ? std::numeric_limits<double>::quiet_NaN()
+                                    : s.center_of_mass_path.front().z();
+  out.standing_at_rest = s.termination == StepSimulationTermination::kAtRest &&
+                         s.faces_on_ground.size() <= 1 &&
+                         s.rest_center_of_mass_height >= options.min_rest_height_ratio * start_com_height;
+  out.weightless_holds = TippingHolds(s, p.weightless_tips,
+                                      p.weightless_tips ? EdgeNodes(structure, support_face, p.weightless_edge)
+                                                        : std::array<int, 2>{-1, -1});
+  out.gravity_holds = p.gravity_computed &&
+                      TippingHolds(s, p.gravity_tips,
+                                   p.gravity_tips ? EdgeNodes(structure, support_face, p.gravity_edge)
+                                                  : std::array<int, 2>{-1, -1});
+  out.landing_holds = s.landed_on_predicted_face.value_or(false);
+  out.viability_holds = p.viability.viable == out.standing_at_rest;
+
+  const bool score_holds = structure.mass_model().has_gravity() ? out.gravity_holds : out.weightless_holds;
+  if (!score_holds) {
+    const bool predicted = structure.mass_model().has_gravity() ? p.gravity_tips : p.weightless_tips;
+    out.failures.push_back(std::string(structure.mass_model().has_gravity() ? "gravity-aware" : "weightless") +
+                           " score predicts " + (predicted ? "a tip" : "no tip") +
+                           ", simulated: " + (s.tipped ? "tipped" : "did not tip") +
+                           (s.tipped ? " over (" + std::to_string(s.tipping_edge[0]) + ", " +
+                                           std::to_string(s.tipping_edge[1]) + ")"
+                                     : std::string()));
+  }
+  if (!out.landing_holds) {
+    out.failures.push_back("rests on " + TriangleText(s.rest_face_nodes) + ", predicted " +
+                           TriangleText(p.rest_nodes));
+  }
+  if (!out.standing_at_rest) {
+    out.failures.push_back(
+        s.termination != StepSimulationTermination::kAtRest
+            ? "not at rest at the time limit"
+            : "not standing at rest (" + std::to_string(s.faces_on_ground.size()) +
+                  " faces on the ground, CoM height " + Text(s.rest_center_of_mass_height) + " m of " +
+                  Text(start_com_height) + " m at the start)");
+  }
+  out.passed = out.failures.empty();
+  return out;
+}
+
+}  // namespace tensegrity

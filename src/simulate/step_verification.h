@@ -1,0 +1,114 @@
+// Which prediction holds? One step's predictions from the statics (the weightless score's, the
+// gravity-aware score's, the landing face of a rigid roll, the viability on the landing face)
+// against a MuJoCo simulation of the same step (step_simulation.h): `tensegrity search --verify
+// dynamics` and the prediction study (bench/prediction_study.cc).
+//
+// The predictions, all on the support face the simulation starts on:
+//   weightless  the score on that face of the weightless equilibrium of the step's actuation
+//               (formfind/evaluation.h): it tips iff the score < 0, over the score's edge;
+//   gravity     the same signed distance on the grounded equilibrium under the simulation's
+//               gravity and masses (optim/grounded_statics.h, Newton, sliding contact);
+//   landing     the rigid roll about the predicted edge of the tipping shape (formfind/landing.h):
+//               the landing triangle; a step predicted not to tip rests on its support face;
+//   viability   the grounded statics on that triangle with the step's actuation held
+//               (CheckViability): the robot stands there.
+// The predicted edge and the landing come from the gravity-aware shape when the grounded solve
+// converged, else from the weightless one (or from a given tipping shape).
+//
+// In the simulation the robot "stands at rest" when it came to rest with at most one closed face
+// on the ground and its centre of mass at least min_rest_height_ratio × its height at the start
+// of the ramp (a folded robot lies on several faces, low).
+#pragma once
+
+#include <array>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "formfind/landing.h"
+#include "formfind/structure.h"
+#include "optim/grounded_statics.h"
+#include "simulate/step_simulation.h"
+
+namespace tensegrity {
+
+struct DynamicsVerificationOptions {
+  // The simulation (its gravity, ground friction and node masses are also the gravity-aware
+  // predictions'); predicted_face is set by the verification.
+  StepSimulationOptions simulation;
+  // The viability statics on the predicted landing face.
+  ViabilityOptions viability;
+  // Standing at rest in the simulation: CoM height at rest at least this fraction of the CoM
+  // height at the ramp's start; in [0, 1].
+  double min_rest_height_ratio = 0.5;
+  // The step's weightless equilibrium (3 × #nodes, m), e.g. a search answer's; empty: dynamic
+  // relaxation from the structure's initial positions (as `tensegrity simulate`).
+  Positions step_positions;
+  // The shape the robot has when it starts to tip (3 × #nodes, m; e.g. the tipping point of the
+  // ramp); empty: the gravity-aware equilibrium (the weightless one when that did not converge).
+  Positions tipping_positions;
+  bool IsValid(std::string* why) const;
+};
+
+// What the statics predict for the step.
+struct DynamicsPrediction {
+  double weightless_score = std::numeric_limits<double>::quiet_NaN();  // m, on the support face
+  int weightless_edge = -1;                                            // 0..2 of the face
+  bool weightless_tips = false;                                        // score < 0
+  bool gravity_computed = false;  // the grounded solve converged (else the next three are unset)
+  double gravity_score = std::numeric_limits<double>::quiet_NaN();  // m
+  int gravity_edge = -1;
+  bool gravity_tips = false;
+  std::string gravity_message;  // the grounded solve's message when it did not converge
+  // The edge it tips over (two node indices, sorted; -1: predicted not to tip).
+  std::array<int, 2> edge{-1, -1};
+  // The rigid roll about that edge (set when predicted to tip).
+  std::optional<LandingPrediction> landing;
+  // The triangle it rests on: the landing triangle, or the support face when it does not tip
+  // (sorted).
+  std::array<int, 3> rest_nodes{-1, -1, -1};
+  ViabilityReport viability;  // on rest_nodes with the step's actuation
+};
+
+struct DynamicsVerification {
+  int support_face = -1;
+  DynamicsPrediction prediction;
+  StepSimulationResult simulation;
+  // The simulation is valid (no MuJoCo warning, finite state, the start settled).
+  bool simulation_valid = false;
+  // Simulated: stands at rest (see the file comment).
+  bool standing_at_rest = false;
+  // Each prediction against the simulation (false when the simulation is not valid): tips or not
+  // as predicted, and over the predicted edge when both tip.
+  bool weightless_holds = false;
+  bool gravity_holds = false;  // false when !prediction.gravity_computed
+  // Rests on prediction.rest_nodes.
+  bool landing_holds = false;
+  // prediction.viability.viable == standing_at_rest.
+  bool viability_holds = false;
+  // The verdict: the simulation is valid, the prediction of the score kind given (gravity-aware
+  // when the structure has gravity, else weightless) and the landing prediction hold, and the
+  // robot stands at rest. `failures`: one reason per failed condition.
+  bool passed = false;
+  std::vector<std::string> failures;
+  std::string BriefReport() const;
+};
+
+// The node point masses (end caps and lumped actuators, MassModel) a simulation adds to the
+// rods, kg per node: NodeMasses less each rod's halves; empty when there are none.
+std::vector<double> SimulationPointMasses(const Structure& structure);
+
+// Verifies the step `step_actuation` (N, one per cable) from `start_actuation` on closed face
+// `support_face` (index into closed_faces()): the predictions, then SimulateStep with the
+// predicted rest triangle as predicted_face. The structure's own gravity is not used: the
+// simulation's (options.simulation.gravity, along −z) is. Throws std::invalid_argument for
+// invalid options, actuation (ValidateActuation), a face out of range, or shapes that do not fit.
+DynamicsVerification VerifyStepDynamics(const Structure& structure,
+                                        const Eigen::VectorXd& start_actuation,
+                                        const Eigen::VectorXd& step_actuation, int support_face,
+                                        const DynamicsVerificationOptions& options = {});
+
+}  // namespace tensegrity
