@@ -261,6 +261,7 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
   options.check_standing = !args.no_standing_check;
   options.check_reachability = !args.no_reachability_check;
   options.check_robustness = !args.no_robustness_check;
+  options.ground_contact = GroundContactFromString(args.model.ground_contact);
   if (args.min_node_height) options.min_node_height = *args.min_node_height;
   options.min_rod_gap = args.no_rod_check ? -std::numeric_limits<double>::infinity()
                                           : args.min_rod_clearance;
@@ -488,10 +489,10 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   run.problem = BuildProblem(grounded_args, run.structure, run.solver);
   // The step checks: on every candidate for `search` (unless --no-step-checks), and for the
   // answer's report in both `search` and `reproduce` (which keeps the paper's setting).
-  const StepChecker answer_checker(*run.structure, StepOptions(args, *run.structure, true));
+  const StepChecker answer_checker(*run.structure, StepOptions(grounded_args, *run.structure, true));
   if (check_candidates && !args.no_step_checks) {
-    run.problem.step_checker =
-        std::make_shared<const StepChecker>(*run.structure, StepOptions(args, *run.structure, false));
+    run.problem.step_checker = std::make_shared<const StepChecker>(
+        *run.structure, StepOptions(grounded_args, *run.structure, false));
   }
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);

@@ -223,6 +223,12 @@ json StepReportJson(const StepReport& r) {
                          {"max_length", Number(r.max_cable_length)},
                          {"min_length_over_rest", Number(r.min_length_over_rest)},
                          {"max_length_over_rest", Number(r.max_length_over_rest)}};
+  if (r.viability_checked) {  // with gravity only
+    out["checks"]["viability"] = true;
+    out["viability"] = {{"viable", r.viable},
+                        {"nodes", r.viability_nodes},
+                        {"message", r.viability_message}};
+  }
   return out;
 }
 

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "formfind/statics.h"
+#include "formfind/landing.h"
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
 #include "optim/rod_coordinates.h"
@@ -487,12 +488,14 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     if (before.lambda == 0 && before.evaluation.score <= 0 && &before == &after) {
       result.tipping_fraction = 0;
       result.tipping_slope = ScoreSlope(structure, after);
+      result.tipping_positions = after.lin.positions;
       return;
     }
     if (!(before.evaluation.score > 0)) return;
     if (by_snap) {
       result.tipping_fraction = snap_fraction;
       result.tipping_by_snap = true;
+      result.tipping_positions = before.lin.positions;
       return;
     }
     // Newton on the score in λ (its slope from the path's tangent), started at the root of the
@@ -543,6 +546,7 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     }
     result.tipping_fraction = x;
     result.tipping_slope = have_probe ? ScoreSlope(structure, probe) : ScoreSlope(structure, after);
+    result.tipping_positions = have_probe ? probe.lin.positions : after.lin.positions;
   };
   if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
 
@@ -636,6 +640,211 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
   return result;
 }
 
+// ---- The ramp on the ground ---------------------------------------------------------------------
+
+RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
+                              const Positions& start_positions, const Eigen::VectorXd& actuation,
+                              const std::array<int, 3>& support_nodes, GroundContact contact,
+                              const EvaluationOptions& evaluation, const RampOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  if (!evaluation.IsValid(structure, &why)) throw std::invalid_argument("ramp: " + why);
+  ValidateActuation(structure, start_actuation);
+  ValidateActuation(structure, actuation);
+  CheckPositions(structure, start_positions, "ramp start");
+  const int faces = static_cast<int>(structure.closed_faces().size());
+  if (options.standing_face >= faces || options.standing_face < -1) {
+    throw std::invalid_argument("ramp: standing_face = " + std::to_string(options.standing_face) +
+                                "; must be -1 or in [0, " + std::to_string(faces - 1) + "]");
+  }
+  GroundedStaticsOptions solver_options;
+  solver_options.support_nodes = support_nodes;
+  solver_options.contact = contact;
+  solver_options.residual_tolerance = options.residual_tolerance;
+  solver_options.max_iterations = std::max(50, 4 * options.max_corrector_iterations);
+  if (!solver_options.IsValid(structure, &why)) throw std::invalid_argument("ramp: " + why);
+  const GroundedNewtonSolver solver(solver_options);
+  const Eigen::VectorXd delta = actuation - start_actuation;
+
+  struct Point {
+    double lambda = 0;
+    Positions positions;
+    Evaluation evaluation;
+  };
+  RampResult result;
+  // A stable grounded equilibrium at λ from `from`; false when none was found.
+  auto solve = [&](double lambda, const Positions& from, Point* out) {
+    SolveOptions solve_options;
+    solve_options.start = from;
+    const EquilibriumResult r =
+        solver.Solve(structure, start_actuation + lambda * delta, solve_options);
+    result.corrector_iterations += r.iterations;
+    if (!r.converged() || r.stability != Stability::kStable) return false;
+    out->lambda = lambda;
+    out->positions = r.positions;
+    out->evaluation = Evaluate(structure, r.positions, evaluation);
+    return true;
+  };
+  auto record = [&](const Point& point) {
+    RampPoint p;
+    p.fraction = point.lambda;
+    p.score = point.evaluation.score;
+    if (structure.num_rods() > 1) {
+      p.rod_gap = MinimumRodClearance(structure, point.positions).gap;
+      if (std::isnan(result.min_rod_gap) || p.rod_gap < result.min_rod_gap) {
+        result.min_rod_gap = p.rod_gap;
+        result.min_rod_gap_fraction = point.lambda;
+      }
+    }
+    if (options.standing_face >= 0) {
+      p.min_node_height =
+          CheckStanding(structure, point.positions, options.standing_face, options.min_node_height)
+              .min_node_height;
+      if (std::isnan(result.min_node_height) || p.min_node_height < result.min_node_height) {
+        result.min_node_height = p.min_node_height;
+        result.min_node_height_fraction = point.lambda;
+      }
+    }
+    if (options.record_points) result.points.push_back(p);
+  };
+  // The tipping point between `before` (score > 0) and `after` (score <= 0): Illinois false
+  // position on λ, each value solved from the nearer end.
+  auto note_crossing = [&](const Point& before, const Point& after, bool by_snap) {
+    if (!std::isnan(result.tipping_fraction) || !options.find_tipping) return;
+    if (!(after.evaluation.score <= 0)) return;
+    if (&before == &after) {
+      result.tipping_fraction = after.lambda;
+      result.tipping_positions = after.positions;
+      return;
+    }
+    if (!(before.evaluation.score > 0)) return;
+    if (by_snap) {
+      result.tipping_fraction = before.lambda;
+      result.tipping_by_snap = true;
+      result.tipping_positions = before.positions;
+      return;
+    }
+    Point lo = before, hi = after;
+    int side = 0;
+    double f_lo = lo.evaluation.score, f_hi = hi.evaluation.score;
+    for (int k = 0; k < 60 && hi.lambda - lo.lambda > options.tipping_tolerance; ++k) {
+      double x = (lo.lambda * f_hi - hi.lambda * f_lo) / (f_hi - f_lo);
+      if (!(x > lo.lambda && x < hi.lambda)) x = 0.5 * (lo.lambda + hi.lambda);
+      Point probe;
+      if (!solve(x, (x - lo.lambda <= hi.lambda - x ? lo : hi).positions, &probe)) break;
+      if (probe.evaluation.score > 0) {
+        lo = probe;
+        f_lo = probe.evaluation.score;
+        if (side == -1) f_hi *= 0.5;
+        side = -1;
+      } else {
+        hi = probe;
+        f_hi = probe.evaluation.score;
+        if (side == 1) f_lo *= 0.5;
+        side = 1;
+      }
+    }
+    result.tipping_fraction = hi.lambda;
+    result.tipping_slope = (hi.evaluation.score - lo.evaluation.score) /
+                           std::max(hi.lambda - lo.lambda, std::numeric_limits<double>::min());
+    result.tipping_positions = hi.positions;
+  };
+
+  Point current;
+  if (!solve(0.0, start_positions, &current)) {
+    result.message = "the state before the step has no stable grounded equilibrium near the start";
+    result.end_positions = start_positions;
+    return result;
+  }
+  record(current);
+  note_crossing(current, current, false);
+  // The rate of shape change per unit λ (m), from a probe at min_step.
+  double rate = kNaN;
+  {
+    Point probe;
+    if (solve(std::min(1.0, options.min_step), current.positions, &probe)) {
+      rate = AlignedMaxDistance(probe.positions, current.positions) / probe.lambda;
+    }
+  }
+  double h = std::min(options.initial_step, options.max_step);
+  constexpr int kMaxSteps = 100000;
+  for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
+    const double step = std::min(h, 1.0 - current.lambda);
+    const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
+    Point trial;
+    bool accepted = solve(lambda, current.positions, &trial);
+    double move = kNaN;
+    if (accepted) {
+      move = AlignedMaxDistance(trial.positions, current.positions);
+      const double allowed = std::isfinite(rate)
+                                 ? options.max_correction_ratio * 2 * rate * step + options.corrector_floor
+                                 : options.corrector_floor;
+      accepted = move <= allowed;
+    }
+    if (accepted) {
+      ++result.steps;
+      record(trial);
+      note_crossing(current, trial, false);
+      rate = std::max(move / step, std::isfinite(rate) ? 0.5 * rate : 0.0);
+      current = std::move(trial);
+      h = std::min(2 * h, options.max_step);
+      continue;
+    }
+    ++result.rejected_steps;
+    if (step > options.min_step) {
+      h = std::max(0.5 * step, options.min_step);
+      continue;
+    }
+    // The branch ends within min_step: the robot settles where a solve just past the end lands.
+    const double past = std::min(1.0, current.lambda + 2 * options.min_step);
+    Point landed;
+    if (!solve(past, current.positions, &landed)) {
+      result.message = "the path ends at fraction " + Fmt(current.lambda) +
+                       " and no stable grounded equilibrium was found just past it";
+      break;
+    }
+    record(landed);
+    const double jump = AlignedMaxDistance(current.positions, landed.positions);
+    if (jump > options.snap_distance) {
+      result.snaps.push_back({.fraction = current.lambda,
+                              .jump = jump,
+                              .score_before = current.evaluation.score,
+                              .score_after = landed.evaluation.score});
+      if (std::isnan(result.fold_fraction)) result.fold_fraction = current.lambda;
+      result.max_jump = std::max(result.max_jump, jump);
+      note_crossing(current, landed, true);
+    } else {
+      note_crossing(current, landed, false);
+    }
+    ++result.steps;
+    rate = kNaN;
+    {
+      Point probe;
+      if (landed.lambda < 1 &&
+          solve(std::min(1.0, landed.lambda + options.min_step), landed.positions, &probe)) {
+        rate = AlignedMaxDistance(probe.positions, landed.positions) / (probe.lambda - landed.lambda);
+      }
+    }
+    current = std::move(landed);
+    h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
+  }
+  result.end_fraction = current.lambda;
+  result.end_positions = current.positions;
+  result.end_evaluation = current.evaluation;
+  result.completed = current.lambda >= 1.0;
+  if (!result.completed && result.message.empty()) {
+    result.message = "the path stopped at fraction " + Fmt(current.lambda);
+  }
+  result.smooth = result.completed && result.snaps.empty();
+  if (result.completed && !result.snaps.empty()) {
+    result.message = "snap-through at fraction " + Fmt(result.snaps.front().fraction) + " (jump " +
+                     Fmt(result.snaps.front().jump) + " m, score " +
+                     Fmt(result.snaps.front().score_before) + " -> " +
+                     Fmt(result.snaps.front().score_after) + " m)";
+  }
+  return result;
+}
+
 // ---- Options ------------------------------------------------------------------------------------
 
 bool RobustnessOptions::IsValid(std::string* why) const {
@@ -701,6 +910,7 @@ std::string StepReport::BriefReport() const {
        << ", path margin " << path_min_stability_margin << " N/m, path rod gap " << path_min_rod_gap
        << " m";
   }
+  if (viability_checked) os << ", " << (viable ? "viable" : "not viable");
   if (robustness_checked) {
     os << ", robust bound " << robust_bound << " m, p95 " << robust_p95 << " m (" << robust_samples
        << " samples)";
@@ -737,7 +947,7 @@ Structure Perturbed(const Structure& structure, const Perturbation& p) {
     cables[c].rest_length *= 1 + p.rest[c];
   }
   return Structure(structure.node_names(), structure.initial_positions(), structure.rods(),
-                   std::move(cables));
+                   std::move(cables), structure.mass_model());
 }
 
 double Percentile(std::vector<double> values, double p) {
@@ -776,7 +986,49 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
                          ? Eigen::VectorXd::Zero(structure_.num_cables())
                          : options_.start.actuation;
   ValidateActuation(structure_, start_actuation_);
-  if (options_.start.positions.cols() == 0) {
+  gravity_ = structure_.mass_model().has_gravity();
+  if (gravity_) {
+    if (!options_.evaluation.support_face) {
+      throw std::invalid_argument(
+          "step check: the structure has gravity; evaluation.support_face must name the face it "
+          "stands on");
+    }
+    if (!options_.viability.IsValid(&why)) throw std::invalid_argument("step check: " + why);
+    support_nodes_ = ClosedFaceNodes(structure_, *options_.evaluation.support_face);
+    GroundedStaticsOptions grounded;
+    grounded.support_nodes = support_nodes_;
+    grounded.contact = options_.ground_contact;
+    grounded.residual_tolerance = options_.ramp.residual_tolerance;
+    SolveOptions solve;
+    if (options_.start.positions.cols() != 0) {
+      CheckPositions(structure_, options_.start.positions, "step check start");
+      solve.start = options_.start.positions;
+    } else {
+      // From the weightless equilibrium (for zero forces the expanded octahedron), not from the
+      // structure's initial positions: those need not stand on the face.
+      const EquilibriumResult weightless =
+          NewtonSolver({.residual_tolerance = options_.ramp.residual_tolerance})
+              .Solve(structure_, start_actuation_);
+      if (weightless.converged()) solve.start = weightless.positions;
+    }
+    const EquilibriumResult solved =
+        GroundedNewtonSolver(grounded).Solve(structure_, start_actuation_, solve);
+    if (!solved.converged()) {
+      throw std::invalid_argument(
+          "step check: the state before the step (grounded Newton on face " +
+          std::to_string(*options_.evaluation.support_face) + ") did not converge: " + solved.message);
+    }
+    const GroundReactions ground = ComputeGroundReactions(
+        structure_, start_actuation_, solved.positions, support_nodes_, options_.ground_contact);
+    if (ground.below_ground) {
+      throw std::invalid_argument(
+          "step check: the state before the step does not stand on face " +
+          std::to_string(*options_.evaluation.support_face) + " under its weight (CoM height " +
+          Fmt(ground.com_height) + " m, lowest node " + Fmt(ground.min_node_height) +
+          " m: it folds through the ground)");
+    }
+    start_positions_ = solved.positions;
+  } else if (options_.start.positions.cols() == 0) {
     const NewtonSolver newton({.residual_tolerance = options_.ramp.residual_tolerance});
     const EquilibriumResult solved = newton.Solve(structure_, start_actuation_);
     if (!solved.converged()) {
@@ -816,15 +1068,40 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.min_length_over_rest = std::min(report.min_length_over_rest, ratio);
     report.max_length_over_rest = std::max(report.max_length_over_rest, ratio);
   }
-  report.stability_margin = StabilityMargin(structure_, actuation, positions);
-  const double residual = MaxResidualForce(structure_, positions, actuation);
-  if (!(residual <= 1e-3)) {
-    report.failures.push_back("equilibrium: residual force " + Fmt(residual) + " N > 1e-3 N");
+  // With gravity: the grounded statics' residual, stability and gradients.
+  std::unique_ptr<GroundedSensitivity> grounded;
+  if (gravity_) {
+    grounded = std::make_unique<GroundedSensitivity>(structure_, actuation, positions, support_nodes_,
+                                                     o.ground_contact, kInf);
+    const double residual = grounded->residual();
+    if (!(residual <= 1e-3)) {
+      report.failures.push_back("equilibrium: residual force on the ground " + Fmt(residual) +
+                                " N > 1e-3 N");
+    }
+    if (o.check_reachability && grounded->stability() != Stability::kStable) {
+      report.failures.push_back(std::string("stability: the grounded equilibrium is ") +
+                                ToString(grounded->stability()));
+    }
+  } else {
+    report.stability_margin = StabilityMargin(structure_, actuation, positions);
+    const double residual = MaxResidualForce(structure_, positions, actuation);
+    if (!(residual <= 1e-3)) {
+      report.failures.push_back("equilibrium: residual force " + Fmt(residual) + " N > 1e-3 N");
+    }
+    if (o.check_reachability && !(report.stability_margin > o.min_stability_margin)) {
+      report.failures.push_back("stability: margin " + Fmt(report.stability_margin) +
+                                " N/m at the answer; must be > " + Fmt(o.min_stability_margin));
+    }
   }
-  if (o.check_reachability && !(report.stability_margin > o.min_stability_margin)) {
-    report.failures.push_back("stability: margin " + Fmt(report.stability_margin) +
-                              " N/m at the answer; must be > " + Fmt(o.min_stability_margin));
-  }
+  // The ramp of this structure (weightless, or on the ground with gravity).
+  auto follow = [&](const Structure& structure, const Eigen::VectorXd& forces,
+                    const RampOptions& ramp_options) {
+    return gravity_ ? FollowGroundedRamp(structure, start_actuation_, start_positions_, forces,
+                                         support_nodes_, o.ground_contact, o.evaluation, ramp_options)
+                    : FollowRamp(structure, start_actuation_, start_positions_, forces, o.evaluation,
+                                 ramp_options);
+  };
+  Positions tipping_positions;  // the ramp's tipping point, when found
 
   report.required_node_height = min_node_height_;
   if (o.check_standing) {
@@ -844,8 +1121,8 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
   ramp.standing_face = o.check_standing ? ev.face : -1;
   ramp.min_node_height = min_node_height_;
   if (o.check_reachability) {
-    const RampResult path =
-        FollowRamp(structure_, start_actuation_, start_positions_, actuation, o.evaluation, ramp);
+    const RampResult path = follow(structure_, actuation, ramp);
+    tipping_positions = path.tipping_positions;
     report.path_steps = path.steps;
     report.path_corrector_iterations = path.corrector_iterations;
     report.path_rejected_steps = path.rejected_steps;
@@ -878,7 +1155,7 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
           "ends " +
           Fmt(report.branch_distance) + " m away, at score " + Fmt(report.reachable_score) + " m)");
     }
-    if (!(path.min_stability_margin > o.min_stability_margin)) {
+    if (!gravity_ && !(path.min_stability_margin > o.min_stability_margin)) {
       ok = false;
       report.failures.push_back("reachability: stability margin " + Fmt(path.min_stability_margin) +
                                 " N/m at fraction " + Fmt(path.min_margin_fraction) +
@@ -926,8 +1203,17 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     Eigen::VectorXd values(static_cast<int>(pairs.size()));
     bool have_gradients = false;
     try {
-      const EquilibriumSensitivity sensitivity(structure_, actuation, positions);
-      if (sensitivity.nonsingular()) {
+      if (grounded) {
+        if (grounded->nonsingular()) {
+          gradients.resize(cables, static_cast<int>(pairs.size()));
+          for (int p = 0; p < static_cast<int>(pairs.size()); ++p) {
+            gradients.col(p) = grounded->Gradient(EdgeDistanceFunction(pairs[p].first, pairs[p].second));
+            values[p] = ev.distances[3 * pairs[p].first + pairs[p].second];
+          }
+          have_gradients = gradients.allFinite();
+        }
+      } else if (const EquilibriumSensitivity sensitivity(structure_, actuation, positions);
+                 sensitivity.nonsingular()) {
         std::vector<EdgeDistanceFunction> functions;
         for (const auto& [f, e] : pairs) functions.emplace_back(f, e);
         std::vector<const PositionFunction*> pointers;
@@ -979,8 +1265,7 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       sample_ramp.initial_step = std::max(ramp.initial_step, 0.5);
       sample_ramp.max_step = 1.0;
       sample_ramp.record_points = false;
-      const RampResult path = FollowRamp(perturbed, start_actuation_, start_positions_, forces,
-                                         o.evaluation, sample_ramp);
+      const RampResult path = follow(perturbed, forces, sample_ramp);
       if (!path.completed) return out;
       out.score = path.end_evaluation.score;
       out.smooth = path.smooth;
@@ -1054,6 +1339,30 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       report.robust_same_edge_fraction = static_cast<double>(same) / r.samples;
       report.robust_linearisation_error = linearisation_error;
     }
+  }
+
+  if (gravity_) {
+    // Viability: the landing face of a rigid roll of the tipping-point shape over the answer's
+    // edge (the answer's shape when the ramp did not find the point), or the support face.
+    report.viability_checked = true;
+    try {
+      Positions landed = positions;
+      std::array<int, 3> nodes = support_nodes_;
+      if (ev.score < 0) {
+        const LandingPrediction landing = PredictLanding(
+            structure_, tipping_positions.cols() != 0 ? tipping_positions : positions, ev.face, ev.edge);
+        landed = landing.landed_positions;
+        nodes = landing.landing_nodes;
+      }
+      report.viability_nodes = nodes;
+      const ViabilityReport viability = CheckViability(structure_, actuation, landed, nodes, o.viability);
+      report.viable = viability.viable;
+      report.viability_message = viability.message;
+    } catch (const std::invalid_argument& e) {
+      report.viable = false;
+      report.viability_message = std::string("no landing prediction: ") + e.what();
+    }
+    if (!report.viable) report.failures.push_back("viability: " + report.viability_message);
   }
 
   report.passed = report.failures.empty();

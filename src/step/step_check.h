@@ -20,6 +20,7 @@
 
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
+#include "optim/grounded_statics.h"
 
 namespace tensegrity {
 
@@ -139,6 +140,9 @@ struct RampResult {
   double tipping_slope = std::numeric_limits<double>::quiet_NaN();
   bool tipping_by_snap = false;
   std::vector<RampSnap> snaps;
+  // The shape at the tipping point (3 × #nodes; empty when the score never crosses zero): where a
+  // landing prediction starts (formfind/landing.h).
+  Positions tipping_positions;
   // The first fold (the branch's end where a snap happened), NaN when none.
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();
   double max_jump = 0;            // largest snap, m (0: none)
@@ -155,6 +159,21 @@ struct RampResult {
 RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
                       const Positions& start_positions, const Eigen::VectorXd& actuation,
                       const EvaluationOptions& evaluation = {}, const RampOptions& options = {});
+
+// The same ramp under gravity, standing on `support_nodes` (optim/grounded_statics.h): natural
+// continuation in λ with the grounded Newton solver as the corrector from the previous point, a
+// step accepted when it converges to a stable equilibrium no further from the previous one than
+// the last step's rate predicts (× max_correction_ratio, + corrector_floor; a first probe at
+// min_step gives the first rate), halved otherwise; a branch end within min_step is a snap when
+// the shape just past it is more than snap_distance away. The tipping point is found by the
+// Illinois false position on λ. Positions are in the ground frame. min_stability_margin stays NaN
+// (every accepted point is stable: the null-space Hessian's pivots are positive). Throws as
+// FollowRamp, and for bad support nodes.
+RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
+                              const Positions& start_positions, const Eigen::VectorXd& actuation,
+                              const std::array<int, 3>& support_nodes, GroundContact contact,
+                              const EvaluationOptions& evaluation = {},
+                              const RampOptions& options = {});
 
 // ---- The step check -----------------------------------------------------------------------------
 
@@ -213,6 +232,11 @@ struct StepCheckOptions {
   // Robustness: the first-order bound always when the box is not zero; samples when > 0.
   bool check_robustness = true;
   RobustnessOptions robustness;
+  // With gravity (the structure's mass model): the ground contact of the grounded statics the
+  // answers come from (evaluation.support_face is then required: the face the robot stands on),
+  // and the viability check's options.
+  GroundContact ground_contact = GroundContact::kSliding;
+  ViabilityOptions viability;
 
   bool IsValid(std::string* why) const;
 };
@@ -223,6 +247,7 @@ struct StepReport {
   bool standing_checked = false;
   bool reachability_checked = false;
   bool robustness_checked = false;  // bound (and samples when robust_samples > 0)
+  bool viability_checked = false;   // with gravity only
 
   // The verdict: every check that was on passed. `failures` holds one reason per failed check
   // ("standing: node 1 is 0.016 m under the plane of face 3 (needs 0.00635 m above)").
@@ -233,7 +258,9 @@ struct StepReport {
   // The answer as given.
   double score = std::numeric_limits<double>::quiet_NaN();  // m
   int face = -1, edge = -1;
-  double stability_margin = std::numeric_limits<double>::quiet_NaN();  // N/m, at the answer
+  // N/m, at the answer (NaN with gravity: then only whether the grounded equilibrium is stable,
+  // which a failure reports).
+  double stability_margin = std::numeric_limits<double>::quiet_NaN();
 
   // Standing.
   bool standing = false;
@@ -288,6 +315,14 @@ struct StepReport {
   double min_length_over_rest = std::numeric_limits<double>::quiet_NaN();
   double max_length_over_rest = std::numeric_limits<double>::quiet_NaN();
 
+  // Viability (with gravity): after the step the robot stands on the face it lands on, under its
+  // weight with the step's actuation held (CheckViability, optim/grounded_statics.h). The landing
+  // face: a rigid roll (formfind/landing.h) of the tipping-point shape over the edge of the score
+  // at the answer, when the answer's score is negative; else the support face.
+  bool viable = false;
+  std::array<int, 3> viability_nodes{-1, -1, -1};  // the triangle checked
+  std::string viability_message;                   // CheckViability's ("viable" or why not)
+
   double wall_time_s = std::numeric_limits<double>::quiet_NaN();
 
   std::string BriefReport() const;
@@ -297,8 +332,11 @@ struct StepReport {
 // once. Immutable after construction: Check() may be called from several threads.
 class StepChecker {
  public:
-  // Throws std::invalid_argument for invalid options or a start that does not fit the structure
-  // or does not converge.
+  // With gravity the checks run on the grounded statics on options.evaluation.support_face: the
+  // start is the grounded equilibrium of the start actuation, the ramp FollowGroundedRamp, the
+  // robustness gradients GroundedSensitivity, and the viability is checked.
+  // Throws std::invalid_argument for invalid options, a start that does not fit the structure or
+  // does not converge, or gravity without options.evaluation.support_face.
   StepChecker(const Structure& structure, const StepCheckOptions& options = {});
 
   // Checks the step `actuation` (one force per cable, N) whose equilibrium a solver reported at
@@ -319,6 +357,8 @@ class StepChecker {
   double min_node_height_;
   Eigen::VectorXd start_actuation_;
   Positions start_positions_;
+  bool gravity_ = false;                           // the structure has gravity
+  std::array<int, 3> support_nodes_{-1, -1, -1};  // with gravity: the support face's nodes
 };
 
 // One-shot form of StepChecker(structure, options).Check(actuation, positions).

@@ -1,0 +1,144 @@
+// The step checks under gravity (step/step_check.h with a structure that has gravity): the ramp on
+// the ground against cold grounded solves, and the viability of the landing face.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <stdexcept>
+
+#include "formfind/evaluation.h"
+#include "formfind/landing.h"
+#include "optim/grounded_statics.h"
+#include "optim/newton_solver.h"
+#include "step/step_check.h"
+
+namespace tensegrity {
+namespace {
+
+// The paper-style step of step_check_test.cc (weightless score −0.0348 m over face 5).
+Eigen::VectorXd PaperStyleForces() {
+  Eigen::VectorXd f(24);
+  f << 0.0, 41.97027014509158, 44.47968212636539, 0.5856644854399828, 33.81130854554618, 0.0,
+      42.97039073163127, 37.63929349139637, 0.0, 0.0, 45.0, 45.0, 45.0, 0.0, 0.0, 1.425169156876911,
+      45.0, 0.9177707617832898, 32.879473511950394, 21.82292131535924, 0.0, 19.421653990219873,
+      8.688977898348051, 45.0;
+  return f;
+}
+constexpr int kFace = 5;
+
+Structure HeavyBall(double rod_mass) {
+  MassModel masses;
+  masses.gravity = Eigen::Vector3d(0, 0, -9.81);
+  return SixStrutBall({.rod_mass = rod_mass}).WithMassModel(masses);
+}
+
+// A cold grounded Newton solve on face kFace from `start` (the structure's start when empty).
+Positions GroundedSolve(const Structure& ball, const Eigen::VectorXd& forces, const Positions& start = {}) {
+  GroundedStaticsOptions options;
+  options.support_nodes = ClosedFaceNodes(ball, kFace);
+  options.residual_tolerance = 1e-10;
+  SolveOptions solve;
+  solve.start = start;
+  const EquilibriumResult eq = GroundedNewtonSolver(options).Solve(ball, forces, solve);
+  EXPECT_TRUE(eq.converged()) << eq.message;
+  return eq.positions;
+}
+
+EvaluationOptions OnFace() {
+  EvaluationOptions e;
+  e.support_face = kFace;
+  return e;
+}
+
+TEST(FollowGroundedRamp, EndsAtTheColdGroundedSolveAndTipsWhereItsScoreIsZeroEarlierThanWeightless) {
+  const Structure ball = HeavyBall(0.3);
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24), forces = PaperStyleForces();
+  const Positions start = GroundedSolve(ball, zero);
+  const RampResult path = FollowGroundedRamp(ball, zero, start, forces, ClosedFaceNodes(ball, kFace),
+                                             GroundContact::kSliding, OnFace(), {.record_points = true});
+  ASSERT_TRUE(path.smooth) << path.message;
+  EXPECT_GE(path.steps, 2);
+  EXPECT_LT(AlignedMaxDistance(path.end_positions, GroundedSolve(ball, forces, start)), 1e-6);
+  ASSERT_TRUE(std::isfinite(path.tipping_fraction));
+  EXPECT_GT(path.tipping_fraction, 0.0);
+  EXPECT_LT(path.tipping_fraction, 1.0);
+  // The grounded score at the tipping point is zero (cold solve at λ*, and the recorded shape).
+  const double at = path.tipping_fraction;
+  EXPECT_NEAR(Evaluate(ball, GroundedSolve(ball, at * forces, start), OnFace()).score, 0.0, 1e-6);
+  ASSERT_EQ(path.tipping_positions.cols(), 12);
+  EXPECT_NEAR(Evaluate(ball, path.tipping_positions, OnFace()).score, 0.0, 1e-6);
+  EXPECT_LT(path.tipping_slope, 0);
+  // Gravity pulls the loaded CoM towards the edge: the robot tips earlier on the ramp than the
+  // weightless one.
+  const Structure weightless = SixStrutBall({.rod_mass = 0.3});
+  const Positions octahedron =
+      NewtonSolver({.residual_tolerance = 1e-10}).Solve(weightless, zero).positions;
+  const RampResult free = FollowRamp(weightless, zero, octahedron, forces, OnFace());
+  ASSERT_TRUE(std::isfinite(free.tipping_fraction));
+  EXPECT_LT(path.tipping_fraction, free.tipping_fraction);
+  for (const RampPoint& p : path.points) EXPECT_GT(p.rod_gap, 0);
+}
+
+TEST(GroundedStepCheck, LightPaperStyleStepLandsOnThePredictedFaceAndIsViable) {
+  const Structure ball = HeavyBall(0.1);
+  const Eigen::VectorXd forces = PaperStyleForces();
+  StepCheckOptions options;
+  options.evaluation = OnFace();
+  options.robustness.samples = 0;
+  const StepChecker checker(ball, options);
+  const Positions answer = GroundedSolve(ball, forces, checker.start_positions());
+  const StepReport r = checker.Check(forces, answer);
+  EXPECT_TRUE(r.passed) << r.Reason();
+  EXPECT_TRUE(r.viability_checked);
+  EXPECT_TRUE(r.viable) << r.viability_message;
+  EXPECT_LT(r.branch_distance, 1e-6);
+  EXPECT_TRUE(std::isnan(r.stability_margin));
+  // The triangle checked is the landing of the rigid roll of the tipping-point shape.
+  ASSERT_LT(r.score, 0);
+  const RampResult path = FollowGroundedRamp(ball, Eigen::VectorXd::Zero(24), checker.start_positions(),
+                                             forces, ClosedFaceNodes(ball, kFace),
+                                             GroundContact::kSliding, OnFace());
+  const LandingPrediction landing = PredictLanding(ball, path.tipping_positions, r.face, r.edge);
+  EXPECT_EQ(r.viability_nodes, landing.landing_nodes);
+}
+
+// The MuJoCo finding: paper-style shapes stand on the face they land on only up to about
+// 0.3-0.5 kg per rod. The statics on the landing face say so too.
+TEST(GroundedStepCheck, PaperStyleStepWithHalfKilogramRodsCollapsesOnItsLandingFace) {
+  const Structure ball = HeavyBall(0.5);
+  const Eigen::VectorXd forces = PaperStyleForces();
+  StepCheckOptions options;
+  options.evaluation = OnFace();
+  options.check_robustness = false;
+  const StepChecker checker(ball, options);
+  // The answer the ramp reaches (it tips: the landing is predicted from the tipping point).
+  const RampResult path = FollowGroundedRamp(ball, Eigen::VectorXd::Zero(24), checker.start_positions(),
+                                             forces, ClosedFaceNodes(ball, kFace),
+                                             GroundContact::kSliding, OnFace());
+  ASSERT_TRUE(path.completed) << path.message;
+  const StepReport r = checker.Check(forces, path.end_positions);
+  ASSERT_LT(r.score, 0);
+  EXPECT_TRUE(r.viability_checked);
+  EXPECT_FALSE(r.viable);
+  EXPECT_NE(r.viability_message.find("collapses"), std::string::npos) << r.viability_message;
+  EXPECT_FALSE(r.passed);
+  bool named = false;
+  for (const std::string& f : r.failures) named = named || f.rfind("viability: ", 0) == 0;
+  EXPECT_TRUE(named) << r.Reason();
+  // With 0.3 kg rods the same step lands standing.
+  const Structure lighter = HeavyBall(0.3);
+  const StepChecker light_checker(lighter, options);
+  const RampResult light_path =
+      FollowGroundedRamp(lighter, Eigen::VectorXd::Zero(24), light_checker.start_positions(), forces,
+                         ClosedFaceNodes(lighter, kFace), GroundContact::kSliding, OnFace());
+  const StepReport light = light_checker.Check(forces, light_path.end_positions);
+  EXPECT_TRUE(light.viable) << light.viability_message;
+  EXPECT_TRUE(light.passed) << light.Reason();
+}
+
+TEST(GroundedStepCheck, GravityWithoutASupportFaceIsRefused) {
+  EXPECT_THROW(StepChecker(HeavyBall(0.1), {}), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace tensegrity
