@@ -474,15 +474,6 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   }
   run.structure = LoadStructure(args.model);
   const EquilibriumSolverOptions solver_options = SolverOptions(args.solver);
-  if (run.structure->mass_model().has_gravity() &&
-      (args.strategy.rfind("ipopt", 0) == 0 || args.strategy.rfind("nlopt:LD_", 0) == 0)) {
-    // src/search builds the weightless EquilibriumSensitivity (and polishes with the weightless
-    // Newton solver): its gradients would belong to another problem.
-    throw std::invalid_argument(
-        "--strategy " + args.strategy + " with --gravity: gradient strategies do not yet use the "
-        "grounded gradients (optim/grounded_statics.h, GroundedSensitivity); use evolution, cmaes "
-        "or a derivative-free nlopt:LN_ algorithm");
-  }
   SearchArgs grounded_args = args;  // with gravity: the support face the robot stands on
   run.solver = MakeSolver(args.solver, args.model, *run.structure, solver_options,
                           &grounded_args.objective);

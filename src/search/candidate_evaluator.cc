@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "optim/grounded_statics.h"
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
 #include "search/monte_carlo_evolution.h"
@@ -18,6 +19,20 @@ namespace {
 
 using search_internal::Fail;
 using search_internal::Num;
+
+// With gravity: the grounded solver's options (its support nodes and contact), or the support
+// face's nodes with sliding contact when the solver is another one.
+GroundedStaticsOptions GroundedOptionsOf(const SearchProblem& problem) {
+  if (const auto* newton = dynamic_cast<const GroundedNewtonSolver*>(problem.solver.get())) {
+    return newton->options();
+  }
+  if (const auto* dr = dynamic_cast<const GroundedDynamicRelaxation*>(problem.solver.get())) {
+    return dr->options();
+  }
+  GroundedStaticsOptions options;
+  options.support_nodes = ClosedFaceNodes(*problem.structure, problem.objective.support_face.value_or(0));
+  return options;
+}
 
 bool SameBits(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
   return a.size() == b.size() &&
@@ -48,6 +63,7 @@ struct CandidateEvaluator::Entry {
   bool pinned = false;
   bool sensitivity_tried = false;
   std::unique_ptr<EquilibriumSensitivity> sensitivity;
+  std::unique_ptr<GroundedSensitivity> grounded_sensitivity;  // with gravity
 };
 
 CandidateEvaluator::CandidateEvaluator(const SearchProblem& problem,
@@ -184,12 +200,57 @@ void CandidateEvaluator::SetPinned(const EvaluatedPoint& point, bool pinned) {
   EntryOf(point)->pinned = pinned;
 }
 
-const EquilibriumSensitivity* CandidateEvaluator::Sensitivity(Entry* entry) {
-  if (entry->sensitivity_tried) return entry->sensitivity.get();
+bool CandidateEvaluator::Sensitivity(Entry* entry) {
+  if (entry->sensitivity_tried) return entry->sensitivity || entry->grounded_sensitivity;
   entry->sensitivity_tried = true;
   EvaluatedPoint& point = entry->point;
-  if (!point.converged) return nullptr;
+  if (!point.converged) return false;
   const Structure& structure = *problem_.structure;
+  if (structure.mass_model().has_gravity()) {
+    // The grounded statics' adjoint (optim/grounded_statics.h) at the solver's positions,
+    // polished by grounded Newton when their residual is too large.
+    const GroundedStaticsOptions grounded = GroundedOptionsOf(problem_);
+    try {
+      entry->grounded_sensitivity = std::make_unique<GroundedSensitivity>(
+          structure, entry->actuation, point.positions, grounded.support_nodes, grounded.contact,
+          std::numeric_limits<double>::max());
+      const double residual = entry->grounded_sensitivity->residual();
+      if (!(residual <= options_.sensitivity_max_residual)) {
+        entry->grounded_sensitivity.reset();
+        if (!options_.polish_for_gradients) {
+          point.message = "no exact gradient: residual " + Num(residual) + " N > " +
+                          Num(options_.sensitivity_max_residual) + " N at the solver's equilibrium";
+          return false;
+        }
+        GroundedStaticsOptions polish = grounded;
+        polish.residual_tolerance = std::min(1e-9, options_.sensitivity_max_residual);
+        polish.max_iterations = 50;
+        SolveOptions solve_options;
+        solve_options.start = point.positions;
+        const EquilibriumResult polished =
+            GroundedNewtonSolver(polish).Solve(structure, entry->actuation, solve_options);
+        if (!polished.converged()) {
+          point.message = "no exact gradient: residual " + Num(residual) +
+                          " N at the solver's equilibrium and grounded Newton polishing did not "
+                          "converge (" + polished.message + ")";
+          return false;
+        }
+        entry->grounded_sensitivity = std::make_unique<GroundedSensitivity>(
+            structure, entry->actuation, polished.positions, grounded.support_nodes,
+            grounded.contact, options_.sensitivity_max_residual);
+      }
+    } catch (const std::invalid_argument& e) {
+      point.message = std::string("no exact gradient: ") + e.what();
+      entry->grounded_sensitivity.reset();
+      return false;
+    }
+    if (!entry->grounded_sensitivity->nonsingular()) {
+      point.message = "no exact gradient: the grounded null-space Hessian is singular";
+      entry->grounded_sensitivity.reset();
+      return false;
+    }
+    return true;
+  }
   SensitivityOptions sensitivity_options;
   sensitivity_options.max_residual = options_.sensitivity_max_residual;
   const Positions& positions = point.positions;
@@ -205,7 +266,7 @@ const EquilibriumSensitivity* CandidateEvaluator::Sensitivity(Entry* entry) {
         point.message = "no exact gradient: residual " + Num(residual) + " N > " +
                         Num(options_.sensitivity_max_residual) +
                         " N at the solver's equilibrium";
-        return nullptr;
+        return false;
       }
       // Polish the same equilibrium with Newton from the solver's positions (not a new solve:
       // the equilibrium is the one found; only its accuracy is improved).
@@ -220,7 +281,7 @@ const EquilibriumSensitivity* CandidateEvaluator::Sensitivity(Entry* entry) {
         point.message = "no exact gradient: residual " + Num(residual) +
                         " N at the solver's equilibrium and Newton polishing did not converge (" +
                         polished.message + ")";
-        return nullptr;
+        return false;
       }
       entry->sensitivity = std::make_unique<EquilibriumSensitivity>(
           structure, entry->actuation, polished.positions, sensitivity_options);
@@ -228,24 +289,30 @@ const EquilibriumSensitivity* CandidateEvaluator::Sensitivity(Entry* entry) {
   } catch (const std::invalid_argument& e) {
     point.message = std::string("no exact gradient: ") + e.what();
     entry->sensitivity.reset();
-    return nullptr;
+    return false;
   }
   if (!entry->sensitivity->nonsingular()) {
     point.message = "no exact gradient: the reduced Hessian is singular at the equilibrium";
     entry->sensitivity.reset();
-    return nullptr;
+    return false;
   }
-  return entry->sensitivity.get();
+  return true;
 }
 
 bool CandidateEvaluator::DecisionGradients(Entry* entry,
                                            const std::vector<const PositionFunction*>& functions,
                                            Eigen::MatrixXd* gradients) {
-  const EquilibriumSensitivity* sensitivity = Sensitivity(entry);
-  if (sensitivity == nullptr) return false;
+  if (!Sensitivity(entry)) return false;
   Eigen::MatrixXd per_cable;  // #cables × #functions
   try {
-    per_cable = sensitivity->Gradients(functions);
+    if (entry->grounded_sensitivity) {
+      per_cable.resize(problem_.structure->num_cables(), static_cast<int>(functions.size()));
+      for (int k = 0; k < static_cast<int>(functions.size()); ++k) {
+        per_cable.col(k) = entry->grounded_sensitivity->Gradient(*functions[k]);
+      }
+    } else {
+      per_cable = entry->sensitivity->Gradients(functions);
+    }
   } catch (const std::invalid_argument& e) {
     // The sensitivity refuses a function (not invariant to rigid motions at this point).
     entry->point.message = std::string("no exact gradient: ") + e.what();

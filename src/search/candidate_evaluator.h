@@ -171,7 +171,9 @@ class CandidateEvaluator {
   Entry* Find(const Eigen::VectorXd& decision);
   void Evict(size_t keep);
   Entry* Insert(CandidateEvaluation candidate);
-  const EquilibriumSensitivity* Sensitivity(Entry* entry);
+  // The point's sensitivity (weightless, or grounded when the structure has gravity); false when
+  // there is none (the point's message says why).
+  bool Sensitivity(Entry* entry);
   Entry* EntryOf(const EvaluatedPoint& point);
   // True for the nominal objective; else false with the point's message saying why there is no
   // gradient.

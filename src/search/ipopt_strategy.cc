@@ -461,6 +461,14 @@ void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
                           SearchResult* result) const {
   using namespace ipopt_internal;
   RequireNominalForGradients(problem, Name());
+  if (options_.formulation == IpoptFormulation::kSimultaneous &&
+      problem.structure->mass_model().has_gravity()) {
+    // Its equality constraints are the weightless equilibrium in node coordinates.
+    throw std::invalid_argument(
+        "strategy 'ipopt' formulation 'simultaneous': the model has gravity, and this formulation's "
+        "constraints are the weightless equilibrium; use the nested formulation (grounded exact "
+        "gradients)");
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const int budget =
       options.max_evaluations > 0 ? options.max_evaluations : options_.default_max_evaluations;

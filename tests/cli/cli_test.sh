@@ -36,8 +36,21 @@ for solver in ["newton", "dr"]:
     assert all(abs(n - weight / 3) < 1e-5 for n in g["normal_reactions"]), g
     assert d["score"] > 0 and d["model"]["gravity"] == [0, 0, -9.81], d["score"]
 PY
-    expect_status 2 "$bin" search --gravity 9.81 --strategy nlopt:LD_SLSQP --out s.json
-    expect_err "gradient strategies"
+    # Gradient strategies get the grounded exact gradients; the step checks run on the ground.
+    expect_status 0 "$bin" search --gravity 9.81 --rod-mass 0.3 --strategy nlopt:LD_SLSQP \
+      --max-evaluations 40 --quiet --out s.json
+    python3 - <<'PY' || fail "gradient search under gravity"
+import json
+d = json.load(open("s.json"))
+assert d["found"] is True and d["best"]["face"] == 0, d["termination"]
+r = d["step_report"]
+assert r["checks"]["viability"] is True and r["viability"]["message"], r
+assert r["stability_margin"] is None
+PY
+    expect_status 2 "$bin" search --gravity 9.81 --strategy ipopt --formulation simultaneous \
+      --max-evaluations 20 --out s2.json
+    expect_err "formulation 'simultaneous'"
+    [ ! -e s2.json ] || fail "s2.json written on bad input"
     ;;
   SolveZeroForcesWritesExpandedOctahedron)
     expect_status 0 "$bin" solve --model six-strut --forces zero --out eq.json

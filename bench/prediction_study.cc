@@ -1,0 +1,278 @@
+// Which prediction holds (issue 11 item 7): over rod mass and cable stiffness, for paper-style steps
+// and strategies' answers, the fraction whose simulated step (MuJoCo, simulate/step_simulation.h)
+// matches (a) the weightless score's prediction (tips iff score < 0, over its edge), (b) the
+// gravity-aware score's (the grounded statics under the simulation's gravity and masses), (c) the
+// landing prediction (rests on the triangle of the rigid roll, or on the support face when it does
+// not tip) and (d) the viability prediction (stands at rest iff CheckViability says viable), all
+// from simulate/step_verification.h (VerifyStepDynamics).
+//
+// Steps, on the six-strut ball (Table 1 but for the stiffness), each from zero actuation on the
+// face of its weightless score:
+//   paper    tests/data/simulate/paper_forces.json (the paper experiment's best, −0.035 m at 450 N/m)
+//   tipping  tests/data/simulate/tipping_forces.json
+//   <name>   the answer of each --strategies entry, searched on the weightless ball at that
+//            stiffness (rod clearance on, step checks on, --budget solves, seed 1)
+// Writes DIR/prediction_study.csv (one row per stiffness × step × mass) and
+// DIR/prediction_study.json (the fractions per stiffness × mass, over the valid simulations);
+// scripts/prediction_study_figure.py draws them. Fails (exit 1) when a simulation is not valid (a
+// MuJoCo warning or a non-finite state) or a step's weightless equilibrium does not converge.
+//
+// Usage: prediction_study [--masses 0.02,0.1,0.3,0.5,1,2] [--stiffness 225,450,900]
+//          [--strategies evolution,cmaes,nlopt:LN_COBYLA] [--budget 300] [--ramp-time 2]
+//          [--out DIR]
+// Smoke run (CTest): prediction_study --masses 0.3 --stiffness 450 --strategies none --ramp-time 0.5
+//
+// Built without MuJoCo this program says how to enable it and exits with 77 (CTest: skipped).
+
+#ifndef TENSEGRITY_WITH_MUJOCO
+
+#include <cstdio>
+
+int main() {
+  std::fprintf(stderr,
+               "prediction_study: MuJoCo not found at configure time: apt-get install "
+               "libmujoco-dev, then reconfigure with -DTENSEGRITY_WITH_MUJOCO=ON\n");
+  return 77;
+}
+
+#else  // TENSEGRITY_WITH_MUJOCO
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "formfind/dynamic_relaxation.h"
+#include "formfind/evaluation.h"
+#include "formfind/model_json.h"
+#include "formfind/structure.h"
+#include "optim/equilibrium_solvers.h"
+#include "search/strategy_registry.h"
+#include "simulate/step_verification.h"
+#include "step/step_check.h"
+
+namespace tensegrity {
+namespace {
+
+struct Args {
+  std::vector<double> masses{0.02, 0.1, 0.3, 0.5, 1.0, 2.0};
+  std::vector<double> stiffness{225.0, 450.0, 900.0};
+  std::vector<std::string> strategies{"evolution", "cmaes", "nlopt:LN_COBYLA"};
+  int budget = 300;
+  double ramp_time = 2.0;
+  std::string out = "prediction_study";
+};
+
+std::vector<std::string> Split(const std::string& text) {
+  std::vector<std::string> items;
+  std::stringstream stream(text);
+  for (std::string item; std::getline(stream, item, ',');) items.push_back(item);
+  return items;
+}
+
+std::vector<double> Numbers(const std::string& flag, const std::string& text) {
+  std::vector<double> values;
+  for (const std::string& item : Split(text)) {
+    std::size_t used = 0;
+    const double v = std::stod(item, &used);
+    if (used != item.size() || !(v > 0) || !std::isfinite(v)) {
+      throw std::invalid_argument(flag + " '" + text + "': item '" + item + "' must be a finite number > 0");
+    }
+    values.push_back(v);
+  }
+  if (values.empty()) throw std::invalid_argument(flag + ": needs at least one value");
+  return values;
+}
+
+Args ParseArgs(int argc, char** argv) {
+  Args args;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
+      return argv[++i];
+    };
+    if (flag == "--masses") {
+      args.masses = Numbers(flag, value());
+    } else if (flag == "--stiffness") {
+      args.stiffness = Numbers(flag, value());
+    } else if (flag == "--strategies") {
+      const std::string v = value();
+      args.strategies = v == "none" ? std::vector<std::string>{} : Split(v);
+    } else if (flag == "--budget") {
+      args.budget = std::stoi(value());
+      if (args.budget < 1) throw std::invalid_argument("--budget: must be >= 1");
+    } else if (flag == "--ramp-time") {
+      args.ramp_time = Numbers(flag, value()).front();
+    } else if (flag == "--out") {
+      args.out = value();
+    } else {
+      throw std::invalid_argument("unknown flag '" + flag + "'");
+    }
+  }
+  return args;
+}
+
+struct Step {
+  std::string name;
+  Eigen::VectorXd forces;
+  Positions positions;  // its weightless equilibrium
+  int face = -1;        // of its weightless score
+  double score = std::numeric_limits<double>::quiet_NaN();
+};
+
+// The weightless equilibrium (dynamic relaxation from the icosahedron) and its score's face.
+Step FromForces(const Structure& ball, const std::string& name, const Eigen::VectorXd& forces) {
+  const EquilibriumResult eq = DynamicRelaxation({.time_step = 0.02}).Solve(ball, forces);
+  if (!eq.converged()) throw std::runtime_error("step '" + name + "': the weightless solve did not converge");
+  const Evaluation ev = Evaluate(ball, eq.positions);
+  return {name, forces, eq.positions, ev.face, ev.score};
+}
+
+// A strategy's answer on the weightless ball (rod clearance and step checks on, seed 1).
+bool SearchAnswer(const std::shared_ptr<const Structure>& ball, const std::string& strategy_name,
+                  int budget, Step* step) {
+  SearchProblem problem;
+  problem.structure = ball;
+  problem.solver = MakeEquilibriumSolver("dr");
+  problem.force_min = 0.0;
+  problem.force_max = 45.0;
+  problem.validity.check_rod_clearance = true;
+  problem.step_checker =
+      std::make_shared<const StepChecker>(*ball, StepCheckOptions{.robustness = {.samples = 0}});
+  std::string why;
+  if (!problem.IsValid(&why)) throw std::invalid_argument(why);
+  StrategyConfig config;
+  config.evolution.generations = std::max(1, budget / 50);
+  config.evolution.samples = 50;
+  const SearchResult r = MakeStrategy(strategy_name, config)
+                             ->Run(problem, {.seed = 1, .threads = 1, .max_evaluations = budget});
+  if (!r.found()) return false;
+  *step = {strategy_name, problem.FullActuation(r.best.forces), r.best.equilibrium.positions,
+           r.best.evaluation.face, r.best.evaluation.score};
+  return true;
+}
+
+std::string Nodes(const std::array<int, 3>& t) {
+  return std::to_string(t[0]) + "-" + std::to_string(t[1]) + "-" + std::to_string(t[2]);
+}
+
+std::string Num(double v) {
+  if (!std::isfinite(v)) return "nan";
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
+int Main(int argc, char** argv) {
+  const Args args = ParseArgs(argc, argv);
+  std::filesystem::create_directories(args.out);
+  std::ofstream csv(args.out + "/prediction_study.csv");
+  csv << "stiffness_n_per_m,rod_mass_kg,step,face,weightless_score_m,gravity_score_m,"
+         "predicted_tips,predicted_rest,viable,sim_valid,sim_tipped,sim_edge,sim_rest,"
+         "standing_at_rest,weightless_holds,gravity_holds,landing_holds,viability_holds,wall_s\n";
+  nlohmann::json cells = nlohmann::json::array();
+  const std::string data = TENSEGRITY_TEST_DATA_DIR;
+  int invalid = 0;
+  std::printf("%9s %7s %6s %10s %10s %10s %10s %10s\n", "k_N/m", "mass", "steps", "weightless",
+              "gravity", "landing", "viability", "invalid");
+  for (double k : args.stiffness) {
+    const auto weightless = std::make_shared<const Structure>(SixStrutBall({.stiffness = k}));
+    std::vector<Step> steps;
+    for (const std::string name : {"paper", "tipping"}) {
+      steps.push_back(FromForces(*weightless, name,
+                                 LoadForcesJson(data + "/simulate/" + name + "_forces.json",
+                                                weightless->num_cables())));
+    }
+    for (const std::string& strategy : args.strategies) {
+      Step step;
+      if (SearchAnswer(weightless, strategy, args.budget, &step)) {
+        steps.push_back(step);
+      } else {
+        std::fprintf(stderr, "k %g: %s found no valid answer in %d solves\n", k, strategy.c_str(),
+                     args.budget);
+      }
+    }
+    for (double mass : args.masses) {
+      const Structure ball = SixStrutBall({.stiffness = k, .rod_mass = mass});
+      int valid = 0, weightless_holds = 0, gravity_holds = 0, landing_holds = 0, viability_holds = 0;
+      int cell_invalid = 0;
+      for (const Step& step : steps) {
+        DynamicsVerificationOptions options;
+        options.simulation.ramp_time = args.ramp_time;
+        options.simulation.time_limit = args.ramp_time + 28.0;
+        options.step_positions = step.positions;
+        const Eigen::VectorXd zero = Eigen::VectorXd::Zero(ball.num_cables());
+        const DynamicsVerification v = VerifyStepDynamics(ball, zero, step.forces, step.face, options);
+        const DynamicsPrediction& p = v.prediction;
+        const StepSimulationResult& s = v.simulation;
+        if (v.simulation_valid) {
+          ++valid;
+          weightless_holds += v.weightless_holds;
+          gravity_holds += v.gravity_holds;
+          landing_holds += v.landing_holds;
+          viability_holds += v.viability_holds;
+        } else {
+          ++cell_invalid;
+          std::fprintf(stderr, "k %g, %g kg, %s: %s\n", k, mass, step.name.c_str(), s.message.c_str());
+        }
+        csv << k << "," << mass << "," << step.name << "," << step.face << ","
+            << Num(p.weightless_score) << "," << Num(p.gravity_score) << ","
+            << (p.edge[0] >= 0) << "," << Nodes(p.rest_nodes) << "," << p.viability.viable << ","
+            << v.simulation_valid << "," << s.tipped << ","
+            << (s.tipped ? std::to_string(s.tipping_edge[0]) + "-" + std::to_string(s.tipping_edge[1]) : "")
+            << "," << Nodes(s.rest_face_nodes) << "," << v.standing_at_rest << ","
+            << v.weightless_holds << "," << v.gravity_holds << "," << v.landing_holds << ","
+            << v.viability_holds << "," << Num(s.wall_time_s) << "\n";
+      }
+      invalid += cell_invalid;
+      auto fraction = [&](int n) { return valid > 0 ? static_cast<double>(n) / valid : std::nan(""); };
+      std::printf("%9.0f %7.2f %6d %10.2f %10.2f %10.2f %10.2f %10d\n", k, mass,
+                  static_cast<int>(steps.size()), fraction(weightless_holds), fraction(gravity_holds),
+                  fraction(landing_holds), fraction(viability_holds), cell_invalid);
+      std::fflush(stdout);
+      cells.push_back({{"stiffness_n_per_m", k},
+                       {"rod_mass_kg", mass},
+                       {"steps", steps.size()},
+                       {"valid_simulations", valid},
+                       {"weightless", fraction(weightless_holds)},
+                       {"gravity", fraction(gravity_holds)},
+                       {"landing", fraction(landing_holds)},
+                       {"viability", fraction(viability_holds)}});
+    }
+  }
+  nlohmann::json document = {{"ramp_time_s", args.ramp_time},
+                             {"budget", args.budget},
+                             {"strategies", args.strategies},
+                             {"cells", cells}};
+  std::ofstream(args.out + "/prediction_study.json") << document.dump(1) << "\n";
+  std::printf("wrote %s/prediction_study.csv and prediction_study.json\n", args.out.c_str());
+  if (invalid > 0) {
+    std::fprintf(stderr, "prediction_study: %d simulation(s) not valid\n", invalid);
+    return 1;
+  }
+  return 0;
+}
+
+}  // namespace
+}  // namespace tensegrity
+
+int main(int argc, char** argv) {
+  try {
+    return tensegrity::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "prediction_study: %s\n", e.what());
+    return 2;
+  }
+}
+
+#endif  // TENSEGRITY_WITH_MUJOCO
