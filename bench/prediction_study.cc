@@ -1,10 +1,13 @@
 // Which prediction holds (issue 11 item 7): over rod mass and cable stiffness, for paper-style steps
 // and strategies' answers, the fraction whose simulated step (MuJoCo, simulate/step_simulation.h)
 // matches (a) the weightless score's prediction (tips iff score < 0, over its edge), (b) the
-// gravity-aware score's (the grounded statics under the simulation's gravity and masses), (c) the
-// landing prediction (rests on the triangle of the rigid roll, or on the support face when it does
-// not tip) and (d) the viability prediction (stands at rest iff CheckViability says viable), all
-// from simulate/step_verification.h (VerifyStepDynamics).
+// gravity-aware score's (the grounded statics under the simulation's gravity and masses; a grounded
+// solve that does not converge counts as a miss), (c) the landing prediction (rests on the
+// triangle of the rigid roll, or on the support face when it does not tip; also: touches down on
+// it first) and (d) the viability prediction (stands at rest iff CheckViability says viable), all
+// from simulate/step_verification.h (VerifyStepDynamics). Fractions are over the steps whose
+// simulation is valid and whose start settled on its face (a robot too soft for its weight does
+// not: counted as start_not_at_rest).
 //
 // Steps, on the six-strut ball (Table 1 but for the stiffness), each from zero actuation on the
 // face of its weightless score:
@@ -14,8 +17,9 @@
 //            stiffness (rod clearance on, step checks on, --budget solves, seed 1)
 // Writes DIR/prediction_study.csv (one row per stiffness × step × mass) and
 // DIR/prediction_study.json (the fractions per stiffness × mass, over the valid simulations);
-// scripts/prediction_study_figure.py draws them. Fails (exit 1) when a simulation is not valid (a
-// MuJoCo warning or a non-finite state) or a step's weightless equilibrium does not converge.
+// scripts/prediction_study_figure.py draws them. Fails (exit 1) when a simulation is unstable (a
+// MuJoCo warning or a non-finite state); exit 2 for bad flags or a step whose weightless
+// equilibrium does not converge.
 //
 // Usage: prediction_study [--masses 0.02,0.1,0.3,0.5,1,2] [--stiffness 225,450,900]
 //          [--strategies evolution,cmaes,nlopt:LN_COBYLA] [--budget 300] [--ramp-time 2]
@@ -179,12 +183,13 @@ int Main(int argc, char** argv) {
   std::ofstream csv(args.out + "/prediction_study.csv");
   csv << "stiffness_n_per_m,rod_mass_kg,step,face,weightless_score_m,gravity_score_m,"
          "predicted_tips,predicted_rest,viable,sim_valid,sim_tipped,sim_edge,sim_rest,"
-         "standing_at_rest,weightless_holds,gravity_holds,landing_holds,viability_holds,wall_s\n";
+         "standing_at_rest,weightless_holds,gravity_holds,landing_holds,touchdown_holds,viability_holds,"
+         "termination,wall_s\n";
   nlohmann::json cells = nlohmann::json::array();
   const std::string data = TENSEGRITY_TEST_DATA_DIR;
-  int invalid = 0;
-  std::printf("%9s %7s %6s %10s %10s %10s %10s %10s\n", "k_N/m", "mass", "steps", "weightless",
-              "gravity", "landing", "viability", "invalid");
+  int unstable = 0;
+  std::printf("%9s %7s %6s %10s %10s %10s %10s %10s %10s %10s\n", "k_N/m", "mass", "steps",
+              "weightless", "gravity", "landing", "touchdown", "viability", "no_start", "unstable");
   for (double k : args.stiffness) {
     const auto weightless = std::make_shared<const Structure>(SixStrutBall({.stiffness = k}));
     std::vector<Step> steps;
@@ -205,7 +210,7 @@ int Main(int argc, char** argv) {
     for (double mass : args.masses) {
       const Structure ball = SixStrutBall({.stiffness = k, .rod_mass = mass});
       int valid = 0, weightless_holds = 0, gravity_holds = 0, landing_holds = 0, viability_holds = 0;
-      int cell_invalid = 0;
+      int touchdown_holds = 0, gravity_computed = 0, cell_unstable = 0, no_start = 0;
       for (const Step& step : steps) {
         DynamicsVerificationOptions options;
         options.simulation.ramp_time = args.ramp_time;
@@ -220,9 +225,11 @@ int Main(int argc, char** argv) {
           weightless_holds += v.weightless_holds;
           gravity_holds += v.gravity_holds;
           landing_holds += v.landing_holds;
+          touchdown_holds += v.touchdown_holds;
           viability_holds += v.viability_holds;
+          gravity_computed += p.gravity_computed;
         } else {
-          ++cell_invalid;
+          (s.termination == StepSimulationTermination::kStartNotAtRest ? no_start : cell_unstable) += 1;
           std::fprintf(stderr, "k %g, %g kg, %s: %s\n", k, mass, step.name.c_str(), s.message.c_str());
         }
         csv << k << "," << mass << "," << step.name << "," << step.face << ","
@@ -232,18 +239,24 @@ int Main(int argc, char** argv) {
             << (s.tipped ? std::to_string(s.tipping_edge[0]) + "-" + std::to_string(s.tipping_edge[1]) : "")
             << "," << Nodes(s.rest_face_nodes) << "," << v.standing_at_rest << ","
             << v.weightless_holds << "," << v.gravity_holds << "," << v.landing_holds << ","
-            << v.viability_holds << "," << Num(s.wall_time_s) << "\n";
+            << v.touchdown_holds << "," << v.viability_holds << "," << ToString(s.termination) << ","
+            << Num(s.wall_time_s) << "\n";
       }
-      invalid += cell_invalid;
+      unstable += cell_unstable;
       auto fraction = [&](int n) { return valid > 0 ? static_cast<double>(n) / valid : std::nan(""); };
-      std::printf("%9.0f %7.2f %6d %10.2f %10.2f %10.2f %10.2f %10d\n", k, mass,
+      std::printf("%9.0f %7.2f %6d %10.2f %10.2f %10.2f %10.2f %10.2f %10d %10d\n", k, mass,
                   static_cast<int>(steps.size()), fraction(weightless_holds), fraction(gravity_holds),
-                  fraction(landing_holds), fraction(viability_holds), cell_invalid);
+                  fraction(landing_holds), fraction(touchdown_holds), fraction(viability_holds),
+                  no_start, cell_unstable);
       std::fflush(stdout);
       cells.push_back({{"stiffness_n_per_m", k},
                        {"rod_mass_kg", mass},
                        {"steps", steps.size()},
                        {"valid_simulations", valid},
+                       {"start_not_at_rest", no_start},
+                       {"unstable", cell_unstable},
+                       {"gravity_computed", gravity_computed},
+                       {"touchdown", fraction(touchdown_holds)},
                        {"weightless", fraction(weightless_holds)},
                        {"gravity", fraction(gravity_holds)},
                        {"landing", fraction(landing_holds)},
@@ -256,8 +269,8 @@ int Main(int argc, char** argv) {
                              {"cells", cells}};
   std::ofstream(args.out + "/prediction_study.json") << document.dump(1) << "\n";
   std::printf("wrote %s/prediction_study.csv and prediction_study.json\n", args.out.c_str());
-  if (invalid > 0) {
-    std::fprintf(stderr, "prediction_study: %d simulation(s) not valid\n", invalid);
+  if (unstable > 0) {
+    std::fprintf(stderr, "prediction_study: %d simulation(s) unstable\n", unstable);
     return 1;
   }
   return 0;

@@ -189,6 +189,8 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                                    p.gravity_tips ? EdgeNodes(structure, support_face, p.gravity_edge)
                                                   : std::array<int, 2>{-1, -1});
   out.landing_holds = s.landed_on_predicted_face.value_or(false);
+  out.touchdown_holds = p.edge[0] >= 0 ? s.tipped && s.touched_down_on_predicted_face.value_or(false)
+                                       : out.landing_holds;
   out.viability_holds = p.viability.viable == out.standing_at_rest;
 
   const bool score_holds = structure.mass_model().has_gravity() ? out.gravity_holds : out.weightless_holds;

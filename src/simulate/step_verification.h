@@ -87,6 +87,9 @@ struct DynamicsVerification {
   bool gravity_holds = false;  // false when !prediction.gravity_computed
   // Rests on prediction.rest_nodes.
   bool landing_holds = false;
+  // Touches down first on prediction.rest_nodes (it may roll on from there: light rods do); for a
+  // step predicted not to tip, the same as landing_holds.
+  bool touchdown_holds = false;
   // prediction.viability.viable == standing_at_rest.
   bool viability_holds = false;
   // The verdict: the simulation is valid, the prediction of the score kind given (gravity-aware

@@ -14,6 +14,7 @@
 #include "formfind/evaluation.h"
 #include "formfind/model_json.h"
 #include "formfind/structure.h"
+#include "optim/grounded_statics.h"
 
 namespace tensegrity {
 namespace {
@@ -80,6 +81,45 @@ TEST(StepSimulation, WeightlessRunSettlesToTheStaticsEquilibrium) {
   const EquilibriumResult eq = dr.Solve(ball, forces);
   ASSERT_TRUE(eq.converged());
   EXPECT_LT(AlignedMaxDistance(eq.positions, r.final_positions), 1e-3);
+}
+
+// The statics on the ground against the physics engine: the robot settled on its face under its
+// weight in MuJoCo (capsules, contact, friction 1) has the shape of the grounded equilibrium.
+TEST(StepSimulation, SettledShapeOnTheGroundIsTheGroundedStaticsEquilibriumWithinMillimetres) {
+  for (double rod_mass : {0.1, 0.3}) {
+    SCOPED_TRACE("rod mass " + std::to_string(rod_mass) + " kg");
+    const Structure ball = SixStrutBall({.rod_mass = rod_mass});
+    const Eigen::VectorXd forces = Forces("standing", ball.num_cables());
+    const Prediction p = Predict(ball, forces);
+    StepSimulationOptions options = Quick();
+    options.ramp_time = 0.0;  // the step's actuation from the start: settling only
+    options.rest_speed = 1e-4;
+    options.rest_kinetic_energy_per_kg = 1e-9;
+    options.start_positions = p.shape;
+    const StepSimulationResult r = SimulateStep(ball, forces, forces, p.evaluation.face, options);
+    ASSERT_EQ(r.termination, StepSimulationTermination::kAtRest) << r.message;
+    ASSERT_FALSE(r.tipped);
+    MassModel masses;
+    masses.gravity = Eigen::Vector3d(0, 0, -options.gravity);
+    const Structure heavy = ball.WithMassModel(masses);
+    for (GroundContact contact : {GroundContact::kSticking, GroundContact::kSliding}) {
+      SCOPED_TRACE(ToString(contact));
+      GroundedStaticsOptions statics;
+      statics.support_nodes = ClosedFaceNodes(heavy, p.evaluation.face);
+      statics.contact = contact;
+      SolveOptions solve;
+      solve.start = p.shape;
+      const EquilibriumResult eq = GroundedNewtonSolver(statics).Solve(heavy, forces, solve);
+      ASSERT_TRUE(eq.converged()) << eq.message;
+      // Gravity changes the shape by centimetres (the weightless one is far off) ...
+      EXPECT_GT(AlignedMaxDistance(p.shape, r.final_positions), 5e-3);
+      // ... and the grounded statics follows it: to micrometres with sliding feet (MuJoCo's soft
+      // contact lets them creep to where the tangential reactions vanish; measured 3e-6 m at
+      // 0.3 kg), to millimetres with the feet held where they were placed (4e-3 m at 0.3 kg).
+      EXPECT_LT(AlignedMaxDistance(eq.positions, r.final_positions),
+                contact == GroundContact::kSliding ? 1e-4 : 1e-2);
+    }
+  }
 }
 
 // The node a rigid rotation of `shape` about the edge (a, b) on the ground brings down first: in
