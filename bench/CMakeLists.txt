@@ -51,6 +51,8 @@ if(TENSEGRITY_BUILD_TESTS)
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --steps zero,tipping --ramp-time 0.5
                WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
       set_tests_properties(BenchSmoke.${name} PROPERTIES SKIP_RETURN_CODE 77)
+    elseif(name STREQUAL "grounded_statics_benchmark")
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --samples 3 --repeats 1)
     elseif(name STREQUAL "prediction_study")
       # One stiffness, one mass, the two fixed steps, short ramp.
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --masses 0.3 --stiffness 450

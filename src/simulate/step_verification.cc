@@ -137,13 +137,20 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
     SolveOptions solve;
     solve.start = weightless_shape;
     const EquilibriumResult eq = solver.Solve(heavy, step_actuation, solve);
-    if (eq.converged()) {
+    const bool folds =
+        eq.converged() &&
+        ComputeGroundReactions(heavy, step_actuation, eq.positions, support, GroundContact::kSliding)
+            .below_ground;
+    if (eq.converged() && !folds) {
       const Evaluation e = Evaluate(heavy, eq.positions, on_face);
       p.gravity_computed = true;
       p.gravity_score = e.score;
       p.gravity_edge = e.edge;
       p.gravity_tips = e.score < 0;
       grounded_shape = eq.positions;
+    } else if (folds) {
+      p.gravity_message = "the grounded equilibrium folds through the ground (too heavy for its "
+                          "cables to carry on this face)";
     } else {
       p.gravity_message = std::string(ToString(eq.termination)) + ": " + eq.message;
     }
