@@ -117,9 +117,17 @@ if(TENSEGRITY_BUILD_EXAMPLES)
 endif()
 
 # ---- Package export ---------------------------------------------------------------------------
+# One export set per module (a package component); the config file loads the requested ones.
 include(CMakePackageConfigHelpers)
-install(EXPORT TensegrityTargets NAMESPACE Tensegrity::
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/Tensegrity)
+get_property(TENSEGRITY_MODULES GLOBAL PROPERTY TENSEGRITY_MODULES)
+set(TENSEGRITY_MODULE_REQUIRES "")
+foreach(module IN LISTS TENSEGRITY_MODULES)
+  install(EXPORT Tensegrity_${module}Targets NAMESPACE Tensegrity::
+          FILE Tensegrity_${module}Targets.cmake
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/Tensegrity)
+  get_property(requires GLOBAL PROPERTY TENSEGRITY_REQUIRES_${module})
+  string(APPEND TENSEGRITY_MODULE_REQUIRES "set(_tensegrity_requires_${module} \"${requires}\")\n")
+endforeach()
 configure_package_config_file(cmake/TensegrityConfig.cmake.in
   ${PROJECT_BINARY_DIR}/TensegrityConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/Tensegrity)
