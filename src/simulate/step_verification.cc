@@ -137,10 +137,20 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
     SolveOptions solve;
     solve.start = weightless_shape;
     const EquilibriumResult eq = solver.Solve(heavy, step_actuation, solve);
-    const bool folds =
-        eq.converged() &&
-        ComputeGroundReactions(heavy, step_actuation, eq.positions, support, GroundContact::kSliding)
-            .below_ground;
+    // A structure too soft for its weight can fold through the ground plane (the grounded
+    // statics has contact at the support nodes only): its CoM then sinks below half its
+    // weightless height above the face. (A node dipping under the plane beyond the tipping edge
+    // is not that: it is where a tipping robot lands.)
+    bool folds = false;
+    if (eq.converged()) {
+      const Positions placed = PlaceOnGround(heavy, weightless_shape, support);
+      const double weightless_height =
+          ComputeGroundReactions(heavy, step_actuation, placed, support, GroundContact::kSliding).com_height;
+      const double height =
+          ComputeGroundReactions(heavy, step_actuation, eq.positions, support, GroundContact::kSliding)
+              .com_height;
+      folds = !(height >= 0.5 * weightless_height);
+    }
     if (eq.converged() && !folds) {
       const Evaluation e = Evaluate(heavy, eq.positions, on_face);
       p.gravity_computed = true;
