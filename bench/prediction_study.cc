@@ -182,7 +182,7 @@ int Main(int argc, char** argv) {
   std::filesystem::create_directories(args.out);
   std::ofstream csv(args.out + "/prediction_study.csv");
   csv << "stiffness_n_per_m,rod_mass_kg,step,face,weightless_score_m,gravity_score_m,"
-         "predicted_tips,predicted_rest,viable,sim_valid,sim_tipped,sim_edge,sim_rest,"
+         "gravity_folds,predicted_tips,predicted_rest,viable,sim_valid,sim_tipped,sim_edge,sim_rest,"
          "standing_at_rest,weightless_holds,gravity_holds,landing_holds,touchdown_holds,viability_holds,"
          "termination,wall_s\n";
   nlohmann::json cells = nlohmann::json::array();
@@ -190,6 +190,7 @@ int Main(int argc, char** argv) {
   int unstable = 0;
   std::printf("%9s %7s %6s %10s %10s %10s %10s %10s %10s %10s\n", "k_N/m", "mass", "steps",
               "weightless", "gravity", "landing", "touchdown", "viability", "no_start", "unstable");
+  // (also per cell in the JSON: gravity_computed, gravity_folds)
   for (double k : args.stiffness) {
     const auto weightless = std::make_shared<const Structure>(SixStrutBall({.stiffness = k}));
     std::vector<Step> steps;
@@ -210,7 +211,7 @@ int Main(int argc, char** argv) {
     for (double mass : args.masses) {
       const Structure ball = SixStrutBall({.stiffness = k, .rod_mass = mass});
       int valid = 0, weightless_holds = 0, gravity_holds = 0, landing_holds = 0, viability_holds = 0;
-      int touchdown_holds = 0, gravity_computed = 0, cell_unstable = 0, no_start = 0;
+      int touchdown_holds = 0, gravity_computed = 0, gravity_folds = 0, cell_unstable = 0, no_start = 0;
       for (const Step& step : steps) {
         DynamicsVerificationOptions options;
         options.simulation.ramp_time = args.ramp_time;
@@ -228,12 +229,13 @@ int Main(int argc, char** argv) {
           touchdown_holds += v.touchdown_holds;
           viability_holds += v.viability_holds;
           gravity_computed += p.gravity_computed;
+          gravity_folds += p.gravity_computed && p.gravity_folds;
         } else {
           (s.termination == StepSimulationTermination::kStartNotAtRest ? no_start : cell_unstable) += 1;
           std::fprintf(stderr, "k %g, %g kg, %s: %s\n", k, mass, step.name.c_str(), s.message.c_str());
         }
         csv << k << "," << mass << "," << step.name << "," << step.face << ","
-            << Num(p.weightless_score) << "," << Num(p.gravity_score) << ","
+            << Num(p.weightless_score) << "," << Num(p.gravity_score) << "," << p.gravity_folds << ","
             << (p.edge[0] >= 0) << "," << Nodes(p.rest_nodes) << "," << p.viability.viable << ","
             << v.simulation_valid << "," << s.tipped << ","
             << (s.tipped ? std::to_string(s.tipping_edge[0]) + "-" + std::to_string(s.tipping_edge[1]) : "")
@@ -256,6 +258,7 @@ int Main(int argc, char** argv) {
                        {"start_not_at_rest", no_start},
                        {"unstable", cell_unstable},
                        {"gravity_computed", gravity_computed},
+                       {"gravity_folds", gravity_folds},
                        {"touchdown", fraction(touchdown_holds)},
                        {"weightless", fraction(weightless_holds)},
                        {"gravity", fraction(gravity_holds)},

@@ -137,30 +137,24 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
     SolveOptions solve;
     solve.start = weightless_shape;
     const EquilibriumResult eq = solver.Solve(heavy, step_actuation, solve);
-    // A structure too soft for its weight can fold through the ground plane (the grounded
-    // statics has contact at the support nodes only): its CoM then sinks below half its
-    // weightless height above the face. (A node dipping under the plane beyond the tipping edge
-    // is not that: it is where a tipping robot lands.)
-    bool folds = false;
     if (eq.converged()) {
+      // A structure too soft for its weight can fold through the ground plane (the grounded
+      // statics has contact at the support nodes only): flagged when its CoM sinks below half
+      // its weightless height above the face. (A node under the plane beyond the tipping edge is
+      // not that: it is where a tipping robot lands.)
       const Positions placed = PlaceOnGround(heavy, weightless_shape, support);
       const double weightless_height =
           ComputeGroundReactions(heavy, step_actuation, placed, support, GroundContact::kSliding).com_height;
       const double height =
           ComputeGroundReactions(heavy, step_actuation, eq.positions, support, GroundContact::kSliding)
               .com_height;
-      folds = !(height >= 0.5 * weightless_height);
-    }
-    if (eq.converged() && !folds) {
+      p.gravity_folds = !(height >= 0.5 * weightless_height);
       const Evaluation e = Evaluate(heavy, eq.positions, on_face);
       p.gravity_computed = true;
       p.gravity_score = e.score;
       p.gravity_edge = e.edge;
       p.gravity_tips = e.score < 0;
       grounded_shape = eq.positions;
-    } else if (folds) {
-      p.gravity_message = "the grounded equilibrium folds through the ground (too heavy for its "
-                          "cables to carry on this face)";
     } else {
       p.gravity_message = std::string(ToString(eq.termination)) + ": " + eq.message;
     }

@@ -58,12 +58,14 @@ struct DynamicsPrediction {
   double weightless_score = std::numeric_limits<double>::quiet_NaN();  // m, on the support face
   int weightless_edge = -1;                                            // 0..2 of the face
   bool weightless_tips = false;                                        // score < 0
-  // The grounded solve converged to a shape above the ground (else the next three are unset).
-  bool gravity_computed = false;
+  bool gravity_computed = false;  // the grounded solve converged (else the next four are unset)
+  // Its CoM sank below half its weightless height above the face: the grounded shape folded
+  // through the ground (contact at the support nodes only), and its score means little.
+  bool gravity_folds = false;
   double gravity_score = std::numeric_limits<double>::quiet_NaN();  // m
   int gravity_edge = -1;
   bool gravity_tips = false;
-  std::string gravity_message;  // why not, when !gravity_computed
+  std::string gravity_message;  // the grounded solve's message when it did not converge
   // The edge it tips over (two node indices, sorted; -1: predicted not to tip).
   std::array<int, 2> edge{-1, -1};
   // The rigid roll about that edge (set when predicted to tip).
