@@ -13,6 +13,7 @@
 
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
+#include "optim/grounded_statics.h"
 #include "optim/newton_solver.h"
 #include "search/candidate_evaluator.h"
 #include "search/strategy_registry.h"
@@ -170,6 +171,43 @@ TEST(CandidateEvaluator, ExactGradientsEqualCentralDifferences) {
     }
   }
   EXPECT_TRUE(SameBits(saved.score, evaluator.Evaluate(x)->score));
+}
+
+// With gravity the gradients are the grounded statics' (GroundedSensitivity on the solver's
+// support face): against central differences through the grounded Newton solver.
+TEST(CandidateEvaluator, GroundedExactGradientsEqualCentralDifferences) {
+  MassModel masses;
+  masses.gravity = Eigen::Vector3d(0, 0, -9.81);
+  SearchProblem problem;
+  problem.structure =
+      std::make_shared<const Structure>(SixStrutBall({.rod_mass = 0.3}).WithMassModel(masses));
+  GroundedStaticsOptions grounded;
+  grounded.support_nodes = ClosedFaceNodes(*problem.structure, 0);
+  grounded.residual_tolerance = 1e-12;
+  problem.solver = std::make_shared<const GroundedNewtonSolver>(grounded);
+  problem.objective = {.support_face = 0};
+  SearchResult result;
+  CandidateEvaluator evaluator(problem, {}, &result, 1000);
+  const Eigen::VectorXd x = Eigen::VectorXd::Constant(24, 10.0);
+  const EvaluatedPoint* point = evaluator.Evaluate(x);
+  ASSERT_TRUE(point != nullptr && point->converged);
+  Eigen::MatrixXd distance_gradients;
+  ASSERT_TRUE(evaluator.ObjectiveGradients(*point, &distance_gradients)) << point->message;
+  ASSERT_EQ(distance_gradients.cols(), 3);  // the support face's three edges
+  const double h = 1e-4;  // N
+  for (int j : {0, 7, 13, 23}) {
+    Eigen::VectorXd plus = x, minus = x;
+    plus[j] += h;
+    minus[j] -= h;
+    const EvaluatedPoint p = *evaluator.Evaluate(plus);
+    const EvaluatedPoint m = *evaluator.Evaluate(minus);
+    ASSERT_TRUE(p.converged && m.converged);
+    for (int edge = 0; edge < 3; ++edge) {
+      const double fd = (p.distances[edge] - m.distances[edge]) / (2 * h);
+      EXPECT_NEAR(distance_gradients(j, edge), fd, 1e-6 + 1e-3 * std::abs(fd))
+          << "edge " << edge << ", force " << j;
+    }
+  }
 }
 
 #ifdef TENSEGRITY_WITH_NLOPT
