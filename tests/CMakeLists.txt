@@ -9,6 +9,8 @@ function(tensegrity_add_test_suite module)
   endif()
   add_executable(${module}_tests ${sources})
   target_link_libraries(${module}_tests PRIVATE ${ARGN} GTest::gtest GTest::gtest_main)
+  # tests/common/: helpers shared by the suites (#include "common/...").
+  target_include_directories(${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${module}_tests PRIVATE
     TENSEGRITY_SHARED_MODELS_DIR="${TENSEGRITY_SHARED_MODELS_DIR}"
     TENSEGRITY_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")

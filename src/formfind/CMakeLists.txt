@@ -3,5 +3,5 @@
 file(GLOB formfind_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 tensegrity_add_library(formfind
   SOURCES ${formfind_sources}
-  PUBLIC_DEPS Eigen3::Eigen
-  PRIVATE_DEPS yaml-cpp nlohmann_json::nlohmann_json)
+  PUBLIC_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json  # formfind/json.h exposes nlohmann::json
+  PRIVATE_DEPS yaml-cpp)

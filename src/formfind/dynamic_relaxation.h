@@ -138,6 +138,7 @@ struct DynamicRelaxationOptions {
   // True when every field is in range; otherwise false and, if `why` is not null, a message
   // naming the field, its value and the rule ("time_step = -1 s; must be finite and > 0").
   bool IsValid(std::string* why) const;
+  bool operator==(const DynamicRelaxationOptions&) const = default;
 };
 
 // Dynamic relaxation with kinetic damping. Works for any structure of isolated rods. Holds no

@@ -28,6 +28,7 @@ struct EvaluationOptions {
   std::optional<int> support_face;  // restrict to one closed face (index into closed_faces())
   std::optional<int> target_edge;   // with support_face: restrict to one of its edges (0..2)
   bool IsValid(const Structure& structure, std::string* why) const;
+  bool operator==(const EvaluationOptions&) const = default;
 };
 
 struct Evaluation {

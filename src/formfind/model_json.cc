@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -11,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "formfind/atomic_file.h"
+#include "formfind/json.h"
 
 namespace tensegrity {
 namespace {
@@ -176,11 +178,12 @@ Structure ModelReader::Read(const std::string& text) {
 
   static const std::set<std::string> required = {"format", "version", "nodes", "rods",
                                                  "cables", "rest_lengths", "stiffness"};
-  static const std::set<std::string> optional = {"node_names", "rod_lengths", "rod_masses", "rod_radii"};
+  static const std::set<std::string> optional = {"node_names", "rod_lengths", "rod_masses", "rod_radii",
+                                                 "name", "closed_faces"};
   auto accepted = [&] {
     std::string list;
     for (const char* k : {"format", "version", "node_names", "nodes", "rods", "rod_lengths", "rod_masses",
-                          "rod_radii", "cables", "rest_lengths", "stiffness"}) {
+                          "rod_radii", "cables", "rest_lengths", "stiffness", "name", "closed_faces"}) {
       list += (list.empty() ? "" : ", ") + std::string(k);
     }
     return list;
@@ -277,24 +280,37 @@ Structure ModelReader::Read(const std::string& text) {
                  .rest_length = rest_lengths[c], .stiffness = stiffness[c]};
   }
 
+  if (root.contains("name") && !root.at("name").is_string()) {
+    Fail("key 'name': " + Describe(root.at("name")) + "; must be a string");
+  }
+  std::optional<Structure> structure;
   try {
-    return Structure(names_, std::move(x), std::move(rods), std::move(cables));
+    structure.emplace(names_, std::move(x), std::move(rods), std::move(cables));
   } catch (const std::invalid_argument& e) {
     Fail(e.what());
   }
+  // A result file's model carries its closed faces; they are derived from the cables, so they
+  // must be this structure's own.
+  if (root.contains("closed_faces")) {
+    Json faces = Json::array();
+    for (const Face& face : structure->closed_faces()) faces.push_back(face.nodes);
+    if (root.at("closed_faces") != faces) {
+      Fail("key 'closed_faces': " + Describe(root.at("closed_faces")) + "; must be the closed faces of " +
+           "the cables, " + Describe(faces) + " (or left out: they are derived)");
+    }
+  }
+  return std::move(*structure);
 }
 
-// Compact JSON text of one value (shortest round-trip doubles, escaped strings).
-template <typename T>
-std::string Text(const T& value) {
-  return Json(value).dump();
-}
-
-std::string NumberList(const std::vector<double>& values) {
+// Compact JSON text with a space after each comma ("[0, 1]"), shortest round-trip doubles.
+std::string SpacedText(const Json& j) {
+  if (!j.is_array()) return j.dump();
   std::string out = "[";
-  for (std::size_t i = 0; i < values.size(); ++i) out += (i ? ", " : "") + Text(values[i]);
+  for (std::size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + SpacedText(j[i]);
   return out + "]";
 }
+
+std::string NumberList(const std::vector<double>& values) { return SpacedText(Json(values)); }
 
 [[noreturn]] void FailWith(const std::string& prefix, const std::string& message) {
   throw std::invalid_argument(prefix + ": " + message);
@@ -303,51 +319,28 @@ std::string NumberList(const std::vector<double>& values) {
 }  // namespace
 
 std::string ModelToJson(const Structure& s) {
+  const Json model = s;  // formfind/json.h: the one model writer
   std::string out = "{\n";
-  out += "  \"format\": " + Text(kFormat) + ",\n";
-  out += "  \"version\": " + Text(kVersion) + ",\n";
-  try {
-    out += "  \"node_names\": " + Json(s.node_names()).dump() + ",\n";
-  } catch (const Json::type_error& e) {  // 316: a name that is not valid UTF-8
-    std::string what = e.what();
-    if (const std::size_t end = what.find("] "); end != std::string::npos) what = what.substr(end + 2);
-    throw std::invalid_argument("model: a node name cannot be written to JSON: " + what +
-                                "; node names must be UTF-8 text");
-  }
-  out += "  \"nodes\": [\n";
-  for (int i = 0; i < s.num_nodes(); ++i) {
-    const auto& p = s.initial_positions().col(i);
-    out += "    [" + Text(p.x()) + ", " + Text(p.y()) + ", " + Text(p.z()) + "]" +
-           (i + 1 < s.num_nodes() ? ",\n" : "\n");
-  }
-  out += "  ],\n";
-  auto pair_list = [&](const char* key, const auto& items) {
-    out += std::string("  \"") + key + "\": [";
-    for (std::size_t i = 0; i < items.size(); ++i) {
-      out += (i ? ", " : "") + std::string("[") + std::to_string(items[i].node_a) + ", " +
-             std::to_string(items[i].node_b) + "]";
+  bool first = true;
+  for (const char* key : {"format", "version", "node_names", "nodes", "rods", "rod_lengths", "rod_masses",
+                          "rod_radii", "cables", "rest_lengths", "stiffness"}) {
+    out += first ? "" : ",\n";
+    first = false;
+    out += std::string("  \"") + key + "\": ";
+    const Json& value = model.at(key);
+    if (std::string(key) == "nodes") {  // one node per line
+      out += "[\n";
+      for (std::size_t i = 0; i < value.size(); ++i) {
+        out += "    " + SpacedText(value[i]) + (i + 1 < value.size() ? ",\n" : "\n");
+      }
+      out += "  ]";
+    } else if (std::string(key) == "node_names") {
+      out += value.dump();
+    } else {
+      out += SpacedText(value);
     }
-    out += "],\n";
-  };
-  std::vector<double> lengths, masses, radii, rest_lengths, stiffness;
-  for (const Rod& rod : s.rods()) {
-    lengths.push_back(rod.length);
-    masses.push_back(rod.mass);
-    radii.push_back(rod.radius);
   }
-  for (const Cable& cable : s.cables()) {
-    rest_lengths.push_back(cable.rest_length);
-    stiffness.push_back(cable.stiffness);
-  }
-  pair_list("rods", s.rods());
-  out += "  \"rod_lengths\": " + NumberList(lengths) + ",\n";
-  out += "  \"rod_masses\": " + NumberList(masses) + ",\n";
-  out += "  \"rod_radii\": " + NumberList(radii) + ",\n";
-  pair_list("cables", s.cables());
-  out += "  \"rest_lengths\": " + NumberList(rest_lengths) + ",\n";
-  out += "  \"stiffness\": " + NumberList(stiffness) + "\n";
-  out += "}\n";
-  return out;
+  return out + "\n}\n";
 }
 
 Structure ModelFromJson(const std::string& text, const std::string& source_name) {

@@ -13,10 +13,14 @@
 //     "rod_radii": [...],                optional; m, one per rod (default 0.00635 m)
 //     "cables": [[a, b], ...],           required; node indices or names
 //     "rest_lengths": [...],             required; m, one per cable
-//     "stiffness": [...]                 required; N/m, one per cable
+//     "stiffness": [...],                required; N/m, one per cable
+//     "name": "...",                     optional; ignored (result files name their model)
+//     "closed_faces": [[a, b, c], ...]   optional; must be the faces the cables close (result
+//                                        files carry them; they are derived, never an input)
 //   }
 // The order of "cables" is the cable order (the order of a forces vector). Any other key is an
-// error (it is most likely a misspelt optional key). ModelToJson writes every key, with doubles
+// error (it is most likely a misspelt optional key). So the `model` object of a result file
+// (docs/results.md) is a model too. ModelToJson writes every key but the last two, with doubles
 // in the shortest form that parses back to the same bits, so Save then Load gives a Structure
 // equal bit for bit.
 //
@@ -33,7 +37,8 @@
 
 namespace tensegrity {
 
-// The model as JSON text (the schema above), one node / rod / cable per line, newline-terminated.
+// The model as JSON text (the schema above; the value is formfind/json.h's to_json(Structure)),
+// one node per line, newline-terminated.
 // Throws std::invalid_argument when a node name is not valid UTF-8 (JSON text must be).
 std::string ModelToJson(const Structure& structure);
 

@@ -13,6 +13,7 @@ struct ModelLoadOptions {
   SixStrutOptions six_strut;  // for "six-strut" (defaults: Table 1 of the paper)
   PrismOptions prism;         // for "prism:N"; num_struts is replaced by N
   NtrtLoadOptions ntrt;       // for NTRT YAML files (.yaml, .yml)
+  bool operator==(const ModelLoadOptions&) const = default;
 };
 
 // Loads the structure named by `spec`:

@@ -71,6 +71,7 @@ struct NtrtLoadOptions {
   std::optional<double> rod_radius;   // m, >= 0: every rod's radius (geometry only; the mass
                                       // still uses the builder's radius unless rod_mass is set)
   bool IsValid(std::string* why) const;
+  bool operator==(const NtrtLoadOptions&) const = default;
 };
 
 // Loads the NTRT YAML file at `path` (see the top of this file for the format and rules).

@@ -103,6 +103,7 @@ struct SixStrutOptions {
   double rod_mass = 1.0;          // kg per rod; equal masses make the CoM the mean of the nodes
   double rod_radius = 0.00635;    // m (12.7 mm diameter rods)
   bool IsValid(std::string* why) const;
+  bool operator==(const SixStrutOptions&) const = default;
 };
 
 // The six-strut ball robot (6 rods, 24 cables, 12 nodes) starting from the regular icosahedron
@@ -122,6 +123,7 @@ struct PrismOptions {
   double rod_mass = 1.0;           // kg per rod
   double rod_radius = 0.00635;     // m
   bool IsValid(std::string* why) const;
+  bool operator==(const PrismOptions&) const = default;
 };
 
 // A regular n-strut prism: bottom nodes b0..b(n-1) and top nodes t0..t(n-1) on two parallel

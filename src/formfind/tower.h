@@ -25,6 +25,7 @@ struct TowerOptions {
   // True when every field is in range; otherwise false and, if `why` is not null, a message
   // naming the field, its value and the rule.
   bool IsValid(std::string* why) const;
+  bool operator==(const TowerOptions&) const = default;
 };
 
 // A tower of k stages. Stage s (0-based) has bottom nodes s.b0..s.b(n-1) at z = s·(height −
