@@ -38,9 +38,13 @@
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/statics.h"
 #include "formfind/structure.h"
+#include "bench_util.h"
 
 namespace tensegrity {
 namespace {
+
+using bench::Median;
+using bench::NearestRankPercentile;
 
 constexpr int kNumForceVectors = 64;
 
@@ -78,25 +82,12 @@ std::string Check(const DynamicRelaxation& dr) {
   return "";
 }
 
-double Median(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
-
 // Solves one equilibrium; returns the wall time of the Solve() call, s.
 double TimedSolve(const DynamicRelaxation& dr, const Eigen::VectorXd& forces,
                   EquilibriumResult* result) {
   const auto start = std::chrono::steady_clock::now();
   *result = dr.Solve(Ball(), forces);
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-// The value below which `fraction` of `values` lie (nearest rank).
-double Percentile(std::vector<double> values, double fraction) {
-  std::sort(values.begin(), values.end());
-  const size_t rank = static_cast<size_t>(std::ceil(fraction * values.size()));
-  return values[std::clamp<size_t>(rank, 1, values.size()) - 1];
 }
 
 struct Baseline {
@@ -152,7 +143,7 @@ void RunDynamicRelaxation(benchmark::State& state, const DynamicRelaxationOption
   state.counters["median_us"] = 1e6 * Median(times);
   state.counters["iterations"] = total_iterations / solves;
   state.counters["iterations_median"] = Median(iterations);
-  state.counters["iterations_p95"] = Percentile(iterations, 0.95);
+  state.counters["iterations_p95"] = NearestRankPercentile(iterations, 0.95);
   state.counters["ns_per_iter"] = 1e9 * Median(per_iteration);
   state.counters["peaks"] = peaks / solves;
   state.counters["vs_baseline"] = 1e6 * Median(times) / baseline.median_us;

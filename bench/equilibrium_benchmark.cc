@@ -40,9 +40,12 @@
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
 #include "heap_counter.h"
+#include "bench_util.h"
 
 namespace tensegrity {
 namespace {
+
+using bench::Median;
 
 constexpr int kForceVectors = 100;
 
@@ -59,12 +62,6 @@ const std::vector<Eigen::VectorXd>& RandomForces() {
     return all;
   }();
   return forces;
-}
-
-double Median(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
 }
 
 double newton_median_us = std::nan("");

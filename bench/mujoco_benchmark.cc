@@ -100,13 +100,20 @@ int main() {
 #include <mujoco/mujoco.h>
 #include <nlohmann/json.hpp>
 
+#include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
+#include "bench_util.h"
 
 namespace tensegrity {
 namespace {
+
+using bench::Median;
+using bench::Number;
+using bench::Quantile;
+using bench::Split;
 
 using Clock = std::chrono::steady_clock;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -491,22 +498,8 @@ class MujocoCableModel {
 
 // ---- Helpers ------------------------------------------------------------------------------------
 
-// The q-quantile (0..1) by linear interpolation; NaN for no values.
-double Quantile(std::vector<double> values, double q) {
-  if (values.empty()) return kNaN;
-  std::sort(values.begin(), values.end());
-  const double position = q * (values.size() - 1);
-  const size_t below = static_cast<size_t>(std::floor(position));
-  const size_t above = std::min(below + 1, values.size() - 1);
-  return values[below] + (position - below) * (values[above] - values[below]);
-}
-double Median(std::vector<double> values) { return Quantile(std::move(values), 0.5); }
 double Max(const std::vector<double>& values) {
   return values.empty() ? kNaN : *std::max_element(values.begin(), values.end());
-}
-
-nlohmann::json Number(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
 }
 
 std::string Format(const char* format, double v) {
@@ -562,20 +555,9 @@ double PrismTwistError(const Structure& prism, const Positions& x) {
     bottom[i] = prism.NodeIndex("b" + std::to_string(i));
     top[i] = prism.NodeIndex("t" + std::to_string(i));
   }
-  Eigen::Vector3d bottom_centre = Eigen::Vector3d::Zero(), top_centre = Eigen::Vector3d::Zero();
-  for (int i = 0; i < n; ++i) {
-    bottom_centre += x.col(bottom[i]) / n;
-    top_centre += x.col(top[i]) / n;
-  }
-  const Eigen::Vector3d axis = (top_centre - bottom_centre).normalized();
-  const double expected = 90.0 - 180.0 / n;
   double worst = 0;
-  for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d u = x.col(bottom[i]) - bottom_centre, w = x.col(top[i]) - top_centre;
-    u -= axis.dot(u) * axis;
-    w -= axis.dot(w) * axis;
-    const double twist = std::atan2(axis.dot(u.cross(w)), u.dot(w)) * 180.0 / M_PI;
-    worst = std::max(worst, std::abs(twist - expected));
+  for (double twist : PrismTwistAngles(x, bottom, top)) {
+    worst = std::max(worst, std::abs(twist - RegularPrismTwistDegrees(n)));
   }
   return worst;
 }
@@ -599,16 +581,6 @@ struct Args {
   std::vector<double> scan_timesteps = {0.002, 0.005, 0.01, 0.02, 0.03};
   std::vector<double> scan_dampings = {1, 2, 4, 8, 16, 32};
 };
-
-std::vector<std::string> Split(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream stream(list);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
 
 std::vector<double> ParseNumbers(const std::string& list) {
   std::vector<double> out;

@@ -27,6 +27,7 @@
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/structure.h"
 #include "search/monte_carlo_evolution.h"
+#include "bench_util.h"
 
 namespace tensegrity {
 namespace {
@@ -207,10 +208,5 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "paper_reproduction_benchmark: %s\n", e.what());
-    return 2;
-  }
+  return tensegrity::bench::RunMain("paper_reproduction_benchmark", tensegrity::Main, argc, argv);
 }

@@ -42,9 +42,14 @@
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
+#include "bench_util.h"
 
 namespace tensegrity {
 namespace {
+
+using bench::NearestRankPercentile;
+using bench::Number;
+using bench::Split;
 
 constexpr double kForceMax = 45.0;  // f_max, N (Table 1)
 // Score differences above this mean the two solvers found different equilibria (DR's default
@@ -109,17 +114,6 @@ bool ViolatesConvergence(const Structure& ball, const EquilibriumResult& r, doub
          !r.cable_tensions.allFinite() || !r.rod_compressions.allFinite();
 }
 
-double Percentile(std::vector<double> values, double p) {
-  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(values.begin(), values.end());
-  const size_t index = static_cast<size_t>(std::ceil(p * values.size())) - (p > 0 ? 1 : 0);
-  return values[std::min(index, values.size() - 1)];
-}
-
-nlohmann::json Number(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-}
-
 struct Outcome {
   EquilibriumTermination termination;
   double wall_time_s;
@@ -140,16 +134,6 @@ struct Summary {
   double max_score_difference_all = 0;  // over every compared pair
   std::string first_violation;      // description of the first NaN / violation seen
 };
-
-std::vector<std::string> Split(const std::string& text) {
-  std::vector<std::string> items;
-  std::stringstream stream(text);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    if (!item.empty()) items.push_back(item);
-  }
-  return items;
-}
 
 int Main(int argc, char** argv) {
   int vectors = 10000;
@@ -291,12 +275,12 @@ int Main(int argc, char** argv) {
     for (size_t s = 0; s < solvers.size(); ++s) {
       Summary& summary = summaries[s];
       auto count = [&](EquilibriumTermination t) { return summary.terminations[ToString(t)]; };
-      const double t_med = Percentile(summary.wall_times, 0.5);
-      const double t_p95 = Percentile(summary.wall_times, 0.95);
-      const double t_max = Percentile(summary.wall_times, 1.0);
-      const double it_med = Percentile(summary.iterations, 0.5);
-      const double it_p95 = Percentile(summary.iterations, 0.95);
-      const double it_max = Percentile(summary.iterations, 1.0);
+      const double t_med = NearestRankPercentile(summary.wall_times, 0.5);
+      const double t_p95 = NearestRankPercentile(summary.wall_times, 0.95);
+      const double t_max = NearestRankPercentile(summary.wall_times, 1.0);
+      const double it_med = NearestRankPercentile(summary.iterations, 0.5);
+      const double it_p95 = NearestRankPercentile(summary.iterations, 0.95);
+      const double it_max = NearestRankPercentile(summary.iterations, 1.0);
       std::printf("%-22s %9d %8d %8d %7d %7d %5d %6d | %9.3f %9.3f %9.3f | %7.0f %7.0f %7.0f | "
                   "%7d %6d %10.2e %10.2e\n",
                   solvers[s].c_str(), count(EquilibriumTermination::kConverged),
@@ -361,10 +345,5 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "solver_sweep_benchmark: %s\n", e.what());
-    return 2;
-  }
+  return tensegrity::bench::RunMain("solver_sweep_benchmark", tensegrity::Main, argc, argv);
 }

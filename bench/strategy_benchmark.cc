@@ -39,9 +39,14 @@
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
 #include "search/strategy_registry.h"
+#include "bench_util.h"
 
 namespace tensegrity {
 namespace {
+
+using bench::Median;
+using bench::Number;
+using bench::Split;
 
 using Clock = std::chrono::steady_clock;
 
@@ -79,16 +84,6 @@ class TimedSolver : public EquilibriumSolver {
   mutable std::vector<double> times_;
   Clock::time_point t0_ = Clock::now();
 };
-
-std::vector<std::string> Split(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream ss(list);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
 
 struct Args {
   int budget = 2000;
@@ -165,21 +160,12 @@ struct Run {
   double best_at_checkpoint = std::numeric_limits<double>::infinity();
 };
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 std::string Fixed(double v, int digits = 4) {
   if (!std::isfinite(v)) return v > 0 ? "none" : "nan";
   std::ostringstream os;
   os << std::fixed << std::setprecision(digits) << v;
   return os.str();
 }
-
-nlohmann::json Number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 int Main(int argc, char** argv) {
   const Args args = ParseArgs(argc, argv);
@@ -374,10 +360,5 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::cerr << "strategy_benchmark: " << e.what() << "\n";
-    return 1;
-  }
+  return tensegrity::bench::RunMain("strategy_benchmark", tensegrity::Main, argc, argv);
 }

@@ -21,9 +21,13 @@
 #include "formfind/atomic_file.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
+#include "formfind/internal/format.h"
+#include "formfind/json.h"
 #include "formfind/model_json.h"
 #include "formfind/model_spec.h"
 #include "optim/equilibrium_solvers.h"
+#include "optim/json.h"
+#include "search/json.h"
 #include "search/strategy_registry.h"
 
 namespace tensegrity::cli {
@@ -42,20 +46,31 @@ void InstallSignalHandlers() {
 }
 
 Structure WithRodRadius(const Structure& structure, double radius) {
-  if (!(std::isfinite(radius) && radius >= 0)) {
-    std::ostringstream os;
-    os << "--rod-radius = " << radius << " m; must be finite and >= 0";
-    throw std::invalid_argument(os.str());
+  std::string why;
+  if (!internal::FieldChecks().NonNegative("--rod-radius", radius, "m").Passed(&why)) {
+    throw std::invalid_argument(why);
   }
   std::vector<Rod> rods = structure.rods();
   for (Rod& rod : rods) rod.radius = radius;
   return Structure(structure.node_names(), structure.initial_positions(), rods, structure.cables());
 }
 
-std::shared_ptr<const Structure> LoadStructure(const ModelArgs& args) {
+ModelLoadOptions ModelOptions(const ModelArgs& args) {
   ModelLoadOptions options;
   options.ntrt.length_scale = args.length_scale;
-  Structure structure = LoadModel(args.spec, options);
+  return options;
+}
+
+// The `model_options` object of a result file: the loader's options and the --rod-radius override
+// (null when not given).
+json ModelOptionsJson(const ModelArgs& args) {
+  json out = ModelOptions(args);
+  out["rod_radius_override"] = args.rod_radius ? json(*args.rod_radius) : json(nullptr);
+  return out;
+}
+
+std::shared_ptr<const Structure> LoadStructure(const ModelArgs& args) {
+  Structure structure = LoadModel(args.spec, ModelOptions(args));
   if (args.rod_radius) structure = WithRodRadius(structure, *args.rod_radius);
   return std::make_shared<const Structure>(std::move(structure));
 }
@@ -74,83 +89,6 @@ void SetMaxIterations(EquilibriumSolverOptions* options, int max_iterations) {
   options->ceres.max_polish_iterations = max_iterations;
 }
 
-json SolverOptionsJson(const std::string& name, const EquilibriumSolverOptions& options) {
-  if (name == "dr") {
-    return {{"time_step", options.dr.time_step},
-            {"nodal_mass", options.dr.nodal_mass},
-            {"force_tolerance", options.dr.force_tolerance},
-            {"max_iterations", options.dr.max_iterations},
-            {"back_step", options.dr.back_step},
-            {"rod_constraint", ToString(options.dr.rod_constraint)},
-            {"mass_scheme", ToString(options.dr.mass_scheme)},
-            {"mass_safety_factor", options.dr.mass_safety_factor}};
-  }
-  if (name == "newton") {
-    return {{"residual_tolerance", options.newton.residual_tolerance},
-            {"max_iterations", options.newton.max_iterations}};
-  }
-  if (name == "ceres") {
-    return {{"residual_tolerance", options.ceres.residual_tolerance},
-            {"polish_residual", options.ceres.polish_residual},
-            {"max_energy_iterations", options.ceres.max_energy_iterations},
-            {"max_polish_iterations", options.ceres.max_polish_iterations}};
-  }
-  return json::object();
-}
-
-json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) {
-  if (name == "evolution") {
-    return {{"generations", config.evolution.generations},
-            {"samples", config.evolution.samples},
-            {"delta_force", config.evolution.delta_force},
-            {"center", ToString(config.evolution.center)}};
-  }
-  if (name.rfind("nlopt:", 0) == 0) {
-    const LocalSearchOptions& o = config.local;
-    return {{"starts", o.starts},
-            {"starts_per_round", o.starts_per_round},
-            {"pairs_per_start", o.pairs_per_start},
-            {"max_evaluations_per_run", o.max_evaluations_per_run},
-            {"default_max_evaluations", o.default_max_evaluations},
-            {"screening_radius", o.screening_radius},
-            {"xtol_rel", o.xtol_rel},
-            {"ftol_abs", o.ftol_abs},
-            {"initial_step", o.initial_step},
-            {"constraint_margin", o.constraint_margin},
-            {"penalty_weight", o.penalty_weight},
-            {"failure_value", o.failure_value}};
-  }
-  if (name == "ipopt") {
-    const IpoptStrategyOptions& o = config.ipopt;
-    return {{"formulation", ToString(o.formulation)},
-            {"starts", o.starts},
-            {"restart_until_budget", o.restart_until_budget},
-            {"pairs_per_start", o.pairs_per_start},
-            {"max_iterations", o.max_iterations},
-            {"tolerance", o.tolerance},
-            {"default_max_evaluations", o.default_max_evaluations},
-            {"constraint_margin", o.constraint_margin},
-            {"initial_step", o.initial_step},
-            {"lbfgs_memory", o.lbfgs_memory},
-            {"verify_every", o.verify_every},
-            {"min_stiffness", o.min_stiffness},
-            {"max_gradient_residual", o.max_gradient_residual}};
-  }
-  if (name == "cmaes") {
-    const CmaesOptions& o = config.cmaes;
-    return {{"population", o.population},
-            {"sigma0", o.sigma0},
-            {"max_generations", o.max_generations},
-            {"default_max_evaluations", o.default_max_evaluations},
-            {"penalty_weight", o.penalty_weight},
-            {"bounds_penalty", o.bounds_penalty},
-            {"failure_value", o.failure_value},
-            {"tol_x", o.tol_x},
-            {"restarts", o.restarts}};
-  }
-  return json::object();
-}
-
 EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
   EquilibriumSolverOptions options;
   options.dr.time_step = args.time_step;
@@ -164,6 +102,7 @@ EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
   return options;
 }
 
+// The `solver` object of a result file: the name and the options of that solver (every field).
 json SolverJson(const SolverArgs& args, const EquilibriumSolverOptions& options) {
   return {{"name", args.name}, {"options", SolverOptionsJson(args.name, options)}};
 }
@@ -211,20 +150,6 @@ StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
   return config;
 }
 
-json ProblemJson(const SearchProblem& problem) {
-  json out;
-  out["force_min"] = problem.force_min;
-  out["force_max"] = problem.force_max;
-  out["actuated_cables"] = problem.actuated_cables;
-  out["support_face"] = problem.objective.support_face ? json(*problem.objective.support_face) : json(nullptr);
-  out["target_edge"] = problem.objective.target_edge ? json(*problem.objective.target_edge) : json(nullptr);
-  out["check_rod_clearance"] = problem.validity.check_rod_clearance;
-  out["min_rod_clearance"] = problem.validity.min_rod_clearance;
-  out["min_cable_length"] = Number(problem.validity.min_cable_length);
-  out["max_cable_length"] = Number(problem.validity.max_cable_length);
-  return out;
-}
-
 RunOptions MakeRunOptions(const SearchArgs& args, bool quiet) {
   RunOptions options;
   options.seed = args.seed;
@@ -264,59 +189,15 @@ struct SearchRun {
   json document;
 };
 
-// Reads the search result in `path` (a result.json of `search` or `reproduce`) as far as resuming
-// needs it: strategy, seed and every generation's scores and validity. Throws
-// std::invalid_argument naming the file and the field for anything unreadable.
-SearchResult ReadResumableResult(const std::string& path, json* document) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::invalid_argument("resume: cannot open '" + path + "'");
-  std::stringstream text;
-  text << in.rdbuf();
-  try {
-    *document = json::parse(text.str());
-  } catch (const json::exception& e) {
-    throw std::invalid_argument("resume: '" + path + "' is not JSON: " + e.what());
+// Whether `now` differs from the recorded `before` in a setting that `before` records: keys
+// that only `now` has are settings the file's toolkit did not record yet (it ran with their
+// defaults then, or with a feature that did not exist), so an older result stays resumable.
+bool RecordedSettingsDiffer(const json& before, const json& now) {
+  if (!before.is_object() || !now.is_object()) return before != now;
+  for (const auto& [key, value] : before.items()) {
+    if (!now.contains(key) || RecordedSettingsDiffer(value, now[key])) return true;
   }
-  const json& d = *document;
-  auto need = [&](const char* key, json::value_t type) -> const json& {
-    if (!d.contains(key) || d[key].type() != type) {
-      throw std::invalid_argument("resume: '" + path + "' has no valid field '" + key +
-                                  "'; must be a result.json written by tensegrity search");
-    }
-    return d[key];
-  };
-  SearchResult result;
-  result.strategy = need("strategy", json::value_t::string).get<std::string>();
-  if (!d.contains("seed") || !d["seed"].is_number_unsigned()) {
-    throw std::invalid_argument("resume: '" + path + "' field 'seed' must be an unsigned integer");
-  }
-  result.seed = d["seed"].get<std::uint64_t>();
-  const json& generations = need("generations", json::value_t::array);
-  for (std::size_t g = 0; g < generations.size(); ++g) {
-    const json& entry = generations[g];
-    const std::string where = "resume: '" + path + "' generation " + std::to_string(g + 1);
-    if (!entry.is_object() || !entry.contains("scores") || !entry["scores"].is_array() ||
-        !entry.contains("valid") || !entry["valid"].is_array() ||
-        entry["scores"].size() != entry["valid"].size()) {
-      throw std::invalid_argument(where + ": needs arrays 'scores' and 'valid' of equal length");
-    }
-    GenerationLog log;
-    for (const json& score : entry["scores"]) {
-      if (score.is_null()) {
-        log.scores.push_back(std::numeric_limits<double>::quiet_NaN());
-      } else if (score.is_number()) {
-        log.scores.push_back(score.get<double>());
-      } else {
-        throw std::invalid_argument(where + ": a score is neither a number nor null");
-      }
-    }
-    for (const json& flag : entry["valid"]) {
-      if (!flag.is_boolean()) throw std::invalid_argument(where + ": a 'valid' entry is not a boolean");
-      log.valid.push_back(flag.get<bool>());
-    }
-    result.generations.push_back(std::move(log));
-  }
-  return result;
+  return false;
 }
 
 // The settings a resumed run must share with the run it continues (the number of generations
@@ -335,7 +216,7 @@ void CheckResumeSettings(const std::string& path, const json& previous, const js
       before.erase("generations");
       now.erase("generations");
     }
-    if (before != now) {
+    if (RecordedSettingsDiffer(before, now)) {
       throw std::invalid_argument("resume: '" + path + "' was run with other " + key + " (" +
                                   before.dump() + "); this run has " + now.dump() +
                                   "; they must match (only --generations may change)");
@@ -355,14 +236,21 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
   RunOptions run_options = MakeRunOptions(args, quiet);
   run.document = Header(command_line);
-  run.document["model"] = ModelJson(*run.structure, args.model.spec);
+  run.document["model"] = ModelRecordJson(*run.structure, args.model.spec);
+  run.document["model_options"] = ModelOptionsJson(args.model);
   run.document["solver"] = SolverJson(args.solver, solver_options);
   run.document["strategy_options"] = StrategyOptionsJson(args.strategy, config);
-  run.document["problem"] = ProblemJson(run.problem);
+  run.document["problem"] = run.problem;
   SearchResult previous;
   if (!args.resume.empty()) {
     json previous_document;
-    previous = ReadResumableResult(args.resume, &previous_document);
+    try {
+      previous = LoadSearchResult(args.resume, &previous_document);
+    } catch (const std::runtime_error& e) {  // the file cannot be read
+      throw std::invalid_argument("resume: cannot open '" + args.resume + "' (" + e.what() + ")");
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string("resume: ") + e.what());
+    }
     CheckResumeSettings(args.resume, previous_document, run.document, args.strategy);
     run_options.resume = &previous;
     run.document["resumed_from"] = args.resume;
@@ -377,11 +265,8 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
     run.result.best.equilibrium = run.solver->Solve(
         *run.structure, run.problem.FullActuation(run.result.best.forces), solve_options);
   }
-  run.document["run_options"] = {{"seed", run_options.seed},
-                                 {"threads", run_options.threads},
-                                 {"max_evaluations", run_options.max_evaluations},
-                                 {"time_limit_s", Number(run_options.time_limit_s)}};
-  run.document.update(SearchResultJson(*run.structure, run.problem, run.result));
+  run.document["run_options"] = run_options;
+  run.document.update(SearchResultRecordJson(*run.structure, run.problem, run.result));
   return run;
 }
 
@@ -481,11 +366,14 @@ int RunSolve(const SolveArgs& args, bool quiet) {
   }
   if (equilibrium.converged()) clearance = MinimumRodClearance(*structure, equilibrium.positions);
   json document = Header("tensegrity solve");
-  document["model"] = ModelJson(*structure, args.model.spec);
+  document["model"] = ModelRecordJson(*structure, args.model.spec);
+  document["model_options"] = ModelOptionsJson(args.model);
   document["solver"] = SolverJson(args.solver, solver_options);
-  document.update(EquilibriumJson(*structure, forces, equilibrium,
-                                  evaluation ? &*evaluation : nullptr, &clearance));
-  WriteFileAtomically(args.out, Dump(document));
+  document["solve_options"] = options;
+  document["objective"] = objective;
+  document.update(EquilibriumRecordJson(*structure, forces, equilibrium,
+                                        evaluation ? &*evaluation : nullptr, &clearance));
+  WriteFileAtomically(args.out, DumpJson(document));
   if (!quiet) {
     std::cerr << args.solver.name << ": " << equilibrium.BriefReport() << "\n";
     if (evaluation) {
@@ -503,7 +391,7 @@ int RunSolve(const SolveArgs& args, bool quiet) {
 
 int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_line) {
   SearchRun run = RunSearchDocument(args, quiet, command_line, /*record_best_trace=*/false);
-  WriteFileAtomically(args.out, Dump(run.document));
+  WriteFileAtomically(args.out, DumpJson(run.document));
   if (!quiet) std::cerr << run.result.BriefReport() << "\nwrote " << args.out << "\n";
   if (run.result.termination == SearchTermination::kInterrupted) return 130;
   return run.result.found() ? 0 : 3;
@@ -523,7 +411,7 @@ int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& comma
   std::cout << run.result.BriefReport() << "\n";
   fs::create_directories(args.out);
   const std::string result_path = (fs::path(args.out) / "result.json").string();
-  WriteFileAtomically(result_path, Dump(run.document));
+  WriteFileAtomically(result_path, DumpJson(run.document));
   WriteFileAtomically((fs::path(args.out) / "samples.csv").string(), SamplesCsv(run.result));
   std::cout << "wrote " << result_path << " and samples.csv\n";
   if (run.result.termination == SearchTermination::kInterrupted) {

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "formfind/atomic_file.h"
+#include "formfind/internal/format.h"
 #include "formfind/json.h"
 
 namespace tensegrity {
@@ -22,12 +23,7 @@ using Json = nlohmann::json;
 constexpr const char* kFormat = "tensegrity-model";
 constexpr int kVersion = 1;
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
+using internal::FormatNumber;
 
 // Appends j's compact text (as j.dump() writes it) to `out`, stopping once `out` is longer than
 // `limit`. Unlike j.dump() it neither copies all of a huge value nor recurses once per nesting
@@ -124,7 +120,7 @@ class ModelReader {
     for (std::size_t i = 0; i < j.size(); ++i) {
       if (!j[i].is_number()) FailAt(key, i, Describe(j[i]) + "; must be a number (" + unit + ")");
       const double v = j[i].get<double>();
-      if (!std::isfinite(v)) FailAt(key, i, Fmt(v) + " " + unit + "; must be finite");
+      if (!std::isfinite(v)) FailAt(key, i, FormatNumber(v) + " " + unit + "; must be finite");
       values.push_back(v);
     }
     return values;
@@ -217,7 +213,7 @@ Structure ModelReader::Read(const std::string& text) {
     for (int d = 0; d < 3; ++d) {
       if (!p[d].is_number()) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + Describe(p[d]) + "; must be a number (m)");
       const double v = p[d].get<double>();
-      if (!std::isfinite(v)) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + Fmt(v) + "; must be finite");
+      if (!std::isfinite(v)) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + FormatNumber(v) + "; must be finite");
       x(d, static_cast<int>(i)) = v;
     }
   }
@@ -387,7 +383,7 @@ Eigen::VectorXd ForcesFromJson(const std::string& text, int expected_size, const
     }
     const double f = v.get<double>();
     if (!std::isfinite(f)) {
-      FailWith(prefix, "key '" + key + "', index " + std::to_string(i) + ": " + Fmt(f) + " N; must be finite");
+      FailWith(prefix, "key '" + key + "', index " + std::to_string(i) + ": " + FormatNumber(f) + " N; must be finite");
     }
     forces[static_cast<Eigen::Index>(i)] = f;
   }

@@ -12,16 +12,13 @@
 #include <yaml-cpp/yaml.h>
 
 #include "formfind/atomic_file.h"
+#include "formfind/internal/format.h"
 
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
+using internal::FieldChecks;
+using internal::FormatNumber;
 
 // What a YAML node holds, for messages: its text if scalar, else its kind.
 std::string Describe(const YAML::Node& node) {
@@ -366,7 +363,7 @@ void NtrtParser::ParseBuilders(const YAML::Node& builders) {
           Fail(p.second, label + ": parameter " + name + " = " + Describe(p.second) + "; must be a finite number");
         }
         if (MustBeNonNegative(name) && v < 0) {
-          Fail(p.second, label + ": " + name + " = " + Fmt(v) + UnitOf(name) + "; must be >= 0");
+          Fail(p.second, label + ": " + name + " = " + FormatNumber(v) + UnitOf(name) + "; must be >= 0");
         }
         builder.parameters[name] = v;
       }
@@ -504,8 +501,8 @@ Structure NtrtParser::Build() const {
     } else {
       rod.mass = density * M_PI * radius_file * radius_file * length_file;
       if (!(rod.mass > 0)) {
-        Fail(pair_label("rod", r, p) + ": mass = density × π radius² × length = " + Fmt(density) +
-             " × π × " + Fmt(radius_file) + "² × " + Fmt(length_file) + " = " + Fmt(rod.mass) +
+        Fail(pair_label("rod", r, p) + ": mass = density × π radius² × length = " + FormatNumber(density) +
+             " × π × " + FormatNumber(radius_file) + "² × " + FormatNumber(length_file) + " = " + FormatNumber(rod.mass) +
              " kg (builder '" + p.builder->key + "'); must be > 0: give a positive density and "
              "radius, or set a rod mass override");
       }
@@ -526,7 +523,7 @@ Structure NtrtParser::Build() const {
       rest_length = *options_.rest_length;
     } else if (stiffness == 0) {
       if (pretension != 0) {
-        Fail(pair_label("cable", c, p) + ": pretension = " + Fmt(pretension) +
+        Fail(pair_label("cable", c, p) + ": pretension = " + FormatNumber(pretension) +
              " N with stiffness 0 N/m; a cable of zero stiffness cannot hold a pretension "
              "(rest length = start length − pretension / stiffness)");
       }
@@ -536,9 +533,9 @@ Structure NtrtParser::Build() const {
     }
     if (!(rest_length > 0)) {
       Fail(pair_label("cable", c, p) + ": rest length = start length − pretension / stiffness = " +
-           Fmt(start_length) + " m − " + Fmt(pretension) + " N / " + Fmt(stiffness) + " N/m = " +
-           Fmt(rest_length) + " m (builder '" + p.builder->key + "'" +
-           (s != 1 ? ", length_scale " + Fmt(s) : std::string()) +
+           FormatNumber(start_length) + " m − " + FormatNumber(pretension) + " N / " + FormatNumber(stiffness) + " N/m = " +
+           FormatNumber(rest_length) + " m (builder '" + p.builder->key + "'" +
+           (s != 1 ? ", length_scale " + FormatNumber(s) : std::string()) +
            "); must be > 0 (NTRT's tgBasicActuator rule): lower the pretension or raise the stiffness");
     }
     cables.push_back({.node_a = p.node_a, .node_b = p.node_b, .rest_length = rest_length,
@@ -552,31 +549,28 @@ Structure NtrtParser::Build() const {
   }
 }
 
-std::string CheckOption(const char* name, const std::optional<double>& value, bool allow_zero,
-                        const char* unit) {
-  if (!value) return "";
-  const double v = *value;
-  if (std::isfinite(v) && (allow_zero ? v >= 0 : v > 0)) return "";
-  return std::string(name) + " = " + Fmt(v) + " " + unit + "; must be finite and " +
-         (allow_zero ? ">= 0" : "> 0");
+// An optional override: unset, or finite and > 0 (>= 0 when allow_zero).
+void CheckOption(FieldChecks* checks, const char* name, const std::optional<double>& value, bool allow_zero,
+                 const char* unit) {
+  if (!value) return;
+  if (allow_zero) {
+    checks->NonNegative(name, *value, unit);
+  } else {
+    checks->Positive(name, *value, unit);
+  }
 }
 
 }  // namespace
 
 bool NtrtLoadOptions::IsValid(std::string* why) const {
-  std::string problem;
-  if (!(std::isfinite(length_scale) && length_scale > 0)) {
-    problem = "length_scale = " + Fmt(length_scale) + " m per file unit; must be finite and > 0";
-  }
-  for (const std::string& p :
-       {CheckOption("stiffness", stiffness, true, "N/m"), CheckOption("pretension", pretension, true, "N"),
-        CheckOption("rest_length", rest_length, false, "m"), CheckOption("rod_mass", rod_mass, false, "kg"),
-        CheckOption("rod_radius", rod_radius, true, "m")}) {
-    if (problem.empty()) problem = p;
-  }
-  if (problem.empty()) return true;
-  if (why) *why = problem;
-  return false;
+  FieldChecks checks;
+  checks.Positive("length_scale", length_scale, "m per file unit");
+  CheckOption(&checks, "stiffness", stiffness, true, "N/m");
+  CheckOption(&checks, "pretension", pretension, true, "N");
+  CheckOption(&checks, "rest_length", rest_length, false, "m");
+  CheckOption(&checks, "rod_mass", rod_mass, false, "kg");
+  CheckOption(&checks, "rod_radius", rod_radius, true, "m");
+  return checks.Passed(why);
 }
 
 Structure LoadNtrtYamlString(const std::string& text, const NtrtLoadOptions& options,

@@ -8,15 +8,13 @@
 #include <stdexcept>
 #include <utility>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
+using internal::FieldChecks;
+using internal::FormatNumber;
 
 [[noreturn]] void Fail(const std::string& message) { throw std::invalid_argument(message); }
 
@@ -57,7 +55,7 @@ void Structure::Validate() const {
     for (int d = 0; d < 3; ++d) {
       if (!std::isfinite(initial_positions_(d, i))) {
         Fail("node " + std::to_string(i) + " ('" + names_[i] + "'): coordinate " + "xyz"[d] +
-             " = " + Fmt(initial_positions_(d, i)) + "; must be finite");
+             " = " + FormatNumber(initial_positions_(d, i)) + "; must be finite");
       }
     }
   }
@@ -75,14 +73,13 @@ void Structure::Validate() const {
     check_index(what, rod.node_b);
     const std::string label = RodLabel(r);
     if (rod.node_a == rod.node_b) Fail(label + ": joins a node to itself; a rod needs two distinct nodes");
-    if (!(std::isfinite(rod.length) && rod.length > 0)) {
-      Fail(label + ": length = " + Fmt(rod.length) + " m; must be finite and > 0");
-    }
-    if (!(std::isfinite(rod.mass) && rod.mass > 0)) {
-      Fail(label + ": mass = " + Fmt(rod.mass) + " kg; must be finite and > 0");
-    }
-    if (!(std::isfinite(rod.radius) && rod.radius >= 0)) {
-      Fail(label + ": radius = " + Fmt(rod.radius) + " m; must be finite and >= 0");
+    std::string why;
+    if (!FieldChecks()
+             .Positive(label + ": length", rod.length, "m")
+             .Positive(label + ": mass", rod.mass, "kg")
+             .NonNegative(label + ": radius", rod.radius, "m")
+             .Passed(&why)) {
+      Fail(why);
     }
     const double start_length =
         (initial_positions_.col(rod.node_b) - initial_positions_.col(rod.node_a)).norm();
@@ -107,11 +104,12 @@ void Structure::Validate() const {
     check_index(what, cable.node_b);
     const std::string label = CableLabel(c);
     if (cable.node_a == cable.node_b) Fail(label + ": joins a node to itself; a cable needs two distinct nodes");
-    if (!(std::isfinite(cable.rest_length) && cable.rest_length > 0)) {
-      Fail(label + ": rest_length = " + Fmt(cable.rest_length) + " m; must be finite and > 0");
-    }
-    if (!(std::isfinite(cable.stiffness) && cable.stiffness >= 0)) {
-      Fail(label + ": stiffness = " + Fmt(cable.stiffness) + " N/m; must be finite and >= 0");
+    std::string why;
+    if (!FieldChecks()
+             .Positive(label + ": rest_length", cable.rest_length, "m")
+             .NonNegative(label + ": stiffness", cable.stiffness, "N/m")
+             .Passed(&why)) {
+      Fail(why);
     }
     const auto key = std::minmax(cable.node_a, cable.node_b);
     if (!pairs.insert(key).second) {
@@ -189,16 +187,13 @@ double Structure::total_mass() const {
 // ---- Built-in structures ------------------------------------------------------------------------
 
 bool SixStrutOptions::IsValid(std::string* why) const {
-  auto bad = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (!(std::isfinite(rod_length) && rod_length > 0)) return bad("rod_length = " + Fmt(rod_length) + " m; must be finite and > 0");
-  if (!(std::isfinite(rest_length) && rest_length > 0)) return bad("rest_length = " + Fmt(rest_length) + " m; must be finite and > 0");
-  if (!(std::isfinite(stiffness) && stiffness >= 0)) return bad("stiffness = " + Fmt(stiffness) + " N/m; must be finite and >= 0");
-  if (!(std::isfinite(rod_mass) && rod_mass > 0)) return bad("rod_mass = " + Fmt(rod_mass) + " kg; must be finite and > 0");
-  if (!(std::isfinite(rod_radius) && rod_radius >= 0)) return bad("rod_radius = " + Fmt(rod_radius) + " m; must be finite and >= 0");
-  return true;
+  return FieldChecks()
+      .Positive("rod_length", rod_length, "m")
+      .Positive("rest_length", rest_length, "m")
+      .NonNegative("stiffness", stiffness, "N/m")
+      .Positive("rod_mass", rod_mass, "kg")
+      .NonNegative("rod_radius", rod_radius, "m")
+      .Passed(why);
 }
 
 Structure SixStrutBall(const SixStrutOptions& options) {
@@ -236,20 +231,16 @@ Structure SixStrutBall(const SixStrutOptions& options) {
 }
 
 bool PrismOptions::IsValid(std::string* why) const {
-  auto bad = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (num_struts < 3) return bad("num_struts = " + std::to_string(num_struts) + "; must be >= 3");
-  if (!(std::isfinite(radius) && radius > 0)) return bad("radius = " + Fmt(radius) + " m; must be finite and > 0");
-  if (!(std::isfinite(height) && height > 0)) return bad("height = " + Fmt(height) + " m; must be finite and > 0");
-  if (!(std::isfinite(rest_length_ratio) && rest_length_ratio > 0 && rest_length_ratio <= 1)) {
-    return bad("rest_length_ratio = " + Fmt(rest_length_ratio) + "; must be in (0, 1]");
-  }
-  if (!(std::isfinite(stiffness) && stiffness >= 0)) return bad("stiffness = " + Fmt(stiffness) + " N/m; must be finite and >= 0");
-  if (!(std::isfinite(rod_mass) && rod_mass > 0)) return bad("rod_mass = " + Fmt(rod_mass) + " kg; must be finite and > 0");
-  if (!(std::isfinite(rod_radius) && rod_radius >= 0)) return bad("rod_radius = " + Fmt(rod_radius) + " m; must be finite and >= 0");
-  return true;
+  return FieldChecks()
+      .AtLeast("num_struts", num_struts, 3)
+      .Positive("radius", radius, "m")
+      .Positive("height", height, "m")
+      .Check(std::isfinite(rest_length_ratio) && rest_length_ratio > 0 && rest_length_ratio <= 1,
+             "rest_length_ratio", rest_length_ratio, "", "in (0, 1]")
+      .NonNegative("stiffness", stiffness, "N/m")
+      .Positive("rod_mass", rod_mass, "kg")
+      .NonNegative("rod_radius", rod_radius, "m")
+      .Passed(why);
 }
 
 Structure RegularPrism(const PrismOptions& options) {

@@ -6,36 +6,29 @@
 #include <utility>
 #include <vector>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double value) {
-  std::ostringstream out;
-  out << value;
-  return out.str();
-}
+using internal::FieldChecks;
 
 }  // namespace
 
 bool TowerOptions::IsValid(std::string* why) const {
-  auto bad = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (num_stages < 1) return bad("num_stages = " + std::to_string(num_stages) + "; must be >= 1");
-  if (num_struts < 3) return bad("num_struts = " + std::to_string(num_struts) + "; must be >= 3");
-  if (!(std::isfinite(radius) && radius > 0)) return bad("radius = " + Fmt(radius) + " m; must be finite and > 0");
-  if (!(std::isfinite(height) && height > 0)) return bad("height = " + Fmt(height) + " m; must be finite and > 0");
-  if (!(std::isfinite(overlap) && overlap >= 0 && overlap < height)) {
-    return bad("overlap = " + Fmt(overlap) + " m; must be finite and in [0, height)");
-  }
-  if (!(std::isfinite(rest_length_ratio) && rest_length_ratio > 0 && rest_length_ratio <= 1)) {
-    return bad("rest_length_ratio = " + Fmt(rest_length_ratio) + "; must be in (0, 1]");
-  }
-  if (!(std::isfinite(stiffness) && stiffness >= 0)) return bad("stiffness = " + Fmt(stiffness) + " N/m; must be finite and >= 0");
-  if (!(std::isfinite(rod_mass) && rod_mass > 0)) return bad("rod_mass = " + Fmt(rod_mass) + " kg; must be finite and > 0");
-  if (!(std::isfinite(rod_radius) && rod_radius >= 0)) return bad("rod_radius = " + Fmt(rod_radius) + " m; must be finite and >= 0");
-  return true;
+  return FieldChecks()
+      .AtLeast("num_stages", num_stages, 1)
+      .AtLeast("num_struts", num_struts, 3)
+      .Positive("radius", radius, "m")
+      .Positive("height", height, "m")
+      .Check(std::isfinite(overlap) && overlap >= 0 && overlap < height, "overlap", overlap, "m",
+             "finite and in [0, height)")
+      .Check(std::isfinite(rest_length_ratio) && rest_length_ratio > 0 && rest_length_ratio <= 1,
+             "rest_length_ratio", rest_length_ratio, "", "in (0, 1]")
+      .NonNegative("stiffness", stiffness, "N/m")
+      .Positive("rod_mass", rod_mass, "kg")
+      .NonNegative("rod_radius", rod_radius, "m")
+      .Passed(why);
 }
 
 Structure PrismTower(const TowerOptions& options) {

@@ -9,12 +9,15 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <numeric>
 #include <random>
 #include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "common/solver_threads.h"
+#include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/ntrt_yaml.h"
 #include "formfind/statics.h"
@@ -72,26 +75,16 @@ std::pair<double, double> WorstRodImbalance(const Structure& s, const Positions&
 
 // Signed twist (degrees) of top node t_i relative to bottom node b_i about the axis from the
 // bottom polygon's centre to the top one's, averaged over i; also the spread over i.
+// (formfind/closed_forms.h, PrismTwistAngles).
 std::pair<double, double> PrismTwist(const Positions& x, int n) {
-  const Eigen::Vector3d bottom = x.leftCols(n).rowwise().mean();
-  const Eigen::Vector3d top = x.rightCols(n).rowwise().mean();
-  const Eigen::Vector3d axis = (top - bottom).normalized();
-  double sum = 0, lowest = 1e9, highest = -1e9;
-  for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d u = x.col(i) - bottom, w = x.col(n + i) - top;
-    u -= axis.dot(u) * axis;
-    w -= axis.dot(w) * axis;
-    const double angle = std::atan2(axis.dot(u.cross(w)), u.dot(w)) * 180.0 / M_PI;
-    sum += angle;
-    lowest = std::min(lowest, angle);
-    highest = std::max(highest, angle);
-  }
-  return {sum / n, highest - lowest};
+  const std::vector<double> angles = PrismTwistAngles(x, n);
+  const auto [lowest, highest] = std::minmax_element(angles.begin(), angles.end());
+  return {std::accumulate(angles.begin(), angles.end(), 0.0) / n, *highest - *lowest};
 }
 
 void ExpectExpandedOctahedron(const Structure& s, const EquilibriumResult& r, double tolerance) {
   ASSERT_TRUE(r.converged()) << r.BriefReport();
-  const double edge = std::sqrt(6.0) / 4.0 * kR0;  // NOTES.md: 0.42254 m
+  const double edge = ExpandedOctahedronCableLength(kR0);
   EXPECT_NEAR(edge, 0.42254, 5e-6);
   for (int c = 0; c < s.num_cables(); ++c) {
     EXPECT_NEAR(r.cable_lengths[c], edge, tolerance) << s.CableLabel(c);
@@ -156,7 +149,7 @@ TEST(DynamicRelaxation, ExpandedOctahedronScoresTheInradiusOfEveryClosedFace) {
   const Evaluation e = Evaluate(s, r.positions);
   // Every closed face is equilateral with side s = √6/4·R0 and the CoM is the centre, so each
   // of the 24 distances is the inradius s/(2√3).
-  const double side = std::sqrt(6.0) / 4.0 * kR0;
+  const double side = ExpandedOctahedronCableLength(kR0);
   const double inradius = side / (2.0 * std::sqrt(3.0));
   EXPECT_NEAR(e.center_of_mass.norm(), 0.0, 1e-12);  // the start is centred; DR keeps it
   ASSERT_EQ(e.distances.size(), 24);
@@ -177,7 +170,7 @@ TEST(DynamicRelaxation, TwistsRegularPrismsByNinetyMinus180OverNDegrees) {
     const EquilibriumResult r = DynamicRelaxation({.force_tolerance = 1e-9}).Solve(s, zero);
     ASSERT_TRUE(r.converged()) << "n = " << n << ": " << r.BriefReport();
     const auto [twist, spread] = PrismTwist(r.positions, n);
-    EXPECT_NEAR(twist, 90.0 - 180.0 / n, 1e-7) << "n = " << n;
+    EXPECT_NEAR(twist, RegularPrismTwistDegrees(n), 1e-7) << "n = " << n;
     EXPECT_LT(spread, 1e-7) << "n = " << n;
     EXPECT_LT(r.max_rod_length_error, 1e-14);
     // Every cable is taut, so the twist comes from the prestress, not from slack.
@@ -196,7 +189,7 @@ TEST(DynamicRelaxation, TwistsRegularPrismsTheSameWithThePapersRodForce) {
             .Solve(s, zero);
     ASSERT_TRUE(r.converged()) << "n = " << n << ": " << r.BriefReport();
     // The drifted rods are still identical by symmetry, so the twist is unchanged.
-    EXPECT_NEAR(PrismTwist(r.positions, n).first, 90.0 - 180.0 / n, 1e-6) << "n = " << n;
+    EXPECT_NEAR(PrismTwist(r.positions, n).first, RegularPrismTwistDegrees(n), 1e-6) << "n = " << n;
     EXPECT_LT(r.max_rod_length_error_during_run, 0.0014) << "n = " << n;
   }
 }
@@ -414,20 +407,7 @@ TEST(DynamicRelaxation, GivesIdenticalResultsFromSeveralThreads) {
   const Structure s = SixStrutBall();
   const std::vector<Eigen::VectorXd> forces = RandomForces(8, 24, 5);
   const DynamicRelaxation dr;
-  std::vector<EquilibriumResult> serial;
-  for (const auto& f : forces) serial.push_back(dr.Solve(s, f));
-  std::vector<EquilibriumResult> parallel(forces.size());
-  std::vector<std::thread> threads;
-  for (int t = 0; t < 2; ++t) {
-    threads.emplace_back([&, t] {
-      for (std::size_t k = t; k < forces.size(); k += 2) parallel[k] = dr.Solve(s, forces[k]);
-    });
-  }
-  for (auto& thread : threads) thread.join();
-  for (std::size_t k = 0; k < forces.size(); ++k) {
-    EXPECT_EQ(parallel[k].positions, serial[k].positions);
-    EXPECT_EQ(parallel[k].iterations, serial[k].iterations);
-  }
+  testing::ExpectSameResultsWhenSharedBetweenThreads(dr, s, forces, 2);
 }
 
 TEST(DynamicRelaxation, RelaxesTheNtrtModels) {
@@ -643,7 +623,7 @@ TEST(DynamicRelaxation, FloorsTheMassOfANodeWithoutStiffnessAndStillConverges) {
     ASSERT_TRUE(r.converged()) << ToString(scheme) << ": " << r.BriefReport();
     // The free rod never moves (but for the rounding of the projection).
     EXPECT_LT((r.positions.rightCols(2) - x.rightCols(2)).cwiseAbs().maxCoeff(), 1e-14);
-    EXPECT_NEAR(PrismTwist(r.positions.leftCols(2 * n), n).first, 90.0 - 180.0 / n, 1e-7);
+    EXPECT_NEAR(PrismTwist(r.positions.leftCols(2 * n), n).first, RegularPrismTwistDegrees(n), 1e-7);
   }
   // Every cable without stiffness or actuation: no stiffness anywhere, no force either.
   const Structure limp = BallWithStiffness([](int) { return 0.0; });
@@ -676,7 +656,7 @@ TEST(DynamicRelaxation, StiffnessMassesTwistRegularPrismsByNinetyMinus180OverNDe
         DynamicRelaxation(Stiffness(1e-9)).Solve(s, Eigen::VectorXd::Zero(s.num_cables()));
     ASSERT_TRUE(r.converged()) << "n = " << n << ": " << r.BriefReport();
     const auto [twist, spread] = PrismTwist(r.positions, n);
-    EXPECT_NEAR(twist, 90.0 - 180.0 / n, 1e-7) << "n = " << n;
+    EXPECT_NEAR(twist, RegularPrismTwistDegrees(n), 1e-7) << "n = " << n;
     EXPECT_LT(spread, 1e-7) << "n = " << n;
     EXPECT_LT(r.max_rod_length_error_during_run, 1e-14);
   }
@@ -849,20 +829,7 @@ TEST(DynamicRelaxation, StiffnessMassesGiveIdenticalResultsFromSeveralThreads) {
   const Structure s = SixStrutBall();
   const std::vector<Eigen::VectorXd> forces = RandomForces(8, 24, 5);
   const DynamicRelaxation dr(Stiffness());
-  std::vector<EquilibriumResult> serial;
-  for (const auto& f : forces) serial.push_back(dr.Solve(s, f));
-  std::vector<EquilibriumResult> parallel(forces.size());
-  std::vector<std::thread> threads;
-  for (int t = 0; t < 2; ++t) {
-    threads.emplace_back([&, t] {
-      for (std::size_t k = t; k < forces.size(); k += 2) parallel[k] = dr.Solve(s, forces[k]);
-    });
-  }
-  for (auto& thread : threads) thread.join();
-  for (std::size_t k = 0; k < forces.size(); ++k) {
-    EXPECT_EQ(parallel[k].positions, serial[k].positions);
-    EXPECT_EQ(parallel[k].iterations, serial[k].iterations);
-  }
+  testing::ExpectSameResultsWhenSharedBetweenThreads(dr, s, forces, 2);
 }
 
 

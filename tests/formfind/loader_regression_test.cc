@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "formfind/model_json.h"
+#include "common/invalid_argument.h"
 #include "formfind/ntrt_yaml.h"
 
 namespace tensegrity {
@@ -41,18 +42,7 @@ std::string LoadOrRefusal(const std::function<void()>& load, const std::string& 
 }
 
 // The message of the std::invalid_argument that `load` throws ("" and a failure otherwise).
-std::string InvalidArgumentMessage(const std::function<void()>& load) {
-  try {
-    load();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "threw another exception type: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "did not throw";
-  return "";
-}
+using testing::InvalidArgumentMessage;
 
 std::string Nested(char open, char close, int depth, const std::string& inner = "") {
   return std::string(depth, open) + inner + std::string(depth, close);

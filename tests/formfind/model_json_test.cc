@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "common/invalid_argument.h"
 #include "formfind/atomic_file.h"
 #include "formfind/ntrt_yaml.h"
 
@@ -87,16 +88,7 @@ Structure AwkwardStructure() {
 }
 
 std::string JsonError(const std::string& text) {
-  try {
-    ModelFromJson(text, "test.json");
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "threw another exception type: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "did not throw";
-  return "";
+  return testing::InvalidArgumentMessage([&] { ModelFromJson(text, "test.json"); });
 }
 
 void ExpectContains(const std::string& message, std::initializer_list<const char*> parts) {

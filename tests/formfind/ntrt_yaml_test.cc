@@ -7,6 +7,7 @@
 #include <Eigen/LU>
 #include <gtest/gtest.h>
 
+#include "common/invalid_argument.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 
@@ -16,20 +17,7 @@ namespace {
 std::string NtrtFile(const std::string& name) { return std::string(TENSEGRITY_SHARED_MODELS_DIR) + "/" + name; }
 std::string BadFile(const std::string& name) { return std::string(TENSEGRITY_TEST_DATA_DIR) + "/bad/" + name; }
 
-// The message of the std::invalid_argument that `load` throws ("" and a test failure if none).
-template <typename F>
-std::string InvalidArgumentMessage(F load) {
-  try {
-    load();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "threw another exception type: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "did not throw";
-  return "";
-}
+using testing::InvalidArgumentMessage;
 
 std::string YamlError(const std::string& text, const NtrtLoadOptions& options = {}) {
   return InvalidArgumentMessage([&] { LoadNtrtYamlString(text, options, "test.yaml"); });

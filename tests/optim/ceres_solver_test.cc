@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 #include "optim/newton_solver.h"
@@ -32,7 +33,7 @@ TEST(CeresSolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
   EXPECT_LE(result.residual, 1e-9);
   EXPECT_LT(result.max_rod_length_error, 1e-12);
   for (int c = 0; c < 24; ++c) {
-    EXPECT_NEAR(result.cable_lengths[c], std::sqrt(6.0) / 4.0 * 0.69, 1e-10) << ball.CableLabel(c);
+    EXPECT_NEAR(result.cable_lengths[c], ExpandedOctahedronCableLength(0.69), 1e-10) << ball.CableLabel(c);
   }
   for (int k = 0; k < 3; ++k) {
     EXPECT_NEAR(RodAxisDistance(ball, result.positions, 2 * k, 2 * k + 1), 0.69 / 2, 1e-10);

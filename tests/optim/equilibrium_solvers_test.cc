@@ -9,6 +9,8 @@
 
 #include <gtest/gtest.h>
 
+#include "common/solver_threads.h"
+#include "formfind/closed_forms.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
@@ -79,8 +81,8 @@ TEST_P(EverySolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
   const EquilibriumResult result = solver->Solve(SixStrutBall(), Eigen::VectorXd::Zero(24));
   ASSERT_TRUE(result.converged()) << result.BriefReport();
   EXPECT_LE(result.residual, 1e-9);
-  EXPECT_NEAR(result.cable_lengths.minCoeff(), std::sqrt(6.0) / 4.0 * 0.69, 1e-8);
-  EXPECT_NEAR(result.cable_lengths.maxCoeff(), std::sqrt(6.0) / 4.0 * 0.69, 1e-8);
+  EXPECT_NEAR(result.cable_lengths.minCoeff(), ExpandedOctahedronCableLength(0.69), 1e-8);
+  EXPECT_NEAR(result.cable_lengths.maxCoeff(), ExpandedOctahedronCableLength(0.69), 1e-8);
   EXPECT_TRUE(std::isfinite(result.wall_time_s));
 }
 
@@ -109,16 +111,7 @@ TEST_P(EverySolver, GivesTheSameResultsWhenSharedBetweenThreads) {
   const Structure ball = SixStrutBall();
   std::vector<Eigen::VectorXd> forces;
   for (int i = 0; i < 8; ++i) forces.push_back(Eigen::VectorXd::LinSpaced(24, 5.0 * i, 45.0 - 2.0 * i));
-  std::vector<Positions> serial, parallel(forces.size());
-  for (const auto& f : forces) serial.push_back(solver->Solve(ball, f).positions);
-  std::vector<std::thread> threads;
-  for (int t = 0; t < 4; ++t) {
-    threads.emplace_back([&, t] {
-      for (size_t i = t; i < forces.size(); i += 4) parallel[i] = solver->Solve(ball, forces[i]).positions;
-    });
-  }
-  for (auto& thread : threads) thread.join();
-  for (size_t i = 0; i < forces.size(); ++i) EXPECT_EQ(serial[i], parallel[i]) << i;
+  testing::ExpectSameResultsWhenSharedBetweenThreads(*solver, ball, forces, 4);
 }
 
 INSTANTIATE_TEST_SUITE_P(Registry, EverySolver, ::testing::ValuesIn(EquilibriumSolverNames()),

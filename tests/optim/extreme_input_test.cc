@@ -27,6 +27,7 @@
 
 #include <gtest/gtest.h>
 
+#include "formfind/closed_forms.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
@@ -309,7 +310,7 @@ TEST_P(ExtremeInput, EndsConvergedBelowTheToleranceOrWithAReportedFailureAndNoNa
   // DR's 1e-4 N tolerance leaves the nodes ~1e-6 m from the equilibrium (dynamic_relaxation.h).
   const double length_tolerance = name == "dr" ? 2e-5 : 1e-7;
   if (c.octahedron) {
-    const double expected = std::sqrt(6.0) / 4.0 * structure.rod(0).length;
+    const double expected = ExpandedOctahedronCableLength(structure.rod(0).length);
     EXPECT_NEAR(r.cable_lengths.minCoeff(), expected, length_tolerance);
     EXPECT_NEAR(r.cable_lengths.maxCoeff(), expected, length_tolerance);
   }

@@ -1,5 +1,6 @@
 #include "optim/newton_solver.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -9,6 +10,8 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "common/solver_threads.h"
+#include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 
@@ -24,21 +27,11 @@ Eigen::VectorXd RandomForces(std::mt19937* rng, int n, double lo = 0.0, double h
 
 // Twist of the top polygon relative to the bottom one about the prism axis, degrees; the range
 // over all vertical pairs (b_i, t_i).
+// (formfind/closed_forms.h, PrismTwistAngles).
 std::pair<double, double> PrismTwistRange(const Positions& x, int n) {
-  const Eigen::Vector3d cb = x.leftCols(n).rowwise().mean();
-  const Eigen::Vector3d ct = x.rightCols(n).rowwise().mean();
-  const Eigen::Vector3d axis = (ct - cb).normalized();
-  double lo = 1e9, hi = -1e9;
-  for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d rb = x.col(i) - cb;
-    rb -= rb.dot(axis) * axis;
-    Eigen::Vector3d rt = x.col(n + i) - ct;
-    rt -= rt.dot(axis) * axis;
-    const double angle = std::atan2(axis.dot(rb.cross(rt)), rb.dot(rt)) * 180.0 / M_PI;
-    lo = std::min(lo, angle);
-    hi = std::max(hi, angle);
-  }
-  return {lo, hi};
+  const std::vector<double> angles = PrismTwistAngles(x, n);
+  const auto [lo, hi] = std::minmax_element(angles.begin(), angles.end());
+  return {*lo, *hi};
 }
 
 TEST(NewtonSolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
@@ -50,7 +43,7 @@ TEST(NewtonSolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
   EXPECT_LT(result.max_rod_length_error, 1e-13);
   const double r0 = 0.69;
   for (int c = 0; c < 24; ++c) {
-    EXPECT_NEAR(result.cable_lengths[c], std::sqrt(6.0) / 4.0 * r0, 1e-10) << ball.CableLabel(c);
+    EXPECT_NEAR(result.cable_lengths[c], ExpandedOctahedronCableLength(r0), 1e-10) << ball.CableLabel(c);
   }
   // Parallel rods (2k, 2k+1) are R0/2 apart.
   for (int k = 0; k < 3; ++k) {
@@ -103,8 +96,8 @@ TEST(NewtonSolver, TwistsRegularPrismsByNinetyMinus180OverNOnDenseAndSparsePaths
       const EquilibriumResult result = NewtonSolver({.linear_solver = type}).Solve(prism, forces);
       ASSERT_TRUE(result.converged()) << n << " " << ToString(type) << ": " << result.BriefReport();
       const auto [lo, hi] = PrismTwistRange(result.positions, n);
-      EXPECT_NEAR(lo, 90.0 - 180.0 / n, 1e-6) << n << " struts, " << ToString(type);
-      EXPECT_NEAR(hi, 90.0 - 180.0 / n, 1e-6) << n << " struts, " << ToString(type);
+      EXPECT_NEAR(lo, RegularPrismTwistDegrees(n), 1e-6) << n << " struts, " << ToString(type);
+      EXPECT_NEAR(hi, RegularPrismTwistDegrees(n), 1e-6) << n << " struts, " << ToString(type);
       EXPECT_EQ(result.stability, Stability::kStable);
     }
   }
@@ -150,17 +143,7 @@ TEST(NewtonSolver, GivesTheSameResultsWhenSharedBetweenThreads) {
   std::mt19937 rng(3);
   std::vector<Eigen::VectorXd> forces;
   for (int i = 0; i < 16; ++i) forces.push_back(RandomForces(&rng, 24));
-  std::vector<Positions> serial;
-  for (const auto& f : forces) serial.push_back(solver.Solve(ball, f).positions);
-  std::vector<Positions> parallel(forces.size());
-  std::vector<std::thread> threads;
-  for (int t = 0; t < 4; ++t) {
-    threads.emplace_back([&, t] {
-      for (size_t i = t; i < forces.size(); i += 4) parallel[i] = solver.Solve(ball, forces[i]).positions;
-    });
-  }
-  for (auto& thread : threads) thread.join();
-  for (size_t i = 0; i < forces.size(); ++i) EXPECT_EQ(serial[i], parallel[i]) << i;
+  testing::ExpectSameResultsWhenSharedBetweenThreads(solver, ball, forces, 4);
 }
 
 // Two rods crossing at right angles at their midpoints, a square of four cables joining their

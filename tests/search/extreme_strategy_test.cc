@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "formfind/dynamic_relaxation.h"
+#include "common/param_name.h"
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
 #include "search/strategy_registry.h"
@@ -167,16 +168,8 @@ TEST_P(StrategyExtremes, RefusesATimeLimitThatIsNotPositiveNamingTheField) {
   }
 }
 
-std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
-  std::string name = info.param;
-  for (char& c : name) {
-    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-  }
-  return name;
-}
-
 INSTANTIATE_TEST_SUITE_P(EveryRegisteredStrategy, StrategyExtremes,
-                         ::testing::ValuesIn(StrategyNames()), TestName);
+                         ::testing::ValuesIn(StrategyNames()), testing::ParamName);
 
 }  // namespace
 }  // namespace tensegrity

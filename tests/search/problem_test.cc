@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "formfind/closed_forms.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
 #include "formfind/structure.h"
@@ -146,7 +147,7 @@ TEST(EvaluateCandidate, ZeroForcesGiveTheExpandedOctahedronScoredByTheObjective)
   EXPECT_TRUE(c.valid) << c.invalid_reason;
   EXPECT_TRUE(c.invalid_reason.empty());
   // NOTES.md oracle: every cable sqrt(6)/4 R0 long.
-  const double expected = std::sqrt(6.0) / 4.0 * 0.69;
+  const double expected = ExpandedOctahedronCableLength(0.69);
   for (int i = 0; i < 24; ++i) EXPECT_NEAR(c.equilibrium.cable_lengths[i], expected, 1e-5);
   const Evaluation direct = Evaluate(*problem.structure, c.equilibrium.positions);
   EXPECT_EQ(c.evaluation.score, direct.score);

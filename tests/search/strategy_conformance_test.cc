@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "formfind/evaluation.h"
+#include "common/param_name.h"
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
 #include "search/strategy_registry.h"
@@ -300,16 +301,8 @@ TEST_P(StrategyConformance, ResumesToTheUninterruptedResultOrRefusesToResume) {
   EXPECT_EQ(resumed.evaluations, first.evaluations);
 }
 
-std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
-  std::string name = info.param;
-  for (char& c : name) {
-    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-  }
-  return name;
-}
-
 INSTANTIATE_TEST_SUITE_P(EveryRegisteredStrategy, StrategyConformance,
-                         ::testing::ValuesIn(StrategyNames()), TestName);
+                         ::testing::ValuesIn(StrategyNames()), testing::ParamName);
 
 TEST(StrategyRegistryConformance, AbsentBackendSaysHowToEnableIt) {
   for (const std::string& name : StrategyNames()) {

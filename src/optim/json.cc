@@ -1,0 +1,105 @@
+#include "optim/json.h"
+
+#include "formfind/internal/json_fields.h"
+
+namespace tensegrity {
+
+using nlohmann::json;
+using internal::JsonNumber;
+using internal::ReadEnum;
+using internal::ReadField;
+using internal::ReadObject;
+
+void to_json(json& j, LinearSolverType value) { j = ToString(value); }
+void from_json(const json& j, LinearSolverType& value) {
+  ReadEnum(json{{"value", j}}, "value", &value, &LinearSolverTypeFromString);
+}
+
+void to_json(json& j, const NewtonSolverOptions& o) {
+  j = {{"residual_tolerance", JsonNumber(o.residual_tolerance)},
+       {"max_iterations", o.max_iterations},
+       {"linear_solver", ToString(o.linear_solver)},
+       {"dense_max_dimension", o.dense_max_dimension},
+       {"armijo", JsonNumber(o.armijo)},
+       {"max_line_search_steps", o.max_line_search_steps},
+       {"max_step", JsonNumber(o.max_step)},
+       {"initial_damping", JsonNumber(o.initial_damping)},
+       {"max_damping", JsonNumber(o.max_damping)},
+       {"stability_tolerance", JsonNumber(o.stability_tolerance)},
+       {"compute_stability", o.compute_stability}};
+}
+
+void from_json(const json& j, NewtonSolverOptions& o) {
+  internal::RequireObject(j, "Newton solver options");
+  ReadField(j, "residual_tolerance", &o.residual_tolerance);
+  ReadField(j, "max_iterations", &o.max_iterations);
+  ReadEnum(j, "linear_solver", &o.linear_solver, &LinearSolverTypeFromString);
+  ReadField(j, "dense_max_dimension", &o.dense_max_dimension);
+  ReadField(j, "armijo", &o.armijo);
+  ReadField(j, "max_line_search_steps", &o.max_line_search_steps);
+  ReadField(j, "max_step", &o.max_step);
+  ReadField(j, "initial_damping", &o.initial_damping);
+  ReadField(j, "max_damping", &o.max_damping);
+  ReadField(j, "stability_tolerance", &o.stability_tolerance);
+  ReadField(j, "compute_stability", &o.compute_stability);
+}
+
+void to_json(json& j, const CeresSolverOptions& o) {
+  j = {{"residual_tolerance", JsonNumber(o.residual_tolerance)},
+       {"polish_residual", JsonNumber(o.polish_residual)},
+       {"max_energy_iterations", o.max_energy_iterations},
+       {"lbfgs_rank", o.lbfgs_rank},
+       {"max_polish_iterations", o.max_polish_iterations},
+       {"sparse_min_rods", o.sparse_min_rods},
+       {"max_time_s", JsonNumber(o.max_time_s)}};
+}
+
+void from_json(const json& j, CeresSolverOptions& o) {
+  internal::RequireObject(j, "Ceres solver options");
+  ReadField(j, "residual_tolerance", &o.residual_tolerance);
+  ReadField(j, "polish_residual", &o.polish_residual);
+  ReadField(j, "max_energy_iterations", &o.max_energy_iterations);
+  ReadField(j, "lbfgs_rank", &o.lbfgs_rank);
+  ReadField(j, "max_polish_iterations", &o.max_polish_iterations);
+  ReadField(j, "sparse_min_rods", &o.sparse_min_rods);
+  ReadField(j, "max_time_s", &o.max_time_s, std::numeric_limits<double>::infinity());
+}
+
+void to_json(json& j, const SensitivityOptions& o) {
+  j = {{"max_residual", JsonNumber(o.max_residual)},
+       {"linear_solver", ToString(o.linear_solver)},
+       {"dense_max_dimension", o.dense_max_dimension},
+       {"singular_tolerance", JsonNumber(o.singular_tolerance)},
+       {"stability_tolerance", JsonNumber(o.stability_tolerance)},
+       {"invariance_tolerance", JsonNumber(o.invariance_tolerance)}};
+}
+
+void from_json(const json& j, SensitivityOptions& o) {
+  internal::RequireObject(j, "sensitivity options");
+  ReadField(j, "max_residual", &o.max_residual);
+  ReadEnum(j, "linear_solver", &o.linear_solver, &LinearSolverTypeFromString);
+  ReadField(j, "dense_max_dimension", &o.dense_max_dimension);
+  ReadField(j, "singular_tolerance", &o.singular_tolerance);
+  ReadField(j, "stability_tolerance", &o.stability_tolerance);
+  ReadField(j, "invariance_tolerance", &o.invariance_tolerance);
+}
+
+void to_json(json& j, const EquilibriumSolverOptions& o) {
+  j = {{"dr", o.dr}, {"newton", o.newton}, {"ceres", o.ceres}};
+}
+
+void from_json(const json& j, EquilibriumSolverOptions& o) {
+  internal::RequireObject(j, "equilibrium solver options");
+  ReadObject(j, "dr", &o.dr);
+  ReadObject(j, "newton", &o.newton);
+  ReadObject(j, "ceres", &o.ceres);
+}
+
+json SolverOptionsJson(const std::string& name, const EquilibriumSolverOptions& options) {
+  if (name == "dr") return options.dr;
+  if (name == "newton") return options.newton;
+  if (name == "ceres") return options.ceres;
+  return json::object();
+}
+
+}  // namespace tensegrity

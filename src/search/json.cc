@@ -1,0 +1,389 @@
+#include "search/json.h"
+
+#include <limits>
+#include <stdexcept>
+
+#include "formfind/atomic_file.h"
+#include "formfind/internal/json_fields.h"
+
+namespace tensegrity {
+
+using nlohmann::json;
+using internal::FieldError;
+using internal::JsonNumber;
+using internal::JsonNumbers;
+using internal::JsonVector;
+using internal::OptionalJson;
+using internal::ReadEnum;
+using internal::ReadField;
+using internal::ReadObject;
+
+void to_json(json& j, EvolutionCenter value) { j = ToString(value); }
+void from_json(const json& j, EvolutionCenter& value) {
+  ReadEnum(json{{"value", j}}, "value", &value, &EvolutionCenterFromString);
+}
+void to_json(json& j, IpoptFormulation value) { j = ToString(value); }
+void from_json(const json& j, IpoptFormulation& value) {
+  ReadEnum(json{{"value", j}}, "value", &value, &IpoptFormulationFromString);
+}
+void to_json(json& j, SearchTermination value) { j = ToString(value); }
+void from_json(const json& j, SearchTermination& value) {
+  ReadEnum(json{{"value", j}}, "value", &value, &SearchTerminationFromString);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Strategy options.
+
+void to_json(json& j, const MonteCarloEvolutionOptions& o) {
+  j = {{"generations", o.generations},
+       {"samples", o.samples},
+       {"delta_force", JsonNumber(o.delta_force)},
+       {"center", ToString(o.center)}};
+}
+
+void from_json(const json& j, MonteCarloEvolutionOptions& o) {
+  internal::RequireObject(j, "evolution options");
+  ReadField(j, "generations", &o.generations);
+  ReadField(j, "samples", &o.samples);
+  ReadField(j, "delta_force", &o.delta_force);
+  ReadEnum(j, "center", &o.center, &EvolutionCenterFromString);
+}
+
+void to_json(json& j, const CmaesOptions& o) {
+  j = {{"population", o.population},
+       {"sigma0", JsonNumber(o.sigma0)},
+       {"max_generations", o.max_generations},
+       {"default_max_evaluations", o.default_max_evaluations},
+       {"penalty_weight", JsonNumber(o.penalty_weight)},
+       {"bounds_penalty", JsonNumber(o.bounds_penalty)},
+       {"failure_value", JsonNumber(o.failure_value)},
+       {"tol_x", JsonNumber(o.tol_x)},
+       {"restarts", o.restarts}};
+}
+
+void from_json(const json& j, CmaesOptions& o) {
+  internal::RequireObject(j, "CMA-ES options");
+  ReadField(j, "population", &o.population);
+  ReadField(j, "sigma0", &o.sigma0);
+  ReadField(j, "max_generations", &o.max_generations);
+  ReadField(j, "default_max_evaluations", &o.default_max_evaluations);
+  ReadField(j, "penalty_weight", &o.penalty_weight);
+  ReadField(j, "bounds_penalty", &o.bounds_penalty);
+  ReadField(j, "failure_value", &o.failure_value);
+  ReadField(j, "tol_x", &o.tol_x);
+  ReadField(j, "restarts", &o.restarts);
+}
+
+void to_json(json& j, const LocalSearchOptions& o) {
+  j = {{"starts", o.starts},
+       {"starts_per_round", o.starts_per_round},
+       {"pairs_per_start", o.pairs_per_start},
+       {"max_evaluations_per_run", o.max_evaluations_per_run},
+       {"default_max_evaluations", o.default_max_evaluations},
+       {"screening_radius", JsonNumber(o.screening_radius)},
+       {"xtol_rel", JsonNumber(o.xtol_rel)},
+       {"ftol_abs", JsonNumber(o.ftol_abs)},
+       {"initial_step", JsonNumber(o.initial_step)},
+       {"constraint_margin", JsonNumber(o.constraint_margin)},
+       {"penalty_weight", JsonNumber(o.penalty_weight)},
+       {"failure_value", JsonNumber(o.failure_value)},
+       {"sensitivity_max_residual", JsonNumber(o.sensitivity_max_residual)}};
+}
+
+void from_json(const json& j, LocalSearchOptions& o) {
+  internal::RequireObject(j, "local search options");
+  ReadField(j, "starts", &o.starts);
+  ReadField(j, "starts_per_round", &o.starts_per_round);
+  ReadField(j, "pairs_per_start", &o.pairs_per_start);
+  ReadField(j, "max_evaluations_per_run", &o.max_evaluations_per_run);
+  ReadField(j, "default_max_evaluations", &o.default_max_evaluations);
+  ReadField(j, "screening_radius", &o.screening_radius);
+  ReadField(j, "xtol_rel", &o.xtol_rel);
+  ReadField(j, "ftol_abs", &o.ftol_abs);
+  ReadField(j, "initial_step", &o.initial_step);
+  ReadField(j, "constraint_margin", &o.constraint_margin);
+  ReadField(j, "penalty_weight", &o.penalty_weight);
+  ReadField(j, "failure_value", &o.failure_value);
+  ReadField(j, "sensitivity_max_residual", &o.sensitivity_max_residual);
+}
+
+void to_json(json& j, const IpoptStrategyOptions& o) {
+  j = {{"formulation", ToString(o.formulation)},
+       {"starts", o.starts},
+       {"restart_until_budget", o.restart_until_budget},
+       {"pairs_per_start", o.pairs_per_start},
+       {"max_iterations", o.max_iterations},
+       {"tolerance", JsonNumber(o.tolerance)},
+       {"default_max_evaluations", o.default_max_evaluations},
+       {"constraint_margin", JsonNumber(o.constraint_margin)},
+       {"initial_step", JsonNumber(o.initial_step)},
+       {"lbfgs_memory", o.lbfgs_memory},
+       {"verify_every", o.verify_every},
+       {"min_stiffness", JsonNumber(o.min_stiffness)},
+       {"max_gradient_residual", JsonNumber(o.max_gradient_residual)}};
+}
+
+void from_json(const json& j, IpoptStrategyOptions& o) {
+  internal::RequireObject(j, "Ipopt strategy options");
+  ReadEnum(j, "formulation", &o.formulation, &IpoptFormulationFromString);
+  ReadField(j, "starts", &o.starts);
+  ReadField(j, "restart_until_budget", &o.restart_until_budget);
+  ReadField(j, "pairs_per_start", &o.pairs_per_start);
+  ReadField(j, "max_iterations", &o.max_iterations);
+  ReadField(j, "tolerance", &o.tolerance);
+  ReadField(j, "default_max_evaluations", &o.default_max_evaluations);
+  ReadField(j, "constraint_margin", &o.constraint_margin);
+  ReadField(j, "initial_step", &o.initial_step);
+  ReadField(j, "lbfgs_memory", &o.lbfgs_memory);
+  ReadField(j, "verify_every", &o.verify_every);
+  ReadField(j, "min_stiffness", &o.min_stiffness);
+  ReadField(j, "max_gradient_residual", &o.max_gradient_residual);
+}
+
+void to_json(json& j, const StrategyConfig& c) {
+  j = {{"evolution", c.evolution}, {"ipopt", c.ipopt}, {"cmaes", c.cmaes}, {"local", c.local}};
+}
+
+void from_json(const json& j, StrategyConfig& c) {
+  internal::RequireObject(j, "strategy options");
+  ReadObject(j, "evolution", &c.evolution);
+  ReadObject(j, "ipopt", &c.ipopt);
+  ReadObject(j, "cmaes", &c.cmaes);
+  ReadObject(j, "local", &c.local);
+}
+
+json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) {
+  if (name == "evolution") return config.evolution;
+  if (name.rfind("nlopt:", 0) == 0) return config.local;
+  if (name == "ipopt") return config.ipopt;
+  if (name == "cmaes") return config.cmaes;
+  return json::object();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Run options and problem.
+
+void to_json(json& j, const RunOptions& o) {
+  j = {{"seed", o.seed},
+       {"threads", o.threads},
+       {"max_evaluations", o.max_evaluations},
+       {"time_limit_s", JsonNumber(o.time_limit_s)}};
+}
+
+void from_json(const json& j, RunOptions& o) {
+  internal::RequireObject(j, "run options");
+  ReadField(j, "seed", &o.seed);
+  ReadField(j, "threads", &o.threads);
+  ReadField(j, "max_evaluations", &o.max_evaluations);
+  ReadField(j, "time_limit_s", &o.time_limit_s, std::numeric_limits<double>::infinity());
+}
+
+void to_json(json& j, const ValidityOptions& o) {
+  j = {{"min_rod_clearance", JsonNumber(o.min_rod_clearance)},
+       {"check_rod_clearance", o.check_rod_clearance},
+       {"min_cable_length", JsonNumber(o.min_cable_length)},
+       {"max_cable_length", JsonNumber(o.max_cable_length)}};
+}
+
+void from_json(const json& j, ValidityOptions& o) {
+  internal::RequireObject(j, "validity options");
+  ReadField(j, "min_rod_clearance", &o.min_rod_clearance);
+  ReadField(j, "check_rod_clearance", &o.check_rod_clearance);
+  ReadField(j, "min_cable_length", &o.min_cable_length);
+  ReadField(j, "max_cable_length", &o.max_cable_length);
+}
+
+void to_json(json& j, const SearchProblem& p) {
+  j = {{"actuated_cables", p.actuated_cables},
+       {"fixed_force", JsonNumber(p.fixed_force)},
+       {"force_min", JsonNumber(p.force_min)},
+       {"force_max", JsonNumber(p.force_max)}};
+  j.update(json(p.objective));
+  j.update(json(p.validity));
+}
+
+void from_json(const json& j, SearchProblem& p) {
+  internal::RequireObject(j, "problem");
+  ReadField(j, "actuated_cables", &p.actuated_cables);
+  ReadField(j, "fixed_force", &p.fixed_force);
+  ReadField(j, "force_min", &p.force_min);
+  ReadField(j, "force_max", &p.force_max);
+  from_json(j, p.objective);
+  from_json(j, p.validity);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Results.
+
+void to_json(json& j, const GenerationLog& g) {
+  json forces = json::array();
+  for (const Eigen::VectorXd& f : g.forces) forces.push_back(JsonVector(f));
+  j = {{"scores", JsonNumbers(g.scores)},
+       {"valid", g.valid},
+       {"min", JsonNumber(g.min)},
+       {"mean", JsonNumber(g.mean)},
+       {"failures", g.failures},
+       {"invalid", g.invalid},
+       {"center", JsonVector(g.center)},
+       {"best_sample", g.best_sample},
+       {"forces", std::move(forces)}};
+}
+
+void from_json(const json& j, GenerationLog& g) {
+  internal::RequireObject(j, "generation");
+  ReadField(j, "scores", &g.scores);
+  ReadField(j, "valid", &g.valid);
+  ReadField(j, "min", &g.min);
+  ReadField(j, "mean", &g.mean);
+  ReadField(j, "failures", &g.failures);
+  ReadField(j, "invalid", &g.invalid);
+  ReadField(j, "center", &g.center);
+  ReadField(j, "best_sample", &g.best_sample);
+  if (const auto it = j.find("forces"); it != j.end()) {
+    if (!it->is_array()) throw FieldError("forces", internal::DescribeJson(*it) + "; must be a list of force vectors");
+    g.forces.clear();
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      Eigen::VectorXd f;
+      ReadField(json{{"forces[" + std::to_string(i) + "]", (*it)[i]}}, "forces[" + std::to_string(i) + "]", &f);
+      g.forces.push_back(std::move(f));
+    }
+  }
+}
+
+void to_json(json& j, const CandidateEvaluation& c) {
+  j = c.equilibrium;
+  j.update(json(c.evaluation));
+  j["rod_clearance"] = c.clearance;
+  j["decision"] = JsonVector(c.forces);
+  j["converged"] = c.converged;
+  j["valid"] = c.valid;
+  j["invalid_reason"] = c.invalid_reason;
+}
+
+void from_json(const json& j, CandidateEvaluation& c) {
+  internal::RequireObject(j, "candidate");
+  from_json(j, c.equilibrium);
+  from_json(j, c.evaluation);
+  if (const auto it = j.find("rod_clearance"); it != j.end()) {
+    try {
+      from_json(*it, c.clearance);
+    } catch (const FieldError& e) {
+      throw FieldError("rod_clearance." + e.path(), e.rule());
+    }
+  }
+  ReadField(j, "decision", &c.forces);
+  ReadField(j, "converged", &c.converged);
+  ReadField(j, "valid", &c.valid);
+  ReadField(j, "invalid_reason", &c.invalid_reason);
+}
+
+void to_json(json& j, const SearchResult& r) {
+  json generations = json::array();
+  for (const GenerationLog& g : r.generations) generations.push_back(g);
+  j = {{"strategy", r.strategy},
+       {"termination", ToString(r.termination)},
+       {"message", r.message},
+       {"found", r.found()},
+       {"interrupted", r.termination == SearchTermination::kInterrupted},
+       {"best", r.found() ? json(r.best) : json(nullptr)},
+       {"generations", std::move(generations)},
+       {"best_score_after_evaluation", JsonNumbers(r.best_score_after_evaluation)},
+       {"evaluations", r.evaluations},
+       {"failures", r.failures},
+       {"invalid", r.invalid},
+       {"wall_time_s", JsonNumber(r.wall_time_s)},
+       {"seed", r.seed},
+       {"threads", r.threads}};
+}
+
+void from_json(const json& j, SearchResult& r) {
+  internal::RequireObject(j, "search result");
+  ReadField(j, "strategy", &r.strategy);
+  ReadEnum(j, "termination", &r.termination, &SearchTerminationFromString);
+  ReadField(j, "message", &r.message);
+  if (const auto it = j.find("best"); it != j.end() && !it->is_null()) {
+    ReadObject(j, "best", &r.best);
+    // Only a valid best is written; files from before "valid" was written say so by "found".
+    if (!it->contains("valid")) r.best.valid = j.value("found", true);
+  } else {
+    r.best = CandidateEvaluation{};
+  }
+  if (const auto it = j.find("generations"); it != j.end()) {
+    if (!it->is_array()) throw FieldError("generations", internal::DescribeJson(*it) + "; must be a list");
+    r.generations.clear();
+    for (std::size_t g = 0; g < it->size(); ++g) {
+      const std::string key = "generations[" + std::to_string(g) + "]";
+      GenerationLog log;
+      ReadObject(json{{key, (*it)[g]}}, key, &log);
+      r.generations.push_back(std::move(log));
+    }
+  }
+  // null: no valid score yet (+infinity in the library).
+  if (const auto it = j.find("best_score_after_evaluation"); it != j.end()) {
+    r.best_score_after_evaluation =
+        internal::NumbersFromJson(*it, "best_score_after_evaluation", std::numeric_limits<double>::infinity());
+  }
+  ReadField(j, "evaluations", &r.evaluations);
+  ReadField(j, "failures", &r.failures);
+  ReadField(j, "invalid", &r.invalid);
+  ReadField(j, "wall_time_s", &r.wall_time_s);
+  ReadField(j, "seed", &r.seed);
+  ReadField(j, "threads", &r.threads);
+}
+
+json SearchResultRecordJson(const Structure& structure, const SearchProblem& problem,
+                            const SearchResult& result) {
+  json out = result;
+  if (result.found()) {
+    const CandidateEvaluation& best = result.best;
+    json record = EquilibriumRecordJson(structure, problem.FullActuation(best.forces), best.equilibrium,
+                                        &best.evaluation, &best.clearance);
+    record.update(json(best));  // adds decision, valid, invalid_reason
+    out["best"] = std::move(record);
+  }
+  return out;
+}
+
+SearchResult SearchResultFromJsonText(const std::string& text, const std::string& source_name,
+                                      json* document) {
+  const std::string prefix = "result file '" + source_name + "'";
+  json parsed;
+  try {
+    parsed = json::parse(text);
+  } catch (const json::exception& e) {
+    throw std::invalid_argument(prefix + ": not JSON: " + e.what());
+  }
+  const std::string rule = "; must be a result.json written by tensegrity search or SearchResultRecordJson";
+  if (!parsed.is_object()) throw std::invalid_argument(prefix + ": the top level is not an object" + rule);
+  if (!parsed.contains("strategy") || !parsed["strategy"].is_string()) {
+    throw std::invalid_argument(prefix + ": no string 'strategy'" + rule);
+  }
+  if (!parsed.contains("seed") || !parsed["seed"].is_number_unsigned()) {
+    throw std::invalid_argument(prefix + ": key 'seed' must be an unsigned integer" + rule);
+  }
+  if (!parsed.contains("generations") || !parsed["generations"].is_array()) {
+    throw std::invalid_argument(prefix + ": no list 'generations'" + rule);
+  }
+  SearchResult result;
+  try {
+    result = parsed.get<SearchResult>();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(prefix + ": " + e.what());
+  }
+  for (std::size_t g = 0; g < result.generations.size(); ++g) {
+    const json& entry = parsed["generations"][g];
+    if (!entry.contains("scores") || !entry.contains("valid") ||
+        result.generations[g].scores.size() != result.generations[g].valid.size()) {
+      throw std::invalid_argument(prefix + ": generation " + std::to_string(g + 1) +
+                                  ": needs lists 'scores' and 'valid' of equal length");
+    }
+  }
+  if (document != nullptr) *document = std::move(parsed);
+  return result;
+}
+
+SearchResult LoadSearchResult(const std::string& path, json* document) {
+  return SearchResultFromJsonText(ReadFile(path), path, document);
+}
+
+}  // namespace tensegrity

@@ -1,0 +1,79 @@
+#include "optim/json.h"
+
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "common/json_round_trip.h"
+
+namespace tensegrity {
+namespace {
+
+using nlohmann::json;
+using testing::ExpectCompleteRoundTrip;
+
+NewtonSolverOptions EveryNewtonField() {
+  return {.residual_tolerance = 1e-7,
+          .max_iterations = 55,
+          .linear_solver = LinearSolverType::kSparse,
+          .dense_max_dimension = 77,
+          .armijo = 2e-4,
+          .max_line_search_steps = 12,
+          .max_step = 0.25,
+          .initial_damping = 1e-8,
+          .max_damping = 1e8,
+          .stability_tolerance = 1e-9,
+          .compute_stability = false};
+}
+
+CeresSolverOptions EveryCeresField() {
+  return {.residual_tolerance = 1e-8,
+          .polish_residual = 1e-2,
+          .max_energy_iterations = 300,
+          .lbfgs_rank = 7,
+          .max_polish_iterations = 33,
+          .sparse_min_rods = 9,
+          .max_time_s = 4.5};
+}
+
+TEST(OptimJson, NewtonSolverOptionsRoundTripWithEveryField) { ExpectCompleteRoundTrip(EveryNewtonField()); }
+
+TEST(OptimJson, CeresSolverOptionsRoundTripWithEveryField) { ExpectCompleteRoundTrip(EveryCeresField()); }
+
+TEST(OptimJson, SensitivityOptionsRoundTripWithEveryField) {
+  ExpectCompleteRoundTrip(SensitivityOptions{.max_residual = 1e-4,
+                                             .linear_solver = LinearSolverType::kDense,
+                                             .dense_max_dimension = 10,
+                                             .singular_tolerance = 1e-11,
+                                             .stability_tolerance = 1e-8,
+                                             .invariance_tolerance = 1e-5});
+}
+
+TEST(OptimJson, EquilibriumSolverOptionsRoundTripWithEverySolver) {
+  EquilibriumSolverOptions options;
+  options.dr.time_step = 0.02;
+  options.newton = EveryNewtonField();
+  options.ceres = EveryCeresField();
+  ExpectCompleteRoundTrip(options);
+}
+
+TEST(OptimJson, SolverOptionsJsonRecordsTheChosenSolverOnly) {
+  const EquilibriumSolverOptions options{.newton = EveryNewtonField()};
+  EXPECT_EQ(SolverOptionsJson("newton", options), json(options.newton));
+  EXPECT_EQ(SolverOptionsJson("dr", options), json(options.dr));
+  EXPECT_EQ(SolverOptionsJson("ceres", options), json(options.ceres));
+  EXPECT_EQ(SolverOptionsJson("nonsense", options), json::object());
+}
+
+TEST(OptimJson, AnUnknownLinearSolverIsRefusedNamingTheKey) {
+  try {
+    (void)json{{"newton", {{"linear_solver", "magic"}}}}.get<EquilibriumSolverOptions>();
+    ADD_FAILURE() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("key 'newton.linear_solver'"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace tensegrity
