@@ -50,7 +50,7 @@ void from_json(const json& j, Stability& value) { EnumFromJson(j, value, &Stabil
 void to_json(json& j, const DynamicRelaxationOptions& o) {
   j = {{"time_step", JsonNumber(o.time_step)},
        {"nodal_mass", JsonNumber(o.nodal_mass)},
-       {"force_tolerance", JsonNumber(o.force_tolerance)},
+       {"residual_tolerance", JsonNumber(o.residual_tolerance)},
        {"max_iterations", o.max_iterations},
        {"back_step", o.back_step},
        {"rod_constraint", ToString(o.rod_constraint)},
@@ -62,7 +62,8 @@ void from_json(const json& j, DynamicRelaxationOptions& o) {
   internal::RequireObject(j, "dynamic relaxation options");
   ReadField(j, "time_step", &o.time_step);
   ReadField(j, "nodal_mass", &o.nodal_mass);
-  ReadField(j, "force_tolerance", &o.force_tolerance);
+  ReadField(j, "force_tolerance", &o.residual_tolerance);  // the name before residual_tolerance
+  ReadField(j, "residual_tolerance", &o.residual_tolerance);
   ReadField(j, "max_iterations", &o.max_iterations);
   ReadField(j, "back_step", &o.back_step);
   ReadEnum(j, "rod_constraint", &o.rod_constraint, &RodConstraintFromString);

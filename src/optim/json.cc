@@ -51,7 +51,7 @@ void to_json(json& j, const CeresSolverOptions& o) {
        {"lbfgs_rank", o.lbfgs_rank},
        {"max_polish_iterations", o.max_polish_iterations},
        {"sparse_min_rods", o.sparse_min_rods},
-       {"max_time_s", JsonNumber(o.max_time_s)}};
+       {"time_limit_s", JsonNumber(o.time_limit_s)}};
 }
 
 void from_json(const json& j, CeresSolverOptions& o) {
@@ -62,7 +62,9 @@ void from_json(const json& j, CeresSolverOptions& o) {
   ReadField(j, "lbfgs_rank", &o.lbfgs_rank);
   ReadField(j, "max_polish_iterations", &o.max_polish_iterations);
   ReadField(j, "sparse_min_rods", &o.sparse_min_rods);
-  ReadField(j, "max_time_s", &o.max_time_s, std::numeric_limits<double>::infinity());
+  // max_time_s: the name before time_limit_s.
+  ReadField(j, "max_time_s", &o.time_limit_s, std::numeric_limits<double>::infinity());
+  ReadField(j, "time_limit_s", &o.time_limit_s, std::numeric_limits<double>::infinity());
 }
 
 void to_json(json& j, const SensitivityOptions& o) {

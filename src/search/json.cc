@@ -49,7 +49,7 @@ void from_json(const json& j, MonteCarloEvolutionOptions& o) {
   ReadEnum(j, "center", &o.center, &EvolutionCenterFromString);
 }
 
-void to_json(json& j, const CmaesOptions& o) {
+void to_json(json& j, const CmaesStrategyOptions& o) {
   j = {{"population", o.population},
        {"sigma0", JsonNumber(o.sigma0)},
        {"max_generations", o.max_generations},
@@ -61,7 +61,7 @@ void to_json(json& j, const CmaesOptions& o) {
        {"restarts", o.restarts}};
 }
 
-void from_json(const json& j, CmaesOptions& o) {
+void from_json(const json& j, CmaesStrategyOptions& o) {
   internal::RequireObject(j, "CMA-ES options");
   ReadField(j, "population", &o.population);
   ReadField(j, "sigma0", &o.sigma0);
@@ -74,7 +74,7 @@ void from_json(const json& j, CmaesOptions& o) {
   ReadField(j, "restarts", &o.restarts);
 }
 
-void to_json(json& j, const LocalSearchOptions& o) {
+void to_json(json& j, const NloptStrategyOptions& o) {
   j = {{"starts", o.starts},
        {"starts_per_round", o.starts_per_round},
        {"pairs_per_start", o.pairs_per_start},
@@ -90,8 +90,8 @@ void to_json(json& j, const LocalSearchOptions& o) {
        {"sensitivity_max_residual", JsonNumber(o.sensitivity_max_residual)}};
 }
 
-void from_json(const json& j, LocalSearchOptions& o) {
-  internal::RequireObject(j, "local search options");
+void from_json(const json& j, NloptStrategyOptions& o) {
+  internal::RequireObject(j, "NLopt strategy options");
   ReadField(j, "starts", &o.starts);
   ReadField(j, "starts_per_round", &o.starts_per_round);
   ReadField(j, "pairs_per_start", &o.pairs_per_start);
@@ -140,8 +140,23 @@ void from_json(const json& j, IpoptStrategyOptions& o) {
   ReadField(j, "max_gradient_residual", &o.max_gradient_residual);
 }
 
+void to_json(json& j, const CandidateEvaluatorOptions& o) {
+  j = {{"constraint_margin", JsonNumber(o.constraint_margin)},
+       {"sensitivity_max_residual", JsonNumber(o.sensitivity_max_residual)},
+       {"polish_for_gradients", o.polish_for_gradients},
+       {"cache_size", o.cache_size}};
+}
+
+void from_json(const json& j, CandidateEvaluatorOptions& o) {
+  internal::RequireObject(j, "candidate evaluator options");
+  ReadField(j, "constraint_margin", &o.constraint_margin);
+  ReadField(j, "sensitivity_max_residual", &o.sensitivity_max_residual);
+  ReadField(j, "polish_for_gradients", &o.polish_for_gradients);
+  ReadField(j, "cache_size", &o.cache_size);
+}
+
 void to_json(json& j, const StrategyConfig& c) {
-  j = {{"evolution", c.evolution}, {"ipopt", c.ipopt}, {"cmaes", c.cmaes}, {"local", c.local}};
+  j = {{"evolution", c.evolution}, {"ipopt", c.ipopt}, {"cmaes", c.cmaes}, {"nlopt", c.nlopt}};
 }
 
 void from_json(const json& j, StrategyConfig& c) {
@@ -149,12 +164,12 @@ void from_json(const json& j, StrategyConfig& c) {
   ReadObject(j, "evolution", &c.evolution);
   ReadObject(j, "ipopt", &c.ipopt);
   ReadObject(j, "cmaes", &c.cmaes);
-  ReadObject(j, "local", &c.local);
+  ReadObject(j, "nlopt", &c.nlopt);
 }
 
 json StrategyOptionsJson(const std::string& name, const StrategyConfig& config) {
   if (name == "evolution") return config.evolution;
-  if (name.rfind("nlopt:", 0) == 0) return config.local;
+  if (name.rfind("nlopt:", 0) == 0) return config.nlopt;
   if (name == "ipopt") return config.ipopt;
   if (name == "cmaes") return config.cmaes;
   return json::object();

@@ -12,7 +12,8 @@
 #include "search/cmaes_strategy.h"
 #include "search/ipopt_strategy.h"
 #include "search/monte_carlo_evolution.h"
-#include "search/pair_objective.h"
+#include "search/candidate_evaluator.h"
+#include "search/nlopt_strategy.h"
 #include "search/problem.h"
 #include "search/strategy.h"
 #include "search/strategy_registry.h"
@@ -29,13 +30,15 @@ void from_json(const nlohmann::json& j, SearchTermination& value);
 // Strategy options.
 void to_json(nlohmann::json& j, const MonteCarloEvolutionOptions& options);
 void from_json(const nlohmann::json& j, MonteCarloEvolutionOptions& options);
-void to_json(nlohmann::json& j, const CmaesOptions& options);
-void from_json(const nlohmann::json& j, CmaesOptions& options);
-void to_json(nlohmann::json& j, const LocalSearchOptions& options);
-void from_json(const nlohmann::json& j, LocalSearchOptions& options);
+void to_json(nlohmann::json& j, const CmaesStrategyOptions& options);
+void from_json(const nlohmann::json& j, CmaesStrategyOptions& options);
+void to_json(nlohmann::json& j, const NloptStrategyOptions& options);
+void from_json(const nlohmann::json& j, NloptStrategyOptions& options);
 void to_json(nlohmann::json& j, const IpoptStrategyOptions& options);
 void from_json(const nlohmann::json& j, IpoptStrategyOptions& options);
-// {"evolution": ..., "ipopt": ..., "cmaes": ..., "local": ...}.
+void to_json(nlohmann::json& j, const CandidateEvaluatorOptions& options);
+void from_json(const nlohmann::json& j, CandidateEvaluatorOptions& options);
+// {"evolution": ..., "ipopt": ..., "cmaes": ..., "nlopt": ...}.
 void to_json(nlohmann::json& j, const StrategyConfig& config);
 void from_json(const nlohmann::json& j, StrategyConfig& config);
 // The options of strategy `name` alone ("evolution", "cmaes", "ipopt", "nlopt:<ALG>"; an empty

@@ -42,7 +42,7 @@ TEST(FieldCount, CountsTheDataMembersOfAPlainStruct) {
 TEST(FormfindJson, DynamicRelaxationOptionsRoundTripWithEveryField) {
   ExpectCompleteRoundTrip(DynamicRelaxationOptions{.time_step = 0.02,
                                                    .nodal_mass = 2.5,
-                                                   .force_tolerance = 3e-7,
+                                                   .residual_tolerance = 3e-7,
                                                    .max_iterations = 1234,
                                                    .back_step = true,
                                                    .rod_constraint = RodConstraint::kPaper,

@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "common/random_forces.h"
 #include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
@@ -18,12 +19,7 @@
 namespace tensegrity {
 namespace {
 
-Eigen::VectorXd RandomForces(std::mt19937* rng, int n) {
-  std::uniform_real_distribution<double> uniform(0.0, 45.0);
-  Eigen::VectorXd f(n);
-  for (int i = 0; i < n; ++i) f[i] = uniform(*rng);
-  return f;
-}
+using testing::RandomForces;
 
 TEST(CeresSolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
   const Structure ball = SixStrutBall();

@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 
+#include "common/random_forces.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 #include "optim/newton_solver.h"
@@ -15,12 +16,7 @@
 namespace tensegrity {
 namespace {
 
-Eigen::VectorXd RandomForces(std::mt19937* rng, int n) {
-  std::uniform_real_distribution<double> uniform(0.0, 45.0);
-  Eigen::VectorXd f(n);
-  for (int i = 0; i < n; ++i) f[i] = uniform(*rng);
-  return f;
-}
+using testing::RandomForces;
 
 // Central differences of φ with respect to node positions.
 Positions PositionFiniteDifferences(const PositionFunction& function, const Structure& structure,

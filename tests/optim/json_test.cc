@@ -34,7 +34,7 @@ CeresSolverOptions EveryCeresField() {
           .lbfgs_rank = 7,
           .max_polish_iterations = 33,
           .sparse_min_rods = 9,
-          .max_time_s = 4.5};
+          .time_limit_s = 4.5};
 }
 
 TEST(OptimJson, NewtonSolverOptionsRoundTripWithEveryField) { ExpectCompleteRoundTrip(EveryNewtonField()); }

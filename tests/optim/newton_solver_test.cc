@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "common/random_forces.h"
 #include "common/solver_threads.h"
 #include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
@@ -18,16 +19,10 @@
 namespace tensegrity {
 namespace {
 
-Eigen::VectorXd RandomForces(std::mt19937* rng, int n, double lo = 0.0, double hi = 45.0) {
-  std::uniform_real_distribution<double> uniform(lo, hi);
-  Eigen::VectorXd f(n);
-  for (int i = 0; i < n; ++i) f[i] = uniform(*rng);
-  return f;
-}
+using testing::RandomForces;
 
 // Twist of the top polygon relative to the bottom one about the prism axis, degrees; the range
-// over all vertical pairs (b_i, t_i).
-// (formfind/closed_forms.h, PrismTwistAngles).
+// over all vertical pairs (b_i, t_i) (formfind/closed_forms.h, PrismTwistAngles).
 std::pair<double, double> PrismTwistRange(const Positions& x, int n) {
   const std::vector<double> angles = PrismTwistAngles(x, n);
   const auto [lo, hi] = std::minmax_element(angles.begin(), angles.end());

@@ -36,14 +36,7 @@ SearchProblem NewtonBall(double force_min, double force_max) {
   return problem;
 }
 
-bool Buildable(const std::string& name) {
-  try {
-    MakeStrategy(name, {});
-    return true;
-  } catch (const std::invalid_argument&) {
-    return false;
-  }
-}
+using testing::Buildable;
 
 // What every search result must satisfy: one best-so-far entry per solve, never NaN and never
 // rising; an answer (if any) valid, in the range, with a finite score that re-solves to the

@@ -33,11 +33,11 @@ std::string TemporaryPath(const std::string& name) {
 TEST(SearchJson, StrategyOptionsRoundTripWithEveryField) {
   ExpectCompleteRoundTrip(MonteCarloEvolutionOptions{.generations = 7, .samples = 13, .delta_force = 2.5,
                                                      .center = EvolutionCenter::kBestSoFar});
-  ExpectCompleteRoundTrip(CmaesOptions{.population = 12, .sigma0 = 0.2, .max_generations = 30,
+  ExpectCompleteRoundTrip(CmaesStrategyOptions{.population = 12, .sigma0 = 0.2, .max_generations = 30,
                                        .default_max_evaluations = 500, .penalty_weight = 50,
                                        .bounds_penalty = 2, .failure_value = 3, .tol_x = 1e-6,
                                        .restarts = false});
-  ExpectCompleteRoundTrip(LocalSearchOptions{.starts = 3, .starts_per_round = 2, .pairs_per_start = 4,
+  ExpectCompleteRoundTrip(NloptStrategyOptions{.starts = 3, .starts_per_round = 2, .pairs_per_start = 4,
                                              .max_evaluations_per_run = 50, .default_max_evaluations = 900,
                                              .screening_radius = 0.5, .xtol_rel = 1e-5, .ftol_abs = 1e-8,
                                              .initial_step = 0.2, .constraint_margin = 1e-4,
@@ -50,13 +50,15 @@ TEST(SearchJson, StrategyOptionsRoundTripWithEveryField) {
                                                .constraint_margin = 1e-4, .initial_step = 0.2,
                                                .lbfgs_memory = 9, .verify_every = 3,
                                                .min_stiffness = 2, .max_gradient_residual = 1e-2});
+  ExpectCompleteRoundTrip(CandidateEvaluatorOptions{.constraint_margin = 1e-4, .sensitivity_max_residual = 1e-2,
+                                                    .polish_for_gradients = false, .cache_size = 8});
   StrategyConfig config;
   config.evolution.samples = 3;
   config.ipopt.starts = 9;
   config.cmaes.population = 5;
-  config.local.starts = 8;
+  config.nlopt.starts = 8;
   ExpectCompleteRoundTrip(config);
-  EXPECT_EQ(StrategyOptionsJson("nlopt:LD_SLSQP", config), json(config.local));
+  EXPECT_EQ(StrategyOptionsJson("nlopt:LD_SLSQP", config), json(config.nlopt));
   EXPECT_EQ(StrategyOptionsJson("cmaes", config), json(config.cmaes));
 }
 

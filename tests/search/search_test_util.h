@@ -15,6 +15,7 @@
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/structure.h"
 #include "search/problem.h"
+#include "search/strategy_registry.h"
 
 namespace tensegrity::testing {
 
@@ -71,6 +72,16 @@ class SabotagedRelaxation : public DynamicRelaxation {
 };
 
 // Bitwise equality of two doubles (NaN equals NaN of the same bits; 0.0 differs from -0.0).
+// Whether this build has the strategy `name` (MakeStrategy builds it with default options).
+inline bool Buildable(const std::string& name) {
+  try {
+    MakeStrategy(name, {});
+    return true;
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
+}
+
 inline bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 inline bool SameBits(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
