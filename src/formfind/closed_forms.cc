@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include <Eigen/Geometry>
+
 namespace tensegrity {
 
 double ExpandedOctahedronCableLength(double rod_length) { return std::sqrt(6.0) / 4.0 * rod_length; }
