@@ -88,6 +88,7 @@ TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
   ASSERT_TRUE(result.found());
   ASSERT_GT(result.generations.back().center.size(), 0);
   // Counts that this small run leaves at their defaults, set so that every key is checked.
+  result.termination = SearchTermination::kInterrupted;  // so that "interrupted" is checked too
   result.threads = 3;
   result.failures = 1;
   result.invalid = 2;
