@@ -36,11 +36,14 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
 
-# MuJoCo, only for bench/mujoco_benchmark.cc (a peer comparison: the same equilibria settled by a
-# physics engine). ON by default when its CMake package is found (Debian: libmujoco-dev); OFF
-# builds that benchmark as a stub that says how to enable it and exits with 77 (CTest: skipped).
+# MuJoCo, for src/simulate (the physics-engine check of a step, the MJCF export) and
+# bench/mujoco_benchmark.cc (a peer comparison: the same equilibria settled by a physics engine).
+# ON by default when its CMake package is found (Debian: libmujoco-dev); OFF leaves out
+# src/simulate (the CLI's simulate and export --format mjcf then say how to enable it) and builds
+# that benchmark as a stub that says how to enable it and exits with 77 (CTest: skipped).
 find_package(mujoco CONFIG QUIET)
-option(TENSEGRITY_WITH_MUJOCO "Build bench/mujoco_benchmark.cc against MuJoCo (default: ON if found)"
+option(TENSEGRITY_WITH_MUJOCO
+       "Build src/simulate and bench/mujoco_benchmark.cc against MuJoCo (default: ON if found)"
        ${mujoco_FOUND})
 if(TENSEGRITY_WITH_MUJOCO)
   if(NOT mujoco_FOUND)
@@ -59,7 +62,18 @@ if(TENSEGRITY_WITH_MUJOCO)
   endforeach()
   set_target_properties(mujoco::mujoco PROPERTIES
     INTERFACE_INCLUDE_DIRECTORIES "${mujoco_existing_include_dirs}")
-  message(STATUS "MuJoCo ${mujoco_VERSION}: bench/mujoco_benchmark.cc is built against it")
+  message(STATUS "MuJoCo ${mujoco_VERSION}: src/simulate and bench/mujoco_benchmark.cc are built")
+endif()
+
+# Open MPI (Debian: libopenmpi-dev, openmpi-bin), for `tensegrity sweep` across processes and
+# machines (src/study/mpi_transport.cc). ON by default when found; OFF runs a study's tasks in one
+# process (threads).
+find_package(MPI COMPONENTS CXX QUIET)
+option(TENSEGRITY_WITH_MPI "Run studies (tensegrity sweep) over MPI (default: ON if found)"
+       ${MPI_CXX_FOUND})
+if(TENSEGRITY_WITH_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "TENSEGRITY_WITH_MPI is ON but MPI was not found: apt-get install "
+                      "libopenmpi-dev openmpi-bin, or configure with -DTENSEGRITY_WITH_MPI=OFF")
 endif()
 
 # ---- Sanitizers and fuzzing instrumentation (before any target, so every target gets them) -------
@@ -80,7 +94,13 @@ endif()
 # ---- Libraries --------------------------------------------------------------------------------
 add_subdirectory(src/formfind)
 add_subdirectory(src/optim)
+add_subdirectory(src/step)
 add_subdirectory(src/search)
+add_subdirectory(src/locomotion)
+add_subdirectory(src/study)
+if(TENSEGRITY_WITH_MUJOCO)
+  add_subdirectory(src/simulate)
+endif()
 if(TENSEGRITY_BUILD_CLI)
   add_subdirectory(src/cli)
 endif()

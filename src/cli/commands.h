@@ -2,11 +2,16 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 
 namespace CLI {
 class App;
+}
+
+namespace tensegrity {
+class Structure;
 }
 
 namespace tensegrity::cli {
@@ -15,6 +20,14 @@ struct ModelArgs {
   std::string spec = "six-strut";  // six-strut, prism:N, file.yaml, file.json
   double length_scale = 1.0;       // NTRT YAML only
   std::optional<double> rod_radius;  // override of every rod's radius, m
+  // Masses and gravity (docs/masses-and-gravity.md): a named robot first, then the overrides.
+  std::string robot;                     // a preset (formfind/robot_presets.h); empty: none
+  std::optional<double> rod_mass;        // kg per rod
+  std::optional<double> end_cap_mass;    // kg at every node
+  std::optional<double> actuator_mass;   // kg per cable, half at each end
+  std::optional<double> gravity;         // m/s² along −z; > 0 picks the grounded solvers
+  std::optional<double> ground_friction; // Coulomb coefficient
+  std::string ground_contact = "sliding";  // grounded solvers: sliding or sticking
 };
 
 struct SolverArgs {
@@ -68,6 +81,17 @@ struct SearchArgs {
   std::optional<double> min_cable_length;
   std::optional<double> max_cable_length;
   std::string resume;       // a previous result.json to continue (evolution); empty: none
+  // Executable-step checks (step/step_check.h): on for `search`, reported only for `reproduce`.
+  bool no_step_checks = false;         // all off
+  bool no_standing_check = false;
+  bool no_reachability_check = false;
+  bool no_robustness_check = false;
+  std::optional<double> min_node_height;  // m; default the rod radius
+  std::string from;                    // a previous result: the state before the step
+  double actuator_error = 0.0;         // N per cable
+  double stiffness_error = 0.0;        // relative
+  double rest_length_error = 0.0;      // relative
+  int robust_samples = 200;            // samples of the answer's sampled robustness check
   std::string out;
 };
 
@@ -78,16 +102,30 @@ struct ReproduceArgs {
   bool no_figures = false;
 };
 
+struct SweepArgs {
+  std::string spec;             // the study spec file, JSON (docs/sweep.md)
+  std::string out;              // output folder: study.json, tasks/, summary.csv/json
+  int threads = 1;              // worker threads per process
+  std::int64_t max_tasks = 0;   // run at most this many pending tasks now; 0 = all
+  bool no_mpi = false;          // run in this process even when started by mpirun
+};
+
 // Adds the search flags (strategy, generations, samples, seed, threads, bounds, validity...).
 void AddSearchOptions(CLI::App* app, SearchArgs* args);
 std::string SolverNamesHelp();
 std::string CommandLine(int argc, char** argv);
+
+// The structure named by the --model flags (LoadModel, with the --rod-radius override).
+std::shared_ptr<const Structure> LoadModelArgs(const ModelArgs& args);
 
 // Each returns the process exit status. Throws std::invalid_argument for bad input (the caller
 // prints it and exits 2) and std::runtime_error for I/O failures.
 int RunSolve(const SolveArgs& args, bool quiet);
 int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_line);
 int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& command_line);
+// `sweep`: a study over MPI processes (when started by mpirun) or in one process; see
+// study/study_runner.h. 0: every task has a result; 3: tasks remain; 130: interrupted.
+int RunSweep(const SweepArgs& args, bool quiet);
 int RunList();
 
 }  // namespace tensegrity::cli

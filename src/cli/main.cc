@@ -12,6 +12,8 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/commands.h"
+#include "cli/simulate_commands.h"
+#include "cli/locomotion_commands.h"
 
 namespace {
 
@@ -42,6 +44,22 @@ void AddModelOptions(CLI::App* app, tensegrity::cli::ModelArgs* args) {
   app->add_option("--rod-radius", args->rod_radius,
                   "override every rod's radius, m (validity: rod axes >= 2 x radius apart)")
       ->check(kFinite);
+  app->add_option("--robot", args->robot,
+                  "masses and gravity of a named robot: six-strut-berkeley (estimates; "
+                  "docs/masses-and-gravity.md)");
+  app->add_option("--rod-mass", args->rod_mass, "every rod's mass, kg")->check(kFinite);
+  app->add_option("--end-cap-mass", args->end_cap_mass, "a point mass at every node, kg")->check(kFinite);
+  app->add_option("--actuator-mass", args->actuator_mass,
+                  "an actuator mass on every cable, kg (half at each end)")->check(kFinite);
+  app->add_option("--gravity", args->gravity,
+                  "gravity along -z, m/s^2 (9.81: Earth): the robot stands on its support face "
+                  "(--target-face, default 0) and the statics are solved on the ground")
+      ->check(kFinite);
+  app->add_option("--ground-friction", args->ground_friction, "Coulomb friction with the ground")
+      ->check(kFinite);
+  app->add_option("--ground-contact", args->ground_contact,
+                  "with gravity: sliding (frictionless feet) or sticking (feet held)")
+      ->capture_default_str();
 }
 
 void AddSolverOptions(CLI::App* app, tensegrity::cli::SolverArgs* args) {
@@ -124,8 +142,28 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   reproduce_cmd->add_flag("--no-figures", reproduce.no_figures, "skip the figures");
 
+  // ---- sweep ----
+  cli::SweepArgs sweep;
+  CLI::App* sweep_cmd = app.add_subcommand(
+      "sweep",
+      "run a study (grid / Monte Carlo of solves or searches, docs/sweep.md) as independent "
+      "tasks, over MPI when started by mpirun; resumable; writes one file per task and a summary");
+  sweep_cmd->add_option("spec", sweep.spec, "study spec, JSON (docs/sweep.md)")->required();
+  sweep_cmd->add_option("--out", sweep.out, "output folder (shared by every node)")->required();
+  sweep_cmd->add_option("--threads", sweep.threads, "worker threads per process")->capture_default_str();
+  sweep_cmd->add_option("--max-tasks", sweep.max_tasks,
+                        "run at most this many pending tasks now (0: all); resume later")
+      ->capture_default_str();
+  sweep_cmd->add_flag("--no-mpi", sweep.no_mpi, "run in this process even under mpirun");
+  // ---- simulate, export ----
+  cli::SimulateCommands simulate;
+  cli::AddSimulateCommands(&app, &simulate, &AddModelOptions);
+
   // ---- list ----
   CLI::App* list_cmd = app.add_subcommand("list", "list the equilibrium solvers and strategies");
+
+  // ---- step-library, plan (src/cli/locomotion_commands.cc) ----
+  const auto locomotion = cli::AddLocomotionCommands(&app);
 
   try {
     app.parse(argc, argv);
@@ -136,7 +174,15 @@ int main(int argc, char** argv) {
     if (*solve_cmd) return cli::RunSolve(solve, quiet);
     if (*search_cmd) return cli::RunSearch(search, quiet, cli::CommandLine(argc, argv));
     if (*reproduce_cmd) return cli::RunReproduce(reproduce, quiet, cli::CommandLine(argc, argv));
+    if (*sweep_cmd) return cli::RunSweep(sweep, quiet);
     if (*list_cmd) return cli::RunList();
+    if (*simulate.simulate) {
+      return cli::RunSimulate(simulate.simulate_args, quiet, cli::CommandLine(argc, argv));
+    }
+    if (*simulate.export_model) return cli::RunExport(simulate.export_args, quiet);
+    if (auto rc = cli::RunLocomotionCommands(*locomotion, quiet, cli::CommandLine(argc, argv))) {
+      return *rc;
+    }
   } catch (const std::invalid_argument& e) {
     std::cerr << "tensegrity: error: " << e.what() << "\n";
     return 2;

@@ -164,7 +164,9 @@ void to_json(json& j, const NtrtLoadOptions& o) {
        {"pretension", OptionalJson(o.pretension)},
        {"rest_length", OptionalJson(o.rest_length)},
        {"rod_mass", OptionalJson(o.rod_mass)},
-       {"rod_radius", OptionalJson(o.rod_radius)}};
+       {"rod_radius", OptionalJson(o.rod_radius)},
+       {"end_cap_mass", OptionalJson(o.end_cap_mass)},
+       {"actuator_mass", OptionalJson(o.actuator_mass)}};
 }
 
 void from_json(const json& j, NtrtLoadOptions& o) {
@@ -176,6 +178,8 @@ void from_json(const json& j, NtrtLoadOptions& o) {
   ReadField(j, "rest_length", &o.rest_length);
   ReadField(j, "rod_mass", &o.rod_mass);
   ReadField(j, "rod_radius", &o.rod_radius);
+  ReadField(j, "end_cap_mass", &o.end_cap_mass);
+  ReadField(j, "actuator_mass", &o.actuator_mass);
 }
 
 void to_json(json& j, const ModelLoadOptions& o) {
@@ -299,6 +303,28 @@ void from_json(const json& j, RodClearance& c) {
 // ---------------------------------------------------------------------------------------------
 // The model.
 
+void to_json(json& j, const MassModel& m) {
+  j = {{"end_cap_masses", JsonNumbers(m.end_cap_masses)},
+       {"actuator_masses", JsonNumbers(m.actuator_masses)},
+       {"gravity", {JsonNumber(m.gravity.x()), JsonNumber(m.gravity.y()), JsonNumber(m.gravity.z())}},
+       {"ground_friction", JsonNumber(m.ground_friction)}};
+}
+
+void from_json(const json& j, MassModel& m) {
+  internal::RequireObject(j, "mass model");
+  ReadField(j, "end_cap_masses", &m.end_cap_masses);
+  ReadField(j, "actuator_masses", &m.actuator_masses);
+  if (j.contains("gravity")) {
+    std::vector<double> g;
+    ReadField(j, "gravity", &g);
+    if (g.size() != 3) {
+      throw internal::FieldError("gravity", std::to_string(g.size()) + " numbers; must be [gx, gy, gz] (m/s^2)");
+    }
+    m.gravity = Eigen::Vector3d(g[0], g[1], g[2]);
+  }
+  ReadField(j, "ground_friction", &m.ground_friction);
+}
+
 void to_json(json& j, const Structure& s) {
   json names;
   try {
@@ -335,6 +361,15 @@ void to_json(json& j, const Structure& s) {
        {"cables", std::move(cables)},
        {"rest_lengths", std::move(rest_lengths)},
        {"stiffness", std::move(stiffness)}};
+  // The mass model only where it differs from the default (docs/masses-and-gravity.md), so that
+  // files of weightless models keep their text.
+  const MassModel& m = s.mass_model();
+  if (!m.end_cap_masses.empty()) j["end_cap_masses"] = m.end_cap_masses;
+  if (!m.actuator_masses.empty()) j["actuator_masses"] = m.actuator_masses;
+  if (m.has_gravity() || m.ground_friction != MassModel().ground_friction) {
+    j["gravity"] = {m.gravity.x(), m.gravity.y(), m.gravity.z()};
+    j["ground_friction"] = m.ground_friction;
+  }
 }
 
 json ModelRecordJson(const Structure& structure, const std::string& name) {

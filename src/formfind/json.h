@@ -71,6 +71,11 @@ void from_json(const nlohmann::json& j, EquilibriumResult& result);
 // Evaluation: score, face, edge, center_of_mass, distances; when not scored (face < 0) all null.
 void to_json(nlohmann::json& j, const Evaluation& evaluation);
 void from_json(const nlohmann::json& j, Evaluation& evaluation);
+// MassModel: every field under its name (gravity as [gx, gy, gz]); a model file writes these keys
+// only where they differ from the default (to_json(Structure)).
+void to_json(nlohmann::json& j, const MassModel& model);
+void from_json(const nlohmann::json& j, MassModel& model);
+
 // RodClearance: {"gap": g, "rods": [a, b]}; null when no pair was measured (rod_a < 0).
 void to_json(nlohmann::json& j, const RodClearance& clearance);
 void from_json(const nlohmann::json& j, RodClearance& clearance);

@@ -174,12 +174,15 @@ Structure ModelReader::Read(const std::string& text) {
 
   static const std::set<std::string> required = {"format", "version", "nodes", "rods",
                                                  "cables", "rest_lengths", "stiffness"};
-  static const std::set<std::string> optional = {"node_names", "rod_lengths", "rod_masses", "rod_radii",
-                                                 "name", "closed_faces"};
+  static const std::set<std::string> optional = {"node_names",     "rod_lengths",     "rod_masses",
+                                                 "rod_radii",      "name",            "closed_faces",
+                                                 "end_cap_masses", "actuator_masses", "gravity",
+                                                 "ground_friction"};
   auto accepted = [&] {
     std::string list;
     for (const char* k : {"format", "version", "node_names", "nodes", "rods", "rod_lengths", "rod_masses",
-                          "rod_radii", "cables", "rest_lengths", "stiffness", "name", "closed_faces"}) {
+                          "rod_radii", "cables", "rest_lengths", "stiffness", "end_cap_masses",
+                          "actuator_masses", "gravity", "ground_friction", "name", "closed_faces"}) {
       list += (list.empty() ? "" : ", ") + std::string(k);
     }
     return list;
@@ -279,9 +282,32 @@ Structure ModelReader::Read(const std::string& text) {
   if (root.contains("name") && !root.at("name").is_string()) {
     Fail("key 'name': " + Describe(root.at("name")) + "; must be a string");
   }
+  // Masses and gravity (docs/masses-and-gravity.md).
+  MassModel mass_model;
+  if (root.contains("end_cap_masses")) {
+    mass_model.end_cap_masses = Numbers("end_cap_masses", nodes.size(), "node", "kg");
+  }
+  if (root.contains("actuator_masses")) {
+    mass_model.actuator_masses = Numbers("actuator_masses", num_cables, "cable", "kg");
+  }
+  if (root.contains("gravity")) {
+    const Json& g = root.at("gravity");
+    if (!g.is_array() || g.size() != 3) Fail("key 'gravity': " + Describe(g) + "; must be [gx, gy, gz] (m/s^2)");
+    for (int d = 0; d < 3; ++d) {
+      if (!g[d].is_number()) FailAt("gravity", d, Describe(g[d]) + "; must be a number (m/s^2)");
+      mass_model.gravity[d] = g[d].get<double>();
+      if (!std::isfinite(mass_model.gravity[d])) FailAt("gravity", d, FormatNumber(mass_model.gravity[d]) + " m/s^2; must be finite");
+    }
+  }
+  if (root.contains("ground_friction")) {
+    const Json& mu = root.at("ground_friction");
+    if (!mu.is_number()) Fail("key 'ground_friction': " + Describe(mu) + "; must be a number (Coulomb coefficient)");
+    mass_model.ground_friction = mu.get<double>();
+  }
+
   std::optional<Structure> structure;
   try {
-    structure.emplace(names_, std::move(x), std::move(rods), std::move(cables));
+    structure.emplace(names_, std::move(x), std::move(rods), std::move(cables), std::move(mass_model));
   } catch (const std::invalid_argument& e) {
     Fail(e.what());
   }
@@ -335,6 +361,11 @@ std::string ModelToJson(const Structure& s) {
     } else {
       out += SpacedText(value);
     }
+  }
+  // The mass model only where it differs from the default (formfind/json.cc writes it so), so
+  // that files of weightless models keep their text.
+  for (const char* key : {"end_cap_masses", "actuator_masses", "gravity", "ground_friction"}) {
+    if (model.contains(key)) out += std::string(",\n  \"") + key + "\": " + SpacedText(model.at(key));
   }
   return out + "\n}\n";
 }

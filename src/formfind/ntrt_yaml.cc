@@ -542,8 +542,11 @@ Structure NtrtParser::Build() const {
                       .stiffness = stiffness});
   }
 
+  MassModel mass_model;
+  if (options_.end_cap_mass) mass_model.end_cap_masses.assign(names_.size(), *options_.end_cap_mass);
+  if (options_.actuator_mass) mass_model.actuator_masses.assign(cables.size(), *options_.actuator_mass);
   try {
-    return Structure(names_, std::move(x), std::move(rods), std::move(cables));
+    return Structure(names_, std::move(x), std::move(rods), std::move(cables), std::move(mass_model));
   } catch (const std::invalid_argument& e) {
     Fail(e.what());
   }
@@ -570,6 +573,8 @@ bool NtrtLoadOptions::IsValid(std::string* why) const {
   CheckOption(&checks, "rest_length", rest_length, false, "m");
   CheckOption(&checks, "rod_mass", rod_mass, false, "kg");
   CheckOption(&checks, "rod_radius", rod_radius, true, "m");
+  CheckOption(&checks, "end_cap_mass", end_cap_mass, true, "kg");
+  CheckOption(&checks, "actuator_mass", actuator_mass, true, "kg");
   return checks.Passed(why);
 }
 

@@ -1,5 +1,8 @@
 #include "optim/json.h"
 
+#include <string>
+#include <vector>
+
 #include "formfind/internal/json_fields.h"
 
 namespace tensegrity {
@@ -20,11 +23,14 @@ void to_json(json& j, const NewtonSolverOptions& o) {
        {"max_iterations", o.max_iterations},
        {"linear_solver", ToString(o.linear_solver)},
        {"dense_max_dimension", o.dense_max_dimension},
+       {"globalization", ToString(o.globalization)},
        {"armijo", JsonNumber(o.armijo)},
        {"max_line_search_steps", o.max_line_search_steps},
        {"max_step", JsonNumber(o.max_step)},
        {"initial_damping", JsonNumber(o.initial_damping)},
        {"max_damping", JsonNumber(o.max_damping)},
+       {"trust_region_initial_damping", JsonNumber(o.trust_region_initial_damping)},
+       {"trust_region_min_gain_ratio", JsonNumber(o.trust_region_min_gain_ratio)},
        {"stability_tolerance", JsonNumber(o.stability_tolerance)},
        {"compute_stability", o.compute_stability}};
 }
@@ -35,11 +41,14 @@ void from_json(const json& j, NewtonSolverOptions& o) {
   ReadField(j, "max_iterations", &o.max_iterations);
   ReadEnum(j, "linear_solver", &o.linear_solver, &LinearSolverTypeFromString);
   ReadField(j, "dense_max_dimension", &o.dense_max_dimension);
+  ReadEnum(j, "globalization", &o.globalization, &NewtonGlobalizationFromString);
   ReadField(j, "armijo", &o.armijo);
   ReadField(j, "max_line_search_steps", &o.max_line_search_steps);
   ReadField(j, "max_step", &o.max_step);
   ReadField(j, "initial_damping", &o.initial_damping);
   ReadField(j, "max_damping", &o.max_damping);
+  ReadField(j, "trust_region_initial_damping", &o.trust_region_initial_damping);
+  ReadField(j, "trust_region_min_gain_ratio", &o.trust_region_min_gain_ratio);
   ReadField(j, "stability_tolerance", &o.stability_tolerance);
   ReadField(j, "compute_stability", &o.compute_stability);
 }
@@ -65,6 +74,38 @@ void from_json(const json& j, CeresSolverOptions& o) {
   // max_time_s: the name before time_limit_s.
   ReadField(j, "max_time_s", &o.time_limit_s, std::numeric_limits<double>::infinity());
   ReadField(j, "time_limit_s", &o.time_limit_s, std::numeric_limits<double>::infinity());
+}
+
+void to_json(json& j, GroundContact value) { j = ToString(value); }
+void from_json(const json& j, GroundContact& value) {
+  ReadEnum(json{{"value", j}}, "value", &value, &GroundContactFromString);
+}
+
+void to_json(json& j, const GroundedStaticsOptions& o) {
+  j = {{"support_nodes", {o.support_nodes[0], o.support_nodes[1], o.support_nodes[2]}},
+       {"contact", ToString(o.contact)},
+       {"residual_tolerance", JsonNumber(o.residual_tolerance)},
+       {"max_iterations", o.max_iterations},
+       {"max_step", JsonNumber(o.max_step)},
+       {"stability_tolerance", JsonNumber(o.stability_tolerance)},
+       {"mass_safety_factor", JsonNumber(o.mass_safety_factor)}};
+}
+
+void from_json(const json& j, GroundedStaticsOptions& o) {
+  internal::RequireObject(j, "grounded statics options");
+  std::vector<int> nodes(o.support_nodes.begin(), o.support_nodes.end());
+  ReadField(j, "support_nodes", &nodes);
+  if (nodes.size() != 3) {
+    throw internal::FieldError("support_nodes", std::to_string(nodes.size()) +
+                                                    " node indices; must be three");
+  }
+  for (int k = 0; k < 3; ++k) o.support_nodes[k] = nodes[k];
+  ReadEnum(j, "contact", &o.contact, &GroundContactFromString);
+  ReadField(j, "residual_tolerance", &o.residual_tolerance);
+  ReadField(j, "max_iterations", &o.max_iterations);
+  ReadField(j, "max_step", &o.max_step);
+  ReadField(j, "stability_tolerance", &o.stability_tolerance);
+  ReadField(j, "mass_safety_factor", &o.mass_safety_factor);
 }
 
 void to_json(json& j, const SensitivityOptions& o) {

@@ -9,6 +9,7 @@
 #include "formfind/json.h"
 #include "optim/ceres_solver.h"
 #include "optim/equilibrium_solvers.h"
+#include "optim/grounded_statics.h"
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
 #include "optim/rod_coordinates.h"
@@ -22,6 +23,11 @@ void to_json(nlohmann::json& j, const NewtonSolverOptions& options);
 void from_json(const nlohmann::json& j, NewtonSolverOptions& options);
 void to_json(nlohmann::json& j, const CeresSolverOptions& options);
 void from_json(const nlohmann::json& j, CeresSolverOptions& options);
+void to_json(nlohmann::json& j, GroundContact value);
+void from_json(const nlohmann::json& j, GroundContact& value);
+// support_nodes as a list of three node indices.
+void to_json(nlohmann::json& j, const GroundedStaticsOptions& options);
+void from_json(const nlohmann::json& j, GroundedStaticsOptions& options);
 void to_json(nlohmann::json& j, const SensitivityOptions& options);
 void from_json(const nlohmann::json& j, SensitivityOptions& options);
 // {"dr": ..., "newton": ..., "ceres": ...}: every solver's options.

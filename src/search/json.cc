@@ -5,6 +5,7 @@
 
 #include "formfind/atomic_file.h"
 #include "formfind/internal/json_fields.h"
+#include "step/json.h"
 
 namespace tensegrity {
 
@@ -273,6 +274,7 @@ void to_json(json& j, const CandidateEvaluation& c) {
   j["converged"] = c.converged;
   j["valid"] = c.valid;
   j["invalid_reason"] = c.invalid_reason;
+  j["step"] = c.step ? json(*c.step) : json(nullptr);
 }
 
 void from_json(const json& j, CandidateEvaluation& c) {
@@ -290,6 +292,15 @@ void from_json(const json& j, CandidateEvaluation& c) {
   ReadField(j, "converged", &c.converged);
   ReadField(j, "valid", &c.valid);
   ReadField(j, "invalid_reason", &c.invalid_reason);
+  if (const auto it = j.find("step"); it != j.end() && !it->is_null()) {
+    StepReport step;
+    try {
+      from_json(*it, step);
+    } catch (const FieldError& e) {
+      throw FieldError("step." + e.path(), e.rule());
+    }
+    c.step = std::move(step);
+  }
 }
 
 void to_json(json& j, const SearchResult& r) {
@@ -354,6 +365,9 @@ json SearchResultRecordJson(const Structure& structure, const SearchProblem& pro
     json record = EquilibriumRecordJson(structure, problem.FullActuation(best.forces), best.equilibrium,
                                         &best.evaluation, &best.clearance);
     record.update(json(best));  // adds decision, valid, invalid_reason
+    // The step checks of the answer in the grouped form of the result files (step/json.h).
+    record.erase("step");
+    if (best.step) record["step_check"] = StepReportJson(*best.step);
     out["best"] = std::move(record);
   }
   return out;

@@ -20,6 +20,25 @@ expect_err() { grep -q -- "$1" err.txt || fail "stderr lacks '$1'"; }
 json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
 
 case $case in
+  SolveWithGravityStandsOnItsFaceAndReportsReactions)
+    for solver in newton dr; do
+      expect_status 0 "$bin" solve --gravity 9.81 --rod-mass 0.5 --solver $solver --tolerance 1e-8 \
+        --forces zero --out g_$solver.json
+    done
+    python3 - <<'PY' || fail "grounded solve does not stand on face 0 with equal reactions"
+import json
+for solver in ["newton", "dr"]:
+    d = json.load(open(f"g_{solver}.json"))
+    g = d["ground"]
+    assert d["converged"] is True and g["support_face"] == 0 and g["tipped"] is False, g
+    weight = 6 * 0.5 * 9.81
+    assert abs(g["weight"] - weight) < 1e-9 and abs(sum(g["normal_reactions"]) - weight) < 1e-6, g
+    assert all(abs(n - weight / 3) < 1e-5 for n in g["normal_reactions"]), g
+    assert d["score"] > 0 and d["model"]["gravity"] == [0, 0, -9.81], d["score"]
+PY
+    expect_status 2 "$bin" search --gravity 9.81 --strategy nlopt:LD_SLSQP --out s.json
+    expect_err "gradient strategies"
+    ;;
   SolveZeroForcesWritesExpandedOctahedron)
     expect_status 0 "$bin" solve --model six-strut --forces zero --out eq.json
     python3 - <<'PY' || fail "not the expanded octahedron"
@@ -224,6 +243,35 @@ PY
     expect_err "heavy"
     expect_status 2 "$bin" solve --mass-scheme stiffness --rod-constraint paper --out x.json
     [ ! -e x.json ] || fail "x.json written on bad input"
+    ;;
+  SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure)
+    expect_status 0 "$bin" simulate --model six-strut --forces "$data/simulate/tipping_forces.json" \
+      --ramp-time 0.5 --time-limit 15 --quiet --out sim.json
+    python3 - <<'PY' || fail "simulation result malformed or not as predicted"
+import json
+d = json.load(open("sim.json"))
+s, p = d["simulation"], d["weightless_prediction"]
+assert s["termination"] == "at_rest" and s["valid"] is True, s["message"]
+assert p["tips"] is True and s["support_face"] == p["face"]
+assert s["tipped"] is True and s["tipping_edge"] == sorted(p["edge_nodes"]), (s["tipping_edge"], p)
+assert 0 < s["tipping_time_s"] < s["rest_time_s"]
+assert len(s["samples"]) > 10 and len(s["samples"][0]["nodes"]) == 12
+assert s["max_rod_penetration_m"] < 3.5e-3
+PY
+    if /usr/bin/python3 -c "import matplotlib" 2>/dev/null; then
+      /usr/bin/python3 "$data/../../scripts/simulation_figure.py" sim.json --out fig --no-gif \
+        > /dev/null 2> err.txt || fail "figure script failed"
+      [ -s fig.png ] || fail "no figure"
+    fi
+    ;;
+  ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)
+    expect_status 0 "$bin" export --format mjcf --model six-strut --forces zero --quiet --out robot.xml
+    [ "$(grep -c '<spatial name="cable' robot.xml)" = 24 ] || fail "not 24 cable tendons"
+    [ "$(grep -c '<motor name="actuation' robot.xml)" = 24 ] || fail "not 24 actuation motors"
+    grep -q '<key name="step"' robot.xml || fail "no keyframe"
+    expect_status 2 "$bin" export --format urdf --model six-strut --out other.xml
+    expect_err "must be mjcf"
+    [ ! -e other.xml ] || fail "wrote a file for a refused format"
     ;;
   *) fail "unknown case" ;;
 esac

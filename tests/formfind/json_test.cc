@@ -79,7 +79,8 @@ TEST(FormfindJson, EvaluationAndModelOptionsRoundTripWithEveryField) {
                                        .overlap = 0.1, .rest_length_ratio = 0.75, .stiffness = 800,
                                        .rod_mass = 0.5, .rod_radius = 0.003});
   const NtrtLoadOptions ntrt{.length_scale = 0.1, .y_up_to_z_up = false, .stiffness = 1000,
-                             .pretension = 5, .rest_length = 0.2, .rod_mass = 0.3, .rod_radius = 0.004};
+                             .pretension = 5, .rest_length = 0.2, .rod_mass = 0.3, .rod_radius = 0.004,
+                             .end_cap_mass = 0.05, .actuator_mass = 0.02};
   ExpectCompleteRoundTrip(ntrt);
   ExpectCompleteRoundTrip(ModelLoadOptions{.six_strut = {.rod_length = 0.8},
                                            .prism = {.num_struts = 6},
@@ -175,6 +176,41 @@ TEST(FormfindJson, ModelRecordIsAModelFileThatLoadsBackBitForBit) {
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("key 'closed_faces'"), std::string::npos) << e.what();
   }
+}
+
+TEST(FormfindJson, MassModelRoundTripsWithEveryField) {
+  MassModel m;
+  m.end_cap_masses = {0.1, 0.2, 0.3};
+  m.actuator_masses = {0.05};
+  m.gravity = Eigen::Vector3d(0.5, -0.25, -9.81);
+  m.ground_friction = 0.6;
+  ExpectCompleteRoundTrip(m);
+  const MassModel read = json(m).get<MassModel>();
+  EXPECT_EQ(read.end_cap_masses, m.end_cap_masses);
+  EXPECT_EQ(read.actuator_masses, m.actuator_masses);
+  EXPECT_EQ(read.gravity, m.gravity);
+  EXPECT_EQ(read.ground_friction, m.ground_friction);
+}
+
+TEST(FormfindJson, ModelWritesTheMassModelOnlyWhereNotDefaultAndReadsItBack) {
+  const Structure ball = SixStrutBall();
+  const json plain = ball;
+  for (const char* key : {"end_cap_masses", "actuator_masses", "gravity", "ground_friction"}) {
+    EXPECT_FALSE(plain.contains(key)) << key;
+  }
+  MassModel m;
+  m.end_cap_masses.assign(ball.num_nodes(), 0.04);
+  m.actuator_masses.assign(ball.num_cables(), 0.01);
+  m.gravity = Eigen::Vector3d(0, 0, -9.81);
+  m.ground_friction = 0.7;
+  const Structure heavy = ball.WithMassModel(m);
+  const Structure read = ModelFromJson(ModelToJson(heavy));
+  EXPECT_EQ(read.mass_model().end_cap_masses, m.end_cap_masses);
+  EXPECT_EQ(read.mass_model().actuator_masses, m.actuator_masses);
+  EXPECT_EQ(read.mass_model().gravity, m.gravity);
+  EXPECT_EQ(read.mass_model().ground_friction, m.ground_friction);
+  EXPECT_EQ(ModelToJson(read), ModelToJson(heavy));
+  EXPECT_EQ(ModelFromJson(ModelRecordJson(heavy, "heavy").dump()).mass_model().gravity, m.gravity);
 }
 
 }  // namespace

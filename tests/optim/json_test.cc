@@ -18,11 +18,14 @@ NewtonSolverOptions EveryNewtonField() {
           .max_iterations = 55,
           .linear_solver = LinearSolverType::kSparse,
           .dense_max_dimension = 77,
+          .globalization = NewtonGlobalization::kTrustRegion,
           .armijo = 2e-4,
           .max_line_search_steps = 12,
           .max_step = 0.25,
           .initial_damping = 1e-8,
           .max_damping = 1e8,
+          .trust_region_initial_damping = 2e-3,
+          .trust_region_min_gain_ratio = 2e-4,
           .stability_tolerance = 1e-9,
           .compute_stability = false};
 }
@@ -35,6 +38,18 @@ CeresSolverOptions EveryCeresField() {
           .max_polish_iterations = 33,
           .sparse_min_rods = 9,
           .time_limit_s = 4.5};
+}
+
+TEST(OptimJson, GroundedStaticsOptionsRoundTripWithEveryField) {
+  const GroundedStaticsOptions options{.support_nodes = {4, 7, 9},
+                                       .contact = GroundContact::kSticking,
+                                       .residual_tolerance = 1e-7,
+                                       .max_iterations = 33,
+                                       .max_step = 0.25,
+                                       .stability_tolerance = 1e-9,
+                                       .mass_safety_factor = 3.0};
+  ExpectCompleteRoundTrip(options);
+  EXPECT_THROW(json({{"support_nodes", {1, 2}}}).get<GroundedStaticsOptions>(), std::invalid_argument);
 }
 
 TEST(OptimJson, NewtonSolverOptionsRoundTripWithEveryField) { ExpectCompleteRoundTrip(EveryNewtonField()); }

@@ -76,9 +76,9 @@ TEST(SearchJson, RunValidityAndProblemRoundTripWithEveryField) {
   problem.objective = {.support_face = 2, .target_edge = 1};
   problem.validity = {.min_rod_clearance = 0.001, .check_rod_clearance = false,
                       .min_cable_length = 0.05, .max_cable_length = 0.9};
-  // structure, solver, interrupt and deadline are not serialised; objective (2 keys) and validity
-  // (4 keys) are written flat.
-  ExpectCompleteRoundTrip(problem, /*unserialised_fields=*/4 + 2, /*derived_keys=*/2 + 4);
+  // structure, solver, step_checker, interrupt and deadline are not serialised; objective (2 keys)
+  // and validity (4 keys) are written flat.
+  ExpectCompleteRoundTrip(problem, /*unserialised_fields=*/5 + 2, /*derived_keys=*/2 + 4);
 }
 
 TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {

@@ -1,0 +1,158 @@
+#include "step/json.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "common/json_round_trip.h"
+
+namespace tensegrity {
+namespace {
+
+using nlohmann::json;
+using testing::ExpectCompleteRoundTrip;
+
+RampOptions EveryRampField() {
+  return {.initial_step = 0.2,
+          .max_step = 0.4,
+          .min_step = 2e-4,
+          .residual_tolerance = 1e-7,
+          .max_corrector_iterations = 5,
+          .max_correction_ratio = 0.8,
+          .corrector_floor = 2e-4,
+          .snap_distance = 2e-3,
+          .tipping_tolerance = 1e-6,
+          .record_points = true,
+          .compute_margin = false,
+          .find_tipping = false,
+          .standing_face = 3,
+          .min_node_height = 0.01};
+}
+
+RobustnessOptions EveryRobustnessField() {
+  return {.actuator_error = 0.1,
+          .stiffness_error = 0.05,
+          .rest_length_error = 0.002,
+          .force_min = 1.5,
+          .samples = 17,
+          .seed = 99,
+          .threads = 3};
+}
+
+StepStart EveryStartField() {
+  StepStart start;
+  start.actuation = Eigen::VectorXd::LinSpaced(4, 0.5, 2.0);
+  start.positions = Positions::Random(3, 5);
+  return start;
+}
+
+TEST(StepJson, RampAndRobustnessOptionsRoundTripWithEveryField) {
+  ExpectCompleteRoundTrip(EveryRampField());
+  ExpectCompleteRoundTrip(EveryRobustnessField());
+  const RobustnessOptions read = json(EveryRobustnessField()).get<RobustnessOptions>();
+  EXPECT_EQ(read.seed, 99u);
+  EXPECT_EQ(read.threads, 3);
+}
+
+TEST(StepJson, StepStartRoundTripsBitForBit) {
+  const StepStart start = EveryStartField();
+  ExpectCompleteRoundTrip(start);
+  const StepStart read = json(start).get<StepStart>();
+  EXPECT_EQ(read.actuation, start.actuation);
+  EXPECT_EQ(read.positions, start.positions);
+}
+
+TEST(StepJson, StepCheckOptionsRoundTripWithEveryField) {
+  StepCheckOptions options;
+  options.evaluation = {.support_face = 2, .target_edge = 1};
+  options.check_standing = false;
+  options.min_node_height = 0.004;
+  options.check_reachability = false;
+  options.branch_tolerance = 3e-4;
+  options.min_stability_margin = 0.5;
+  options.min_rod_gap = 0.001;
+  options.ramp = EveryRampField();
+  options.start = EveryStartField();
+  options.check_robustness = false;
+  options.robustness = EveryRobustnessField();
+  ExpectCompleteRoundTrip(options);
+  const StepCheckOptions read = json(options).get<StepCheckOptions>();
+  EXPECT_EQ(read.ramp.standing_face, 3);
+  EXPECT_EQ(read.robustness.samples, 17);
+  EXPECT_EQ(read.start.positions, options.start.positions);
+  EXPECT_THROW(json({{"ramp", {{"max_step", "big"}}}}).get<StepCheckOptions>(), std::invalid_argument);
+}
+
+TEST(StepJson, StepReportRoundTripsWithEveryField) {
+  StepReport r;
+  r.standing_checked = r.reachability_checked = r.robustness_checked = true;
+  r.passed = true;
+  r.failures = {"standing: node 1 is under the plane", "robustness: p95 > 0"};
+  r.score = -0.01;
+  r.face = 4;
+  r.edge = 2;
+  r.stability_margin = 12.5;
+  r.standing = true;
+  r.min_node_height = 0.003;
+  r.lowest_node = 7;
+  r.required_node_height = 0.001;
+  r.reachable = true;
+  r.branch_distance = 1e-6;
+  r.reachable_score = -0.011;
+  r.reachable_face = 5;
+  r.reachable_edge = 1;
+  r.path_min_stability_margin = 3.5;
+  r.path_min_margin_fraction = 0.4;
+  r.path_min_rod_gap = 0.02;
+  r.path_min_node_height = 0.002;
+  r.fold_fraction = 0.7;
+  r.snap_jump = 0.05;
+  r.snaps = 2;
+  r.path_steps = 11;
+  r.path_corrector_iterations = 40;
+  r.path_rejected_steps = 3;
+  r.tipping_fraction = 0.6;
+  r.tipping_slope = -0.2;
+  r.tipping_by_snap = true;
+  r.robust_bound = 0.004;
+  r.robust_corner_score = 0.003;
+  r.robust_samples = 50;
+  r.robust_p95 = -0.001;
+  r.robust_median = -0.008;
+  r.robust_worst = 0.002;
+  r.robust_same_edge_fraction = 0.9;
+  r.robust_valid_fraction = 0.95;
+  r.robust_linearisation_error = 1e-4;
+  r.min_cable_length = 0.1;
+  r.max_cable_length = 0.3;
+  r.min_length_over_rest = 1.01;
+  r.max_length_over_rest = 1.4;
+  r.wall_time_s = 0.25;
+  ExpectCompleteRoundTrip(r);
+  const StepReport read = json(r).get<StepReport>();
+  EXPECT_EQ(read.failures, r.failures);
+  EXPECT_EQ(read.BriefReport(), r.BriefReport());
+}
+
+TEST(StepJson, NotComputedMarginsAreNullAndReadBackAsNaN) {
+  const json written = StepReport{};
+  EXPECT_TRUE(written.at("robust_p95").is_null());
+  EXPECT_TRUE(std::isnan(written.get<StepReport>().robust_p95));
+  EXPECT_TRUE(StepReportJson(StepReport{}).at("robustness").at("p95").is_null());
+}
+
+TEST(StepJson, CliFormOfTheOptionsGivesTheSeedOnlyWithSamples) {
+  StepCheckOptions options;
+  options.robustness.samples = 0;
+  EXPECT_FALSE(StepCheckOptionsJson(options, 0.0).contains("robust_seed"));
+  options.robustness.samples = 10;
+  options.robustness.seed = 5;
+  EXPECT_EQ(StepCheckOptionsJson(options, 0.0).at("robust_seed"), 5);
+  EXPECT_EQ(StepCheckOptionsJson(options, 0.0).at("from_state"), "zero actuation");
+}
+
+}  // namespace
+}  // namespace tensegrity
