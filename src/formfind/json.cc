@@ -223,6 +223,7 @@ void to_json(json& j, const EquilibriumResult& r) {
        {"cable_lengths", JsonVector(r.cable_lengths)},
        {"cable_tensions", JsonVector(r.cable_tensions)},
        {"rod_compressions", JsonVector(r.rod_compressions)},
+       {"external_forces", JsonPoints(r.external_forces)},
        {"wall_time_s", JsonNumber(r.wall_time_s)}};
   if (r.trace) j["trace"] = *r.trace;
 }
@@ -241,6 +242,7 @@ void from_json(const json& j, EquilibriumResult& r) {
   ReadField(j, "cable_lengths", &r.cable_lengths);
   ReadField(j, "cable_tensions", &r.cable_tensions);
   ReadField(j, "rod_compressions", &r.rod_compressions);
+  ReadField(j, "external_forces", &r.external_forces);
   ReadField(j, "wall_time_s", &r.wall_time_s);
   if (const auto it = j.find("trace"); it != j.end() && !it->is_null()) {
     EquilibriumTrace trace;

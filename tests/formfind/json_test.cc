@@ -101,6 +101,7 @@ TEST(FormfindJson, EquilibriumResultRoundTripsWithEveryField) {
   r.cable_lengths = Eigen::VectorXd::Random(5);
   r.cable_tensions = Eigen::VectorXd::Random(5);
   r.rod_compressions = Eigen::VectorXd::Random(2);
+  r.external_forces = Positions::Random(3, 4);
   r.wall_time_s = 0.0125;
   r.trace = EquilibriumTrace{.kinetic_energy = {1, 2, 0.5}, .force_sum = {3, 2, 1}, .peaks = {1}};
   ExpectCompleteRoundTrip(r, 0, /*derived_keys=*/1);  // "converged"
