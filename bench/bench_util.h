@@ -7,8 +7,10 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <fstream>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -54,6 +56,33 @@ inline std::vector<std::string> Split(const std::string& list) {
 // A double as JSON: null for NaN and infinities (as the result files write them).
 inline nlohmann::json Number(double value) {
   return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr);
+}
+
+// Writes `document` to `path` (indented, one trailing newline) and says so on stdout; throws
+// std::runtime_error when the file cannot be written.
+inline void WriteJsonReport(const std::string& path, const nlohmann::json& document) {
+  std::ofstream out(path);
+  out << document.dump(2) << "\n";
+  if (!out) throw std::runtime_error("cannot write '" + path + "'");
+  std::printf("wrote %s\n", path.c_str());
+}
+
+// The flag loop of a driver benchmark: calls handle(flag, value) for argv[1], argv[2], ..., where
+// value() consumes and returns the next argument (throwing std::invalid_argument "<flag>: needs a
+// value" when there is none). `handle` returns false for a flag it does not know, which throws
+// std::invalid_argument "unknown flag '<flag>'; see the usage at the top of <usage_file>".
+template <typename Handle>
+void ForEachFlag(int argc, char** argv, const std::string& usage_file, Handle handle) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    const auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
+      return argv[++i];
+    };
+    if (!handle(flag, value)) {
+      throw std::invalid_argument("unknown flag '" + flag + "'; see the usage at the top of " + usage_file);
+    }
+  }
 }
 
 // main() of a driver benchmark: runs `run(argc, argv)` and turns an exception into a message

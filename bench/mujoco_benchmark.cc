@@ -8,7 +8,7 @@
 // rod's mass and radius on a free joint with viscous damping (the same coefficient on all six of
 // its degrees of freedom: N·s/m and N·m·s/rad, --damping per kg of rod mass), a site at each rod
 // end; gravity 0 and contacts disabled, so the model has no rod-rod contact, like the toolkit's
-// (NOTES.md, "Physical validity"). The cables are tension-only forces F^a_c + k_c max(l_c − l0_c,
+// (docs/architecture.md, "When a shape is a step"). The cables are tension-only forces F^a_c + k_c max(l_c − l0_c,
 // 0) (statics.h, CableTension) applied by a passive-force callback (mjcb_passive) between the two
 // end sites at every force evaluation, so it works with every integrator, RK4's intermediate
 // stages included.
@@ -25,7 +25,7 @@
 // never scored.
 //
 // The benchmark: the zero-force case (closed form: on the ball the expanded octahedron, every
-// cable √6/4·R0 long, NOTES.md; on a prism the twist) and --samples random force vectors uniform in
+// cable √6/4·R0 long, docs/architecture.md; on a prism the twist) and --samples random force vectors uniform in
 // [0, --force-max]^#cables (fixed --seed), each settled by MuJoCo and by every toolkit solver
 // from the structure's start positions. Solvers: dynamic relaxation with the paper's parameters
 // (Table 1: Δt 0.001 s, nodal mass 1 kg; the toolkit's defaults, rod projection), the baseline
@@ -319,7 +319,7 @@ double Score(const Structure& structure, const Positions& positions) {
   return Evaluate(structure, positions).score;
 }
 
-// The closed-form zero-force equilibrium of the six-strut ball (NOTES.md): the expanded
+// The closed-form zero-force equilibrium of the six-strut ball (docs/architecture.md): the expanded
 // octahedron, reached from the icosahedron start by symmetry. The start's coordinates are 0, ±s
 // and ±φs; at the equilibrium the rods keep their axes and signs, φs → R0/2 (the rod's half
 // length) and s → R0/4 (parallel rods R0/2 apart). Checked before use: every cable √6/4·R0 long
@@ -394,12 +394,7 @@ std::vector<double> ParseNumbers(const std::string& list) {
 
 Args ParseArgs(int argc, char** argv) {
   Args args;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
-      return argv[++i];
-    };
+  bench::ForEachFlag(argc, argv, "bench/mujoco_benchmark.cc", [&](const std::string& flag, const auto& value) {
     if (flag == "--samples") {
       args.samples = std::stoi(value());
       args.samples_given = true;
@@ -441,10 +436,10 @@ Args ParseArgs(int argc, char** argv) {
     } else if (flag == "--scan-dampings") {
       args.scan_dampings = ParseNumbers(value());
     } else {
-      throw std::invalid_argument("unknown flag '" + flag +
-                                  "'; see the usage at the top of bench/mujoco_benchmark.cc");
+      return false;
     }
-  }
+    return true;
+  });
   if (args.scan && !args.samples_given) args.samples = 10;
   if (args.samples < 0) {
     throw std::invalid_argument("--samples " + std::to_string(args.samples) + ": must be >= 0");
@@ -839,8 +834,7 @@ int Main(int argc, char** argv) {
     }
 
     if (!args.json.empty()) {
-      std::ofstream(args.json) << document.dump(2) << "\n";
-      std::printf("wrote %s\n", args.json.c_str());
+      bench::WriteJsonReport(args.json, document);
     }
   }
 
@@ -855,12 +849,7 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "mujoco_benchmark: %s\n", e.what());
-    return 1;
-  }
+  return tensegrity::bench::RunMain("mujoco_benchmark", tensegrity::Main, argc, argv);
 }
 
 #endif  // TENSEGRITY_WITH_MUJOCO

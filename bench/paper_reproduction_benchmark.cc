@@ -236,12 +236,6 @@ class RecordingSolver : public EquilibriumSolver {
   mutable std::vector<Eigen::VectorXd> recorded_;
 };
 
-double MedianOf(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
-
 // Wall and CPU times of repeated runs, s.
 struct Times {
   std::vector<double> wall, cpu;
@@ -456,8 +450,8 @@ int Main(int argc, char** argv) {
                                 &worst_distance, &same_iterations, &equilibria)) {
         return 1;
       }
-      const double lw = MedianOf(library_s.wall), pw = MedianOf(plain_s.wall);
-      const double lc = MedianOf(library_s.cpu), pc = MedianOf(plain_s.cpu);
+      const double lw = bench::Median(library_s.wall), pw = bench::Median(plain_s.wall);
+      const double lc = bench::Median(library_s.cpu), pc = bench::Median(plain_s.cpu);
       library_wall += lw, plain_wall += pw, library_cpu += lc, plain_cpu += pc;
       std::printf("%4d %10d %9.4f %9.4f %8.3f %9.4f %9.4f %8.3f %9.1f %6d/%-6d %14.2e\n", seed,
                   equilibria, lw, pw, lw / pw, lc, pc, lc / pc, 1e6 * pc / equilibria,

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "bench_util.h"
 #include "formfind/model_json.h"
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
@@ -37,12 +38,7 @@ struct Clock {
 
 double Seconds(double t0) { return Clock::now() - t0; }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+using bench::Median;
 
 // Built-in steps: the best forces of searches on main (the examples).
 std::vector<std::pair<std::string, Eigen::VectorXd>> BuiltInSteps() {
@@ -199,10 +195,5 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "step_benchmark: %s\n", e.what());
-    return 2;
-  }
+  return tensegrity::bench::RunMain("step_benchmark", tensegrity::Main, argc, argv);
 }

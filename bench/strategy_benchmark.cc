@@ -115,15 +115,10 @@ struct Args {
 
 Args ParseArgs(int argc, char** argv) {
   Args args;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
-      return argv[++i];
-    };
+  bench::ForEachFlag(argc, argv, "bench/strategy_benchmark.cc", [&](const std::string& flag, const auto& value) {
     if (flag == "--step-checks") {
       args.step_checks = true;
-      continue;
+      return true;
     }
     if (flag == "--budget") {
       args.budget = std::stoi(value());
@@ -154,10 +149,10 @@ Args ParseArgs(int argc, char** argv) {
     } else if (flag == "--min-rod-clearance") {
       args.min_rod_clearance = std::stod(value());
     } else {
-      throw std::invalid_argument("unknown flag '" + flag +
-                                  "'; see the usage at the top of bench/strategy_benchmark.cc");
+      return false;
     }
-  }
+    return true;
+  });
   if (args.budget < 1) throw std::invalid_argument("--budget must be >= 1");
   if (args.seeds < 1) throw std::invalid_argument("--seeds must be >= 1");
   return args;

@@ -125,7 +125,8 @@ def main():
     for i in range(count):
         ax.plot(times, [s["nodes"][i][2] for s in samples], lw=1,
                 color="tab:green" if i in support else "0.6")
-    ramp = document.get("options", {}).get("ramp_time_s")
+    options = document.get("options", {})
+    ramp = options.get("ramp_time", options.get("ramp_time_s"))  # "_s": files before simulate/json.h
     if ramp:
         ax.axvline(ramp, color="tab:blue", ls="--", lw=1, label="ramp end")
     if sim.get("tipping_time_s") is not None:

@@ -162,6 +162,12 @@ EvaluationOptions Objective(const ObjectiveArgs& args) {
   return objective;
 }
 
+// --actuator-error, or its default: 2 N for the robust objective, else 0.
+double ActuatorError(const SearchArgs& args) {
+  if (args.actuator_error) return *args.actuator_error;
+  return args.objective_kind == "robust" ? 2.0 : 0.0;
+}
+
 SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structure> structure,
                            std::shared_ptr<const EquilibriumSolver> solver) {
   SearchProblem problem;
@@ -175,6 +181,13 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   problem.validity.min_rod_clearance = args.min_rod_clearance;
   if (args.min_cable_length) problem.validity.min_cable_length = *args.min_cable_length;
   if (args.max_cable_length) problem.validity.max_cable_length = *args.max_cable_length;
+  try {
+    problem.objective_kind = ObjectiveKindFromString(args.objective_kind);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("--objective: ") + e.what());
+  }
+  problem.objective_actuator_error =
+      problem.objective_kind == ObjectiveKind::kRobust ? ActuatorError(args) : 0.0;
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
   return problem;
@@ -191,7 +204,7 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
   if (args.min_node_height) options.min_node_height = *args.min_node_height;
   options.min_rod_gap = args.no_rod_check ? -std::numeric_limits<double>::infinity()
                                           : args.min_rod_clearance;
-  options.robustness.actuator_error = args.actuator_error;
+  options.robustness.actuator_error = ActuatorError(args);
   options.robustness.stiffness_error = args.stiffness_error;
   options.robustness.rest_length_error = args.rest_length_error;
   options.robustness.force_min = args.force_min;
@@ -210,23 +223,28 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
     } catch (const json::exception& e) {
       throw std::invalid_argument("--from '" + args.from + "': " + e.what());
     }
-    const json* nodes = nullptr;
-    if (document.contains("best") && document["best"].contains("nodes")) nodes = &document["best"]["nodes"];
-    else if (document.contains("nodes")) nodes = &document["nodes"];
-    if (nodes == nullptr || !nodes->is_array() ||
-        static_cast<int>(nodes->size()) != structure.num_nodes()) {
+    // A solve result has its shape in "nodes", a search result in "best.nodes".
+    const bool in_best = document.is_object() && document.contains("best") &&
+                         document["best"].is_object() && document["best"].contains("nodes");
+    const json& holder = in_best ? document["best"] : document;
+    const std::string key = in_best ? "best.nodes" : "nodes";
+    if (!holder.is_object() || !holder.contains("nodes")) {
       throw std::invalid_argument("--from '" + args.from + "': no \"nodes\" list of " +
                                   std::to_string(structure.num_nodes()) +
                                   " [x, y, z] (a solve or search result has one)");
     }
-    Positions positions(3, structure.num_nodes());
-    for (int i = 0; i < structure.num_nodes(); ++i) {
-      const json& p = (*nodes)[i];
-      if (!p.is_array() || p.size() != 3) {
-        throw std::invalid_argument("--from '" + args.from + "': node " + std::to_string(i) +
-                                    " is not [x, y, z]");
-      }
-      for (int k = 0; k < 3; ++k) positions(k, i) = p[k].get<double>();
+    Positions positions;
+    try {
+      internal::ReadField(holder, "nodes", &positions);
+    } catch (const internal::FieldError& e) {
+      throw std::invalid_argument("--from '" + args.from + "': key '" +
+                                  (in_best ? "best." : "") + e.path() + "': " + e.rule());
+    }
+    if (positions.cols() != structure.num_nodes() || !positions.allFinite()) {
+      throw std::invalid_argument("--from '" + args.from + "': key '" + key + "' has " +
+                                  std::to_string(positions.cols()) +
+                                  " points; must be " + std::to_string(structure.num_nodes()) +
+                                  " finite [x, y, z] (one per node of the model)");
     }
     options.start.positions = positions;
   }
@@ -393,7 +411,7 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   run.document.update(SearchResultRecordJson(*run.structure, run.problem, run.result));
   if (run.result.found()) {
     const CandidateEvaluation& best = run.result.best;
-    if (best.step) run.document["best"]["step_check"] = StepReportJson(*best.step);
+    run.document["best"]["objective_kind"] = ToString(run.problem.objective_kind);
     const StepReport report = answer_checker.Check(run.problem.FullActuation(best.forces),
                                                    best.equilibrium.positions);
     run.document["step_report"] = StepReportJson(report);
@@ -489,8 +507,17 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--from", args->from,
                   "the state before the step: a previous result's forces and shape (default: "
                   "zero actuation, the expanded octahedron)");
+  app->add_option("--objective", args->objective_kind,
+                  "what the search minimises: nominal (the score), robust (the linearised worst "
+                  "score over the actuator-error box +-D, D = --actuator-error, default 2 N), or "
+                  "tipping (the ramp fraction at which the robot tips; needs the reachability "
+                  "check). robust and tipping: derivative-free strategies only (evolution, cmaes, "
+                  "nlopt:LN_*)")
+      ->check(CLI::IsMember({"nominal", "robust", "tipping"}))
+      ->capture_default_str();
   app->add_option("--actuator-error", args->actuator_error,
-                  "robustness: actuator error per cable, N (box +-D)")->capture_default_str();
+                  "robustness: actuator error per cable, N (box +-D; default 0, or 2 N with "
+                  "--objective robust)");
   app->add_option("--stiffness-error", args->stiffness_error,
                   "robustness: relative stiffness error (box +-s)")->capture_default_str();
   app->add_option("--rest-length-error", args->rest_length_error,

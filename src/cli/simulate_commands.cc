@@ -15,6 +15,7 @@
 #include "formfind/json.h"
 #include "formfind/model_json.h"
 #ifdef TENSEGRITY_WITH_MUJOCO
+#include "simulate/json.h"
 #include "simulate/mjcf_export.h"
 #include "simulate/step_simulation.h"
 #endif
@@ -32,14 +33,24 @@ Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) 
   return LoadForcesJson(value, structure.num_cables());
 }
 
-[[maybe_unused]] std::vector<double> NodeMasses(const Structure& structure, double node_mass) {
-  if (!(std::isfinite(node_mass) && node_mass >= 0)) {
-    std::ostringstream os;
-    os << "--node-mass = " << node_mass << " kg; must be finite and >= 0";
-    throw std::invalid_argument(os.str());
+// The model's point masses (end caps and lumped actuators, formfind MassModel) per node, kg; empty
+// when there are none.
+[[maybe_unused]] std::vector<double> PointMasses(const Structure& structure) {
+  // NodeMasses lumps half of each rod at its ends too; the simulation has the rods as bodies.
+  Eigen::VectorXd masses = tensegrity::NodeMasses(structure);
+  for (const Rod& rod : structure.rods()) {
+    masses[rod.node_a] -= 0.5 * rod.mass;
+    masses[rod.node_b] -= 0.5 * rod.mass;
   }
-  if (node_mass == 0) return {};
-  return std::vector<double>(structure.num_nodes(), node_mass);
+  masses = masses.cwiseMax(0.0);  // rounding of the subtraction
+  if (masses.maxCoeff() <= 1e-12 * structure.total_mass()) return {};
+  return std::vector<double>(masses.data(), masses.data() + masses.size());
+}
+
+// A simulated step is under gravity: the model's (--gravity, --robot), else Earth's.
+[[maybe_unused]] double GravityOf(const Structure& structure) {
+  const MassModel& m = structure.mass_model();
+  return m.has_gravity() ? m.gravity.norm() : 9.81;
 }
 
 [[noreturn]] void NeedsMujoco(const std::string& what) {
@@ -48,60 +59,6 @@ Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) 
                            "-DTENSEGRITY_WITH_MUJOCO=ON");
 }
 
-#ifdef TENSEGRITY_WITH_MUJOCO
-json Triangle(const std::array<int, 3>& t) {
-  if (t[0] < 0) return nullptr;
-  return t;
-}
-
-json SimulationJson(const Structure& structure, const StepSimulationResult& r) {
-  json samples = json::array();
-  for (size_t k = 0; k < r.sample_times.size(); ++k) {
-    samples.push_back({{"t", r.sample_times[k]},
-                       {"actuation_fraction", r.sample_actuation_fraction[k]},
-                       {"center_of_mass", {r.center_of_mass_path[k].x(), r.center_of_mass_path[k].y(),
-                                           r.center_of_mass_path[k].z()}},
-                       {"nodes", JsonPoints(r.node_positions[k])}});
-  }
-  json rods = json::array();
-  for (const Rod& rod : structure.rods()) rods.push_back({rod.node_a, rod.node_b});
-  json cables = json::array();
-  for (const Cable& cable : structure.cables()) cables.push_back({cable.node_a, cable.node_b});
-  return {{"termination", ToString(r.termination)},
-          {"message", r.message},
-          {"valid", r.valid()},
-          {"support_face", r.support_face},
-          {"support_nodes", r.support_nodes},
-          {"settle_time_s", JsonNumber(r.settle_time)},
-          {"tipped", r.tipped},
-          {"tipping_edge", r.tipped ? json(r.tipping_edge) : json(nullptr)},
-          {"tipping_time_s", JsonNumber(r.tipping_time)},
-          {"lift_time_s", JsonNumber(r.lift_time)},
-          {"touchdown_node", r.touchdown_node >= 0 ? json(r.touchdown_node) : json(nullptr)},
-          {"touchdown_time_s", JsonNumber(r.touchdown_time)},
-          {"touchdown_face_nodes", Triangle(r.touchdown_face_nodes)},
-          {"touched_down_on_predicted_face",
-           r.touched_down_on_predicted_face ? json(*r.touched_down_on_predicted_face) : json(nullptr)},
-          {"rest_time_s", JsonNumber(r.rest_time)},
-          {"contact_nodes", r.contact_nodes},
-          {"rest_face_nodes", Triangle(r.rest_face_nodes)},
-          {"rest_face", r.rest_face >= 0 ? json(r.rest_face) : json(nullptr)},
-          {"faces_on_ground", r.faces_on_ground},
-          {"landed_on_predicted_face",
-           r.landed_on_predicted_face ? json(*r.landed_on_predicted_face) : json(nullptr)},
-          {"rest_height_m", JsonNumber(r.rest_height)},
-          {"rest_center_of_mass_height_m", JsonNumber(r.rest_center_of_mass_height)},
-          {"final_nodes", JsonPoints(r.final_positions)},
-          {"max_rod_penetration_m", r.max_rod_penetration},
-          {"max_ground_penetration_m", r.max_ground_penetration},
-          {"simulated_time_s", r.simulated_time},
-          {"steps", r.steps},
-          {"wall_time_s", JsonNumber(r.wall_time_s)},
-          {"rods", rods},
-          {"cables", cables},
-          {"samples", samples}};
-}
-#endif
 
 }  // namespace
 
@@ -125,11 +82,6 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
   sim->add_option("--time-limit", s.time_limit, "simulated time after the ramp starts, s")
       ->capture_default_str();
   sim->add_option("--time-step", s.time_step, "MuJoCo time step, s")->capture_default_str();
-  sim->add_option("--ground-friction", s.ground_friction, "rod-ground Coulomb friction")
-      ->capture_default_str();
-  sim->add_option("--gravity", s.gravity, "m/s^2 (0: weightless)")->capture_default_str();
-  sim->add_option("--node-mass", s.node_mass, "point mass at every node (end caps), kg")
-      ->capture_default_str();
   sim->add_option("--sample-interval", s.sample_interval, "s between recorded samples")
       ->capture_default_str();
   sim->add_option("--out", s.out, "result JSON file (written atomically)")->required();
@@ -143,10 +95,6 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
   exp->add_option("--forces", e.forces, "actuation: 'zero' or a forces/result JSON file")
       ->capture_default_str();
   exp->add_option("--support-face", e.support_face, "closed face it stands on")->capture_default_str();
-  exp->add_option("--ground-friction", e.ground_friction, "rod-ground Coulomb friction")
-      ->capture_default_str();
-  exp->add_option("--gravity", e.gravity, "m/s^2")->capture_default_str();
-  exp->add_option("--node-mass", e.node_mass, "point mass at every node, kg")->capture_default_str();
   exp->add_option("--time-step", e.time_step, "MuJoCo time step, s")->capture_default_str();
   exp->add_option("--out", e.out, "output file")->required();
   commands->export_model = exp;
@@ -164,9 +112,9 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   options.ramp_time = args.ramp_time;
   options.time_limit = args.time_limit;
   options.time_step = args.time_step;
-  options.ground_friction = args.ground_friction;
-  options.gravity = args.gravity;
-  options.node_masses = NodeMasses(*structure, args.node_mass);
+  options.ground_friction = structure->mass_model().ground_friction;
+  options.gravity = GravityOf(*structure);
+  options.node_masses = PointMasses(*structure);
   options.sample_interval = args.sample_interval;
   if (args.predicted_face) {
     std::array<int, 3> nodes{};
@@ -201,17 +149,7 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   document["model"] = ModelRecordJson(*structure, args.model.spec);
   document["forces"] = JsonVector(step);
   document["start_forces"] = JsonVector(start);
-  document["options"] = {{"ramp_time_s", options.ramp_time},
-                         {"time_limit_s", options.time_limit},
-                         {"time_step_s", options.time_step},
-                         {"integrator", ToString(options.integrator)},
-                         {"contact_time_constant_s", options.contact_time_constant},
-                         {"gravity_m_per_s2", options.gravity},
-                         {"ground_friction", options.ground_friction},
-                         {"rod_friction", options.rod_friction},
-                         {"node_mass_kg", args.node_mass},
-                         {"translational_damping_rate_per_s", options.translational_damping_rate},
-                         {"rotational_damping_rate_per_s", options.rotational_damping_rate}};
+  document["options"] = options;  // simulate/json.h: every field of StepSimulationOptions
   if (evaluation) {
     const Face& f = structure->closed_faces()[evaluation->face];
     document["weightless_prediction"] = {
@@ -221,7 +159,7 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
         {"edge_nodes", {f.nodes[evaluation->edge], f.nodes[(evaluation->edge + 1) % 3]}},
         {"tips", evaluation->score < 0}};
   }
-  document["simulation"] = SimulationJson(*structure, result);
+  document["simulation"] = StepSimulationRecordJson(*structure, result);  // simulate/json.h
   WriteFileAtomically(args.out, DumpJson(document));
   if (!quiet) std::cerr << "simulate: " << result.BriefReport() << "; wrote " << args.out << "\n";
   return result.termination == StepSimulationTermination::kAtRest ? 0 : 3;
@@ -239,10 +177,10 @@ int RunExport([[maybe_unused]] const ExportArgs& args, [[maybe_unused]] bool qui
   const Eigen::VectorXd forces = ForcesArg(args.forces, *structure);
   MjcfExportOptions options;
   options.support_face = args.support_face;
-  options.physics.ground_friction = args.ground_friction;
-  options.physics.gravity = args.gravity;
+  options.physics.ground_friction = structure->mass_model().ground_friction;
+  options.physics.gravity = GravityOf(*structure);
   options.physics.time_step = args.time_step;
-  options.physics.node_masses = NodeMasses(*structure, args.node_mass);
+  options.physics.node_masses = PointMasses(*structure);
   WriteFileAtomically(args.out, ExportMjcf(*structure, forces, options));
   if (!quiet) std::cerr << "export: wrote " << args.out << " (MuJoCo MJCF)\n";
   return 0;

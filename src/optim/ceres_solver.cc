@@ -11,6 +11,7 @@
 #include <ceres/ceres.h>
 #include <ceres/sphere_manifold.h>
 
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 #include "optim/newton_solver.h"
 #include "optim/rod_coordinates.h"
@@ -18,12 +19,7 @@
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
-}
+std::string Fmt(double value) { return internal::FormatNumber(value, 6); }
 
 // The parameter vector: per rod r, its centre c_r at 6r .. 6r+2 and a unit vector v_r at
 // 6r+3 .. 6r+5 on ceres::SphereManifold<3>, with the rod direction u_r = R_rᵀ v_r for a fixed

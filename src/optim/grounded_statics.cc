@@ -13,18 +13,14 @@
 #include <Eigen/LU>
 #include <Eigen/QR>
 
+#include "formfind/internal/format.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
-}
+std::string Fmt(double value) { return internal::FormatNumber(value, 6); }
 
 std::string SupportLabel(const std::array<int, 3>& nodes) {
   return "support nodes [" + std::to_string(nodes[0]) + ", " + std::to_string(nodes[1]) + ", " +

@@ -8,18 +8,14 @@
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 
+#include "formfind/internal/format.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
-}
+std::string Fmt(double value) { return internal::FormatNumber(value, 6); }
 
 void CheckShape(const Structure& structure, const Positions& positions, const std::string& who) {
   if (positions.cols() != structure.num_nodes()) {

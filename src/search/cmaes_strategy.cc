@@ -13,15 +13,16 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "formfind/internal/format.h"
 #include "search/monte_carlo_evolution.h"
 #include "search/candidate_evaluator.h"
-#include "search/internal/messages.h"
 
 namespace tensegrity {
 namespace {
 
-using search_internal::Fail;
-using search_internal::Num;
+using internal::Fail;
+// Option values in messages: 6 significant digits.
+std::string Num(double value) { return internal::FormatNumber(value, 6); }
 
 // Standard normal numbers by the Box–Muller transform from one std::mt19937_64 stream (identical
 // with every standard library, unlike std::normal_distribution).
@@ -177,8 +178,8 @@ void CmaesStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     for (int k = 0; k < count; ++k) {
       const EvaluatedPoint* p = points[k];
       double f = options_.failure_value;
-      if (p != nullptr && p->converged && std::isfinite(p->score)) {
-        f = p->score + options_.penalty_weight * p->constraints.cwiseMax(0.0).sum();
+      if (p != nullptr && p->converged && std::isfinite(p->objective)) {
+        f = p->objective + options_.penalty_weight * p->constraints.cwiseMax(0.0).sum();
       }
       f += options_.bounds_penalty * (us[k] - us[k].cwiseMax(0.0).cwiseMin(1.0)).squaredNorm();
       fitness[k] = f;

@@ -28,6 +28,10 @@ void from_json(const json& j, IpoptFormulation& value) {
   ReadEnum(json{{"value", j}}, "value", &value, &IpoptFormulationFromString);
 }
 void to_json(json& j, SearchTermination value) { j = ToString(value); }
+void from_json(const json& j, ObjectiveKind& value) {
+  ReadEnum(json{{"value", j}}, "value", &value, &ObjectiveKindFromString);
+}
+void to_json(json& j, ObjectiveKind value) { j = ToString(value); }
 void from_json(const json& j, SearchTermination& value) {
   ReadEnum(json{{"value", j}}, "value", &value, &SearchTerminationFromString);
 }
@@ -213,7 +217,9 @@ void to_json(json& j, const SearchProblem& p) {
   j = {{"actuated_cables", p.actuated_cables},
        {"fixed_force", JsonNumber(p.fixed_force)},
        {"force_min", JsonNumber(p.force_min)},
-       {"force_max", JsonNumber(p.force_max)}};
+       {"force_max", JsonNumber(p.force_max)},
+       {"objective_kind", ToString(p.objective_kind)},
+       {"objective_actuator_error", JsonNumber(p.objective_actuator_error)}};
   j.update(json(p.objective));
   j.update(json(p.validity));
 }
@@ -224,6 +230,8 @@ void from_json(const json& j, SearchProblem& p) {
   ReadField(j, "fixed_force", &p.fixed_force);
   ReadField(j, "force_min", &p.force_min);
   ReadField(j, "force_max", &p.force_max);
+  ReadEnum(j, "objective_kind", &p.objective_kind, &ObjectiveKindFromString);
+  ReadField(j, "objective_actuator_error", &p.objective_actuator_error);
   from_json(j, p.objective);
   from_json(j, p.validity);
 }
@@ -274,6 +282,9 @@ void to_json(json& j, const CandidateEvaluation& c) {
   j["converged"] = c.converged;
   j["valid"] = c.valid;
   j["invalid_reason"] = c.invalid_reason;
+  j["objective_value"] = JsonNumber(c.objective_value);
+  // +infinity (pairs outside the objective) is written as null, and read back as +infinity.
+  j["objective_distances"] = JsonVector(c.objective_distances);
   j["step"] = c.step ? json(*c.step) : json(nullptr);
 }
 
@@ -292,6 +303,12 @@ void from_json(const json& j, CandidateEvaluation& c) {
   ReadField(j, "converged", &c.converged);
   ReadField(j, "valid", &c.valid);
   ReadField(j, "invalid_reason", &c.invalid_reason);
+  ReadField(j, "objective_value", &c.objective_value);
+  if (const auto it = j.find("objective_distances"); it != j.end()) {
+    const std::vector<double> values = internal::NumbersFromJson(
+        *it, "objective_distances", std::numeric_limits<double>::infinity());
+    c.objective_distances = Eigen::Map<const Eigen::VectorXd>(values.data(), values.size());
+  }
   if (const auto it = j.find("step"); it != j.end() && !it->is_null()) {
     StepReport step;
     try {

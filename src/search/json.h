@@ -26,6 +26,8 @@ void to_json(nlohmann::json& j, IpoptFormulation value);
 void from_json(const nlohmann::json& j, IpoptFormulation& value);
 void to_json(nlohmann::json& j, SearchTermination value);
 void from_json(const nlohmann::json& j, SearchTermination& value);
+void to_json(nlohmann::json& j, ObjectiveKind value);
+void from_json(const nlohmann::json& j, ObjectiveKind& value);
 
 // Strategy options.
 void to_json(nlohmann::json& j, const MonteCarloEvolutionOptions& options);
@@ -52,8 +54,8 @@ void from_json(const nlohmann::json& j, RunOptions& options);
 // min_cable_length / max_cable_length null when unbounded (NaN).
 void to_json(nlohmann::json& j, const ValidityOptions& options);
 void from_json(const nlohmann::json& j, ValidityOptions& options);
-// A result file's `problem`: force_min, force_max, fixed_force, actuated_cables, the objective's
-// support_face and target_edge, and the validity options' keys, in one flat object. Not the
+// A result file's `problem`: force_min, force_max, fixed_force, actuated_cables, objective_kind,
+// objective_actuator_error, the objective's support_face and target_edge, and the validity options' keys, in one flat object. Not the
 // structure, solver, interrupt flag or deadline: from_json leaves those as they are.
 void to_json(nlohmann::json& j, const SearchProblem& problem);
 void from_json(const nlohmann::json& j, SearchProblem& problem);
@@ -64,7 +66,7 @@ void to_json(nlohmann::json& j, const GenerationLog& log);
 void from_json(const nlohmann::json& j, GenerationLog& log);
 // CandidateEvaluation, flat: the EquilibriumResult's keys, the Evaluation's keys,
 // rod_clearance, and decision (the forces field: the decision vector), converged, valid,
-// invalid_reason.
+// invalid_reason, objective_value (null: NaN), objective_distances (null entries: +infinity).
 void to_json(nlohmann::json& j, const CandidateEvaluation& candidate);
 void from_json(const nlohmann::json& j, CandidateEvaluation& candidate);
 // SearchResult: strategy, termination, message, found and interrupted (derived, written only),

@@ -11,6 +11,8 @@
 #include <utility>
 #include <vector>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 
 const char* ToString(EvolutionCenter center) {
@@ -68,7 +70,7 @@ namespace {
 // Draws one generation's decision vectors on the calling thread, in a fixed order: with an
 // elite carried, the centre itself first; then sample by sample, component by component,
 // uniform in [f_min, f_max] (no centre yet) or in [centre − δF, centre + δF] clipped to the
-// actuator range (NOTES.md).
+// actuator range (docs/architecture.md).
 std::vector<Eigen::VectorXd> DrawGeneration(std::mt19937_64* rng, const Eigen::VectorXd& center,
                                             int count, bool carry_elite, int dimension,
                                             double f_min, double f_max, double delta) {
@@ -93,12 +95,7 @@ std::vector<Eigen::VectorXd> DrawGeneration(std::mt19937_64* rng, const Eigen::V
   return decisions;
 }
 
-std::string Num(double value) {
-  std::ostringstream os;
-  os.precision(17);
-  os << value;
-  return os.str();
-}
+std::string Num(double value) { return internal::FormatNumber(value, 17); }
 
 }  // namespace
 

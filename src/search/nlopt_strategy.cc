@@ -1,5 +1,4 @@
 #include "search/nlopt_strategy.h"
-#include "search/internal/messages.h"
 
 #include <algorithm>
 #include <chrono>
@@ -13,11 +12,14 @@
 
 #include <nlopt.hpp>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 namespace {
 
-using search_internal::Fail;
-using search_internal::Num;
+using internal::Fail;
+// Option values in messages: 6 significant digits.
+std::string Num(double value) { return internal::FormatNumber(value, 6); }
 
 constexpr NloptAlgorithm kAlgorithms[] = {NloptAlgorithm::kSlsqp, NloptAlgorithm::kMma,
                                           NloptAlgorithm::kCcsaq, NloptAlgorithm::kCobyla,
@@ -335,6 +337,7 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   const double f_min = problem.force_min, f_max = problem.force_max;
   const double width = f_max - f_min;
   const bool gradients = UsesGradients(algorithm_);
+  if (gradients) RequireNominalForGradients(problem, Name());
   const int num_pairs = static_cast<int>(evaluator.pairs().size());
   const int pairs_per_start = std::min(options_.pairs_per_start, num_pairs);
   // The smallest share a run gets (when the budget allows): a derivative-free run needs n + 1

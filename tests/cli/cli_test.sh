@@ -4,19 +4,8 @@ set -uo pipefail
 bin=$1
 case=$2
 data=$3
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-
-fail() { echo "FAIL [$case]: $*"; [ -f err.txt ] && { echo "--- stderr:"; cat err.txt; }; exit 1; }
-# expect_status <status> <command...>: runs the command with stderr in err.txt.
-expect_status() {
-  local want=$1; shift
-  "$@" > out.txt 2> err.txt
-  local got=$?
-  [ "$got" -eq "$want" ] || fail "exit status $got, expected $want: $*"
-}
-expect_err() { grep -q -- "$1" err.txt || fail "stderr lacks '$1'"; }
+# shellcheck source=cli_preamble.sh
+source "$(dirname "${BASH_SOURCE[0]}")/cli_preamble.sh"
 json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
 
 case $case in
@@ -112,6 +101,17 @@ PY
     expect_status 2 "$bin" solve --forces f.json --out eq.json
     [ ! -e eq.json ] || fail "wrote a result"
     ;;
+  SearchRefusesAFromFileWithAMalformedNodeNamingTheKey)
+    echo previous > r.json
+    python3 -c "import json; json.dump({'forces': [1.0]*24, 'nodes': [[0, 0, 0]]*11 + [[0, 'x', 0]]}, open('from.json','w'))"
+    expect_status 2 "$bin" search --generations 1 --samples 2 --from from.json --out r.json
+    expect_err "from.json"; expect_err "key 'nodes\[11\]\[1\]'"; expect_err "must be a number"
+    [ "$(cat r.json)" = previous ] || fail "previous result overwritten"
+    python3 -c "import json; json.dump({'best': {'forces': [1.0]*24, 'nodes': [[0, 0, 0]]*3}}, open('from.json','w'))"
+    expect_status 2 "$bin" search --generations 1 --samples 2 --from from.json --out r.json
+    expect_err "key 'best.nodes' has 3 points; must be 12"
+    [ "$(cat r.json)" = previous ] || fail "previous result overwritten"
+    ;;
   RefusesUnknownStrategyListingValidOnes)
     echo previous > r.json
     expect_status 2 "$bin" search --strategy simulated-annealing --out r.json
@@ -158,7 +158,9 @@ PY
     grep -q "evolution" out.txt && grep -q "newton" out.txt || fail "list incomplete"
     ;;
   InterruptedSearchWritesBestSoFarMarkedInterrupted)
-    "$bin" search --generations 2000 --samples 100 --quiet --out r.json > out.txt 2> err.txt &
+    # The interruption mechanics only: the step checks are off so that a slow (sanitized) build
+    # still has a best-so-far after 2 s (with them on, nothing may have passed yet: exit 3).
+    "$bin" search --generations 2000 --samples 100 --no-step-checks --quiet --out r.json > out.txt 2> err.txt &
     pid=$!
     sleep 2
     kill -INT $pid
@@ -214,7 +216,8 @@ PY
     [ "$(cat out.json)" = keep ] || fail "out.json was overwritten"
     ;;
   TimeLimitStopsSearchKeepingTheBestSoFar)
-    expect_status 0 "$bin" search --generations 100000 --samples 100 --time-limit 1 --quiet --out r.json
+    # As above, step checks off: under a sanitizer no candidate may pass them within 1 s.
+    expect_status 0 "$bin" search --generations 100000 --samples 100 --time-limit 1 --no-step-checks --quiet --out r.json
     python3 - <<'PY' || fail "time-limited result malformed"
 import json
 d = json.load(open("r.json"))

@@ -76,6 +76,8 @@ TEST(SearchJson, RunValidityAndProblemRoundTripWithEveryField) {
   problem.objective = {.support_face = 2, .target_edge = 1};
   problem.validity = {.min_rod_clearance = 0.001, .check_rod_clearance = false,
                       .min_cable_length = 0.05, .max_cable_length = 0.9};
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.objective_actuator_error = 1.5;
   // structure, solver, step_checker, interrupt and deadline are not serialised; objective (2 keys)
   // and validity (4 keys) are written flat.
   ExpectCompleteRoundTrip(problem, /*unserialised_fields=*/5 + 2, /*derived_keys=*/2 + 4);
@@ -94,6 +96,10 @@ TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
   result.invalid = 2;
   result.generations.back().failures = 1;
   result.generations.back().invalid = 2;
+  // The robust objective's values (a nominal run leaves them NaN and empty); +infinity marks a
+  // pair outside the objective.
+  result.best.objective_value = 0.125;
+  result.best.objective_distances = Eigen::Vector3d(0.25, std::numeric_limits<double>::infinity(), 0.125);
   // found and interrupted are derived.
   ExpectCompleteRoundTrip(result, 0, /*derived_keys=*/2);
   ExpectCompleteRoundTrip(result.generations.back());
@@ -103,6 +109,8 @@ TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
   EXPECT_EQ(read.best.forces, result.best.forces);
   EXPECT_EQ(read.best.equilibrium.positions, result.best.equilibrium.positions);
   EXPECT_EQ(read.best.evaluation.score, result.best.evaluation.score);
+  EXPECT_EQ(read.best.objective_value, result.best.objective_value);
+  EXPECT_EQ(read.best.objective_distances, result.best.objective_distances);
   EXPECT_EQ(read.best_score_after_evaluation, result.best_score_after_evaluation);
 }
 

@@ -17,6 +17,22 @@ inline std::string FormatNumber(double value) {
   return os.str();
 }
 
+// A double for messages with `significant_digits` significant digits (as printf's %g: "0.341",
+// "1e-09", "nan", "inf").
+inline std::string FormatNumber(double value, int significant_digits) {
+  std::ostringstream os;
+  os.precision(significant_digits);
+  os << value;
+  return os.str();
+}
+
+// Sets *why (when not null) to `message` and returns false: the failure branch of an
+// IsValid(std::string* why).
+inline bool Fail(std::string* why, const std::string& message) {
+  if (why != nullptr) *why = message;
+  return false;
+}
+
 // Checks fields in order and keeps the first failure as "<name> = <value>[ <unit>]; must be
 // <rule>". Usage, in an IsValid:
 //   return internal::FieldChecks()
