@@ -10,16 +10,12 @@
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
 #include "search/strategy_registry.h"
+#include "search_test_util.h"
 
 namespace tensegrity {
 namespace {
 
-SearchProblem BallProblem() {
-  SearchProblem problem;
-  problem.structure = std::make_shared<const Structure>(SixStrutBall());
-  problem.solver = std::make_shared<const NewtonSolver>();
-  return problem;
-}
+using testing::NewtonBallProblem;
 
 TEST(CmaesStrategyOptions, RefuseOutOfRangeValuesNamingTheField) {
   std::string why;
@@ -35,7 +31,7 @@ TEST(CmaesStrategyOptions, RefuseOutOfRangeValuesNamingTheField) {
 }
 
 TEST(CmaesStrategy, UsesHansensDefaultPopulationAndLogsEveryGeneration) {
-  const SearchProblem problem = BallProblem();
+  const SearchProblem problem = NewtonBallProblem();
   const SearchResult r = CmaesStrategy({.max_generations = 3}).Run(problem, {.seed = 1});
   ASSERT_EQ(r.generations.size(), 3u);
   for (const GenerationLog& log : r.generations) {
@@ -52,7 +48,7 @@ TEST(CmaesStrategy, UsesHansensDefaultPopulationAndLogsEveryGeneration) {
 }
 
 TEST(CmaesStrategy, SolvesAPartialLastGenerationWithinTheBudget) {
-  const SearchProblem problem = BallProblem();
+  const SearchProblem problem = NewtonBallProblem();
   const SearchResult r = CmaesStrategy({.population = 8}).Run(problem, {.seed = 2, .max_evaluations = 20});
   EXPECT_EQ(r.evaluations, 20);
   ASSERT_EQ(r.generations.size(), 3u);
@@ -61,7 +57,7 @@ TEST(CmaesStrategy, SolvesAPartialLastGenerationWithinTheBudget) {
 }
 
 TEST(CmaesStrategy, ImprovesOnItsFirstGenerationAndKeepsTheRodsApart) {
-  SearchProblem problem = BallProblem();
+  SearchProblem problem = NewtonBallProblem();
   problem.validity.min_rod_clearance = 0.02;
   const SearchResult r = CmaesStrategy().Run(problem, {.seed = 3, .max_evaluations = 600});
   ASSERT_TRUE(r.found()) << r.BriefReport();
@@ -72,7 +68,7 @@ TEST(CmaesStrategy, ImprovesOnItsFirstGenerationAndKeepsTheRodsApart) {
 }
 
 TEST(CmaesStrategy, DiffersBetweenSeedsAndIsRegisteredWithItsOptions) {
-  const SearchProblem problem = BallProblem();
+  const SearchProblem problem = NewtonBallProblem();
   const SearchResult a = CmaesStrategy().Run(problem, {.seed = 1, .max_evaluations = 26});
   const SearchResult b = CmaesStrategy().Run(problem, {.seed = 2, .max_evaluations = 26});
   EXPECT_NE(a.best.forces, b.best.forces);

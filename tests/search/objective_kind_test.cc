@@ -13,14 +13,13 @@
 #include "search/candidate_evaluator.h"
 #include "search/problem.h"
 #include "step/step_check.h"
+#include "search_test_util.h"
 
 namespace tensegrity {
 namespace {
 
 SearchProblem BallProblem() {
-  SearchProblem problem;
-  problem.structure = std::make_shared<const Structure>(SixStrutBall());
-  problem.solver = std::make_shared<const NewtonSolver>();
+  SearchProblem problem = testing::NewtonBallProblem();
   problem.force_min = 2.0;
   problem.force_max = 30.0;
   return problem;

@@ -14,6 +14,7 @@
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/structure.h"
+#include "optim/newton_solver.h"
 #include "search/problem.h"
 #include "search/strategy_registry.h"
 
@@ -25,6 +26,13 @@ inline SearchProblem BallProblem(const DynamicRelaxationOptions& dr = {}) {
   SearchProblem problem;
   problem.structure = std::make_shared<const Structure>(SixStrutBall());
   problem.solver = std::make_shared<const DynamicRelaxation>(dr);
+  return problem;
+}
+
+// The same problem solved by Newton's method (exact statics, as the gradient strategies need).
+inline SearchProblem NewtonBallProblem() {
+  SearchProblem problem = BallProblem();
+  problem.solver = std::make_shared<const NewtonSolver>();
   return problem;
 }
 
