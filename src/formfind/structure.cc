@@ -8,15 +8,13 @@
 #include <stdexcept>
 #include <utility>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
+using internal::FieldChecks;
+using internal::FormatNumber;
 
 [[noreturn]] void Fail(const std::string& message) { throw std::invalid_argument(message); }
 
@@ -58,7 +56,7 @@ void Structure::Validate() const {
     for (int d = 0; d < 3; ++d) {
       if (!std::isfinite(initial_positions_(d, i))) {
         Fail("node " + std::to_string(i) + " ('" + names_[i] + "'): coordinate " + "xyz"[d] +
-             " = " + Fmt(initial_positions_(d, i)) + "; must be finite");
+             " = " + FormatNumber(initial_positions_(d, i)) + "; must be finite");
       }
     }
   }
@@ -76,14 +74,13 @@ void Structure::Validate() const {
     check_index(what, rod.node_b);
     const std::string label = RodLabel(r);
     if (rod.node_a == rod.node_b) Fail(label + ": joins a node to itself; a rod needs two distinct nodes");
-    if (!(std::isfinite(rod.length) && rod.length > 0)) {
-      Fail(label + ": length = " + Fmt(rod.length) + " m; must be finite and > 0");
-    }
-    if (!(std::isfinite(rod.mass) && rod.mass > 0)) {
-      Fail(label + ": mass = " + Fmt(rod.mass) + " kg; must be finite and > 0");
-    }
-    if (!(std::isfinite(rod.radius) && rod.radius >= 0)) {
-      Fail(label + ": radius = " + Fmt(rod.radius) + " m; must be finite and >= 0");
+    std::string why;
+    if (!FieldChecks()
+             .Positive(label + ": length", rod.length, "m")
+             .Positive(label + ": mass", rod.mass, "kg")
+             .NonNegative(label + ": radius", rod.radius, "m")
+             .Passed(&why)) {
+      Fail(why);
     }
     const double start_length =
         (initial_positions_.col(rod.node_b) - initial_positions_.col(rod.node_a)).norm();
@@ -108,11 +105,12 @@ void Structure::Validate() const {
     check_index(what, cable.node_b);
     const std::string label = CableLabel(c);
     if (cable.node_a == cable.node_b) Fail(label + ": joins a node to itself; a cable needs two distinct nodes");
-    if (!(std::isfinite(cable.rest_length) && cable.rest_length > 0)) {
-      Fail(label + ": rest_length = " + Fmt(cable.rest_length) + " m; must be finite and > 0");
-    }
-    if (!(std::isfinite(cable.stiffness) && cable.stiffness >= 0)) {
-      Fail(label + ": stiffness = " + Fmt(cable.stiffness) + " N/m; must be finite and >= 0");
+    std::string why;
+    if (!FieldChecks()
+             .Positive(label + ": rest_length", cable.rest_length, "m")
+             .NonNegative(label + ": stiffness", cable.stiffness, "N/m")
+             .Passed(&why)) {
+      Fail(why);
     }
     const auto key = std::minmax(cable.node_a, cable.node_b);
     if (!pairs.insert(key).second) {
@@ -127,7 +125,7 @@ void Structure::Validate() const {
   for (std::size_t i = 0; i < m.end_cap_masses.size(); ++i) {
     const double v = m.end_cap_masses[i];
     if (!(std::isfinite(v) && v >= 0)) {
-      Fail("node " + std::to_string(i) + " ('" + names_[i] + "'): end_cap_mass = " + Fmt(v) +
+      Fail("node " + std::to_string(i) + " ('" + names_[i] + "'): end_cap_mass = " + FormatNumber(v) +
            " kg; must be finite and >= 0");
     }
   }
@@ -138,18 +136,18 @@ void Structure::Validate() const {
   for (std::size_t c = 0; c < m.actuator_masses.size(); ++c) {
     const double v = m.actuator_masses[c];
     if (!(std::isfinite(v) && v >= 0)) {
-      Fail(CableLabel(static_cast<int>(c)) + ": actuator_mass = " + Fmt(v) +
+      Fail(CableLabel(static_cast<int>(c)) + ": actuator_mass = " + FormatNumber(v) +
            " kg; must be finite and >= 0");
     }
   }
   for (int d = 0; d < 3; ++d) {
     if (!std::isfinite(m.gravity[d])) {
-      Fail(std::string("mass model: gravity ") + "xyz"[d] + " = " + Fmt(m.gravity[d]) +
+      Fail(std::string("mass model: gravity ") + "xyz"[d] + " = " + FormatNumber(m.gravity[d]) +
            " m/s^2; must be finite");
     }
   }
   if (!(std::isfinite(m.ground_friction) && m.ground_friction >= 0)) {
-    Fail("mass model: ground_friction = " + Fmt(m.ground_friction) + "; must be finite and >= 0");
+    Fail("mass model: ground_friction = " + FormatNumber(m.ground_friction) + "; must be finite and >= 0");
   }
 }
 
@@ -174,7 +172,7 @@ bool MassModel::IsValid(int num_nodes, int num_cables, std::string* why) const {
   }
   for (std::size_t i = 0; i < end_cap_masses.size(); ++i) {
     if (!(std::isfinite(end_cap_masses[i]) && end_cap_masses[i] >= 0)) {
-      return bad("node " + std::to_string(i) + ": end_cap_mass = " + Fmt(end_cap_masses[i]) +
+      return bad("node " + std::to_string(i) + ": end_cap_mass = " + FormatNumber(end_cap_masses[i]) +
                  " kg; must be finite and >= 0");
     }
   }
@@ -184,17 +182,17 @@ bool MassModel::IsValid(int num_nodes, int num_cables, std::string* why) const {
   }
   for (std::size_t c = 0; c < actuator_masses.size(); ++c) {
     if (!(std::isfinite(actuator_masses[c]) && actuator_masses[c] >= 0)) {
-      return bad("cable " + std::to_string(c) + ": actuator_mass = " + Fmt(actuator_masses[c]) +
+      return bad("cable " + std::to_string(c) + ": actuator_mass = " + FormatNumber(actuator_masses[c]) +
                  " kg; must be finite and >= 0");
     }
   }
   for (int d = 0; d < 3; ++d) {
     if (!std::isfinite(gravity[d])) {
-      return bad(std::string("gravity ") + "xyz"[d] + " = " + Fmt(gravity[d]) + " m/s^2; must be finite");
+      return bad(std::string("gravity ") + "xyz"[d] + " = " + FormatNumber(gravity[d]) + " m/s^2; must be finite");
     }
   }
   if (!(std::isfinite(ground_friction) && ground_friction >= 0)) {
-    return bad("ground_friction = " + Fmt(ground_friction) + "; must be finite and >= 0");
+    return bad("ground_friction = " + FormatNumber(ground_friction) + "; must be finite and >= 0");
   }
   return true;
 }
@@ -295,16 +293,13 @@ Eigen::VectorXd NodeMasses(const Structure& structure) {
 // ---- Built-in structures ------------------------------------------------------------------------
 
 bool SixStrutOptions::IsValid(std::string* why) const {
-  auto bad = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (!(std::isfinite(rod_length) && rod_length > 0)) return bad("rod_length = " + Fmt(rod_length) + " m; must be finite and > 0");
-  if (!(std::isfinite(rest_length) && rest_length > 0)) return bad("rest_length = " + Fmt(rest_length) + " m; must be finite and > 0");
-  if (!(std::isfinite(stiffness) && stiffness >= 0)) return bad("stiffness = " + Fmt(stiffness) + " N/m; must be finite and >= 0");
-  if (!(std::isfinite(rod_mass) && rod_mass > 0)) return bad("rod_mass = " + Fmt(rod_mass) + " kg; must be finite and > 0");
-  if (!(std::isfinite(rod_radius) && rod_radius >= 0)) return bad("rod_radius = " + Fmt(rod_radius) + " m; must be finite and >= 0");
-  return true;
+  return FieldChecks()
+      .Positive("rod_length", rod_length, "m")
+      .Positive("rest_length", rest_length, "m")
+      .NonNegative("stiffness", stiffness, "N/m")
+      .Positive("rod_mass", rod_mass, "kg")
+      .NonNegative("rod_radius", rod_radius, "m")
+      .Passed(why);
 }
 
 Structure SixStrutBall(const SixStrutOptions& options) {
@@ -342,20 +337,16 @@ Structure SixStrutBall(const SixStrutOptions& options) {
 }
 
 bool PrismOptions::IsValid(std::string* why) const {
-  auto bad = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (num_struts < 3) return bad("num_struts = " + std::to_string(num_struts) + "; must be >= 3");
-  if (!(std::isfinite(radius) && radius > 0)) return bad("radius = " + Fmt(radius) + " m; must be finite and > 0");
-  if (!(std::isfinite(height) && height > 0)) return bad("height = " + Fmt(height) + " m; must be finite and > 0");
-  if (!(std::isfinite(rest_length_ratio) && rest_length_ratio > 0 && rest_length_ratio <= 1)) {
-    return bad("rest_length_ratio = " + Fmt(rest_length_ratio) + "; must be in (0, 1]");
-  }
-  if (!(std::isfinite(stiffness) && stiffness >= 0)) return bad("stiffness = " + Fmt(stiffness) + " N/m; must be finite and >= 0");
-  if (!(std::isfinite(rod_mass) && rod_mass > 0)) return bad("rod_mass = " + Fmt(rod_mass) + " kg; must be finite and > 0");
-  if (!(std::isfinite(rod_radius) && rod_radius >= 0)) return bad("rod_radius = " + Fmt(rod_radius) + " m; must be finite and >= 0");
-  return true;
+  return FieldChecks()
+      .AtLeast("num_struts", num_struts, 3)
+      .Positive("radius", radius, "m")
+      .Positive("height", height, "m")
+      .Check(std::isfinite(rest_length_ratio) && rest_length_ratio > 0 && rest_length_ratio <= 1,
+             "rest_length_ratio", rest_length_ratio, "", "in (0, 1]")
+      .NonNegative("stiffness", stiffness, "N/m")
+      .Positive("rod_mass", rod_mass, "kg")
+      .NonNegative("rod_radius", rod_radius, "m")
+      .Passed(why);
 }
 
 Structure RegularPrism(const PrismOptions& options) {

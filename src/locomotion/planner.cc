@@ -9,14 +9,12 @@
 #include <string>
 #include <tuple>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity::locomotion {
 
 namespace {
-std::string Num(double v) {
-  char buffer[64];
-  std::snprintf(buffer, sizeof buffer, "%g", v);
-  return buffer;
-}
+std::string Num(double value) { return internal::FormatNumber(value, 6); }  // as %g
 }  // namespace
 
 const char* ToString(PlanTermination termination) {

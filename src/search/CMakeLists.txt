@@ -3,6 +3,7 @@
 set(search_sources
   candidate_evaluator.cc
   cmaes_strategy.cc
+  json.cc
   monte_carlo_evolution.cc
   problem.cc
   strategy.cc

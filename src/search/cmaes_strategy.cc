@@ -13,15 +13,16 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "formfind/internal/format.h"
 #include "search/monte_carlo_evolution.h"
 #include "search/candidate_evaluator.h"
-#include "search/internal/messages.h"
 
 namespace tensegrity {
 namespace {
 
-using search_internal::Fail;
-using search_internal::Num;
+using internal::Fail;
+// Option values in messages: 6 significant digits.
+std::string Num(double value) { return internal::FormatNumber(value, 6); }
 
 // Standard normal numbers by the Box–Muller transform from one std::mt19937_64 stream (identical
 // with every standard library, unlike std::normal_distribution).

@@ -11,6 +11,8 @@
 #include <utility>
 #include <vector>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 
 const char* ToString(EvolutionCenter center) {
@@ -93,12 +95,7 @@ std::vector<Eigen::VectorXd> DrawGeneration(std::mt19937_64* rng, const Eigen::V
   return decisions;
 }
 
-std::string Num(double value) {
-  std::ostringstream os;
-  os.precision(17);
-  os << value;
-  return os.str();
-}
+std::string Num(double value) { return internal::FormatNumber(value, 17); }
 
 }  // namespace
 

@@ -10,6 +10,7 @@ set(cli_cases
   RefusesForcesOfWrongLengthWithoutTouchingOutput
   RefusesNonFiniteForceNamingTheCable
   RefusesUnknownStrategyListingValidOnes
+  SearchRefusesAFromFileWithAMalformedNodeNamingTheKey
   RefusesUnknownSolver
   RefusesUnknownModelForm
   RefusesUnknownSubcommand

@@ -10,6 +10,8 @@
 
 #include <gtest/gtest.h>
 
+#include "common/random_forces.h"
+#include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 #include "optim/newton_solver.h"
@@ -17,12 +19,7 @@
 namespace tensegrity {
 namespace {
 
-Eigen::VectorXd RandomForces(std::mt19937* rng, int n) {
-  std::uniform_real_distribution<double> uniform(0.0, 45.0);
-  Eigen::VectorXd f(n);
-  for (int i = 0; i < n; ++i) f[i] = uniform(*rng);
-  return f;
-}
+using testing::RandomForces;
 
 TEST(CeresSolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
   const Structure ball = SixStrutBall();
@@ -32,7 +29,7 @@ TEST(CeresSolver, RelaxesIcosahedronToExpandedOctahedronUnderZeroActuation) {
   EXPECT_LE(result.residual, 1e-9);
   EXPECT_LT(result.max_rod_length_error, 1e-12);
   for (int c = 0; c < 24; ++c) {
-    EXPECT_NEAR(result.cable_lengths[c], std::sqrt(6.0) / 4.0 * 0.69, 1e-10) << ball.CableLabel(c);
+    EXPECT_NEAR(result.cable_lengths[c], ExpandedOctahedronCableLength(0.69), 1e-10) << ball.CableLabel(c);
   }
   for (int k = 0; k < 3; ++k) {
     EXPECT_NEAR(RodAxisDistance(ball, result.positions, 2 * k, 2 * k + 1), 0.69 / 2, 1e-10);

@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 
 #include "formfind/dynamic_relaxation.h"
+#include "common/param_name.h"
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
 #include "search/strategy_registry.h"
@@ -35,14 +36,7 @@ SearchProblem NewtonBall(double force_min, double force_max) {
   return problem;
 }
 
-bool Buildable(const std::string& name) {
-  try {
-    MakeStrategy(name, {});
-    return true;
-  } catch (const std::invalid_argument&) {
-    return false;
-  }
-}
+using testing::Buildable;
 
 // What every search result must satisfy: one best-so-far entry per solve, never NaN and never
 // rising; an answer (if any) valid, in the range, with a finite score that re-solves to the
@@ -167,16 +161,8 @@ TEST_P(StrategyExtremes, RefusesATimeLimitThatIsNotPositiveNamingTheField) {
   }
 }
 
-std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
-  std::string name = info.param;
-  for (char& c : name) {
-    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-  }
-  return name;
-}
-
 INSTANTIATE_TEST_SUITE_P(EveryRegisteredStrategy, StrategyExtremes,
-                         ::testing::ValuesIn(StrategyNames()), TestName);
+                         ::testing::ValuesIn(StrategyNames()), testing::ParamName);
 
 }  // namespace
 }  // namespace tensegrity
