@@ -179,6 +179,7 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
   const DynamicsVerification v =
       VerifyStepDynamics(structure, start_forces, forces, support_face, options);
   const DynamicsPrediction& p = v.prediction;
+  auto triangle = [](const std::array<int, 3>& t) { return t[0] < 0 ? json(nullptr) : json(t); };
   const StepSimulationResult& s = v.simulation;
   json landing = nullptr;
   if (p.landing) {
@@ -188,7 +189,7 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
                {"landing_closed_face", p.landing->landing_is_closed_face
                                            ? json(p.landing->landing_closed_face)
                                            : json(nullptr)},
-               {"rotation_angle_rad", Number(p.landing->rotation_angle)}};
+               {"rotation_angle_rad", JsonNumber(p.landing->rotation_angle)}};
   }
   const ViabilityReport& viability = p.viability;
   *passed = v.passed;
@@ -198,9 +199,9 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
       {"failures", v.failures},
       {"support_face", v.support_face},
       {"prediction",
-       {{"weightless_score_m", Number(p.weightless_score)},
+       {{"weightless_score_m", JsonNumber(p.weightless_score)},
         {"weightless_tips", p.weightless_tips},
-        {"gravity_score_m", Number(p.gravity_score)},
+        {"gravity_score_m", JsonNumber(p.gravity_score)},
         {"gravity_tips", p.gravity_computed ? json(p.gravity_tips) : json(nullptr)},
         {"gravity_message", p.gravity_message},
         {"gravity_folds", p.gravity_computed ? json(p.gravity_folds) : json(nullptr)},
@@ -209,8 +210,8 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
         {"rest_nodes", p.rest_nodes},
         {"viable", viability.viable},
         {"viability_message", viability.message},
-        {"viability_com_margin_m", Number(viability.com_margin)},
-        {"viability_height_ratio", Number(viability.height_ratio)}}},
+        {"viability_com_margin_m", JsonNumber(viability.com_margin)},
+        {"viability_height_ratio", JsonNumber(viability.height_ratio)}}},
       {"simulation_valid", v.simulation_valid},
       {"standing_at_rest", v.standing_at_rest},
       {"weightless_holds", v.weightless_holds},
@@ -226,20 +227,20 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
         {"time_limit_s", options.simulation.time_limit},
         {"tipped", s.tipped},
         {"tipping_edge", s.tipped ? json(s.tipping_edge) : json(nullptr)},
-        {"tipping_time_s", Number(s.tipping_time)},
-        {"touchdown_face_nodes", Triangle(s.touchdown_face_nodes)},
-        {"rest_time_s", Number(s.rest_time)},
-        {"rest_face_nodes", Triangle(s.rest_face_nodes)},
+        {"tipping_time_s", JsonNumber(s.tipping_time)},
+        {"touchdown_face_nodes", triangle(s.touchdown_face_nodes)},
+        {"rest_time_s", JsonNumber(s.rest_time)},
+        {"rest_face_nodes", triangle(s.rest_face_nodes)},
         {"rest_face", s.rest_face >= 0 ? json(s.rest_face) : json(nullptr)},
         {"faces_on_ground", s.faces_on_ground},
         {"landed_on_predicted_face", s.landed_on_predicted_face ? json(*s.landed_on_predicted_face)
                                                                 : json(nullptr)},
-        {"rest_height_m", Number(s.rest_height)},
-        {"rest_center_of_mass_height_m", Number(s.rest_center_of_mass_height)},
+        {"rest_height_m", JsonNumber(s.rest_height)},
+        {"rest_center_of_mass_height_m", JsonNumber(s.rest_center_of_mass_height)},
         {"max_rod_penetration_m", s.max_rod_penetration},
         {"max_ground_penetration_m", s.max_ground_penetration},
         {"simulated_time_s", s.simulated_time},
-        {"wall_time_s", Number(s.wall_time_s)}}}};
+        {"wall_time_s", JsonNumber(s.wall_time_s)}}}};
 #endif
 }
 

@@ -108,6 +108,23 @@ void from_json(const json& j, GroundedStaticsOptions& o) {
   ReadField(j, "mass_safety_factor", &o.mass_safety_factor);
 }
 
+void to_json(json& j, const ViabilityOptions& o) {
+  j = {{"contact", ToString(o.contact)},
+       {"min_height_ratio", JsonNumber(o.min_height_ratio)},
+       {"ground_tolerance", JsonNumber(o.ground_tolerance)},
+       {"residual_tolerance", JsonNumber(o.residual_tolerance)},
+       {"max_iterations", o.max_iterations}};
+}
+
+void from_json(const json& j, ViabilityOptions& o) {
+  internal::RequireObject(j, "viability options");
+  ReadEnum(j, "contact", &o.contact, &GroundContactFromString);
+  ReadField(j, "min_height_ratio", &o.min_height_ratio);
+  ReadField(j, "ground_tolerance", &o.ground_tolerance);
+  ReadField(j, "residual_tolerance", &o.residual_tolerance);
+  ReadField(j, "max_iterations", &o.max_iterations);
+}
+
 void to_json(json& j, const SensitivityOptions& o) {
   j = {{"max_residual", JsonNumber(o.max_residual)},
        {"linear_solver", ToString(o.linear_solver)},

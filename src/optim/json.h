@@ -28,6 +28,8 @@ void from_json(const nlohmann::json& j, GroundContact& value);
 // support_nodes as a list of three node indices.
 void to_json(nlohmann::json& j, const GroundedStaticsOptions& options);
 void from_json(const nlohmann::json& j, GroundedStaticsOptions& options);
+void to_json(nlohmann::json& j, const ViabilityOptions& options);
+void from_json(const nlohmann::json& j, ViabilityOptions& options);
 void to_json(nlohmann::json& j, const SensitivityOptions& options);
 void from_json(const nlohmann::json& j, SensitivityOptions& options);
 // {"dr": ..., "newton": ..., "ceres": ...}: every solver's options.

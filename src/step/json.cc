@@ -7,6 +7,7 @@
 
 #include "formfind/internal/json_fields.h"
 #include "formfind/json.h"
+#include "optim/json.h"
 
 namespace tensegrity {
 
@@ -113,7 +114,8 @@ void to_json(json& j, const StepCheckOptions& o) {
        {"start", o.start},
        {"check_robustness", o.check_robustness},
        {"robustness", o.robustness},
-       {"ground_contact", ToString(o.ground_contact)}};
+       {"ground_contact", ToString(o.ground_contact)},
+       {"viability", o.viability}};
 }
 
 void from_json(const json& j, StepCheckOptions& o) {
@@ -130,6 +132,7 @@ void from_json(const json& j, StepCheckOptions& o) {
   ReadField(j, "check_robustness", &o.check_robustness);
   ReadObject(j, "robustness", &o.robustness);
   internal::ReadEnum(j, "ground_contact", &o.ground_contact, &GroundContactFromString);
+  ReadObject(j, "viability", &o.viability);
 }
 
 void to_json(json& j, const StepReport& o) {

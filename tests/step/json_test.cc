@@ -78,6 +78,12 @@ TEST(StepJson, StepCheckOptionsRoundTripWithEveryField) {
   options.start = EveryStartField();
   options.check_robustness = false;
   options.robustness = EveryRobustnessField();
+  options.ground_contact = GroundContact::kSticking;
+  options.viability = {.contact = GroundContact::kSticking,
+                       .min_height_ratio = 0.4,
+                       .ground_tolerance = 1e-6,
+                       .residual_tolerance = 1e-7,
+                       .max_iterations = 33};
   ExpectCompleteRoundTrip(options);
   const StepCheckOptions read = json(options).get<StepCheckOptions>();
   EXPECT_EQ(read.ramp.standing_face, 3);
@@ -130,6 +136,10 @@ TEST(StepJson, StepReportRoundTripsWithEveryField) {
   r.max_cable_length = 0.3;
   r.min_length_over_rest = 1.01;
   r.max_length_over_rest = 1.4;
+  r.viability_checked = true;
+  r.viable = true;
+  r.viability_nodes = {2, 7, 9};
+  r.viability_message = "viable";
   r.wall_time_s = 0.25;
   ExpectCompleteRoundTrip(r);
   const StepReport read = json(r).get<StepReport>();
