@@ -6,6 +6,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "formfind/dynamic_relaxation.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
@@ -66,17 +67,18 @@ const char* ToString(NewtonGlobalization globalization) {
     case NewtonGlobalization::kAuto: return "auto";
     case NewtonGlobalization::kLineSearch: return "line_search";
     case NewtonGlobalization::kTrustRegion: return "trust_region";
+    case NewtonGlobalization::kInertiaCorrected: return "inertia_corrected";
   }
   return "unknown";
 }
 
 NewtonGlobalization NewtonGlobalizationFromString(const std::string& name) {
   for (auto g : {NewtonGlobalization::kAuto, NewtonGlobalization::kLineSearch,
-                 NewtonGlobalization::kTrustRegion}) {
+                 NewtonGlobalization::kTrustRegion, NewtonGlobalization::kInertiaCorrected}) {
     if (name == ToString(g)) return g;
   }
   throw std::invalid_argument("newton globalization '" + name +
-                              "': unknown; must be auto, line_search or trust_region");
+                              "': unknown; must be auto, line_search, trust_region or inertia_corrected");
 }
 
 bool NewtonSolverOptions::IsValid(std::string* why) const {
@@ -109,6 +111,17 @@ bool NewtonSolverOptions::IsValid(std::string* why) const {
   if (!(trust_region_min_gain_ratio >= 0 && trust_region_min_gain_ratio < 0.25)) {
     return bad("trust_region_min_gain_ratio = " + Fmt(trust_region_min_gain_ratio) +
                "; must be in [0, 0.25)");
+  }
+  if (!(std::isfinite(min_pivot) && min_pivot > 0 && min_pivot < 1)) {
+    return bad("min_pivot = " + Fmt(min_pivot) + "; must be in (0, 1)");
+  }
+  if (!(std::isfinite(warm_start_residual) && warm_start_residual >= 0)) {
+    return bad("warm_start_residual = " + Fmt(warm_start_residual) +
+               " N; must be finite and >= 0");
+  }
+  if (warm_start_max_iterations < 1) {
+    return bad("warm_start_max_iterations = " + std::to_string(warm_start_max_iterations) +
+               "; must be >= 1");
   }
   if (!(stability_tolerance >= 0 && stability_tolerance < 1)) {
     return bad("stability_tolerance = " + Fmt(stability_tolerance) + "; must be in [0, 1)");
@@ -229,7 +242,7 @@ EquilibriumResult SolveByLineSearch(const NewtonSolverOptions& o, const Structur
 // (H + λ·scale I) δ = −g with the gain-ratio update of λ, on the corotational retraction.
 EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structure& structure,
                                      const Eigen::VectorXd& actuation, const Positions& start,
-                                     const SolveControl& control) {
+                                     const SolveControl& control, bool inertia_correcting) {
   EquilibriumResult result;
   RodConfiguration configuration = RodConfigurationFromPositions(structure, start);
   Positions positions = NodePositions(structure, configuration);
@@ -252,16 +265,27 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
   for (;; ++iteration) {
     if (Stopped(o, control, energy, residual, iteration, &result)) break;
     if (!assembled) {
-      tangent = std::make_unique<TangentSpace>(structure, configuration);
+      // The gauge of the previous step kept where it still serves: the same reduced pattern,
+      // so the sparse symbolic analysis is made once per solve.
+      tangent = tangent ? std::make_unique<TangentSpace>(structure, configuration, *tangent)
+                        : std::make_unique<TangentSpace>(structure, configuration);
       gradient = tangent->Reduce(tangent->PullBack(structure, node_gradient));
       hessian.Assemble(structure, actuation, positions, node_gradient, configuration, *tangent);
       scale = std::max(hessian.MaxAbsDiagonal(), 1e-300);
       assembled = true;
     }
-    // The smallest damping of the schedule at which H + λ·scale I is positive definite.
     bool factored;
-    while (!(factored = hessian.FactorizeCholesky(damping * scale)) && damping <= o.max_damping) {
-      damping = std::max(4 * damping, o.initial_damping);
+    if (inertia_correcting) {
+      // One LDLᵀ of H + λ·scale I, its negative pivots flipped: a descent step at any λ.
+      while (!(factored = hessian.FactorizeModifiedLdlt(damping * scale, o.min_pivot * scale)) &&
+             damping <= o.max_damping) {
+        damping = std::max(4 * damping, o.initial_damping);
+      }
+    } else {
+      // The smallest damping of the schedule at which H + λ·scale I is positive definite.
+      while (!(factored = hessian.FactorizeCholesky(damping * scale)) && damping <= o.max_damping) {
+        damping = std::max(4 * damping, o.initial_damping);
+      }
     }
     if (!factored) {
       result.termination = EquilibriumTermination::kFailed;
@@ -269,11 +293,17 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
       break;
     }
     const Eigen::VectorXd step = -hessian.Solve(gradient);
-    const Eigen::VectorXd curvature = hessian.sparse()
-                                          ? Eigen::VectorXd(hessian.sparse_matrix() * step)
-                                          : Eigen::VectorXd(hessian.dense_matrix() * step);
-    // Decrease of the quadratic model m(δ) = E + gᵀδ + ½ δᵀHδ.
-    const double predicted = -(gradient.dot(step) + 0.5 * step.dot(curvature));
+    double predicted;
+    if (inertia_correcting) {
+      // Decrease of the model the step minimises, m(δ) = E + gᵀδ + ½ δᵀMδ (M = L|D|Lᵀ): −½ gᵀδ.
+      predicted = -0.5 * gradient.dot(step);
+    } else {
+      const Eigen::VectorXd curvature = hessian.sparse()
+                                            ? Eigen::VectorXd(hessian.sparse_matrix() * step)
+                                            : Eigen::VectorXd(hessian.dense_matrix() * step);
+      // Decrease of the quadratic model m(δ) = E + gᵀδ + ½ δᵀHδ.
+      predicted = -(gradient.dot(step) + 0.5 * step.dot(curvature));
+    }
     if (!step.allFinite() || !(gradient.dot(step) < 0)) {
       result.termination = EquilibriumTermination::kFailed;
       result.message = "the Newton step is not a descent direction (linear solve failed)";
@@ -345,9 +375,37 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
                         ? NewtonGlobalization::kTrustRegion
                         : NewtonGlobalization::kLineSearch;
   }
-  return globalization == NewtonGlobalization::kTrustRegion
-             ? SolveByTrustRegion(options_, structure, actuation, start, control)
-             : SolveByLineSearch(options_, structure, actuation, start, control);
+  // The warm start: DR to a loose residual; Newton goes on from its positions (when finite).
+  Positions warm_start;
+  int warm_start_steps = 0;
+  if (options_.warm_start_residual > 0) {
+    const DynamicRelaxation relaxation({.residual_tolerance = options_.warm_start_residual,
+                                        .max_iterations = options_.warm_start_max_iterations,
+                                        .back_step = true,
+                                        .mass_scheme = MassScheme::kStiffness});
+    SolveOptions warm_options{.start = start};
+    if (control.has_deadline()) warm_options.time_limit_s = std::max(control.SecondsLeft(), 1e-9);
+    const EquilibriumResult relaxed = relaxation.Solve(structure, actuation, warm_options);
+    warm_start_steps = relaxed.iterations;
+    if (relaxed.positions.allFinite()) warm_start = relaxed.positions;
+  }
+  const Positions& newton_start = warm_start.size() > 0 ? warm_start : start;
+  EquilibriumResult result;
+  switch (globalization) {
+    case NewtonGlobalization::kTrustRegion:
+      result = SolveByTrustRegion(options_, structure, actuation, newton_start, control, false);
+      break;
+    case NewtonGlobalization::kInertiaCorrected:
+      result = SolveByTrustRegion(options_, structure, actuation, newton_start, control, true);
+      break;
+    default:
+      result = SolveByLineSearch(options_, structure, actuation, newton_start, control);
+      break;
+  }
+  if (options_.warm_start_residual > 0) {
+    result.message += " after " + std::to_string(warm_start_steps) + " DR warm-start steps";
+  }
+  return result;
 }
 
 Stability EquilibriumStability(const Structure& structure, const Eigen::VectorXd& actuation,

@@ -20,6 +20,10 @@ enum class NewtonGlobalization {
                         // linear retraction
   kTrustRegion,         // Levenberg–Marquardt trust region with a gain-ratio update of the
                         // damping and the corotational retraction (rod_coordinates.h)
+  kInertiaCorrected,    // the same trust region on an inertia-correcting factorisation: one
+                        // LDLᵀ of H + λ I per trial, negative pivots flipped (a descent step
+                        // at any λ, the shift local to where H is indefinite), the gauge and so
+                        // the sparse symbolic analysis kept from step to step
 };
 const char* ToString(NewtonGlobalization globalization);
 // Throws std::invalid_argument for an unknown name ("auto", "line_search", "trust_region").
@@ -55,8 +59,21 @@ struct NewtonSolverOptions {
   // dropped to 0: the pure Newton step), λ ← λ·ν, ν ← 2ν after a rejected one (Nielsen's update,
   // ν reset to 2 on success), ×4 while H + λ·scale I is not positive definite; > 0.
   double trust_region_initial_damping = 1e-3;
+  // kInertiaCorrected: LDLᵀ pivots below this (relative to the largest |diagonal entry| of H)
+  // in absolute value are raised to it; in (0, 1).
+  double min_pivot = 1e-8;
   // Smallest gain ratio at which a trust-region step is accepted; in [0, 0.25).
   double trust_region_min_gain_ratio = 1e-4;
+  // Dynamic-relaxation warm start: when > 0, the solve first runs dynamic relaxation
+  // (formfind/dynamic_relaxation.h: stiffness masses, Barnes' back-step, exact rod projection)
+  // from the start until the largest residual nodal force is at most this, N, and Newton starts
+  // from where it stopped; 0: none (Newton from the start itself). Far from equilibrium a tall
+  // structure's reduced Hessian is indefinite in many places at once, and the trust region's one
+  // damping, set by the worst of them, holds every step short (BENCHMARKS.md, growth_benchmark);
+  // a few DR steps settle that. >= 0 and finite.
+  double warm_start_residual = 0;
+  // Cap on the warm start's DR steps (reaching it is no failure: Newton starts from there); >= 1.
+  int warm_start_max_iterations = 100000;
   // Stability: kStable when every LDLᵀ pivot of the reduced Hessian at the solution exceeds this
   // times the largest |pivot| (positive definite, rigid motions removed); in [0, 1).
   double stability_tolerance = 1e-10;

@@ -124,6 +124,16 @@ Eigen::Matrix<double, 3, 2> TangentBasis(const Eigen::Vector3d& u) {
 }
 
 TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& configuration) {
+  Build(structure, configuration, nullptr);
+}
+
+TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& configuration,
+                           const TangentSpace& previous) {
+  Build(structure, configuration, &previous);
+}
+
+void TangentSpace::Build(const Structure& structure, const RodConfiguration& configuration,
+                         const TangentSpace* previous) {
   const int rods = structure.num_rods();
   center_frames_.assign(rods, Eigen::Matrix3d::Identity());
   direction_bases_.resize(rods);
@@ -154,8 +164,23 @@ TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& c
       pin_direction = true;
     }
   }
+  if (previous != nullptr && previous->gauge_rod_ >= 0 && previous->gauge_rod_ < rods &&
+      gauge_rod >= 0) {
+    const int r = previous->gauge_rod_;
+    const double kept =
+        previous->pin_direction_
+            ? 0.5 * structure.rod(r).length * u0.cross(configuration.directions.col(r)).norm()
+            : u0.cross(configuration.centers.col(r) - c0).norm();
+    if (kept >= 0.5 * best) {
+      best = kept;
+      gauge_rod = r;
+      pin_direction = previous->pin_direction_;
+    }
+  }
   const double scale = structure.rod(0).length;
   if (gauge_rod >= 0 && best > 1e-9 * scale) {
+    gauge_rod_ = gauge_rod;
+    pin_direction_ = pin_direction;
     if (pin_direction) {
       const Eigen::Vector3d u = configuration.directions.col(gauge_rod);
       const Eigen::Vector3d w = u0.cross(u).normalized();
@@ -492,12 +517,17 @@ struct SparseFactors {
   std::vector<int> slots;
   std::vector<int> slots_index;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> ldlt;
+  // The inertia-correcting LDLᵀ (FactorizeModifiedLdlt), analysed once per gauge.
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> modified_ldlt;
+  bool modified_analysed = false;
 };
 
 }  // namespace
 
 struct ReducedHessian::Factors {
-  enum class Kind { kNone, kCholesky, kLdlt } kind = Kind::kNone;
+  enum class Kind { kNone, kCholesky, kLdlt, kModifiedLdlt } kind = Kind::kNone;
+  Eigen::VectorXd modified_pivots;  // max(|d|, min_pivot) of FactorizeModifiedLdlt
+  int negative_pivots = 0;
   Eigen::LLT<Eigen::MatrixXd> dense_llt;
   Eigen::LDLT<Eigen::MatrixXd> dense_ldlt;
   Eigen::MatrixXd shifted;  // dense H + shift I (kept to avoid reallocation)
@@ -566,6 +596,7 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
     // The pattern depends only on the structure and the gauge: re-analyse when the gauge moved.
     if (!sparse.cholmod_analysed || sparse.analysed_index != index) {
       sparse.cholmod_analysed = false;
+      sparse.modified_analysed = false;
       sparse.analysed_index = index;
     }
   } else {
@@ -615,6 +646,37 @@ bool ReducedHessian::FactorizeLdlt() {
   return ok;
 }
 
+bool ReducedHessian::FactorizeModifiedLdlt(double shift, double min_pivot) {
+  factors_->kind = Factors::Kind::kNone;
+  Eigen::VectorXd pivots;
+  if (sparse_) {
+    SparseFactors& sparse = *factors_->sparse;
+    if (!sparse.modified_analysed) {
+      sparse.modified_ldlt.analyzePattern(sparse_matrix_);
+      sparse.modified_analysed = true;
+    }
+    sparse.modified_ldlt.setShift(shift);
+    sparse.modified_ldlt.factorize(sparse_matrix_);
+    if (sparse.modified_ldlt.info() != Eigen::Success) return false;
+    pivots = sparse.modified_ldlt.vectorD();
+  } else {
+    factors_->shifted = dense_;
+    factors_->shifted.diagonal().array() += shift;
+    factors_->dense_ldlt.compute(factors_->shifted);
+    if (factors_->dense_ldlt.info() != Eigen::Success) return false;
+    pivots = factors_->dense_ldlt.vectorD();
+  }
+  if (!pivots.allFinite()) return false;
+  factors_->negative_pivots = static_cast<int>((pivots.array() < 0).count());
+  factors_->modified_pivots = pivots.cwiseAbs().cwiseMax(min_pivot);
+  factors_->kind = Factors::Kind::kModifiedLdlt;
+  return true;
+}
+
+int ReducedHessian::NegativePivots() const {
+  return factors_->kind == Factors::Kind::kModifiedLdlt ? factors_->negative_pivots : 0;
+}
+
 Eigen::VectorXd ReducedHessian::LdltPivots() const {
   if (factors_->kind != Factors::Kind::kLdlt) return Eigen::VectorXd();
   return sparse_ ? Eigen::VectorXd(factors_->sparse->ldlt.vectorD())
@@ -623,6 +685,26 @@ Eigen::VectorXd ReducedHessian::LdltPivots() const {
 
 Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
   switch (factors_->kind) {
+    case Factors::Kind::kModifiedLdlt: {
+      // P H Pᵀ = L D Lᵀ: y = Pᵀ L⁻ᵀ |D|⁻¹ L⁻¹ P rhs.
+      Eigen::VectorXd y;
+      if (sparse_) {
+        const auto& ldlt = factors_->sparse->modified_ldlt;
+        y = ldlt.permutationP().size() > 0 ? Eigen::VectorXd(ldlt.permutationP() * rhs) : rhs;
+        ldlt.matrixL().solveInPlace(y);
+        y.array() /= factors_->modified_pivots.array();
+        ldlt.matrixU().solveInPlace(y);
+        if (ldlt.permutationPinv().size() > 0) y = ldlt.permutationPinv() * y;
+      } else {
+        const auto& ldlt = factors_->dense_ldlt;
+        y = ldlt.transpositionsP() * rhs;
+        ldlt.matrixL().solveInPlace(y);
+        y.array() /= factors_->modified_pivots.array();
+        ldlt.matrixU().solveInPlace(y);
+        y = ldlt.transpositionsP().transpose() * y;
+      }
+      return y;
+    }
     case Factors::Kind::kCholesky:
       return sparse_ ? Eigen::VectorXd(factors_->sparse->cholmod.solve(rhs))
                      : Eigen::VectorXd(factors_->dense_llt.solve(rhs));
@@ -636,6 +718,11 @@ Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
 
 Eigen::MatrixXd ReducedHessian::Solve(const Eigen::MatrixXd& rhs) const {
   switch (factors_->kind) {
+    case Factors::Kind::kModifiedLdlt: {
+      Eigen::MatrixXd y(rhs.rows(), rhs.cols());
+      for (int j = 0; j < rhs.cols(); ++j) y.col(j) = Solve(Eigen::VectorXd(rhs.col(j)));
+      return y;
+    }
     case Factors::Kind::kCholesky:
       return sparse_ ? Eigen::MatrixXd(factors_->sparse->cholmod.solve(rhs))
                      : Eigen::MatrixXd(factors_->dense_llt.solve(rhs));

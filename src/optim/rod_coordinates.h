@@ -52,6 +52,12 @@ Eigen::Matrix<double, 3, 2> TangentBasis(const Eigen::Vector3d& u);
 class TangentSpace {
  public:
   TangentSpace(const Structure& structure, const RodConfiguration& configuration);
+  // The same, but keeping the spin-pinned coordinate of `previous` (a tangent space of the same
+  // structure at an earlier configuration) while the spin still moves it at least half as much
+  // as the coordinate it moves most: the reduced pattern, and with it a sparse factorisation's
+  // symbolic analysis, then stays the same from one Newton step to the next.
+  TangentSpace(const Structure& structure, const RodConfiguration& configuration,
+               const TangentSpace& previous);
 
   int num_rods() const { return static_cast<int>(direction_bases_.size()); }
   // 5 × #rods.
@@ -90,6 +96,11 @@ class TangentSpace {
   std::vector<Eigen::Matrix<double, 3, 2>> direction_bases_;
   std::vector<int> reduced_index_;
   int reduced_dimension_ = 0;
+  int gauge_rod_ = -1;         // the rod whose coordinate stops the spin, −1 when none
+  bool pin_direction_ = false;  // whether that coordinate is a direction (else a centre) one
+
+  void Build(const Structure& structure, const RodConfiguration& configuration,
+             const TangentSpace* previous);
 };
 
 // A retraction that follows large rigid rotations of parts of a structure: the linear
@@ -208,6 +219,15 @@ class ReducedHessian {
   // LDLᵀ factorisation of H (symmetric pivoting when dense); false when it breaks down. The pivots
   // D then give H's inertia (Sylvester's law).
   bool FactorizeLdlt();
+  // Inertia-correcting factorisation for Newton steps on an indefinite H: LDLᵀ of H + shift I
+  // (dense: symmetric pivoting; sparse: fill-reducing ordering, its symbolic analysis kept for
+  // as long as the pattern), then every pivot d replaced by max(|d|, min_pivot), so that Solve()
+  // applies the inverse of the positive definite M = L |D| Lᵀ (H + shift I itself where that is
+  // positive definite with pivots above min_pivot). false when the factorisation breaks down
+  // (a zero pivot) or gives non-finite factors. shift >= 0, min_pivot > 0.
+  bool FactorizeModifiedLdlt(double shift, double min_pivot);
+  // After FactorizeModifiedLdlt: how many pivots of H + shift I were negative (its inertia).
+  int NegativePivots() const;
   // The LDLᵀ pivots D (after FactorizeLdlt).
   Eigen::VectorXd LdltPivots() const;
 
