@@ -509,7 +509,7 @@ struct SparseFactors {
     cholmod.setMode(Eigen::CholmodSimplicialLLt);
     cholmod.cholmod().print = 0;  // not-positive-definite is an expected answer here
   }
-  Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> cholmod;
+  Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Upper> cholmod;
   bool cholmod_analysed = false;
   std::vector<int> analysed_index;  // the gauge (reduced_index) the CHOLMOD analysis was made for
   // Fixed-pattern assembly: for the gauge `slots_index`, the position in sparse_matrix_'s value

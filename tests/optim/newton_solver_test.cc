@@ -139,13 +139,20 @@ TEST(NewtonSolver, RejectsInvalidOptionsNamingTheField) {
   EXPECT_NE(why.find("trust_region_initial_damping"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.trust_region_min_gain_ratio = 0.5}.IsValid(&why));
   EXPECT_NE(why.find("trust_region_min_gain_ratio"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.min_pivot = 0}.IsValid(&why));
+  EXPECT_NE(why.find("min_pivot"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.warm_start_residual = -1}.IsValid(&why));
+  EXPECT_NE(why.find("warm_start_residual"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.warm_start_max_iterations = 0}.IsValid(&why));
+  EXPECT_NE(why.find("warm_start_max_iterations"), std::string::npos) << why;
   EXPECT_TRUE(NewtonSolverOptions{}.IsValid(&why));
   EXPECT_THROW(NewtonSolver({.residual_tolerance = -1}), std::invalid_argument);
 }
 
 TEST(NewtonSolver, NamesItsGlobalizationsBothWays) {
   for (NewtonGlobalization g : {NewtonGlobalization::kAuto, NewtonGlobalization::kLineSearch,
-                                NewtonGlobalization::kTrustRegion}) {
+                                NewtonGlobalization::kTrustRegion,
+                                NewtonGlobalization::kInertiaCorrected}) {
     EXPECT_EQ(NewtonGlobalizationFromString(ToString(g)), g);
   }
   EXPECT_THROW(NewtonGlobalizationFromString("dogleg"), std::invalid_argument);
@@ -169,6 +176,32 @@ TEST(NewtonSolver, TrustRegionReachesTheLineSearchEquilibriaOnTheSixStrutBall) {
     EXPECT_LT(b.max_rod_length_error, 1e-13);
     EXPECT_EQ(b.stability, Stability::kStable);
     EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-9) << "trial " << trial;
+  }
+}
+
+// The inertia-correcting trust region and a DR warm start (then the line search, the
+// six-strut's default) reach the line search's equilibria of the six-strut ball.
+TEST(NewtonSolver, InertiaCorrectedAndWarmStartedSolvesReachTheLineSearchEquilibria) {
+  const Structure ball = SixStrutBall();
+  const NewtonSolver line_search({.globalization = NewtonGlobalization::kLineSearch});
+  const NewtonSolver corrected({.globalization = NewtonGlobalization::kInertiaCorrected});
+  const NewtonSolver warm({.globalization = NewtonGlobalization::kLineSearch,
+                           .warm_start_residual = 1.0});
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::VectorXd forces = RandomForces(&rng, 24);
+    const EquilibriumResult a = line_search.Solve(ball, forces);
+    ASSERT_TRUE(a.converged()) << a.BriefReport();
+    for (const NewtonSolver* solver : {&corrected, &warm}) {
+      const EquilibriumResult b = solver->Solve(ball, forces);
+      ASSERT_TRUE(b.converged()) << "trial " << trial << ": " << b.BriefReport();
+      EXPECT_LE(b.residual, 1e-9);
+      EXPECT_LT(b.max_rod_length_error, 1e-13);
+      EXPECT_EQ(b.stability, Stability::kStable);
+      EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-9)
+          << "trial " << trial << ": " << b.message;
+    }
+    EXPECT_NE(warm.Solve(ball, forces).message.find("DR warm-start steps"), std::string::npos);
   }
 }
 

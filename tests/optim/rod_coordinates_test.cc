@@ -3,7 +3,9 @@
 #include <cmath>
 #include <random>
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 #include <gtest/gtest.h>
 
 #include "formfind/statics.h"
@@ -71,6 +73,72 @@ TEST(CorotationalRetraction, AgreesWithTheLinearRetractionToFirstOrder) {
     previous = difference;
   }
   EXPECT_GT(previous, 0);
+}
+
+// A tangent space built with a previous one keeps that one's gauge after a small move (so the
+// sparse pattern, and its symbolic analysis, stay), and that gauge still removes the rigid
+// motions: their generators restricted to the pinned coordinates have full rank 6.
+TEST(TangentSpace, KeepsThePreviousGaugeWhileItStillStopsTheSpin) {
+  const Structure tower = PrismTower({.num_stages = 4, .num_struts = 4});
+  const RodConfiguration start = RodConfigurationFromPositions(tower, tower.initial_positions());
+  const TangentSpace first(tower, start);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal;
+  Eigen::VectorXd step(first.dimension());
+  for (int i = 0; i < step.size(); ++i) step[i] = 0.05 * normal(rng);
+  const RodConfiguration moved = first.Retract(start, step);
+  const TangentSpace kept(tower, moved, first);
+  EXPECT_EQ(kept.reduced_index(), first.reduced_index());
+  EXPECT_EQ(kept.reduced_dimension(), first.reduced_dimension());
+  const Eigen::MatrixXd motions = kept.RigidMotions(tower, moved);
+  Eigen::MatrixXd pinned(6, 6);
+  int row = 0;
+  for (int i = 0; i < kept.dimension(); ++i) {
+    if (kept.reduced_index()[i] < 0) pinned.row(row++) = motions.row(i);
+  }
+  ASSERT_EQ(row, 6);
+  const Eigen::VectorXd singular = Eigen::JacobiSVD<Eigen::MatrixXd>(pinned).singularValues();
+  EXPECT_GT(singular.minCoeff(), 1e-3 * singular.maxCoeff());
+}
+
+// The inertia-correcting LDLᵀ, dense and sparse: its count of negative pivots is the number of
+// negative eigenvalues of H + shift I (Sylvester's law), and its solve is the inverse of a
+// positive definite matrix, so −M⁻¹g is a descent direction; on a positive definite H it solves
+// H y = g itself.
+TEST(ReducedHessian, ModifiedLdltCountsTheInertiaAndGivesDescentSteps) {
+  const Structure tower = PrismTower({.num_stages = 10, .num_struts = 4});
+  const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
+  const RodConfiguration configuration =
+      RodConfigurationFromPositions(tower, tower.initial_positions());
+  const Positions positions = NodePositions(tower, configuration);
+  Positions node_gradient;
+  EnergyAndNodeGradient(tower, actuation, positions, &node_gradient);
+  const TangentSpace tangent(tower, configuration);
+  const Eigen::VectorXd gradient = tangent.Reduce(tangent.PullBack(tower, node_gradient));
+  const Eigen::MatrixXd dense =
+      ReducedHessianDense(tower, actuation, positions, node_gradient, configuration, tangent);
+  const Eigen::VectorXd eigenvalues = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(dense).eigenvalues();
+  const double scale = dense.diagonal().cwiseAbs().maxCoeff();
+  // The start of a 10-stage tower is indefinite (BENCHMARKS.md, growth_benchmark).
+  const int negative = static_cast<int>((eigenvalues.array() < 0).count());
+  ASSERT_GT(negative, 0) << "the start should be indefinite";
+  for (bool sparse : {false, true}) {
+    ReducedHessian hessian(sparse);
+    hessian.Assemble(tower, actuation, positions, node_gradient, configuration, tangent);
+    ASSERT_TRUE(hessian.FactorizeModifiedLdlt(0.0, 1e-8 * scale));
+    EXPECT_EQ(hessian.NegativePivots(), negative) << (sparse ? "sparse" : "dense");
+    const Eigen::VectorXd step = -hessian.Solve(gradient);
+    EXPECT_LT(gradient.dot(step), 0) << (sparse ? "sparse" : "dense");
+    // A shift beyond the most negative eigenvalue: positive definite, the plain solve.
+    const double shift = -eigenvalues[0] + 0.1 * scale;
+    ASSERT_TRUE(hessian.FactorizeModifiedLdlt(shift, 1e-8 * scale));
+    EXPECT_EQ(hessian.NegativePivots(), 0);
+    const Eigen::MatrixXd shifted =
+        dense + shift * Eigen::MatrixXd::Identity(dense.rows(), dense.cols());
+    const Eigen::VectorXd expected = shifted.ldlt().solve(gradient);
+    EXPECT_LT((hessian.Solve(gradient) - expected).norm(), 1e-9 * expected.norm())
+        << (sparse ? "sparse" : "dense");
+  }
 }
 
 }  // namespace

@@ -1,4 +1,6 @@
 // Dynamic relaxation and Newton reach the same equilibrium of stacked prism towers.
+#include <vector>
+
 #include <gtest/gtest.h>
 
 #include "formfind/dynamic_relaxation.h"
@@ -29,6 +31,35 @@ TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibriu
         EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
             << "k = " << k << ", " << ToString(type) << ", " << ToString(globalization);
       }
+    }
+  }
+}
+
+// The DR warm start (to 1 N) then the trust region, and the inertia-correcting trust region, on
+// towers up to 1,000 members (42 stages; the inertia-correcting one to 232): the same equilibrium
+// as DR to 1e-8 N, stable, rod lengths exact.
+TEST(PrismTowerAgreement, WarmStartedAndInertiaCorrectedNewtonMatchDynamicRelaxation) {
+  for (int k : {5, 10, 42}) {
+    const Structure tower = PrismTower({.num_stages = k, .num_struts = 4});
+    const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
+    const DynamicRelaxation dr({.time_step = 0.01, .residual_tolerance = 1e-8, .max_iterations = 200000});
+    const EquilibriumResult a = dr.Solve(tower, actuation);
+    ASSERT_TRUE(a.converged()) << a.BriefReport();
+    std::vector<NewtonSolverOptions> variants = {
+        {.max_iterations = 1000, .globalization = NewtonGlobalization::kTrustRegion,
+         .warm_start_residual = 1.0}};
+    if (k <= 10) {
+      variants.push_back({.max_iterations = 1000,
+                          .globalization = NewtonGlobalization::kInertiaCorrected});
+    }
+    for (const NewtonSolverOptions& options : variants) {
+      const EquilibriumResult b = NewtonSolver(options).Solve(tower, actuation);
+      ASSERT_TRUE(b.converged()) << "k = " << k << ": " << b.BriefReport();
+      EXPECT_EQ(b.stability, Stability::kStable);
+      EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
+      EXPECT_LT(b.max_rod_length_error, 1e-12);
+      EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
+          << "k = " << k << ", " << ToString(options.globalization) << ": " << b.message;
     }
   }
 }
