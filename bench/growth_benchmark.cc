@@ -1,6 +1,6 @@
 // Growth study: dynamic relaxation and Newton (line search with dense and sparse linear algebra,
 // the sparse trust region, the trust region on the inertia-correcting LDLᵀ, and the trust region
-// after a DR warm start to 1 N) on stacked prism towers (formfind/tower.h, 4 struts per stage, no
+// after a DR warm start to 1 N and to 0.1 N) on stacked prism towers (formfind/tower.h, 4 struts per stage, no
 // actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's largest size
 // is set below. Before any timing counts, each case is solved once and checked:
 // converged, largest residual nodal force within the solver's tolerance, rods at their lengths
@@ -17,8 +17,8 @@
 //                  live before it, kB (every allocation counted: bench/heap_counter.h; exact
 //                  and repeatable, unlike the resident set size)
 //   allocations    heap allocations made by that solve
-//   warm_start_steps  newton_warm_start only: the DR steps of its warm start (not in
-//                  solver_iterations, which counts Newton steps)
+//   warm_start_steps  newton_warm_start_* only: the DR steps of its warm start, from the
+//                  solver's message (not in solver_iterations, which counts Newton steps)
 // After the run, growth exponents (least-squares slopes of log y against log members) are printed
 // for each solver: ns_per_iter, us_per_equil and heap_peak_kb (1: linear in the structure's size).
 //
@@ -44,8 +44,11 @@ namespace tensegrity {
 namespace {
 
 constexpr int kStruts = 4;
-// newton_warm_start: DR (stiffness masses, back-step) to this residual, N, then the trust region.
-constexpr double kWarmStartResidual = 1.0;
+// newton_warm_start_R: DR (stiffness masses, back-step) to the residual R N, then the trust
+// region.
+double WarmStartResidual(const std::string& name) {
+  return std::stod(name.substr(std::string("newton_warm_start_").size()));
+}
 
 // CPU time of the calling thread, s: on a shared, loaded machine the wall time per equilibrium
 // includes the time other processes held the core.
@@ -72,14 +75,15 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
   NewtonSolverOptions options{.linear_solver = name == "newton_dense" ? LinearSolverType::kDense
                                                                        : LinearSolverType::kSparse,
                               .compute_stability = false};
-  if (name == "newton_trust_region" || name == "newton_warm_start") {
+  const bool warm = name.rfind("newton_warm_start", 0) == 0;
+  if (name == "newton_trust_region" || warm) {
     options.globalization = NewtonGlobalization::kTrustRegion;
   } else if (name == "newton_inertia_corrected") {
     options.globalization = NewtonGlobalization::kInertiaCorrected;
   } else {
     options.globalization = NewtonGlobalization::kLineSearch;
   }
-  if (name == "newton_warm_start") options.warm_start_residual = kWarmStartResidual;
+  if (warm) options.warm_start_residual = WarmStartResidual(name);
   // Large towers take more steps from the start positions than the default cap of 100: the line
   // search's steps are shortened to max_step (62 at 232 members).
   options.max_iterations = 2000;
@@ -129,12 +133,11 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
   state.counters["cpu_us_per_equil"] = cpu_us_per_equil;
   state.counters["heap_peak_kb"] = heap_peak_kb;
   state.counters["allocations"] = allocations;
-  if (solver_name == "newton_warm_start") {
-    // The warm start's DR steps (the solver runs this same deterministic relaxation first).
-    const DynamicRelaxation relaxation({.residual_tolerance = kWarmStartResidual,
-                                        .back_step = true,
-                                        .mass_scheme = MassScheme::kStiffness});
-    state.counters["warm_start_steps"] = relaxation.Solve(tower, actuation).iterations;
+  if (solver_name.rfind("newton_warm_start", 0) == 0) {
+    // The warm start's DR steps, as the solver's message reports them.
+    const std::size_t at = check.message.find(" after ");
+    state.counters["warm_start_steps"] =
+        at == std::string::npos ? std::nan("") : std::stod(check.message.substr(at + 7));
   }
   Samples()[{"ns_per_iter", solver_name}][members] = ns_per_iter;
   Samples()[{"us_per_equil", solver_name}][members] = us_per_equil;
@@ -173,7 +176,9 @@ BENCHMARK_CAPTURE(BM_Tower, newton_trust_region, std::string("newton_trust_regio
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_inertia_corrected, std::string("newton_inertia_corrected"))
     ->Apply(Sizes);
-BENCHMARK_CAPTURE(BM_Tower, newton_warm_start, std::string("newton_warm_start"))
+BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_1, std::string("newton_warm_start_1"))
+    ->Apply(AllSizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1, std::string("newton_warm_start_0.1"))
     ->Apply(AllSizes);
 
 // Least-squares slope of log(y) against log(x).
