@@ -501,6 +501,55 @@ bool UseSparse(LinearSolverType type, int dense_max_dimension, int dimension) {
 
 namespace {
 
+// The pattern of the reduced Hessian (dimension × dimension, every entry an explicit zero): the
+// 5 × 5 blocks of each rod with itself and of every pair of rods a cable joins, less the pinned
+// coordinates (`index`: TangentSpace::reduced_index). The pattern of ReducedHessianSparse, built
+// from the adjacency in O(entries) instead of from ~100 triplets per cable.
+Eigen::SparseMatrix<double> BlockPattern(const Structure& structure, const std::vector<int>& index,
+                                         int dimension) {
+  const int rods = structure.num_rods();
+  std::vector<std::vector<int>> neighbours(rods);
+  for (int r = 0; r < rods; ++r) neighbours[r].push_back(r);
+  for (const Cable& cable : structure.cables()) {
+    const int ra = structure.RodOfNode(cable.node_a), rb = structure.RodOfNode(cable.node_b);
+    if (ra == rb) continue;
+    neighbours[ra].push_back(rb);
+    neighbours[rb].push_back(ra);
+  }
+  std::vector<int> free_count(rods, 0);
+  for (int r = 0; r < rods; ++r) {
+    std::sort(neighbours[r].begin(), neighbours[r].end());
+    neighbours[r].erase(std::unique(neighbours[r].begin(), neighbours[r].end()),
+                        neighbours[r].end());
+    for (int a = 0; a < 5; ++a) free_count[r] += index[5 * r + a] >= 0 ? 1 : 0;
+  }
+  Eigen::VectorXi column_sizes = Eigen::VectorXi::Zero(dimension);
+  for (int r = 0; r < rods; ++r) {
+    int rows = 0;
+    for (int q : neighbours[r]) rows += free_count[q];
+    for (int b = 0; b < 5; ++b) {
+      if (index[5 * r + b] >= 0) column_sizes[index[5 * r + b]] = rows;
+    }
+  }
+  Eigen::SparseMatrix<double> pattern(dimension, dimension);
+  pattern.reserve(column_sizes);
+  // Free coordinates are numbered in rod order, so the rows of a column come out sorted.
+  for (int r = 0; r < rods; ++r) {
+    for (int b = 0; b < 5; ++b) {
+      const int j = index[5 * r + b];
+      if (j < 0) continue;
+      for (int q : neighbours[r]) {
+        for (int a = 0; a < 5; ++a) {
+          const int i = index[5 * q + a];
+          if (i >= 0) pattern.insert(i, j) = 0.0;
+        }
+      }
+    }
+  }
+  pattern.makeCompressed();
+  return pattern;
+}
+
 // CHOLMOD and the sparse LDLᵀ, created only for the sparse path (cholmod_start is not free).
 struct SparseFactors {
   SparseFactors() {
@@ -552,10 +601,10 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
     SparseFactors& sparse = *factors_->sparse;
     const std::vector<int>& index = tangent.reduced_index();
     if (sparse.slots.empty() || sparse.slots_index != index) {
-      // First assembly for this gauge: by triplets, then the value slot of every visited entry,
-      // so that later assemblies add in place (the same sums in the same order).
-      sparse_matrix_ = ReducedHessianSparse(structure, actuation, positions, node_gradient,
-                                            configuration, tangent);
+      // First assembly for this gauge: the pattern from the rods' adjacency, then the value slot
+      // of every visited entry, then the values added in place as by every later assembly (the
+      // same sums in the same order as ReducedHessianSparse's triplets).
+      sparse_matrix_ = BlockPattern(structure, index, tangent.reduced_dimension());
       sparse.slots.clear();
       AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
                             /*keep_zeros=*/true, [&](int ri, int rj, const Matrix55&) {
@@ -578,7 +627,8 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
                               }
                             });
       sparse.slots_index = index;
-    } else {
+    }
+    {
       std::fill(sparse_matrix_.valuePtr(), sparse_matrix_.valuePtr() + sparse_matrix_.nonZeros(),
                 0.0);
       double* values = sparse_matrix_.valuePtr();

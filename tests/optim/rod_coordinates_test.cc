@@ -101,6 +101,30 @@ TEST(TangentSpace, KeepsThePreviousGaugeWhileItStillStopsTheSpin) {
   EXPECT_GT(singular.minCoeff(), 1e-3 * singular.maxCoeff());
 }
 
+// The sparse assembly's pattern (built from the rods' adjacency) and values are exactly those of
+// ReducedHessianSparse (triplets), on the first assembly and on a later one at another
+// configuration.
+TEST(ReducedHessian, SparseAssemblyEqualsTheTripletAssemblyExactly) {
+  const Structure tower = PrismTower({.num_stages = 4, .num_struts = 4});
+  const Eigen::VectorXd actuation = Eigen::VectorXd::Constant(tower.num_cables(), 2.0);
+  const RodConfiguration start = RodConfigurationFromPositions(tower, tower.initial_positions());
+  const TangentSpace first(tower, start);
+  Eigen::VectorXd step = Eigen::VectorXd::Zero(first.dimension());
+  for (int i = 0; i < step.size(); ++i) step[i] = 0.01 * std::sin(1.0 + i);
+  ReducedHessian hessian(true);
+  for (const RodConfiguration& configuration : {start, first.Retract(start, step)}) {
+    const TangentSpace tangent(tower, configuration, first);
+    const Positions positions = NodePositions(tower, configuration);
+    Positions node_gradient;
+    EnergyAndNodeGradient(tower, actuation, positions, &node_gradient);
+    hessian.Assemble(tower, actuation, positions, node_gradient, configuration, tangent);
+    const Eigen::SparseMatrix<double> expected =
+        ReducedHessianSparse(tower, actuation, positions, node_gradient, configuration, tangent);
+    EXPECT_EQ(hessian.sparse_matrix().nonZeros(), expected.nonZeros());
+    EXPECT_EQ(Eigen::MatrixXd(hessian.sparse_matrix()), Eigen::MatrixXd(expected));
+  }
+}
+
 // The inertia-correcting LDLᵀ, dense and sparse: its count of negative pivots is the number of
 // negative eigenvalues of H + shift I (Sylvester's law), and its solve is the inverse of a
 // positive definite matrix, so −M⁻¹g is a descent direction; on a positive definite H it solves
