@@ -88,8 +88,10 @@ struct NewtonSolverOptions {
 // definite, shortens the step to max_step, backtracks (Armijo) and retracts c ← c + δc,
 // u ← normalise(u + B ξ). Trust region: Levenberg–Marquardt steps (H + λ I) δ = −g, λ updated
 // from the gain ratio, retracted by CorotationalRetraction, so that parts of a large structure
-// may turn far in one step. Slack cables contribute only their actuation term to H (E is C¹
-// there). Converges on the residual measure shared by every solver; reports stability from the
+// may turn far in one step; the gauge is kept from step to step (one sparse symbolic analysis
+// per solve). Inertia-corrected: the same trust region on LDLᵀ with flipped negative pivots.
+// With warm_start_residual > 0 any of them starts where a DR run to that residual stopped.
+// Slack cables contribute only their actuation term to H (E is C¹ there). Converges on the residual measure shared by every solver; reports stability from the
 // reduced Hessian's inertia. Finds local minima of E (stable equilibria) from the given start.
 // Const and thread-safe.
 class NewtonSolver : public EquilibriumSolver {
