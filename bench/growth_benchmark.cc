@@ -1,6 +1,7 @@
 // Growth study: dynamic relaxation and Newton (line search with dense and sparse linear algebra,
 // the sparse trust region, the trust region on the inertia-correcting LDLᵀ, and the trust region
-// after a DR warm start to 1 N and to 0.1 N) on stacked prism towers (formfind/tower.h, 4 struts per stage, no
+// after a DR warm start to 1 N and to 0.1 N, the latter also with the damping floor 1/10) on
+// stacked prism towers (formfind/tower.h, 4 struts per stage, no
 // actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's largest size
 // is set below. Before any timing counts, each case is solved once and checked:
 // converged, largest residual nodal force within the solver's tolerance, rods at their lengths
@@ -84,6 +85,10 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
     options.globalization = NewtonGlobalization::kLineSearch;
   }
   if (warm) options.warm_start_residual = WarmStartResidual(name);
+  // "…_floor": the damping may fall tenfold after a very good step (instead of threefold).
+  if (name.size() > 6 && name.substr(name.size() - 6) == "_floor") {
+    options.trust_region_damping_floor = 0.1;
+  }
   // Large towers take more steps from the start positions than the default cap of 100: the line
   // search's steps are shortened to max_step (62 at 232 members).
   options.max_iterations = 2000;
@@ -179,6 +184,8 @@ BENCHMARK_CAPTURE(BM_Tower, newton_inertia_corrected, std::string("newton_inerti
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_1, std::string("newton_warm_start_1"))
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1, std::string("newton_warm_start_0.1"))
+    ->Apply(AllSizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1_floor, std::string("newton_warm_start_0.1_floor"))
     ->Apply(AllSizes);
 
 // Least-squares slope of log(y) against log(x).

@@ -108,6 +108,10 @@ bool NewtonSolverOptions::IsValid(std::string* why) const {
     return bad("trust_region_initial_damping = " + Fmt(trust_region_initial_damping) +
                "; must be finite and > 0");
   }
+  if (!(trust_region_damping_floor > 0 && trust_region_damping_floor < 1)) {
+    return bad("trust_region_damping_floor = " + Fmt(trust_region_damping_floor) +
+               "; must be in (0, 1)");
+  }
   if (!(trust_region_min_gain_ratio >= 0 && trust_region_min_gain_ratio < 0.25)) {
     return bad("trust_region_min_gain_ratio = " + Fmt(trust_region_min_gain_ratio) +
                "; must be in [0, 0.25)");
@@ -329,7 +333,7 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
       const double ratio = std::abs(energy - trial_energy) <= noise || !std::isfinite(gain_ratio)
                                ? 1.0
                                : std::clamp(gain_ratio, 0.0, 1.0);
-      damping *= std::max(1.0 / 3.0, 1.0 - std::pow(2.0 * ratio - 1.0, 3));
+      damping *= std::max(o.trust_region_damping_floor, 1.0 - std::pow(2.0 * ratio - 1.0, 3));
       if (damping < 1e-12) damping = 0;
       growth = 2;
       configuration = trial;

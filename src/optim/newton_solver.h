@@ -62,6 +62,10 @@ struct NewtonSolverOptions {
   // kInertiaCorrected: LDLᵀ pivots below this (relative to the largest |diagonal entry| of H)
   // in absolute value are raised to it; in (0, 1).
   double min_pivot = 1e-8;
+  // Trust region: the smallest factor by which an accepted step lowers λ (the 1/3 of Nielsen's
+  // update above); smaller lets λ fall faster after very good steps (after a warm start, 1/10:
+  // BENCHMARKS.md); in (0, 1).
+  double trust_region_damping_floor = 1.0 / 3.0;
   // Smallest gain ratio at which a trust-region step is accepted; in [0, 0.25).
   double trust_region_min_gain_ratio = 1e-4;
   // Dynamic-relaxation warm start: when > 0, the solve first runs dynamic relaxation

@@ -139,6 +139,8 @@ TEST(NewtonSolver, RejectsInvalidOptionsNamingTheField) {
   EXPECT_NE(why.find("trust_region_initial_damping"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.trust_region_min_gain_ratio = 0.5}.IsValid(&why));
   EXPECT_NE(why.find("trust_region_min_gain_ratio"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.trust_region_damping_floor = 1}.IsValid(&why));
+  EXPECT_NE(why.find("trust_region_damping_floor"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.min_pivot = 0}.IsValid(&why));
   EXPECT_NE(why.find("min_pivot"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.warm_start_residual = -1}.IsValid(&why));
