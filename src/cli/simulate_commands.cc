@@ -11,8 +11,11 @@
 #include "formfind/atomic_file.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
+#include "formfind/internal/json_fields.h"
+#include "formfind/json.h"
 #include "formfind/model_json.h"
 #ifdef TENSEGRITY_WITH_MUJOCO
+#include "simulate/json.h"
 #include "simulate/mjcf_export.h"
 #include "simulate/step_simulation.h"
 #endif
@@ -20,6 +23,9 @@
 namespace tensegrity::cli {
 namespace {
 
+using internal::JsonNumber;
+using internal::JsonPoints;
+using internal::JsonVector;
 using nlohmann::json;
 
 Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) {
@@ -53,60 +59,6 @@ Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) 
                            "-DTENSEGRITY_WITH_MUJOCO=ON");
 }
 
-#ifdef TENSEGRITY_WITH_MUJOCO
-json Triangle(const std::array<int, 3>& t) {
-  if (t[0] < 0) return nullptr;
-  return t;
-}
-
-json SimulationJson(const Structure& structure, const StepSimulationResult& r) {
-  json samples = json::array();
-  for (size_t k = 0; k < r.sample_times.size(); ++k) {
-    samples.push_back({{"t", r.sample_times[k]},
-                       {"actuation_fraction", r.sample_actuation_fraction[k]},
-                       {"center_of_mass", {r.center_of_mass_path[k].x(), r.center_of_mass_path[k].y(),
-                                           r.center_of_mass_path[k].z()}},
-                       {"nodes", Points(r.node_positions[k])}});
-  }
-  json rods = json::array();
-  for (const Rod& rod : structure.rods()) rods.push_back({rod.node_a, rod.node_b});
-  json cables = json::array();
-  for (const Cable& cable : structure.cables()) cables.push_back({cable.node_a, cable.node_b});
-  return {{"termination", ToString(r.termination)},
-          {"message", r.message},
-          {"valid", r.valid()},
-          {"support_face", r.support_face},
-          {"support_nodes", r.support_nodes},
-          {"settle_time_s", Number(r.settle_time)},
-          {"tipped", r.tipped},
-          {"tipping_edge", r.tipped ? json(r.tipping_edge) : json(nullptr)},
-          {"tipping_time_s", Number(r.tipping_time)},
-          {"lift_time_s", Number(r.lift_time)},
-          {"touchdown_node", r.touchdown_node >= 0 ? json(r.touchdown_node) : json(nullptr)},
-          {"touchdown_time_s", Number(r.touchdown_time)},
-          {"touchdown_face_nodes", Triangle(r.touchdown_face_nodes)},
-          {"touched_down_on_predicted_face",
-           r.touched_down_on_predicted_face ? json(*r.touched_down_on_predicted_face) : json(nullptr)},
-          {"rest_time_s", Number(r.rest_time)},
-          {"contact_nodes", r.contact_nodes},
-          {"rest_face_nodes", Triangle(r.rest_face_nodes)},
-          {"rest_face", r.rest_face >= 0 ? json(r.rest_face) : json(nullptr)},
-          {"faces_on_ground", r.faces_on_ground},
-          {"landed_on_predicted_face",
-           r.landed_on_predicted_face ? json(*r.landed_on_predicted_face) : json(nullptr)},
-          {"rest_height_m", Number(r.rest_height)},
-          {"rest_center_of_mass_height_m", Number(r.rest_center_of_mass_height)},
-          {"final_nodes", Points(r.final_positions)},
-          {"max_rod_penetration_m", r.max_rod_penetration},
-          {"max_ground_penetration_m", r.max_ground_penetration},
-          {"simulated_time_s", r.simulated_time},
-          {"steps", r.steps},
-          {"wall_time_s", Number(r.wall_time_s)},
-          {"rods", rods},
-          {"cables", cables},
-          {"samples", samples}};
-}
-#endif
 
 }  // namespace
 
@@ -194,20 +146,10 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   }
   const StepSimulationResult result = SimulateStep(*structure, start, step, face, options);
   json document = {{"version", TENSEGRITY_VERSION}, {"command", command_line}};
-  document["model"] = ModelJson(*structure, args.model.spec);
-  document["forces"] = Vector(step);
-  document["start_forces"] = Vector(start);
-  document["options"] = {{"ramp_time_s", options.ramp_time},
-                         {"time_limit_s", options.time_limit},
-                         {"time_step_s", options.time_step},
-                         {"integrator", ToString(options.integrator)},
-                         {"contact_time_constant_s", options.contact_time_constant},
-                         {"gravity_m_per_s2", options.gravity},
-                         {"ground_friction", options.ground_friction},
-                         {"rod_friction", options.rod_friction},
-                         {"node_masses_kg", options.node_masses},
-                         {"translational_damping_rate_per_s", options.translational_damping_rate},
-                         {"rotational_damping_rate_per_s", options.rotational_damping_rate}};
+  document["model"] = ModelRecordJson(*structure, args.model.spec);
+  document["forces"] = JsonVector(step);
+  document["start_forces"] = JsonVector(start);
+  document["options"] = options;  // simulate/json.h: every field of StepSimulationOptions
   if (evaluation) {
     const Face& f = structure->closed_faces()[evaluation->face];
     document["weightless_prediction"] = {
@@ -217,8 +159,8 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
         {"edge_nodes", {f.nodes[evaluation->edge], f.nodes[(evaluation->edge + 1) % 3]}},
         {"tips", evaluation->score < 0}};
   }
-  document["simulation"] = SimulationJson(*structure, result);
-  WriteFileAtomically(args.out, Dump(document));
+  document["simulation"] = StepSimulationRecordJson(*structure, result);  // simulate/json.h
+  WriteFileAtomically(args.out, DumpJson(document));
   if (!quiet) std::cerr << "simulate: " << result.BriefReport() << "; wrote " << args.out << "\n";
   return result.termination == StepSimulationTermination::kAtRest ? 0 : 3;
 #endif

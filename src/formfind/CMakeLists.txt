@@ -3,9 +3,11 @@
 # internal/: the dynamic-relaxation kernel and its helpers (not installed).
 set(formfind_sources
   atomic_file.cc
+  closed_forms.cc
   dynamic_relaxation.cc
   equilibrium.cc
   evaluation.cc
+  json.cc
   landing.cc
   model_json.cc
   model_spec.cc
@@ -20,8 +22,8 @@ set(formfind_sources
   internal/dr_kernel_avx512.cc)
 tensegrity_add_library(formfind
   SOURCES ${formfind_sources}
-  PUBLIC_DEPS Eigen3::Eigen
-  PRIVATE_DEPS yaml-cpp nlohmann_json::nlohmann_json)
+  PUBLIC_DEPS Eigen3::Eigen nlohmann_json::nlohmann_json  # formfind/json.h exposes nlohmann::json
+  PRIVATE_DEPS yaml-cpp)
 
 # The dynamic-relaxation kernel's copies (internal/dr_kernel_entry.h): every one without FMA
 # contraction, so that each lane rounds as the baseline's does; on x86-64 also an AVX2 and an

@@ -2,6 +2,7 @@
 # group, the step library and the A* step planner.
 set(locomotion_sources
   face_graph.cc
+  json.cc
   planner.cc
   step_library.cc
   symmetry.cc)

@@ -7,17 +7,13 @@
 #include <stdexcept>
 
 #include "formfind/dynamic_relaxation.h"
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
 namespace {
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
-}
+std::string Fmt(double value) { return internal::FormatNumber(value, 6); }
 
 // The stopping tests both globalisations share, checked before each step: sets the termination
 // and message and returns true when the iteration must stop.

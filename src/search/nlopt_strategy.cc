@@ -1,5 +1,4 @@
 #include "search/nlopt_strategy.h"
-#include "search/internal/messages.h"
 
 #include <algorithm>
 #include <chrono>
@@ -13,11 +12,14 @@
 
 #include <nlopt.hpp>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 namespace {
 
-using search_internal::Fail;
-using search_internal::Num;
+using internal::Fail;
+// Option values in messages: 6 significant digits.
+std::string Num(double value) { return internal::FormatNumber(value, 6); }
 
 constexpr NloptAlgorithm kAlgorithms[] = {NloptAlgorithm::kSlsqp, NloptAlgorithm::kMma,
                                           NloptAlgorithm::kCcsaq, NloptAlgorithm::kCobyla,

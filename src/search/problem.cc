@@ -1,5 +1,6 @@
 #include "search/problem.h"
 
+#include "formfind/internal/format.h"
 #include "optim/implicit_gradient.h"
 #include "search/candidate_evaluator.h"
 
@@ -66,18 +67,10 @@ bool LinearisedWorstDistances(const SearchProblem& problem, const Eigen::VectorX
   return true;
 }
 
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
+using internal::Fail;
 
 // Formats a number for messages: up to 6 significant digits ("0.3", "-0.004", "1e-09").
-std::string Num(double value) {
-  std::ostringstream os;
-  os.precision(6);
-  os << value;
-  return os.str();
-}
+std::string Num(double value) { return internal::FormatNumber(value, 6); }
 
 void AppendReason(std::string* reasons, const std::string& reason) {
   if (!reasons->empty()) *reasons += "; ";
