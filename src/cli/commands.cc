@@ -247,8 +247,21 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   }
   problem.objective_actuator_error =
       problem.objective_kind == ObjectiveKind::kRobust ? ActuatorError(args) : 0.0;
+  const bool gradient_strategy =
+      args.strategy.rfind("nlopt:LD_", 0) == 0 || args.strategy == "ipopt";
+  try {
+    problem.robust_form = !args.robust_form.empty() ? RobustFormFromString(args.robust_form)
+                          : gradient_strategy       ? RobustForm::kScenario
+                                                    : RobustForm::kLinearised;
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("--robust-form: ") + e.what());
+  }
+  problem.robust_scenarios = args.robust_scenarios;
   std::string why;
-  if (!problem.IsValid(&why)) throw std::invalid_argument(why);
+  // The tipping objective needs the step checker, which the caller attaches (and validates again).
+  if (problem.objective_kind != ObjectiveKind::kTipping && !problem.IsValid(&why)) {
+    throw std::invalid_argument(why);
+  }
   return problem;
 }
 
@@ -336,6 +349,13 @@ json ProblemJson(const SearchProblem& problem) {
   out["max_cable_length"] = Number(problem.validity.max_cable_length);
   out["objective_kind"] = ToString(problem.objective_kind);
   out["objective_actuator_error"] = problem.objective_actuator_error;
+  if (problem.objective_kind == ObjectiveKind::kRobust) {
+    out["robust_form"] = ToString(problem.robust_form);
+    if (problem.robust_form == RobustForm::kScenario) {
+      out["robust_scenarios"] = problem.robust_scenarios;
+      out["robust_scenario_seed"] = problem.robust_scenario_seed;
+    }
+  }
   return out;
 }
 
@@ -483,6 +503,10 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
     run.problem.step_checker =
         std::make_shared<const StepChecker>(*run.structure, StepOptions(args, *run.structure, false));
   }
+  {
+    std::string why;
+    if (!run.problem.IsValid(&why)) throw std::invalid_argument(why);
+  }
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
   RunOptions run_options = MakeRunOptions(args, quiet);
@@ -620,12 +644,22 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "the state before the step: a previous result's forces and shape (default: "
                   "zero actuation, the expanded octahedron)");
   app->add_option("--objective", args->objective_kind,
-                  "what the search minimises: nominal (the score), robust (the linearised worst "
-                  "score over the actuator-error box +-D, D = --actuator-error, default 2 N), or "
-                  "tipping (the ramp fraction at which the robot tips; needs the reachability "
-                  "check). robust and tipping: derivative-free strategies only (evolution, cmaes, "
-                  "nlopt:LN_*)")
+                  "what the search minimises: nominal (the score), robust (the worst score over "
+                  "the actuator-error box +-D, D = --actuator-error, default 2 N; see "
+                  "--robust-form), or tipping (the ramp fraction at which the robot tips; needs "
+                  "the reachability check). Every strategy; gradient ones get exact gradients "
+                  "(robust: the scenario form)")
       ->check(CLI::IsMember({"nominal", "robust", "tipping"}))
+      ->capture_default_str();
+  app->add_option("--robust-form", args->robust_form,
+                  "--objective robust: linearised (first order from the adjoint gradients; "
+                  "derivative-free strategies only) or scenario (the worst of the nominal forces "
+                  "and --robust-scenarios fixed corners of the box, each re-solved; exact "
+                  "gradients). Default: scenario for nlopt:LD_* and ipopt, else linearised")
+      ->check(CLI::IsMember({"linearised", "scenario"}));
+  app->add_option("--robust-scenarios", args->robust_scenarios,
+                  "--robust-form scenario: box corners besides the nominal forces, 1-64")
+      ->check(CLI::Range(1, 64))
       ->capture_default_str();
   app->add_option("--actuator-error", args->actuator_error,
                   "robustness: actuator error per cable, N (box +-D; default 0, or 2 N with "

@@ -147,6 +147,7 @@ json SearchResultJson(const Structure& structure, const SearchProblem& problem,
   out["evaluations"] = result.evaluations;
   out["failures"] = result.failures;
   out["invalid"] = result.invalid;
+  if (result.scenario_solves > 0) out["scenario_solves"] = result.scenario_solves;
   out["wall_time_s"] = Number(result.wall_time_s);
   return out;
 }

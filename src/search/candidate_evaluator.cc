@@ -48,6 +48,20 @@ struct CandidateEvaluator::Entry {
   bool pinned = false;
   bool sensitivity_tried = false;
   std::unique_ptr<EquilibriumSensitivity> sensitivity;
+  // kRobust, scenario form (CandidateEvaluation's fields), and each scenario k >= 1's sensitivity
+  // (entry k − 1), built on demand.
+  std::vector<Eigen::VectorXd> scenario_actuations;
+  std::vector<Positions> scenario_positions;
+  Eigen::VectorXi objective_scenarios;
+  std::vector<std::unique_ptr<EquilibriumSensitivity>> scenario_sensitivities;
+  std::vector<bool> scenario_tried;
+  // kTipping: the ramp's tipping point (StepReport) and the pair of the nominal score.
+  double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
+  bool tipping_by_snap = false;
+  Positions tipping_positions;
+  double tipping_point_fraction = std::numeric_limits<double>::quiet_NaN();
+  int tipping_pair = -1;  // 3 · face + edge
+  int score_pair = -1;    // 3 · face + edge
 };
 
 CandidateEvaluator::CandidateEvaluator(const SearchProblem& problem,
@@ -117,6 +131,21 @@ CandidateEvaluator::Entry* CandidateEvaluator::Insert(CandidateEvaluation candid
       point.message = "a distance or constraint is not finite at the equilibrium";
     }
     entry->actuation = problem_.FullActuation(candidate.forces);
+    entry->scenario_actuations = candidate.scenario_actuations;
+    entry->scenario_positions = candidate.scenario_positions;
+    entry->objective_scenarios = candidate.objective_scenarios;
+    const size_t scenarios = entry->scenario_actuations.size();
+    entry->scenario_sensitivities.resize(scenarios > 0 ? scenarios - 1 : 0);
+    entry->scenario_tried.assign(entry->scenario_sensitivities.size(), false);
+    entry->score_pair = 3 * candidate.evaluation.face + candidate.evaluation.edge;
+    if (candidate.step.has_value()) {
+      const StepReport& step = *candidate.step;
+      entry->tipping_fraction = step.tipping_fraction;
+      entry->tipping_by_snap = step.tipping_by_snap;
+      entry->tipping_positions = step.tipping_positions;
+      entry->tipping_point_fraction = step.tipping_point_fraction;
+      if (step.tipping_face >= 0) entry->tipping_pair = 3 * step.tipping_face + step.tipping_edge;
+    }
   } else {
     point.message = candidate.invalid_reason;
   }
@@ -243,14 +272,22 @@ bool CandidateEvaluator::DecisionGradients(Entry* entry,
                                            Eigen::MatrixXd* gradients) {
   const EquilibriumSensitivity* sensitivity = Sensitivity(entry);
   if (sensitivity == nullptr) return false;
+  return DecisionGradientsAt(*sensitivity, functions, nullptr, &entry->point, gradients);
+}
+
+bool CandidateEvaluator::DecisionGradientsAt(const EquilibriumSensitivity& sensitivity,
+                                             const std::vector<const PositionFunction*>& functions,
+                                             const Eigen::VectorXd* chain, EvaluatedPoint* point,
+                                             Eigen::MatrixXd* gradients) const {
   Eigen::MatrixXd per_cable;  // #cables × #functions
   try {
-    per_cable = sensitivity->Gradients(functions);
+    per_cable = sensitivity.Gradients(functions);
   } catch (const std::invalid_argument& e) {
     // The sensitivity refuses a function (not invariant to rigid motions at this point).
-    entry->point.message = std::string("no exact gradient: ") + e.what();
+    point->message = std::string("no exact gradient: ") + e.what();
     return false;
   }
+  if (chain != nullptr) per_cable = chain->asDiagonal() * per_cable;
   if (problem_.actuated_cables.empty()) {
     *gradients = std::move(per_cable);
   } else {
@@ -260,9 +297,167 @@ bool CandidateEvaluator::DecisionGradients(Entry* entry,
     }
   }
   if (!gradients->allFinite()) {
-    entry->point.message = "no exact gradient: not finite (rod axes touching or exactly parallel?)";
+    point->message = "no exact gradient: not finite (rod axes touching or exactly parallel?)";
     return false;
   }
+  return true;
+}
+
+std::unique_ptr<EquilibriumSensitivity> CandidateEvaluator::SensitivityAt(
+    const Eigen::VectorXd& actuation, const Positions& positions, const std::string& what,
+    EvaluatedPoint* point) const {
+  std::unique_ptr<EquilibriumSensitivity> sensitivity;
+  try {
+    sensitivity = std::make_unique<EquilibriumSensitivity>(
+        *problem_.structure, actuation, positions,
+        SensitivityOptions{.max_residual = options_.sensitivity_max_residual});
+  } catch (const std::invalid_argument& e) {
+    point->message = "no exact gradient at " + what + ": " + e.what();
+    return nullptr;
+  }
+  if (!sensitivity->nonsingular()) {
+    point->message = "no exact gradient at " + what + ": the reduced Hessian is singular";
+    return nullptr;
+  }
+  return sensitivity;
+}
+
+bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vector<int>& pairs,
+                                                    Eigen::MatrixXd* gradients) {
+  EvaluatedPoint& point = entry->point;
+  const int columns = static_cast<int>(pairs.size());
+  auto nominal = [&](const std::vector<int>& indices, Eigen::MatrixXd* out) {
+    std::vector<EdgeDistanceFunction> owned;
+    owned.reserve(indices.size());
+    for (int index : indices) owned.emplace_back(index / 3, index % 3);
+    std::vector<const PositionFunction*> functions;
+    for (const auto& f : owned) functions.push_back(&f);
+    return DecisionGradients(entry, functions, out);
+  };
+  std::vector<int> indices;
+  for (int pair : pairs) indices.push_back(pairs_.at(pair).index());
+  // The nominal objective, and points without objective values (invalid ones, whose objective is
+  // the nominal distance: Objective()).
+  if (problem_.objective_kind == ObjectiveKind::kNominal || point.objective_distances.size() == 0) {
+    return nominal(indices, gradients);
+  }
+  if (problem_.objective_kind == ObjectiveKind::kRobust) {
+    if (problem_.robust_form != RobustForm::kScenario) {
+      point.message = "the linearised robust objective has no exact gradient here (it needs the "
+                      "second-order adjoint); use the scenario form";
+      return false;
+    }
+    gradients->resize(problem_.dimension(), columns);
+    // Pairs grouped by their worst scenario: one sensitivity per scenario.
+    const int scenarios = static_cast<int>(entry->scenario_actuations.size());
+    for (int k = 0; k < scenarios; ++k) {
+      std::vector<int> group, columns_of_group;
+      for (int j = 0; j < columns; ++j) {
+        if (entry->objective_scenarios[indices[j]] == k) {
+          group.push_back(indices[j]);
+          columns_of_group.push_back(j);
+        }
+      }
+      if (group.empty()) continue;
+      Eigen::MatrixXd block;
+      if (k == 0) {
+        if (!nominal(group, &block)) return false;
+      } else {
+        if (!entry->scenario_tried[k - 1]) {
+          entry->scenario_tried[k - 1] = true;
+          entry->scenario_sensitivities[k - 1] =
+              SensitivityAt(entry->scenario_actuations[k], entry->scenario_positions[k],
+                            "robust scenario " + std::to_string(k), &point);
+        }
+        if (entry->scenario_sensitivities[k - 1] == nullptr) {
+          if (point.message.empty()) point.message = "no exact gradient at robust scenario";
+          return false;
+        }
+        // dA_c/dF_c: 1, or 0 where the clipping at force_min holds the force.
+        const Eigen::VectorXd& perturbed = entry->scenario_actuations[k];
+        const Eigen::VectorXd unclipped =
+            entry->actuation + RobustScenarioPerturbation(
+                                   static_cast<int>(entry->actuation.size()),
+                                   problem_.objective_actuator_error,
+                                   problem_.robust_scenario_seed, k);
+        Eigen::VectorXd chain(perturbed.size());
+        for (int c = 0; c < chain.size(); ++c) {
+          chain[c] = unclipped[c] >= problem_.force_min ? 1.0 : 0.0;
+        }
+        std::vector<EdgeDistanceFunction> owned;
+        for (int index : group) owned.emplace_back(index / 3, index % 3);
+        std::vector<const PositionFunction*> functions;
+        for (const auto& f : owned) functions.push_back(&f);
+        if (!DecisionGradientsAt(*entry->scenario_sensitivities[k - 1], functions, &chain, &point,
+                                 &block)) {
+          return false;
+        }
+      }
+      for (size_t g = 0; g < columns_of_group.size(); ++g) {
+        gradients->col(columns_of_group[g]) = block.col(static_cast<int>(g));
+      }
+    }
+    return true;
+  }
+  // kTipping: the same value for every pair, so the same gradient.
+  Eigen::VectorXd gradient;
+  if (std::isnan(entry->tipping_fraction)) {
+    // Never tips: 1 + max(score, 0).
+    if (entry->point.score > 0) {
+      Eigen::MatrixXd g;
+      if (!nominal({entry->score_pair}, &g)) return false;
+      gradient = g.col(0);
+    } else {
+      gradient = Eigen::VectorXd::Zero(problem_.dimension());
+    }
+  } else if (entry->tipping_by_snap) {
+    point.message = "no exact gradient: the robot tips by a snap-through (the tipping point jumps)";
+    return false;
+  } else if (entry->tipping_fraction == 0) {
+    gradient = Eigen::VectorXd::Zero(problem_.dimension());  // tips at once, for nearby forces too
+  } else {
+    if (entry->tipping_positions.cols() == 0 || entry->tipping_pair < 0) {
+      point.message = "no exact gradient: the tipping point was not root-found on the ramp";
+      return false;
+    }
+    // s(λ, F) = d(x*(A)), A = F_start + λ (F − F_start): ∂s/∂F_c = λ ∂d/∂A_c,
+    // ∂s/∂λ = ∂d/∂A · (F − F_start), dλ*/dF = −(∂s/∂F) / (∂s/∂λ).
+    const Eigen::VectorXd& start = problem_.step_checker->start_actuation();
+    const Eigen::VectorXd full_start =
+        start.size() == 0 ? Eigen::VectorXd::Zero(entry->actuation.size()) : start;
+    const double lambda = entry->tipping_point_fraction;
+    const Eigen::VectorXd ramp_actuation = full_start + lambda * (entry->actuation - full_start);
+    const auto sensitivity =
+        SensitivityAt(ramp_actuation, entry->tipping_positions, "the tipping point", &point);
+    if (sensitivity == nullptr) return false;
+    const EdgeDistanceFunction crossing(entry->tipping_pair / 3, entry->tipping_pair % 3);
+    Eigen::VectorXd per_cable;
+    try {
+      per_cable = sensitivity->Gradient(crossing);
+    } catch (const std::invalid_argument& e) {
+      point.message = std::string("no exact gradient at the tipping point: ") + e.what();
+      return false;
+    }
+    const double slope = per_cable.dot(entry->actuation - full_start);
+    if (!(slope < 0) || !std::isfinite(slope)) {
+      point.message = "no exact gradient: the score's slope at the tipping point is " + Num(slope) +
+                      " m (must be < 0)";
+      return false;
+    }
+    const Eigen::VectorXd full = (-lambda / slope) * per_cable;
+    if (problem_.actuated_cables.empty()) {
+      gradient = full;
+    } else {
+      gradient.resize(problem_.dimension());
+      for (int i = 0; i < problem_.dimension(); ++i) gradient[i] = full[problem_.actuated_cables[i]];
+    }
+    if (!gradient.allFinite()) {
+      point.message = "no exact gradient at the tipping point: not finite";
+      return false;
+    }
+  }
+  gradients->resize(problem_.dimension(), columns);
+  for (int j = 0; j < columns; ++j) gradients->col(j) = gradient;
   return true;
 }
 
@@ -272,21 +467,15 @@ std::vector<std::shared_ptr<const PositionFunction>> CandidateEvaluator::Objecti
   return {std::make_shared<EdgeDistanceFunction>(p.face, p.edge)};
 }
 
-bool CandidateEvaluator::NominalObjective(const EvaluatedPoint& point) {
-  if (problem_.objective_kind == ObjectiveKind::kNominal) return true;
-  EntryOf(point)->point.message = std::string("objective ") +
-                                  ToString(problem_.objective_kind) +
-                                  " has no exact gradient (derivative-free strategies only)";
-  return false;
-}
-
-void RequireNominalForGradients(const SearchProblem& problem, const std::string& strategy) {
-  if (problem.objective_kind == ObjectiveKind::kNominal) return;
+void RequireGradientObjective(const SearchProblem& problem, const std::string& strategy) {
+  if (problem.objective_kind != ObjectiveKind::kRobust ||
+      problem.robust_form == RobustForm::kScenario) {
+    return;
+  }
   throw std::invalid_argument(
-      "strategy " + strategy + ": objective " + ToString(problem.objective_kind) +
-      " has no exact gradient here (the robust value's needs the second-order adjoint, the "
-      "tipping point's the ramp's derivative); use a derivative-free strategy (cmaes, "
-      "evolution, nlopt:LN_COBYLA, nlopt:LN_BOBYQA)");
+      "strategy " + strategy + ": the linearised robust objective has no exact gradient here (it "
+      "needs the second-order adjoint); use the scenario form (--robust-form scenario) or a "
+      "derivative-free strategy (cmaes, evolution, nlopt:LN_COBYLA, nlopt:LN_BOBYQA)");
 }
 
 double CandidateEvaluator::Objective(const EvaluatedPoint& point, int pair) const {
@@ -301,24 +490,17 @@ double CandidateEvaluator::Objective(const EvaluatedPoint& point, int pair) cons
 
 bool CandidateEvaluator::ObjectiveGradient(const EvaluatedPoint& point, int pair,
                                            Eigen::VectorXd* gradient) {
-  if (!NominalObjective(point)) return false;
-  const auto functions = ObjectiveFunctions(pair);
   Eigen::MatrixXd gradients;
-  if (!DecisionGradients(EntryOf(point), {functions[0].get()}, &gradients)) return false;
+  if (!ObjectiveDecisionGradients(EntryOf(point), {pair}, &gradients)) return false;
   *gradient = gradients.col(0);
   return true;
 }
 
 bool CandidateEvaluator::ObjectiveGradients(const EvaluatedPoint& point,
                                             Eigen::MatrixXd* gradients) {
-  if (!NominalObjective(point)) return false;
-  std::vector<std::shared_ptr<const PositionFunction>> owned;
-  std::vector<const PositionFunction*> functions;
-  for (int p = 0; p < static_cast<int>(pairs_.size()); ++p) {
-    owned.push_back(ObjectiveFunctions(p)[0]);
-    functions.push_back(owned.back().get());
-  }
-  return DecisionGradients(EntryOf(point), functions, gradients);
+  std::vector<int> all(pairs_.size());
+  for (size_t p = 0; p < all.size(); ++p) all[p] = static_cast<int>(p);
+  return ObjectiveDecisionGradients(EntryOf(point), all, gradients);
 }
 
 bool CandidateEvaluator::ConstraintJacobian(const EvaluatedPoint& point,
@@ -344,13 +526,23 @@ bool CandidateEvaluator::ConstraintJacobian(const EvaluatedPoint& point,
 bool CandidateEvaluator::ObjectiveAndFunctionGradients(const EvaluatedPoint& point, int pair,
                                                        Eigen::VectorXd* objective_gradient,
                                                        Eigen::MatrixXd* function_jacobian) {
-  if (!NominalObjective(point)) return false;
+  Entry* entry = EntryOf(point);
+  const bool nominal = problem_.objective_kind == ObjectiveKind::kNominal ||
+                       point.objective_distances.size() == 0;
   const auto objective = ObjectiveFunctions(pair);
-  std::vector<const PositionFunction*> functions{objective[0].get()};
+  std::vector<const PositionFunction*> functions;
+  // The nominal objective shares the constraints' solve.
+  if (nominal) functions.push_back(objective[0].get());
   for (const ValidityConstraint& c : constraints_.constraints()) functions.push_back(c.function.get());
-  Eigen::MatrixXd gradients;  // dimension() × (1 + #constraints)
-  if (!DecisionGradients(EntryOf(point), functions, &gradients)) return false;
-  *objective_gradient = gradients.col(0);
+  Eigen::MatrixXd gradients;  // dimension() × ([1] + #constraints)
+  if (!DecisionGradients(entry, functions, &gradients)) return false;
+  if (nominal) {
+    *objective_gradient = gradients.col(0);
+  } else {
+    Eigen::MatrixXd objective_gradients;
+    if (!ObjectiveDecisionGradients(entry, {pair}, &objective_gradients)) return false;
+    *objective_gradient = objective_gradients.col(0);
+  }
   *function_jacobian = gradients.rightCols(constraints_.size()).transpose();
   return true;
 }

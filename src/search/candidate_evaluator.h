@@ -27,8 +27,8 @@
 // among every equilibrium solved (RecordCandidate), whose score is the true minimum over pairs.
 //
 // Extension points: the objective of a sub-problem is the one piece `Objective` /
-// `ObjectiveGradient(s)` / `ObjectiveFunctions` below (today the nominal d_p); a robust or
-// tipping objective replaces it there, and every strategy follows. A new validity constraint is
+// `ObjectiveGradient(s)` below (the nominal d_p, the scenario-robust worst d_p or the tipping
+// point, with their exact gradients), and every strategy follows. A new validity constraint is
 // one more entry of BuildValidityConstraints.
 #pragma once
 
@@ -173,12 +173,26 @@ class CandidateEvaluator {
   Entry* Insert(CandidateEvaluation candidate);
   const EquilibriumSensitivity* Sensitivity(Entry* entry);
   Entry* EntryOf(const EvaluatedPoint& point);
-  // True for the nominal objective; else false with the point's message saying why there is no
-  // gradient.
-  bool NominalObjective(const EvaluatedPoint& point);
   // dφ/dF (dimension() × #functions) of `functions` at the entry; false with the message set.
   bool DecisionGradients(Entry* entry, const std::vector<const PositionFunction*>& functions,
                          Eigen::MatrixXd* gradients);
+  // The same at another equilibrium's sensitivity, each cable's row scaled by chain[c] (dA_c/dF_c;
+  // null: 1); false with point->message set.
+  bool DecisionGradientsAt(const EquilibriumSensitivity& sensitivity,
+                           const std::vector<const PositionFunction*>& functions,
+                           const Eigen::VectorXd* chain, EvaluatedPoint* point,
+                           Eigen::MatrixXd* gradients) const;
+  // The sensitivity at (actuation, positions), an equilibrium; null with point->message naming
+  // `what` when it has no gradient.
+  std::unique_ptr<EquilibriumSensitivity> SensitivityAt(const Eigen::VectorXd& actuation,
+                                                        const Positions& positions,
+                                                        const std::string& what,
+                                                        EvaluatedPoint* point) const;
+  // d objective_p / dF (dimension() × #pairs) of the objective kind for sub-problems `pairs`:
+  // nominal, scenario-robust (the worst scenario's adjoint gradient) or tipping (the implicit
+  // function theorem on the ramp); false with the point's message set.
+  bool ObjectiveDecisionGradients(Entry* entry, const std::vector<int>& pairs,
+                                  Eigen::MatrixXd* gradients);
   // The position functions of sub-problem `pair`'s objective.
   std::vector<std::shared_ptr<const PositionFunction>> ObjectiveFunctions(int pair) const;
 
@@ -194,8 +208,8 @@ class CandidateEvaluator {
 };
 
 // Gradient strategies call this first: throws std::invalid_argument naming `strategy` when the
-// problem's objective kind is not kNominal (robust and tipping have no exact gradient here).
-void RequireNominalForGradients(const SearchProblem& problem, const std::string& strategy);
+// problem's objective has no exact gradient here (the linearised robust form).
+void RequireGradientObjective(const SearchProblem& problem, const std::string& strategy);
 
 // Random starts in the force box: each component f_min + (f_max − f_min) · UnitUniform(rng()),
 // component by component, start by start.

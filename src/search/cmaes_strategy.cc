@@ -178,7 +178,12 @@ void CmaesStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
       const EvaluatedPoint* p = points[k];
       double f = options_.failure_value;
       if (p != nullptr && p->converged && std::isfinite(p->objective)) {
-        f = p->objective + options_.penalty_weight * p->constraints.cwiseMax(0.0).sum();
+        const double violation = p->constraints.cwiseMax(0.0).sum();
+        // A candidate refused by a check the penalties do not see (a step check, a robust
+        // scenario that did not converge) ranks with the failures, never by its score.
+        f = !p->valid && violation == 0
+                ? options_.failure_value
+                : p->objective + options_.penalty_weight * violation;
       }
       f += options_.bounds_penalty * (us[k] - us[k].cwiseMax(0.0).cwiseMin(1.0)).squaredNorm();
       fitness[k] = f;

@@ -31,7 +31,8 @@ struct CmaesStrategyOptions {
   // A sample outside the force box is solved at its projection onto the box, and its fitness
   // gets bounds_penalty × |u − clamp(u)|², u the forces normalised to [0, 1] (m); >= 0.
   double bounds_penalty = 1.0;
-  // Fitness of a sample whose equilibrium did not converge, m; > 0 (above any score).
+  // Fitness of a sample whose equilibrium did not converge, or that is invalid for a reason the
+  // penalties do not measure (it failed a step check), m; > 0 (above any score).
   double failure_value = 1.0;
   // Restart from a new random mean (same λ) when σ × the largest standard deviation, in
   // normalised units, falls below this, when the covariance's condition number exceeds 1e14, or

@@ -460,7 +460,14 @@ IpoptStrategy::IpoptStrategy(IpoptStrategyOptions options) : options_(std::move(
 void IpoptStrategy::DoRun(const SearchProblem& problem, const RunOptions& options,
                           SearchResult* result) const {
   using namespace ipopt_internal;
-  RequireNominalForGradients(problem, Name());
+  RequireGradientObjective(problem, Name());
+  if (options_.formulation == IpoptFormulation::kSimultaneous &&
+      problem.objective_kind != ObjectiveKind::kNominal) {
+    throw std::invalid_argument(
+        "strategy " + Name() + ": objective " + ToString(problem.objective_kind) +
+        " needs the nested formulation (the simultaneous one optimises the nominal distance of "
+        "the positions it carries)");
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const int budget =
       options.max_evaluations > 0 ? options.max_evaluations : options_.default_max_evaluations;

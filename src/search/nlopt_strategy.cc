@@ -335,7 +335,7 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
   const double f_min = problem.force_min, f_max = problem.force_max;
   const double width = f_max - f_min;
   const bool gradients = UsesGradients(algorithm_);
-  if (gradients) RequireNominalForGradients(problem, Name());
+  if (gradients) RequireGradientObjective(problem, Name());
   const int num_pairs = static_cast<int>(evaluator.pairs().size());
   const int pairs_per_start = std::min(options_.pairs_per_start, num_pairs);
   // The smallest share a run gets (when the budget allows): a derivative-free run needs n + 1

@@ -1,12 +1,14 @@
 #include "search/problem.h"
 
 #include "optim/implicit_gradient.h"
+#include "optim/newton_solver.h"
 #include "search/candidate_evaluator.h"
 
 #include <algorithm>
 #include <chrono>
 
 #include <cmath>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -84,6 +86,60 @@ void AppendReason(std::string* reasons, const std::string& reason) {
   *reasons += reason;
 }
 
+// kRobust, kScenario: solves every scenario from the candidate's equilibrium and sets each
+// objective pair's worst distance. False with `why` when a scenario does not converge.
+bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd& actuation,
+                            const Positions& positions, CandidateEvaluation* candidate,
+                            std::string* why) {
+  const Structure& structure = *problem.structure;
+  const std::vector<FaceEdge> pairs = ObjectivePairs(structure, problem.objective);
+  const int size = static_cast<int>(candidate->evaluation.distances.size());
+  candidate->objective_distances =
+      Eigen::VectorXd::Constant(size, std::numeric_limits<double>::infinity());
+  candidate->objective_scenarios = Eigen::VectorXi::Constant(size, -1);
+  candidate->scenario_actuations = {actuation};
+  candidate->scenario_positions = {positions};
+  for (const FaceEdge& p : pairs) {
+    candidate->objective_distances[p.index()] = candidate->evaluation.distances[p.index()];
+    candidate->objective_scenarios[p.index()] = 0;
+  }
+  const double d = problem.objective_actuator_error;
+  if (d == 0) return true;
+  const NewtonSolver newton(
+      {.residual_tolerance = 1e-9, .max_iterations = 50, .compute_stability = false});
+  for (int k = 1; k <= problem.robust_scenarios; ++k) {
+    const Eigen::VectorXd perturbed =
+        (actuation + RobustScenarioPerturbation(static_cast<int>(actuation.size()), d,
+                                                problem.robust_scenario_seed, k))
+            .cwiseMax(problem.force_min);
+    SolveOptions solve_options;
+    solve_options.start = positions;
+    const EquilibriumResult solved = newton.Solve(structure, perturbed, solve_options);
+    ++candidate->scenario_solves;
+    if (!solved.converged()) {
+      *why = "robust objective: scenario " + std::to_string(k) + " did not converge (" +
+             ToString(solved.termination) + ", residual " + Num(solved.residual) + " N)";
+      return false;
+    }
+    const Evaluation evaluation = Evaluate(structure, solved.positions, problem.objective);
+    for (const FaceEdge& p : pairs) {
+      const double value = evaluation.distances[p.index()];
+      if (!std::isfinite(value)) {
+        *why = "robust objective: scenario " + std::to_string(k) + " distance not finite";
+        return false;
+      }
+      // Ties keep the earlier scenario, so the choice is the same on every run.
+      if (value > candidate->objective_distances[p.index()]) {
+        candidate->objective_distances[p.index()] = value;
+        candidate->objective_scenarios[p.index()] = k;
+      }
+    }
+    candidate->scenario_actuations.push_back(perturbed);
+    candidate->scenario_positions.push_back(solved.positions);
+  }
+  return true;
+}
+
 }  // namespace
 
 int SearchProblem::dimension() const {
@@ -107,6 +163,41 @@ ObjectiveKind ObjectiveKindFromString(const std::string& name) {
   }
   throw std::invalid_argument("objective kind '" + name +
                               "': must be one of nominal, robust, tipping");
+}
+
+const char* ToString(RobustForm form) {
+  switch (form) {
+    case RobustForm::kLinearised: return "linearised";
+    case RobustForm::kScenario: return "scenario";
+  }
+  return "unknown";
+}
+
+RobustForm RobustFormFromString(const std::string& name) {
+  for (RobustForm form : {RobustForm::kLinearised, RobustForm::kScenario}) {
+    if (name == ToString(form)) return form;
+  }
+  throw std::invalid_argument("robust form '" + name + "': must be one of linearised, scenario");
+}
+
+Eigen::VectorXd RobustScenarioPerturbation(int num_cables, double actuator_error,
+                                           std::uint64_t seed, int k) {
+  if (k < 1) {
+    throw std::invalid_argument("robust scenario k = " + std::to_string(k) + "; must be >= 1");
+  }
+  if (num_cables < 0) {
+    throw std::invalid_argument("robust scenario: num_cables = " + std::to_string(num_cables) +
+                                "; must be >= 0");
+  }
+  // Scenarios 2j − 1 and 2j share the draw j and have opposite signs.
+  const std::uint64_t draw = static_cast<std::uint64_t>((k + 1) / 2);
+  std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ULL + draw);
+  const double sign = (k % 2 == 1) ? 1.0 : -1.0;
+  Eigen::VectorXd delta(num_cables);
+  for (int c = 0; c < num_cables; ++c) {
+    delta[c] = sign * ((rng() >> 63) != 0 ? actuator_error : -actuator_error);
+  }
+  return delta;
 }
 
 bool SearchProblem::IsValid(std::string* why) const {
@@ -152,6 +243,10 @@ bool SearchProblem::IsValid(std::string* why) const {
   if (!std::isfinite(objective_actuator_error) || objective_actuator_error < 0) {
     return Fail(why, "objective_actuator_error = " + Num(objective_actuator_error) +
                          " N; must be finite and >= 0");
+  }
+  if (robust_scenarios < 1 || robust_scenarios > 64) {
+    return Fail(why, "robust_scenarios = " + std::to_string(robust_scenarios) +
+                         "; must be in [1, 64]");
   }
   if (objective_kind == ObjectiveKind::kTipping &&
       (step_checker == nullptr || !step_checker->options().check_reachability)) {
@@ -311,7 +406,16 @@ CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
                                                  candidate.equilibrium.positions);
     if (!candidate.step->passed) AppendReason(&reasons, "step: " + candidate.step->Reason());
   }
-  if (reasons.empty() && problem.objective_kind == ObjectiveKind::kRobust) {
+  if (reasons.empty() && problem.objective_kind == ObjectiveKind::kRobust &&
+      problem.robust_form == RobustForm::kScenario) {
+    std::string why;
+    if (ScenarioWorstDistances(problem, problem.FullActuation(decision),
+                               candidate.equilibrium.positions, &candidate, &why)) {
+      candidate.objective_value = candidate.objective_distances.minCoeff();
+    } else {
+      AppendReason(&reasons, why);
+    }
+  } else if (reasons.empty() && problem.objective_kind == ObjectiveKind::kRobust) {
     std::string why;
     if (LinearisedWorstDistances(problem, problem.FullActuation(decision),
                                  candidate.equilibrium.positions, &candidate.objective_distances,

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -40,16 +41,43 @@ enum class ObjectiveKind {
   // The linearised worst case over the actuator-error box [−D, D] per cable (forces clipped at
   // force_min): min over pairs p of d_p(F) + Σ_c max over δ_c of (∂d_p/∂F_c) δ_c, m, from the
   // exact adjoint gradients at the candidate (the first-order robust bound of step/step_check.h
-  // restricted to actuator error). Derivative-free strategies only (its gradient needs the
-  // second-order adjoint, not implemented): gradient strategies refuse it.
+  // restricted to actuator error), or the scenario worst case (RobustForm): gradient strategies
+  // need the scenario form.
   kRobust,
   // The tipping fraction λ* of the ramp from the state before the step (StepReport::
   // tipping_fraction; needs a step checker with reachability): lower tips earlier. A candidate
-  // that never tips scores 1 + max(score, 0). Derivative-free strategies only.
+  // that never tips scores 1 + max(score, 0). Its exact gradient is the implicit function
+  // theorem's dλ*/dF_c = −λ* ∂d/∂A_c / (∂d/∂A · (F − F_start)), d the crossing pair's distance and
+  // A the ramp's actuation at λ* (none for a crossing by a snap).
   kTipping,
 };
 // "nominal", "robust", "tipping".
 const char* ToString(ObjectiveKind kind);
+
+// How ObjectiveKind::kRobust forms the worst case over the actuator-error box [−D, D] per cable
+// (perturbed forces clipped at force_min).
+enum class RobustForm {
+  // The linearised worst case: d_p(F) + Σ_c max over δ_c of (∂d_p/∂F_c) δ_c, from the exact
+  // adjoint gradients at the candidate (no extra solve). Its gradient needs the second-order
+  // adjoint (not implemented): derivative-free strategies only.
+  kLinearised,
+  // The scenario worst case: max over k = 0..K of d_p(F + δ_k), δ_0 = 0 and δ_1..δ_K fixed
+  // corners of the box (random signs, antithetic pairs δ_2j = −δ_2j−1, from the scenario seed),
+  // each equilibrium solved by Newton from the candidate's. Exact gradient where one scenario is
+  // the worst: the adjoint gradient of d_p at that scenario's equilibrium (zero for a force held
+  // at force_min by the clipping). Every strategy, gradient ones included.
+  kScenario,
+};
+// "linearised", "scenario".
+const char* ToString(RobustForm form);
+// The inverse of ToString; throws std::invalid_argument naming the value and the choices.
+RobustForm RobustFormFromString(const std::string& name);
+
+// The perturbation δ_k (one per cable, N; values ±actuator_error) of scenario k >= 1 of
+// RobustForm::kScenario: depends only on (seed, k, #cables). Throws std::invalid_argument for
+// k < 1 or a negative cable count.
+Eigen::VectorXd RobustScenarioPerturbation(int num_cables, double actuator_error,
+                                           std::uint64_t seed, int k);
 // The inverse of ToString; throws std::invalid_argument naming the value and the choices.
 ObjectiveKind ObjectiveKindFromString(const std::string& name);
 
@@ -73,6 +101,13 @@ struct SearchProblem {
   ObjectiveKind objective_kind = ObjectiveKind::kNominal;
   // kRobust: the actuator error D per cable, N; finite, >= 0 (0: the robust value is the nominal).
   double objective_actuator_error = 0.0;
+  // kRobust: how the worst case is formed (linearised: derivative-free strategies only).
+  RobustForm robust_form = RobustForm::kLinearised;
+  // kRobust, kScenario: corners of the box besides the nominal forces, K in [1, 64]; each one
+  // more equilibrium solve per valid candidate (CandidateEvaluation::scenario_solves).
+  int robust_scenarios = 8;
+  // kRobust, kScenario: the seed of the corners (RobustScenarioPerturbation).
+  std::uint64_t robust_scenario_seed = 1;
   // When set and true, the next candidate evaluation throws SearchInterrupted, which
   // Strategy::Run turns into SearchTermination::kInterrupted with the best so far kept (set by
   // the CLI's SIGINT/SIGTERM handler). Not owned.
@@ -127,6 +162,14 @@ struct CandidateEvaluation {
   // evaluation.distances (+infinity for pairs outside the objective); kTipping: objective_value
   // for every pair. Empty for kNominal.
   Eigen::VectorXd objective_distances;
+  // kRobust, kScenario: each scenario's actuation (one force per cable, N) and equilibrium
+  // (3 × #nodes), scenario 0 the nominal; for every pair (indexed as objective_distances) the
+  // scenario whose distance is its objective value (-1 outside the objective); and the equilibrium
+  // solves they took (not counted in SearchResult::evaluations). Empty / 0 otherwise.
+  std::vector<Eigen::VectorXd> scenario_actuations;
+  std::vector<Positions> scenario_positions;
+  Eigen::VectorXi objective_scenarios;
+  int scenario_solves = 0;
   // The score a strategy may select: when valid, evaluation.score (kNominal) or objective_value;
   // else +infinity.
   double selectable_score() const {

@@ -192,6 +192,7 @@ void SummarizeLog(GenerationLog* log) {
 
 void RecordCandidate(CandidateEvaluation candidate, SearchResult* result) {
   ++result->evaluations;
+  result->scenario_solves += candidate.scenario_solves;
   if (!candidate.converged) {
     ++result->failures;
   } else if (!candidate.valid) {

@@ -87,6 +87,9 @@ struct SearchResult {
   int evaluations = 0;      // equilibrium solves
   int failures = 0;         // solves that did not converge
   int invalid = 0;          // converged but physically invalid candidates
+  // Extra equilibrium solves of the robust objective's scenarios (RobustForm::kScenario), not
+  // counted in `evaluations` (as the step checks' re-solves are not).
+  int scenario_solves = 0;
   double wall_time_s = std::numeric_limits<double>::quiet_NaN();
   std::uint64_t seed = 0;
   int threads = 1;

@@ -531,6 +531,10 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
       probe.evaluation = Evaluate(structure, probe.lin.positions, evaluation);
       probe.tangent = system.Tangent(probe.lin);
       have_probe = true;
+      result.tipping_positions = probe.lin.positions;
+      result.tipping_point_fraction = x;
+      result.tipping_face = probe.evaluation.face;
+      result.tipping_edge = probe.evaluation.edge;
       const double fx = probe.evaluation.score;
       (fx > 0 ? a : b) = x;
       const double slope = ScoreSlope(structure, probe);
@@ -859,6 +863,10 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.tipping_fraction = path.tipping_fraction;
     report.tipping_slope = path.tipping_slope;
     report.tipping_by_snap = path.tipping_by_snap;
+    report.tipping_positions = path.tipping_positions;
+    report.tipping_point_fraction = path.tipping_point_fraction;
+    report.tipping_face = path.tipping_face;
+    report.tipping_edge = path.tipping_edge;
     report.reachable_score = path.end_evaluation.score;
     report.reachable_face = path.end_evaluation.face;
     report.reachable_edge = path.end_evaluation.edge;

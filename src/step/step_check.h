@@ -138,6 +138,13 @@ struct RampResult {
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
   double tipping_slope = std::numeric_limits<double>::quiet_NaN();
   bool tipping_by_snap = false;
+  // The equilibrium (3 × #nodes) at the last corrected point of the tipping root-find, its λ
+  // (within tipping_tolerance of tipping_fraction) and the (face, edge) of the score there: what
+  // the tipping point's gradient (implicit function theorem) is evaluated at. Empty / NaN / -1
+  // when the crossing was not root-found (none, at λ = 0, or by a snap).
+  Positions tipping_positions;
+  double tipping_point_fraction = std::numeric_limits<double>::quiet_NaN();
+  int tipping_face = -1, tipping_edge = -1;
   std::vector<RampSnap> snaps;
   // The first fold (the branch's end where a snap happened), NaN when none.
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();
@@ -262,6 +269,10 @@ struct StepReport {
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
   double tipping_slope = std::numeric_limits<double>::quiet_NaN();
   bool tipping_by_snap = false;
+  // The ramp's equilibrium at the tipping point, its λ and pair (RampResult::tipping_positions).
+  Positions tipping_positions;
+  double tipping_point_fraction = std::numeric_limits<double>::quiet_NaN();
+  int tipping_face = -1, tipping_edge = -1;
 
   // Robustness over the error box.
   // First-order worst score over the box (lower is better, so the worst is the highest):

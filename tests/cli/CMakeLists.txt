@@ -23,7 +23,8 @@ set(cli_cases
   ResumeRefusesOtherSettingsWithoutTouchingOutput
   TimeLimitStopsSearchKeepingTheBestSoFar
   SolveWithStiffnessMassesMatchesUniformDrInFewerIterations
-  SolveWithGravityStandsOnItsFaceAndReportsReactions)
+  SolveWithGravityStandsOnItsFaceAndReportsReactions
+  SearchFromPreviousResultRampsFromItsForcesAndShape)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure

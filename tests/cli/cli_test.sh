@@ -39,6 +39,29 @@ PY
     expect_status 2 "$bin" search --gravity 9.81 --strategy nlopt:LD_SLSQP --out s.json
     expect_err "gradient strategies"
     ;;
+  SearchFromPreviousResultRampsFromItsForcesAndShape)
+    expect_status 0 "$bin" search --generations 2 --samples 5 --seed 3 --robust-samples 5 --quiet --out a.json
+    expect_status 0 "$bin" search --generations 2 --samples 5 --seed 3 --robust-samples 5 --quiet --from a.json --out b.json
+    python3 - <<'PY' || fail "search --from does not start the step from the previous result"
+import json
+a, b = json.load(open("a.json")), json.load(open("b.json"))
+assert a["problem"]["step_checks"]["from_state"] == "zero actuation", a["problem"]["step_checks"]
+assert b["problem"]["step_checks"]["from_state"] == "given", b["problem"]["step_checks"]
+# Same seed, same candidates: only the state before the step differs, so the answer's ramp does.
+ra, rb = a["step_report"]["reachability"], b["step_report"]["reachability"]
+key = lambda r: (r["path_steps"], r["reachable_score"], r["path_min_stability_margin"])
+assert key(ra) != key(rb), (ra, rb)
+PY
+    # The previous result's forces without its shape, or a file that is not there: refused, and
+    # the previous output is left alone.
+    python3 -c "import json; d=json.load(open('a.json')); print(json.dumps({'forces': d['best']['forces']}))" > forces_only.json
+    cp b.json b_before.json
+    expect_status 2 "$bin" search --generations 2 --samples 5 --quiet --from forces_only.json --out b.json
+    expect_err 'no "nodes" list of 12'
+    expect_status 2 "$bin" search --generations 2 --samples 5 --quiet --from missing.json --out b.json
+    expect_err "cannot be read"
+    cmp -s b.json b_before.json || fail "a refused search overwrote the previous result"
+    ;;
   SolveZeroForcesWritesExpandedOctahedron)
     expect_status 0 "$bin" solve --model six-strut --forces zero --out eq.json
     python3 - <<'PY' || fail "not the expanded octahedron"

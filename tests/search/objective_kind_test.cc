@@ -127,7 +127,9 @@ TEST(RobustObjective, EvaluatorGivesPerPairRobustValuesAndRefusesGradients) {
   EXPECT_EQ(best, result.best.objective_value);
   Eigen::VectorXd gradient;
   EXPECT_FALSE(evaluator.ObjectiveGradient(*point, 0, &gradient));
-  EXPECT_NE(point->message.find("objective robust has no exact gradient"), std::string::npos);
+  EXPECT_NE(point->message.find("linearised robust objective has no exact gradient"),
+            std::string::npos)
+      << point->message;
 }
 
 TEST(TippingObjective, IsTheRampsTippingFractionOfTheCandidate) {

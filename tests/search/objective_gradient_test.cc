@@ -1,0 +1,200 @@
+// Exact gradients of the robust (scenario form) and tipping objectives, against central finite
+// differences of the objective values re-solved from scratch, and the gradient strategies that
+// use them.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "formfind/structure.h"
+#include "optim/newton_solver.h"
+#include "search/candidate_evaluator.h"
+#include "search/nlopt_strategy.h"
+#include "search/problem.h"
+#include "search/strategy_registry.h"
+#include "step/step_check.h"
+
+namespace tensegrity {
+namespace {
+
+SearchProblem BallProblem() {
+  SearchProblem problem;
+  problem.structure = std::make_shared<const Structure>(SixStrutBall());
+  problem.solver = std::make_shared<const NewtonSolver>();
+  problem.force_min = 2.0;
+  problem.force_max = 30.0;
+  return problem;
+}
+
+// A smooth, valid step of the ball (a paper-style actuation); cable 3 sits near f_min so that
+// the scenarios' clipping is exercised.
+Eigen::VectorXd SomeForces(const SearchProblem& problem) {
+  Eigen::VectorXd forces = Eigen::VectorXd::Constant(problem.dimension(), 4.0);
+  for (int c : {0, 5, 9, 14, 20}) forces[c] = 25.0;
+  forces[3] = 2.5;
+  return forces;
+}
+
+SearchProblem ScenarioProblem(double error) {
+  SearchProblem problem = BallProblem();
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.robust_form = RobustForm::kScenario;
+  problem.objective_actuator_error = error;
+  problem.robust_scenarios = 4;
+  return problem;
+}
+
+TEST(RobustScenarios, PerturbationsAreFixedCornersInAntitheticPairs) {
+  const Eigen::VectorXd a = RobustScenarioPerturbation(24, 2.0, 7, 1);
+  const Eigen::VectorXd b = RobustScenarioPerturbation(24, 2.0, 7, 2);
+  EXPECT_EQ(a, RobustScenarioPerturbation(24, 2.0, 7, 1));
+  EXPECT_EQ(b, -a);
+  EXPECT_EQ(a.cwiseAbs(), Eigen::VectorXd::Constant(24, 2.0));
+  EXPECT_NE(a, RobustScenarioPerturbation(24, 2.0, 7, 3));
+  EXPECT_NE(a, RobustScenarioPerturbation(24, 2.0, 8, 1));
+  EXPECT_THROW(RobustScenarioPerturbation(24, 2.0, 7, 0), std::invalid_argument);
+  EXPECT_EQ(RobustFormFromString(ToString(RobustForm::kScenario)), RobustForm::kScenario);
+  EXPECT_THROW(RobustFormFromString("corner"), std::invalid_argument);
+  SearchProblem problem = ScenarioProblem(1.0);
+  problem.robust_scenarios = 0;
+  std::string why;
+  EXPECT_FALSE(problem.IsValid(&why));
+  EXPECT_NE(why.find("robust_scenarios = 0"), std::string::npos) << why;
+}
+
+TEST(RobustScenarios, EqualTheNominalScoreAtZeroErrorAndBoundItFromAboveOtherwise) {
+  SearchProblem problem = ScenarioProblem(0.0);
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const CandidateEvaluation zero = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(zero.valid) << zero.invalid_reason;
+  EXPECT_EQ(zero.objective_value, zero.evaluation.score);
+  EXPECT_EQ(zero.scenario_solves, 0);
+  problem.objective_actuator_error = 1.0;
+  const CandidateEvaluation robust = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(robust.valid) << robust.invalid_reason;
+  EXPECT_EQ(robust.scenario_solves, 4);
+  EXPECT_GT(robust.objective_value, robust.evaluation.score);
+  for (int i = 0; i < robust.objective_distances.size(); ++i) {
+    EXPECT_GE(robust.objective_distances[i], robust.evaluation.distances[i]) << i;
+  }
+}
+
+// The objective of sub-problem `pair` at `forces`, solved from scratch.
+double ObjectiveAt(const SearchProblem& problem, const Eigen::VectorXd& forces, int index) {
+  const CandidateEvaluation candidate = EvaluateCandidate(problem, forces);
+  EXPECT_TRUE(candidate.valid) << candidate.invalid_reason;
+  return candidate.objective_distances[index];
+}
+
+TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCase) {
+  const SearchProblem problem = ScenarioProblem(1.0);
+  SearchResult result;
+  CandidateEvaluator evaluator(problem, {}, &result, 10);
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const EvaluatedPoint* point = evaluator.Evaluate(forces);
+  ASSERT_NE(point, nullptr);
+  ASSERT_TRUE(point->valid) << point->message;
+  // The best sub-problem (its worst scenario is not the nominal one).
+  int best = 0;
+  for (int p = 1; p < static_cast<int>(evaluator.pairs().size()); ++p) {
+    if (evaluator.Objective(*point, p) < evaluator.Objective(*point, best)) best = p;
+  }
+  Eigen::VectorXd gradient;
+  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
+  const int index = evaluator.pairs()[best].index();
+  EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
+  const double h = 1e-3;
+  // The clipped cable (3: 2.5 − 1 < f_min in the scenarios that lower it) and a few others.
+  for (int c : {0, 3, 7, 14, 22}) {
+    Eigen::VectorXd up = forces, down = forces;
+    up[c] += h;
+    down[c] -= h;
+    const double fd = (ObjectiveAt(problem, up, index) - ObjectiveAt(problem, down, index)) / (2 * h);
+    EXPECT_NEAR(gradient[c], fd, 1e-7 + 1e-4 * std::abs(fd)) << "cable " << c;
+  }
+  // Every pair's at once agrees with the one pair's.
+  Eigen::MatrixXd all;
+  ASSERT_TRUE(evaluator.ObjectiveGradients(*point, &all)) << point->message;
+  EXPECT_LE((all.col(best) - gradient).cwiseAbs().maxCoeff(), 1e-14);
+}
+
+TEST(RobustScenarios, LinearisedFormStillRefusesGradientStrategies) {
+  SearchProblem problem = ScenarioProblem(1.0);
+  problem.robust_form = RobustForm::kLinearised;
+  const auto strategy = MakeStrategy("nlopt:LD_SLSQP");
+  try {
+    strategy->Run(problem, {.seed = 1, .max_evaluations = 5});
+    FAIL() << "the linearised robust objective has no gradient";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("scenario form"), std::string::npos) << e.what();
+  }
+}
+
+SearchProblem TippingProblem() {
+  SearchProblem problem = BallProblem();
+  problem.force_min = 0.0;
+  problem.force_max = 45.0;
+  problem.objective_kind = ObjectiveKind::kTipping;
+  StepCheckOptions options;
+  options.check_robustness = false;
+  options.ramp.tipping_tolerance = 1e-11;
+  problem.step_checker = std::make_shared<const StepChecker>(*problem.structure, options);
+  return problem;
+}
+
+TEST(TippingObjective, GradientEqualsCentralFiniteDifferencesOfTheRampsTippingPoint) {
+  const SearchProblem problem = TippingProblem();
+  SearchResult result;
+  CandidateEvaluator evaluator(problem, {}, &result, 10);
+  // An answer of nlopt:LD_SLSQP (seed 1, 1,500 solves; score −0.12 m), rounded: it tips on its
+  // ramp, smoothly, at about 78 % of the forces.
+  Eigen::VectorXd forces(24);
+  forces << 0, 0, 44, 0, 0, 44, 0, 0, 45, 0, 0, 40, 43.6, 38.7, 0, 45, 0, 45, 0, 45, 40, 0, 45, 0;
+  const EvaluatedPoint* point = evaluator.Evaluate(forces);
+  ASSERT_NE(point, nullptr);
+  ASSERT_TRUE(point->valid) << point->message;
+  ASSERT_GT(point->objective, 0.0);
+  ASSERT_LT(point->objective, 1.0) << "the step must tip on its ramp";
+  Eigen::VectorXd gradient;
+  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, 0, &gradient)) << point->message;
+  EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-3);  // λ* moves by more than 0.1 % per newton
+  const double h = 0.02;
+  for (int c : {2, 5, 11, 12, 13, 20}) {
+    Eigen::VectorXd up = forces, down = forces;
+    up[c] += h;
+    down[c] -= h;
+    const CandidateEvaluation a = EvaluateCandidate(problem, up);
+    const CandidateEvaluation b = EvaluateCandidate(problem, down);
+    ASSERT_TRUE(a.valid && b.valid) << a.invalid_reason << b.invalid_reason;
+    const double fd = (a.objective_value - b.objective_value) / (2 * h);
+    EXPECT_NEAR(gradient[c], fd, 1e-6 + 1e-3 * std::abs(fd)) << "cable " << c;
+  }
+}
+
+// A gradient strategy on each objective: it runs, and its answer is valid and scored by the
+// objective (the robust value at least the nominal score; the tipping point in (0, 1]).
+TEST(GradientStrategies, MinimiseTheScenarioRobustAndTippingObjectives) {
+  const std::vector<std::string> registered = StrategyNames();
+  for (const std::string name : {"nlopt:LD_SLSQP", "ipopt"}) {
+    if (std::find(registered.begin(), registered.end(), name) == registered.end()) continue;
+    const auto strategy = MakeStrategy(name);
+    SearchProblem robust = ScenarioProblem(1.0);
+    robust.robust_scenarios = 2;
+    const SearchResult a = strategy->Run(robust, {.seed = 2, .max_evaluations = 30});
+    ASSERT_TRUE(a.found()) << name << ": " << a.message;
+    EXPECT_GE(a.best.objective_value, a.best.evaluation.score) << name;
+    EXPECT_EQ(a.best.selectable_score(), a.best.objective_value) << name;
+    EXPECT_GT(a.scenario_solves, 0) << name;
+    const SearchResult b = strategy->Run(TippingProblem(), {.seed = 2, .max_evaluations = 30});
+    ASSERT_TRUE(b.found()) << name << ": " << b.message;
+    EXPECT_GT(b.best.objective_value, 0.0) << name;
+    EXPECT_EQ(b.best.selectable_score(), b.best.objective_value) << name;
+  }
+}
+
+}  // namespace
+}  // namespace tensegrity
