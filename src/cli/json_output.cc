@@ -215,6 +215,7 @@ json StepReportJson(const StepReport& r) {
                        {"corner_score", Number(r.robust_corner_score)},
                        {"samples", r.robust_samples},
                        {"p95", Number(r.robust_p95)},
+                       {"valid_p95", Number(r.robust_valid_p95)},
                        {"median", Number(r.robust_median)},
                        {"worst", Number(r.robust_worst)},
                        {"same_edge_fraction", Number(r.robust_same_edge_fraction)},

@@ -105,8 +105,7 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
   }
   const double d = problem.objective_actuator_error;
   if (d == 0) return true;
-  const NewtonSolver newton(
-      {.residual_tolerance = 1e-9, .max_iterations = 50, .compute_stability = false});
+  const NewtonSolver newton({.residual_tolerance = 1e-9, .max_iterations = 50});
   for (int k = 1; k <= problem.robust_scenarios; ++k) {
     const Eigen::VectorXd perturbed =
         (actuation + RobustScenarioPerturbation(static_cast<int>(actuation.size()), d,
@@ -120,6 +119,31 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
       *why = "robust objective: scenario " + std::to_string(k) + " did not converge (" +
              ToString(solved.termination) + ", residual " + Num(solved.residual) + " N)";
       return false;
+    }
+    // The scenario must be the nominal equilibrium moved by the error, and a step in itself: a
+    // stable equilibrium near the candidate's shape (not a saddle or another branch, which is
+    // what Newton finds past a fold of the nominal branch) with its rods clear.
+    if (solved.stability != Stability::kStable) {
+      *why = "robust objective: scenario " + std::to_string(k) +
+             " is not a stable equilibrium near the candidate's (a fold within the error box)";
+      return false;
+    }
+    const double jump = AlignedMaxDistance(solved.positions, positions);
+    if (!(jump <= problem.robust_scenario_max_jump)) {
+      *why = "robust objective: scenario " + std::to_string(k) + " moved a node " + Num(jump) +
+             " m > " + Num(problem.robust_scenario_max_jump) +
+             " m from the candidate's shape (another branch: a snap within the error box)";
+      return false;
+    }
+    if (problem.validity.check_rod_clearance) {
+      const RodClearance clearance = MinimumRodClearance(structure, solved.positions);
+      if (!(clearance.gap >= problem.validity.min_rod_clearance)) {
+        *why = "robust objective: scenario " + std::to_string(k) + ": rods " +
+               std::to_string(clearance.rod_a) + " and " + std::to_string(clearance.rod_b) +
+               " gap " + Num(clearance.gap) + " m < " + Num(problem.validity.min_rod_clearance) +
+               " m";
+        return false;
+      }
     }
     const Evaluation evaluation = Evaluate(structure, solved.positions, problem.objective);
     for (const FaceEdge& p : pairs) {
@@ -243,6 +267,10 @@ bool SearchProblem::IsValid(std::string* why) const {
   if (!std::isfinite(objective_actuator_error) || objective_actuator_error < 0) {
     return Fail(why, "objective_actuator_error = " + Num(objective_actuator_error) +
                          " N; must be finite and >= 0");
+  }
+  if (!(robust_scenario_max_jump > 0) || !std::isfinite(robust_scenario_max_jump)) {
+    return Fail(why, "robust_scenario_max_jump = " + Num(robust_scenario_max_jump) +
+                         " m; must be finite and > 0");
   }
   if (robust_scenarios < 1 || robust_scenarios > 64) {
     return Fail(why, "robust_scenarios = " + std::to_string(robust_scenarios) +

@@ -65,7 +65,9 @@ enum class RobustForm {
   // corners of the box (random signs, antithetic pairs δ_2j = −δ_2j−1, from the scenario seed),
   // each equilibrium solved by Newton from the candidate's. Exact gradient where one scenario is
   // the worst: the adjoint gradient of d_p at that scenario's equilibrium (zero for a force held
-  // at force_min by the clipping). Every strategy, gradient ones included.
+  // at force_min by the clipping). A scenario that is unstable, far from the candidate's shape or
+  // brings rods together makes the candidate invalid (robust_scenario_max_jump). Every strategy,
+  // gradient ones included.
   kScenario,
 };
 // "linearised", "scenario".
@@ -108,6 +110,10 @@ struct SearchProblem {
   int robust_scenarios = 8;
   // kRobust, kScenario: the seed of the corners (RobustScenarioPerturbation).
   std::uint64_t robust_scenario_seed = 1;
+  // kRobust, kScenario: a scenario whose equilibrium is unstable, has rods too close
+  // (validity), or lies further than this from the candidate's shape (largest node distance after
+  // alignment, m; > 0) makes the candidate invalid: the error box holds a fold or a snap.
+  double robust_scenario_max_jump = 0.05;
   // When set and true, the next candidate evaluation throws SearchInterrupted, which
   // Strategy::Run turns into SearchTermination::kInterrupted with the best so far kept (set by
   // the CLI's SIGINT/SIGTERM handler). Not owned.

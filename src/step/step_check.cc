@@ -1030,12 +1030,13 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
         for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
         for (auto& t : pool) t.join();
       }
-      std::vector<double> scores;
+      std::vector<double> scores, valid_scores;
       int valid = 0, same = 0;
       double linearisation_error = have_gradients ? 0.0 : kNaN;
       for (int i = 0; i < r.samples; ++i) {
         const SampleOutcome& out = outcomes[i];
         scores.push_back(out.score);
+        valid_scores.push_back(out.valid ? out.score : kInf);
         valid += out.valid;
         same += out.same_edge;
         if (have_gradients && out.smooth && std::isfinite(out.score)) {
@@ -1056,6 +1057,7 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       }
       report.robust_samples = r.samples;
       report.robust_p95 = Percentile(scores, 0.95);
+      report.robust_valid_p95 = Percentile(valid_scores, 0.95);
       report.robust_median = Percentile(scores, 0.5);
       report.robust_worst = *std::max_element(scores.begin(), scores.end());
       report.robust_valid_fraction = static_cast<double>(valid) / r.samples;

@@ -284,6 +284,10 @@ struct StepReport {
   double robust_corner_score = std::numeric_limits<double>::quiet_NaN();
   int robust_samples = 0;
   double robust_p95 = std::numeric_limits<double>::quiet_NaN();     // 95th percentile, m
+  // The 95th percentile with every invalid sample (a snap on its ramp, rods too close, a node
+  // under the support plane, a ramp that did not complete) counted as +infinity: a robot that
+  // snaps or lands on its rods has not taken the step, m.
+  double robust_valid_p95 = std::numeric_limits<double>::quiet_NaN();
   double robust_median = std::numeric_limits<double>::quiet_NaN();  // m
   double robust_worst = std::numeric_limits<double>::quiet_NaN();   // largest sampled score, m
   double robust_same_edge_fraction =

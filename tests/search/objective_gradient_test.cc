@@ -106,6 +106,7 @@ TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCa
   Eigen::VectorXd gradient;
   ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
   const int index = evaluator.pairs()[best].index();
+  EXPECT_GT(evaluator.Objective(*point, best), point->distances[index]);  // not the nominal
   EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
   const double h = 1e-3;
   // The clipped cable (3: 2.5 − 1 < f_min in the scenarios that lower it) and a few others.

@@ -205,9 +205,10 @@ TEST_P(StrategyConformance, MinimisesTheRobustObjectiveOrRefusesItForGradients) 
   if (gradients) {
     try {
       strategy_->Run(problem, {.seed = 5, .max_evaluations = 30});
-      FAIL() << name << " accepted the robust objective";
+      FAIL() << name << " accepted the linearised robust objective";
     } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find("objective robust"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("linearised robust objective"), std::string::npos)
+          << e.what();
     }
     return;
   }
@@ -225,6 +226,33 @@ TEST_P(StrategyConformance, MinimisesTheRobustObjectiveOrRefusesItForGradients) 
   EXPECT_TRUE(check.valid) << check.invalid_reason;
   EXPECT_TRUE(SameBits(check.objective_value, r.best.objective_value));
   EXPECT_TRUE(SameBits(r.best_score_after_evaluation.back(), r.best.objective_value));
+}
+
+TEST_P(StrategyConformance, MinimisesTheScenarioRobustObjectiveWithEveryCheckOn) {
+  // The robust objective's scenario form (the worst of the nominal forces and 2 fixed corners of
+  // a 1 N box, each re-solved), which every strategy accepts, gradient ones with its exact
+  // gradient: a valid step whose selectable score is the scenario value, recomputed from scratch.
+  SearchProblem problem = NewtonBallProblem();
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.robust_form = RobustForm::kScenario;
+  problem.robust_scenarios = 2;
+  problem.objective_actuator_error = 1.0;
+  problem.step_checker = std::make_shared<const StepChecker>(
+      *problem.structure,
+      StepCheckOptions{.robustness = {.actuator_error = 1.0, .force_min = problem.force_min,
+                                      .samples = 0}});
+  const SearchResult r = strategy_->Run(problem, {.seed = 5, .max_evaluations = 30});
+  ASSERT_TRUE(r.found()) << r.BriefReport();
+  ASSERT_TRUE(r.best.step.has_value());
+  EXPECT_TRUE(r.best.step->passed) << r.best.step->Reason();
+  ASSERT_TRUE(std::isfinite(r.best.objective_value));
+  EXPECT_TRUE(SameBits(r.best.selectable_score(), r.best.objective_value));
+  EXPECT_GE(r.best.objective_value, r.best.evaluation.score);
+  EXPECT_EQ(r.best.scenario_solves, 2);
+  EXPECT_GE(r.scenario_solves, 2);
+  const CandidateEvaluation check = EvaluateCandidate(problem, r.best.forces);
+  EXPECT_TRUE(check.valid) << check.invalid_reason;
+  EXPECT_TRUE(SameBits(check.objective_value, r.best.objective_value));
 }
 
 TEST_P(StrategyConformance, KeepsTheCableStrokeWhenBounded) {
