@@ -16,9 +16,14 @@
 //          [--strategies a,b,...] [--solver newton|dr] [--threads T] [--rod-radius R]
 //          [--targets -0.03,-0.05] [--checkpoint 500] [--out DIR]
 //          [--min-cable-length L] [--max-cable-length L] [--min-rod-clearance G] [--step-checks]
+//          [--objective nominal|robust|tipping] [--actuator-error D] [--robust-scenarios K]
 // --step-checks: every candidate must pass the executable-step checks (standing, reachability
 //   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
-//   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy.
+//   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy, and the same
+//   percentile with every invalid sample (a snap, rods too close) counted as +inf ("valid p95").
+// --objective robust: every strategy minimises the scenario form of the robust score (the worst
+//   of the nominal forces and K fixed corners of the +-D box, default D = 2 N, K = 8, exact
+//   gradients); the curves and the solves to the targets are then of the robust value.
 // CI smoke run: strategy_benchmark --budget 40 --seeds 1 --out /tmp/strategy_smoke
 #include <algorithm>
 #include <chrono>
@@ -116,6 +121,10 @@ struct Args {
   // robust score (200 samples, 95th percentile) for each of these actuator errors, N.
   bool step_checks = false;
   std::vector<double> robust_errors = {1.0, 2.0, 3.0};
+  // What the strategies minimise (search/problem.h) and, for robust, the box and its corners.
+  std::string objective = "nominal";
+  double actuator_error = 2.0;
+  int robust_scenarios = 8;
 };
 
 Args ParseArgs(int argc, char** argv) {
@@ -158,6 +167,12 @@ Args ParseArgs(int argc, char** argv) {
       args.max_cable_length = std::stod(value());
     } else if (flag == "--min-rod-clearance") {
       args.min_rod_clearance = std::stod(value());
+    } else if (flag == "--objective") {
+      args.objective = value();
+    } else if (flag == "--actuator-error") {
+      args.actuator_error = std::stod(value());
+    } else if (flag == "--robust-scenarios") {
+      args.robust_scenarios = std::stoi(value());
     } else {
       throw std::invalid_argument("unknown flag '" + flag +
                                   "'; see the usage at the top of bench/strategy_benchmark.cc");
@@ -175,6 +190,7 @@ struct Run {
   std::vector<double> times;     // per solve, s
   std::vector<int> solves_to;    // per target; 0 = not reached
   std::vector<double> robust_p95;  // per Args::robust_errors (with --step-checks), m
+  std::vector<double> robust_valid_p95;  // the same, invalid samples counted as +inf, m
   double best_at_checkpoint = std::numeric_limits<double>::infinity();
 };
 
@@ -212,6 +228,12 @@ int Main(int argc, char** argv) {
   if (args.step_checks) {
     problem.step_checker = std::make_shared<const StepChecker>(
         *structure, StepCheckOptions{.robustness = {.samples = 0}});
+  }
+  problem.objective_kind = ObjectiveKindFromString(args.objective);
+  if (problem.objective_kind == ObjectiveKind::kRobust) {
+    problem.objective_actuator_error = args.actuator_error;
+    problem.robust_form = RobustForm::kScenario;
+    problem.robust_scenarios = args.robust_scenarios;
   }
   std::vector<std::unique_ptr<StepChecker>> robust_checkers;
   for (double error : args.robust_errors) {
@@ -275,10 +297,15 @@ int Main(int argc, char** argv) {
       }
       if (args.step_checks) {
         for (const auto& checker : robust_checkers) {
-          run.robust_p95.push_back(
-              r.found() ? checker->Check(problem.FullActuation(r.best.forces),
-                                         r.best.equilibrium.positions).robust_p95
-                        : std::numeric_limits<double>::infinity());
+          if (!r.found()) {
+            run.robust_p95.push_back(std::numeric_limits<double>::infinity());
+            run.robust_valid_p95.push_back(std::numeric_limits<double>::infinity());
+            continue;
+          }
+          const StepReport report =
+              checker->Check(problem.FullActuation(r.best.forces), r.best.equilibrium.positions);
+          run.robust_p95.push_back(report.robust_p95);
+          run.robust_valid_p95.push_back(report.robust_valid_p95);
         }
       }
       const std::vector<double>& curve = r.best_score_after_evaluation;
@@ -351,7 +378,10 @@ int Main(int argc, char** argv) {
                                 {"message", r.message},
                                 {"best_at_checkpoint", Number(run.best_at_checkpoint)},
                                 {"solves_to_targets", run.solves_to},
-                                {"robust_p95", run.robust_p95}});
+                                {"robust_p95", run.robust_p95},
+                                {"robust_valid_p95", run.robust_valid_p95},
+                                {"objective_value", Number(r.best.objective_value)},
+                                {"scenario_solves", r.scenario_solves}});
   }
 
   // Per-strategy table.
@@ -365,7 +395,8 @@ int Main(int argc, char** argv) {
   document["table"] = nlohmann::json::array();
   std::ostringstream robust_table;
   robust_table << "\n| strategy | actuator error D (N) | robust score (95th percentile of 200 "
-                  "ramps), median over seeds (m) | seeds <= -0.05 m |\n|---|---|---|---|\n";
+                  "ramps), median over seeds (m) | seeds <= -0.05 m | valid p95, median (m) | "
+                  "seeds <= -0.05 m |\n|---|---|---|---|---|---|\n";
   for (const std::string& name : strategies) {
     std::vector<double> best, wall, checkpoint;
     std::vector<std::vector<double>> reached(args.targets.size());
@@ -400,15 +431,21 @@ int Main(int argc, char** argv) {
     table << " | " << within << "/" << seeds << " |\n";
     if (args.step_checks) {
       for (size_t e = 0; e < args.robust_errors.size(); ++e) {
-        std::vector<double> p95;
-        int deep = 0;
+        std::vector<double> p95, valid_p95;
+        int deep = 0, valid_deep = 0;
         for (const Run& run : runs) {
           if (run.strategy != name || run.robust_p95.size() <= e) continue;
           p95.push_back(run.robust_p95[e]);
           deep += run.robust_p95[e] <= -0.05;
+          valid_p95.push_back(run.robust_valid_p95[e]);
+          valid_deep += run.robust_valid_p95[e] <= -0.05;
         }
         robust_table << "| " << name << " | " << Fixed(args.robust_errors[e], 1) << " | "
-                     << Fixed(Median(p95)) << " | " << deep << "/" << p95.size() << " |\n";
+                     << Fixed(Median(p95)) << " | " << deep << "/" << p95.size() << " | "
+                     << Fixed(Median(valid_p95)) << " | " << valid_deep << "/"
+                     << valid_p95.size() << " |\n";
+        row["median_robust_valid_p95_D" + Fixed(args.robust_errors[e], 1)] =
+            Number(Median(valid_p95));
         row["median_robust_p95_D" + Fixed(args.robust_errors[e], 1)] = Number(Median(p95));
       }
     }

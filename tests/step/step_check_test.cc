@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 
 #include "formfind/dynamic_relaxation.h"
@@ -227,6 +228,26 @@ TEST(StepCheck, RobustScoreEqualsNominalAtZeroError) {
   EXPECT_NEAR(r.robust_median, r.score, 1e-8);
   EXPECT_EQ(r.robust_same_edge_fraction, 1.0);
   EXPECT_EQ(r.robust_valid_fraction, 1.0);
+  EXPECT_EQ(r.robust_valid_p95, r.robust_p95);
+}
+
+TEST(StepCheck, ValidPercentileCountsSamplesThatSnapAsFailures) {
+  // An answer of nlopt:LD_SLSQP on the scenario-robust objective before its scenarios had to be
+  // stable (seed 5, 2,000 solves, score −0.067 m): it sits 1-3 % of the ramp before a fold, so
+  // about a third of ±2 N errors snap at the end of the ramp to a shape with rods through each
+  // other, whose score (−0.31 m) is "better" than the answer's.
+  Eigen::VectorXd forces(24);
+  forces << 45, 45, 42.479755906810034, 45, 45, 0, 1.4545420072011663, 0, 2.0700213989292306,
+      44.999999999918096, 22.04933525381153, 0, 0.9040111571991378, 10.783433536086836, 45, 0, 0,
+      0, 45, 0, 0, 45, 45, 0;
+  const StepReport r = CheckStep(Ball(), forces, Solve(forces),
+                                 {.check_standing = false,
+                                  .check_reachability = false,
+                                  .robustness = {.actuator_error = 2.0, .samples = 40}});
+  ASSERT_EQ(r.robust_samples, 40);
+  EXPECT_LT(r.robust_valid_fraction, 0.9);
+  EXPECT_LT(r.robust_p95, 0.0);  // the plain percentile still looks like a robust step
+  EXPECT_EQ(r.robust_valid_p95, std::numeric_limits<double>::infinity());
 }
 
 TEST(StepCheck, FirstOrderBoundAgreesWithSolvedWorstCaseForSmallErrors) {
