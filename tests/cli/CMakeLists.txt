@@ -24,7 +24,8 @@ set(cli_cases
   TimeLimitStopsSearchKeepingTheBestSoFar
   SolveWithStiffnessMassesMatchesUniformDrInFewerIterations
   SolveWithGravityStandsOnItsFaceAndReportsReactions
-  SearchFromPreviousResultRampsFromItsForcesAndShape)
+  SearchFromPreviousResultRampsFromItsForcesAndShape
+  GradientStrategyMinimisesRobustAndTippingObjectives)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure

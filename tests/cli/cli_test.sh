@@ -40,8 +40,8 @@ PY
     expect_err "gradient strategies"
     ;;
   SearchFromPreviousResultRampsFromItsForcesAndShape)
-    expect_status 0 "$bin" search --generations 2 --samples 5 --seed 3 --robust-samples 5 --quiet --out a.json
-    expect_status 0 "$bin" search --generations 2 --samples 5 --seed 3 --robust-samples 5 --quiet --from a.json --out b.json
+    expect_status 0 "$bin" search --solver newton --generations 2 --samples 5 --seed 3 --robust-samples 5 --quiet --out a.json
+    expect_status 0 "$bin" search --solver newton --generations 2 --samples 5 --seed 3 --robust-samples 5 --quiet --from a.json --out b.json
     python3 - <<'PY' || fail "search --from does not start the step from the previous result"
 import json
 a, b = json.load(open("a.json")), json.load(open("b.json"))
@@ -61,6 +61,23 @@ PY
     expect_status 2 "$bin" search --generations 2 --samples 5 --quiet --from missing.json --out b.json
     expect_err "cannot be read"
     cmp -s b.json b_before.json || fail "a refused search overwrote the previous result"
+    ;;
+  GradientStrategyMinimisesRobustAndTippingObjectives)
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust --robust-scenarios 2 \
+      --max-evaluations 20 --robust-samples 5 --quiet --out r.json
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective tipping \
+      --max-evaluations 20 --robust-samples 5 --quiet --out t.json
+    python3 - <<'PY' || fail "gradient strategy on the robust or tipping objective"
+import json
+r, t = json.load(open("r.json")), json.load(open("t.json"))
+p = r["problem"]
+assert p["objective_kind"] == "robust" and p["robust_form"] == "scenario" and p["robust_scenarios"] == 2, p
+assert r["scenario_solves"] > 0 and r["best"]["objective_value"] >= r["best"]["score"], r["best"]
+assert t["problem"]["objective_kind"] == "tipping" and t["best"]["objective_value"] > 0, t["best"]
+PY
+    expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --objective robust --robust-form linearised --quiet --out x.json
+    expect_err "scenario form"
+    [ ! -e x.json ] || fail "a refused search wrote a result"
     ;;
   SolveZeroForcesWritesExpandedOctahedron)
     expect_status 0 "$bin" solve --model six-strut --forces zero --out eq.json
