@@ -3,6 +3,7 @@
 // use them.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <string>
@@ -174,6 +175,34 @@ TEST(TippingObjective, GradientEqualsCentralFiniteDifferencesOfTheRampsTippingPo
     const double fd = (a.objective_value - b.objective_value) / (2 * h);
     EXPECT_NEAR(gradient[c], fd, 1e-6 + 1e-3 * std::abs(fd)) << "cable " << c;
   }
+}
+
+TEST(RobustScenarios, OptimisedScenarioValueAgreesWithTheSampledPercentile) {
+  // The answer of `search --strategy nlopt:LD_SLSQP --solver newton --objective robust
+  // --actuator-error 2 --max-evaluations 2000 --seed 1` (8 scenarios): its scenario value against
+  // the 95th percentile of ramps with uniform ±2 N errors (BENCHMARKS.md: −0.0406 against
+  // −0.0417 m with 200 samples; 60 here).
+  SearchProblem problem = ScenarioProblem(2.0);
+  problem.force_min = 0.0;
+  problem.force_max = 45.0;
+  problem.robust_scenarios = 8;
+  Eigen::VectorXd forces(24);
+  forces << 10.242385239654437, 0, 0, 45, 45, 0, 0, 45, 0, 45, 0, 0, 45, 45, 45, 45, 0, 45, 45,
+      0.23350421595625032, 0, 45, 0.28249700168642283, 0.2282785675152322;
+  const CandidateEvaluation candidate = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(candidate.valid) << candidate.invalid_reason;
+  const StepReport report = CheckStep(
+      *problem.structure, forces, candidate.equilibrium.positions,
+      {.robustness = {.actuator_error = 2.0, .force_min = 0.0, .samples = 60, .seed = 1}});
+  ASSERT_TRUE(report.passed) << report.Reason();
+  std::printf("scenario value %.4f m, sampled p95 %.4f m, valid p95 %.4f m, nominal %.4f m\n",
+              candidate.objective_value, report.robust_p95, report.robust_valid_p95,
+              candidate.evaluation.score);
+  EXPECT_LT(candidate.objective_value, -0.035);
+  EXPECT_NEAR(candidate.objective_value, report.robust_p95, 0.004);
+  EXPECT_NEAR(candidate.objective_value, report.robust_valid_p95, 0.004);
+  // Both well above the nominal score: the error box costs about 2 cm.
+  EXPECT_GT(report.robust_p95, candidate.evaluation.score + 0.01);
 }
 
 // A gradient strategy on each objective: it runs, and its answer is valid and scored by the
