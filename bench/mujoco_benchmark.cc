@@ -100,14 +100,21 @@ int main() {
 #include <mujoco/mujoco.h>
 #include <nlohmann/json.hpp>
 
+#include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
+#include "bench_util.h"
 #include "simulate/mujoco_model.h"
 
 namespace tensegrity {
 namespace {
+
+using bench::Median;
+using bench::Number;
+using bench::Quantile;
+using bench::Split;
 
 using Clock = std::chrono::steady_clock;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -295,22 +302,8 @@ class MujocoSettler {
 
 // ---- Helpers ------------------------------------------------------------------------------------
 
-// The q-quantile (0..1) by linear interpolation; NaN for no values.
-double Quantile(std::vector<double> values, double q) {
-  if (values.empty()) return kNaN;
-  std::sort(values.begin(), values.end());
-  const double position = q * (values.size() - 1);
-  const size_t below = static_cast<size_t>(std::floor(position));
-  const size_t above = std::min(below + 1, values.size() - 1);
-  return values[below] + (position - below) * (values[above] - values[below]);
-}
-double Median(std::vector<double> values) { return Quantile(std::move(values), 0.5); }
 double Max(const std::vector<double>& values) {
   return values.empty() ? kNaN : *std::max_element(values.begin(), values.end());
-}
-
-nlohmann::json Number(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
 }
 
 std::string Format(const char* format, double v) {
@@ -366,20 +359,9 @@ double PrismTwistError(const Structure& prism, const Positions& x) {
     bottom[i] = prism.NodeIndex("b" + std::to_string(i));
     top[i] = prism.NodeIndex("t" + std::to_string(i));
   }
-  Eigen::Vector3d bottom_centre = Eigen::Vector3d::Zero(), top_centre = Eigen::Vector3d::Zero();
-  for (int i = 0; i < n; ++i) {
-    bottom_centre += x.col(bottom[i]) / n;
-    top_centre += x.col(top[i]) / n;
-  }
-  const Eigen::Vector3d axis = (top_centre - bottom_centre).normalized();
-  const double expected = 90.0 - 180.0 / n;
   double worst = 0;
-  for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d u = x.col(bottom[i]) - bottom_centre, w = x.col(top[i]) - top_centre;
-    u -= axis.dot(u) * axis;
-    w -= axis.dot(w) * axis;
-    const double twist = std::atan2(axis.dot(u.cross(w)), u.dot(w)) * 180.0 / M_PI;
-    worst = std::max(worst, std::abs(twist - expected));
+  for (double twist : PrismTwistAngles(x, bottom, top)) {
+    worst = std::max(worst, std::abs(twist - RegularPrismTwistDegrees(n)));
   }
   return worst;
 }
@@ -404,16 +386,6 @@ struct Args {
   std::vector<double> scan_dampings = {1, 2, 4, 8, 16, 32};
 };
 
-std::vector<std::string> Split(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream stream(list);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 std::vector<double> ParseNumbers(const std::string& list) {
   std::vector<double> out;
   for (const std::string& item : Split(list)) out.push_back(std::stod(item));
@@ -422,12 +394,7 @@ std::vector<double> ParseNumbers(const std::string& list) {
 
 Args ParseArgs(int argc, char** argv) {
   Args args;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
-      return argv[++i];
-    };
+  bench::ForEachFlag(argc, argv, "bench/mujoco_benchmark.cc", [&](const std::string& flag, const auto& value) {
     if (flag == "--samples") {
       args.samples = std::stoi(value());
       args.samples_given = true;
@@ -469,10 +436,10 @@ Args ParseArgs(int argc, char** argv) {
     } else if (flag == "--scan-dampings") {
       args.scan_dampings = ParseNumbers(value());
     } else {
-      throw std::invalid_argument("unknown flag '" + flag +
-                                  "'; see the usage at the top of bench/mujoco_benchmark.cc");
+      return false;
     }
-  }
+    return true;
+  });
   if (args.scan && !args.samples_given) args.samples = 10;
   if (args.samples < 0) {
     throw std::invalid_argument("--samples " + std::to_string(args.samples) + ": must be >= 0");
@@ -867,8 +834,7 @@ int Main(int argc, char** argv) {
     }
 
     if (!args.json.empty()) {
-      std::ofstream(args.json) << document.dump(2) << "\n";
-      std::printf("wrote %s\n", args.json.c_str());
+      bench::WriteJsonReport(args.json, document);
     }
   }
 
@@ -883,12 +849,7 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "mujoco_benchmark: %s\n", e.what());
-    return 1;
-  }
+  return tensegrity::bench::RunMain("mujoco_benchmark", tensegrity::Main, argc, argv);
 }
 
 #endif  // TENSEGRITY_WITH_MUJOCO

@@ -12,6 +12,7 @@
 #include "formfind/atomic_file.h"
 #include "formfind/model_spec.h"
 #include "locomotion/face_graph.h"
+#include "locomotion/json.h"
 #include "locomotion/planner.h"
 #include "locomotion/step_library.h"
 #include "locomotion/symmetry.h"
@@ -89,7 +90,7 @@ Setup MakeSetup(const LocomotionCommands& c) {
   return s;
 }
 
-loco::StepLibrary BuildLibrary(const LocomotionCommands& c, const Setup& s) {
+loco::StepLibraryOptions LibraryOptions(const LocomotionCommands& c) {
   loco::StepLibraryOptions options;
   options.strategies.clear();
   std::stringstream list(c.strategies);
@@ -101,8 +102,12 @@ loco::StepLibrary BuildLibrary(const LocomotionCommands& c, const Setup& s) {
   options.config.evolution.samples = c.samples;
   options.seed = c.seed;
   options.threads = c.threads;
+  return options;
+}
+
+loco::StepLibrary BuildLibrary(const LocomotionCommands& c, const Setup& s) {
   return loco::BuildStepLibrary(*s.structure, s.solver, c.solver, c.model, s.graph, s.classes,
-                                options);
+                                LibraryOptions(c));
 }
 
 json Vec2(const Eigen::Vector2d& v) { return json::array({v.x(), v.y()}); }
@@ -136,6 +141,7 @@ int RunStepLibrary(const LocomotionCommands& c, bool quiet, const std::string& c
   const loco::StepLibrary library = BuildLibrary(c, s);
   json doc = loco::ToJson(library);
   doc["command"] = command_line;
+  doc["options"] = LibraryOptions(c);  // locomotion/json.h: every field
   doc["face_graph"] = GraphJson(s);
   WriteFileAtomically(c.out, doc.dump(2) + "\n");
   if (!quiet) {
@@ -199,7 +205,13 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
   loco::StepLibrary library;
   std::string library_source;
   if (!c.library.empty()) {
-    library = loco::StepLibraryFromJson(json::parse(ReadFile(c.library)),
+    json document;
+    try {
+      document = json::parse(ReadFile(c.library));
+    } catch (const json::exception& e) {
+      throw std::invalid_argument("--library '" + c.library + "': not JSON: " + e.what());
+    }
+    library = loco::StepLibraryFromJson(document,
                                         s.structure->num_cables(),
                                         static_cast<int>(s.classes.size()));
     library_source = c.library;
@@ -240,6 +252,7 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
       {"model", c.model},
       {"solver", c.solver},
       {"library", library_source},
+      {"plan_options", options},  // locomotion/json.h: every field
       {"termination", loco::ToString(plan.termination)},
       {"start", {{"face", plan.start.face}, {"com", Vec2(plan.start.pose.translation)},
                  {"heading_rad", plan.start.pose.angle},

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -11,6 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "formfind/atomic_file.h"
+#include "formfind/internal/format.h"
+#include "formfind/json.h"
 
 namespace tensegrity {
 namespace {
@@ -20,12 +23,7 @@ using Json = nlohmann::json;
 constexpr const char* kFormat = "tensegrity-model";
 constexpr int kVersion = 1;
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(10);
-  os << v;
-  return os.str();
-}
+using internal::FormatNumber;
 
 // Appends j's compact text (as j.dump() writes it) to `out`, stopping once `out` is longer than
 // `limit`. Unlike j.dump() it neither copies all of a huge value nor recurses once per nesting
@@ -122,7 +120,7 @@ class ModelReader {
     for (std::size_t i = 0; i < j.size(); ++i) {
       if (!j[i].is_number()) FailAt(key, i, Describe(j[i]) + "; must be a number (" + unit + ")");
       const double v = j[i].get<double>();
-      if (!std::isfinite(v)) FailAt(key, i, Fmt(v) + " " + unit + "; must be finite");
+      if (!std::isfinite(v)) FailAt(key, i, FormatNumber(v) + " " + unit + "; must be finite");
       values.push_back(v);
     }
     return values;
@@ -176,14 +174,15 @@ Structure ModelReader::Read(const std::string& text) {
 
   static const std::set<std::string> required = {"format", "version", "nodes", "rods",
                                                  "cables", "rest_lengths", "stiffness"};
-  static const std::set<std::string> optional = {"node_names",      "rod_lengths",     "rod_masses",
-                                                 "rod_radii",       "end_cap_masses",  "actuator_masses",
-                                                 "gravity",         "ground_friction"};
+  static const std::set<std::string> optional = {"node_names",     "rod_lengths",     "rod_masses",
+                                                 "rod_radii",      "name",            "closed_faces",
+                                                 "end_cap_masses", "actuator_masses", "gravity",
+                                                 "ground_friction"};
   auto accepted = [&] {
     std::string list;
     for (const char* k : {"format", "version", "node_names", "nodes", "rods", "rod_lengths", "rod_masses",
                           "rod_radii", "cables", "rest_lengths", "stiffness", "end_cap_masses",
-                          "actuator_masses", "gravity", "ground_friction"}) {
+                          "actuator_masses", "gravity", "ground_friction", "name", "closed_faces"}) {
       list += (list.empty() ? "" : ", ") + std::string(k);
     }
     return list;
@@ -217,7 +216,7 @@ Structure ModelReader::Read(const std::string& text) {
     for (int d = 0; d < 3; ++d) {
       if (!p[d].is_number()) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + Describe(p[d]) + "; must be a number (m)");
       const double v = p[d].get<double>();
-      if (!std::isfinite(v)) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + Fmt(v) + "; must be finite");
+      if (!std::isfinite(v)) FailAt("nodes", i, std::string("coordinate ") + "xyz"[d] + " = " + FormatNumber(v) + "; must be finite");
       x(d, static_cast<int>(i)) = v;
     }
   }
@@ -280,6 +279,9 @@ Structure ModelReader::Read(const std::string& text) {
                  .rest_length = rest_lengths[c], .stiffness = stiffness[c]};
   }
 
+  if (root.contains("name") && !root.at("name").is_string()) {
+    Fail("key 'name': " + Describe(root.at("name")) + "; must be a string");
+  }
   // Masses and gravity (docs/masses-and-gravity.md).
   MassModel mass_model;
   if (root.contains("end_cap_masses")) {
@@ -294,7 +296,7 @@ Structure ModelReader::Read(const std::string& text) {
     for (int d = 0; d < 3; ++d) {
       if (!g[d].is_number()) FailAt("gravity", d, Describe(g[d]) + "; must be a number (m/s^2)");
       mass_model.gravity[d] = g[d].get<double>();
-      if (!std::isfinite(mass_model.gravity[d])) FailAt("gravity", d, Fmt(mass_model.gravity[d]) + " m/s^2; must be finite");
+      if (!std::isfinite(mass_model.gravity[d])) FailAt("gravity", d, FormatNumber(mass_model.gravity[d]) + " m/s^2; must be finite");
     }
   }
   if (root.contains("ground_friction")) {
@@ -303,24 +305,34 @@ Structure ModelReader::Read(const std::string& text) {
     mass_model.ground_friction = mu.get<double>();
   }
 
+  std::optional<Structure> structure;
   try {
-    return Structure(names_, std::move(x), std::move(rods), std::move(cables), std::move(mass_model));
+    structure.emplace(names_, std::move(x), std::move(rods), std::move(cables), std::move(mass_model));
   } catch (const std::invalid_argument& e) {
     Fail(e.what());
   }
+  // A result file's model carries its closed faces; they are derived from the cables, so they
+  // must be this structure's own.
+  if (root.contains("closed_faces")) {
+    Json faces = Json::array();
+    for (const Face& face : structure->closed_faces()) faces.push_back(face.nodes);
+    if (root.at("closed_faces") != faces) {
+      Fail("key 'closed_faces': " + Describe(root.at("closed_faces")) + "; must be the closed faces of " +
+           "the cables, " + Describe(faces) + " (or left out: they are derived)");
+    }
+  }
+  return std::move(*structure);
 }
 
-// Compact JSON text of one value (shortest round-trip doubles, escaped strings).
-template <typename T>
-std::string Text(const T& value) {
-  return Json(value).dump();
-}
-
-std::string NumberList(const std::vector<double>& values) {
+// Compact JSON text with a space after each comma ("[0, 1]"), shortest round-trip doubles.
+std::string SpacedText(const Json& j) {
+  if (!j.is_array()) return j.dump();
   std::string out = "[";
-  for (std::size_t i = 0; i < values.size(); ++i) out += (i ? ", " : "") + Text(values[i]);
+  for (std::size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + SpacedText(j[i]);
   return out + "]";
 }
+
+std::string NumberList(const std::vector<double>& values) { return SpacedText(Json(values)); }
 
 [[noreturn]] void FailWith(const std::string& prefix, const std::string& message) {
   throw std::invalid_argument(prefix + ": " + message);
@@ -329,60 +341,33 @@ std::string NumberList(const std::vector<double>& values) {
 }  // namespace
 
 std::string ModelToJson(const Structure& s) {
+  const Json model = s;  // formfind/json.h: the one model writer
   std::string out = "{\n";
-  out += "  \"format\": " + Text(kFormat) + ",\n";
-  out += "  \"version\": " + Text(kVersion) + ",\n";
-  try {
-    out += "  \"node_names\": " + Json(s.node_names()).dump() + ",\n";
-  } catch (const Json::type_error& e) {  // 316: a name that is not valid UTF-8
-    std::string what = e.what();
-    if (const std::size_t end = what.find("] "); end != std::string::npos) what = what.substr(end + 2);
-    throw std::invalid_argument("model: a node name cannot be written to JSON: " + what +
-                                "; node names must be UTF-8 text");
-  }
-  out += "  \"nodes\": [\n";
-  for (int i = 0; i < s.num_nodes(); ++i) {
-    const auto& p = s.initial_positions().col(i);
-    out += "    [" + Text(p.x()) + ", " + Text(p.y()) + ", " + Text(p.z()) + "]" +
-           (i + 1 < s.num_nodes() ? ",\n" : "\n");
-  }
-  out += "  ],\n";
-  auto pair_list = [&](const char* key, const auto& items) {
-    out += std::string("  \"") + key + "\": [";
-    for (std::size_t i = 0; i < items.size(); ++i) {
-      out += (i ? ", " : "") + std::string("[") + std::to_string(items[i].node_a) + ", " +
-             std::to_string(items[i].node_b) + "]";
+  bool first = true;
+  for (const char* key : {"format", "version", "node_names", "nodes", "rods", "rod_lengths", "rod_masses",
+                          "rod_radii", "cables", "rest_lengths", "stiffness"}) {
+    out += first ? "" : ",\n";
+    first = false;
+    out += std::string("  \"") + key + "\": ";
+    const Json& value = model.at(key);
+    if (std::string(key) == "nodes") {  // one node per line
+      out += "[\n";
+      for (std::size_t i = 0; i < value.size(); ++i) {
+        out += "    " + SpacedText(value[i]) + (i + 1 < value.size() ? ",\n" : "\n");
+      }
+      out += "  ]";
+    } else if (std::string(key) == "node_names") {
+      out += value.dump();
+    } else {
+      out += SpacedText(value);
     }
-    out += "],\n";
-  };
-  std::vector<double> lengths, masses, radii, rest_lengths, stiffness;
-  for (const Rod& rod : s.rods()) {
-    lengths.push_back(rod.length);
-    masses.push_back(rod.mass);
-    radii.push_back(rod.radius);
   }
-  for (const Cable& cable : s.cables()) {
-    rest_lengths.push_back(cable.rest_length);
-    stiffness.push_back(cable.stiffness);
+  // The mass model only where it differs from the default (formfind/json.cc writes it so), so
+  // that files of weightless models keep their text.
+  for (const char* key : {"end_cap_masses", "actuator_masses", "gravity", "ground_friction"}) {
+    if (model.contains(key)) out += std::string(",\n  \"") + key + "\": " + SpacedText(model.at(key));
   }
-  pair_list("rods", s.rods());
-  out += "  \"rod_lengths\": " + NumberList(lengths) + ",\n";
-  out += "  \"rod_masses\": " + NumberList(masses) + ",\n";
-  out += "  \"rod_radii\": " + NumberList(radii) + ",\n";
-  pair_list("cables", s.cables());
-  out += "  \"rest_lengths\": " + NumberList(rest_lengths) + ",\n";
-  out += "  \"stiffness\": " + NumberList(stiffness);
-  // The mass model only where it differs from the default, so that files of weightless models
-  // keep their text.
-  const MassModel& m = s.mass_model();
-  if (!m.end_cap_masses.empty()) out += ",\n  \"end_cap_masses\": " + NumberList(m.end_cap_masses);
-  if (!m.actuator_masses.empty()) out += ",\n  \"actuator_masses\": " + NumberList(m.actuator_masses);
-  if (m.has_gravity() || m.ground_friction != MassModel().ground_friction) {
-    out += ",\n  \"gravity\": " + NumberList({m.gravity.x(), m.gravity.y(), m.gravity.z()});
-    out += ",\n  \"ground_friction\": " + Text(m.ground_friction);
-  }
-  out += "\n}\n";
-  return out;
+  return out + "\n}\n";
 }
 
 Structure ModelFromJson(const std::string& text, const std::string& source_name) {
@@ -429,7 +414,7 @@ Eigen::VectorXd ForcesFromJson(const std::string& text, int expected_size, const
     }
     const double f = v.get<double>();
     if (!std::isfinite(f)) {
-      FailWith(prefix, "key '" + key + "', index " + std::to_string(i) + ": " + Fmt(f) + " N; must be finite");
+      FailWith(prefix, "key '" + key + "', index " + std::to_string(i) + ": " + FormatNumber(f) + " N; must be finite");
     }
     forces[static_cast<Eigen::Index>(i)] = f;
   }

@@ -8,16 +8,17 @@
 #include <stdexcept>
 #include <utility>
 
+#include "formfind/internal/format.h"
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
 #include "search/monte_carlo_evolution.h"
-#include "search/internal/messages.h"
 
 namespace tensegrity {
 namespace {
 
-using search_internal::Fail;
-using search_internal::Num;
+using internal::Fail;
+// Option values in messages: 6 significant digits.
+std::string Num(double value) { return internal::FormatNumber(value, 6); }
 
 bool SameBits(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
   return a.size() == b.size() &&

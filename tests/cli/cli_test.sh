@@ -4,19 +4,8 @@ set -uo pipefail
 bin=$1
 case=$2
 data=$3
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-
-fail() { echo "FAIL [$case]: $*"; [ -f err.txt ] && { echo "--- stderr:"; cat err.txt; }; exit 1; }
-# expect_status <status> <command...>: runs the command with stderr in err.txt.
-expect_status() {
-  local want=$1; shift
-  "$@" > out.txt 2> err.txt
-  local got=$?
-  [ "$got" -eq "$want" ] || fail "exit status $got, expected $want: $*"
-}
-expect_err() { grep -q -- "$1" err.txt || fail "stderr lacks '$1'"; }
+# shellcheck source=cli_preamble.sh
+source "$(dirname "${BASH_SOURCE[0]}")/cli_preamble.sh"
 json() { python3 -c "import json,sys; d=json.load(open('$1')); print($2)"; }
 
 case $case in
@@ -151,6 +140,17 @@ PY
     echo '{"forces": [1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1,1e999,1]}' > f.json
     expect_status 2 "$bin" solve --forces f.json --out eq.json
     [ ! -e eq.json ] || fail "wrote a result"
+    ;;
+  SearchRefusesAFromFileWithAMalformedNodeNamingTheKey)
+    echo previous > r.json
+    python3 -c "import json; json.dump({'forces': [1.0]*24, 'nodes': [[0, 0, 0]]*11 + [[0, 'x', 0]]}, open('from.json','w'))"
+    expect_status 2 "$bin" search --generations 1 --samples 2 --from from.json --out r.json
+    expect_err "from.json"; expect_err "key 'nodes\[11\]\[1\]'"; expect_err "must be a number"
+    [ "$(cat r.json)" = previous ] || fail "previous result overwritten"
+    python3 -c "import json; json.dump({'best': {'forces': [1.0]*24, 'nodes': [[0, 0, 0]]*3}}, open('from.json','w'))"
+    expect_status 2 "$bin" search --generations 1 --samples 2 --from from.json --out r.json
+    expect_err "key 'best.nodes' has 3 points; must be 12"
+    [ "$(cat r.json)" = previous ] || fail "previous result overwritten"
     ;;
   RefusesUnknownStrategyListingValidOnes)
     echo previous > r.json

@@ -5,18 +5,8 @@ set -uo pipefail
 bin=$1
 case=$2
 plot=$3
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-cd "$work"
-
-fail() { echo "FAIL [$case]: $*"; [ -f err.txt ] && { echo "--- stderr:"; cat err.txt; }; exit 1; }
-expect_status() {
-  local want=$1; shift
-  "$@" > out.txt 2> err.txt
-  local got=$?
-  [ "$got" -eq "$want" ] || fail "exit status $got, expected $want: $*"
-}
-expect_err() { grep -q -- "$1" err.txt || fail "stderr lacks '$1'"; }
+# shellcheck source=cli_preamble.sh
+source "$(dirname "${BASH_SOURCE[0]}")/cli_preamble.sh"
 
 case $case in
   StepLibraryThenPlanWritesStepsWithMappedForces)

@@ -17,6 +17,7 @@
 #include <gtest/gtest.h>
 
 #include "formfind/evaluation.h"
+#include "common/param_name.h"
 #include "formfind/structure.h"
 #include "optim/newton_solver.h"
 #include "search/strategy_registry.h"
@@ -116,14 +117,7 @@ BadConfig BadConfigFor(const std::string& name) {
   return bad;
 }
 
-bool Buildable(const std::string& name) {
-  try {
-    MakeStrategy(name, {});
-    return true;
-  } catch (const std::invalid_argument&) {
-    return false;
-  }
-}
+using testing::Buildable;
 
 class StrategyConformance : public ::testing::TestWithParam<std::string> {
  protected:
@@ -395,16 +389,8 @@ TEST_P(StrategyConformance, ResumesToTheUninterruptedResultOrRefusesToResume) {
   EXPECT_EQ(resumed.evaluations, first.evaluations);
 }
 
-std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
-  std::string name = info.param;
-  for (char& c : name) {
-    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
-  }
-  return name;
-}
-
 INSTANTIATE_TEST_SUITE_P(EveryRegisteredStrategy, StrategyConformance,
-                         ::testing::ValuesIn(StrategyNames()), TestName);
+                         ::testing::ValuesIn(StrategyNames()), testing::ParamName);
 
 TEST(StepChecksInTheSearch, CandidateJustPastASnapThroughIsInvalidWithTheReason) {
   // The nlopt:LN_COBYLA seed 9 answer (−0.165 m): reached only through a snap-through.
