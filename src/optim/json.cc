@@ -30,7 +30,11 @@ void to_json(json& j, const NewtonSolverOptions& o) {
        {"initial_damping", JsonNumber(o.initial_damping)},
        {"max_damping", JsonNumber(o.max_damping)},
        {"trust_region_initial_damping", JsonNumber(o.trust_region_initial_damping)},
+       {"min_pivot", JsonNumber(o.min_pivot)},
+       {"trust_region_damping_floor", JsonNumber(o.trust_region_damping_floor)},
        {"trust_region_min_gain_ratio", JsonNumber(o.trust_region_min_gain_ratio)},
+       {"warm_start_residual", JsonNumber(o.warm_start_residual)},
+       {"warm_start_max_iterations", o.warm_start_max_iterations},
        {"stability_tolerance", JsonNumber(o.stability_tolerance)},
        {"compute_stability", o.compute_stability}};
 }
@@ -48,7 +52,11 @@ void from_json(const json& j, NewtonSolverOptions& o) {
   ReadField(j, "initial_damping", &o.initial_damping);
   ReadField(j, "max_damping", &o.max_damping);
   ReadField(j, "trust_region_initial_damping", &o.trust_region_initial_damping);
+  ReadField(j, "min_pivot", &o.min_pivot);
+  ReadField(j, "trust_region_damping_floor", &o.trust_region_damping_floor);
   ReadField(j, "trust_region_min_gain_ratio", &o.trust_region_min_gain_ratio);
+  ReadField(j, "warm_start_residual", &o.warm_start_residual);
+  ReadField(j, "warm_start_max_iterations", &o.warm_start_max_iterations);
   ReadField(j, "stability_tolerance", &o.stability_tolerance);
   ReadField(j, "compute_stability", &o.compute_stability);
 }

@@ -124,6 +124,16 @@ Eigen::Matrix<double, 3, 2> TangentBasis(const Eigen::Vector3d& u) {
 }
 
 TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& configuration) {
+  Build(structure, configuration, nullptr);
+}
+
+TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& configuration,
+                           const TangentSpace& previous) {
+  Build(structure, configuration, &previous);
+}
+
+void TangentSpace::Build(const Structure& structure, const RodConfiguration& configuration,
+                         const TangentSpace* previous) {
   const int rods = structure.num_rods();
   center_frames_.assign(rods, Eigen::Matrix3d::Identity());
   direction_bases_.resize(rods);
@@ -154,8 +164,23 @@ TangentSpace::TangentSpace(const Structure& structure, const RodConfiguration& c
       pin_direction = true;
     }
   }
+  if (previous != nullptr && previous->gauge_rod_ >= 0 && previous->gauge_rod_ < rods &&
+      gauge_rod >= 0) {
+    const int r = previous->gauge_rod_;
+    const double kept =
+        previous->pin_direction_
+            ? 0.5 * structure.rod(r).length * u0.cross(configuration.directions.col(r)).norm()
+            : u0.cross(configuration.centers.col(r) - c0).norm();
+    if (kept >= 0.5 * best) {
+      best = kept;
+      gauge_rod = r;
+      pin_direction = previous->pin_direction_;
+    }
+  }
   const double scale = structure.rod(0).length;
   if (gauge_rod >= 0 && best > 1e-9 * scale) {
+    gauge_rod_ = gauge_rod;
+    pin_direction_ = pin_direction;
     if (pin_direction) {
       const Eigen::Vector3d u = configuration.directions.col(gauge_rod);
       const Eigen::Vector3d w = u0.cross(u).normalized();
@@ -476,6 +501,55 @@ bool UseSparse(LinearSolverType type, int dense_max_dimension, int dimension) {
 
 namespace {
 
+// The pattern of the reduced Hessian (dimension × dimension, every entry an explicit zero): the
+// 5 × 5 blocks of each rod with itself and of every pair of rods a cable joins, less the pinned
+// coordinates (`index`: TangentSpace::reduced_index). The pattern of ReducedHessianSparse, built
+// from the adjacency in O(entries) instead of from ~100 triplets per cable.
+Eigen::SparseMatrix<double> BlockPattern(const Structure& structure, const std::vector<int>& index,
+                                         int dimension) {
+  const int rods = structure.num_rods();
+  std::vector<std::vector<int>> neighbours(rods);
+  for (int r = 0; r < rods; ++r) neighbours[r].push_back(r);
+  for (const Cable& cable : structure.cables()) {
+    const int ra = structure.RodOfNode(cable.node_a), rb = structure.RodOfNode(cable.node_b);
+    if (ra == rb) continue;
+    neighbours[ra].push_back(rb);
+    neighbours[rb].push_back(ra);
+  }
+  std::vector<int> free_count(rods, 0);
+  for (int r = 0; r < rods; ++r) {
+    std::sort(neighbours[r].begin(), neighbours[r].end());
+    neighbours[r].erase(std::unique(neighbours[r].begin(), neighbours[r].end()),
+                        neighbours[r].end());
+    for (int a = 0; a < 5; ++a) free_count[r] += index[5 * r + a] >= 0 ? 1 : 0;
+  }
+  Eigen::VectorXi column_sizes = Eigen::VectorXi::Zero(dimension);
+  for (int r = 0; r < rods; ++r) {
+    int rows = 0;
+    for (int q : neighbours[r]) rows += free_count[q];
+    for (int b = 0; b < 5; ++b) {
+      if (index[5 * r + b] >= 0) column_sizes[index[5 * r + b]] = rows;
+    }
+  }
+  Eigen::SparseMatrix<double> pattern(dimension, dimension);
+  pattern.reserve(column_sizes);
+  // Free coordinates are numbered in rod order, so the rows of a column come out sorted.
+  for (int r = 0; r < rods; ++r) {
+    for (int b = 0; b < 5; ++b) {
+      const int j = index[5 * r + b];
+      if (j < 0) continue;
+      for (int q : neighbours[r]) {
+        for (int a = 0; a < 5; ++a) {
+          const int i = index[5 * q + a];
+          if (i >= 0) pattern.insert(i, j) = 0.0;
+        }
+      }
+    }
+  }
+  pattern.makeCompressed();
+  return pattern;
+}
+
 // CHOLMOD and the sparse LDLᵀ, created only for the sparse path (cholmod_start is not free).
 struct SparseFactors {
   SparseFactors() {
@@ -484,7 +558,7 @@ struct SparseFactors {
     cholmod.setMode(Eigen::CholmodSimplicialLLt);
     cholmod.cholmod().print = 0;  // not-positive-definite is an expected answer here
   }
-  Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Lower> cholmod;
+  Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Upper> cholmod;
   bool cholmod_analysed = false;
   std::vector<int> analysed_index;  // the gauge (reduced_index) the CHOLMOD analysis was made for
   // Fixed-pattern assembly: for the gauge `slots_index`, the position in sparse_matrix_'s value
@@ -492,12 +566,17 @@ struct SparseFactors {
   std::vector<int> slots;
   std::vector<int> slots_index;
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> ldlt;
+  // The inertia-correcting LDLᵀ (FactorizeModifiedLdlt), analysed once per gauge.
+  Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> modified_ldlt;
+  bool modified_analysed = false;
 };
 
 }  // namespace
 
 struct ReducedHessian::Factors {
-  enum class Kind { kNone, kCholesky, kLdlt } kind = Kind::kNone;
+  enum class Kind { kNone, kCholesky, kLdlt, kModifiedLdlt } kind = Kind::kNone;
+  Eigen::VectorXd modified_pivots;  // max(|d|, min_pivot) of FactorizeModifiedLdlt
+  int negative_pivots = 0;
   Eigen::LLT<Eigen::MatrixXd> dense_llt;
   Eigen::LDLT<Eigen::MatrixXd> dense_ldlt;
   Eigen::MatrixXd shifted;  // dense H + shift I (kept to avoid reallocation)
@@ -522,10 +601,10 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
     SparseFactors& sparse = *factors_->sparse;
     const std::vector<int>& index = tangent.reduced_index();
     if (sparse.slots.empty() || sparse.slots_index != index) {
-      // First assembly for this gauge: by triplets, then the value slot of every visited entry,
-      // so that later assemblies add in place (the same sums in the same order).
-      sparse_matrix_ = ReducedHessianSparse(structure, actuation, positions, node_gradient,
-                                            configuration, tangent);
+      // First assembly for this gauge: the pattern from the rods' adjacency, then the value slot
+      // of every visited entry, then the values added in place as by every later assembly (the
+      // same sums in the same order as ReducedHessianSparse's triplets).
+      sparse_matrix_ = BlockPattern(structure, index, tangent.reduced_dimension());
       sparse.slots.clear();
       AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
                             /*keep_zeros=*/true, [&](int ri, int rj, const Matrix55&) {
@@ -548,7 +627,8 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
                               }
                             });
       sparse.slots_index = index;
-    } else {
+    }
+    {
       std::fill(sparse_matrix_.valuePtr(), sparse_matrix_.valuePtr() + sparse_matrix_.nonZeros(),
                 0.0);
       double* values = sparse_matrix_.valuePtr();
@@ -566,6 +646,7 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
     // The pattern depends only on the structure and the gauge: re-analyse when the gauge moved.
     if (!sparse.cholmod_analysed || sparse.analysed_index != index) {
       sparse.cholmod_analysed = false;
+      sparse.modified_analysed = false;
       sparse.analysed_index = index;
     }
   } else {
@@ -615,6 +696,37 @@ bool ReducedHessian::FactorizeLdlt() {
   return ok;
 }
 
+bool ReducedHessian::FactorizeModifiedLdlt(double shift, double min_pivot) {
+  factors_->kind = Factors::Kind::kNone;
+  Eigen::VectorXd pivots;
+  if (sparse_) {
+    SparseFactors& sparse = *factors_->sparse;
+    if (!sparse.modified_analysed) {
+      sparse.modified_ldlt.analyzePattern(sparse_matrix_);
+      sparse.modified_analysed = true;
+    }
+    sparse.modified_ldlt.setShift(shift);
+    sparse.modified_ldlt.factorize(sparse_matrix_);
+    if (sparse.modified_ldlt.info() != Eigen::Success) return false;
+    pivots = sparse.modified_ldlt.vectorD();
+  } else {
+    factors_->shifted = dense_;
+    factors_->shifted.diagonal().array() += shift;
+    factors_->dense_ldlt.compute(factors_->shifted);
+    if (factors_->dense_ldlt.info() != Eigen::Success) return false;
+    pivots = factors_->dense_ldlt.vectorD();
+  }
+  if (!pivots.allFinite()) return false;
+  factors_->negative_pivots = static_cast<int>((pivots.array() < 0).count());
+  factors_->modified_pivots = pivots.cwiseAbs().cwiseMax(min_pivot);
+  factors_->kind = Factors::Kind::kModifiedLdlt;
+  return true;
+}
+
+int ReducedHessian::NegativePivots() const {
+  return factors_->kind == Factors::Kind::kModifiedLdlt ? factors_->negative_pivots : 0;
+}
+
 Eigen::VectorXd ReducedHessian::LdltPivots() const {
   if (factors_->kind != Factors::Kind::kLdlt) return Eigen::VectorXd();
   return sparse_ ? Eigen::VectorXd(factors_->sparse->ldlt.vectorD())
@@ -623,6 +735,26 @@ Eigen::VectorXd ReducedHessian::LdltPivots() const {
 
 Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
   switch (factors_->kind) {
+    case Factors::Kind::kModifiedLdlt: {
+      // P H Pᵀ = L D Lᵀ: y = Pᵀ L⁻ᵀ |D|⁻¹ L⁻¹ P rhs.
+      Eigen::VectorXd y;
+      if (sparse_) {
+        const auto& ldlt = factors_->sparse->modified_ldlt;
+        y = ldlt.permutationP().size() > 0 ? Eigen::VectorXd(ldlt.permutationP() * rhs) : rhs;
+        ldlt.matrixL().solveInPlace(y);
+        y.array() /= factors_->modified_pivots.array();
+        ldlt.matrixU().solveInPlace(y);
+        if (ldlt.permutationPinv().size() > 0) y = ldlt.permutationPinv() * y;
+      } else {
+        const auto& ldlt = factors_->dense_ldlt;
+        y = ldlt.transpositionsP() * rhs;
+        ldlt.matrixL().solveInPlace(y);
+        y.array() /= factors_->modified_pivots.array();
+        ldlt.matrixU().solveInPlace(y);
+        y = ldlt.transpositionsP().transpose() * y;
+      }
+      return y;
+    }
     case Factors::Kind::kCholesky:
       return sparse_ ? Eigen::VectorXd(factors_->sparse->cholmod.solve(rhs))
                      : Eigen::VectorXd(factors_->dense_llt.solve(rhs));
@@ -636,6 +768,11 @@ Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
 
 Eigen::MatrixXd ReducedHessian::Solve(const Eigen::MatrixXd& rhs) const {
   switch (factors_->kind) {
+    case Factors::Kind::kModifiedLdlt: {
+      Eigen::MatrixXd y(rhs.rows(), rhs.cols());
+      for (int j = 0; j < rhs.cols(); ++j) y.col(j) = Solve(Eigen::VectorXd(rhs.col(j)));
+      return y;
+    }
     case Factors::Kind::kCholesky:
       return sparse_ ? Eigen::MatrixXd(factors_->sparse->cholmod.solve(rhs))
                      : Eigen::MatrixXd(factors_->dense_llt.solve(rhs));

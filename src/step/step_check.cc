@@ -484,14 +484,12 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     if (before.lambda == 0 && before.evaluation.score <= 0 && &before == &after) {
       result.tipping_fraction = 0;
       result.tipping_slope = ScoreSlope(structure, after);
-      result.tipping_positions = after.lin.positions;
       return;
     }
     if (!(before.evaluation.score > 0)) return;
     if (by_snap) {
       result.tipping_fraction = snap_fraction;
       result.tipping_by_snap = true;
-      result.tipping_positions = before.lin.positions;
       return;
     }
     // Newton on the score in λ (its slope from the path's tangent), started at the root of the
@@ -530,6 +528,10 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
       probe.evaluation = Evaluate(structure, probe.lin.positions, evaluation);
       probe.tangent = system.Tangent(probe.lin);
       have_probe = true;
+      result.tipping_positions = probe.lin.positions;
+      result.tipping_point_fraction = x;
+      result.tipping_face = probe.evaluation.face;
+      result.tipping_edge = probe.evaluation.edge;
       const double fx = probe.evaluation.score;
       (fx > 0 ? a : b) = x;
       const double slope = ScoreSlope(structure, probe);
@@ -542,7 +544,6 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     }
     result.tipping_fraction = x;
     result.tipping_slope = have_probe ? ScoreSlope(structure, probe) : ScoreSlope(structure, after);
-    result.tipping_positions = have_probe ? probe.lin.positions : after.lin.positions;
   };
   if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
 
@@ -710,14 +711,12 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     if (!(after.evaluation.score <= 0)) return;
     if (&before == &after) {
       result.tipping_fraction = after.lambda;
-      result.tipping_positions = after.positions;
       return;
     }
     if (!(before.evaluation.score > 0)) return;
     if (by_snap) {
       result.tipping_fraction = before.lambda;
       result.tipping_by_snap = true;
-      result.tipping_positions = before.positions;
       return;
     }
     Point lo = before, hi = after;
@@ -1132,6 +1131,10 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.tipping_fraction = path.tipping_fraction;
     report.tipping_slope = path.tipping_slope;
     report.tipping_by_snap = path.tipping_by_snap;
+    report.tipping_positions = path.tipping_positions;
+    report.tipping_point_fraction = path.tipping_point_fraction;
+    report.tipping_face = path.tipping_face;
+    report.tipping_edge = path.tipping_edge;
     report.reachable_score = path.end_evaluation.score;
     report.reachable_face = path.end_evaluation.face;
     report.reachable_edge = path.end_evaluation.edge;
@@ -1303,12 +1306,13 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
         for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
         for (auto& t : pool) t.join();
       }
-      std::vector<double> scores;
+      std::vector<double> scores, valid_scores;
       int valid = 0, same = 0;
       double linearisation_error = have_gradients ? 0.0 : kNaN;
       for (int i = 0; i < r.samples; ++i) {
         const SampleOutcome& out = outcomes[i];
         scores.push_back(out.score);
+        valid_scores.push_back(out.valid ? out.score : kInf);
         valid += out.valid;
         same += out.same_edge;
         if (have_gradients && out.smooth && std::isfinite(out.score)) {
@@ -1329,6 +1333,7 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       }
       report.robust_samples = r.samples;
       report.robust_p95 = Percentile(scores, 0.95);
+      report.robust_valid_p95 = Percentile(valid_scores, 0.95);
       report.robust_median = Percentile(scores, 0.5);
       report.robust_worst = *std::max_element(scores.begin(), scores.end());
       report.robust_valid_fraction = static_cast<double>(valid) / r.samples;

@@ -25,7 +25,11 @@ NewtonSolverOptions EveryNewtonField() {
           .initial_damping = 1e-8,
           .max_damping = 1e8,
           .trust_region_initial_damping = 2e-3,
+          .min_pivot = 3e-7,
+          .trust_region_damping_floor = 0.2,
           .trust_region_min_gain_ratio = 2e-4,
+          .warm_start_residual = 0.5,
+          .warm_start_max_iterations = 1234,
           .stability_tolerance = 1e-9,
           .compute_stability = false};
 }

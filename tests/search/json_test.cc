@@ -78,6 +78,10 @@ TEST(SearchJson, RunValidityAndProblemRoundTripWithEveryField) {
                       .min_cable_length = 0.05, .max_cable_length = 0.9};
   problem.objective_kind = ObjectiveKind::kRobust;
   problem.objective_actuator_error = 1.5;
+  problem.robust_form = RobustForm::kScenario;
+  problem.robust_scenarios = 5;
+  problem.robust_scenario_seed = 9;
+  problem.robust_scenario_max_jump = 0.02;
   // structure, solver, step_checker, interrupt and deadline are not serialised; objective (2 keys)
   // and validity (4 keys) are written flat.
   ExpectCompleteRoundTrip(problem, /*unserialised_fields=*/5 + 2, /*derived_keys=*/2 + 4);
@@ -100,6 +104,12 @@ TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
   // pair outside the objective.
   result.best.objective_value = 0.125;
   result.best.objective_distances = Eigen::Vector3d(0.25, std::numeric_limits<double>::infinity(), 0.125);
+  result.scenario_solves = 7;
+  result.best.scenario_solves = 1;
+  result.best.scenario_actuations = {result.best.forces, result.best.forces};
+  result.best.scenario_positions = {result.best.equilibrium.positions,
+                                    result.best.equilibrium.positions};
+  result.best.objective_scenarios = Eigen::Vector3i(0, -1, 1);
   // found and interrupted are derived.
   ExpectCompleteRoundTrip(result, 0, /*derived_keys=*/2);
   ExpectCompleteRoundTrip(result.generations.back());
@@ -110,6 +120,11 @@ TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
   EXPECT_EQ(read.best.equilibrium.positions, result.best.equilibrium.positions);
   EXPECT_EQ(read.best.evaluation.score, result.best.evaluation.score);
   EXPECT_EQ(read.best.objective_value, result.best.objective_value);
+  EXPECT_EQ(read.best.scenario_solves, 1);
+  ASSERT_EQ(read.best.scenario_positions.size(), 2u);
+  EXPECT_EQ(read.best.scenario_positions[1], result.best.equilibrium.positions);
+  EXPECT_EQ(read.best.scenario_actuations[0], result.best.forces);
+  EXPECT_EQ(read.best.objective_scenarios, result.best.objective_scenarios);
   EXPECT_EQ(read.best.objective_distances, result.best.objective_distances);
   EXPECT_EQ(read.best_score_after_evaluation, result.best_score_after_evaluation);
 }
