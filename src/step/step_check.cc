@@ -487,12 +487,14 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     if (before.lambda == 0 && before.evaluation.score <= 0 && &before == &after) {
       result.tipping_fraction = 0;
       result.tipping_slope = ScoreSlope(structure, after);
+      result.tipping_positions = after.lin.positions;
       return;
     }
     if (!(before.evaluation.score > 0)) return;
     if (by_snap) {
       result.tipping_fraction = snap_fraction;
       result.tipping_by_snap = true;
+      result.tipping_positions = after.lin.positions;
       return;
     }
     // Newton on the score in λ (its slope from the path's tangent), started at the root of the
@@ -543,6 +545,7 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     }
     result.tipping_fraction = x;
     result.tipping_slope = have_probe ? ScoreSlope(structure, probe) : ScoreSlope(structure, after);
+    result.tipping_positions = have_probe ? probe.lin.positions : after.lin.positions;
   };
   if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
 
@@ -859,6 +862,11 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.tipping_fraction = path.tipping_fraction;
     report.tipping_slope = path.tipping_slope;
     report.tipping_by_snap = path.tipping_by_snap;
+    if (path.tipping_positions.cols() == structure_.num_nodes()) {
+      const Evaluation at_tipping = Evaluate(structure_, path.tipping_positions, o.evaluation);
+      report.landing =
+          PredictLanding(structure_, path.tipping_positions, at_tipping.face, at_tipping.edge);
+    }
     report.reachable_score = path.end_evaluation.score;
     report.reachable_face = path.end_evaluation.face;
     report.reachable_edge = path.end_evaluation.edge;

@@ -15,10 +15,12 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "formfind/evaluation.h"
+#include "formfind/landing.h"
 #include "formfind/structure.h"
 
 namespace tensegrity {
@@ -138,6 +140,9 @@ struct RampResult {
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
   double tipping_slope = std::numeric_limits<double>::quiet_NaN();
   bool tipping_by_snap = false;
+  // The shape at the tipping point (3 × #nodes, m): at λ = tipping_fraction on the path, or the
+  // first shape past the snap when it tips by a snap; empty when it does not tip.
+  Positions tipping_positions;
   std::vector<RampSnap> snaps;
   // The first fold (the branch's end where a snap happened), NaN when none.
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();
@@ -262,6 +267,11 @@ struct StepReport {
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
   double tipping_slope = std::numeric_limits<double>::quiet_NaN();
   bool tipping_by_snap = false;
+  // Where it lands: the tipping-point shape rolled rigidly about the tipping edge (the score's
+  // face and edge there) until the next node touches the ground (formfind/landing.h: landing
+  // nodes, closed or open, rotation angle, CoM ground displacement). With the reachability check,
+  // when the ramp tips; empty otherwise.
+  std::optional<LandingPrediction> landing;
 
   // Robustness over the error box.
   // First-order worst score over the box (lower is better, so the worst is the highest):

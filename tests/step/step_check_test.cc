@@ -9,6 +9,7 @@
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
+#include "formfind/landing.h"
 #include "formfind/statics.h"
 #include "optim/newton_solver.h"
 
@@ -167,6 +168,33 @@ TEST(StepCheck, PaperStyleStepPassesEveryCheck) {
   EXPECT_GT(r.path_min_rod_gap, 0);
   EXPECT_NEAR(r.reachable_score, r.score, 1e-8);
   EXPECT_LT(r.min_length_over_rest, r.max_length_over_rest);
+}
+
+TEST(StepCheck, LandingIsPredictedFromTheTippingPointShapeNotFromZeroActuation) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const StepReport r = CheckStep(Ball(), forces, Solve(forces), {.robustness = {.samples = 0}});
+  ASSERT_TRUE(r.landing.has_value());
+  // The same prediction from a cold solve at the tipping fraction (an independent shape).
+  const Positions at_tipping = Solve(r.tipping_fraction * forces);
+  const Evaluation ev = Evaluate(Ball(), at_tipping);
+  EXPECT_NEAR(ev.score, 0.0, 1e-6);
+  const LandingPrediction cold = PredictLanding(Ball(), at_tipping, ev.face, ev.edge);
+  EXPECT_EQ(r.landing->landing_nodes, cold.landing_nodes);
+  EXPECT_EQ(r.landing->landing_is_closed_face, cold.landing_is_closed_face);
+  EXPECT_NEAR(r.landing->rotation_angle, cold.rotation_angle, 1e-6);
+  EXPECT_NEAR((r.landing->com_ground_displacement - cold.com_ground_displacement).norm(), 0, 1e-6);
+  // It rolls over the step's face and edge; the tipping shape is not the expanded octahedron, so
+  // the roll differs from the zero-actuation hull's.
+  const Face& face = Ball().closed_faces()[r.face];
+  EXPECT_EQ(r.landing->tipping_edge[0], face.nodes[r.edge]);
+  EXPECT_EQ(r.landing->tipping_edge[1], face.nodes[(r.edge + 1) % 3]);
+  const LandingPrediction zero =
+      PredictLanding(Ball(), Solve(Eigen::VectorXd::Zero(24)), r.face, r.edge);
+  EXPECT_GT(std::abs(r.landing->rotation_angle - zero.rotation_angle), 1e-3);
+  // No ramp, no landing.
+  const StepReport off = CheckStep(Ball(), forces, Solve(forces),
+                                   {.check_reachability = false, .check_robustness = false});
+  EXPECT_FALSE(off.landing.has_value());
 }
 
 TEST(StepCheck, StepJustPastASnapThroughIsNotReachableWithTheRampFraction) {
