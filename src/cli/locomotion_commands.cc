@@ -224,7 +224,9 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
         {{"index", k + 1}, {"face", step.face}, {"face_nodes", face.nodes},
          {"from", step.from_closed ? "closed" : "open"}, {"edge", step.edge},
          {"edge_nodes", {face.nodes[step.edge], face.nodes[(step.edge + 1) % 3]}},
-         {"landing_face", step.landing_face}, {"to", step.to_closed ? "closed" : "open"},
+         {"landing_face", step.landing_face},
+         {"landing_face_nodes", s.graph.faces[step.landing_face].nodes},
+         {"to", step.to_closed ? "closed" : "open"},
          {"transition_class", cls},
          {"library_score", cls >= 0 ? Number(library.steps[cls].score) : json(nullptr)},
          {"com_before", Vec2(step.before.pose.translation)},
@@ -241,7 +243,8 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
       {"solver", c.solver},
       {"library", library_source},
       {"termination", loco::ToString(plan.termination)},
-      {"start", {{"face", plan.start.face}, {"com", Vec2(plan.start.pose.translation)},
+      {"start", {{"face", plan.start.face}, {"face_nodes", s.graph.faces[plan.start.face].nodes},
+                 {"com", Vec2(plan.start.pose.translation)},
                  {"heading_rad", plan.start.pose.angle},
                  {"footprint", {Vec2(plan.start_footprint[0]), Vec2(plan.start_footprint[1]),
                                 Vec2(plan.start_footprint[2])}}}},
@@ -254,9 +257,8 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
       {"steps", steps},
       {"com_path", com_path},
       {"step_start_state",
-       "each step's forces are the library step mapped onto its (face, edge), applied from zero "
-       "actuation on that face (chaining from the previous step's end state needs the "
-       "executable-steps checks, not on main)"}};
+       "each step's forces are the library step mapped onto its (face, edge); its ramp starts "
+       "from the previous step's forces and end state (the first from zero actuation)"}};
   WriteFileAtomically(c.out, doc.dump(2) + "\n");
   if (!quiet) {
     std::cerr << "plan: " << loco::ToString(plan.termination) << ", " << plan.steps.size()

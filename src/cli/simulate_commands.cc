@@ -12,8 +12,10 @@
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
 #include "formfind/model_json.h"
+#include "formfind/statics.h"
 #ifdef TENSEGRITY_WITH_MUJOCO
 #include "simulate/mjcf_export.h"
+#include "simulate/plan_simulation.h"
 #include "simulate/step_simulation.h"
 #endif
 
@@ -106,6 +108,205 @@ json SimulationJson(const Structure& structure, const StepSimulationResult& r) {
           {"cables", cables},
           {"samples", samples}};
 }
+
+// The physics options of a simulated step from the command line and the model.
+StepSimulationOptions StepOptionsOf(const SimulateArgs& args, const Structure& structure) {
+  StepSimulationOptions options;
+  options.ramp_time = args.ramp_time;
+  options.time_limit = args.time_limit;
+  options.time_step = args.time_step;
+  options.ground_friction = structure.mass_model().ground_friction;
+  options.gravity = GravityOf(structure);
+  options.node_masses = PointMasses(structure);
+  options.sample_interval = args.sample_interval;
+  return options;
+}
+
+json OptionsJson(const StepSimulationOptions& options) {
+  return {{"ramp_time_s", options.ramp_time},
+          {"time_limit_s", options.time_limit},
+          {"time_step_s", options.time_step},
+          {"integrator", ToString(options.integrator)},
+          {"contact_time_constant_s", options.contact_time_constant},
+          {"gravity_m_per_s2", options.gravity},
+          {"ground_friction", options.ground_friction},
+          {"rod_friction", options.rod_friction},
+          {"node_masses_kg", options.node_masses},
+          {"translational_damping_rate_per_s", options.translational_damping_rate},
+          {"rotational_damping_rate_per_s", options.rotational_damping_rate}};
+}
+
+json Point2(const Eigen::Vector2d& p) {
+  return p.allFinite() ? json::array({p.x(), p.y()}) : json(nullptr);
+}
+
+// The plan file as the plan simulation's input. Throws std::invalid_argument naming the field.
+PlanSimulationInput PlanInputFromJson(const json& plan, const std::string& path,
+                                      const Structure& structure) {
+  auto fail = [&](const std::string& what) -> PlanSimulationInput {
+    throw std::invalid_argument("--plan " + path + ": " + what);
+  };
+  auto point = [&](const json& v, const std::string& name) {
+    if (!v.is_array() || v.size() != 2 || !v[0].is_number() || !v[1].is_number()) {
+      fail(name + " must be [x, y] in metres");
+    }
+    return Eigen::Vector2d(v[0].get<double>(), v[1].get<double>());
+  };
+  auto triangle = [&](const json& v, const std::string& name) {
+    if (!v.is_array() || v.size() != 3) fail(name + " must be three node indices");
+    std::array<int, 3> t{};
+    for (int k = 0; k < 3; ++k) {
+      if (!v[k].is_number_integer()) fail(name + " must be three node indices");
+      t[k] = v[k].get<int>();
+    }
+    return t;
+  };
+  if (!plan.is_object() || !plan.contains("steps") || !plan["steps"].is_array() ||
+      !plan.contains("start") || !plan.contains("goal")) {
+    fail("not a plan (needs 'start', 'goal' and 'steps'; written by tensegrity plan)");
+  }
+  if (plan.value("termination", std::string()) != "reached") {
+    fail("termination = '" + plan.value("termination", std::string()) +
+         "'; only a plan that reached its goal can be simulated");
+  }
+  PlanSimulationInput input;
+  const json& start = plan["start"];
+  if (!start.is_object() || !start.contains("face_nodes") || !start.contains("footprint") ||
+      !start["footprint"].is_array() || start["footprint"].size() != 3) {
+    fail("start must have face_nodes and a footprint of three points");
+  }
+  input.start_nodes = triangle(start["face_nodes"], "start.face_nodes");
+  for (int k = 0; k < 3; ++k) {
+    input.start_footprint[k] = point(start["footprint"][k], "start.footprint[" + std::to_string(k) + "]");
+  }
+  input.goal = point(plan["goal"], "goal");
+  for (std::size_t k = 0; k < plan["steps"].size(); ++k) {
+    const json& s = plan["steps"][k];
+    const std::string name = "steps[" + std::to_string(k) + "]";
+    PlannedStepInput step;
+    if (!s.is_object() || !s.contains("forces") || !s["forces"].is_array()) {
+      fail(name + ".forces must be an array of " + std::to_string(structure.num_cables()) +
+           " forces (null: the library had no step for its class)");
+    }
+    for (const json& f : s["forces"]) {
+      if (!f.is_number()) fail(name + ".forces must hold numbers");
+    }
+    const std::vector<double> forces = s["forces"].get<std::vector<double>>();
+    step.forces = Eigen::Map<const Eigen::VectorXd>(forces.data(),
+                                                    static_cast<Eigen::Index>(forces.size()));
+    if (!s.contains("face_nodes") || !s.contains("landing_face_nodes") ||
+        !s.contains("edge_nodes") || !s.contains("com_after") ||
+        !s.contains("heading_after_rad") || !s["heading_after_rad"].is_number()) {
+      fail(name + " needs face_nodes, edge_nodes, landing_face_nodes, com_after and "
+           "heading_after_rad");
+    }
+    step.support_nodes = triangle(s["face_nodes"], name + ".face_nodes");
+    step.landing_nodes = triangle(s["landing_face_nodes"], name + ".landing_face_nodes");
+    if (!s["edge_nodes"].is_array() || s["edge_nodes"].size() != 2 ||
+        !s["edge_nodes"][0].is_number_integer() || !s["edge_nodes"][1].is_number_integer()) {
+      fail(name + ".edge_nodes must be two node indices");
+    }
+    step.tipping_edge = {s["edge_nodes"][0].get<int>(), s["edge_nodes"][1].get<int>()};
+    step.center_of_mass = point(s["com_after"], name + ".com_after");
+    step.heading = s["heading_after_rad"].get<double>();
+    input.steps.push_back(step);
+  }
+  std::string why;
+  if (!input.IsValid(structure, &why)) fail(why);
+  for (std::size_t k = 0; k < input.steps.size(); ++k) {
+    try {
+      ValidateActuation(structure, input.steps[k].forces);
+    } catch (const std::invalid_argument& e) {
+      fail("steps[" + std::to_string(k) + "].forces: " + e.what());
+    }
+  }
+  return input;
+}
+
+int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& command_line) {
+  if (args.forces != "zero" || args.from != "zero" || args.support_face || args.predicted_face) {
+    throw std::invalid_argument(
+        "--plan excludes --forces, --from, --support-face and --predicted-face (the plan gives "
+        "them)");
+  }
+  json plan;
+  try {
+    plan = json::parse(ReadFile(args.plan));
+  } catch (const json::parse_error& e) {
+    throw std::invalid_argument("--plan " + args.plan + ": not JSON (" + e.what() + ")");
+  }
+  const std::string plan_model = plan.is_object() ? plan.value("model", std::string()) : "";
+  if (plan_model != args.model.spec) {
+    throw std::invalid_argument("--plan " + args.plan + ": planned for model '" + plan_model +
+                                "'; --model is '" + args.model.spec + "' (must be the same)");
+  }
+  const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
+  const PlanSimulationInput input = PlanInputFromJson(plan, args.plan, *structure);
+  PlanSimulationOptions options;
+  options.step = StepOptionsOf(args, *structure);
+  options.relax_time = args.relax_time;
+  options.hold_at_tipping = !args.no_hold;
+  const PlanSimulationResult r = SimulatePlan(*structure, input, options);
+  const double step_length = plan.value("longest_roll", std::nan(""));
+  json steps = json::array();
+  for (std::size_t k = 0; k < r.steps.size(); ++k) {
+    const SimulatedStep& s = r.steps[k];
+    const PlannedStepInput& p = input.steps[k];
+    steps.push_back({{"index", k + 1},
+                     {"termination", ToString(s.termination)},
+                     {"planned_edge_nodes", p.tipping_edge},
+                     {"tipping_edge", s.tipping_edge[0] >= 0 ? json(s.tipping_edge) : json(nullptr)},
+                     {"tipped_over_planned_edge", s.tipped_over_planned_edge},
+                     {"planned_landing_face_nodes", p.landing_nodes},
+                     {"rest_face_nodes", Triangle(s.rest_face_nodes)},
+                     {"landed_as_planned", s.landed_as_planned},
+                     {"lift_time_s", Number(s.lift_time)},
+                     {"rest_time_s", Number(s.rest_time)},
+                     {"planned_com", Point2(p.center_of_mass)},
+                     {"simulated_com", Point2(s.center_of_mass)},
+                     {"com_error_m", Number(s.position_error)},
+                     {"planned_heading_rad", p.heading},
+                     {"simulated_heading_rad", Number(s.heading)},
+                     {"heading_error_rad", Number(s.heading_error)},
+                     {"max_rod_penetration_m", s.max_rod_penetration}});
+  }
+  json path = json::array();
+  for (std::size_t k = 0; k < r.sample_times.size(); ++k) {
+    path.push_back({{"t", r.sample_times[k]}, {"step", r.sample_step[k] + 1},
+                    {"com", Point2(r.center_of_mass_path[k])}});
+  }
+  const double fraction =
+      r.planned_steps > 0 ? static_cast<double>(r.landed_as_planned) / r.planned_steps : 1.0;
+  json document = {{"version", TENSEGRITY_VERSION}, {"command", command_line}};
+  document["model"] = ModelJson(*structure, args.model.spec);
+  document["plan_file"] = args.plan;
+  document["plan"] = plan;
+  document["options"] = OptionsJson(options.step);
+  document["options"]["hold_at_tipping"] = options.hold_at_tipping;
+  document["options"]["relax_time_s"] = options.relax_time;
+  document["plan_simulation"] = {
+      {"termination", ToString(r.termination)},
+      {"message", r.message},
+      {"planned_steps", r.planned_steps},
+      {"simulated_steps", r.steps.size()},
+      {"landed_as_planned", r.landed_as_planned},
+      {"landed_fraction", fraction},
+      {"alignment_residual_m", Number(r.alignment_residual)},
+      {"goal", Point2(input.goal)},
+      {"final_com", Point2(r.final_center_of_mass)},
+      {"final_error_m", Number(r.final_error)},
+      {"step_length_m", Number(step_length)},
+      {"within_one_step", r.final_error <= step_length},
+      {"simulated_time_s", r.simulated_time},
+      {"wall_time_s", Number(r.wall_time_s)},
+      {"steps", steps},
+      {"com_path", path}};
+  WriteFileAtomically(args.out, Dump(document));
+  if (!quiet) std::cerr << "simulate --plan: " << r.BriefReport() << "; wrote " << args.out << "\n";
+  const bool all = r.termination == PlanSimulationTermination::kCompleted &&
+                   r.landed_as_planned == r.planned_steps;
+  return all ? 0 : 3;
+}
 #endif
 
 }  // namespace
@@ -132,6 +333,15 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
   sim->add_option("--time-step", s.time_step, "MuJoCo time step, s")->capture_default_str();
   sim->add_option("--sample-interval", s.sample_interval, "s between recorded samples")
       ->capture_default_str();
+  sim->add_option("--plan", s.plan,
+                  "a plan JSON (tensegrity plan): simulate its steps one after another, each "
+                  "ramp from where the last ended; per step whether it landed as planned");
+  sim->add_option("--relax-time", s.relax_time,
+                  "--plan: after each lift-off the actuation goes back to the rest actuation in "
+                  "this time, s (< 0: never)")
+      ->capture_default_str();
+  sim->add_flag("--no-hold", s.no_hold,
+                "--plan: ramp on to each step's forces instead of holding them at the tipping point");
   sim->add_option("--out", s.out, "result JSON file (written atomically)")->required();
   commands->simulate = sim;
 
@@ -153,17 +363,11 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
 #ifndef TENSEGRITY_WITH_MUJOCO
   NeedsMujoco("simulate");
 #else
+  if (!args.plan.empty()) return RunSimulatePlan(args, quiet, command_line);
   const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
   const Eigen::VectorXd step = ForcesArg(args.forces, *structure);
   const Eigen::VectorXd start = ForcesArg(args.from, *structure);
-  StepSimulationOptions options;
-  options.ramp_time = args.ramp_time;
-  options.time_limit = args.time_limit;
-  options.time_step = args.time_step;
-  options.ground_friction = structure->mass_model().ground_friction;
-  options.gravity = GravityOf(*structure);
-  options.node_masses = PointMasses(*structure);
-  options.sample_interval = args.sample_interval;
+  StepSimulationOptions options = StepOptionsOf(args, *structure);
   if (args.predicted_face) {
     std::array<int, 3> nodes{};
     std::stringstream stream(*args.predicted_face);
@@ -197,17 +401,7 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   document["model"] = ModelJson(*structure, args.model.spec);
   document["forces"] = Vector(step);
   document["start_forces"] = Vector(start);
-  document["options"] = {{"ramp_time_s", options.ramp_time},
-                         {"time_limit_s", options.time_limit},
-                         {"time_step_s", options.time_step},
-                         {"integrator", ToString(options.integrator)},
-                         {"contact_time_constant_s", options.contact_time_constant},
-                         {"gravity_m_per_s2", options.gravity},
-                         {"ground_friction", options.ground_friction},
-                         {"rod_friction", options.rod_friction},
-                         {"node_masses_kg", options.node_masses},
-                         {"translational_damping_rate_per_s", options.translational_damping_rate},
-                         {"rotational_damping_rate_per_s", options.rotational_damping_rate}};
+  document["options"] = OptionsJson(options);
   if (evaluation) {
     const Face& f = structure->closed_faces()[evaluation->face];
     document["weightless_prediction"] = {

@@ -26,6 +26,10 @@ struct SimulateArgs {
   // Gravity, ground friction and point masses come from the model (--gravity, default 9.81 for
   // a simulation; --ground-friction; --robot, --end-cap-mass, --actuator-mass, --rod-mass).
   double sample_interval = 0.02;     // s
+  // A plan JSON (tensegrity plan): simulate its steps one after another instead of one step.
+  std::string plan;
+  double relax_time = 0.2;  // s, --plan: PlanSimulationOptions::relax_time
+  bool no_hold = false;     // --plan: PlanSimulationOptions::hold_at_tipping off
   std::string out;
 };
 

@@ -4,6 +4,7 @@
 set(simulate_sources
   mjcf_export.cc
   mujoco_model.cc
+  plan_simulation.cc
   step_simulation.cc)
 tensegrity_add_library(simulate
   SOURCES ${simulate_sources}

@@ -131,18 +131,29 @@ Positions PlaceOnFace(const Structure& structure, const Positions& shape, int su
                                 ": must be a closed face index in [0, " + std::to_string(num_faces) +
                                 ")");
   }
+  return PlaceOnTriangle(structure, shape, structure.closed_faces()[support_face].nodes,
+                         node_masses);
+}
+
+Positions PlaceOnTriangle(const Structure& structure, const Positions& shape,
+                          const std::array<int, 3>& nodes, const std::vector<double>& node_masses) {
   if (shape.rows() != 3 || shape.cols() != structure.num_nodes() || !shape.allFinite()) {
     throw std::invalid_argument("start shape: must be 3 x " + std::to_string(structure.num_nodes()) +
                                 " and finite");
   }
-  const Face& face = structure.closed_faces()[support_face];
-  const Eigen::Vector3d a = shape.col(face.nodes[0]), b = shape.col(face.nodes[1]),
-                        c = shape.col(face.nodes[2]);
+  for (int node : nodes) {
+    if (node < 0 || node >= structure.num_nodes()) {
+      throw std::invalid_argument("support triangle node " + std::to_string(node) +
+                                  ": must be in [0, " + std::to_string(structure.num_nodes()) + ")");
+    }
+  }
+  const std::string name = "support triangle n" + std::to_string(nodes[0]) + "-n" +
+                           std::to_string(nodes[1]) + "-n" + std::to_string(nodes[2]);
+  const Eigen::Vector3d a = shape.col(nodes[0]), b = shape.col(nodes[1]), c = shape.col(nodes[2]);
   const Eigen::Vector3d com = WeightedCenterOfMass(structure, shape, node_masses);
   Eigen::Vector3d normal = (b - a).cross(c - a);
   if (!(normal.norm() > 0)) {
-    throw std::invalid_argument("support face " + std::to_string(support_face) +
-                                ": its three nodes are collinear in the start shape");
+    throw std::invalid_argument(name + ": its three nodes are collinear in the start shape");
   }
   normal.normalize();
   if (normal.dot(com - a) > 0) normal = -normal;  // outward: away from the centre of mass
@@ -153,8 +164,8 @@ Positions PlaceOnFace(const Structure& structure, const Positions& shape, int su
   // The face's nodes at the height of their rods' radius (all three are at one height now).
   double face_height = 0, face_radius = 0;
   for (int k = 0; k < 3; ++k) {
-    face_height += placed(2, face.nodes[k]) / 3;
-    face_radius += CapsuleRadius(structure.rod(structure.RodOfNode(face.nodes[k]))) / 3;
+    face_height += placed(2, nodes[k]) / 3;
+    face_radius += CapsuleRadius(structure.rod(structure.RodOfNode(nodes[k]))) / 3;
   }
   const Eigen::Vector3d shift(-placed_com.x(), -placed_com.y(), face_radius - face_height);
   placed.colwise() += shift;

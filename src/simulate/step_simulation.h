@@ -166,6 +166,12 @@ StepSimulationResult SimulateStep(const Structure& structure, const Eigen::Vecto
 Positions PlaceOnFace(const Structure& structure, const Positions& shape, int support_face,
                       const std::vector<double>& node_masses = {});
 
+// The same for any triangle of nodes (an open hull face too; `nodes`: three node indices). Throws
+// std::invalid_argument for a node out of range, a degenerate triangle or a bad shape.
+Positions PlaceOnTriangle(const Structure& structure, const Positions& shape,
+                          const std::array<int, 3>& nodes,
+                          const std::vector<double>& node_masses = {});
+
 // The MuJoCo model options SimulateStep uses for `options` (also what the MJCF export writes).
 MujocoModelOptions StepModelOptions(const StepSimulationOptions& options);
 
