@@ -1,0 +1,129 @@
+// A short plan (locomotion/planner.h) from the step library simulated in MuJoCo step after step.
+
+#include "simulate/plan_simulation.h"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "formfind/atomic_file.h"
+#include "locomotion/face_graph.h"
+#include "locomotion/planner.h"
+#include "locomotion/step_library.h"
+#include "locomotion/symmetry.h"
+#include "optim/equilibrium_solvers.h"
+
+namespace tensegrity {
+namespace {
+
+namespace loco = tensegrity::locomotion;
+
+// The six-strut ball with light rods (0.3 kg: the step checks' weightless scores still predict
+// the tipping, docs/architecture.md) and its locomotion setup; the library is
+// `tensegrity step-library --model six-strut` (seed 1) stored under tests/data/simulate.
+struct Locomotion {
+  Structure ball = SixStrutBall({.rod_mass = 0.3});
+  loco::FaceGraph graph;
+  loco::SymmetryGroup group;
+  std::vector<loco::TransitionClass> classes;
+  loco::StepLibrary library;
+};
+
+const Locomotion& Six() {
+  static const Locomotion setup = [] {
+    Locomotion s;
+    const auto solver = MakeEquilibriumSolver("newton");
+    s.graph = loco::BuildFaceGraph(s.ball, loco::ZeroActuationShape(s.ball, *solver));
+    s.group = loco::ComputeSymmetryGroup(s.ball, s.graph);
+    s.classes = loco::TransitionClasses(s.graph, s.group);
+    s.library = loco::StepLibraryFromJson(
+        nlohmann::json::parse(ReadFile(std::string(TENSEGRITY_TEST_DATA_DIR) +
+                                       "/simulate/step_library_six_strut.json")),
+        s.ball.num_cables(), static_cast<int>(s.classes.size()));
+    return s;
+  }();
+  return setup;
+}
+
+PlanSimulationInput InputOf(const Locomotion& s, const loco::Plan& plan) {
+  PlanSimulationInput input;
+  input.start_nodes = s.graph.faces[plan.start.face].nodes;
+  input.start_footprint = plan.start_footprint;
+  input.goal = plan.goal;
+  for (const loco::PlannedStep& step : plan.steps) {
+    const auto& face = s.graph.faces[step.face];
+    input.steps.push_back(
+        {.forces = loco::StepForces(s.library, s.group, s.classes, step.face, step.edge),
+         .support_nodes = face.nodes,
+         .tipping_edge = {face.nodes[step.edge], face.nodes[(step.edge + 1) % 3]},
+         .landing_nodes = s.graph.faces[step.landing_face].nodes,
+         .center_of_mass = step.after.pose.translation,
+         .heading = step.after.pose.angle});
+  }
+  return input;
+}
+
+class ShortPlan : public ::testing::TestWithParam<Eigen::Vector2d> {};
+
+TEST_P(ShortPlan, EveryStepLandsOnItsPlannedFaceWithEachRampFromTheLastState) {
+  const Locomotion& s = Six();
+  const loco::Plan plan = loco::PlanSteps(s.graph, {.goal = GetParam()});
+  ASSERT_EQ(plan.termination, loco::PlanTermination::kReached);
+  ASSERT_GE(plan.steps.size(), 1u);
+  ASSERT_LE(plan.steps.size(), 2u);
+  const PlanSimulationResult r = SimulatePlan(s.ball, InputOf(s, plan));
+  ASSERT_EQ(r.termination, PlanSimulationTermination::kCompleted) << r.BriefReport();
+  EXPECT_EQ(r.landed_as_planned, static_cast<int>(plan.steps.size()));
+  EXPECT_LT(r.alignment_residual, 0.01);
+  for (const SimulatedStep& step : r.steps) {
+    EXPECT_TRUE(step.tipped_over_planned_edge);
+    EXPECT_TRUE(step.landed_as_planned);
+    EXPECT_LT(step.position_error, 0.1);  // a step is about 0.3 m
+    EXPECT_LT(std::abs(step.heading_error), 0.3);
+    EXPECT_GT(step.tipping_fraction, 0.0);
+    EXPECT_LT(step.tipping_fraction, 1.0);  // held at the tipping point, before the full forces
+  }
+  EXPECT_LT(r.final_error, plan.longest_roll);
+}
+
+INSTANTIATE_TEST_SUITE_P(AheadAndBehind, ShortPlan,
+                         ::testing::Values(Eigen::Vector2d(0.44, 0.07), Eigen::Vector2d(-0.3, 0.0)));
+
+TEST(PlanSimulation, HoldingTheClosedToOpenStepAfterLandingRollsOnToAnotherFace) {
+  // The cause the relaxation after lift-off removes: the library's closed -> open step, held, has
+  // its CoM outside the landing face and rolls on.
+  const Locomotion& s = Six();
+  const loco::Plan plan = loco::PlanSteps(s.graph, {.goal = Eigen::Vector2d(0.44, 0.07)});
+  ASSERT_FALSE(plan.steps.empty());
+  ASSERT_TRUE(plan.steps[0].from_closed);
+  const PlanSimulationResult r = SimulatePlan(s.ball, InputOf(s, plan), {.relax_time = -1});
+  EXPECT_EQ(r.termination, PlanSimulationTermination::kMissed) << r.BriefReport();
+  ASSERT_EQ(r.steps.size(), 1u);
+  EXPECT_TRUE(r.steps[0].tipped_over_planned_edge);
+  EXPECT_FALSE(r.steps[0].landed_as_planned);
+}
+
+TEST(PlanSimulation, RejectsAStepThatDoesNotStartWhereThePreviousOneLanded) {
+  const Locomotion& s = Six();
+  const loco::Plan plan = loco::PlanSteps(s.graph, {.goal = Eigen::Vector2d(0.44, 0.07)});
+  PlanSimulationInput input = InputOf(s, plan);
+  ASSERT_GE(input.steps.size(), 1u);
+  input.steps[0].support_nodes = input.steps[0].landing_nodes;
+  try {
+    SimulatePlan(s.ball, input);
+    FAIL() << "accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("step 1"), std::string::npos) << e.what();
+  }
+  input = InputOf(s, plan);
+  input.steps[0].forces(3) = std::nan("");
+  EXPECT_THROW(SimulatePlan(s.ball, input), std::invalid_argument);
+  EXPECT_THROW(SimulatePlan(s.ball, InputOf(s, plan), {.relax_time = INFINITY}),
+               std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace tensegrity
