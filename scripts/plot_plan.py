@@ -1,8 +1,10 @@
 #!/usr/bin/python3
 """Draws a plan written by `tensegrity plan`: the support triangles on the ground (numbered in
-step order, 0 the start), the CoM path, and the straight line from the start to the goal.
+step order, 0 the start), the CoM path, and the straight line from the start to the goal; with a
+`tensegrity simulate --plan` result also the simulated CoM path and each step's simulated CoM,
+marked where a step did not land on its planned face.
 
-usage: scripts/plot_plan.py plan.json plan.png
+usage: scripts/plot_plan.py plan.json plan.png [simulation.json]
 """
 import json
 import sys
@@ -15,7 +17,7 @@ from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 
 def main(argv):
-    if len(argv) != 3:
+    if len(argv) not in (3, 4):
         sys.exit(__doc__)
     with open(argv[1]) as f:
         plan = json.load(f)
@@ -33,6 +35,20 @@ def main(argv):
     path = plan["com_path"]
     ax.plot([p[0] for p in path], [p[1] for p in path], "r.-", linewidth=1, markersize=3,
             label="CoM path")
+    title_extra = ""
+    if len(argv) == 4:
+        with open(argv[3]) as f:
+            sim = json.load(f)["plan_simulation"]
+        xs = [p["com"][0] for p in sim["com_path"] if p["com"]]
+        ys = [p["com"][1] for p in sim["com_path"] if p["com"]]
+        ax.plot(xs, ys, "b-", linewidth=0.8, label="simulated CoM path (MuJoCo)")
+        for k, s in enumerate(sim["steps"]):
+            if s["simulated_com"] is None:
+                continue
+            ax.plot(*s["simulated_com"], "bo" if s["landed_as_planned"] else "kx", markersize=3,
+                    label="simulated CoM at rest" if k == 0 else None)
+        title_extra = (f"\nsimulated: {sim['landed_as_planned']}/{sim['planned_steps']} steps as "
+                       f"planned, final error {sim['final_error_m'] or float('nan'):.3f} m")
     start, goal = plan["start"]["com"], plan["goal"]
     ax.plot([start[0], goal[0]], [start[1], goal[1]], "k--", linewidth=0.8, label="straight line")
     ax.add_patch(Circle(goal, plan["tolerance"], fill=False, edgecolor="g", label="goal tolerance"))
@@ -43,7 +59,7 @@ def main(argv):
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(f"{plan['model']}: {plan['num_steps']} steps to ({goal[0]:g}, {goal[1]:g}) m, "
-                 f"final error {plan['final_error'] or float('nan'):.3f} m")
+                 f"final error {plan['final_error'] or float('nan'):.3f} m" + title_extra)
     ax.legend(loc="best", fontsize=7)
     ax.autoscale_view()
     fig.tight_layout()

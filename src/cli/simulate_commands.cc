@@ -140,7 +140,7 @@ json Point2(const Eigen::Vector2d& p) {
   return p.allFinite() ? json::array({p.x(), p.y()}) : json(nullptr);
 }
 
-// The plan file as the plan simulation's input. Throws std::invalid_argument naming the field.
+// The plan file (an object with start, goal and steps) as the plan simulation's input. Throws std::invalid_argument naming the field.
 PlanSimulationInput PlanInputFromJson(const json& plan, const std::string& path,
                                       const Structure& structure) {
   auto fail = [&](const std::string& what) -> PlanSimulationInput {
@@ -161,10 +161,6 @@ PlanSimulationInput PlanInputFromJson(const json& plan, const std::string& path,
     }
     return t;
   };
-  if (!plan.is_object() || !plan.contains("steps") || !plan["steps"].is_array() ||
-      !plan.contains("start") || !plan.contains("goal")) {
-    fail("not a plan (needs 'start', 'goal' and 'steps'; written by tensegrity plan)");
-  }
   if (plan.value("termination", std::string()) != "reached") {
     fail("termination = '" + plan.value("termination", std::string()) +
          "'; only a plan that reached its goal can be simulated");
@@ -235,7 +231,13 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
   } catch (const json::parse_error& e) {
     throw std::invalid_argument("--plan " + args.plan + ": not JSON (" + e.what() + ")");
   }
-  const std::string plan_model = plan.is_object() ? plan.value("model", std::string()) : "";
+  if (!plan.is_object() || !plan.contains("steps") || !plan["steps"].is_array() ||
+      !plan.contains("start") || !plan.contains("goal")) {
+    throw std::invalid_argument(
+        "--plan " + args.plan +
+        ": not a plan (needs 'start', 'goal' and 'steps'; written by tensegrity plan)");
+  }
+  const std::string plan_model = plan.value("model", std::string());
   if (plan_model != args.model.spec) {
     throw std::invalid_argument("--plan " + args.plan + ": planned for model '" + plan_model +
                                 "'; --model is '" + args.model.spec + "' (must be the same)");

@@ -37,8 +37,13 @@ foreach(case ${cli_cases})
 endforeach()
 
 # step-library and plan (src/cli/locomotion_commands.cc).
-foreach(case StepLibraryThenPlanWritesStepsWithMappedForces PlanToGoalAtStartIsEmpty
-             PlanRefusesNonFiniteGoalWithoutWritingOutput)
+set(locomotion_cases StepLibraryThenPlanWritesStepsWithMappedForces PlanToGoalAtStartIsEmpty
+    PlanRefusesNonFiniteGoalWithoutWritingOutput)
+if(TARGET Tensegrity::simulate)
+  list(APPEND locomotion_cases SimulatePlanLandsEveryStepAndDrawsTheFigure
+       SimulateRefusesBadPlanWithoutOverwritingOutput)
+endif()
+foreach(case ${locomotion_cases})
   add_test(NAME Cli.Locomotion.${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/locomotion_cli_test.sh $<TARGET_FILE:tensegrity>
                    ${case} ${PROJECT_SOURCE_DIR}/scripts/plot_plan.py)

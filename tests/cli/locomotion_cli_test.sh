@@ -5,6 +5,7 @@ set -uo pipefail
 bin=$1
 case=$2
 plot=$3
+library=$(cd "$(dirname "$0")/../data/simulate" && pwd)/step_library_six_strut.json
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 cd "$work"
@@ -55,6 +56,53 @@ PY
     expect_status 2 "$bin" plan --model six-strut --goal inf,0 --out plan.json
     expect_err "goal x = inf m; must be finite"
     [ ! -e plan.json ] || fail "plan.json written"
+    ;;
+  SimulatePlanLandsEveryStepAndDrawsTheFigure)
+    expect_status 0 "$bin" plan --model six-strut --library "$library" --goal 0.44,0.07 \
+      --out plan.json
+    expect_status 0 "$bin" simulate --plan plan.json --rod-mass 0.3 --out sim.json
+    python3 - <<'PY' || fail "sim.json is not as expected"
+import json, math
+d = json.load(open("sim.json"))
+plan = json.load(open("plan.json"))
+r = d["plan_simulation"]
+assert r["termination"] == "completed", r
+assert r["planned_steps"] == plan["num_steps"] == len(r["steps"]) > 0
+assert r["landed_as_planned"] == r["planned_steps"] and r["landed_fraction"] == 1.0
+for s, p in zip(r["steps"], plan["steps"]):
+    assert s["landed_as_planned"] and sorted(s["rest_face_nodes"]) == sorted(p["landing_face_nodes"])
+    assert s["planned_com"] == p["com_after"]
+assert math.dist(r["final_com"], plan["goal"]) == r["final_error_m"]
+assert r["within_one_step"]
+PY
+    if /usr/bin/python3 -c "import matplotlib" 2>/dev/null; then
+      /usr/bin/python3 "$plot" plan.json plan.png sim.json || fail "plot_plan.py failed"
+      [ -s plan.png ] || fail "no figure"
+    fi
+    ;;
+  SimulateRefusesBadPlanWithoutOverwritingOutput)
+    echo previous > sim.json
+    echo '{"steps": 3}' > bad.json
+    expect_status 2 "$bin" simulate --plan bad.json --out sim.json
+    expect_err "not a plan"
+    echo 'not json' > bad.json
+    expect_status 2 "$bin" simulate --plan bad.json --out sim.json
+    expect_err "not JSON"
+    expect_status 0 "$bin" plan --model six-strut --library "$library" --goal 0.44,0.07 \
+      --out plan.json
+    python3 -c "
+import json; d = json.load(open('plan.json')); d['steps'][0]['forces'] = None
+json.dump(d, open('null.json', 'w'))
+d = json.load(open('plan.json')); d['steps'][0]['forces'].pop()
+json.dump(d, open('short.json', 'w'))"
+    expect_status 2 "$bin" simulate --plan null.json --out sim.json
+    expect_err "steps\[0\].forces must be an array"
+    expect_status 2 "$bin" simulate --plan short.json --out sim.json
+    expect_err "step 1: forces has 23 entries"
+    expect_status 2 "$bin" simulate --plan plan.json --model prism:3 --out sim.json
+    expect_err "planned for model 'six-strut'"
+    expect_status 2 "$bin" simulate --plan plan.json --forces zero.json --out sim.json
+    [ "$(cat sim.json)" = previous ] || fail "sim.json overwritten"
     ;;
   *) fail "unknown case" ;;
 esac
