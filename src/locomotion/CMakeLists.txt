@@ -7,4 +7,4 @@ set(locomotion_sources
   symmetry.cc)
 tensegrity_add_library(locomotion
   SOURCES ${locomotion_sources}
-  PUBLIC_DEPS Tensegrity::formfind Tensegrity::search nlohmann_json::nlohmann_json)
+  PUBLIC_DEPS Tensegrity::formfind Tensegrity::search Tensegrity::step nlohmann_json::nlohmann_json)

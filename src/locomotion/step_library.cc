@@ -24,6 +24,8 @@ bool StepLibraryOptions::IsValid(std::string* why) const {
   if (!std::isnan(min_node_height) && !std::isfinite(min_node_height)) {
     return fail("min_node_height = " + std::to_string(min_node_height) + " m; must be finite or NaN");
   }
+  std::string robustness_why;
+  if (check_steps && !robustness.IsValid(&robustness_why)) return fail(robustness_why);
   if (!std::isfinite(force_min) || !std::isfinite(force_max) || !(force_min <= force_max) ||
       force_min < 0) {
     return fail("force range [" + std::to_string(force_min) + ", " + std::to_string(force_max) +
@@ -78,6 +80,36 @@ Subproblem MakeSubproblem(const Structure& structure, const FaceGraph& graph, in
     throw std::logic_error("step library: hull face is not a closed face of the search structure");
   }
   return sub;
+}
+
+// The executable-step checks of `entry`'s forces on the class's search structure, and the
+// landing predicted from the tipping-point shape against the face graph.
+void CheckEntry(const Structure& structure, const EquilibriumSolver& solver, const FaceGraph& graph,
+                const Subproblem& sub, const StepLibraryOptions& options, StepEntry* entry) {
+  const EquilibriumResult eq = solver.Solve(structure, entry->forces);
+  if (!eq.converged()) return;
+  Eigen::VectorXd forces = Eigen::VectorXd::Zero(sub.structure->num_cables());
+  forces.head(structure.num_cables()) = entry->forces;
+  StepCheckOptions check;
+  check.evaluation.support_face = sub.closed_face;
+  check.evaluation.target_edge = sub.closed_edge;
+  check.min_node_height = options.min_node_height;
+  check.robustness = options.robustness;
+  check.robustness.force_min = options.force_min;
+  check.robustness.seed = options.seed;
+  check.robustness.threads = options.threads;
+  entry->check = CheckStep(*sub.structure, forces, eq.positions, check);
+  if (!entry->check->landing) return;
+  const LandingPrediction& landing = *entry->check->landing;
+  const int landed = graph.FindFace(landing.landing_nodes);
+  entry->landing_as_graph = landed == entry->landing_face;
+  if (landed < 0) return;
+  const Eigen::Vector3d com = CenterOfMass(structure, landing.landed_positions);
+  double margin = std::numeric_limits<double>::infinity();
+  for (int e = 0; e < 3; ++e) {
+    margin = std::min(margin, HullSignedEdgeDistance(graph, landed, e, landing.landed_positions, com));
+  }
+  entry->landing_com_margin = margin;
 }
 
 }  // namespace
@@ -166,6 +198,7 @@ StepLibrary BuildStepLibrary(const Structure& structure,
       }
       entry.attempts.push_back(attempt);
     }
+    if (options.check_steps && entry.found) CheckEntry(structure, *solver, graph, sub, options, &entry);
     library.steps.push_back(std::move(entry));
   }
   library.build_time_s =
@@ -201,6 +234,40 @@ double NumberFrom(const nlohmann::json& v) {
 }
 }  // namespace
 
+namespace {
+nlohmann::json CheckJson(const StepReport& r, const StepEntry& s) {
+  nlohmann::json landing = nullptr;
+  if (r.landing) {
+    const LandingPrediction& l = *r.landing;
+    landing = {{"tipping_edge", l.tipping_edge},
+               {"landing_nodes", l.landing_nodes},
+               {"as_face_graph", s.landing_as_graph},
+               {"rotation_angle_rad", Number(l.rotation_angle)},
+               {"com_ground_displacement", {Number(l.com_ground_displacement.x()),
+                                            Number(l.com_ground_displacement.y())}},
+               {"landed_com_margin_m", Number(s.landing_com_margin)}};
+  }
+  return {{"start", "zero actuation (the state each step of a plan starts from after the "
+                    "previous one relaxed)"},
+          {"passed", r.passed},
+          {"failures", r.failures},
+          {"standing", r.standing},
+          {"min_node_height_m", Number(r.min_node_height)},
+          {"reachable", r.reachable},
+          {"snaps", r.snaps},
+          {"path_min_stability_margin_n_per_m", Number(r.path_min_stability_margin)},
+          {"path_min_rod_gap_m", Number(r.path_min_rod_gap)},
+          {"tipping_fraction", Number(r.tipping_fraction)},
+          {"tipping_by_snap", r.tipping_by_snap},
+          {"robust_bound_m", Number(r.robust_bound)},
+          {"robust_samples", r.robust_samples},
+          {"robust_p95_m", Number(r.robust_p95)},
+          {"robust_same_edge_fraction", Number(r.robust_same_edge_fraction)},
+          {"robust_valid_fraction", Number(r.robust_valid_fraction)},
+          {"landing", landing}};
+}
+}  // namespace
+
 nlohmann::json ToJson(const StepLibrary& library) {
   nlohmann::json out;
   out["model"] = library.model;
@@ -222,7 +289,7 @@ nlohmann::json ToJson(const StepLibrary& library) {
     e["standing"] = s.standing;
     e["provenance"] = {{"strategy", s.strategy}, {"seed", s.seed}, {"budget", s.budget},
                        {"solver", library.solver},
-                       {"checks", nullptr}};  // executable-step checks: not on main yet
+                       {"checks", s.check ? CheckJson(*s.check, s) : nlohmann::json(nullptr)}};
     e["attempts"] = nlohmann::json::array();
     for (const StepAttempt& a : s.attempts) {
       e["attempts"].push_back({{"strategy", a.strategy}, {"termination", a.termination},

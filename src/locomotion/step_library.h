@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@
 #include "locomotion/face_graph.h"
 #include "locomotion/symmetry.h"
 #include "search/strategy_registry.h"
+#include "step/step_check.h"
 
 namespace tensegrity::locomotion {
 
@@ -35,6 +37,12 @@ struct StepLibraryOptions {
   // on the re-solved shape, m; NaN: the largest rod radius (an end cap would touch otherwise).
   // Standing steps win over any step that does not stand, whatever the scores.
   double min_node_height = std::numeric_limits<double>::quiet_NaN();
+  // Check every winner with the executable-step checks (step/step_check.h): standing, the ramp
+  // from the state the previous step leaves (zero actuation: a plan's step relaxes to it after
+  // its lift-off, simulate/plan_simulation.h), the tipping point and the landing predicted from
+  // its shape, robustness over `robustness`'s box.
+  bool check_steps = true;
+  RobustnessOptions robustness{.actuator_error = 1.0, .samples = 16};
   bool IsValid(std::string* why) const;
 };
 
@@ -65,6 +73,14 @@ struct StepEntry {
   std::uint64_t seed = 0;
   int budget = 0;             // max_evaluations per strategy
   std::vector<StepAttempt> attempts;
+  // The executable-step checks of the winner (options.check_steps; on the search structure of
+  // the class: open faces with their zero-stiffness auxiliary cables). Empty: not checked.
+  std::optional<StepReport> check;
+  // The landing predicted from the tipping-point shape (check->landing) is on landing_face, and
+  // the smallest signed distance (m) of the CoM to that face's edges on the landed tipping shape
+  // (< 0: with the forces held at the tipping point it rolls on over that edge). NaN: no landing.
+  bool landing_as_graph = false;
+  double landing_com_margin = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct StepLibrary {

@@ -1,5 +1,7 @@
 #include "locomotion/step_library.h"
 
+#include <set>
+
 #include <gtest/gtest.h>
 
 #include "formfind/evaluation.h"
@@ -88,6 +90,31 @@ TEST(StepLibrary, RefusesInvalidOptions) {
   options.strategies = {"no-such-strategy"};
   EXPECT_THROW(BuildStepLibrary(f.ball, f.solver, "newton", "six-strut", f.graph, f.classes, options),
                std::invalid_argument);
+}
+
+// Every winner carries the executable-step checks, re-run here independently on the class's
+// search structure; where it tips, the landing predicted from its tipping-point shape is a hull
+// face across the tipping edge.
+TEST(StepLibrary, EveryStepCarriesItsStepChecksAndLandingPrediction) {
+  const Fixture& f = F();
+  for (const StepEntry& s : f.library.steps) {
+    ASSERT_TRUE(s.check.has_value()) << "class " << s.transition_class;
+    EXPECT_EQ(s.check->passed, s.check->failures.empty());
+    EXPECT_TRUE(s.check->reachability_checked);
+    if (!s.check->landing) {
+      EXPECT_TRUE(std::isnan(s.check->tipping_fraction));
+      continue;
+    }
+    const auto& face = f.graph.faces[s.face].nodes;
+    const auto& edge = s.check->landing->tipping_edge;
+    EXPECT_EQ(std::set<int>(edge.begin(), edge.end()),
+              std::set<int>({face[s.edge], face[(s.edge + 1) % 3]}));
+    const int landed = f.graph.FindFace(s.check->landing->landing_nodes);
+    EXPECT_EQ(s.landing_as_graph, landed == s.landing_face);
+    EXPECT_TRUE(std::isfinite(s.landing_com_margin) || landed < 0);
+  }
+  const nlohmann::json doc = ToJson(f.library);
+  for (const auto& e : doc["steps"]) EXPECT_TRUE(e["provenance"]["checks"].is_object());
 }
 
 }  // namespace
