@@ -51,6 +51,11 @@ if(TENSEGRITY_BUILD_TESTS)
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --steps zero,tipping --ramp-time 0.5
                WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
       set_tests_properties(BenchSmoke.${name} PROPERTIES SKIP_RETURN_CODE 77)
+    elseif(name STREQUAL "plan_simulation_benchmark")
+      # Two short plans (0.6 m: 2-3 steps each) simulated.
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --goals 2 --distance 0.6
+               WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+      set_tests_properties(BenchSmoke.${name} PROPERTIES SKIP_RETURN_CODE 77)
     elseif(name STREQUAL "solver_sweep_benchmark")
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --vectors 50
                --json ${CMAKE_CURRENT_BINARY_DIR}/solver_sweep_smoke.json)

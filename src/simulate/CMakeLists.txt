@@ -8,6 +8,6 @@ set(simulate_sources
   step_simulation.cc)
 tensegrity_add_library(simulate
   SOURCES ${simulate_sources}
-  PUBLIC_DEPS Tensegrity::formfind
+  PUBLIC_DEPS Tensegrity::formfind Tensegrity::locomotion
   PRIVATE_DEPS mujoco::mujoco)
 target_compile_definitions(tensegrity_simulate PUBLIC TENSEGRITY_WITH_MUJOCO)

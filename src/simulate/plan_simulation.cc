@@ -132,6 +132,28 @@ bool PlanSimulationInput::IsValid(const Structure& structure, std::string* why) 
   return true;
 }
 
+PlanSimulationInput PlanSimulationInputOf(const locomotion::FaceGraph& graph,
+                                          const locomotion::SymmetryGroup& group,
+                                          const std::vector<locomotion::TransitionClass>& classes,
+                                          const locomotion::StepLibrary& library,
+                                          const locomotion::Plan& plan) {
+  PlanSimulationInput input;
+  input.start_nodes = graph.faces[plan.start.face].nodes;
+  input.start_footprint = plan.start_footprint;
+  input.goal = plan.goal;
+  for (const locomotion::PlannedStep& step : plan.steps) {
+    const auto& face = graph.faces[step.face];
+    input.steps.push_back(
+        {.forces = locomotion::StepForces(library, group, classes, step.face, step.edge),
+         .support_nodes = face.nodes,
+         .tipping_edge = {face.nodes[step.edge], face.nodes[(step.edge + 1) % 3]},
+         .landing_nodes = graph.faces[step.landing_face].nodes,
+         .center_of_mass = step.after.pose.translation,
+         .heading = step.after.pose.angle});
+  }
+  return input;
+}
+
 bool PlanSimulationOptions::IsValid(std::string* why) const {
   if (!std::isfinite(relax_time)) {
     if (why != nullptr) *why = "relax_time = " + Text(relax_time) + " s; must be finite";

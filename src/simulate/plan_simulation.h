@@ -24,6 +24,10 @@
 #include <Eigen/Core>
 
 #include "formfind/structure.h"
+#include "locomotion/face_graph.h"
+#include "locomotion/planner.h"
+#include "locomotion/step_library.h"
+#include "locomotion/symmetry.h"
 #include "simulate/step_simulation.h"
 
 namespace tensegrity {
@@ -49,6 +53,15 @@ struct PlanSimulationInput {
   // Returns false and says why (the item, its value and the rule) when the input does not fit.
   bool IsValid(const Structure& structure, std::string* why) const;
 };
+
+// The input for `plan` (reached) on `graph` with each step's forces from `library` mapped onto
+// its (face, edge) (locomotion::StepForces). Throws std::invalid_argument when a step's class has
+// no step in the library.
+PlanSimulationInput PlanSimulationInputOf(const locomotion::FaceGraph& graph,
+                                          const locomotion::SymmetryGroup& group,
+                                          const std::vector<locomotion::TransitionClass>& classes,
+                                          const locomotion::StepLibrary& library,
+                                          const locomotion::Plan& plan);
 
 struct PlanSimulationOptions {
   // The physics and thresholds of every step (time_limit: per step from its ramp's start).

@@ -49,21 +49,7 @@ const Locomotion& Six() {
 }
 
 PlanSimulationInput InputOf(const Locomotion& s, const loco::Plan& plan) {
-  PlanSimulationInput input;
-  input.start_nodes = s.graph.faces[plan.start.face].nodes;
-  input.start_footprint = plan.start_footprint;
-  input.goal = plan.goal;
-  for (const loco::PlannedStep& step : plan.steps) {
-    const auto& face = s.graph.faces[step.face];
-    input.steps.push_back(
-        {.forces = loco::StepForces(s.library, s.group, s.classes, step.face, step.edge),
-         .support_nodes = face.nodes,
-         .tipping_edge = {face.nodes[step.edge], face.nodes[(step.edge + 1) % 3]},
-         .landing_nodes = s.graph.faces[step.landing_face].nodes,
-         .center_of_mass = step.after.pose.translation,
-         .heading = step.after.pose.angle});
-  }
-  return input;
+  return PlanSimulationInputOf(s.graph, s.group, s.classes, s.library, plan);
 }
 
 class ShortPlan : public ::testing::TestWithParam<Eigen::Vector2d> {};
