@@ -9,6 +9,7 @@
 //   plan_simulation_benchmark                          # 10 goals at 3 m, 0.3 kg rods
 //   plan_simulation_benchmark --goals 2 --distance 0.6 # the CTest smoke setting
 //   plan_simulation_benchmark --rod-mass 0.1 --library lib.json --json out.json
+//   plan_simulation_benchmark --replan                 # replan from the simulated state each step
 //
 // Exit status 1 when a plan is not reached or a simulation is invalid (unstable, start not at
 // rest); the landing fraction and errors are measured, not asserted. Built without MuJoCo this
@@ -51,6 +52,7 @@ struct Args {
   double distance = 3.0;  // m
   double rod_mass = 0.3;  // kg
   std::string library = std::string(TENSEGRITY_TEST_DATA_DIR) + "/simulate/step_library_six_strut.json";
+  bool replan = false;  // closed loop: replan from the simulated state after every step
   std::string json;
 };
 
@@ -67,6 +69,7 @@ Args Parse(int argc, char** argv) {
     else if (key == "--rod-mass") a.rod_mass = std::stod(value());
     else if (key == "--library") a.library = value();
     else if (key == "--json") a.json = value();
+    else if (key == "--replan") a.replan = true;
     else throw std::invalid_argument("unknown option " + key);
   }
   if (a.goals < 1) throw std::invalid_argument("--goals must be >= 1");
@@ -88,8 +91,9 @@ int Main(int argc, char** argv) {
       static_cast<int>(classes.size()));
   const double step_length = graph.LongestRoll();
   std::printf("Plan simulation (MuJoCo 2.2.2, one thread): six-strut ball, %.3g kg per rod, %d "
-              "goals at %.3g m, library %s; step length (longest roll) %.4f m\n",
-              args.rod_mass, args.goals, args.distance, args.library.c_str(), step_length);
+              "goals at %.3g m, library %s, %s; step length (longest roll) %.4f m\n",
+              args.rod_mass, args.goals, args.distance, args.library.c_str(),
+              args.replan ? "replanned after every step (closed loop)" : "open loop", step_length);
   std::printf("%8s %6s %7s %9s %10s %8s %9s %9s %8s\n", "dir_deg", "steps", "landed", "error_m",
               "one_step", "plan_ms", "sim_s", "wall_s", "x_real");
   nlohmann::json rows = nlohmann::json::array();
@@ -107,8 +111,24 @@ int Main(int argc, char** argv) {
       status = 1;
       continue;
     }
+    PlanSimulationOptions options;
+    int replans = 0;
+    if (args.replan) {
+      const int max_replans = 3 * static_cast<int>(plan.steps.size()) + 3;
+      options.replan = [&](const std::array<int, 3>& face, const Eigen::Vector2d& center_of_mass,
+                           double heading, std::vector<PlannedStepInput>* steps) {
+        if (++replans > max_replans) return false;
+        const loco::Plan next = loco::PlanSteps(graph, {.start_face = graph.FindFace(face),
+                                                        .start_position = center_of_mass,
+                                                        .start_heading = heading,
+                                                        .goal = plan.goal});
+        if (next.termination != loco::PlanTermination::kReached) return false;
+        *steps = PlanSimulationInputOf(graph, group, classes, library, next).steps;
+        return true;
+      };
+    }
     const PlanSimulationResult r =
-        SimulatePlan(ball, PlanSimulationInputOf(graph, group, classes, library, plan));
+        SimulatePlan(ball, PlanSimulationInputOf(graph, group, classes, library, plan), options);
     if (r.termination == PlanSimulationTermination::kUnstable ||
         r.termination == PlanSimulationTermination::kStartNotAtRest) {
       std::printf("FAILED: goal %d: %s\n", g, r.BriefReport().c_str());
@@ -139,6 +159,7 @@ int Main(int argc, char** argv) {
   if (!args.json.empty()) {
     const nlohmann::json document = {{"rod_mass_kg", args.rod_mass}, {"distance_m", args.distance},
                                      {"step_length_m", step_length}, {"library", args.library},
+                                     {"replan", args.replan},
                                      {"landed_fraction", fraction}, {"within_one_step", within},
                                      {"goals", rows}};
     std::ofstream(args.json) << document.dump(2) << "\n";

@@ -293,8 +293,9 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
 
   Eigen::VectorXd previous = start_actuation;
   const Eigen::VectorXd rest_actuation = start_actuation;
-  for (std::size_t k = 0; k < input.steps.size(); ++k) {
-    const PlannedStepInput& planned = input.steps[k];
+  std::vector<PlannedStepInput> plan_steps = input.steps;  // replanning rewrites the tail
+  for (std::size_t k = 0; k < plan_steps.size(); ++k) {
+    const PlannedStepInput planned = plan_steps[k];
     SimulatedStep step;
     bool at_rest = false;
     for (int j = 0, still_steps = 0;; ++j) {
@@ -400,6 +401,21 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
     }
     if (step.landed_as_planned) {
       ++result.landed_as_planned;
+      if (options.replan) {
+        std::vector<PlannedStepInput> rest;
+        if (!options.replan(planned.landing_nodes, step.center_of_mass, step.heading, &rest)) {
+          result.termination = PlanSimulationTermination::kMissed;
+          result.message = name + ": replanning from where it landed found no plan";
+          break;
+        }
+        plan_steps.resize(k + 1);
+        plan_steps.insert(plan_steps.end(), rest.begin(), rest.end());
+        result.planned_steps = static_cast<int>(plan_steps.size());
+        std::string why;
+        PlanSimulationInput check = input;
+        check.steps = plan_steps;
+        if (!check.IsValid(structure, &why)) throw std::invalid_argument("replanned: " + why);
+      }
     } else {
       const std::string miss = name + " rests on " + Nodes(step.rest_face_nodes) +
                                ", planned " + Nodes(planned.landing_nodes);

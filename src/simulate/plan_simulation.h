@@ -17,6 +17,7 @@
 #pragma once
 
 #include <array>
+#include <functional>
 #include <limits>
 #include <string>
 #include <vector>
@@ -75,6 +76,13 @@ struct PlanSimulationOptions {
   // tipping-point shape, the shape the landing prediction rolls (step/step_check.h). Off: every
   // ramp goes to the step's forces.
   bool hold_at_tipping = true;
+  // Closed loop (optional): after every step that landed as planned, called with the face it
+  // stands on (the plan's node order), its simulated CoM ground position (world, m) and heading
+  // (rad); it returns false when it finds no plan, else the steps from there to the goal (empty:
+  // there), which replace the rest of the plan. Empty: the plan as given (open loop).
+  std::function<bool(const std::array<int, 3>& face, const Eigen::Vector2d& center_of_mass,
+                     double heading, std::vector<PlannedStepInput>* steps)>
+      replan;
   // After the lift-off the actuation goes linearly back to the plan's starting actuation in this
   // time (s, finite), so that the robot lands and rests on the new face in its rest shape and the
   // next ramp starts from there; < 0: no relaxing (the actuation stays as the ramp leaves it).
@@ -122,7 +130,7 @@ struct PlanSimulationResult {
   // 2-D alignment residual of the settled start face onto the start footprint, m (largest).
   double alignment_residual = std::numeric_limits<double>::quiet_NaN();
   std::vector<SimulatedStep> steps;  // the simulated ones, in plan order
-  int planned_steps = 0;
+  int planned_steps = 0;       // the plan's steps (with replanning: as last replanned)
   int landed_as_planned = 0;  // steps that landed on their planned face
   // The CoM's ground position at the end (world, m) and its distance to the goal (m).
   Eigen::Vector2d final_center_of_mass = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());

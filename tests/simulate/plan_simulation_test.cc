@@ -92,6 +92,45 @@ TEST(PlanSimulation, HoldingTheClosedToOpenStepAfterLandingRollsOnToAnotherFace)
   EXPECT_FALSE(r.steps[0].landed_as_planned);
 }
 
+TEST(PlanSimulation, ReplanningGetsTheSimulatedStateAfterEveryLandedStep) {
+  const Locomotion& s = Six();
+  const loco::Plan plan = loco::PlanSteps(s.graph, {.goal = Eigen::Vector2d(0.44, 0.07)});
+  PlanSimulationInput input = InputOf(s, plan);
+  ASSERT_GE(input.steps.size(), 2u);
+  input.steps.resize(2);  // two steps: one replanning call between steps (keeps the test short)
+  const PlanSimulationResult open_loop = SimulatePlan(s.ball, input);
+  // A replanner that keeps the original plan: called once per landed step with that step's
+  // simulated state, and the run is the open-loop one.
+  std::vector<std::array<int, 3>> faces;
+  std::vector<Eigen::Vector2d> positions;
+  std::vector<double> headings;
+  PlanSimulationOptions keep;
+  keep.replan = [&](const std::array<int, 3>& face, const Eigen::Vector2d& com, double heading,
+                    std::vector<PlannedStepInput>* steps) {
+    faces.push_back(face);
+    positions.push_back(com);
+    headings.push_back(heading);
+    steps->assign(input.steps.begin() + static_cast<long>(faces.size()), input.steps.end());
+    return true;
+  };
+  const PlanSimulationResult kept = SimulatePlan(s.ball, input, keep);
+  ASSERT_EQ(kept.termination, PlanSimulationTermination::kCompleted) << kept.BriefReport();
+  ASSERT_EQ(faces.size(), input.steps.size());
+  for (std::size_t k = 0; k < faces.size(); ++k) {
+    EXPECT_EQ(faces[k], input.steps[k].landing_nodes);
+    EXPECT_EQ(positions[k], kept.steps[k].center_of_mass);
+    EXPECT_EQ(headings[k], kept.steps[k].heading);
+  }
+  EXPECT_EQ(kept.final_center_of_mass, open_loop.final_center_of_mass);
+  // A replanner that finds no plan stops the run after the first step.
+  PlanSimulationOptions none;
+  none.replan = [](const std::array<int, 3>&, const Eigen::Vector2d&, double,
+                   std::vector<PlannedStepInput>*) { return false; };
+  const PlanSimulationResult stopped = SimulatePlan(s.ball, input, none);
+  EXPECT_EQ(stopped.termination, PlanSimulationTermination::kMissed);
+  EXPECT_EQ(stopped.steps.size(), 1u);
+}
+
 TEST(PlanSimulation, RejectsAStepThatDoesNotStartWhereThePreviousOneLanded) {
   const Locomotion& s = Six();
   const loco::Plan plan = loco::PlanSteps(s.graph, {.goal = Eigen::Vector2d(0.44, 0.07)});
