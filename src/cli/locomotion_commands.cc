@@ -71,23 +71,9 @@ void AddShared(CLI::App* cmd, LocomotionCommands* c) {
   cmd->add_option("--out", c->out, "output JSON file (written atomically)")->required();
 }
 
-struct Setup {
-  std::shared_ptr<const Structure> structure;
-  std::shared_ptr<const EquilibriumSolver> solver;
-  loco::FaceGraph graph;
-  loco::SymmetryGroup group;
-  std::vector<loco::TransitionClass> classes;
-};
+using Setup = LocomotionSetup;
 
-Setup MakeSetup(const LocomotionCommands& c) {
-  Setup s;
-  s.structure = std::make_shared<const Structure>(LoadModel(c.model));
-  s.solver = MakeEquilibriumSolver(c.solver);
-  s.graph = loco::BuildFaceGraph(*s.structure, loco::ZeroActuationShape(*s.structure, *s.solver));
-  s.group = loco::ComputeSymmetryGroup(*s.structure, s.graph);
-  s.classes = loco::TransitionClasses(s.graph, s.group);
-  return s;
-}
+Setup MakeSetup(const LocomotionCommands& c) { return MakeLocomotionSetup(c.model, c.solver); }
 
 loco::StepLibrary BuildLibrary(const LocomotionCommands& c, const Setup& s) {
   loco::StepLibraryOptions options;
@@ -269,6 +255,16 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
 }
 
 }  // namespace
+
+LocomotionSetup MakeLocomotionSetup(const std::string& model, const std::string& solver) {
+  LocomotionSetup s;
+  s.structure = std::make_shared<const Structure>(LoadModel(model));
+  s.solver = MakeEquilibriumSolver(solver);
+  s.graph = loco::BuildFaceGraph(*s.structure, loco::ZeroActuationShape(*s.structure, *s.solver));
+  s.group = loco::ComputeSymmetryGroup(*s.structure, s.graph);
+  s.classes = loco::TransitionClasses(s.graph, s.group);
+  return s;
+}
 
 std::shared_ptr<LocomotionCommands> AddLocomotionCommands(CLI::App* app) {
   auto c = std::make_shared<LocomotionCommands>();

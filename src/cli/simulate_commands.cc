@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/json_output.h"
+#include "cli/locomotion_commands.h"
 #include "formfind/atomic_file.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
@@ -15,6 +16,8 @@
 #include "formfind/statics.h"
 #ifdef TENSEGRITY_WITH_MUJOCO
 #include "simulate/mjcf_export.h"
+#include "locomotion/planner.h"
+#include "locomotion/step_library.h"
 #include "simulate/plan_simulation.h"
 #include "simulate/step_simulation.h"
 #endif
@@ -248,12 +251,43 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
   options.step = StepOptionsOf(args, *structure);
   options.relax_time = args.relax_time;
   options.hold_at_tipping = !args.no_hold;
+  std::optional<LocomotionSetup> setup;
+  locomotion::StepLibrary library;
+  int replans = 0;
+  if (args.replan) {
+    const std::string library_file = plan.value("library", std::string());
+    if (library_file.empty() || library_file == "built by this run") {
+      throw std::invalid_argument("--replan needs the plan's step library as a file; plan with "
+                                  "--library FILE (this plan's library: '" + library_file + "')");
+    }
+    setup = MakeLocomotionSetup(args.model.spec, plan.value("solver", std::string("newton")));
+    library = locomotion::StepLibraryFromJson(json::parse(ReadFile(library_file)),
+                                              setup->structure->num_cables(),
+                                              static_cast<int>(setup->classes.size()));
+    const int max_replans = 3 * static_cast<int>(input.steps.size()) + 3;
+    const double tolerance = plan.value("tolerance", std::nan(""));
+    options.replan = [&, max_replans, tolerance](const std::array<int, 3>& face,
+                                                 const Eigen::Vector2d& center_of_mass,
+                                                 double heading,
+                                                 std::vector<PlannedStepInput>* steps) {
+      if (++replans > max_replans) return false;
+      const locomotion::Plan next =
+          locomotion::PlanSteps(setup->graph, {.start_face = setup->graph.FindFace(face),
+                                               .start_position = center_of_mass,
+                                               .start_heading = heading,
+                                               .goal = input.goal,
+                                               .tolerance = tolerance});
+      if (next.termination != locomotion::PlanTermination::kReached) return false;
+      *steps = PlanSimulationInputOf(setup->graph, setup->group, setup->classes, library, next).steps;
+      return true;
+    };
+  }
   const PlanSimulationResult r = SimulatePlan(*structure, input, options);
   const double step_length = plan.value("longest_roll", std::nan(""));
   json steps = json::array();
   for (std::size_t k = 0; k < r.steps.size(); ++k) {
     const SimulatedStep& s = r.steps[k];
-    const PlannedStepInput& p = input.steps[k];
+    const PlannedStepInput& p = r.plan[k];
     steps.push_back({{"index", k + 1},
                      {"termination", ToString(s.termination)},
                      {"planned_edge_nodes", p.tipping_edge},
@@ -286,6 +320,7 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
   document["options"] = OptionsJson(options.step);
   document["options"]["hold_at_tipping"] = options.hold_at_tipping;
   document["options"]["relax_time_s"] = options.relax_time;
+  document["options"]["replan"] = args.replan;
   document["plan_simulation"] = {
       {"termination", ToString(r.termination)},
       {"message", r.message},
@@ -342,6 +377,9 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
                   "--plan: after each lift-off the actuation goes back to the rest actuation in "
                   "this time, s (< 0: never)")
       ->capture_default_str();
+  sim->add_flag("--replan", s.replan,
+                "--plan: replan from the simulated face, CoM and heading after every step "
+                "(closed loop; needs the plan's --library file)");
   sim->add_flag("--no-hold", s.no_hold,
                 "--plan: ramp on to each step's forces instead of holding them at the tipping point");
   sim->add_option("--out", s.out, "result JSON file (written atomically)")->required();

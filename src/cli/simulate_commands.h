@@ -30,6 +30,7 @@ struct SimulateArgs {
   std::string plan;
   double relax_time = 0.2;  // s, --plan: PlanSimulationOptions::relax_time
   bool no_hold = false;     // --plan: PlanSimulationOptions::hold_at_tipping off
+  bool replan = false;      // --plan: replan from the simulated state after every step
   std::string out;
 };
 

@@ -193,6 +193,7 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
 
   PlanSimulationResult result;
   result.planned_steps = static_cast<int>(input.steps.size());
+  result.plan = input.steps;
   auto finish = [&]() {
     result.wall_time_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
@@ -314,6 +315,7 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
       model.SetActuation(actuation);
       if (!evaluate()) {
         result.steps.push_back(step);
+        result.plan = plan_steps;
         return finish();
       }
       step.max_rod_penetration = std::max(step.max_rod_penetration, model.MaxRodPenetration());
@@ -426,6 +428,7 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
       }
     }
   }
+  result.plan = plan_steps;
   result.final_error = (result.final_center_of_mass - input.goal).norm();
   result.simulated_time = model.time();
   return finish();

@@ -130,6 +130,8 @@ struct PlanSimulationResult {
   // 2-D alignment residual of the settled start face onto the start footprint, m (largest).
   double alignment_residual = std::numeric_limits<double>::quiet_NaN();
   std::vector<SimulatedStep> steps;  // the simulated ones, in plan order
+  // The plan's steps (with replanning: the first ones as simulated, then the last replanning's).
+  std::vector<PlannedStepInput> plan;
   int planned_steps = 0;       // the plan's steps (with replanning: as last replanned)
   int landed_as_planned = 0;  // steps that landed on their planned face
   // The CoM's ground position at the end (world, m) and its distance to the goal (m).

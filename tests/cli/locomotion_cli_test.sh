@@ -75,6 +75,15 @@ for s, p in zip(r["steps"], plan["steps"]):
 assert math.dist(r["final_com"], plan["goal"]) == r["final_error_m"]
 assert r["within_one_step"]
 PY
+    expect_status 0 "$bin" simulate --plan plan.json --rod-mass 0.3 --replan --out replanned.json
+    python3 - <<'PY' || fail "replanned.json is not as expected"
+import json
+d = json.load(open("replanned.json"))
+r = d["plan_simulation"]
+assert d["options"]["replan"] is True
+assert r["termination"] == "completed" and r["landed_as_planned"] == r["planned_steps"] > 0, r
+assert r["final_error_m"] <= d["plan"]["tolerance"] + 0.05, r["final_error_m"]
+PY
     if /usr/bin/python3 -c "import matplotlib" 2>/dev/null; then
       /usr/bin/python3 "$plot" plan.json plan.png sim.json || fail "plot_plan.py failed"
       [ -s plan.png ] || fail "no figure"
@@ -94,7 +103,11 @@ PY
 import json; d = json.load(open('plan.json')); d['steps'][0]['forces'] = None
 json.dump(d, open('null.json', 'w'))
 d = json.load(open('plan.json')); d['steps'][0]['forces'].pop()
-json.dump(d, open('short.json', 'w'))"
+json.dump(d, open('short.json', 'w'))
+d = json.load(open('plan.json')); d['library'] = 'built by this run'
+json.dump(d, open('nolibrary.json', 'w'))"
+    expect_status 2 "$bin" simulate --plan nolibrary.json --replan --out sim.json
+    expect_err "replan needs the plan's step library as a file"
     expect_status 2 "$bin" simulate --plan null.json --out sim.json
     expect_err "steps\[0\].forces must be an array"
     expect_status 2 "$bin" simulate --plan short.json --out sim.json
