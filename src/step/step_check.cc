@@ -864,8 +864,12 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.tipping_by_snap = path.tipping_by_snap;
     if (path.tipping_positions.cols() == structure_.num_nodes()) {
       const Evaluation at_tipping = Evaluate(structure_, path.tipping_positions, o.evaluation);
-      report.landing =
-          PredictLanding(structure_, path.tipping_positions, at_tipping.face, at_tipping.edge);
+      try {
+        report.landing =
+            PredictLanding(structure_, path.tipping_positions, at_tipping.face, at_tipping.edge);
+      } catch (const std::invalid_argument&) {
+        // No node can touch down (a degenerate shape): the landing stays not computed.
+      }
     }
     report.reachable_score = path.end_evaluation.score;
     report.reachable_face = path.end_evaluation.face;
