@@ -44,6 +44,7 @@
 #include "formfind/statics.h"
 #include "formfind/structure.h"
 #include "search/monte_carlo_evolution.h"
+#include "bench_util.h"
 
 namespace tensegrity {
 namespace {
@@ -234,12 +235,6 @@ class RecordingSolver : public EquilibriumSolver {
   mutable std::mutex mutex_;
   mutable std::vector<Eigen::VectorXd> recorded_;
 };
-
-double MedianOf(std::vector<double> values) {
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
 
 // Wall and CPU times of repeated runs, s.
 struct Times {
@@ -455,8 +450,8 @@ int Main(int argc, char** argv) {
                                 &worst_distance, &same_iterations, &equilibria)) {
         return 1;
       }
-      const double lw = MedianOf(library_s.wall), pw = MedianOf(plain_s.wall);
-      const double lc = MedianOf(library_s.cpu), pc = MedianOf(plain_s.cpu);
+      const double lw = bench::Median(library_s.wall), pw = bench::Median(plain_s.wall);
+      const double lc = bench::Median(library_s.cpu), pc = bench::Median(plain_s.cpu);
       library_wall += lw, plain_wall += pw, library_cpu += lc, plain_cpu += pc;
       std::printf("%4d %10d %9.4f %9.4f %8.3f %9.4f %9.4f %8.3f %9.1f %6d/%-6d %14.2e\n", seed,
                   equilibria, lw, pw, lw / pw, lc, pc, lc / pc, 1e6 * pc / equilibria,
@@ -475,10 +470,5 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "paper_reproduction_benchmark: %s\n", e.what());
-    return 2;
-  }
+  return tensegrity::bench::RunMain("paper_reproduction_benchmark", tensegrity::Main, argc, argv);
 }

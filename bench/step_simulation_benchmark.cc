@@ -59,6 +59,7 @@ int main() {
 
 #include <nlohmann/json.hpp>
 
+#include "bench_util.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
 #include "formfind/model_json.h"
@@ -84,24 +85,11 @@ struct Args {
   std::string json;
 };
 
-std::vector<std::string> Split(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream stream(list);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
+using bench::Split;
 
 Args ParseArgs(int argc, char** argv) {
   Args args;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
-      return argv[++i];
-    };
+  bench::ForEachFlag(argc, argv, "bench/step_simulation_benchmark.cc", [&](const std::string& flag, const auto& value) {
     if (flag == "--rod-mass") {
       args.rod_mass = std::stod(value());
     } else if (flag == "--ramp-time") {
@@ -131,10 +119,10 @@ Args ParseArgs(int argc, char** argv) {
     } else if (flag == "--json") {
       args.json = value();
     } else {
-      throw std::invalid_argument("unknown flag '" + flag +
-                                  "'; see the usage at the top of bench/step_simulation_benchmark.cc");
+      return false;
     }
-  }
+    return true;
+  });
   args.fast.ramp_time = args.ramp_time;
   if (args.repeat < 1) throw std::invalid_argument("--repeat: must be >= 1");
   std::string why;
@@ -300,8 +288,7 @@ int Main(int argc, char** argv) {
     }
   }
   if (!args.json.empty()) {
-    std::ofstream(args.json) << document.dump(2) << "\n";
-    std::printf("wrote %s\n", args.json.c_str());
+    bench::WriteJsonReport(args.json, document);
   }
   return status;
 }
@@ -310,12 +297,7 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "step_simulation_benchmark: %s\n", e.what());
-    return 1;
-  }
+  return tensegrity::bench::RunMain("step_simulation_benchmark", tensegrity::Main, argc, argv);
 }
 
 #endif  // TENSEGRITY_WITH_MUJOCO

@@ -42,10 +42,15 @@
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
 #include "search/strategy_registry.h"
+#include "bench_util.h"
 #include "step/step_check.h"
 
 namespace tensegrity {
 namespace {
+
+using bench::Median;
+using bench::Number;
+using bench::Split;
 
 using Clock = std::chrono::steady_clock;
 
@@ -84,16 +89,6 @@ class TimedSolver : public EquilibriumSolver {
   Clock::time_point t0_ = Clock::now();
 };
 
-std::vector<std::string> Split(const std::string& list) {
-  std::vector<std::string> out;
-  std::stringstream ss(list);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 struct Args {
   int budget = 2000;
   int seeds = 5;
@@ -120,15 +115,10 @@ struct Args {
 
 Args ParseArgs(int argc, char** argv) {
   Args args;
-  for (int i = 1; i < argc; ++i) {
-    const std::string flag = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) throw std::invalid_argument(flag + ": needs a value");
-      return argv[++i];
-    };
+  bench::ForEachFlag(argc, argv, "bench/strategy_benchmark.cc", [&](const std::string& flag, const auto& value) {
     if (flag == "--step-checks") {
       args.step_checks = true;
-      continue;
+      return true;
     }
     if (flag == "--budget") {
       args.budget = std::stoi(value());
@@ -159,10 +149,10 @@ Args ParseArgs(int argc, char** argv) {
     } else if (flag == "--min-rod-clearance") {
       args.min_rod_clearance = std::stod(value());
     } else {
-      throw std::invalid_argument("unknown flag '" + flag +
-                                  "'; see the usage at the top of bench/strategy_benchmark.cc");
+      return false;
     }
-  }
+    return true;
+  });
   if (args.budget < 1) throw std::invalid_argument("--budget must be >= 1");
   if (args.seeds < 1) throw std::invalid_argument("--seeds must be >= 1");
   return args;
@@ -178,21 +168,12 @@ struct Run {
   double best_at_checkpoint = std::numeric_limits<double>::infinity();
 };
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 std::string Fixed(double v, int digits = 4) {
   if (!std::isfinite(v)) return v > 0 ? "none" : "nan";
   std::ostringstream os;
   os << std::fixed << std::setprecision(digits) << v;
   return os.str();
 }
-
-nlohmann::json Number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 int Main(int argc, char** argv) {
   const Args args = ParseArgs(argc, argv);
@@ -425,10 +406,5 @@ int Main(int argc, char** argv) {
 }  // namespace tensegrity
 
 int main(int argc, char** argv) {
-  try {
-    return tensegrity::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::cerr << "strategy_benchmark: " << e.what() << "\n";
-    return 1;
-  }
+  return tensegrity::bench::RunMain("strategy_benchmark", tensegrity::Main, argc, argv);
 }

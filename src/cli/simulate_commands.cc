@@ -12,12 +12,15 @@
 #include "formfind/atomic_file.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
+#include "formfind/internal/json_fields.h"
+#include "formfind/json.h"
 #include "formfind/model_json.h"
 #include "formfind/statics.h"
 #ifdef TENSEGRITY_WITH_MUJOCO
-#include "simulate/mjcf_export.h"
 #include "locomotion/planner.h"
 #include "locomotion/step_library.h"
+#include "simulate/json.h"
+#include "simulate/mjcf_export.h"
 #include "simulate/plan_simulation.h"
 #include "simulate/step_simulation.h"
 #endif
@@ -25,6 +28,9 @@
 namespace tensegrity::cli {
 namespace {
 
+using internal::JsonNumber;
+using internal::JsonPoints;
+using internal::JsonVector;
 using nlohmann::json;
 
 Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) {
@@ -58,60 +64,8 @@ Eigen::VectorXd ForcesArg(const std::string& value, const Structure& structure) 
                            "-DTENSEGRITY_WITH_MUJOCO=ON");
 }
 
+
 #ifdef TENSEGRITY_WITH_MUJOCO
-json Triangle(const std::array<int, 3>& t) {
-  if (t[0] < 0) return nullptr;
-  return t;
-}
-
-json SimulationJson(const Structure& structure, const StepSimulationResult& r) {
-  json samples = json::array();
-  for (size_t k = 0; k < r.sample_times.size(); ++k) {
-    samples.push_back({{"t", r.sample_times[k]},
-                       {"actuation_fraction", r.sample_actuation_fraction[k]},
-                       {"center_of_mass", {r.center_of_mass_path[k].x(), r.center_of_mass_path[k].y(),
-                                           r.center_of_mass_path[k].z()}},
-                       {"nodes", Points(r.node_positions[k])}});
-  }
-  json rods = json::array();
-  for (const Rod& rod : structure.rods()) rods.push_back({rod.node_a, rod.node_b});
-  json cables = json::array();
-  for (const Cable& cable : structure.cables()) cables.push_back({cable.node_a, cable.node_b});
-  return {{"termination", ToString(r.termination)},
-          {"message", r.message},
-          {"valid", r.valid()},
-          {"support_face", r.support_face},
-          {"support_nodes", r.support_nodes},
-          {"settle_time_s", Number(r.settle_time)},
-          {"tipped", r.tipped},
-          {"tipping_edge", r.tipped ? json(r.tipping_edge) : json(nullptr)},
-          {"tipping_time_s", Number(r.tipping_time)},
-          {"lift_time_s", Number(r.lift_time)},
-          {"touchdown_node", r.touchdown_node >= 0 ? json(r.touchdown_node) : json(nullptr)},
-          {"touchdown_time_s", Number(r.touchdown_time)},
-          {"touchdown_face_nodes", Triangle(r.touchdown_face_nodes)},
-          {"touched_down_on_predicted_face",
-           r.touched_down_on_predicted_face ? json(*r.touched_down_on_predicted_face) : json(nullptr)},
-          {"rest_time_s", Number(r.rest_time)},
-          {"contact_nodes", r.contact_nodes},
-          {"rest_face_nodes", Triangle(r.rest_face_nodes)},
-          {"rest_face", r.rest_face >= 0 ? json(r.rest_face) : json(nullptr)},
-          {"faces_on_ground", r.faces_on_ground},
-          {"landed_on_predicted_face",
-           r.landed_on_predicted_face ? json(*r.landed_on_predicted_face) : json(nullptr)},
-          {"rest_height_m", Number(r.rest_height)},
-          {"rest_center_of_mass_height_m", Number(r.rest_center_of_mass_height)},
-          {"final_nodes", Points(r.final_positions)},
-          {"max_rod_penetration_m", r.max_rod_penetration},
-          {"max_ground_penetration_m", r.max_ground_penetration},
-          {"simulated_time_s", r.simulated_time},
-          {"steps", r.steps},
-          {"wall_time_s", Number(r.wall_time_s)},
-          {"rods", rods},
-          {"cables", cables},
-          {"samples", samples}};
-}
-
 // The physics options of a simulated step from the command line and the model.
 StepSimulationOptions StepOptionsOf(const SimulateArgs& args, const Structure& structure) {
   StepSimulationOptions options;
@@ -123,20 +77,6 @@ StepSimulationOptions StepOptionsOf(const SimulateArgs& args, const Structure& s
   options.node_masses = PointMasses(structure);
   options.sample_interval = args.sample_interval;
   return options;
-}
-
-json OptionsJson(const StepSimulationOptions& options) {
-  return {{"ramp_time_s", options.ramp_time},
-          {"time_limit_s", options.time_limit},
-          {"time_step_s", options.time_step},
-          {"integrator", ToString(options.integrator)},
-          {"contact_time_constant_s", options.contact_time_constant},
-          {"gravity_m_per_s2", options.gravity},
-          {"ground_friction", options.ground_friction},
-          {"rod_friction", options.rod_friction},
-          {"node_masses_kg", options.node_masses},
-          {"translational_damping_rate_per_s", options.translational_damping_rate},
-          {"rotational_damping_rate_per_s", options.rotational_damping_rate}};
 }
 
 json Point2(const Eigen::Vector2d& p) {
@@ -294,16 +234,16 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
                      {"tipping_edge", s.tipping_edge[0] >= 0 ? json(s.tipping_edge) : json(nullptr)},
                      {"tipped_over_planned_edge", s.tipped_over_planned_edge},
                      {"planned_landing_face_nodes", p.landing_nodes},
-                     {"rest_face_nodes", Triangle(s.rest_face_nodes)},
+                     {"rest_face_nodes", s.rest_face_nodes[0] >= 0 ? json(s.rest_face_nodes) : json(nullptr)},
                      {"landed_as_planned", s.landed_as_planned},
-                     {"lift_time_s", Number(s.lift_time)},
-                     {"rest_time_s", Number(s.rest_time)},
+                     {"lift_time_s", JsonNumber(s.lift_time)},
+                     {"rest_time_s", JsonNumber(s.rest_time)},
                      {"planned_com", Point2(p.center_of_mass)},
                      {"simulated_com", Point2(s.center_of_mass)},
-                     {"com_error_m", Number(s.position_error)},
+                     {"com_error_m", JsonNumber(s.position_error)},
                      {"planned_heading_rad", p.heading},
-                     {"simulated_heading_rad", Number(s.heading)},
-                     {"heading_error_rad", Number(s.heading_error)},
+                     {"simulated_heading_rad", JsonNumber(s.heading)},
+                     {"heading_error_rad", JsonNumber(s.heading_error)},
                      {"max_rod_penetration_m", s.max_rod_penetration}});
   }
   json path = json::array();
@@ -314,10 +254,10 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
   const double fraction =
       r.planned_steps > 0 ? static_cast<double>(r.landed_as_planned) / r.planned_steps : 1.0;
   json document = {{"version", TENSEGRITY_VERSION}, {"command", command_line}};
-  document["model"] = ModelJson(*structure, args.model.spec);
+  document["model"] = ModelRecordJson(*structure, args.model.spec);
   document["plan_file"] = args.plan;
   document["plan"] = plan;
-  document["options"] = OptionsJson(options.step);
+  document["options"] = options.step;  // simulate/json.h
   document["options"]["hold_at_tipping"] = options.hold_at_tipping;
   document["options"]["relax_time_s"] = options.relax_time;
   document["options"]["replan"] = args.replan;
@@ -328,17 +268,17 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
       {"simulated_steps", r.steps.size()},
       {"landed_as_planned", r.landed_as_planned},
       {"landed_fraction", fraction},
-      {"alignment_residual_m", Number(r.alignment_residual)},
+      {"alignment_residual_m", JsonNumber(r.alignment_residual)},
       {"goal", Point2(input.goal)},
       {"final_com", Point2(r.final_center_of_mass)},
-      {"final_error_m", Number(r.final_error)},
-      {"step_length_m", Number(step_length)},
+      {"final_error_m", JsonNumber(r.final_error)},
+      {"step_length_m", JsonNumber(step_length)},
       {"within_one_step", r.final_error <= step_length},
       {"simulated_time_s", r.simulated_time},
-      {"wall_time_s", Number(r.wall_time_s)},
+      {"wall_time_s", JsonNumber(r.wall_time_s)},
       {"steps", steps},
       {"com_path", path}};
-  WriteFileAtomically(args.out, Dump(document));
+  WriteFileAtomically(args.out, DumpJson(document));
   if (!quiet) std::cerr << "simulate --plan: " << r.BriefReport() << "; wrote " << args.out << "\n";
   const bool all = r.termination == PlanSimulationTermination::kCompleted &&
                    r.landed_as_planned == r.planned_steps;
@@ -407,7 +347,14 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
   const Eigen::VectorXd step = ForcesArg(args.forces, *structure);
   const Eigen::VectorXd start = ForcesArg(args.from, *structure);
-  StepSimulationOptions options = StepOptionsOf(args, *structure);
+  StepSimulationOptions options;
+  options.ramp_time = args.ramp_time;
+  options.time_limit = args.time_limit;
+  options.time_step = args.time_step;
+  options.ground_friction = structure->mass_model().ground_friction;
+  options.gravity = GravityOf(*structure);
+  options.node_masses = PointMasses(*structure);
+  options.sample_interval = args.sample_interval;
   if (args.predicted_face) {
     std::array<int, 3> nodes{};
     std::stringstream stream(*args.predicted_face);
@@ -438,10 +385,10 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   }
   const StepSimulationResult result = SimulateStep(*structure, start, step, face, options);
   json document = {{"version", TENSEGRITY_VERSION}, {"command", command_line}};
-  document["model"] = ModelJson(*structure, args.model.spec);
-  document["forces"] = Vector(step);
-  document["start_forces"] = Vector(start);
-  document["options"] = OptionsJson(options);
+  document["model"] = ModelRecordJson(*structure, args.model.spec);
+  document["forces"] = JsonVector(step);
+  document["start_forces"] = JsonVector(start);
+  document["options"] = options;  // simulate/json.h: every field of StepSimulationOptions
   if (evaluation) {
     const Face& f = structure->closed_faces()[evaluation->face];
     document["weightless_prediction"] = {
@@ -451,8 +398,8 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
         {"edge_nodes", {f.nodes[evaluation->edge], f.nodes[(evaluation->edge + 1) % 3]}},
         {"tips", evaluation->score < 0}};
   }
-  document["simulation"] = SimulationJson(*structure, result);
-  WriteFileAtomically(args.out, Dump(document));
+  document["simulation"] = StepSimulationRecordJson(*structure, result);  // simulate/json.h
+  WriteFileAtomically(args.out, DumpJson(document));
   if (!quiet) std::cerr << "simulate: " << result.BriefReport() << "; wrote " << args.out << "\n";
   return result.termination == StepSimulationTermination::kAtRest ? 0 : 3;
 #endif

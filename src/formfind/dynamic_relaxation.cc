@@ -8,6 +8,7 @@
 
 #include "formfind/internal/dr_problem.h"
 #include "formfind/internal/dr_relax.h"
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
@@ -52,11 +53,7 @@ MassScheme MassSchemeFromString(const std::string& name) {
 
 namespace {
 
-std::string Fmt(double value) {
-  std::ostringstream os;
-  os << value;
-  return os.str();
-}
+std::string Fmt(double value) { return internal::FormatNumber(value, 6); }
 
 }  // namespace
 

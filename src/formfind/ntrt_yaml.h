@@ -74,6 +74,7 @@ struct NtrtLoadOptions {
   std::optional<double> end_cap_mass;   // at every node
   std::optional<double> actuator_mass;  // on every cable, lumped half onto each end
   bool IsValid(std::string* why) const;
+  bool operator==(const NtrtLoadOptions&) const = default;
 };
 
 // Loads the NTRT YAML file at `path` (see the top of this file for the format and rules).

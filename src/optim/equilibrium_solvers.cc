@@ -4,6 +4,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "formfind/internal/format.h"
+
 namespace tensegrity {
 namespace {
 
@@ -19,12 +21,7 @@ std::string JoinNames() {
 constexpr char kNeedsCeres[] =
     "solver 'ceres' needs Ceres; configure with -DTENSEGRITY_WITH_CERES=ON";
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(6);
-  os << v;
-  return os.str();
-}
+std::string Fmt(double value) { return internal::FormatNumber(value, 6); }
 
 }  // namespace
 

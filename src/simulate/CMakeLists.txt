@@ -2,6 +2,7 @@
 # tension-only cables), the shared MuJoCo model of a tensegrity and the MJCF export. Built only
 # when TENSEGRITY_WITH_MUJOCO is ON (top-level CMakeLists.txt).
 set(simulate_sources
+  json.cc
   mjcf_export.cc
   mujoco_model.cc
   plan_simulation.cc

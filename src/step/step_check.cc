@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
@@ -22,12 +23,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-std::string Fmt(double v) {
-  std::ostringstream os;
-  os.precision(4);
-  os << v;
-  return os.str();
-}
+std::string Fmt(double value) { return internal::FormatNumber(value, 4); }
 
 void CheckPositions(const Structure& structure, const Positions& positions,
                     const std::string& who) {

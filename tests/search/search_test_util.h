@@ -14,7 +14,9 @@
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/structure.h"
+#include "optim/newton_solver.h"
 #include "search/problem.h"
+#include "search/strategy_registry.h"
 
 namespace tensegrity::testing {
 
@@ -24,6 +26,13 @@ inline SearchProblem BallProblem(const DynamicRelaxationOptions& dr = {}) {
   SearchProblem problem;
   problem.structure = std::make_shared<const Structure>(SixStrutBall());
   problem.solver = std::make_shared<const DynamicRelaxation>(dr);
+  return problem;
+}
+
+// The same problem solved by Newton's method (exact statics, as the gradient strategies need).
+inline SearchProblem NewtonBallProblem() {
+  SearchProblem problem = BallProblem();
+  problem.solver = std::make_shared<const NewtonSolver>();
   return problem;
 }
 
@@ -71,6 +80,16 @@ class SabotagedRelaxation : public DynamicRelaxation {
 };
 
 // Bitwise equality of two doubles (NaN equals NaN of the same bits; 0.0 differs from -0.0).
+// Whether this build has the strategy `name` (MakeStrategy builds it with default options).
+inline bool Buildable(const std::string& name) {
+  try {
+    MakeStrategy(name, {});
+    return true;
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
+}
+
 inline bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
 inline bool SameBits(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
