@@ -26,6 +26,8 @@ TEST(LocomotionJson, StepLibraryOptionsRoundTripWithEveryField) {
   options.force_min = 1.5;
   options.force_max = 30;
   options.min_node_height = 0.004;
+  options.check_steps = false;
+  options.robustness.samples = 5;
   ExpectCompleteRoundTrip(options);
   const StepLibraryOptions read = json(options).get<StepLibraryOptions>();
   EXPECT_EQ(read.strategies, options.strategies);

@@ -131,7 +131,8 @@ TEST(StepJson, StepReportRoundTripsWithEveryField) {
   r.min_length_over_rest = 1.01;
   r.max_length_over_rest = 1.4;
   r.wall_time_s = 0.25;
-  ExpectCompleteRoundTrip(r);
+  // `landing` (the prediction from the tipping-point shape) is written by StepReportJson only.
+  ExpectCompleteRoundTrip(r, /*unserialised_fields=*/1);
   const StepReport read = json(r).get<StepReport>();
   EXPECT_EQ(read.failures, r.failures);
   EXPECT_EQ(read.BriefReport(), r.BriefReport());
