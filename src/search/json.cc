@@ -219,7 +219,11 @@ void to_json(json& j, const SearchProblem& p) {
        {"force_min", JsonNumber(p.force_min)},
        {"force_max", JsonNumber(p.force_max)},
        {"objective_kind", ToString(p.objective_kind)},
-       {"objective_actuator_error", JsonNumber(p.objective_actuator_error)}};
+       {"objective_actuator_error", JsonNumber(p.objective_actuator_error)},
+       {"robust_form", ToString(p.robust_form)},
+       {"robust_scenarios", p.robust_scenarios},
+       {"robust_scenario_seed", p.robust_scenario_seed},
+       {"robust_scenario_max_jump", JsonNumber(p.robust_scenario_max_jump)}};
   j.update(json(p.objective));
   j.update(json(p.validity));
 }
@@ -232,6 +236,10 @@ void from_json(const json& j, SearchProblem& p) {
   ReadField(j, "force_max", &p.force_max);
   ReadEnum(j, "objective_kind", &p.objective_kind, &ObjectiveKindFromString);
   ReadField(j, "objective_actuator_error", &p.objective_actuator_error);
+  ReadEnum(j, "robust_form", &p.robust_form, &RobustFormFromString);
+  ReadField(j, "robust_scenarios", &p.robust_scenarios);
+  ReadField(j, "robust_scenario_seed", &p.robust_scenario_seed);
+  ReadField(j, "robust_scenario_max_jump", &p.robust_scenario_max_jump);
   from_json(j, p.objective);
   from_json(j, p.validity);
 }
@@ -286,6 +294,14 @@ void to_json(json& j, const CandidateEvaluation& c) {
   // +infinity (pairs outside the objective) is written as null, and read back as +infinity.
   j["objective_distances"] = JsonVector(c.objective_distances);
   j["step"] = c.step ? json(*c.step) : json(nullptr);
+  json actuations = json::array(), positions = json::array();
+  for (const Eigen::VectorXd& a : c.scenario_actuations) actuations.push_back(JsonVector(a));
+  for (const Positions& x : c.scenario_positions) positions.push_back(internal::JsonPoints(x));
+  j["scenario_actuations"] = std::move(actuations);
+  j["scenario_positions"] = std::move(positions);
+  j["objective_scenarios"] = std::vector<int>(c.objective_scenarios.data(),
+                                              c.objective_scenarios.data() + c.objective_scenarios.size());
+  j["scenario_solves"] = c.scenario_solves;
 }
 
 void from_json(const json& j, CandidateEvaluation& c) {
@@ -309,6 +325,32 @@ void from_json(const json& j, CandidateEvaluation& c) {
         *it, "objective_distances", std::numeric_limits<double>::infinity());
     c.objective_distances = Eigen::Map<const Eigen::VectorXd>(values.data(), values.size());
   }
+  if (const auto it = j.find("scenario_actuations"); it != j.end()) {
+    if (!it->is_array()) throw FieldError("scenario_actuations", internal::DescribeJson(*it) + "; must be a list of force vectors");
+    c.scenario_actuations.clear();
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const std::string key = "scenario_actuations[" + std::to_string(i) + "]";
+      Eigen::VectorXd a;
+      ReadField(json{{key, (*it)[i]}}, key, &a);
+      c.scenario_actuations.push_back(std::move(a));
+    }
+  }
+  if (const auto it = j.find("scenario_positions"); it != j.end()) {
+    if (!it->is_array()) throw FieldError("scenario_positions", internal::DescribeJson(*it) + "; must be a list of node lists");
+    c.scenario_positions.clear();
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const std::string key = "scenario_positions[" + std::to_string(i) + "]";
+      Positions x;
+      ReadField(json{{key, (*it)[i]}}, key, &x);
+      c.scenario_positions.push_back(std::move(x));
+    }
+  }
+  if (const auto it = j.find("objective_scenarios"); it != j.end()) {
+    std::vector<int> scenarios;
+    ReadField(j, "objective_scenarios", &scenarios);
+    c.objective_scenarios = Eigen::Map<const Eigen::VectorXi>(scenarios.data(), static_cast<Eigen::Index>(scenarios.size()));
+  }
+  ReadField(j, "scenario_solves", &c.scenario_solves);
   if (const auto it = j.find("step"); it != j.end() && !it->is_null()) {
     StepReport step;
     try {
@@ -334,6 +376,7 @@ void to_json(json& j, const SearchResult& r) {
        {"evaluations", r.evaluations},
        {"failures", r.failures},
        {"invalid", r.invalid},
+       {"scenario_solves", r.scenario_solves},
        {"wall_time_s", JsonNumber(r.wall_time_s)},
        {"seed", r.seed},
        {"threads", r.threads}};
@@ -369,6 +412,7 @@ void from_json(const json& j, SearchResult& r) {
   ReadField(j, "evaluations", &r.evaluations);
   ReadField(j, "failures", &r.failures);
   ReadField(j, "invalid", &r.invalid);
+  ReadField(j, "scenario_solves", &r.scenario_solves);
   ReadField(j, "wall_time_s", &r.wall_time_s);
   ReadField(j, "seed", &r.seed);
   ReadField(j, "threads", &r.threads);

@@ -1,5 +1,6 @@
 #include "step/json.h"
 
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -160,10 +161,15 @@ void to_json(json& j, const StepReport& o) {
        {"tipping_fraction", JsonNumber(o.tipping_fraction)},
        {"tipping_slope", JsonNumber(o.tipping_slope)},
        {"tipping_by_snap", o.tipping_by_snap},
+       {"tipping_positions", JsonPoints(o.tipping_positions)},
+       {"tipping_point_fraction", JsonNumber(o.tipping_point_fraction)},
+       {"tipping_face", o.tipping_face},
+       {"tipping_edge", o.tipping_edge},
        {"robust_bound", JsonNumber(o.robust_bound)},
        {"robust_corner_score", JsonNumber(o.robust_corner_score)},
        {"robust_samples", o.robust_samples},
        {"robust_p95", JsonNumber(o.robust_p95)},
+       {"robust_valid_p95", JsonNumber(o.robust_valid_p95)},
        {"robust_median", JsonNumber(o.robust_median)},
        {"robust_worst", JsonNumber(o.robust_worst)},
        {"robust_same_edge_fraction", JsonNumber(o.robust_same_edge_fraction)},
@@ -209,10 +215,19 @@ void from_json(const json& j, StepReport& o) {
   ReadField(j, "tipping_fraction", &o.tipping_fraction);
   ReadField(j, "tipping_slope", &o.tipping_slope);
   ReadField(j, "tipping_by_snap", &o.tipping_by_snap);
+  ReadField(j, "tipping_positions", &o.tipping_positions);
+  ReadField(j, "tipping_point_fraction", &o.tipping_point_fraction);
+  ReadField(j, "tipping_face", &o.tipping_face);
+  ReadField(j, "tipping_edge", &o.tipping_edge);
   ReadField(j, "robust_bound", &o.robust_bound);
   ReadField(j, "robust_corner_score", &o.robust_corner_score);
   ReadField(j, "robust_samples", &o.robust_samples);
   ReadField(j, "robust_p95", &o.robust_p95);
+  // +infinity (more than 5 % of the samples invalid) is written as null, read back as +infinity.
+  if (const auto it = j.find("robust_valid_p95"); it != j.end()) {
+    o.robust_valid_p95 = it->is_null() ? std::numeric_limits<double>::infinity()
+                                       : internal::NumberFromJson(*it, "robust_valid_p95");
+  }
   ReadField(j, "robust_median", &o.robust_median);
   ReadField(j, "robust_worst", &o.robust_worst);
   ReadField(j, "robust_same_edge_fraction", &o.robust_same_edge_fraction);
@@ -271,6 +286,7 @@ json StepReportJson(const StepReport& r) {
                        {"corner_score", JsonNumber(r.robust_corner_score)},
                        {"samples", r.robust_samples},
                        {"p95", JsonNumber(r.robust_p95)},
+                       {"valid_p95", JsonNumber(r.robust_valid_p95)},
                        {"median", JsonNumber(r.robust_median)},
                        {"worst", JsonNumber(r.robust_worst)},
                        {"same_edge_fraction", JsonNumber(r.robust_same_edge_fraction)},

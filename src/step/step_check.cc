@@ -529,6 +529,10 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
       probe.evaluation = Evaluate(structure, probe.lin.positions, evaluation);
       probe.tangent = system.Tangent(probe.lin);
       have_probe = true;
+      result.tipping_positions = probe.lin.positions;
+      result.tipping_point_fraction = x;
+      result.tipping_face = probe.evaluation.face;
+      result.tipping_edge = probe.evaluation.edge;
       const double fx = probe.evaluation.score;
       (fx > 0 ? a : b) = x;
       const double slope = ScoreSlope(structure, probe);
@@ -858,15 +862,10 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.tipping_fraction = path.tipping_fraction;
     report.tipping_slope = path.tipping_slope;
     report.tipping_by_snap = path.tipping_by_snap;
-    if (path.tipping_positions.cols() == structure_.num_nodes()) {
-      const Evaluation at_tipping = Evaluate(structure_, path.tipping_positions, o.evaluation);
-      try {
-        report.landing =
-            PredictLanding(structure_, path.tipping_positions, at_tipping.face, at_tipping.edge);
-      } catch (const std::invalid_argument&) {
-        // No node can touch down (a degenerate shape): the landing stays not computed.
-      }
-    }
+    report.tipping_positions = path.tipping_positions;
+    report.tipping_point_fraction = path.tipping_point_fraction;
+    report.tipping_face = path.tipping_face;
+    report.tipping_edge = path.tipping_edge;
     report.reachable_score = path.end_evaluation.score;
     report.reachable_face = path.end_evaluation.face;
     report.reachable_edge = path.end_evaluation.edge;
@@ -1030,12 +1029,13 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
         for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
         for (auto& t : pool) t.join();
       }
-      std::vector<double> scores;
+      std::vector<double> scores, valid_scores;
       int valid = 0, same = 0;
       double linearisation_error = have_gradients ? 0.0 : kNaN;
       for (int i = 0; i < r.samples; ++i) {
         const SampleOutcome& out = outcomes[i];
         scores.push_back(out.score);
+        valid_scores.push_back(out.valid ? out.score : kInf);
         valid += out.valid;
         same += out.same_edge;
         if (have_gradients && out.smooth && std::isfinite(out.score)) {
@@ -1056,6 +1056,7 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       }
       report.robust_samples = r.samples;
       report.robust_p95 = Percentile(scores, 0.95);
+      report.robust_valid_p95 = Percentile(valid_scores, 0.95);
       report.robust_median = Percentile(scores, 0.5);
       report.robust_worst = *std::max_element(scores.begin(), scores.end());
       report.robust_valid_fraction = static_cast<double>(valid) / r.samples;

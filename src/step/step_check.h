@@ -140,9 +140,13 @@ struct RampResult {
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
   double tipping_slope = std::numeric_limits<double>::quiet_NaN();
   bool tipping_by_snap = false;
-  // The shape at the tipping point (3 × #nodes, m): at λ = tipping_fraction on the path, or the
-  // first shape past the snap when it tips by a snap; empty when it does not tip.
+  // The equilibrium (3 × #nodes) at the last corrected point of the tipping root-find, its λ
+  // (within tipping_tolerance of tipping_fraction) and the (face, edge) of the score there: what
+  // the tipping point's gradient (implicit function theorem) is evaluated at. Empty / NaN / -1
+  // when the crossing was not root-found (none, at λ = 0, or by a snap).
   Positions tipping_positions;
+  double tipping_point_fraction = std::numeric_limits<double>::quiet_NaN();
+  int tipping_face = -1, tipping_edge = -1;
   std::vector<RampSnap> snaps;
   // The first fold (the branch's end where a snap happened), NaN when none.
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();
@@ -272,6 +276,10 @@ struct StepReport {
   // nodes, closed or open, rotation angle, CoM ground displacement). With the reachability check,
   // when the ramp tips; empty otherwise.
   std::optional<LandingPrediction> landing;
+  // The ramp's equilibrium at the tipping point, its λ and pair (RampResult::tipping_positions).
+  Positions tipping_positions;
+  double tipping_point_fraction = std::numeric_limits<double>::quiet_NaN();
+  int tipping_face = -1, tipping_edge = -1;
 
   // Robustness over the error box.
   // First-order worst score over the box (lower is better, so the worst is the highest):
@@ -283,6 +291,10 @@ struct StepReport {
   double robust_corner_score = std::numeric_limits<double>::quiet_NaN();
   int robust_samples = 0;
   double robust_p95 = std::numeric_limits<double>::quiet_NaN();     // 95th percentile, m
+  // The 95th percentile with every invalid sample (a snap on its ramp, rods too close, a node
+  // under the support plane, a ramp that did not complete) counted as +infinity: a robot that
+  // snaps or lands on its rods has not taken the step, m.
+  double robust_valid_p95 = std::numeric_limits<double>::quiet_NaN();
   double robust_median = std::numeric_limits<double>::quiet_NaN();  // m
   double robust_worst = std::numeric_limits<double>::quiet_NaN();   // largest sampled score, m
   double robust_same_edge_fraction =

@@ -24,7 +24,9 @@ set(cli_cases
   ResumeRefusesOtherSettingsWithoutTouchingOutput
   TimeLimitStopsSearchKeepingTheBestSoFar
   SolveWithStiffnessMassesMatchesUniformDrInFewerIterations
-  SolveWithGravityStandsOnItsFaceAndReportsReactions)
+  SolveWithGravityStandsOnItsFaceAndReportsReactions
+  SearchFromPreviousResultRampsFromItsForcesAndShape
+  GradientStrategyMinimisesRobustAndTippingObjectives)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure

@@ -117,6 +117,11 @@ TEST(StepJson, StepReportRoundTripsWithEveryField) {
   r.tipping_fraction = 0.6;
   r.tipping_slope = -0.2;
   r.tipping_by_snap = true;
+  r.tipping_positions = Positions::Constant(3, 2, 0.25);
+  r.tipping_point_fraction = 0.61;
+  r.tipping_face = 3;
+  r.tipping_edge = 2;
+  r.robust_valid_p95 = 0.0005;
   r.robust_bound = 0.004;
   r.robust_corner_score = 0.003;
   r.robust_samples = 50;
