@@ -866,6 +866,15 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.tipping_point_fraction = path.tipping_point_fraction;
     report.tipping_face = path.tipping_face;
     report.tipping_edge = path.tipping_edge;
+    if (path.tipping_positions.cols() == structure_.num_nodes()) {
+      const Evaluation at_tipping = Evaluate(structure_, path.tipping_positions, o.evaluation);
+      try {
+        report.landing = PredictLanding(structure_, path.tipping_positions, at_tipping.face,
+                                        at_tipping.edge);
+      } catch (const std::invalid_argument&) {
+        // No node can touch down (a degenerate shape): the landing stays not computed.
+      }
+    }
     report.reachable_score = path.end_evaluation.score;
     report.reachable_face = path.end_evaluation.face;
     report.reachable_edge = path.end_evaluation.edge;
