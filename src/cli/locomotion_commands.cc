@@ -72,23 +72,9 @@ void AddShared(CLI::App* cmd, LocomotionCommands* c) {
   cmd->add_option("--out", c->out, "output JSON file (written atomically)")->required();
 }
 
-struct Setup {
-  std::shared_ptr<const Structure> structure;
-  std::shared_ptr<const EquilibriumSolver> solver;
-  loco::FaceGraph graph;
-  loco::SymmetryGroup group;
-  std::vector<loco::TransitionClass> classes;
-};
+using Setup = LocomotionSetup;
 
-Setup MakeSetup(const LocomotionCommands& c) {
-  Setup s;
-  s.structure = std::make_shared<const Structure>(LoadModel(c.model));
-  s.solver = MakeEquilibriumSolver(c.solver);
-  s.graph = loco::BuildFaceGraph(*s.structure, loco::ZeroActuationShape(*s.structure, *s.solver));
-  s.group = loco::ComputeSymmetryGroup(*s.structure, s.graph);
-  s.classes = loco::TransitionClasses(s.graph, s.group);
-  return s;
-}
+Setup MakeSetup(const LocomotionCommands& c) { return MakeLocomotionSetup(c.model, c.solver); }
 
 loco::StepLibraryOptions LibraryOptions(const LocomotionCommands& c) {
   loco::StepLibraryOptions options;
@@ -236,7 +222,9 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
         {{"index", k + 1}, {"face", step.face}, {"face_nodes", face.nodes},
          {"from", step.from_closed ? "closed" : "open"}, {"edge", step.edge},
          {"edge_nodes", {face.nodes[step.edge], face.nodes[(step.edge + 1) % 3]}},
-         {"landing_face", step.landing_face}, {"to", step.to_closed ? "closed" : "open"},
+         {"landing_face", step.landing_face},
+         {"landing_face_nodes", s.graph.faces[step.landing_face].nodes},
+         {"to", step.to_closed ? "closed" : "open"},
          {"transition_class", cls},
          {"library_score", cls >= 0 ? Number(library.steps[cls].score) : json(nullptr)},
          {"com_before", Vec2(step.before.pose.translation)},
@@ -254,7 +242,8 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
       {"library", library_source},
       {"plan_options", options},  // locomotion/json.h: every field
       {"termination", loco::ToString(plan.termination)},
-      {"start", {{"face", plan.start.face}, {"com", Vec2(plan.start.pose.translation)},
+      {"start", {{"face", plan.start.face}, {"face_nodes", s.graph.faces[plan.start.face].nodes},
+                 {"com", Vec2(plan.start.pose.translation)},
                  {"heading_rad", plan.start.pose.angle},
                  {"footprint", {Vec2(plan.start_footprint[0]), Vec2(plan.start_footprint[1]),
                                 Vec2(plan.start_footprint[2])}}}},
@@ -267,9 +256,8 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
       {"steps", steps},
       {"com_path", com_path},
       {"step_start_state",
-       "each step's forces are the library step mapped onto its (face, edge), applied from zero "
-       "actuation on that face (chaining from the previous step's end state needs the "
-       "executable-steps checks, not on main)"}};
+       "each step's forces are the library step mapped onto its (face, edge); its ramp starts "
+       "from the previous step's forces and end state (the first from zero actuation)"}};
   WriteFileAtomically(c.out, doc.dump(2) + "\n");
   if (!quiet) {
     std::cerr << "plan: " << loco::ToString(plan.termination) << ", " << plan.steps.size()
@@ -280,6 +268,16 @@ int RunPlan(const LocomotionCommands& c, bool quiet, const std::string& command_
 }
 
 }  // namespace
+
+LocomotionSetup MakeLocomotionSetup(const std::string& model, const std::string& solver) {
+  LocomotionSetup s;
+  s.structure = std::make_shared<const Structure>(LoadModel(model));
+  s.solver = MakeEquilibriumSolver(solver);
+  s.graph = loco::BuildFaceGraph(*s.structure, loco::ZeroActuationShape(*s.structure, *s.solver));
+  s.group = loco::ComputeSymmetryGroup(*s.structure, s.graph);
+  s.classes = loco::TransitionClasses(s.graph, s.group);
+  return s;
+}
 
 std::shared_ptr<LocomotionCommands> AddLocomotionCommands(CLI::App* app) {
   auto c = std::make_shared<LocomotionCommands>();

@@ -1,5 +1,7 @@
 #include "locomotion/json.h"
 
+#include "step/json.h"
+
 #include <string>
 #include <vector>
 
@@ -48,7 +50,9 @@ void to_json(json& j, const StepLibraryOptions& o) {
        {"threads", o.threads},
        {"force_min", JsonNumber(o.force_min)},
        {"force_max", JsonNumber(o.force_max)},
-       {"min_node_height", JsonNumber(o.min_node_height)}};
+       {"min_node_height", JsonNumber(o.min_node_height)},
+       {"check_steps", o.check_steps},
+       {"robustness", o.robustness}};
 }
 
 void from_json(const json& j, StepLibraryOptions& o) {
@@ -61,6 +65,8 @@ void from_json(const json& j, StepLibraryOptions& o) {
   ReadField(j, "force_min", &o.force_min);
   ReadField(j, "force_max", &o.force_max);
   ReadField(j, "min_node_height", &o.min_node_height);
+  if (j.contains("check_steps")) ReadField(j, "check_steps", &o.check_steps);
+  if (j.contains("robustness")) internal::ReadObject(j, "robustness", &o.robustness);
 }
 
 void to_json(json& j, const PlanOptions& o) {

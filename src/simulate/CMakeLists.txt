@@ -6,10 +6,11 @@ set(simulate_sources
   json.cc
   mjcf_export.cc
   mujoco_model.cc
+  plan_simulation.cc
   step_simulation.cc
   step_verification.cc)
 tensegrity_add_library(simulate
   SOURCES ${simulate_sources}
-  PUBLIC_DEPS Tensegrity::formfind Tensegrity::optim
+  PUBLIC_DEPS Tensegrity::formfind Tensegrity::optim Tensegrity::locomotion
   PRIVATE_DEPS mujoco::mujoco)
 target_compile_definitions(tensegrity_simulate PUBLIC TENSEGRITY_WITH_MUJOCO)

@@ -293,6 +293,16 @@ json StepReportJson(const StepReport& r) {
   out["tipping"] = {{"fraction", JsonNumber(r.tipping_fraction)},
                     {"slope", JsonNumber(r.tipping_slope)},
                     {"by_snap", r.tipping_by_snap}};
+  // The landing predicted from the tipping-point shape (null: it does not tip on the ramp).
+  out["landing"] = nullptr;
+  if (r.landing) {
+    out["landing"] = {{"tipping_edge", r.landing->tipping_edge},
+                      {"landing_nodes", r.landing->landing_nodes},
+                      {"closed", r.landing->landing_is_closed_face},
+                      {"rotation_angle", JsonNumber(r.landing->rotation_angle)},
+                      {"com_ground_displacement", {JsonNumber(r.landing->com_ground_displacement.x()),
+                                                   JsonNumber(r.landing->com_ground_displacement.y())}}};
+  }
   out["robustness"] = {{"bound", JsonNumber(r.robust_bound)},
                        {"corner_score", JsonNumber(r.robust_corner_score)},
                        {"samples", r.robust_samples},

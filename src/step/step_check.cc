@@ -484,12 +484,14 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     if (before.lambda == 0 && before.evaluation.score <= 0 && &before == &after) {
       result.tipping_fraction = 0;
       result.tipping_slope = ScoreSlope(structure, after);
+      result.tipping_positions = after.lin.positions;
       return;
     }
     if (!(before.evaluation.score > 0)) return;
     if (by_snap) {
       result.tipping_fraction = snap_fraction;
       result.tipping_by_snap = true;
+      result.tipping_positions = after.lin.positions;
       return;
     }
     // Newton on the score in λ (its slope from the path's tangent), started at the root of the
@@ -544,6 +546,7 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     }
     result.tipping_fraction = x;
     result.tipping_slope = have_probe ? ScoreSlope(structure, probe) : ScoreSlope(structure, after);
+    result.tipping_positions = have_probe ? probe.lin.positions : after.lin.positions;
   };
   if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
 
@@ -1135,6 +1138,15 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.tipping_point_fraction = path.tipping_point_fraction;
     report.tipping_face = path.tipping_face;
     report.tipping_edge = path.tipping_edge;
+    if (path.tipping_positions.cols() == structure_.num_nodes()) {
+      const Evaluation at_tipping = Evaluate(structure_, path.tipping_positions, o.evaluation);
+      try {
+        report.landing = PredictLanding(structure_, path.tipping_positions, at_tipping.face,
+                                        at_tipping.edge);
+      } catch (const std::invalid_argument&) {
+        // No node can touch down (a degenerate shape): the landing stays not computed.
+      }
+    }
     report.reachable_score = path.end_evaluation.score;
     report.reachable_face = path.end_evaluation.face;
     report.reachable_edge = path.end_evaluation.edge;

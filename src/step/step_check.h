@@ -15,10 +15,12 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "formfind/evaluation.h"
+#include "formfind/landing.h"
 #include "formfind/structure.h"
 #include "optim/grounded_statics.h"
 
@@ -293,6 +295,11 @@ struct StepReport {
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
   double tipping_slope = std::numeric_limits<double>::quiet_NaN();
   bool tipping_by_snap = false;
+  // Where it lands: the tipping-point shape rolled rigidly about the tipping edge (the score's
+  // face and edge there) until the next node touches the ground (formfind/landing.h: landing
+  // nodes, closed or open, rotation angle, CoM ground displacement). With the reachability check,
+  // when the ramp tips; empty otherwise.
+  std::optional<LandingPrediction> landing;
   // The ramp's equilibrium at the tipping point, its λ and pair (RampResult::tipping_positions).
   Positions tipping_positions;
   double tipping_point_fraction = std::numeric_limits<double>::quiet_NaN();

@@ -146,7 +146,8 @@ TEST(StepJson, StepReportRoundTripsWithEveryField) {
   r.viability_nodes = {2, 7, 9};
   r.viability_message = "viable";
   r.wall_time_s = 0.25;
-  ExpectCompleteRoundTrip(r);
+  // `landing` (the prediction from the tipping-point shape) is written by StepReportJson only.
+  ExpectCompleteRoundTrip(r, /*unserialised_fields=*/1);
   const StepReport read = json(r).get<StepReport>();
   EXPECT_EQ(read.failures, r.failures);
   EXPECT_EQ(read.BriefReport(), r.BriefReport());
