@@ -61,7 +61,7 @@ StepSimulationOptions StepOptionsOf(const SimulateArgs& args, const Structure& s
   options.time_step = args.time_step;
   options.ground_friction = structure.mass_model().ground_friction;
   options.gravity = GravityOf(structure);
-  options.node_masses = PointMasses(structure);
+  options.node_masses = SimulationPointMasses(structure);
   options.sample_interval = args.sample_interval;
   return options;
 }
@@ -334,14 +334,7 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
   const Eigen::VectorXd step = ForcesArg(args.forces, *structure);
   const Eigen::VectorXd start = ForcesArg(args.from, *structure);
-  StepSimulationOptions options;
-  options.ramp_time = args.ramp_time;
-  options.time_limit = args.time_limit;
-  options.time_step = args.time_step;
-  options.ground_friction = structure->mass_model().ground_friction;
-  options.gravity = GravityOf(*structure);
-  options.node_masses = SimulationPointMasses(*structure);
-  options.sample_interval = args.sample_interval;
+  StepSimulationOptions options = StepOptionsOf(args, *structure);
   if (args.predicted_face) {
     std::array<int, 3> nodes{};
     std::stringstream stream(*args.predicted_face);
