@@ -549,6 +549,16 @@ std::vector<std::shared_ptr<const PositionFunction>> CandidateEvaluator::Objecti
 }
 
 void RequireGradientObjective(const SearchProblem& problem, const std::string& strategy) {
+  if (problem.objective_kind != ObjectiveKind::kNominal && problem.structure != nullptr &&
+      problem.structure->mass_model().has_gravity()) {
+    // The scenario and tipping-point sensitivities are the weightless adjoint's; under gravity
+    // only the nominal objective has the grounded one.
+    throw std::invalid_argument(
+        "strategy " + strategy + ": the " + ToString(problem.objective_kind) +
+        " objective has exact gradients for the weightless robot only; with gravity use "
+        "--objective nominal or a derivative-free strategy (cmaes, evolution, nlopt:LN_COBYLA, "
+        "nlopt:LN_BOBYQA)");
+  }
   if (problem.objective_kind != ObjectiveKind::kRobust ||
       problem.robust_form == RobustForm::kScenario) {
     return;

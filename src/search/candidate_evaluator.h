@@ -210,7 +210,8 @@ class CandidateEvaluator {
 };
 
 // Gradient strategies call this first: throws std::invalid_argument naming `strategy` when the
-// problem's objective has no exact gradient here (the linearised robust form).
+// problem's objective has no exact gradient here (the linearised robust form; any objective but
+// the nominal one under gravity).
 void RequireGradientObjective(const SearchProblem& problem, const std::string& strategy);
 
 // Random starts in the force box: each component f_min + (f_max − f_min) · UnitUniform(rng()),

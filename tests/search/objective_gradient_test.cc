@@ -136,6 +136,25 @@ TEST(RobustScenarios, LinearisedFormStillRefusesGradientStrategies) {
   }
 }
 
+// Under gravity the scenario and tipping sensitivities would be the weightless adjoint's: a
+// gradient strategy is refused with a message naming the rule, before any solve.
+TEST(RobustScenarios, GradientStrategiesRefuseNonNominalObjectivesUnderGravity) {
+  SearchProblem problem = ScenarioProblem(1.0);
+  MassModel masses;
+  masses.gravity = Eigen::Vector3d(0, 0, -9.81);
+  problem.structure = std::make_shared<const Structure>(
+      SixStrutBall({.rod_mass = 0.3}).WithMassModel(masses));
+  try {
+    RequireGradientObjective(problem, "nlopt:LD_SLSQP");
+    FAIL() << "a weightless gradient was offered for a robust objective under gravity";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("weightless robot only"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("robust"), std::string::npos) << e.what();
+  }
+  problem.objective_kind = ObjectiveKind::kNominal;
+  EXPECT_NO_THROW(RequireGradientObjective(problem, "nlopt:LD_SLSQP"));
+}
+
 SearchProblem TippingProblem() {
   SearchProblem problem = BallProblem();
   problem.force_min = 0.0;
