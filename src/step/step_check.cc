@@ -388,6 +388,30 @@ bool RampOptions::IsValid(std::string* why) const {
   return true;
 }
 
+namespace {
+
+// The end of a followed ramp, weightless or grounded: the last state reached at fraction
+// `lambda`, whether the path completed and was smooth, and the message saying why not.
+void FinishRamp(double lambda, const Positions& positions, const Evaluation& evaluation,
+                RampResult* result) {
+  result->end_fraction = lambda;
+  result->end_positions = positions;
+  result->end_evaluation = evaluation;
+  result->completed = lambda >= 1.0;
+  if (!result->completed && result->message.empty()) {
+    result->message = "the path stopped at fraction " + Fmt(lambda);
+  }
+  result->smooth = result->completed && result->snaps.empty();
+  if (result->completed && !result->snaps.empty()) {
+    const auto& snap = result->snaps.front();
+    result->message = "snap-through at fraction " + Fmt(snap.fraction) + " (jump " +
+                      Fmt(snap.jump) + " m, score " + Fmt(snap.score_before) + " -> " +
+                      Fmt(snap.score_after) + " m)";
+  }
+}
+
+}  // namespace
+
 RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
                       const Positions& start_positions, const Eigen::VectorXd& actuation,
                       const EvaluationOptions& evaluation, const RampOptions& options) {
@@ -623,20 +647,7 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
   }
 
-  result.end_fraction = current.lambda;
-  result.end_positions = current.lin.positions;
-  result.end_evaluation = current.evaluation;
-  result.completed = current.lambda >= 1.0;
-  if (!result.completed && result.message.empty()) {
-    result.message = "the path stopped at fraction " + Fmt(current.lambda);
-  }
-  result.smooth = result.completed && result.snaps.empty();
-  if (result.completed && !result.snaps.empty()) {
-    result.message = "snap-through at fraction " + Fmt(result.snaps.front().fraction) + " (jump " +
-                     Fmt(result.snaps.front().jump) + " m, score " +
-                     Fmt(result.snaps.front().score_before) + " -> " +
-                     Fmt(result.snaps.front().score_after) + " m)";
-  }
+  FinishRamp(current.lambda, current.lin.positions, current.evaluation, &result);
   return result;
 }
 
@@ -826,20 +837,7 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     current = std::move(landed);
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
   }
-  result.end_fraction = current.lambda;
-  result.end_positions = current.positions;
-  result.end_evaluation = current.evaluation;
-  result.completed = current.lambda >= 1.0;
-  if (!result.completed && result.message.empty()) {
-    result.message = "the path stopped at fraction " + Fmt(current.lambda);
-  }
-  result.smooth = result.completed && result.snaps.empty();
-  if (result.completed && !result.snaps.empty()) {
-    result.message = "snap-through at fraction " + Fmt(result.snaps.front().fraction) + " (jump " +
-                     Fmt(result.snaps.front().jump) + " m, score " +
-                     Fmt(result.snaps.front().score_before) + " -> " +
-                     Fmt(result.snaps.front().score_after) + " m)";
-  }
+  FinishRamp(current.lambda, current.positions, current.evaluation, &result);
   return result;
 }
 
