@@ -28,6 +28,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <ctime>
 #include <map>
@@ -73,9 +74,21 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
     *tolerance = options.residual_tolerance;
     return std::make_unique<DynamicRelaxation>(options);
   }
+  if (name == "newton_default") {
+    // The solver's defaults (automatic globalisation and warm start), stability not classified,
+    // a fresh workspace per solve.
+    NewtonSolverOptions options{
+        .max_iterations = 2000, .compute_stability = false, .keep_symbolic_analysis = false};
+    *tolerance = options.residual_tolerance;
+    return std::make_unique<NewtonSolver>(options);
+  }
+  // A fresh workspace per solve (keep_symbolic_analysis off): each row is one equilibrium from
+  // scratch, as before that option (BM_CandidateAnalysisReuse measures the reuse).
   NewtonSolverOptions options{.linear_solver = name == "newton_dense" ? LinearSolverType::kDense
                                                                        : LinearSolverType::kSparse,
-                              .compute_stability = false};
+                              .warm_start = NewtonWarmStart::kOff,
+                              .compute_stability = false,
+                              .keep_symbolic_analysis = false};
   const bool warm = name.rfind("newton_warm_start", 0) == 0;
   if (name == "newton_trust_region" || warm) {
     options.globalization = NewtonGlobalization::kTrustRegion;
@@ -84,7 +97,10 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
   } else {
     options.globalization = NewtonGlobalization::kLineSearch;
   }
-  if (warm) options.warm_start_residual = WarmStartResidual(name);
+  if (warm) {
+    options.warm_start = NewtonWarmStart::kOn;
+    options.warm_start_residual = WarmStartResidual(name);
+  }
   // "…_floor": the damping may fall tenfold after a very good step (instead of threefold).
   if (name.size() > 6 && name.substr(name.size() - 6) == "_floor") {
     options.trust_region_damping_floor = 0.1;
@@ -138,7 +154,7 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
   state.counters["cpu_us_per_equil"] = cpu_us_per_equil;
   state.counters["heap_peak_kb"] = heap_peak_kb;
   state.counters["allocations"] = allocations;
-  if (solver_name.rfind("newton_warm_start", 0) == 0) {
+  if (solver_name.rfind("newton_warm_start", 0) == 0 || solver_name == "newton_default") {
     // The warm start's DR steps, as the solver's message reports them.
     const std::size_t at = check.message.find(" after ");
     state.counters["warm_start_steps"] =
@@ -181,12 +197,67 @@ BENCHMARK_CAPTURE(BM_Tower, newton_trust_region, std::string("newton_trust_regio
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_inertia_corrected, std::string("newton_inertia_corrected"))
     ->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_default, std::string("newton_default"))->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_1, std::string("newton_warm_start_1"))
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1, std::string("newton_warm_start_0.1"))
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1_floor, std::string("newton_warm_start_0.1_floor"))
     ->Apply(AllSizes);
+
+// The candidates of a search on one structure: the tower solved for kCandidates actuations
+// (uniform in [0, 2] N per cable, fixed seed) by the default Newton solver, once with the
+// symbolic analysis kept in the thread's workspace between solves (keep_symbolic_analysis, the
+// default) and once with a fresh workspace per solve, alternating in every benchmark iteration
+// so that both see the same load. Every solve is checked (converged, the two settings give the
+// same positions bit for bit). Counters: cpu_us_kept / cpu_us_fresh (CPU time per equilibrium,
+// µs) and kept_over_fresh (their ratio, < 1: the reuse saves time).
+constexpr int kCandidates = 8;
+
+void BM_CandidateAnalysisReuse(benchmark::State& state) {
+  const Structure tower =
+      PrismTower({.num_stages = static_cast<int>(state.range(0)), .num_struts = kStruts});
+  std::vector<Eigen::VectorXd> actuations;
+  std::uint64_t seed = 12345;
+  for (int i = 0; i < kCandidates; ++i) {
+    Eigen::VectorXd a(tower.num_cables());
+    for (int c = 0; c < a.size(); ++c) {
+      seed = seed * 6364136223846793005ULL + 1442695040888963407ULL;
+      a[c] = 2.0 * static_cast<double>(seed >> 11) * 0x1.0p-53;
+    }
+    actuations.push_back(a);
+  }
+  const NewtonSolver kept({.max_iterations = 2000, .compute_stability = false});
+  const NewtonSolver fresh(
+      {.max_iterations = 2000, .compute_stability = false, .keep_symbolic_analysis = false});
+  for (const Eigen::VectorXd& a : actuations) {
+    const EquilibriumResult x = kept.Solve(tower, a);
+    const EquilibriumResult y = fresh.Solve(tower, a);
+    if (!x.converged() || !y.converged() || x.positions != y.positions) {
+      state.SkipWithError(("kept and fresh analyses differ or fail: " + x.BriefReport() + " / " +
+                           y.BriefReport()).c_str());
+      return;
+    }
+  }
+  double cpu_kept = 0, cpu_fresh = 0;
+  long solves = 0;
+  for (auto _ : state) {
+    for (const Eigen::VectorXd& a : actuations) {
+      double t = ThreadCpuSeconds();
+      benchmark::DoNotOptimize(kept.Solve(tower, a).positions.data());
+      cpu_kept += ThreadCpuSeconds() - t;
+      t = ThreadCpuSeconds();
+      benchmark::DoNotOptimize(fresh.Solve(tower, a).positions.data());
+      cpu_fresh += ThreadCpuSeconds() - t;
+      ++solves;
+    }
+  }
+  state.counters["members"] = tower.num_rods() + tower.num_cables();
+  state.counters["cpu_us_kept"] = 1e6 * cpu_kept / solves;
+  state.counters["cpu_us_fresh"] = 1e6 * cpu_fresh / solves;
+  state.counters["kept_over_fresh"] = cpu_kept / cpu_fresh;
+}
+BENCHMARK(BM_CandidateAnalysisReuse)->Arg(10)->Arg(42)->Arg(167)->Unit(benchmark::kMillisecond);
 
 // Least-squares slope of log(y) against log(x).
 double LogLogSlope(const std::map<int, double>& points) {

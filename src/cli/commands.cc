@@ -138,6 +138,27 @@ void SetMaxIterations(EquilibriumSolverOptions* options, int max_iterations) {
   options->ceres.max_polish_iterations = max_iterations;
 }
 
+// --newton-warm-start: auto, off, on, or a residual in N (on, DR to that residual).
+void SetNewtonWarmStart(NewtonSolverOptions* options, const std::string& value) {
+  if (value == "auto" || value == "off" || value == "on") {
+    options->warm_start = NewtonWarmStartFromString(value);
+    return;
+  }
+  std::size_t used = 0;
+  double residual = std::nan("");
+  try {
+    residual = std::stod(value, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != value.size() || !std::isfinite(residual) || !(residual > 0)) {
+    throw std::invalid_argument("--newton-warm-start '" + value +
+                                "': must be auto, off, on or a residual force > 0 in N");
+  }
+  options->warm_start = NewtonWarmStart::kOn;
+  options->warm_start_residual = residual;
+}
+
 EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
   EquilibriumSolverOptions options;
   options.dr.time_step = args.time_step;
@@ -146,6 +167,7 @@ EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
   options.dr.rod_constraint = RodConstraintFromString(args.rod_constraint);
   options.dr.mass_scheme = MassSchemeFromString(args.mass_scheme);
   options.dr.mass_safety_factor = args.mass_safety_factor;
+  SetNewtonWarmStart(&options.newton, args.newton_warm_start);
   if (args.residual_tolerance) SetResidualTolerance(&options, *args.residual_tolerance);
   if (args.max_iterations) SetMaxIterations(&options, *args.max_iterations);
   return options;

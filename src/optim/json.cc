@@ -33,10 +33,12 @@ void to_json(json& j, const NewtonSolverOptions& o) {
        {"min_pivot", JsonNumber(o.min_pivot)},
        {"trust_region_damping_floor", JsonNumber(o.trust_region_damping_floor)},
        {"trust_region_min_gain_ratio", JsonNumber(o.trust_region_min_gain_ratio)},
+       {"warm_start", ToString(o.warm_start)},
        {"warm_start_residual", JsonNumber(o.warm_start_residual)},
        {"warm_start_max_iterations", o.warm_start_max_iterations},
        {"stability_tolerance", JsonNumber(o.stability_tolerance)},
-       {"compute_stability", o.compute_stability}};
+       {"compute_stability", o.compute_stability},
+       {"keep_symbolic_analysis", o.keep_symbolic_analysis}};
 }
 
 void from_json(const json& j, NewtonSolverOptions& o) {
@@ -55,10 +57,12 @@ void from_json(const json& j, NewtonSolverOptions& o) {
   ReadField(j, "min_pivot", &o.min_pivot);
   ReadField(j, "trust_region_damping_floor", &o.trust_region_damping_floor);
   ReadField(j, "trust_region_min_gain_ratio", &o.trust_region_min_gain_ratio);
+  ReadEnum(j, "warm_start", &o.warm_start, &NewtonWarmStartFromString);
   ReadField(j, "warm_start_residual", &o.warm_start_residual);
   ReadField(j, "warm_start_max_iterations", &o.warm_start_max_iterations);
   ReadField(j, "stability_tolerance", &o.stability_tolerance);
   ReadField(j, "compute_stability", &o.compute_stability);
+  ReadField(j, "keep_symbolic_analysis", &o.keep_symbolic_analysis);
 }
 
 void to_json(json& j, const CeresSolverOptions& o) {

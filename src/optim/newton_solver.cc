@@ -4,6 +4,7 @@
 #include <cmath>
 #include <memory>
 #include <sstream>
+#include <vector>
 #include <stdexcept>
 
 #include "formfind/dynamic_relaxation.h"
@@ -66,6 +67,22 @@ const char* ToString(NewtonGlobalization globalization) {
     case NewtonGlobalization::kInertiaCorrected: return "inertia_corrected";
   }
   return "unknown";
+}
+
+const char* ToString(NewtonWarmStart warm_start) {
+  switch (warm_start) {
+    case NewtonWarmStart::kAuto: return "auto";
+    case NewtonWarmStart::kOff: return "off";
+    case NewtonWarmStart::kOn: return "on";
+  }
+  return "unknown";
+}
+
+NewtonWarmStart NewtonWarmStartFromString(const std::string& name) {
+  for (auto w : {NewtonWarmStart::kAuto, NewtonWarmStart::kOff, NewtonWarmStart::kOn}) {
+    if (name == ToString(w)) return w;
+  }
+  throw std::invalid_argument("newton warm start '" + name + "': unknown; must be auto, off or on");
 }
 
 NewtonGlobalization NewtonGlobalizationFromString(const std::string& name) {
@@ -136,6 +153,61 @@ NewtonSolver::NewtonSolver(const NewtonSolverOptions& options) : options_(option
 
 namespace {
 
+// The reduced Hessian a solve works with. Sparse and keep_symbolic_analysis: the calling
+// thread's workspace, whose pattern, assembly slots and CHOLMOD analysis (ReducedHessian keeps
+// them while the gauge is the same) survive to the next solve of a structure with the same rods
+// and cables; otherwise (dense, the option off, or the workspace busy: a solve inside a solve)
+// a fresh one. Release() on destruction.
+class HessianLease {
+ public:
+  HessianLease(const NewtonSolverOptions& o, const Structure& structure) {
+    const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
+    const bool sparse = UseSparse(o.linear_solver, o.dense_max_dimension, reduced_dimension);
+    Workspace& workspace = ThreadWorkspace();
+    if (sparse && o.keep_symbolic_analysis && !workspace.busy) {
+      std::vector<int> members;
+      members.reserve(2 * (structure.num_rods() + structure.num_cables()) + 1);
+      members.push_back(structure.num_nodes());
+      for (const Rod& rod : structure.rods()) members.insert(members.end(), {rod.node_a, rod.node_b});
+      for (const Cable& cable : structure.cables()) {
+        members.insert(members.end(), {cable.node_a, cable.node_b});
+      }
+      if (!workspace.hessian || workspace.members != members) {
+        workspace.hessian = std::make_unique<ReducedHessian>(true);
+        workspace.members = std::move(members);
+      }
+      workspace.busy = true;
+      workspace_ = &workspace;
+      hessian_ = workspace.hessian.get();
+    } else {
+      own_ = std::make_unique<ReducedHessian>(sparse);
+      hessian_ = own_.get();
+    }
+  }
+  ~HessianLease() {
+    if (workspace_ != nullptr) workspace_->busy = false;
+  }
+  HessianLease(const HessianLease&) = delete;
+  HessianLease& operator=(const HessianLease&) = delete;
+
+  ReducedHessian& operator*() const { return *hessian_; }
+  ReducedHessian* operator->() const { return hessian_; }
+
+ private:
+  struct Workspace {
+    std::vector<int> members;  // #nodes, then the node pairs of the rods, then of the cables
+    std::unique_ptr<ReducedHessian> hessian;
+    bool busy = false;
+  };
+  static Workspace& ThreadWorkspace() {
+    thread_local Workspace workspace;
+    return workspace;
+  }
+  Workspace* workspace_ = nullptr;
+  std::unique_ptr<ReducedHessian> own_;
+  ReducedHessian* hessian_ = nullptr;
+};
+
 // The line-search path (NewtonGlobalization::kLineSearch).
 EquilibriumResult SolveByLineSearch(const NewtonSolverOptions& o, const Structure& structure,
                                     const Eigen::VectorXd& actuation, const Positions& start,
@@ -147,8 +219,8 @@ EquilibriumResult SolveByLineSearch(const NewtonSolverOptions& o, const Structur
   double energy = EnergyAndNodeGradient(structure, actuation, positions, &node_gradient);
   double residual = MaxResidualFromNodeGradient(structure, configuration, node_gradient);
 
-  const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
-  ReducedHessian hessian(UseSparse(o.linear_solver, o.dense_max_dimension, reduced_dimension));
+  HessianLease lease(o, structure);
+  ReducedHessian& hessian = *lease;
   double mean_rod_length = 0;
   for (const Rod& rod : structure.rods()) mean_rod_length += rod.length / structure.num_rods();
 
@@ -250,8 +322,8 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
   double energy = EnergyAndNodeGradient(structure, actuation, positions, &node_gradient);
   double residual = MaxResidualFromNodeGradient(structure, configuration, node_gradient);
 
-  const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
-  ReducedHessian hessian(UseSparse(o.linear_solver, o.dense_max_dimension, reduced_dimension));
+  HessianLease lease(o, structure);
+  ReducedHessian& hessian = *lease;
   const CorotationalRetraction retraction(structure);
 
   Positions trial_positions, trial_gradient;
@@ -369,8 +441,8 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
                                         const Eigen::VectorXd& actuation, const Positions& start,
                                         const SolveControl& control) const {
   NewtonGlobalization globalization = options_.globalization;
+  const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
   if (globalization == NewtonGlobalization::kAuto) {
-    const int reduced_dimension = std::max(0, 5 * structure.num_rods() - 6);
     globalization = reduced_dimension > options_.dense_max_dimension
                         ? NewtonGlobalization::kTrustRegion
                         : NewtonGlobalization::kLineSearch;
@@ -378,7 +450,11 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
   // The warm start: DR to a loose residual; Newton goes on from its positions (when finite).
   Positions warm_start;
   int warm_start_steps = 0;
-  if (options_.warm_start_residual > 0) {
+  const bool warm = options_.warm_start_residual > 0 &&
+                    (options_.warm_start == NewtonWarmStart::kOn ||
+                     (options_.warm_start == NewtonWarmStart::kAuto &&
+                      reduced_dimension > options_.dense_max_dimension));
+  if (warm) {
     const DynamicRelaxation relaxation({.residual_tolerance = options_.warm_start_residual,
                                         .max_iterations = options_.warm_start_max_iterations,
                                         .back_step = true,
@@ -402,7 +478,7 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
       result = SolveByLineSearch(options_, structure, actuation, newton_start, control);
       break;
   }
-  if (options_.warm_start_residual > 0) {
+  if (warm) {
     result.message += " after " + std::to_string(warm_start_steps) + " DR warm-start steps";
   }
   return result;

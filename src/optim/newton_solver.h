@@ -29,6 +29,18 @@ const char* ToString(NewtonGlobalization globalization);
 // Throws std::invalid_argument for an unknown name ("auto", "line_search", "trust_region").
 NewtonGlobalization NewtonGlobalizationFromString(const std::string& name);
 
+// Whether a Newton solve starts where a dynamic-relaxation run to warm_start_residual stopped.
+enum class NewtonWarmStart {
+  kAuto,  // on structures above dense_max_dimension free coordinates (those the trust region
+          // solves by default), where the warm start makes the solve faster; off below (the
+          // six-strut ball: a few Newton steps cost less than the DR run; BENCHMARKS.md)
+  kOff,   // never: Newton from the start itself
+  kOn,    // always
+};
+const char* ToString(NewtonWarmStart warm_start);
+// Throws std::invalid_argument for an unknown name ("auto", "off", "on").
+NewtonWarmStart NewtonWarmStartFromString(const std::string& name);
+
 struct NewtonSolverOptions {
   // Converged when the largest residual nodal force after the rods' reactions (MaxResidualForce,
   // formfind/statics.h, the measure every solver uses) is at most this, N; > 0.
@@ -68,14 +80,16 @@ struct NewtonSolverOptions {
   double trust_region_damping_floor = 1.0 / 3.0;
   // Smallest gain ratio at which a trust-region step is accepted; in [0, 0.25).
   double trust_region_min_gain_ratio = 1e-4;
-  // Dynamic-relaxation warm start: when > 0, the solve first runs dynamic relaxation
-  // (formfind/dynamic_relaxation.h: stiffness masses, Barnes' back-step, exact rod projection)
-  // from the start until the largest residual nodal force is at most this, N, and Newton starts
-  // from where it stopped; 0: none (Newton from the start itself). Far from equilibrium a tall
-  // structure's reduced Hessian is indefinite in many places at once, and the trust region's one
-  // damping, set by the worst of them, holds every step short (BENCHMARKS.md, growth_benchmark);
-  // a few DR steps settle that. >= 0 and finite.
-  double warm_start_residual = 0;
+  // Dynamic-relaxation warm start (formfind/dynamic_relaxation.h: stiffness masses, Barnes'
+  // back-step, exact rod projection from the start) before Newton: where it applies (NewtonWarmStart).
+  // Far from equilibrium a tall structure's reduced Hessian is indefinite in many places at
+  // once, and the trust region's one damping, set by the worst of them, holds every step short
+  // (BENCHMARKS.md, growth_benchmark); a few DR steps settle that.
+  NewtonWarmStart warm_start = NewtonWarmStart::kAuto;
+  // The warm start's DR runs until the largest residual nodal force is at most this, N; then
+  // Newton starts from where it stopped. 0: no warm start whatever warm_start says (the
+  // option's former meaning); >= 0 and finite.
+  double warm_start_residual = 0.1;
   // Cap on the warm start's DR steps (reaching it is no failure: Newton starts from there); >= 1.
   int warm_start_max_iterations = 100000;
   // Stability: kStable when every LDLᵀ pivot of the reduced Hessian at the solution exceeds this
@@ -83,6 +97,12 @@ struct NewtonSolverOptions {
   double stability_tolerance = 1e-10;
   // Whether to classify stability at the solution (one extra factorisation).
   bool compute_stability = true;
+  // Sparse path: keep the reduced Hessian's pattern, assembly slots and CHOLMOD symbolic
+  // analysis in a workspace of the calling thread between solves, reused by the next solve on
+  // that thread of a structure with the same rods and cables (node for node) while its gauge
+  // is the same (the candidates of a search); the same numbers as without (the analysis
+  // depends only on the pattern). false: a fresh workspace per solve.
+  bool keep_symbolic_analysis = true;
 
   bool IsValid(std::string* why) const;
 };
@@ -94,7 +114,8 @@ struct NewtonSolverOptions {
 // from the gain ratio, retracted by CorotationalRetraction, so that parts of a large structure
 // may turn far in one step; the gauge is kept from step to step (one sparse symbolic analysis
 // per solve). Inertia-corrected: the same trust region on LDLᵀ with flipped negative pivots.
-// With warm_start_residual > 0 any of them starts where a DR run to that residual stopped.
+// With a warm start (NewtonWarmStart) any of them starts where a DR run to warm_start_residual
+// stopped; the result's message then names its DR steps.
 // Slack cables contribute only their actuation term to H (E is C¹ there). Converges on the residual measure shared by every solver; reports stability from the
 // reduced Hessian's inertia. Finds local minima of E (stable equilibria) from the given start.
 // Const and thread-safe.

@@ -28,10 +28,12 @@ NewtonSolverOptions EveryNewtonField() {
           .min_pivot = 3e-7,
           .trust_region_damping_floor = 0.2,
           .trust_region_min_gain_ratio = 2e-4,
+          .warm_start = NewtonWarmStart::kOn,
           .warm_start_residual = 0.5,
           .warm_start_max_iterations = 1234,
           .stability_tolerance = 1e-9,
-          .compute_stability = false};
+          .compute_stability = false,
+          .keep_symbolic_analysis = false};
 }
 
 CeresSolverOptions EveryCeresField() {

@@ -176,7 +176,7 @@ TEST(NewtonSolver, InertiaCorrectedAndWarmStartedSolvesReachTheLineSearchEquilib
   const NewtonSolver line_search({.globalization = NewtonGlobalization::kLineSearch});
   const NewtonSolver corrected({.globalization = NewtonGlobalization::kInertiaCorrected});
   const NewtonSolver warm({.globalization = NewtonGlobalization::kLineSearch,
-                           .warm_start_residual = 1.0});
+                           .warm_start = NewtonWarmStart::kOn, .warm_start_residual = 1.0});
   std::mt19937 rng(11);
   for (int trial = 0; trial < 10; ++trial) {
     const Eigen::VectorXd forces = RandomForces(&rng, 24);
