@@ -1,9 +1,12 @@
 // Growth study: dynamic relaxation and Newton (line search with dense and sparse linear algebra,
-// the sparse trust region, the trust region on the inertia-correcting LDLᵀ, and the trust region
-// after a DR warm start to 1 N and to 0.1 N, the latter also with the damping floor 1/10) on
-// stacked prism towers (formfind/tower.h, 4 struts per stage, no
-// actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's largest size
-// is set below. Before any timing counts, each case is solved once and checked:
+// the sparse trust region, the trust region on the inertia-correcting LDLᵀ, the trust region
+// after a DR warm start to 1 N and to 0.1 N, the latter also with the damping floor 1/10 and with
+// the first damping at its floor ("_undamped"), and the solver's defaults, "newton_default":
+// the automatic globalisation and warm start) on stacked prism towers (formfind/tower.h, 4 struts
+// per stage, no actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's
+// largest size is set below. Every Newton row uses a fresh sparse workspace per solve
+// (keep_symbolic_analysis off); BM_CandidateAnalysisReuse compares that with the kept one.
+// Before any timing counts, each case is solved once and checked:
 // converged, largest residual nodal force within the solver's tolerance, rods at their lengths
 // (relative error < 1e-9); a failure stops the case with an error.
 //
@@ -18,7 +21,7 @@
 //                  live before it, kB (every allocation counted: bench/heap_counter.h; exact
 //                  and repeatable, unlike the resident set size)
 //   allocations    heap allocations made by that solve
-//   warm_start_steps  newton_warm_start_* only: the DR steps of its warm start, from the
+//   warm_start_steps  newton_warm_start_* and newton_default only: the DR steps of its warm start, from the
 //                  solver's message (not in solver_iterations, which counts Newton steps)
 // After the run, growth exponents (least-squares slopes of log y against log members) are printed
 // for each solver: ns_per_iter, us_per_equil and heap_peak_kb (1: linear in the structure's size).
@@ -104,6 +107,11 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
   // "…_floor": the damping may fall tenfold after a very good step (instead of threefold).
   if (name.size() > 6 && name.substr(name.size() - 6) == "_floor") {
     options.trust_region_damping_floor = 0.1;
+  }
+  // "…_undamped": the trust region's first damping at its floor (1e-12): after the warm start
+  // the first step is the Newton step where H is positive definite.
+  if (name.size() > 9 && name.substr(name.size() - 9) == "_undamped") {
+    options.trust_region_initial_damping = 1e-12;
   }
   // Large towers take more steps from the start positions than the default cap of 100: the line
   // search's steps are shortened to max_step (62 at 232 members).
@@ -203,6 +211,9 @@ BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_1, std::string("newton_warm_start_
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1, std::string("newton_warm_start_0.1"))
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1_floor, std::string("newton_warm_start_0.1_floor"))
+    ->Apply(AllSizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1_undamped,
+                  std::string("newton_warm_start_0.1_undamped"))
     ->Apply(AllSizes);
 
 // The candidates of a search on one structure: the tower solved for kCandidates actuations

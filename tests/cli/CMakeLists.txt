@@ -24,6 +24,7 @@ set(cli_cases
   ResumeRefusesOtherSettingsWithoutTouchingOutput
   TimeLimitStopsSearchKeepingTheBestSoFar
   SolveWithStiffnessMassesMatchesUniformDrInFewerIterations
+  SolveNewtonWarmStartRunsDrFirstAndReachesTheSameEquilibrium
   SolveWithGravityStandsOnItsFaceAndReportsReactions
   SearchFromPreviousResultRampsFromItsForcesAndShape
   GradientStrategyMinimisesRobustAndTippingObjectives)

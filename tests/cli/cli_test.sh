@@ -282,6 +282,27 @@ PY
     expect_status 2 "$bin" search --time-limit -1 --quiet --out r2.json
     expect_err "time_limit_s"
     ;;
+  SolveNewtonWarmStartRunsDrFirstAndReachesTheSameEquilibrium)
+    python3 -c "import json; json.dump({'forces': [5.0 + 1.5 * i for i in range(24)]}, open('f.json','w'))"
+    expect_status 0 "$bin" solve --solver newton --forces f.json --out auto.json
+    expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start 0.5 --out warm.json
+    expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start off --out off.json
+    python3 - <<'PY' || fail "--newton-warm-start did not run DR first or changed the equilibrium"
+import json
+a = json.load(open("auto.json")); w = json.load(open("warm.json")); o = json.load(open("off.json"))
+assert a["converged"] and w["converged"] and o["converged"]
+# The six-strut ball is below the automatic warm start's size: auto is off there.
+assert "warm-start" not in a["message"] and "warm-start" not in o["message"], a["message"]
+assert a["cable_lengths"] == o["cable_lengths"] and a["iterations"] == o["iterations"]
+assert " DR warm-start steps" in w["message"], w["message"]
+assert w["solver"]["options"]["warm_start"] == "on" and w["solver"]["options"]["warm_start_residual"] == 0.5
+assert a["solver"]["options"]["warm_start"] == "auto" and o["solver"]["options"]["warm_start"] == "off"
+assert max(abs(x - y) for x, y in zip(a["cable_lengths"], w["cable_lengths"])) < 1e-8
+PY
+    expect_status 2 "$bin" solve --solver newton --newton-warm-start -1 --out x.json
+    expect_err "newton-warm-start"
+    [ ! -e x.json ] || fail "a refused solve wrote its result file"
+    ;;
   SolveWithStiffnessMassesMatchesUniformDrInFewerIterations)
     python3 -c "import json; json.dump({'forces': [5.0 + 1.5 * i for i in range(24)]}, open('f.json','w'))"
     expect_status 0 "$bin" solve --forces f.json --tolerance 1e-8 --out uniform.json

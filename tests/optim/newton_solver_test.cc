@@ -15,6 +15,7 @@
 #include "formfind/closed_forms.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
+#include "formfind/tower.h"
 
 namespace tensegrity {
 namespace {
@@ -192,6 +193,53 @@ TEST(NewtonSolver, InertiaCorrectedAndWarmStartedSolvesReachTheLineSearchEquilib
           << "trial " << trial << ": " << b.message;
     }
     EXPECT_NE(warm.Solve(ball, forces).message.find("DR warm-start steps"), std::string::npos);
+  }
+}
+
+// The automatic warm start runs DR first on structures above dense_max_dimension free
+// coordinates only: a 5-stage tower (134), not the six-strut ball (24); off: never.
+TEST(NewtonSolver, WarmStartsAutomaticallyAboveTheDenseSizeOnly) {
+  const Structure tower = PrismTower({.num_stages = 5, .num_struts = 4});
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(tower.num_cables());
+  const EquilibriumResult automatic = NewtonSolver().Solve(tower, zero);
+  const EquilibriumResult off = NewtonSolver({.warm_start = NewtonWarmStart::kOff}).Solve(tower, zero);
+  ASSERT_TRUE(automatic.converged()) << automatic.BriefReport();
+  ASSERT_TRUE(off.converged()) << off.BriefReport();
+  EXPECT_NE(automatic.message.find("DR warm-start steps"), std::string::npos) << automatic.message;
+  EXPECT_EQ(off.message.find("warm-start"), std::string::npos) << off.message;
+  EXPECT_LT(automatic.iterations, off.iterations);
+  EXPECT_LT((automatic.cable_lengths - off.cable_lengths).cwiseAbs().maxCoeff(), 1e-8);
+  const Structure ball = SixStrutBall();
+  const EquilibriumResult small = NewtonSolver().Solve(ball, Eigen::VectorXd::Constant(24, 10.0));
+  ASSERT_TRUE(small.converged()) << small.BriefReport();
+  EXPECT_EQ(small.message.find("warm-start"), std::string::npos) << small.message;
+  EXPECT_THROW(NewtonWarmStartFromString("sometimes"), std::invalid_argument);
+}
+
+// The sparse workspace kept between solves on one thread (keep_symbolic_analysis) gives the
+// same numbers, bit for bit, as a fresh one: for new actuations of the same tower, for another
+// tower, and for a copy of the first with its cables listed in reverse (same sizes, another
+// pattern order: the workspace must not be reused for it).
+TEST(NewtonSolver, KeptSymbolicAnalysisGivesTheSameNumbersAsAFreshOne) {
+  const Structure tower = PrismTower({.num_stages = 10, .num_struts = 4});
+  const Structure shorter = PrismTower({.num_stages = 5, .num_struts = 4});
+  std::vector<Cable> reversed(tower.cables().rbegin(), tower.cables().rend());
+  const Structure reordered(tower.node_names(), tower.initial_positions(), tower.rods(), reversed);
+  const NewtonSolver kept;
+  const NewtonSolver fresh({.keep_symbolic_analysis = false});
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> force(0.0, 2.0);
+  const std::vector<const Structure*> sequence = {&tower, &tower, &shorter, &reordered, &tower};
+  for (std::size_t i = 0; i < sequence.size(); ++i) {
+    const Structure& s = *sequence[i];
+    Eigen::VectorXd actuation(s.num_cables());
+    for (int c = 0; c < actuation.size(); ++c) actuation[c] = force(rng);
+    const EquilibriumResult a = kept.Solve(s, actuation);
+    const EquilibriumResult b = fresh.Solve(s, actuation);
+    ASSERT_TRUE(a.converged()) << "solve " << i << ": " << a.BriefReport();
+    EXPECT_EQ(a.iterations, b.iterations) << "solve " << i;
+    EXPECT_TRUE(a.positions == b.positions) << "solve " << i;
+    EXPECT_EQ(a.stability, b.stability) << "solve " << i;
   }
 }
 

@@ -23,13 +23,18 @@ TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibriu
     for (LinearSolverType type : {LinearSolverType::kDense, LinearSolverType::kSparse}) {
       for (NewtonGlobalization globalization :
            {NewtonGlobalization::kLineSearch, NewtonGlobalization::kTrustRegion}) {
-        const NewtonSolver newton({.linear_solver = type, .globalization = globalization});
-        const EquilibriumResult b = newton.Solve(tower, actuation);
-        ASSERT_TRUE(b.converged()) << b.BriefReport();
-        EXPECT_EQ(b.stability, Stability::kStable);
-        EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
-        EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
-            << "k = " << k << ", " << ToString(type) << ", " << ToString(globalization);
+        // From the start itself, and after the automatic warm start (on at 5 stages).
+        for (NewtonWarmStart warm_start : {NewtonWarmStart::kOff, NewtonWarmStart::kAuto}) {
+          const NewtonSolver newton(
+              {.linear_solver = type, .globalization = globalization, .warm_start = warm_start});
+          const EquilibriumResult b = newton.Solve(tower, actuation);
+          ASSERT_TRUE(b.converged()) << b.BriefReport();
+          EXPECT_EQ(b.stability, Stability::kStable);
+          EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
+          EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
+              << "k = " << k << ", " << ToString(type) << ", " << ToString(globalization) << ", "
+              << ToString(warm_start);
+        }
       }
     }
   }
