@@ -12,8 +12,9 @@
 //   1 process, 2 threads  for comparison.
 // Before a time is reported, every configuration's task files are checked to be identical to the
 // baseline's (less time_s) and complete; the program exits with 1 otherwise.
-// Per configuration: wall time (after MPI start-up, to the summary written), tasks/s, parallel
-// efficiency = T(1 process) / (workers × T), the tasks' own compute time (the sum of their
+// Per configuration: wall time (after MPI start-up, to the summary written) and its phases
+// (prepare, run the tasks, collect the results for the summary), tasks/s, parallel
+// efficiency = T(1 process) / (workers × T) and the same for the run phase alone (run_eff), the tasks' own compute time (the sum of their
 // time_s: building the structure, the solve, the evaluation) per task, and the overhead per task
 // = (workers × wall − Σ time_s) / tasks: handing out, expanding, serialising and atomically
 // writing (fsync) each result file, and reading them all back for the summary; and the CPU time
@@ -62,6 +63,7 @@ struct Measurement {
   double task_time_s = 0;
   std::int64_t tasks = 0;
   double cpu_s = 0;  // user + system CPU time of the configuration's processes
+  double prepare_s = 0, run_s = 0, summary_s = 0;  // the phases of wall_s
 };
 
 // User + system CPU time so far of this process (RUSAGE_SELF, every thread) or of its waited-for
@@ -91,6 +93,9 @@ Measurement FromSummary(const std::string& name, int workers, const fs::path& ou
   m.wall_s = summary["timing"]["wall_time_s"].get<double>();
   m.task_time_s = summary["timing"]["task_time_s"].get<double>();
   m.tasks = summary["aggregates"]["complete_tasks"].get<std::int64_t>();
+  m.prepare_s = summary["timing"]["prepare_time_s"].get<double>();
+  m.run_s = summary["timing"]["run_time_s"].get<double>();
+  m.summary_s = summary["timing"]["summary_time_s"].get<double>();
   return m;
 }
 
@@ -218,21 +223,27 @@ int main(int argc, char** argv) {
     std::printf("%lld tasks (six-strut DR solves, stiffness masses + back-step); results identical "
                 "in every configuration\n",
                 static_cast<long long>(tasks));
-    std::printf("%-22s %8s %10s %10s %12s %14s %14s %12s\n", "configuration", "workers", "wall_s",
-                "tasks/s", "efficiency", "task_us/task", "overhead_us", "cpu_us/task");
+    const double run1 = results.front().run_s;
+    std::printf("%-22s %8s %10s %10s %12s %14s %14s %12s %10s %10s %10s %10s\n", "configuration",
+                "workers", "wall_s", "tasks/s", "efficiency", "task_us/task", "overhead_us",
+                "cpu_us/task", "prepare_s", "run_s", "summary_s", "run_eff");
     json out = json::array();
     for (const Measurement& m : results) {
       const double efficiency = t1 / (m.workers * m.wall_s);
+      const double run_efficiency = run1 / (m.workers * m.run_s);
       const double compute_us = 1e6 * m.task_time_s / static_cast<double>(m.tasks);
       const double overhead_us = 1e6 * (m.workers * m.wall_s - m.task_time_s) / static_cast<double>(m.tasks);
       const double cpu_us = 1e6 * m.cpu_s / static_cast<double>(m.tasks);
-      std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f %12.1f\n", m.name.c_str(), m.workers,
-                  m.wall_s, static_cast<double>(m.tasks) / m.wall_s, efficiency, compute_us, overhead_us,
-                  cpu_us);
+      std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f %12.1f %10.3f %10.3f %10.3f %10.3f\n",
+                  m.name.c_str(), m.workers, m.wall_s, static_cast<double>(m.tasks) / m.wall_s,
+                  efficiency, compute_us, overhead_us, cpu_us, m.prepare_s, m.run_s, m.summary_s,
+                  run_efficiency);
       out.push_back({{"configuration", m.name}, {"workers", m.workers}, {"wall_s", m.wall_s},
                      {"tasks_per_s", static_cast<double>(m.tasks) / m.wall_s},
                      {"efficiency", efficiency}, {"compute_us_per_task", compute_us},
-                     {"overhead_us_per_task", overhead_us}, {"cpu_us_per_task", cpu_us}});
+                     {"overhead_us_per_task", overhead_us}, {"cpu_us_per_task", cpu_us},
+                     {"prepare_s", m.prepare_s}, {"run_s", m.run_s}, {"summary_s", m.summary_s},
+                     {"run_efficiency", run_efficiency}});
     }
     std::printf("one atomic write of %zu bytes into %s (temporary file, fsync, rename, directory "
                 "fsync): %.1f us before the runs, %.1f us after\n",

@@ -15,9 +15,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <mutex>
 #include <stdexcept>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "study/transport.h"
 
@@ -27,23 +30,31 @@ namespace {
 constexpr int kRequestTag = 701;
 constexpr int kReplyTag = 702;
 
-// Sleeps between polls: 20 us at first, doubling up to 1 ms, so that a process waiting for long
-// (at the final barrier, or for a reply while rank 0 computes) costs next to no CPU.
+// Sleeps between polls: 20 us at first, doubling up to `max_us` (1 ms by default), so that a
+// process waiting for long (at the final barrier, in a collective) costs next to no CPU. Rank 0's
+// serving loop and a worker waiting for its next chunk poll at most every 100 us instead: every
+// chunk hand-out waits for one poll, and at 1 ms the second rank of a study of cheap tasks sat
+// idle ~10 % of the time (sweep_benchmark, BENCHMARKS.md).
+constexpr int kCollectiveMaxSleepUs = 1000;
+constexpr int kHandOutMaxSleepUs = 100;
+
 class Backoff {
  public:
+  explicit Backoff(int max_us = kCollectiveMaxSleepUs) : max_us_(max_us) {}
   void Sleep() {
     std::this_thread::sleep_for(std::chrono::microseconds(us_));
-    us_ = std::min(us_ * 2, 1000);
+    us_ = std::min(us_ * 2, max_us_);
   }
   void Reset() { us_ = 20; }
 
  private:
   int us_ = 20;
+  int max_us_;
 };
 
-void Wait(MPI_Request* request) {
+void Wait(MPI_Request* request, int max_sleep_us = kCollectiveMaxSleepUs) {
   int done = 0;
-  Backoff backoff;
+  Backoff backoff(max_sleep_us);
   PMPI_Test(request, &done, MPI_STATUS_IGNORE);
   while (!done) {
     backoff.Sleep();
@@ -96,13 +107,13 @@ class MpiTransport final : public Transport {
     std::int64_t reply[2] = {0, 0};
     MPI_Request request;
     PMPI_Irecv(reply, 2, MPI_INT64_T, 0, kReplyTag, MPI_COMM_WORLD, &request);
-    Wait(&request);
+    Wait(&request, kHandOutMaxSleepUs);
     return Chunk{.begin = reply[0], .end = reply[1]};
   }
 
   void Serve(std::int64_t remote_workers, const std::function<Chunk(bool)>& next) override {
     std::int64_t finished = 0;
-    Backoff backoff;
+    Backoff backoff(kHandOutMaxSleepUs);
     while (finished < remote_workers) {
       int arrived = 0;
       MPI_Status status;
@@ -126,6 +137,34 @@ class MpiTransport final : public Transport {
     MPI_Request request;
     PMPI_Ibarrier(MPI_COMM_WORLD, &request);
     Wait(&request);
+  }
+
+  std::vector<std::string> Gather(const std::string& text) override {
+    // The lengths first (rank 0 checks that they fit MPI's int counts and says so to everyone),
+    // then the bytes.
+    std::int64_t length = static_cast<std::int64_t>(text.size());
+    std::vector<std::int64_t> lengths(rank_ == 0 ? size_ : 0);
+    MPI_Request request;
+    PMPI_Igather(&length, 1, MPI_INT64_T, lengths.data(), 1, MPI_INT64_T, 0, MPI_COMM_WORLD,
+                 &request);
+    Wait(&request);
+    std::int64_t total = 0;
+    for (std::int64_t l : lengths) total += l;
+    std::int64_t fits = total <= std::numeric_limits<int>::max() ? 1 : 0;
+    Broadcast(&fits);
+    if (!fits) {
+      throw std::length_error("MPI gather of " + std::to_string(total) +
+                              " bytes: more than one message can carry");
+    }
+    std::vector<int> counts(lengths.begin(), lengths.end()), offsets(counts.size(), 0);
+    for (std::size_t r = 1; r < counts.size(); ++r) offsets[r] = offsets[r - 1] + counts[r - 1];
+    std::string all(static_cast<std::size_t>(total), '\0');
+    PMPI_Igatherv(text.data(), static_cast<int>(text.size()), MPI_CHAR, all.data(), counts.data(),
+                  offsets.data(), MPI_CHAR, 0, MPI_COMM_WORLD, &request);
+    Wait(&request);
+    std::vector<std::string> texts;
+    for (std::size_t r = 0; r < counts.size(); ++r) texts.push_back(all.substr(offsets[r], counts[r]));
+    return texts;
   }
 
  private:

@@ -100,11 +100,20 @@ std::vector<std::int64_t> ResultStore::PendingTasks() const {
   return pending;
 }
 
-std::vector<TaskResult> ResultStore::ReadAll() const {
+std::vector<TaskResult> ResultStore::ReadAll() const { return ReadAllExcept({}); }
+
+std::vector<TaskResult> ResultStore::ReadAllExcept(std::vector<TaskResult> known) const {
   std::vector<TaskResult> results;
+  results.reserve(known.size());
   const std::int64_t n = spec_.NumTasks();
+  std::size_t next = 0;  // the first entry of `known` not yet placed
   for (std::int64_t i = 0; i < n; ++i) {
-    if (auto result = Read(i)) results.push_back(std::move(*result));
+    while (next < known.size() && known[next].index < i) ++next;  // out of range or repeated
+    if (next < known.size() && known[next].index == i) {
+      results.push_back(std::move(known[next++]));
+    } else if (auto result = Read(i)) {
+      results.push_back(std::move(*result));
+    }
   }
   return results;
 }

@@ -41,6 +41,10 @@ class ResultStore {
   // Every complete result, ascending by index (missing tasks are left out).
   std::vector<TaskResult> ReadAll() const;
 
+  // The same as ReadAll() where `known` (results of this study, ascending by index, e.g. those
+  // this run wrote) replaces reading those tasks' files: only the other tasks' files are read.
+  std::vector<TaskResult> ReadAllExcept(std::vector<TaskResult> known) const;
+
   const std::string& folder() const { return folder_; }
   const std::string& hash() const { return hash_; }
 

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <mutex>
@@ -32,6 +33,7 @@ class LocalTransport final : public Transport {
   Chunk Request(bool) override { return {}; }
   void Serve(std::int64_t, const std::function<Chunk(bool)>&) override {}
   void Barrier() override {}
+  std::vector<std::string> Gather(const std::string& text) override { return {text}; }
 };
 
 // Rank 0's dispenser of pending-list positions: guided chunks (a quarter of the remaining work
@@ -60,6 +62,90 @@ class Dispenser {
 };
 
 bool Interrupted(const std::atomic<bool>* interrupt) { return interrupt && interrupt->load(); }
+
+// The summary's fields of results (TaskResult less its details), packed as raw bytes for the
+// trip to rank 0: building and reading nlohmann::json objects cost ~10 us per row, as much as a
+// cheap task. The ranks of one study run the same build on machines of one byte order, so the
+// bytes are those of the values themselves (doubles exact).
+void PackValue(const void* value, std::size_t bytes, std::string* out) {
+  out->append(static_cast<const char*>(value), bytes);
+}
+void PackString(const std::string& text, std::string* out) {
+  const std::uint64_t length = text.size();
+  PackValue(&length, sizeof length, out);
+  out->append(text);
+}
+std::string PackRows(const std::vector<TaskResult>& rows) {
+  std::string out;
+  for (const TaskResult& row : rows) {
+    PackValue(&row.index, sizeof row.index, &out);
+    PackValue(&row.seed, sizeof row.seed, &out);
+    PackString(row.status, &out);
+    PackValue(&row.score, sizeof row.score, &out);
+    PackValue(&row.iterations, sizeof row.iterations, &out);
+    PackValue(&row.evaluations, sizeof row.evaluations, &out);
+    PackValue(&row.time_s, sizeof row.time_s, &out);
+    PackString(row.message, &out);
+    const std::uint64_t parameters = row.parameters.size();
+    PackValue(&parameters, sizeof parameters, &out);
+    for (const auto& [name, value] : row.parameters) {
+      PackString(name, &out);
+      PackValue(&value, sizeof value, &out);
+    }
+  }
+  return out;
+}
+
+class RowReader {
+ public:
+  explicit RowReader(const std::string& bytes) : bytes_(bytes) {}
+  bool done() const { return at_ == bytes_.size(); }
+  template <typename T>
+  void Value(T* value) {
+    Need(sizeof *value);
+    std::memcpy(value, bytes_.data() + at_, sizeof *value);
+    at_ += sizeof *value;
+  }
+  void String(std::string* text) {
+    std::uint64_t length = 0;
+    Value(&length);
+    Need(length);
+    text->assign(bytes_.data() + at_, length);
+    at_ += length;
+  }
+
+ private:
+  void Need(std::uint64_t bytes) const {
+    if (bytes > bytes_.size() - at_) throw std::runtime_error("a rank sent truncated result rows");
+  }
+  const std::string& bytes_;
+  std::size_t at_ = 0;
+};
+
+void UnpackRows(const std::string& bytes, std::vector<TaskResult>* rows) {
+  RowReader reader(bytes);
+  while (!reader.done()) {
+    TaskResult row;
+    reader.Value(&row.index);
+    reader.Value(&row.seed);
+    reader.String(&row.status);
+    reader.Value(&row.score);
+    reader.Value(&row.iterations);
+    reader.Value(&row.evaluations);
+    reader.Value(&row.time_s);
+    reader.String(&row.message);
+    std::uint64_t parameters = 0;
+    reader.Value(&parameters);
+    for (std::uint64_t p = 0; p < parameters; ++p) {
+      std::string name;
+      double value = 0;
+      reader.String(&name);
+      reader.Value(&value);
+      row.parameters.emplace(std::move(name), value);
+    }
+    rows->push_back(std::move(row));
+  }
+}
 
 }  // namespace
 
@@ -183,6 +269,11 @@ StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
   std::atomic<std::int64_t> ran{0};
   std::mutex error_mutex;
   std::string io_error;
+  // The rows (results without their details) of the tasks this process ran, for the summary: it
+  // then reads back only the result files of earlier runs instead of every file (a serial phase
+  // that, for cheap tasks, cost as much as running them; BENCHMARKS.md, sweep_benchmark).
+  std::mutex rows_mutex;
+  std::vector<TaskResult> rows;
   std::atomic<bool> stop{false};
   auto next = [&](bool stopping) {
     return root ? dispenser.Next(stopping) : transport->Request(stopping);
@@ -202,6 +293,12 @@ StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
           stop.store(true);
           break;
         }
+        {
+          TaskResult row = result;
+          row.details = nlohmann::json::object();
+          std::lock_guard<std::mutex> lock(rows_mutex);
+          rows.push_back(std::move(row));
+        }
         const std::int64_t done = ++ran;
         if (!options.quiet && root && (done % 100 == 0 || done == limit)) {
           std::cerr << "\r  " << done << " tasks run by this process (" << limit << " pending in all)   "
@@ -214,6 +311,7 @@ StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
       }
     }
   };
+  const auto run_start = std::chrono::steady_clock::now();
   std::vector<std::thread> pool;
   if (root) {
     for (int t = 0; t < threads; ++t) pool.emplace_back(work);
@@ -228,22 +326,46 @@ StudyRunReport RunStudy(const StudyRunOptions& options, std::ostream& out) {
   const std::int64_t ran_everywhere = transport->Sum(ran.load());
   const std::int64_t io_failed = transport->Max(io_error.empty() ? 0 : 1);
   transport->Barrier();
+  const auto summary_start = std::chrono::steady_clock::now();
   if (!io_error.empty()) throw std::runtime_error(io_error);
   if (io_failed) {
     report.exit_status = 1;
     if (!root) return report;
   }
+  // Every rank's rows to rank 0 (PackRows); if they are too large for one message, rank 0 reads
+  // every result file back instead.
+  const std::string row_text = root ? std::string() : PackRows(rows);
+  std::optional<std::vector<std::string>> gathered;
+  if (!io_failed) {  // known to every rank: all or none of them gather
+    try {
+      gathered = transport->Gather(row_text);
+    } catch (const std::length_error&) {
+    }
+  }
   if (!root) {
     report.exit_status = Interrupted(options.interrupt) ? 130 : 0;
     return report;
   }
-  StudySummary summary = Summarize(spec, store.ReadAll());
+  std::vector<TaskResult> results;
+  if (gathered) {
+    for (std::size_t r = 1; r < gathered->size(); ++r) UnpackRows((*gathered)[r], &rows);
+    std::sort(rows.begin(), rows.end(),
+              [](const TaskResult& a, const TaskResult& b) { return a.index < b.index; });
+    results = store.ReadAllExcept(std::move(rows));
+  } else {
+    results = store.ReadAll();
+  }
+  StudySummary summary = Summarize(spec, std::move(results));
   summary.ran = ran_everywhere;
   summary.skipped = spec.NumTasks() - static_cast<std::int64_t>(pending.size());
   summary.processes = transport->size();
   summary.threads = options.threads;
-  summary.wall_time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  const auto summary_end = std::chrono::steady_clock::now();
+  auto seconds = [](auto from, auto to) { return std::chrono::duration<double>(to - from).count(); };
+  summary.wall_time_s = seconds(wall_start, summary_end);
+  summary.prepare_time_s = seconds(wall_start, run_start);
+  summary.run_time_s = seconds(run_start, summary_start);
+  summary.summary_time_s = seconds(summary_start, summary_end);
   WriteFileAtomically((fs::path(options.out) / "summary.csv").string(), SummaryCsv(summary));
   WriteFileAtomically((fs::path(options.out) / "summary.json").string(),
                       SummaryJson(summary).dump(2) + "\n");

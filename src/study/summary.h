@@ -31,8 +31,14 @@ struct StudySummary {
   std::int64_t skipped = 0;             // tasks whose complete result was already there
   int processes = 1;                    // MPI processes (1 without MPI)
   int threads = 1;                      // worker threads per process
-  // Of this run, s: from the end of MPI start-up to the summary (reading every result file).
+  // Of this run, s: from the end of MPI start-up to the summary (collecting every result).
   double wall_time_s = std::numeric_limits<double>::quiet_NaN();
+  // Its phases, s, summing to wall_time_s: preparing (reading the spec, listing the folder, the
+  // other ranks' contexts), running the tasks (to the last rank's last result written), and
+  // collecting the results for the summary (the other ranks' rows, earlier runs' files).
+  double prepare_time_s = std::numeric_limits<double>::quiet_NaN();
+  double run_time_s = std::numeric_limits<double>::quiet_NaN();
+  double summary_time_s = std::numeric_limits<double>::quiet_NaN();
 
   bool complete() const { return static_cast<std::int64_t>(tasks.size()) == total_tasks; }
 };

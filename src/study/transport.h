@@ -39,6 +39,10 @@ class Transport {
   virtual void Serve(std::int64_t remote_workers, const std::function<Chunk(bool)>& next) = 0;
   // Collective barrier that does not spin a core while waiting.
   virtual void Barrier() = 0;
+  // Collective: every rank's `text`, in rank order, on rank 0 (an empty vector elsewhere).
+  // Throws std::length_error where the texts together exceed what one MPI message can carry
+  // (2^31 − 1 bytes); callers then fall back to the shared output folder.
+  virtual std::vector<std::string> Gather(const std::string& text) = 0;
 };
 
 // A single process: rank 0 of 1.
