@@ -72,9 +72,9 @@ if(TENSEGRITY_BUILD_TESTS)
       add_test(NAME BenchSmoke.${name}
                COMMAND ${name} ${smoke_gbench_args} "--benchmark_filter=Baseline|FaceGraph|Plan/3/|StepLibraryBuild/50$")
     elseif(name STREQUAL "sweep_benchmark")
-      # 20 tasks on 1 process, 2 MPI processes (when built with MPI and mpirun is found) and 2
-      # threads.
-      add_test(NAME BenchSmoke.${name} COMMAND ${name} --tasks 20
+      # 20 solve tasks and 4 search tasks on 1 process, 2 MPI processes (when built with MPI and
+      # mpirun is found) and 2 threads.
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --tasks 20 --search-tasks 4
                --json ${CMAKE_CURRENT_BINARY_DIR}/sweep_smoke.json)
     elseif(name STREQUAL "growth_benchmark")
       # The two smallest towers only.

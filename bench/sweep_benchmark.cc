@@ -25,7 +25,9 @@
 // and after the configurations: on a disk shared with other work it varies by a large factor, so
 // --folder /dev/shm (tmpfs, where fsync costs next to nothing) isolates the engine's own cost.
 //
-// Usage: sweep_benchmark [--tasks N] [--folder DIR] [--json FILE]
+// Usage: sweep_benchmark [--tasks N] [--search-tasks N] [--folder DIR] [--json FILE]
+// A second study of --search-tasks (default 200) search tasks, ~10 ms each (SearchSpec), gives
+// the efficiency of tasks long beside the engine's own cost.
 // Defaults: 10,000 tasks; the output folders go to a new directory under --folder (default: the
 // system's temporary directory), removed at the end.
 #include <sys/resource.h>
@@ -85,6 +87,19 @@ std::string Spec(std::int64_t tasks) {
       .dump(2);
 }
 
+// Search tasks (evolution, 2 generations of 20 candidates, DR at Table 1's kinetic damping: ~10 ms
+// each), over a grid of seeds: tasks long beside the engine's cost, like a real study's.
+std::string SearchSpec(std::int64_t tasks) {
+  std::vector<std::int64_t> seeds(static_cast<std::size_t>(tasks));
+  for (std::int64_t i = 0; i < tasks; ++i) seeds[static_cast<std::size_t>(i)] = i + 1;
+  return json{{"name", "sweep benchmark, searches"},
+              {"seed", 1},
+              {"task", "search"},
+              {"search", {{"strategy", "evolution"}, {"generations", 2}, {"samples", 20}}},
+              {"grid", {{"seed", seeds}}}}
+      .dump(2);
+}
+
 Measurement FromSummary(const std::string& name, int workers, const fs::path& out) {
   const json summary = json::parse(tensegrity::ReadFile((out / "summary.json").string()));
   Measurement m;
@@ -133,10 +148,86 @@ std::string SelfPath() {
   return fs::read_symlink("/proc/self/exe").string();
 }
 
+// Runs the three configurations of the study `spec_text` under `root`; the measurements in
+// order (the first is the baseline), after checking every configuration's task files against it.
+std::vector<Measurement> RunConfigurations(const fs::path& root, const std::string& spec_text) {
+  fs::create_directories(root);
+  const std::string spec_file = (root / "spec.json").string();
+  tensegrity::WriteFileAtomically(spec_file, spec_text);
+  const StudySpec spec = LoadStudySpec(spec_file);
+  std::vector<Measurement> results;
+  auto run_here = [&](const std::string& name, int threads) {
+    const fs::path folder = root / ("out_" + std::to_string(results.size()));
+    std::ostringstream table;
+    const double cpu_start = CpuSeconds(RUSAGE_SELF);
+    const StudyRunReport report = RunStudy(
+        {.spec_path = spec_file, .out = folder.string(), .threads = threads, .use_mpi = false,
+         .quiet = true},
+        table);
+    if (report.exit_status != 0 || !report.summary.complete()) {
+      throw std::runtime_error(name + ": the study did not complete");
+    }
+    const double cpu = CpuSeconds(RUSAGE_SELF) - cpu_start;
+    results.push_back(FromSummary(name, threads, folder));
+    results.back().cpu_s = cpu;
+    return folder;
+  };
+  const fs::path baseline = run_here("1 process", 1);
+  if (MpiCompiled() && std::system("command -v mpirun > /dev/null 2>&1") == 0) {
+    const fs::path folder = root / "out_mpi";
+    // Open MPI's own allocations are not ours to report under LeakSanitizer (sanitizer builds).
+    const char* asan = std::getenv("ASAN_OPTIONS");
+    ::setenv("ASAN_OPTIONS", (std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0").c_str(), 1);
+    const std::string command = "mpirun --allow-run-as-root --oversubscribe -n 2 '" + SelfPath() +
+                                "' --child --spec '" + spec_file + "' --out '" + folder.string() + "'";
+    const double cpu_start = CpuSeconds(RUSAGE_CHILDREN);
+    if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);
+    const double cpu = CpuSeconds(RUSAGE_CHILDREN) - cpu_start;
+    CheckSame(spec, baseline, folder);
+    results.push_back(FromSummary("2 processes (MPI)", 2, folder));
+    results.back().cpu_s = cpu;
+    if (results.back().tasks != spec.NumTasks()) throw std::runtime_error("2 processes: study incomplete");
+  } else {
+    std::cout << "(no MPI in this build or no mpirun: the 2-process run is skipped)\n";
+  }
+  CheckSame(spec, baseline, run_here("1 process, 2 threads", 2));
+  return results;
+}
+
+// Prints the table of one study's configurations and returns its JSON rows.
+json Report(const std::string& title, std::int64_t tasks, const std::vector<Measurement>& results) {
+  const double t1 = results.front().wall_s;
+  const double run1 = results.front().run_s;
+  std::printf("%lld tasks (%s); results identical in every configuration\n",
+              static_cast<long long>(tasks), title.c_str());
+  std::printf("%-22s %8s %10s %10s %12s %14s %14s %12s %10s %10s %10s %10s\n", "configuration",
+              "workers", "wall_s", "tasks/s", "efficiency", "task_us/task", "overhead_us",
+              "cpu_us/task", "prepare_s", "run_s", "summary_s", "run_eff");
+  json out = json::array();
+  for (const Measurement& m : results) {
+    const double efficiency = t1 / (m.workers * m.wall_s);
+    const double run_efficiency = run1 / (m.workers * m.run_s);
+    const double compute_us = 1e6 * m.task_time_s / static_cast<double>(m.tasks);
+    const double overhead_us = 1e6 * (m.workers * m.wall_s - m.task_time_s) / static_cast<double>(m.tasks);
+    const double cpu_us = 1e6 * m.cpu_s / static_cast<double>(m.tasks);
+    std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f %12.1f %10.3f %10.3f %10.3f %10.3f\n",
+                m.name.c_str(), m.workers, m.wall_s, static_cast<double>(m.tasks) / m.wall_s,
+                efficiency, compute_us, overhead_us, cpu_us, m.prepare_s, m.run_s, m.summary_s,
+                run_efficiency);
+    out.push_back({{"configuration", m.name}, {"workers", m.workers}, {"wall_s", m.wall_s},
+                   {"tasks_per_s", static_cast<double>(m.tasks) / m.wall_s},
+                   {"efficiency", efficiency}, {"compute_us_per_task", compute_us},
+                   {"overhead_us_per_task", overhead_us}, {"cpu_us_per_task", cpu_us},
+                   {"prepare_s", m.prepare_s}, {"run_s", m.run_s}, {"summary_s", m.summary_s},
+                   {"run_efficiency", run_efficiency}});
+  }
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::int64_t tasks = 10000;
+  std::int64_t tasks = 10000, search_tasks = 200;
   std::string json_path, folder_arg, spec_path, out;
   bool child = false;
   for (int i = 1; i < argc; ++i) {
@@ -146,13 +237,14 @@ int main(int argc, char** argv) {
       return argv[++i];
     };
     if (arg == "--tasks") tasks = std::stoll(value());
+    else if (arg == "--search-tasks") search_tasks = std::stoll(value());
     else if (arg == "--json") json_path = value();
     else if (arg == "--folder") folder_arg = value();
     else if (arg == "--child") child = true;
     else if (arg == "--spec") spec_path = value();
     else if (arg == "--out") out = value();
     else {
-      std::cerr << "usage: sweep_benchmark [--tasks N] [--folder DIR] [--json FILE]\n";
+      std::cerr << "usage: sweep_benchmark [--tasks N] [--search-tasks N] [--folder DIR] [--json FILE]\n";
       return 2;
     }
   }
@@ -160,98 +252,42 @@ int main(int argc, char** argv) {
     std::ostringstream table;
     return RunStudy({.spec_path = spec_path, .out = out, .quiet = true}, table).exit_status;
   }
-  if (tasks < 1) {
-    std::cerr << "--tasks = " << tasks << "; must be >= 1\n";
+  if (tasks < 1 || search_tasks < 0) {
+    std::cerr << "--tasks = " << tasks << ", --search-tasks = " << search_tasks
+              << "; must be >= 1 and >= 0\n";
     return 2;
   }
   const fs::path root = (folder_arg.empty() ? fs::temp_directory_path() : fs::path(folder_arg)) /
                         ("sweep_benchmark_" + std::to_string(::getpid()));
   fs::remove_all(root);
   fs::create_directories(root);
-  const std::string spec_file = (root / "spec.json").string();
-  tensegrity::WriteFileAtomically(spec_file, Spec(tasks));
-  const StudySpec spec = LoadStudySpec(spec_file);
-  std::vector<Measurement> results;
   int status = 0;
   double write_before_us = 0, write_after_us = 0;
   const std::size_t sample_bytes = 1900;  // about a task file of this study
   const int writes = static_cast<int>(std::min<std::int64_t>(200, tasks));
+  std::vector<Measurement> cheap, searches;
   try {
-    auto run_here = [&](const std::string& name, int threads) {
-      const fs::path folder = root / ("out_" + std::to_string(results.size()));
-      std::ostringstream table;
-      const double cpu_start = CpuSeconds(RUSAGE_SELF);
-      const StudyRunReport report = RunStudy(
-          {.spec_path = spec_file, .out = folder.string(), .threads = threads, .use_mpi = false,
-           .quiet = true},
-          table);
-      if (report.exit_status != 0 || !report.summary.complete()) {
-        throw std::runtime_error(name + ": the study did not complete");
-      }
-      const double cpu = CpuSeconds(RUSAGE_SELF) - cpu_start;
-      results.push_back(FromSummary(name, threads, folder));
-      results.back().cpu_s = cpu;
-      return folder;
-    };
     write_before_us = AtomicWriteUs(root / "writes_before", sample_bytes, writes);
-    const fs::path baseline = run_here("1 process", 1);
-    if (MpiCompiled() && std::system("command -v mpirun > /dev/null 2>&1") == 0) {
-      const fs::path folder = root / "out_mpi";
-      // Open MPI's own allocations are not ours to report under LeakSanitizer (sanitizer builds).
-      const char* asan = std::getenv("ASAN_OPTIONS");
-      ::setenv("ASAN_OPTIONS", (std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0").c_str(), 1);
-      const std::string command = "mpirun --allow-run-as-root --oversubscribe -n 2 '" + SelfPath() +
-                                  "' --child --spec '" + spec_file + "' --out '" + folder.string() + "'";
-      const double cpu_start = CpuSeconds(RUSAGE_CHILDREN);
-      if (std::system(command.c_str()) != 0) throw std::runtime_error("failed: " + command);
-      const double cpu = CpuSeconds(RUSAGE_CHILDREN) - cpu_start;
-      CheckSame(spec, baseline, folder);
-      results.push_back(FromSummary("2 processes (MPI)", 2, folder));
-      results.back().cpu_s = cpu;
-      if (results.back().tasks != tasks) throw std::runtime_error("2 processes: study incomplete");
-    } else {
-      std::cout << "(no MPI in this build or no mpirun: the 2-process run is skipped)\n";
-    }
-    CheckSame(spec, baseline, run_here("1 process, 2 threads", 2));
+    cheap = RunConfigurations(root / "cheap", Spec(tasks));
+    if (search_tasks > 0) searches = RunConfigurations(root / "searches", SearchSpec(search_tasks));
     write_after_us = AtomicWriteUs(root / "writes_after", sample_bytes, writes);
   } catch (const std::exception& e) {
     std::cerr << "sweep_benchmark: " << e.what() << "\n";
     status = 1;
   }
   if (status == 0) {
-    const double t1 = results.front().wall_s;
-    std::printf("%lld tasks (six-strut DR solves, stiffness masses + back-step); results identical "
-                "in every configuration\n",
-                static_cast<long long>(tasks));
-    const double run1 = results.front().run_s;
-    std::printf("%-22s %8s %10s %10s %12s %14s %14s %12s %10s %10s %10s %10s\n", "configuration",
-                "workers", "wall_s", "tasks/s", "efficiency", "task_us/task", "overhead_us",
-                "cpu_us/task", "prepare_s", "run_s", "summary_s", "run_eff");
-    json out = json::array();
-    for (const Measurement& m : results) {
-      const double efficiency = t1 / (m.workers * m.wall_s);
-      const double run_efficiency = run1 / (m.workers * m.run_s);
-      const double compute_us = 1e6 * m.task_time_s / static_cast<double>(m.tasks);
-      const double overhead_us = 1e6 * (m.workers * m.wall_s - m.task_time_s) / static_cast<double>(m.tasks);
-      const double cpu_us = 1e6 * m.cpu_s / static_cast<double>(m.tasks);
-      std::printf("%-22s %8d %10.3f %10.0f %12.3f %14.1f %14.1f %12.1f %10.3f %10.3f %10.3f %10.3f\n",
-                  m.name.c_str(), m.workers, m.wall_s, static_cast<double>(m.tasks) / m.wall_s,
-                  efficiency, compute_us, overhead_us, cpu_us, m.prepare_s, m.run_s, m.summary_s,
-                  run_efficiency);
-      out.push_back({{"configuration", m.name}, {"workers", m.workers}, {"wall_s", m.wall_s},
-                     {"tasks_per_s", static_cast<double>(m.tasks) / m.wall_s},
-                     {"efficiency", efficiency}, {"compute_us_per_task", compute_us},
-                     {"overhead_us_per_task", overhead_us}, {"cpu_us_per_task", cpu_us},
-                     {"prepare_s", m.prepare_s}, {"run_s", m.run_s}, {"summary_s", m.summary_s},
-                     {"run_efficiency", run_efficiency}});
+    json report = {{"tasks", tasks}, {"search_tasks", search_tasks}};
+    report["results"] = Report("six-strut DR solves, stiffness masses + back-step", tasks, cheap);
+    if (!searches.empty()) {
+      report["search_results"] =
+          Report("searches: evolution 2 x 20, DR with kinetic damping", search_tasks, searches);
     }
     std::printf("one atomic write of %zu bytes into %s (temporary file, fsync, rename, directory "
                 "fsync): %.1f us before the runs, %.1f us after\n",
                 sample_bytes, root.parent_path().c_str(), write_before_us, write_after_us);
-    if (!json_path.empty()) {
-      tensegrity::WriteFileAtomically(
-          json_path, json{{"tasks", tasks}, {"results", out}, {"atomic_write_us_before", write_before_us}, {"atomic_write_us_after", write_after_us}}.dump(2) + "\n");
-    }
+    report["atomic_write_us_before"] = write_before_us;
+    report["atomic_write_us_after"] = write_after_us;
+    if (!json_path.empty()) tensegrity::WriteFileAtomically(json_path, report.dump(2) + "\n");
   }
   fs::remove_all(root);
   return status;
