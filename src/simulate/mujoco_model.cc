@@ -74,9 +74,15 @@ std::string Vector3Text(const Eigen::Vector3d& v) {
 // so that every time step up to it simulates the same model.
 constexpr double kDampingTimeStep = 0.002;
 
-double CapsuleRadius(const Rod& rod) { return rod.radius > 0 ? rod.radius : 1e-3 * rod.length; }
+std::string TimeText(double t) {
+  std::ostringstream os;
+  os << t;
+  return os.str();
+}
 
 }  // namespace
+
+double CapsuleRadius(const Rod& rod) { return rod.radius > 0 ? rod.radius : 1e-3 * rod.length; }
 
 // The trampolines MuJoCo calls (a struct so that it may be MujocoCableModel's friend).
 struct MujocoDispatch {
@@ -473,6 +479,24 @@ double MujocoCableModel::total_mass() const {
 double MujocoCableModel::KineticEnergy() const {
   mj_mulM(model_.get(), data_.get(), scratch_.data(), data_->qvel);
   return 0.5 * Eigen::Map<const Eigen::VectorXd>(data_->qvel, model_->nv).dot(scratch_);
+}
+
+bool MujocoCableModel::Step1AndSample(Positions* positions, double* max_speed,
+                                      double* kinetic_energy, std::string* why) {
+  Step1();
+  std::string warning;
+  if (Warned(&warning)) {
+    *why = "MuJoCo warning at t = " + TimeText(time()) + " s: " + warning;
+    return false;
+  }
+  NodePositions(positions);
+  *max_speed = MaxNodeSpeed();
+  *kinetic_energy = KineticEnergy();
+  if (!positions->allFinite() || !std::isfinite(*max_speed) || !std::isfinite(*kinetic_energy)) {
+    *why = "non-finite state at t = " + TimeText(time()) + " s";
+    return false;
+  }
+  return true;
 }
 
 double MujocoCableModel::MaxRodPenetration() const {

@@ -114,6 +114,10 @@ std::string MujocoModelXml(const Structure& structure, const Positions& pose,
 Eigen::VectorXd CableDampingCoefficients(const Structure& structure,
                                          const MujocoModelOptions& options);
 
+// The radius of the capsule a rod is simulated as, m: its radius, or 1/1000 of its length for a
+// rod without one.
+double CapsuleRadius(const Rod& rod);
+
 // MuJoCo's version ("2.2.2").
 std::string MujocoVersion();
 
@@ -171,6 +175,11 @@ class MujocoCableModel {
   Eigen::Vector3d CenterOfMass() const;
   // Kinetic energy ½ q̇ᵀ M q̇, J (needs the mass matrix: after Step1 or Step).
   double KineticEnergy() const;
+  // Step1(), then the state it computed: node positions (3 × #nodes, m), the fastest node's
+  // speed (m/s) and the kinetic energy (J). Returns false, with `why` (not null) naming the
+  // simulated time, when MuJoCo warned since the last Reset() or the state is not finite.
+  bool Step1AndSample(Positions* positions, double* max_speed, double* kinetic_energy,
+                      std::string* why);
   // Deepest penetration among the current rod–rod contacts, m (0: none).
   double MaxRodPenetration() const;
   // Body index of rod r.

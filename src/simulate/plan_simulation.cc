@@ -19,8 +19,6 @@ std::string Text(double v) {
   return os.str();
 }
 
-double CapsuleRadius(const Rod& rod) { return rod.radius > 0 ? rod.radius : 1e-3 * rod.length; }
-
 std::string Nodes(const std::array<int, 3>& t) {
   return "n" + std::to_string(t[0]) + "-n" + std::to_string(t[1]) + "-n" + std::to_string(t[2]);
 }
@@ -232,24 +230,11 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
   const int rest_steps = std::max(1, static_cast<int>(std::ceil(o.rest_duration / dt)));
   const int sample_every = std::max(1, static_cast<int>(std::lround(o.sample_interval / dt)));
   Positions x(3, n);
-  std::string warning;
   double speed = 0, kinetic_energy = 0;
   auto evaluate = [&]() -> bool {
-    model.Step1();
-    if (model.Warned(&warning)) {
-      result.termination = PlanSimulationTermination::kUnstable;
-      result.message = "MuJoCo warning at t = " + Text(model.time()) + " s: " + warning;
-      return false;
-    }
-    model.NodePositions(&x);
-    speed = model.MaxNodeSpeed();
-    kinetic_energy = model.KineticEnergy();
-    if (!x.allFinite() || !std::isfinite(speed) || !std::isfinite(kinetic_energy)) {
-      result.termination = PlanSimulationTermination::kUnstable;
-      result.message = "non-finite state at t = " + Text(model.time()) + " s";
-      return false;
-    }
-    return true;
+    if (model.Step1AndSample(&x, &speed, &kinetic_energy, &result.message)) return true;
+    result.termination = PlanSimulationTermination::kUnstable;
+    return false;
   };
   auto still = [&]() {
     return speed < o.rest_speed && kinetic_energy < o.rest_kinetic_energy_per_kg * mass;

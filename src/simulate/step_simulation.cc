@@ -41,8 +41,6 @@ Eigen::Vector3d WeightedCenterOfMass(const Structure& structure, const Positions
   return mass > 0 ? Eigen::Vector3d(sum / mass) : CenterOfMass(structure, positions);
 }
 
-double CapsuleRadius(const Rod& rod) { return rod.radius > 0 ? rod.radius : 1e-3 * rod.length; }
-
 // Signed distance of p's ground projection from the line through a and b (ground projections),
 // positive on the side of `inside`.
 double GroundEdgeDistance(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
@@ -271,28 +269,15 @@ StepSimulationResult SimulateStep(const Structure& structure, const Eigen::Vecto
   const int rest_steps = std::max(1, static_cast<int>(std::ceil(options.rest_duration / dt)));
   const int sample_every = std::max(1, static_cast<int>(std::lround(options.sample_interval / dt)));
   Positions x(3, n);
-  std::string warning;
 
   // One step: forces and kinematics of the current state (mj_step1), checks, then integration.
   // Returns false (and sets the result) when MuJoCo warned or the state is not finite.
   double speed = 0, kinetic_energy = 0;
   auto evaluate = [&]() -> bool {
-    model.Step1();
     ++result.steps;
-    if (model.Warned(&warning)) {
-      result.termination = StepSimulationTermination::kUnstable;
-      result.message = "MuJoCo warning at t = " + Text(model.time()) + " s: " + warning;
-      return false;
-    }
-    model.NodePositions(&x);
-    speed = model.MaxNodeSpeed();
-    kinetic_energy = model.KineticEnergy();
-    if (!x.allFinite() || !std::isfinite(speed) || !std::isfinite(kinetic_energy)) {
-      result.termination = StepSimulationTermination::kUnstable;
-      result.message = "non-finite state at t = " + Text(model.time()) + " s";
-      return false;
-    }
-    return true;
+    if (model.Step1AndSample(&x, &speed, &kinetic_energy, &result.message)) return true;
+    result.termination = StepSimulationTermination::kUnstable;
+    return false;
   };
   auto still = [&]() {
     return speed < options.rest_speed && kinetic_energy < options.rest_kinetic_energy_per_kg * mass;
