@@ -318,20 +318,45 @@ Positions PlaceOnGround(const Structure& structure, const Positions& positions,
   return placed;
 }
 
+namespace {
+
+// The checked inputs of ComputeGroundReactions and GroundedSensitivity, and the state at the
+// given positions: the rods' configuration, the ground through the support nodes, the frame.
+// `who` names the caller in the message of the std::invalid_argument thrown for bad input.
+struct GivenState {
+  RodConfiguration configuration;
+  Ground ground;
+  Frame frame;
+};
+
+GivenState StateAtGivenPositions(const Structure& structure, const Eigen::VectorXd& actuation,
+                                 const Positions& positions, const std::array<int, 3>& support_nodes,
+                                 GroundContact contact, const std::string& who) {
+  ValidateActuation(structure, actuation);
+  CheckSupport(structure, support_nodes);
+  if (positions.cols() != structure.num_nodes() || !positions.allFinite()) {
+    throw std::invalid_argument(who + ": positions must be 3 × " +
+                                std::to_string(structure.num_nodes()) + " and finite");
+  }
+  GivenState given;
+  given.configuration = RodConfigurationFromPositions(structure, positions);
+  const Positions on_rods = NodePositions(structure, given.configuration);
+  given.ground = MakeGround(structure, on_rods, support_nodes, contact);
+  given.frame = MakeFrame(structure, actuation, given.configuration, given.ground,
+                          GravityLoads(structure));
+  return given;
+}
+
+}  // namespace
+
 GroundReactions ComputeGroundReactions(const Structure& structure, const Eigen::VectorXd& actuation,
                                        const Positions& positions,
                                        const std::array<int, 3>& support_nodes,
                                        GroundContact contact) {
-  ValidateActuation(structure, actuation);
-  CheckSupport(structure, support_nodes);
-  if (positions.cols() != structure.num_nodes() || !positions.allFinite()) {
-    throw std::invalid_argument("ground reactions: positions must be 3 × " +
-                                std::to_string(structure.num_nodes()) + " and finite");
-  }
-  const RodConfiguration configuration = RodConfigurationFromPositions(structure, positions);
-  const Positions on_rods = NodePositions(structure, configuration);
-  const Ground ground = MakeGround(structure, on_rods, support_nodes, contact);
-  const Frame f = MakeFrame(structure, actuation, configuration, ground, GravityLoads(structure));
+  const GivenState given =
+      StateAtGivenPositions(structure, actuation, positions, support_nodes, contact, "ground reactions");
+  const Ground& ground = given.ground;
+  const Frame& f = given.frame;
   GroundReactions r;
   r.nodes = support_nodes;
   r.down = ground.down;
@@ -354,11 +379,11 @@ GroundReactions ComputeGroundReactions(const Structure& structure, const Eigen::
     }
   }
   r.tipped = r.min_normal < 0;
-  r.com_height = -ground.down.dot(CenterOfMass(structure, on_rods) - ground.anchors.col(0));
+  r.com_height = -ground.down.dot(CenterOfMass(structure, f.positions) - ground.anchors.col(0));
   r.min_node_height = std::numeric_limits<double>::infinity();
   for (int i = 0; i < structure.num_nodes(); ++i) {
     if (i == support_nodes[0] || i == support_nodes[1] || i == support_nodes[2]) continue;
-    r.min_node_height = std::min(r.min_node_height, -ground.down.dot(on_rods.col(i) - ground.anchors.col(0)));
+    r.min_node_height = std::min(r.min_node_height, -ground.down.dot(f.positions.col(i) - ground.anchors.col(0)));
   }
   r.below_ground = r.min_node_height < -1e-9 || !(r.com_height > 0);
   r.friction_holds = r.friction_needed <= structure.mass_model().ground_friction;
@@ -659,16 +684,11 @@ GroundedSensitivity::GroundedSensitivity(const Structure& structure, const Eigen
                                          const std::array<int, 3>& support_nodes,
                                          GroundContact contact, double max_residual)
     : state_(std::make_unique<State>(structure)) {
-  ValidateActuation(structure, actuation);
-  CheckSupport(structure, support_nodes);
-  if (positions.cols() != structure.num_nodes() || !positions.allFinite()) {
-    throw std::invalid_argument("grounded sensitivity: positions must be 3 × " +
-                                std::to_string(structure.num_nodes()) + " and finite");
-  }
-  const RodConfiguration configuration = RodConfigurationFromPositions(structure, positions);
-  const Positions on_rods = NodePositions(structure, configuration);
-  const Ground ground = MakeGround(structure, on_rods, support_nodes, contact);
-  Frame f = MakeFrame(structure, actuation, configuration, ground, GravityLoads(structure));
+  GivenState given = StateAtGivenPositions(structure, actuation, positions, support_nodes, contact,
+                                           "grounded sensitivity");
+  const RodConfiguration& configuration = given.configuration;
+  const Ground& ground = given.ground;
+  Frame& f = given.frame;
   residual_ = f.residual;
   if (!(f.residual <= max_residual)) {
     throw std::invalid_argument("grounded sensitivity: residual force " + Fmt(f.residual) +
