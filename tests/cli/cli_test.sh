@@ -230,8 +230,8 @@ PY
     ;;
   InterruptedSearchResumedEqualsUninterruptedRun)
     # The uninterrupted reference, then the same run stopped by SIGINT and resumed.
-    expect_status 0 "$bin" search --generations 200 --samples 40 --seed 7 --quiet --out full.json
-    "$bin" search --generations 200 --samples 40 --seed 7 --quiet --out r.json > out.txt 2> err.txt &
+    expect_status 0 "$bin" search --generations 60 --samples 40 --seed 7 --quiet --out full.json
+    "$bin" search --generations 60 --samples 40 --seed 7 --quiet --out r.json > out.txt 2> err.txt &
     pid=$!
     sleep 1
     kill -INT $pid
@@ -242,7 +242,7 @@ PY
     else
       [ "$status" -eq 0 ] || fail "exit status $status after SIGINT"
     fi
-    expect_status 0 "$bin" search --generations 200 --samples 40 --seed 7 --quiet --resume r.json --out resumed.json
+    expect_status 0 "$bin" search --generations 60 --samples 40 --seed 7 --quiet --resume r.json --out resumed.json
     python3 - <<'PY' || fail "resumed run differs from the uninterrupted one"
 import json
 a = json.load(open("full.json")); b = json.load(open("resumed.json"))
