@@ -108,10 +108,10 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
   if (name.size() > 6 && name.substr(name.size() - 6) == "_floor") {
     options.trust_region_damping_floor = 0.1;
   }
-  // "…_undamped": the trust region's first damping at its floor (1e-12): after the warm start
-  // the first step is the Newton step where H is positive definite.
-  if (name.size() > 9 && name.substr(name.size() - 9) == "_undamped") {
-    options.trust_region_initial_damping = 1e-12;
+  // The first damping after a warm start: the former default 1e-3 (trust_region_initial_damping),
+  // except "…_undamped": the default trust_region_warm_start_damping (1e-12).
+  if (!(name.size() > 9 && name.substr(name.size() - 9) == "_undamped")) {
+    options.trust_region_warm_start_damping = options.trust_region_initial_damping;
   }
   // Large towers take more steps from the start positions than the default cap of 100: the line
   // search's steps are shortened to max_step (62 at 232 members).

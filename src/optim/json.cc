@@ -30,6 +30,7 @@ void to_json(json& j, const NewtonSolverOptions& o) {
        {"initial_damping", JsonNumber(o.initial_damping)},
        {"max_damping", JsonNumber(o.max_damping)},
        {"trust_region_initial_damping", JsonNumber(o.trust_region_initial_damping)},
+       {"trust_region_warm_start_damping", JsonNumber(o.trust_region_warm_start_damping)},
        {"min_pivot", JsonNumber(o.min_pivot)},
        {"trust_region_damping_floor", JsonNumber(o.trust_region_damping_floor)},
        {"trust_region_min_gain_ratio", JsonNumber(o.trust_region_min_gain_ratio)},
@@ -54,6 +55,7 @@ void from_json(const json& j, NewtonSolverOptions& o) {
   ReadField(j, "initial_damping", &o.initial_damping);
   ReadField(j, "max_damping", &o.max_damping);
   ReadField(j, "trust_region_initial_damping", &o.trust_region_initial_damping);
+  ReadField(j, "trust_region_warm_start_damping", &o.trust_region_warm_start_damping);
   ReadField(j, "min_pivot", &o.min_pivot);
   ReadField(j, "trust_region_damping_floor", &o.trust_region_damping_floor);
   ReadField(j, "trust_region_min_gain_ratio", &o.trust_region_min_gain_ratio);

@@ -121,6 +121,10 @@ bool NewtonSolverOptions::IsValid(std::string* why) const {
     return bad("trust_region_initial_damping = " + Fmt(trust_region_initial_damping) +
                "; must be finite and > 0");
   }
+  if (!(std::isfinite(trust_region_warm_start_damping) && trust_region_warm_start_damping > 0)) {
+    return bad("trust_region_warm_start_damping = " + Fmt(trust_region_warm_start_damping) +
+               "; must be finite and > 0");
+  }
   if (!(trust_region_damping_floor > 0 && trust_region_damping_floor < 1)) {
     return bad("trust_region_damping_floor = " + Fmt(trust_region_damping_floor) +
                "; must be in (0, 1)");
@@ -314,7 +318,8 @@ EquilibriumResult SolveByLineSearch(const NewtonSolverOptions& o, const Structur
 // (H + λ·scale I) δ = −g with the gain-ratio update of λ, on the corotational retraction.
 EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structure& structure,
                                      const Eigen::VectorXd& actuation, const Positions& start,
-                                     const SolveControl& control, bool inertia_correcting) {
+                                     const SolveControl& control, bool inertia_correcting,
+                                     double initial_damping) {
   EquilibriumResult result;
   RodConfiguration configuration = RodConfigurationFromPositions(structure, start);
   Positions positions = NodePositions(structure, configuration);
@@ -331,7 +336,7 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
   Eigen::VectorXd gradient;
   double scale = 1;
   bool assembled = false;
-  double damping = o.trust_region_initial_damping, growth = 2;
+  double damping = initial_damping, growth = 2;
   int iteration = 0;
   result.termination = EquilibriumTermination::kMaxIterations;
   for (;; ++iteration) {
@@ -466,13 +471,18 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
     if (relaxed.positions.allFinite()) warm_start = relaxed.positions;
   }
   const Positions& newton_start = warm_start.size() > 0 ? warm_start : start;
+  const double trust_region_damping = warm_start.size() > 0
+                                          ? options_.trust_region_warm_start_damping
+                                          : options_.trust_region_initial_damping;
   EquilibriumResult result;
   switch (globalization) {
     case NewtonGlobalization::kTrustRegion:
-      result = SolveByTrustRegion(options_, structure, actuation, newton_start, control, false);
+      result = SolveByTrustRegion(options_, structure, actuation, newton_start, control, false,
+                                  trust_region_damping);
       break;
     case NewtonGlobalization::kInertiaCorrected:
-      result = SolveByTrustRegion(options_, structure, actuation, newton_start, control, true);
+      result = SolveByTrustRegion(options_, structure, actuation, newton_start, control, true,
+                                  trust_region_damping);
       break;
     default:
       result = SolveByLineSearch(options_, structure, actuation, newton_start, control);

@@ -71,6 +71,11 @@ struct NewtonSolverOptions {
   // dropped to 0: the pure Newton step), λ ← λ·ν, ν ← 2ν after a rejected one (Nielsen's update,
   // ν reset to 2 on success), ×4 while H + λ·scale I is not positive definite; > 0.
   double trust_region_initial_damping = 1e-3;
+  // Trust region after a warm start: the first damping instead of trust_region_initial_damping
+  // (relative, as that one). Near the equilibrium that DR left, H is mostly positive definite
+  // and the undamped step good: starting at 1e-3 costs ~10 steps of damping decrease (496-1,000
+  // members: 16-18 steps against 5-10, BENCHMARKS.md); > 0.
+  double trust_region_warm_start_damping = 1e-12;
   // kInertiaCorrected: LDLᵀ pivots below this (relative to the largest |diagonal entry| of H)
   // in absolute value are raised to it; in (0, 1).
   double min_pivot = 1e-8;

@@ -25,6 +25,7 @@ NewtonSolverOptions EveryNewtonField() {
           .initial_damping = 1e-8,
           .max_damping = 1e8,
           .trust_region_initial_damping = 2e-3,
+          .trust_region_warm_start_damping = 3e-11,
           .min_pivot = 3e-7,
           .trust_region_damping_floor = 0.2,
           .trust_region_min_gain_ratio = 2e-4,

@@ -132,6 +132,8 @@ TEST(NewtonSolver, RejectsInvalidOptionsNamingTheField) {
   EXPECT_NE(why.find("trust_region_damping_floor"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.min_pivot = 0}.IsValid(&why));
   EXPECT_NE(why.find("min_pivot"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.trust_region_warm_start_damping = 0}.IsValid(&why));
+  EXPECT_NE(why.find("trust_region_warm_start_damping"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.warm_start_residual = -1}.IsValid(&why));
   EXPECT_NE(why.find("warm_start_residual"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.warm_start_max_iterations = 0}.IsValid(&why));
