@@ -259,6 +259,22 @@ TEST(NewtonSolver, GivesTheSameResultsWhenSharedBetweenThreads) {
   testing::ExpectSameResultsWhenSharedBetweenThreads(solver, ball, forces, 4);
 }
 
+// The sparse path with its per-thread workspaces (a 5-stage tower: trust region, warm start):
+// each thread's solves give the serial results, whichever candidates that thread solved before.
+TEST(NewtonSolver, SparseSolvesWithKeptWorkspacesGiveTheSameResultsOnAnyThread) {
+  const Structure tower = PrismTower({.num_stages = 5, .num_struts = 4});
+  const NewtonSolver solver;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> force(0.0, 2.0);
+  std::vector<Eigen::VectorXd> forces;
+  for (int i = 0; i < 8; ++i) {
+    Eigen::VectorXd f(tower.num_cables());
+    for (int c = 0; c < f.size(); ++c) f[c] = force(rng);
+    forces.push_back(f);
+  }
+  testing::ExpectSameResultsWhenSharedBetweenThreads(solver, tower, forces, 3);
+}
+
 // Two rods crossing at right angles at their midpoints, a square of four cables joining their
 // ends. By symmetry an equilibrium for equal forces. Turning one rod in the plane by s changes
 // the lengths to √2·√(1 ± s): their sum falls (Σ l ≈ 4√2 (1 − s²/8)), so with slack, actuated
