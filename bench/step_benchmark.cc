@@ -10,6 +10,7 @@
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
 // CI smoke run: step_benchmark --repeats 2 --samples 10
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
@@ -119,13 +120,19 @@ int Main(int argc, char** argv) {
                            {.check_standing = false,
                             .check_reachability = false,
                             .robustness = {.actuator_error = actuator_error, .samples = samples}});
+  // The baseline of the robustness check: every sample an independent plain ramp.
+  const StepChecker robust_plain(
+      ball, {.check_standing = false,
+             .check_reachability = false,
+             .robustness = {.actuator_error = actuator_error, .samples = samples,
+                            .warm_start = false}});
   const StepChecker zero(ball, {.check_standing = false,
                                 .check_reachability = false,
                                 .robustness = {.actuator_error = 0.0, .samples = 3}});
   std::printf("%-28s %9s %9s %7s %9s %9s %9s %9s %9s %8s %9s %9s\n", "step", "score_m", "reach_m",
               "tip_at", "slope_m", "margin", "gap_m", "bound_m", "p95_m", "valid", "newton_ms",
               "reach_ms");
-  std::vector<double> ratios_reach, ratios_robust, reach_ms_all, robust_ms_all;
+  std::vector<double> ratios_reach, ratios_robust, reach_ms_all, robust_ms_all, plain_ms_all;
   for (const auto& [name, forces] : steps) {
     const EquilibriumResult eq = newton.Solve(ball, forces);
     if (!eq.converged()) {
@@ -144,10 +151,42 @@ int Main(int argc, char** argv) {
       reach_s.push_back(Seconds(t0));
     }
     const int robust_repeats = std::max(1, repeats / 10);
+    std::vector<double> plain_s;
+    StepReport rp;
     for (int k = 0; k < robust_repeats && samples > 0; ++k) {
-      const double t0 = Clock::now();
+      double t0 = Clock::now();
+      rp = robust_plain.Check(forces, eq.positions);
+      plain_s.push_back(Seconds(t0));
+      t0 = Clock::now();
       rr = robust.Check(forces, eq.positions);
       robust_s.push_back(Seconds(t0));
+    }
+    // Verification of the warm-started samples: every sample's score within 1e-9 m of its plain
+    // ramp's and the same flags.
+    double largest_difference = 0;
+    int flag_mismatches = 0;
+    if (samples > 0) {
+      const std::vector<RobustSample> warm = robust.RobustSamples(forces, eq.positions, true);
+      const std::vector<RobustSample> plain = robust.RobustSamples(forces, eq.positions, false);
+      for (std::size_t i = 0; i < warm.size(); ++i) {
+        if (warm[i].score != plain[i].score) {
+          largest_difference = std::max(largest_difference, std::abs(warm[i].score - plain[i].score));
+        }
+        flag_mismatches += warm[i].smooth != plain[i].smooth || warm[i].valid != plain[i].valid ||
+                           warm[i].same_edge != plain[i].same_edge;
+      }
+      if (!(largest_difference <= 1e-9) || flag_mismatches > 0) {
+        std::fprintf(stderr,
+                     "%s: warm-started samples differ from plain ramps (largest score difference "
+                     "%g m, %d samples with other flags)\n",
+                     name.c_str(), largest_difference, flag_mismatches);
+        return 1;
+      }
+      if (rr.robust_p95 != rp.robust_p95 && !(std::abs(rr.robust_p95 - rp.robust_p95) <= 1e-9)) {
+        std::fprintf(stderr, "%s: robust p95 %g (warm) != %g (plain)\n", name.c_str(),
+                     rr.robust_p95, rp.robust_p95);
+        return 1;
+      }
     }
     // Verification before reporting: a smooth ramp ends on the solver's equilibrium; zero error
     // gives the nominal score.
@@ -164,6 +203,7 @@ int Main(int argc, char** argv) {
     }
     const double newton_ms = 1e3 * Median(newton_s), reach_ms = 1e3 * Median(reach_s);
     const double robust_ms = 1e3 * Median(robust_s);
+    const double plain_ms = samples > 0 ? 1e3 * Median(plain_s) : 0.0;
     std::printf("%-28s %9.4f %9.4f %7.4f %9.4f %9.1f %9.4f %9.4f %9.4f %8.2f %9.3f %9.3f\n",
                 name.substr(std::max<int>(0, static_cast<int>(name.size()) - 28)).c_str(), r.score,
                 r.reachable_score, r.tipping_fraction, r.tipping_slope, r.path_min_stability_margin,
@@ -174,10 +214,13 @@ int Main(int argc, char** argv) {
         "    path: %d steps (%d rejected), %d corrector iterations, %d snaps (largest %.4f m, fold "
         "at %.4f)"
         "; robust: median %.4f m, worst %.4f m, corner %.4f m, same edge %.2f, "
-        "linearisation error %.2g m, %.2f ms for %d samples\n",
+        "linearisation error %.2g m, %.2f ms for %d samples (plain ramps %.2f ms, %.1f x; "
+        "largest sample score difference %.1e m)\n",
         r.path_steps, r.path_rejected_steps, r.path_corrector_iterations, r.snaps, r.snap_jump,
         r.fold_fraction, rr.robust_median, rr.robust_worst, rr.robust_corner_score,
-        rr.robust_same_edge_fraction, rr.robust_linearisation_error, robust_ms, samples);
+        rr.robust_same_edge_fraction, rr.robust_linearisation_error, robust_ms, samples, plain_ms,
+        plain_ms / robust_ms, largest_difference);
+    plain_ms_all.push_back(plain_ms);
     ratios_reach.push_back(reach_ms / newton_ms);
     if (samples > 0) ratios_robust.push_back(robust_ms / newton_ms);
     reach_ms_all.push_back(reach_ms);
@@ -185,9 +228,9 @@ int Main(int argc, char** argv) {
   }
   std::printf(
       "\nmedian over steps (one thread, CPU time): reachability %.3f ms (%.1f x one Newton solve), "
-      "robustness with %d samples %.2f ms (%.1f x)\n",
+      "robustness with %d samples %.2f ms (%.1f x; plain ramps %.2f ms)\n",
       Median(reach_ms_all), Median(ratios_reach), samples, Median(robust_ms_all),
-      Median(ratios_robust));
+      Median(ratios_robust), Median(plain_ms_all));
   return 0;
 }
 

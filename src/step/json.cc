@@ -89,7 +89,8 @@ void to_json(json& j, const RobustnessOptions& o) {
        {"force_min", JsonNumber(o.force_min)},
        {"samples", o.samples},
        {"seed", o.seed},
-       {"threads", o.threads}};
+       {"threads", o.threads},
+       {"warm_start", o.warm_start}};
 }
 
 void from_json(const json& j, RobustnessOptions& o) {
@@ -101,6 +102,7 @@ void from_json(const json& j, RobustnessOptions& o) {
   ReadField(j, "samples", &o.samples);
   ReadField(j, "seed", &o.seed);
   ReadField(j, "threads", &o.threads);
+  ReadField(j, "warm_start", &o.warm_start);
 }
 
 void to_json(json& j, const StepCheckOptions& o) {

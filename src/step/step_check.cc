@@ -253,6 +253,36 @@ class RampSystem {
     return -1;
   }
 
+  // Chord iterations at λ from `start` with a factor from elsewhere (`factor`, of a tangent space
+  // with the reduced pattern `pattern`: a nearby structure's equilibrium at the same λ), while they
+  // contract the residual at least twofold; on success `out` is linearised at the converged point
+  // as in Correct. Returns the iterations, or −1 (no contraction, another pattern, not stable).
+  int CorrectWithFactor(double lambda, const RodConfiguration& start,
+                        const Eigen::LLT<Eigen::MatrixXd>& factor, const std::vector<int>& pattern,
+                        double tolerance, int max_iterations, Linearisation* out) const {
+    Gradient(lambda, start, out);
+    if (!std::isfinite(out->residual) || out->tangent->reduced_index() != pattern) return -1;
+    double last_residual = out->residual;
+    for (int iteration = 0; iteration <= max_iterations; ++iteration) {
+      if (out->residual <= tolerance) {
+        Linearise(lambda, out->configuration, out);
+        return out->positive_definite ? iteration : -1;
+      }
+      if (iteration == max_iterations) break;
+      const Eigen::VectorXd step = -factor.solve(out->gradient);
+      if (!step.allFinite()) return -1;
+      const Eigen::VectorXd expanded = out->tangent->Expand(step);
+      for (int r = 0; r < structure_.num_rods(); ++r) {
+        if (expanded.segment<2>(5 * r + 3).norm() > 0.5) return -1;
+      }
+      Gradient(lambda, out->tangent->Retract(out->configuration, expanded), out);
+      if (!std::isfinite(out->residual) || out->residual > 0.5 * last_residual) return -1;
+      if (out->tangent->reduced_index() != pattern) return -1;
+      last_residual = out->residual;
+    }
+    return -1;
+  }
+
   RodConfiguration Predict(const Linearisation& at, const Eigen::VectorXd& tangent,
                            double h) const {
     return at.tangent->Retract(at.configuration, at.tangent->Expand(h * tangent));
@@ -412,9 +442,33 @@ void FinishRamp(double lambda, const Positions& positions, const Evaluation& eva
 
 }  // namespace
 
-RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
-                      const Positions& start_positions, const Eigen::VectorXd& actuation,
-                      const EvaluationOptions& evaluation, const RampOptions& options) {
+namespace {
+
+// An accepted point of a followed ramp (before any snap), kept to warm-start the ramps of nearby
+// structures (the robustness samples) at the same λ: the configuration and the factor of the
+// reduced Hessian in the reduced pattern of its tangent space.
+struct WarmPoint {
+  double lambda = 0;
+  RodConfiguration configuration;
+  Eigen::LLT<Eigen::MatrixXd> factor;
+  std::vector<int> pattern;
+};
+
+// Shortcuts for the ramps of the robustness samples (none: FollowRamp).
+struct RampShortcuts {
+  // Points of a nearby structure's ramp: at a λ found there the corrector first runs chord
+  // iterations with that point's factor from that point's configuration (the first chord step is
+  // the first-order change of the equilibrium with the structure), accepted by the same test as
+  // the plain corrector's; when they do not contract, the plain corrector runs from the predictor.
+  const std::vector<WarmPoint>* warm = nullptr;
+  // Receives the accepted points before the first snap (for `warm` of other ramps).
+  std::vector<WarmPoint>* record_warm = nullptr;
+};
+
+RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& start_actuation,
+                          const Positions& start_positions, const Eigen::VectorXd& actuation,
+                          const EvaluationOptions& evaluation, const RampOptions& options,
+                          const RampShortcuts& shortcuts) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
   if (!evaluation.IsValid(structure, &why)) throw std::invalid_argument("ramp: " + why);
@@ -500,6 +554,21 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     current.lambda = 0;
     record(current);
   }
+  auto keep_warm = [&](const PathState& state) {
+    if (!shortcuts.record_warm || !result.snaps.empty() || !state.lin.positive_definite) return;
+    shortcuts.record_warm->push_back({.lambda = state.lambda,
+                                      .configuration = state.lin.configuration,
+                                      .factor = state.lin.llt,
+                                      .pattern = state.lin.tangent->reduced_index()});
+  };
+  auto warm_at = [&](double lambda) -> const WarmPoint* {
+    if (!shortcuts.warm) return nullptr;
+    for (const WarmPoint& w : *shortcuts.warm) {
+      if (w.lambda == lambda) return &w;
+    }
+    return nullptr;
+  };
+  keep_warm(current);
 
   auto note_crossing = [&](const PathState& before, PathState& after, bool by_snap,
                            double snap_fraction) {
@@ -582,16 +651,26 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
     const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
     const RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
     const Positions predicted_positions = NodePositions(structure, predicted);
-    const int used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
-    bool accepted = used >= 0;
-    if (accepted) {
+    // The plain corrector's acceptance: the corrected point near the predicted one.
+    auto near_prediction = [&](const Linearisation& corrected) {
       const double predicted_move = LargestNodeMove(predicted_positions, current.lin.positions);
       const double allowed =
           options.max_correction_ratio * predicted_move + options.corrector_floor;
       // The corrector's gauge may pin another coordinate than the predictor's (the spin pin goes
       // to whichever rod the spin moves most): compare shapes, rigid motions aside.
-      accepted = LargestNodeMove(trial.lin.positions, predicted_positions) <= allowed ||
-                 AlignedMaxDistance(trial.lin.positions, predicted_positions) <= allowed;
+      return LargestNodeMove(corrected.positions, predicted_positions) <= allowed ||
+             AlignedMaxDistance(corrected.positions, predicted_positions) <= allowed;
+    };
+    int used = -1;
+    bool accepted = false;
+    if (const WarmPoint* warm = warm_at(lambda)) {
+      used = system.CorrectWithFactor(lambda, warm->configuration, warm->factor, warm->pattern,
+                                      tol, max_it, &trial.lin);
+      accepted = used >= 0 && near_prediction(trial.lin);
+    }
+    if (!accepted) {
+      used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
+      accepted = used >= 0 && near_prediction(trial.lin);
     }
     if (accepted) {
       result.corrector_iterations += used;
@@ -600,6 +679,7 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
       record(trial);
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
+      keep_warm(current);
       if (used <= 3) h = std::min(2 * h, options.max_step);
       continue;
     }
@@ -649,6 +729,15 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
 
   FinishRamp(current.lambda, current.lin.positions, current.evaluation, &result);
   return result;
+}
+
+}  // namespace
+
+RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
+                      const Positions& start_positions, const Eigen::VectorXd& actuation,
+                      const EvaluationOptions& evaluation, const RampOptions& options) {
+  return FollowRampImpl(structure, start_actuation, start_positions, actuation, evaluation, options,
+                        {});
 }
 
 // ---- The ramp on the ground ---------------------------------------------------------------------
@@ -957,11 +1046,104 @@ double Percentile(std::vector<double> values, double p) {
   return values[below] + t * (values[above] - values[below]);
 }
 
-struct SampleOutcome {
-  double score = kInf;
-  bool valid = false;
-  bool same_edge = false;
-  bool smooth = false;
+// The perturbations of the sampled check: sample i from (seed, i) only.
+std::vector<Perturbation> DrawPerturbations(const RobustnessOptions& r, int cables) {
+  std::vector<Perturbation> perturbations(r.samples);
+  for (int i = 0; i < r.samples; ++i) {
+    std::uint64_t state =
+        r.seed * 0xD1B54A32D192ED03ULL + static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ULL;
+    SplitMix(&state);
+    Perturbation& p = perturbations[i];
+    p.force.resize(cables);
+    p.stiffness.resize(cables);
+    p.rest.resize(cables);
+    for (int c = 0; c < cables; ++c) {
+      p.force[c] = r.actuator_error * Uniform(&state);
+      p.stiffness[c] = r.stiffness_error * Uniform(&state);
+      p.rest[c] = r.rest_length_error * Uniform(&state);
+    }
+  }
+  return perturbations;
+}
+
+// The perturbed ramps of one step from the checker's state before the step: the plain ramp of
+// every sample, or (warm_start, weightless) each warm-started from the nominal ramp with the
+// same options (RampShortcuts), which is followed once here.
+class SampleRunner {
+ public:
+  SampleRunner(const StepChecker& checker, const Eigen::VectorXd& actuation, int face, int edge,
+               bool warm_start)
+      : checker_(checker), actuation_(actuation), face_(face), edge_(edge) {
+    const StepCheckOptions& o = checker.options();
+    gravity_ = checker.structure().mass_model().has_gravity();
+    if (gravity_) support_nodes_ = ClosedFaceNodes(checker.structure(), *o.evaluation.support_face);
+    ramp_ = o.ramp;
+    ramp_.standing_face = o.check_standing ? face : -1;
+    ramp_.min_node_height = checker.min_node_height();
+    ramp_.compute_margin = false;
+    ramp_.find_tipping = false;
+    ramp_.initial_step = std::max(o.ramp.initial_step, 0.5);
+    ramp_.max_step = 1.0;
+    ramp_.record_points = false;
+    if (warm_start && !gravity_) {
+      FollowRampImpl(checker.structure(), checker.start_actuation(), checker.start_positions(),
+                     actuation, o.evaluation, ramp_, {.record_warm = &warm_});
+      shortcuts_ = {.warm = &warm_};
+    }
+  }
+
+  RobustSample Run(const Perturbation& p) const {
+    const StepCheckOptions& o = checker_.options();
+    const int cables = checker_.structure().num_cables();
+    RobustSample out;
+    const Structure perturbed = Perturbed(checker_.structure(), p);
+    Eigen::VectorXd forces = actuation_ + p.force;
+    for (int c = 0; c < cables; ++c) forces[c] = std::max(forces[c], o.robustness.force_min);
+    const RampResult path =
+        gravity_ ? FollowGroundedRamp(perturbed, checker_.start_actuation(),
+                                      checker_.start_positions(), forces, support_nodes_,
+                                      o.ground_contact, o.evaluation, ramp_)
+                 : FollowRampImpl(perturbed, checker_.start_actuation(),
+                                  checker_.start_positions(), forces, o.evaluation, ramp_,
+                                  shortcuts_);
+    if (!path.completed) return out;
+    out.score = path.end_evaluation.score;
+    out.smooth = path.smooth;
+    out.same_edge = path.end_evaluation.face == face_ && path.end_evaluation.edge == edge_;
+    out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
+                (!o.check_standing || path.min_node_height >= checker_.min_node_height());
+    return out;
+  }
+
+  // Every perturbation on `threads` threads; the outcomes do not depend on the thread count.
+  std::vector<RobustSample> RunAll(const std::vector<Perturbation>& perturbations,
+                                   int threads) const {
+    const int samples = static_cast<int>(perturbations.size());
+    std::vector<RobustSample> outcomes(samples);
+    std::atomic<int> next{0};
+    auto worker = [&] {
+      for (int i; (i = next.fetch_add(1)) < samples;) outcomes[i] = Run(perturbations[i]);
+    };
+    threads = std::min(threads, samples);
+    if (threads <= 1) {
+      worker();
+    } else {
+      std::vector<std::thread> pool;
+      for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
+      for (auto& t : pool) t.join();
+    }
+    return outcomes;
+  }
+
+ private:
+  const StepChecker& checker_;
+  const Eigen::VectorXd& actuation_;
+  int face_, edge_;
+  bool gravity_ = false;
+  std::array<int, 3> support_nodes_{-1, -1, -1};
+  RampOptions ramp_;
+  std::vector<WarmPoint> warm_;
+  RampShortcuts shortcuts_;
 };
 
 }  // namespace
@@ -1262,65 +1444,20 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       }
     }
 
-    // One perturbed ramp from the state before the step.
-    auto run_sample = [&](const Perturbation& p) {
-      SampleOutcome out;
-      const Structure perturbed = Perturbed(structure_, p);
-      Eigen::VectorXd forces = actuation + p.force;
-      for (int c = 0; c < cables; ++c) forces[c] = std::max(forces[c], r.force_min);
-      RampOptions sample_ramp = ramp;
-      sample_ramp.compute_margin = false;
-      sample_ramp.find_tipping = false;
-      sample_ramp.initial_step = std::max(ramp.initial_step, 0.5);
-      sample_ramp.max_step = 1.0;
-      sample_ramp.record_points = false;
-      const RampResult path = follow(perturbed, forces, sample_ramp);
-      if (!path.completed) return out;
-      out.score = path.end_evaluation.score;
-      out.smooth = path.smooth;
-      out.same_edge = path.end_evaluation.face == ev.face && path.end_evaluation.edge == ev.edge;
-      out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
-                  (!o.check_standing || path.min_node_height >= min_node_height_);
-      return out;
-    };
-    if (have_gradients && !r.Zero()) report.robust_corner_score = run_sample(corner).score;
+    const bool sample_ramps = (have_gradients && !r.Zero()) || r.samples > 0;
+    std::optional<SampleRunner> runner;
+    if (sample_ramps) runner.emplace(*this, actuation, ev.face, ev.edge, r.warm_start);
+    if (have_gradients && !r.Zero()) report.robust_corner_score = runner->Run(corner).score;
     if (have_gradients && r.Zero()) report.robust_corner_score = report.score;
 
     if (r.samples > 0) {
-      std::vector<Perturbation> perturbations(r.samples);
-      for (int i = 0; i < r.samples; ++i) {
-        std::uint64_t state =
-            r.seed * 0xD1B54A32D192ED03ULL + static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ULL;
-        SplitMix(&state);
-        Perturbation& p = perturbations[i];
-        p.force.resize(cables);
-        p.stiffness.resize(cables);
-        p.rest.resize(cables);
-        for (int c = 0; c < cables; ++c) {
-          p.force[c] = r.actuator_error * Uniform(&state);
-          p.stiffness[c] = r.stiffness_error * Uniform(&state);
-          p.rest[c] = r.rest_length_error * Uniform(&state);
-        }
-      }
-      std::vector<SampleOutcome> outcomes(r.samples);
-      std::atomic<int> next{0};
-      auto worker = [&] {
-        for (int i; (i = next.fetch_add(1)) < r.samples;)
-          outcomes[i] = run_sample(perturbations[i]);
-      };
-      const int threads = std::min(r.threads, r.samples);
-      if (threads <= 1) {
-        worker();
-      } else {
-        std::vector<std::thread> pool;
-        for (int t = 0; t < threads; ++t) pool.emplace_back(worker);
-        for (auto& t : pool) t.join();
-      }
+      const std::vector<Perturbation> perturbations = DrawPerturbations(r, cables);
+      const std::vector<RobustSample> outcomes = runner->RunAll(perturbations, r.threads);
       std::vector<double> scores, valid_scores;
       int valid = 0, same = 0;
       double linearisation_error = have_gradients ? 0.0 : kNaN;
       for (int i = 0; i < r.samples; ++i) {
-        const SampleOutcome& out = outcomes[i];
+        const RobustSample& out = outcomes[i];
         scores.push_back(out.score);
         valid_scores.push_back(out.valid ? out.score : kInf);
         valid += out.valid;
@@ -1379,6 +1516,17 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
   report.passed = report.failures.empty();
   report.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
+}
+
+std::vector<RobustSample> StepChecker::RobustSamples(const Eigen::VectorXd& actuation,
+                                                     const Positions& positions,
+                                                     bool warm_start) const {
+  ValidateActuation(structure_, actuation);
+  CheckPositions(structure_, positions, "robust samples");
+  const Evaluation ev = Evaluate(structure_, positions, options_.evaluation);
+  const SampleRunner runner(*this, actuation, ev.face, ev.edge, warm_start);
+  return runner.RunAll(DrawPerturbations(options_.robustness, structure_.num_cables()),
+                       options_.robustness.threads);
 }
 
 StepReport CheckStep(const Structure& structure, const Eigen::VectorXd& actuation,

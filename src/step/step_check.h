@@ -208,6 +208,12 @@ struct RobustnessOptions {
   std::uint64_t seed = 1;
   // Threads for the samples; >= 1. The result does not depend on it.
   int threads = 1;
+  // Weightless: each sample's corrector first tries chord Newton from the nominal ramp's point at
+  // the same fraction with its factor (the plain corrector from the sample's own predictor when
+  // that does not contract or lands away from that predictor); false: each sample an independent
+  // plain ramp (FollowRamp). On the tested steps both give every sample's score within 1e-9 m and
+  // the same flags (the same step sequence; the equilibria differ at the corrector's tolerance).
+  bool warm_start = true;
 
   bool IsValid(std::string* why) const;
   // True when the box has zero width.
@@ -347,6 +353,15 @@ struct StepReport {
   std::string BriefReport() const;
 };
 
+// One sample of the sampled robustness check: the end of its perturbed ramp.
+struct RobustSample {
+  // The score at the ramp's end, m; +infinity when the ramp did not complete.
+  double score = std::numeric_limits<double>::infinity();
+  bool smooth = false;     // no snap-through on the ramp (and completed)
+  bool valid = false;      // smooth, rods clear and standing along it
+  bool same_edge = false;  // ends scored over the answer's (face, edge)
+};
+
 // Checks steps of one structure against one set of options; resolves the state before the step
 // once. Immutable after construction: Check() may be called from several threads.
 class StepChecker {
@@ -362,6 +377,12 @@ class StepChecker {
   // `positions` (3 × #nodes). Throws std::invalid_argument for shapes that do not fit or
   // non-finite values; an equilibrium that is not one (residual above 1e-3 N) fails the checks.
   StepReport Check(const Eigen::VectorXd& actuation, const Positions& positions) const;
+
+  // The samples of the sampled robustness check of the step (one per options().robustness
+  // sample, sample i drawn from (seed, i) as in Check, whose robust_* fields summarise them).
+  // warm_start: as RobustnessOptions::warm_start. Throws as Check.
+  std::vector<RobustSample> RobustSamples(const Eigen::VectorXd& actuation,
+                                          const Positions& positions, bool warm_start) const;
 
   const Structure& structure() const { return structure_; }
   const StepCheckOptions& options() const { return options_; }

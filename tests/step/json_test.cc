@@ -39,7 +39,8 @@ RobustnessOptions EveryRobustnessField() {
           .force_min = 1.5,
           .samples = 17,
           .seed = 99,
-          .threads = 3};
+          .threads = 3,
+          .warm_start = false};
 }
 
 StepStart EveryStartField() {
@@ -55,6 +56,7 @@ TEST(StepJson, RampAndRobustnessOptionsRoundTripWithEveryField) {
   const RobustnessOptions read = json(EveryRobustnessField()).get<RobustnessOptions>();
   EXPECT_EQ(read.seed, 99u);
   EXPECT_EQ(read.threads, 3);
+  EXPECT_FALSE(read.warm_start);
 }
 
 TEST(StepJson, StepStartRoundTripsBitForBit) {

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+#include <vector>
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
@@ -276,6 +277,45 @@ TEST(StepCheck, ValidPercentileCountsSamplesThatSnapAsFailures) {
   EXPECT_LT(r.robust_valid_fraction, 0.9);
   EXPECT_LT(r.robust_p95, 0.0);  // the plain percentile still looks like a robust step
   EXPECT_EQ(r.robust_valid_p95, std::numeric_limits<double>::infinity());
+}
+
+// Every warm-started sample (RobustnessOptions::warm_start) against the independent plain ramp of
+// the same perturbation: the score within 1e-9 m and the same flags, for a smooth answer and for
+// one whose ramp (and a share of the samples' ramps) has a fold.
+void ExpectWarmSamplesEqualPlainRamps(const Eigen::VectorXd& forces, int samples,
+                                      int* snapped) {
+  const StepChecker checker(Ball(), {.robustness = {.actuator_error = 2.0,
+                                                    .stiffness_error = 0.02,
+                                                    .rest_length_error = 0.002,
+                                                    .samples = samples,
+                                                    .seed = 5}});
+  const Positions answer = Solve(forces);
+  const std::vector<RobustSample> warm = checker.RobustSamples(forces, answer, true);
+  const std::vector<RobustSample> plain = checker.RobustSamples(forces, answer, false);
+  ASSERT_EQ(warm.size(), static_cast<std::size_t>(samples));
+  ASSERT_EQ(plain.size(), warm.size());
+  *snapped = 0;
+  for (int i = 0; i < samples; ++i) {
+    ASSERT_TRUE(std::isfinite(plain[i].score)) << "sample " << i;
+    EXPECT_NEAR(warm[i].score, plain[i].score, 1e-9) << "sample " << i;
+    EXPECT_EQ(warm[i].smooth, plain[i].smooth) << "sample " << i;
+    EXPECT_EQ(warm[i].valid, plain[i].valid) << "sample " << i;
+    EXPECT_EQ(warm[i].same_edge, plain[i].same_edge) << "sample " << i;
+    *snapped += !plain[i].smooth;
+  }
+}
+
+TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnASmoothAnswer) {
+  int snapped = 0;
+  ExpectWarmSamplesEqualPlainRamps(PaperStyleForces(), 16, &snapped);
+  EXPECT_EQ(snapped, 0);
+}
+
+TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnAnAnswerWithAFold) {
+  int snapped = 0;
+  ExpectWarmSamplesEqualPlainRamps(FoldForces(), 16, &snapped);
+  EXPECT_GT(snapped, 0);  // the comparison covers samples that snap
+  EXPECT_LT(snapped, 16);  // and samples that do not
 }
 
 TEST(StepCheck, FirstOrderBoundAgreesWithSolvedWorstCaseForSmallErrors) {
