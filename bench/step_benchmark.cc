@@ -6,8 +6,11 @@
 // for the smooth steps and the robust score at zero error must equal the nominal one.
 //
 // Usage: step_benchmark [--repeats N] [--samples S] [--actuator-error D] [--forces FILE ...]
+//                       [--growth [--ntrt FILE ...] [--ntrt-length-scale M]]
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
+//   --growth: instead, both checks (robustness warm-started and plain) against structure size:
+//   the ball, prism towers of 3 and 4 struts with 1-4 stages, and the NTRT files given.
 // CI smoke run: step_benchmark --repeats 2 --samples 10
 #include <algorithm>
 #include <cmath>
@@ -20,7 +23,9 @@
 
 #include "bench_util.h"
 #include "formfind/model_json.h"
+#include "formfind/ntrt_yaml.h"
 #include "formfind/structure.h"
+#include "formfind/tower.h"
 #include "optim/newton_solver.h"
 #include "step/step_check.h"
 
@@ -86,10 +91,72 @@ std::vector<std::pair<std::string, Eigen::VectorXd>> BuiltInSteps() {
   return steps;
 }
 
+// Growth with structure size: both checks on one structure for random forces (uniform in
+// [0, force_max] per cable, seed 7) solved by Newton from the structure's initial positions; a
+// structure without closed faces, with gravity, or whose solve or checks fail is reported and
+// skipped.
+void GrowthRow(const std::string& name, const Structure& structure, double force_max, int repeats,
+               int samples, double actuator_error) {
+  std::printf("%-24s %5d %6d %6d", name.c_str(), structure.num_rods(), structure.num_cables(),
+              static_cast<int>(structure.closed_faces().size()));
+  if (structure.closed_faces().empty() || structure.mass_model().has_gravity()) {
+    std::printf("  skipped: %s\n", structure.closed_faces().empty() ? "no closed faces" : "gravity");
+    return;
+  }
+  std::uint64_t state = 7;
+  Eigen::VectorXd forces(structure.num_cables());
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    forces[c] = force_max * static_cast<double>(state >> 11) * 0x1.0p-53;
+  }
+  try {
+    const NewtonSolver newton;
+    const EquilibriumResult eq = newton.Solve(structure, forces);
+    if (!eq.converged()) {
+      std::printf("  skipped: Newton %s\n", eq.message.c_str());
+      return;
+    }
+    const StepChecker reach(structure, {.check_robustness = false});
+    RobustnessOptions robustness{.actuator_error = actuator_error, .samples = samples};
+    const StepChecker robust(structure, {.check_standing = false,
+                                         .check_reachability = false,
+                                         .robustness = robustness});
+    robustness.warm_start = false;
+    const StepChecker plain(structure, {.check_standing = false,
+                                        .check_reachability = false,
+                                        .robustness = robustness});
+    std::vector<double> newton_s, reach_s, robust_s, plain_s;
+    StepReport r, rr;
+    for (int k = 0; k < repeats; ++k) {
+      double t0 = Clock::now();
+      newton.Solve(structure, forces);
+      newton_s.push_back(Seconds(t0));
+      t0 = Clock::now();
+      r = reach.Check(forces, eq.positions);
+      reach_s.push_back(Seconds(t0));
+    }
+    for (int k = 0; k < std::max(1, repeats / 10); ++k) {
+      double t0 = Clock::now();
+      plain.Check(forces, eq.positions);
+      plain_s.push_back(Seconds(t0));
+      t0 = Clock::now();
+      rr = robust.Check(forces, eq.positions);
+      robust_s.push_back(Seconds(t0));
+    }
+    std::printf(" %9.3f %9.3f %9.2f %9.2f %6d %5d %6.2f %s\n", 1e3 * Median(newton_s),
+                1e3 * Median(reach_s), 1e3 * Median(robust_s), 1e3 * Median(plain_s), r.path_steps,
+                r.snaps, rr.robust_valid_fraction, r.passed ? "passes" : r.Reason().substr(0, 60).c_str());
+  } catch (const std::exception& e) {
+    std::printf("  skipped: %s\n", e.what());
+  }
+}
+
 int Main(int argc, char** argv) {
   int repeats = 20, samples = 200;
   double actuator_error = 2.0;
-  std::vector<std::string> files;
+  std::vector<std::string> files, ntrt_files;
+  bool growth = false;
+  double ntrt_scale = 1.0;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto next = [&]() -> std::string {
@@ -104,11 +171,36 @@ int Main(int argc, char** argv) {
       actuator_error = std::stod(next());
     else if (arg == "--forces")
       files.push_back(next());
+    else if (arg == "--growth")
+      growth = true;
+    else if (arg == "--ntrt")
+      ntrt_files.push_back(next());
+    else if (arg == "--ntrt-length-scale")
+      ntrt_scale = std::stod(next());
     else
       throw std::invalid_argument("unknown argument " + arg);
   }
   if (repeats < 1 || samples < 0) throw std::invalid_argument("--repeats >= 1, --samples >= 0");
   const Structure ball = SixStrutBall();
+  if (growth) {
+    std::printf("%-24s %5s %6s %6s %9s %9s %9s %9s %6s %5s %6s %s\n", "structure", "rods", "cables",
+                "faces", "newton_ms", "reach_ms", "robust_ms", "plain_ms", "steps", "snaps",
+                "valid", "reachability");
+    GrowthRow("six-strut ball", ball, 45.0, repeats, samples, actuator_error);
+    for (int stages = 1; stages <= 4; ++stages) {
+      for (int struts : {3, 4}) {
+        GrowthRow("prism tower " + std::to_string(struts) + "x" + std::to_string(stages),
+                  PrismTower({.num_stages = stages, .num_struts = struts}), 45.0, repeats, samples,
+                  actuator_error);
+      }
+    }
+    for (const std::string& file : ntrt_files) {
+      GrowthRow(file.substr(file.find_last_of('/') + 1),
+                LoadNtrtYaml(file, {.length_scale = ntrt_scale}), 45.0, repeats, samples,
+                actuator_error);
+    }
+    return 0;
+  }
   std::vector<std::pair<std::string, Eigen::VectorXd>> steps;
   for (const std::string& file : files)
     steps.emplace_back(file, LoadForcesJson(file, ball.num_cables()));

@@ -463,7 +463,25 @@ struct RampShortcuts {
   const std::vector<WarmPoint>* warm = nullptr;
   // Receives the accepted points before the first snap (for `warm` of other ramps).
   std::vector<WarmPoint>* record_warm = nullptr;
+  // The corrected start (λ = 0) of a ramp of the same structure energy at λ = 0 from the same
+  // start (the nominal ramp's, for samples without stiffness and rest-length errors: the force
+  // errors scale with λ), taken as this ramp's start instead of correcting it again.
+  const Linearisation* start = nullptr;
+  // Receives this ramp's corrected start (for `start` of other ramps).
+  Linearisation* record_start = nullptr;
 };
+
+void CopyLinearisation(const Linearisation& from, Linearisation* to) {
+  to->configuration = from.configuration;
+  to->positions = from.positions;
+  to->node_gradient = from.node_gradient;
+  to->residual = from.residual;
+  to->tangent = std::make_unique<TangentSpace>(*from.tangent);
+  to->gradient = from.gradient;
+  to->hessian = from.hessian;
+  to->llt = from.llt;
+  to->positive_definite = from.positive_definite;
+}
 
 RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& start_actuation,
                           const Positions& start_positions, const Eigen::VectorXd& actuation,
@@ -529,7 +547,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
 
   // The start, corrected at λ = 0 (an energy-descending Newton solve when the corrector fails).
   PathState current;
-  {
+  if (shortcuts.start) {
+    CopyLinearisation(*shortcuts.start, &current.lin);
+    current.lambda = 0;
+    record(current);
+  } else {
     const RodConfiguration start = RodConfigurationFromPositions(structure, start_positions);
     int used = system.Correct(0.0, start, tol, 4 * max_it, &current.lin);
     if (used < 0) {
@@ -553,6 +575,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     result.corrector_iterations += used;
     current.lambda = 0;
     record(current);
+    if (shortcuts.record_start) CopyLinearisation(current.lin, shortcuts.record_start);
   }
   auto keep_warm = [&](const PathState& state) {
     if (!shortcuts.record_warm || !result.snaps.empty() || !state.lin.positive_definite) return;
@@ -1087,7 +1110,8 @@ class SampleRunner {
     ramp_.record_points = false;
     if (warm_start && !gravity_) {
       FollowRampImpl(checker.structure(), checker.start_actuation(), checker.start_positions(),
-                     actuation, o.evaluation, ramp_, {.record_warm = &warm_});
+                     actuation, o.evaluation, ramp_, {.record_warm = &warm_, .record_start = &start_});
+      have_start_ = start_.tangent != nullptr;
       shortcuts_ = {.warm = &warm_};
     }
   }
@@ -1105,7 +1129,7 @@ class SampleRunner {
                                       o.ground_contact, o.evaluation, ramp_)
                  : FollowRampImpl(perturbed, checker_.start_actuation(),
                                   checker_.start_positions(), forces, o.evaluation, ramp_,
-                                  shortcuts_);
+                                  SampleShortcuts(p));
     if (!path.completed) return out;
     out.score = path.end_evaluation.score;
     out.smooth = path.smooth;
@@ -1113,6 +1137,14 @@ class SampleRunner {
     out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
                 (!o.check_standing || path.min_node_height >= checker_.min_node_height());
     return out;
+  }
+
+  // The shortcuts of one sample: the nominal start when the sample's structure is the nominal
+  // one at λ = 0 (no stiffness or rest-length error).
+  RampShortcuts SampleShortcuts(const Perturbation& p) const {
+    RampShortcuts shortcuts = shortcuts_;
+    if (have_start_ && p.stiffness.isZero(0) && p.rest.isZero(0)) shortcuts.start = &start_;
+    return shortcuts;
   }
 
   // Every perturbation on `threads` threads; the outcomes do not depend on the thread count.
@@ -1143,6 +1175,8 @@ class SampleRunner {
   std::array<int, 3> support_nodes_{-1, -1, -1};
   RampOptions ramp_;
   std::vector<WarmPoint> warm_;
+  Linearisation start_;  // the nominal ramp's corrected start
+  bool have_start_ = false;
   RampShortcuts shortcuts_;
 };
 
