@@ -584,8 +584,10 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
                                       .factor = state.lin.llt,
                                       .pattern = state.lin.tangent->reduced_index()});
   };
+  // After a rejected step this path has left the nominal one's step sequence (it nears a branch
+  // end the nominal path does not have there): no warm starts from then on.
   auto warm_at = [&](double lambda) -> const WarmPoint* {
-    if (!shortcuts.warm) return nullptr;
+    if (!shortcuts.warm || result.rejected_steps > 0) return nullptr;
     for (const WarmPoint& w : *shortcuts.warm) {
       if (w.lambda == lambda) return &w;
     }
