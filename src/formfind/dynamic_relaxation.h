@@ -10,7 +10,11 @@
 // stiffness (MassScheme::kStiffness: ~17× fewer iterations on the six-strut ball).
 #pragma once
 
+#include <cstddef>
+#include <memory>
 #include <string>
+#include <unordered_map>
+#include <vector>
 
 #include "formfind/equilibrium.h"
 
@@ -171,6 +175,47 @@ class DynamicRelaxation : public EquilibriumSolver {
 
  private:
   DynamicRelaxationOptions options_;
+};
+
+// Dynamic relaxation of many actuations of one structure, relaxed together up front: the
+// constructor solves every actuation from the structure's initial positions (projected onto the
+// rods, as Solve() does) with the batch kernel, which relaxes several equilibria at once, one
+// per SIMD lane (4 with AVX2, 8 with AVX-512F, 2 with SSE2; RodConstraint::kProjection with
+// MassScheme::kUniform, back-step or not; other options are relaxed one at a time), spread over
+// `threads` threads. Solve() then returns for each of those actuations exactly what
+// DynamicRelaxation(options).Solve() gives for it, bit for bit and whatever the thread count
+// (every field but wall_time_s, which is that call's own time: the batch's time is
+// batch_wall_time_s()); for anything else (another structure object, a start other than the
+// initial positions, another actuation, a trace) it solves as DynamicRelaxation does. The batch
+// ignores time limits (Solve()'s time_limit_s applies to the solves it does itself only).
+// Holds no mutable state after construction: one instance may serve many threads.
+class DynamicRelaxationBatch : public DynamicRelaxation {
+ public:
+  // `actuations`: one force per cable each, N (ValidateActuation, statics.h). Throws
+  // std::invalid_argument for invalid options, a null structure, an invalid actuation (naming
+  // its index) or threads < 1.
+  DynamicRelaxationBatch(const DynamicRelaxationOptions& options,
+                         std::shared_ptr<const Structure> structure,
+                         const std::vector<Eigen::VectorXd>& actuations, int threads = 1);
+
+  // Wall time of relaxing the batch in the constructor, s.
+  double batch_wall_time_s() const { return batch_wall_time_s_; }
+
+ protected:
+  EquilibriumResult DoSolve(const Structure& structure, const Eigen::VectorXd& actuation,
+                            const Positions& start, const SolveControl& control) const override;
+
+ private:
+  // The relaxed result for `actuation` (bit-equal) on `structure` (the same object), or null.
+  const EquilibriumResult* Find(const Structure& structure,
+                                const Eigen::VectorXd& actuation) const;
+
+  std::shared_ptr<const Structure> structure_;
+  Positions start_;                             // the projected initial positions
+  std::vector<Eigen::VectorXd> actuations_;     // as given
+  std::vector<EquilibriumResult> results_;      // DoSolve's result for each
+  std::unordered_multimap<std::size_t, std::size_t> index_;  // hash of the bits -> index
+  double batch_wall_time_s_ = 0;
 };
 
 // The fictitious nodal masses (kg, one per node) that dynamic relaxation with `options` gives

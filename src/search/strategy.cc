@@ -6,11 +6,15 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <system_error>
 #include <thread>
 #include <utility>
+
+#include "formfind/dynamic_relaxation.h"
 
 namespace tensegrity {
 
@@ -204,12 +208,51 @@ void RecordCandidate(CandidateEvaluation candidate, SearchResult* result) {
   result->best_score_after_evaluation.push_back(result->best.selectable_score());
 }
 
-std::vector<CandidateEvaluation> EvaluateCandidates(const SearchProblem& problem,
+namespace {
+
+// Where the candidates are dynamic-relaxation solves of the problem's structure from its
+// initial positions (EvaluateCandidate), `problem` with a solver that has relaxed them all
+// together (DynamicRelaxationBatch: several equilibria per SIMD register, over `threads`
+// threads), which gives every candidate the same result bit for bit; else null. Not under a
+// deadline (the batch ignores time limits) or an interrupt; decisions EvaluateCandidate refuses
+// are left out (it still refuses them).
+std::optional<SearchProblem> WithBatchSolver(const SearchProblem& problem,
+                                             const std::vector<Eigen::VectorXd>& decisions,
+                                             int threads) {
+  const auto* dr = dynamic_cast<const DynamicRelaxation*>(problem.solver.get());
+  if (dr == nullptr || dynamic_cast<const DynamicRelaxationBatch*>(dr) != nullptr ||
+      decisions.size() < 2 || problem.structure == nullptr ||
+      problem.deadline != std::chrono::steady_clock::time_point::max() ||
+      (problem.interrupt != nullptr && problem.interrupt->load(std::memory_order_relaxed))) {
+    return std::nullopt;
+  }
+  std::vector<Eigen::VectorXd> actuations;
+  actuations.reserve(decisions.size());
+  for (const Eigen::VectorXd& decision : decisions) {
+    if (decision.size() == problem.dimension() && decision.allFinite()) {
+      actuations.push_back(problem.FullActuation(decision));
+    }
+  }
+  SearchProblem batched = problem;
+  try {
+    batched.solver = std::make_shared<const DynamicRelaxationBatch>(
+        dr->options(), problem.structure, actuations, threads);
+  } catch (const std::invalid_argument&) {
+    return std::nullopt;  // EvaluateCandidate reports it, candidate by candidate
+  }
+  return batched;
+}
+
+}  // namespace
+
+std::vector<CandidateEvaluation> EvaluateCandidates(const SearchProblem& given,
                                                     const std::vector<Eigen::VectorXd>& decisions,
                                                     int threads) {
   if (threads < 1) {
     throw std::invalid_argument("threads = " + std::to_string(threads) + "; must be >= 1");
   }
+  const std::optional<SearchProblem> batched = WithBatchSolver(given, decisions, threads);
+  const SearchProblem& problem = batched ? *batched : given;
   const int n = static_cast<int>(decisions.size());
   std::vector<CandidateEvaluation> results(n);
   const int workers = std::min(threads, n);

@@ -18,6 +18,13 @@ Outcome RelaxAvx2(const Problem& p, const DynamicRelaxationOptions& options,
   return RelaxWithOptions(p, options, state, scratch, masses, control, trace);
 }
 
+void RelaxBatchAvx2(const Problem& p, const DynamicRelaxationOptions& options,
+                    const SolveControl& control, const BatchJob& job) {
+  RelaxBatchWithOptions(p, options, control, job);
+}
+
+int BatchLanesAvx2() { return Wide::kLanes; }
+
 }  // namespace tensegrity::dr_internal
 
 #endif  // TENSEGRITY_DR_X86_DISPATCH

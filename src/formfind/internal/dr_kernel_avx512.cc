@@ -24,6 +24,13 @@ Outcome RelaxAvx512(const Problem& p, const DynamicRelaxationOptions& options,
   return RelaxWithOptions(p, options, state, scratch, masses, control, trace);
 }
 
+void RelaxBatchAvx512(const Problem& p, const DynamicRelaxationOptions& options,
+                    const SolveControl& control, const BatchJob& job) {
+  RelaxBatchWithOptions(p, options, control, job);
+}
+
+int BatchLanesAvx512() { return Wide::kLanes; }
+
 }  // namespace tensegrity::dr_internal
 
 #endif  // TENSEGRITY_DR_X86_DISPATCH

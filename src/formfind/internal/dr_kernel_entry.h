@@ -7,6 +7,7 @@
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/equilibrium.h"
+#include "formfind/internal/dr_batch_kernel.h"
 #include "formfind/internal/dr_kernel.h"
 #include "formfind/internal/dr_problem.h"
 #include "formfind/internal/dr_relax.h"
@@ -24,6 +25,18 @@ Outcome RelaxAvx2(const Problem& p, const DynamicRelaxationOptions& options, Nod
 Outcome RelaxAvx512(const Problem& p, const DynamicRelaxationOptions& options,
                     NodeState state[2], const Scratch& scratch, const Masses& masses,
                     const SolveControl& control, EquilibriumTrace* trace);
+
+// The batch kernel (dr_batch_kernel.h) of each instruction set, for BatchKernelHandles options,
+// and its lanes.
+void RelaxBatchBaseline(const Problem& p, const DynamicRelaxationOptions& options,
+                        const SolveControl& control, const BatchJob& job);
+void RelaxBatchAvx2(const Problem& p, const DynamicRelaxationOptions& options,
+                    const SolveControl& control, const BatchJob& job);
+void RelaxBatchAvx512(const Problem& p, const DynamicRelaxationOptions& options,
+                      const SolveControl& control, const BatchJob& job);
+int BatchLanesBaseline();
+int BatchLanesAvx2();
+int BatchLanesAvx512();
 
 inline namespace TENSEGRITY_DR_ISA {
 

@@ -61,6 +61,8 @@ inline D1 IfPositive(D1 a, D1 b) { return {a.v > 0 ? b.v : 0.0}; }
 inline D1 IfLess(D1 a, D1 b, D1 x, D1 y) { return {a.v < b.v ? x.v : y.v}; }
 // a < b in every lane.
 inline bool AllLess(D1 a, D1 b) { return a.v < b.v; }
+// w > v ? w : v lane by lane (maxpd's rule; KeepWorst's but for a tie of +0 and −0, as Worst).
+inline D1 Larger(D1 w, D1 v) { return {w.v > v.v ? w.v : v.v}; }
 inline double Lane(D1 a, int) { return a.v; }
 inline void Store(double* p, D1 a) { *p = a.v; }
 // A running maximum over lanes (KeepWorst, below, of each lane in turn: NaN let through). Where
@@ -132,6 +134,7 @@ inline D2 IfLess(D2 a, D2 b, D2 x, D2 y) {
   return {_mm_or_pd(_mm_and_pd(less, x.v), _mm_andnot_pd(less, y.v))};
 }
 inline bool AllLess(D2 a, D2 b) { return _mm_movemask_pd(_mm_cmplt_pd(a.v, b.v)) == 0x3; }
+inline D2 Larger(D2 w, D2 v) { return {_mm_max_pd(w.v, v.v)}; }
 inline double Lane(D2 a, int lane) {
   return _mm_cvtsd_f64(lane == 0 ? a.v : _mm_unpackhi_pd(a.v, a.v));
 }
@@ -182,6 +185,7 @@ inline D4 IfLess(D4 a, D4 b, D4 x, D4 y) {
 inline bool AllLess(D4 a, D4 b) {
   return _mm256_movemask_pd(_mm256_cmp_pd(a.v, b.v, _CMP_LT_OQ)) == 0xf;
 }
+inline D4 Larger(D4 w, D4 v) { return {_mm256_max_pd(w.v, v.v)}; }
 // The two halves of a D4: lanes 0-1 and 2-3.
 inline D2 Low(D4 a) { return {_mm256_castpd256_pd128(a.v)}; }
 inline D2 High(D4 a) { return {_mm256_extractf128_pd(a.v, 1)}; }
@@ -228,6 +232,7 @@ inline D8 IfLess(D8 a, D8 b, D8 x, D8 y) {
   return {_mm512_mask_blend_pd(_mm512_cmp_pd_mask(a.v, b.v, _CMP_LT_OQ), y.v, x.v)};
 }
 inline bool AllLess(D8 a, D8 b) { return _mm512_cmp_pd_mask(a.v, b.v, _CMP_LT_OQ) == 0xff; }
+inline D8 Larger(D8 w, D8 v) { return {_mm512_max_pd(w.v, v.v)}; }
 // The two halves of a D8: lanes 0-3 and 4-7.
 inline D4 Low(D8 a) { return {_mm512_castpd512_pd256(a.v)}; }
 inline D4 High(D8 a) { return {_mm512_extractf64x4_pd(a.v, 1)}; }

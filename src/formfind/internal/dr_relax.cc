@@ -1,8 +1,10 @@
 // The baseline copy of the kernel (SSE2 on x86-64) and the choice between the copies.
 #include "formfind/internal/dr_relax.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <thread>
 #include <vector>
 
 #include "formfind/internal/dr_kernel.h"
@@ -137,6 +139,112 @@ Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& opt
     }
   }
   return out;
+}
+
+bool BatchKernelHandles(const DynamicRelaxationOptions& options) {
+  return options.rod_constraint == RodConstraint::kProjection &&
+         options.mass_scheme == MassScheme::kUniform;
+}
+
+void RelaxBatchBaseline(const Problem& p, const DynamicRelaxationOptions& options,
+                        const SolveControl& control, const BatchJob& job) {
+  RelaxBatchWithOptions(p, options, control, job);
+}
+
+int BatchLanesBaseline() { return Wide::kLanes; }
+
+int BatchLanes(KernelIsa isa) {
+  switch (isa) {
+#if defined(TENSEGRITY_DR_X86_DISPATCH)
+    case KernelIsa::kAvx512:
+      return BatchLanesAvx512();
+    case KernelIsa::kAvx2:
+      return BatchLanesAvx2();
+#endif
+    default:
+      return BatchLanesBaseline();
+  }
+}
+
+void RelaxBatch(const Problem& problem, const DynamicRelaxationOptions& options,
+                const Positions& start, const std::vector<const double*>& actuations,
+                const SolveControl& control, int threads, std::vector<Outcome>* outcomes,
+                std::vector<Positions>* positions) {
+  RelaxBatch(problem, options, start, actuations, control, threads, outcomes, positions,
+             BestKernelIsa());
+}
+
+void RelaxBatch(const Problem& problem, const DynamicRelaxationOptions& options,
+                const Positions& start, const std::vector<const double*>& actuations,
+                const SolveControl& control, int threads, std::vector<Outcome>* outcomes,
+                std::vector<Positions>* positions, KernelIsa isa) {
+  const int count = static_cast<int>(actuations.size());
+  const int n = problem.num_nodes;
+  outcomes->assign(count, Outcome{});
+  positions->assign(count, Positions());
+  const int workers = std::max(1, std::min(threads, count));
+  // Worker w relaxes the equilibria [count · w / workers, count · (w + 1) / workers).
+  auto share = [&](int w) { return static_cast<int>(static_cast<long long>(count) * w / workers); };
+  std::vector<std::thread> pool;
+  if (!BatchKernelHandles(options)) {
+    auto work = [&](int w) {
+      Problem own = problem;
+      for (int k = share(w); k < share(w + 1); ++k) {
+        own.actuation.assign(actuations[k], actuations[k] + problem.num_cables);
+        (*outcomes)[k] = RelaxProblem(own, options, start, control, nullptr, &(*positions)[k], isa);
+      }
+    };
+    for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
+    work(0);
+    for (std::thread& thread : pool) thread.join();
+    return;
+  }
+  std::vector<double> start_kernel(3 * static_cast<std::size_t>(n));  // in the kernel's order
+  for (int i = 0; i < n; ++i) {
+    for (int d = 0; d < 3; ++d) start_kernel[d * n + i] = start(d, problem.node[i]);
+  }
+  const int lanes = BatchLanes(isa);
+  auto work = [&](int w) {
+    const int first = share(w), size = share(w + 1) - first;
+    if (size == 0) return;
+    std::vector<double> workspace(BatchWorkspaceSize(problem, lanes), 0.0);
+    std::vector<double> final_positions(3 * static_cast<std::size_t>(n) * size);
+    BatchJob job;
+    job.count = size;
+    job.actuations = actuations.data() + first;
+    job.start = start_kernel.data();
+    job.outcomes = outcomes->data() + first;
+    job.positions = final_positions.data();
+    job.workspace = workspace.data();
+    switch (isa) {
+#if defined(TENSEGRITY_DR_X86_DISPATCH)
+      case KernelIsa::kAvx512:
+        RelaxBatchAvx512(problem, options, control, job);
+        break;
+      case KernelIsa::kAvx2:
+        RelaxBatchAvx2(problem, options, control, job);
+        break;
+#endif
+      default:
+        RelaxBatchBaseline(problem, options, control, job);
+        break;
+    }
+    for (int k = 0; k < size; ++k) {  // as RelaxProblem hands them out
+      Positions& x = (*positions)[first + k];
+      if (job.outcomes[k].termination == EquilibriumTermination::kDiverged) {
+        x = start;
+        continue;
+      }
+      const double* final_state = final_positions.data() + 3 * static_cast<std::size_t>(n) * k;
+      x.resize(3, n);
+      for (int i = 0; i < n; ++i) {
+        x.col(problem.node[i]) << final_state[i], final_state[n + i], final_state[2 * n + i];
+      }
+    }
+  };
+  for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
+  work(0);
+  for (std::thread& thread : pool) thread.join();
 }
 
 Eigen::VectorXd StiffnessMasses(const Problem& problem, const Positions& positions,

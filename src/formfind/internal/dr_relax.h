@@ -5,6 +5,7 @@
 #pragma once
 
 #include <limits>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -55,6 +56,41 @@ Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& opt
 Outcome RelaxProblem(const Problem& problem, const DynamicRelaxationOptions& options,
                      const Positions& start, const SolveControl& control, EquilibriumTrace* trace,
                      Positions* positions, KernelIsa isa);
+
+// ---- Many equilibria of one structure at once (dr_batch_kernel.h) ----------------------------
+
+// True when the batch kernel runs `options` (RodConstraint::kProjection with MassScheme::kUniform,
+// back-step or not); RelaxBatch solves other options one equilibrium at a time.
+bool BatchKernelHandles(const DynamicRelaxationOptions& options);
+
+// One call of an instruction set's batch kernel (dr_kernel_entry.h).
+struct BatchJob {
+  int count = 0;                             // equilibria
+  const double* const* actuations = nullptr;  // count pointers to #cables forces each, N
+  const double* start = nullptr;  // the start, x (#nodes, kernel order), then y, then z, m
+  Outcome* outcomes = nullptr;    // count
+  double* positions = nullptr;    // count × 3 #nodes: each one's final x, y, z like start, m
+  double* workspace = nullptr;    // BatchWorkspaceSize(problem, lanes) doubles, all zero
+};
+
+// Lanes (equilibria per register) of the batch kernel of `isa`.
+int BatchLanes(KernelIsa isa);
+
+// Relaxes `problem` (whose own actuation is not used) under each of `actuations` (#cables forces
+// each, N, finite) from `start` (3 × #nodes, m, the structure's node order, as Solve() passes it
+// to DoSolve) with `options` (valid) under `control` (no trace), over `threads` >= 1 threads
+// (contiguous shares of the list). outcomes[k] and positions[k] are what RelaxProblem gives for
+// actuations[k], bit for bit, whatever the thread count: with the batch kernel (several
+// equilibria per register) where BatchKernelHandles(options), else one RelaxProblem each.
+// Runs the copy BestKernelIsa() names, or `isa` (which must be available).
+void RelaxBatch(const Problem& problem, const DynamicRelaxationOptions& options,
+                const Positions& start, const std::vector<const double*>& actuations,
+                const SolveControl& control, int threads, std::vector<Outcome>* outcomes,
+                std::vector<Positions>* positions);
+void RelaxBatch(const Problem& problem, const DynamicRelaxationOptions& options,
+                const Positions& start, const std::vector<const double*>& actuations,
+                const SolveControl& control, int threads, std::vector<Outcome>* outcomes,
+                std::vector<Positions>* positions, KernelIsa isa);
 
 // The fictitious nodal masses (kg, the structure's node order) that MassScheme::kStiffness or
 // kAdaptiveTimeStep of `options` (valid) gives at `positions` (3 × #nodes, m, finite), before any
