@@ -17,8 +17,14 @@
 // library's (every node within 1e-6 m, residual below the tolerance by MaxResidualForce; the
 // program fails otherwise), and the library's time for the whole experiment (search included)
 // is reported over the plain loop's time for its equilibria, wall and process CPU time: R
-// interleaved repetitions of each, the ratio of the medians. The kernel copy that ran is
-// printed (TENSEGRITY_DR_KERNEL=baseline|avx2|avx512 caps it, formfind/internal/dr_relax.h).
+// interleaved repetitions of each, the ratio of the medians. The library's experiment relaxes
+// each generation as one batch (EvaluateCandidates, DynamicRelaxationBatch: several equilibria
+// per SIMD register). Also the kernel alone on the same vectors, interleaved with the others:
+// the batch kernel (dr_internal::RelaxBatch, one thread) and the single-equilibrium kernel
+// (dr_internal::RelaxProblem, one call each), their outcomes checked to be the same bit for
+// bit; the rest of the experiment's time (the search's scoring, Solve()'s statics, allocation)
+// is its time less the batch kernel's. The kernel copy that ran is printed
+// (TENSEGRITY_DR_KERNEL=baseline|avx2|avx512 caps it, formfind/internal/dr_relax.h).
 // Only with --rod-constraint projection.
 //
 // Usage: paper_reproduction_benchmark [--seeds N] [--threads 1,2,...] [--repeat R]
@@ -40,7 +46,8 @@
 #include <vector>
 
 #include "formfind/dynamic_relaxation.h"
-#include "formfind/internal/dr_relax.h"  // which copy of the kernel runs (printed)
+#include "formfind/internal/dr_problem.h"
+#include "formfind/internal/dr_relax.h"  // the kernel alone, and which copy runs (printed)
 #include "formfind/statics.h"
 #include "formfind/structure.h"
 #include "search/monte_carlo_evolution.h"
@@ -246,7 +253,7 @@ struct Times {
 // equilibrium differs.
 bool CompareWithPlainLoop(const SearchProblem& problem, const MonteCarloEvolution& strategy,
                           const DynamicRelaxation& dr, int seed, int repeat, Times* library_s,
-                          Times* plain_s,
+                          Times* plain_s, Times* batch_kernel_s, Times* single_kernel_s,
                           double* worst_distance, int* same_iterations, int* equilibria) {
   SearchProblem recording = problem;
   auto recorder = std::make_shared<RecordingSolver>(problem.solver);
@@ -276,8 +283,54 @@ bool CompareWithPlainLoop(const SearchProblem& problem, const MonteCarloEvolutio
     *worst_distance = std::max(*worst_distance, distance);
     *same_iterations += baseline.iterations == library.iterations;
   }
+  // The kernel alone: the batch kernel on all the vectors, and the single kernel on each.
+  Positions start = ball.initial_positions();
+  ProjectOntoRodLengths(ball, &start);
+  std::vector<const double*> pointers;
+  std::vector<dr_internal::Problem> problems;  // one per vector, flattened before the timing
+  for (const Eigen::VectorXd& f : forces) {
+    pointers.push_back(f.data());
+    problems.push_back(dr_internal::Flatten(ball, f));
+  }
+  const SolveControl control;
+  std::vector<dr_internal::Outcome> batch_outcomes, single_outcomes(forces.size());
+  std::vector<Positions> batch_positions, single_positions(forces.size());
+  auto run_batch = [&] {
+    dr_internal::RelaxBatch(problems.front(), dr.options(), start, pointers, control, 1,
+                            &batch_outcomes, &batch_positions);
+  };
+  auto run_single = [&] {
+    for (std::size_t k = 0; k < forces.size(); ++k) {
+      single_outcomes[k] = dr_internal::RelaxProblem(problems[k], dr.options(), start, control,
+                                                     nullptr, &single_positions[k]);
+    }
+  };
+  run_batch();
+  run_single();
+  for (std::size_t k = 0; k < forces.size(); ++k) {
+    const dr_internal::Outcome& a = batch_outcomes[k];
+    const dr_internal::Outcome& b = single_outcomes[k];
+    if (a.termination != b.termination || a.iterations != b.iterations ||
+        !SameBits(a.residual, b.residual) ||
+        std::memcmp(batch_positions[k].data(), single_positions[k].data(),
+                    sizeof(double) * single_positions[k].size()) != 0) {
+      std::printf("FAILED: the batch kernel's equilibrium %zu differs from the single kernel's "
+                  "(seed %d)\n", k, seed);
+      return false;
+    }
+  }
+  auto timed = [](Times* times, auto&& body) {
+    const std::clock_t c0 = std::clock();
+    const auto start_time = std::chrono::steady_clock::now();
+    body();
+    times->wall.push_back(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count());
+    times->cpu.push_back(static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
+  };
   double checksum = 0;  // keeps the timed plain solves from being optimised away
   for (int r = 0; r < repeat; ++r) {
+    timed(batch_kernel_s, run_batch);
+    timed(single_kernel_s, run_single);
     std::clock_t c0 = std::clock();
     library_s->wall.push_back(strategy.Run(problem, run).wall_time_s);
     library_s->cpu.push_back(static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC);
@@ -438,29 +491,41 @@ int Main(int argc, char** argv) {
     std::printf("Against the plain scalar loop for the six-strut ball (one thread, clearance "
                 "checked; median of %d interleaved run(s) each; CPU: process CPU time, robust to "
                 "a shared machine's preemptions):\n", repeat);
-    std::printf("%4s %10s %9s %9s %8s %9s %9s %8s %9s %13s %14s\n", "seed", "equilibria",
-                "lib_wall", "plain_wall", "x_wall", "lib_cpu", "plain_cpu", "x_cpu", "us_plain",
-                "same_iters", "max_distance_m");
+    std::printf("%4s %10s %9s %9s %8s %9s %9s %8s %10s %10s %8s %8s %9s %13s %14s\n", "seed",
+                "equilibria", "lib_wall", "plain_wall", "x_wall", "lib_cpu", "plain_cpu", "x_cpu",
+                "batch_cpu", "single_cpu", "x_batch", "x_single", "us_plain", "same_iters",
+                "max_distance_m");
     double library_wall = 0, plain_wall = 0, library_cpu = 0, plain_cpu = 0;
+    double batch_cpu = 0, single_cpu = 0;
     for (int seed = 1; seed <= seeds; ++seed) {
-      Times library_s, plain_s;
+      Times library_s, plain_s, batch_s, single_s;
       double worst_distance = 0;
       int same_iterations = 0, equilibria = 0;
       if (!CompareWithPlainLoop(problem, strategy, library_dr, seed, repeat, &library_s, &plain_s,
-                                &worst_distance, &same_iterations, &equilibria)) {
+                                &batch_s, &single_s, &worst_distance, &same_iterations,
+                                &equilibria)) {
         return 1;
       }
       const double lw = bench::Median(library_s.wall), pw = bench::Median(plain_s.wall);
       const double lc = bench::Median(library_s.cpu), pc = bench::Median(plain_s.cpu);
+      const double bc = bench::Median(batch_s.cpu), sc = bench::Median(single_s.cpu);
       library_wall += lw, plain_wall += pw, library_cpu += lc, plain_cpu += pc;
-      std::printf("%4d %10d %9.4f %9.4f %8.3f %9.4f %9.4f %8.3f %9.1f %6d/%-6d %14.2e\n", seed,
-                  equilibria, lw, pw, lw / pw, lc, pc, lc / pc, 1e6 * pc / equilibria,
-                  same_iterations, equilibria, worst_distance);
+      batch_cpu += bc, single_cpu += sc;
+      std::printf("%4d %10d %9.4f %9.4f %8.3f %9.4f %9.4f %8.3f %10.4f %10.4f %8.3f %8.3f %9.1f "
+                  "%6d/%-6d %14.2e\n",
+                  seed, equilibria, lw, pw, lw / pw, lc, pc, lc / pc, bc, sc, bc / pc, sc / pc,
+                  1e6 * pc / equilibria, same_iterations, equilibria, worst_distance);
     }
-    std::printf("  the paper's experiment on the library (kernel %s): x%.3f the plain loop's CPU "
-                "time (%.4f s against %.4f s), x%.3f its wall time, over %d seed(s)\n\n",
-                dr_internal::ToString(dr_internal::BestKernelIsa()), library_cpu / plain_cpu,
+    const dr_internal::KernelIsa isa = dr_internal::BestKernelIsa();
+    std::printf("  the paper's experiment on the library (kernel %s, batches of %d lanes): x%.3f "
+                "the plain loop's CPU time (%.4f s against %.4f s), x%.3f its wall time, over %d "
+                "seed(s)\n",
+                dr_internal::ToString(isa), dr_internal::BatchLanes(isa), library_cpu / plain_cpu,
                 library_cpu, plain_cpu, library_wall / plain_wall, seeds);
+    std::printf("  the kernel alone: batch x%.3f the plain loop's CPU time (%.4f s), single "
+                "x%.3f (%.4f s); the experiment less the batch kernel: %.4f s (x%.3f)\n\n",
+                batch_cpu / plain_cpu, batch_cpu, single_cpu / plain_cpu, single_cpu,
+                library_cpu - batch_cpu, (library_cpu - batch_cpu) / plain_cpu);
   }
   std::printf("All results bit-identical across thread counts.\n");
   return 0;

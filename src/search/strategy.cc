@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <system_error>
 #include <thread>
+#include <typeinfo>
 #include <utility>
 
 #include "formfind/dynamic_relaxation.h"
@@ -211,7 +212,8 @@ void RecordCandidate(CandidateEvaluation candidate, SearchResult* result) {
 namespace {
 
 // Where the candidates are dynamic-relaxation solves of the problem's structure from its
-// initial positions (EvaluateCandidate), `problem` with a solver that has relaxed them all
+// initial positions (EvaluateCandidate: the solver is a DynamicRelaxation itself, not a class
+// derived from it, which may solve otherwise), `problem` with a solver that has relaxed them all
 // together (DynamicRelaxationBatch: several equilibria per SIMD register, over `threads`
 // threads), which gives every candidate the same result bit for bit; else null. Not under a
 // deadline (the batch ignores time limits) or an interrupt; decisions EvaluateCandidate refuses
@@ -219,9 +221,9 @@ namespace {
 std::optional<SearchProblem> WithBatchSolver(const SearchProblem& problem,
                                              const std::vector<Eigen::VectorXd>& decisions,
                                              int threads) {
-  const auto* dr = dynamic_cast<const DynamicRelaxation*>(problem.solver.get());
-  if (dr == nullptr || dynamic_cast<const DynamicRelaxationBatch*>(dr) != nullptr ||
-      decisions.size() < 2 || problem.structure == nullptr ||
+  const EquilibriumSolver* solver = problem.solver.get();
+  if (solver == nullptr || typeid(*solver) != typeid(DynamicRelaxation) || decisions.size() < 2 ||
+      problem.structure == nullptr ||
       problem.deadline != std::chrono::steady_clock::time_point::max() ||
       (problem.interrupt != nullptr && problem.interrupt->load(std::memory_order_relaxed))) {
     return std::nullopt;
@@ -236,7 +238,8 @@ std::optional<SearchProblem> WithBatchSolver(const SearchProblem& problem,
   SearchProblem batched = problem;
   try {
     batched.solver = std::make_shared<const DynamicRelaxationBatch>(
-        dr->options(), problem.structure, actuations, threads);
+        static_cast<const DynamicRelaxation&>(*solver).options(), problem.structure, actuations,
+        threads);
   } catch (const std::invalid_argument&) {
     return std::nullopt;  // EvaluateCandidate reports it, candidate by candidate
   }
