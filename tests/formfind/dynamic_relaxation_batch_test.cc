@@ -37,9 +37,11 @@ std::vector<Eigen::VectorXd> Forces(int count, int num_cables, unsigned seed) {
 }
 
 // Every instruction-set copy's batch kernel gives each equilibrium the single kernel's outcome
-// and positions bit for bit, on any thread count: with and without back-step, with an
-// iteration cap that stops about half of them (so lanes end at different iterations, some by
-// the cap), with a time step that diverges, and on a structure of odd counts (3-prism).
+// and positions bit for bit, on any thread count (a thread's share of 8 or more fills the
+// widest copy's lanes, with a tail; a smaller share is solved one at a time): with and without
+// back-step, with an iteration cap that stops about half of them (so lanes end at different
+// iterations, some by the cap), with a time step that diverges, and on a structure of odd counts
+// (3-prism).
 TEST(DynamicRelaxationBatch, EveryEquilibriumOfTheBatchKernelIsTheSingleKernelsBitForBit) {
   const Structure ball = SixStrutBall();
   const Structure prism = RegularPrism({.num_struts = 3});
@@ -49,12 +51,12 @@ TEST(DynamicRelaxationBatch, EveryEquilibriumOfTheBatchKernelIsTheSingleKernelsB
     int count;
   };
   const std::vector<Case> cases = {
-      {&ball, {}, 19},                                      // converged: 730-1,120 iterations
-      {&ball, {.back_step = true}, 13},
-      {&ball, {.max_iterations = 890}, 17},                 // about half cut by the cap
-      {&ball, {.max_iterations = 870, .back_step = true}, 11},
-      {&ball, {.time_step = 0.1}, 5},                       // diverges
-      {&prism, {.residual_tolerance = 1e-6}, 9},
+      {&ball, {}, 19},  // converged: 730-1,120 iterations
+      {&ball, {.back_step = true}, 17},
+      {&ball, {.max_iterations = 890}, 17},  // about half cut by the cap
+      {&ball, {.max_iterations = 870, .back_step = true}, 17},
+      {&ball, {.time_step = 0.1}, 9},  // diverges
+      {&prism, {.residual_tolerance = 1e-6}, 17},
   };
   int converged = 0, capped = 0, diverged = 0;
   for (const Case& c : cases) {
@@ -69,16 +71,16 @@ TEST(DynamicRelaxationBatch, EveryEquilibriumOfTheBatchKernelIsTheSingleKernelsB
     std::vector<dr_internal::Outcome> single(c.count);
     std::vector<Positions> single_positions(c.count);
     for (int k = 0; k < c.count; ++k) {
-      single[k] = dr_internal::RelaxProblem(dr_internal::Flatten(*c.structure, forces[k]),
-                                            c.options, start, control, nullptr,
-                                            &single_positions[k], KernelIsa::kBaseline);
+      single[k] =
+          dr_internal::RelaxProblem(dr_internal::Flatten(*c.structure, forces[k]), c.options, start,
+                                    control, nullptr, &single_positions[k], KernelIsa::kBaseline);
       converged += single[k].termination == EquilibriumTermination::kConverged;
       capped += single[k].termination == EquilibriumTermination::kMaxIterations;
       diverged += single[k].termination == EquilibriumTermination::kDiverged;
     }
     for (KernelIsa isa : {KernelIsa::kBaseline, KernelIsa::kAvx2, KernelIsa::kAvx512}) {
       if (!dr_internal::KernelIsaAvailable(isa)) continue;
-      for (int threads : {1, 3}) {
+      for (int threads : {1, 2}) {
         const dr_internal::Problem problem = dr_internal::Flatten(*c.structure, forces[0]);
         std::vector<dr_internal::Outcome> outcomes;
         std::vector<Positions> positions;
@@ -103,7 +105,7 @@ TEST(DynamicRelaxationBatch, EveryEquilibriumOfTheBatchKernelIsTheSingleKernelsB
   // The cases cover every way a lane ends.
   EXPECT_GT(converged, 20);
   EXPECT_GT(capped, 5);
-  EXPECT_EQ(diverged, 5);
+  EXPECT_EQ(diverged, 9);
 }
 
 void ExpectSameResult(const EquilibriumResult& a, const EquilibriumResult& b,
@@ -131,14 +133,15 @@ TEST(DynamicRelaxationBatch, SolvesAsDynamicRelaxationForEveryActuationAndEveryO
   std::vector<Eigen::VectorXd> forces = Forces(6, ball->num_cables(), 5);
   forces.push_back(forces[2]);  // a repeated actuation
   for (const DynamicRelaxationOptions& options :
-       {DynamicRelaxationOptions{}, DynamicRelaxationOptions{.rod_constraint = RodConstraint::kPaper},
+       {DynamicRelaxationOptions{},
+        DynamicRelaxationOptions{.rod_constraint = RodConstraint::kPaper},
         DynamicRelaxationOptions{.back_step = true, .mass_scheme = MassScheme::kStiffness}}) {
     const DynamicRelaxation single(options);
     const DynamicRelaxationBatch batch(options, ball, forces, 2);
     EXPECT_EQ(batch.Name(), "dr");
     EXPECT_GT(batch.batch_wall_time_s(), 0);
-    const std::string scheme = std::string(ToString(options.rod_constraint)) + ", " +
-                               ToString(options.mass_scheme);
+    const std::string scheme =
+        std::string(ToString(options.rod_constraint)) + ", " + ToString(options.mass_scheme);
     for (std::size_t k = 0; k < forces.size(); ++k) {
       ExpectSameResult(batch.Solve(*ball, forces[k]), single.Solve(*ball, forces[k]),
                        scheme + ", actuation " + std::to_string(k));

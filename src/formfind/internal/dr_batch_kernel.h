@@ -46,10 +46,9 @@ struct LaneState {
 // (before × m/2) lane by lane.
 template <class V>
 TENSEGRITY_DR_ALWAYS_INLINE void BatchStep(const Problem& p, const LaneState& in,
-                                           const LaneState& out, double* gx, double* gy,
-                                           double* gz, const double* actuation,
-                                           const double* kick, double dt, V* rod_error,
-                                           V* max_residual_sq, V* kinetic_energy) {
+                                           const LaneState& out, double* gx, double* gy, double* gz,
+                                           const double* actuation, const double* kick, double dt,
+                                           V* rod_error, V* max_residual_sq, V* kinetic_energy) {
   constexpr int L = V::kLanes;
   const int n = p.num_nodes, num_rods = p.num_rods, num_cables = p.num_cables;
   const int* cable_a = p.cable_a.data();
@@ -64,7 +63,8 @@ TENSEGRITY_DR_ALWAYS_INLINE void BatchStep(const Problem& p, const LaneState& in
     const V dy = Load<V>(in.y + b) - Load<V>(in.y + a);
     const V dz = Load<V>(in.z + b) - Load<V>(in.z + a);
     const V length = Sqrt(dx * dx + dy * dy + dz * dz);
-    const V k = Splat<V>(stiffness[c]), force = Load<V>(actuation + static_cast<std::size_t>(c) * L);
+    const V k = Splat<V>(stiffness[c]),
+            force = Load<V>(actuation + static_cast<std::size_t>(c) * L);
     const V stretch = length - Splat<V>(rest_length[c]);
     const V tension = force + IfPositive(stretch, k * stretch);
     const V scale = IfPositive(length, tension / length);
@@ -109,8 +109,7 @@ TENSEGRITY_DR_ALWAYS_INLINE void BatchStep(const Problem& p, const LaneState& in
     V vbx = Load<V>(in.vx + ib), vby = Load<V>(in.vy + ib), vbz = Load<V>(in.vz + ib);
     vax = vax + kicks * fax, vay = vay + kicks * fay, vaz = vaz + kicks * faz;
     vbx = vbx + kicks * fbx, vby = vby + kicks * fby, vbz = vbz + kicks * fbz;
-    energy_sum =
-        energy_sum + KineticTerms<false>(vax, vay, vaz, vbx, vby, vbz, zero, zero);
+    energy_sum = energy_sum + KineticTerms<false>(vax, vay, vaz, vbx, vby, vbz, zero, zero);
     V xa = Load<V>(in.x + ia) + step * vax, ya = Load<V>(in.y + ia) + step * vay,
       za = Load<V>(in.z + ia) + step * vaz;
     V xb = Load<V>(in.x + ib) + step * vbx, yb = Load<V>(in.y + ib) + step * vby,
@@ -127,8 +126,8 @@ TENSEGRITY_DR_ALWAYS_INLINE void BatchStep(const Problem& p, const LaneState& in
     vax = vax + half_axial * ex, vay = vay + half_axial * ey, vaz = vaz + half_axial * ez;
     vbx = vbx - half_axial * ex, vby = vby - half_axial * ey, vbz = vbz - half_axial * ez;
     const V qx = xb - xa, qy = yb - ya, qz = zb - za;
-    error = Larger(error, RelativeLengthError((qx * qx + qy * qy + qz * qz) * inv_length *
-                                              inv_length));
+    error =
+        Larger(error, RelativeLengthError((qx * qx + qy * qy + qz * qz) * inv_length * inv_length));
     Store(out.x + ia, xa), Store(out.y + ia, ya), Store(out.z + ia, za);
     Store(out.x + ib, xb), Store(out.y + ib, yb), Store(out.z + ib, zb);
     Store(out.vx + ia, vax), Store(out.vy + ia, vay), Store(out.vz + ia, vaz);
@@ -152,7 +151,8 @@ void RelaxBatch(const Problem& p, const DynamicRelaxationOptions& options,
     next += count;
     return block;
   };
-  const std::size_t nl = static_cast<std::size_t>(n) * L, rl = static_cast<std::size_t>(num_rods) * L;
+  const std::size_t nl = static_cast<std::size_t>(n) * L,
+                    rl = static_cast<std::size_t>(num_rods) * L;
   LaneState state[2];
   for (LaneState& s : state) {
     s.x = take(nl), s.y = take(nl), s.z = take(nl), s.vx = take(nl), s.vy = take(nl);
@@ -218,8 +218,7 @@ void RelaxBatch(const Problem& p, const DynamicRelaxationOptions& options,
     const LaneState& in = state[current];
     const LaneState& out = state[1 - current];
     V error = Load<V>(rod_error), worst_v, energy_v;
-    BatchStep<V>(p, in, out, gx, gy, gz, actuation, kick_of_lane, dt, &error, &worst_v,
-                 &energy_v);
+    BatchStep<V>(p, in, out, gx, gy, gz, actuation, kick_of_lane, dt, &error, &worst_v, &energy_v);
     Store(rod_error, error);
     double worst[L], energy[L];
     Store(worst, worst_v), Store(energy, energy_v);
@@ -262,12 +261,10 @@ void RelaxBatch(const Problem& p, const DynamicRelaxationOptions& options,
         if constexpr (kBackStep) {
           double delta = 0;
           if (steps_since_restart[l] >= 2) {
-            const double curvature =
-                ke_before_previous[l] - 2 * ke_previous[l] + kinetic_energy;
+            const double curvature = ke_before_previous[l] - 2 * ke_previous[l] + kinetic_energy;
             if (curvature < 0) {
-              delta = std::clamp(
-                  0.5 * dt * (ke_before_previous[l] - kinetic_energy) / curvature, -0.5 * dt,
-                  0.5 * dt);
+              delta = std::clamp(0.5 * dt * (ke_before_previous[l] - kinetic_energy) / curvature,
+                                 -0.5 * dt, 0.5 * dt);
             }
           }
           const double back = delta - 0.5 * dt;

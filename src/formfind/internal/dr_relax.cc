@@ -186,16 +186,20 @@ void RelaxBatch(const Problem& problem, const DynamicRelaxationOptions& options,
   // Worker w relaxes the equilibria [count · w / workers, count · (w + 1) / workers).
   auto share = [&](int w) { return static_cast<int>(static_cast<long long>(count) * w / workers); };
   std::vector<std::thread> pool;
+  const int lanes = BatchLanes(isa);
+  // One at a time: options the batch kernel does not handle, or a share that would not fill
+  // its lanes (each step costs the batch kernel about what it costs the single kernel times
+  // the number of lanes, used or not).
+  auto one_at_a_time = [&](int w) {
+    Problem own = problem;
+    for (int k = share(w); k < share(w + 1); ++k) {
+      own.actuation.assign(actuations[k], actuations[k] + problem.num_cables);
+      (*outcomes)[k] = RelaxProblem(own, options, start, control, nullptr, &(*positions)[k], isa);
+    }
+  };
   if (!BatchKernelHandles(options)) {
-    auto work = [&](int w) {
-      Problem own = problem;
-      for (int k = share(w); k < share(w + 1); ++k) {
-        own.actuation.assign(actuations[k], actuations[k] + problem.num_cables);
-        (*outcomes)[k] = RelaxProblem(own, options, start, control, nullptr, &(*positions)[k], isa);
-      }
-    };
-    for (int w = 1; w < workers; ++w) pool.emplace_back(work, w);
-    work(0);
+    for (int w = 1; w < workers; ++w) pool.emplace_back(one_at_a_time, w);
+    one_at_a_time(0);
     for (std::thread& thread : pool) thread.join();
     return;
   }
@@ -203,10 +207,12 @@ void RelaxBatch(const Problem& problem, const DynamicRelaxationOptions& options,
   for (int i = 0; i < n; ++i) {
     for (int d = 0; d < 3; ++d) start_kernel[d * n + i] = start(d, problem.node[i]);
   }
-  const int lanes = BatchLanes(isa);
   auto work = [&](int w) {
     const int first = share(w), size = share(w + 1) - first;
-    if (size == 0) return;
+    if (size < lanes) {
+      one_at_a_time(w);
+      return;
+    }
     std::vector<double> workspace(BatchWorkspaceSize(problem, lanes), 0.0);
     std::vector<double> final_positions(3 * static_cast<std::size_t>(n) * size);
     BatchJob job;

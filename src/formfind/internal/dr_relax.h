@@ -81,7 +81,8 @@ int BatchLanes(KernelIsa isa);
 // to DoSolve) with `options` (valid) under `control` (no trace), over `threads` >= 1 threads
 // (contiguous shares of the list). outcomes[k] and positions[k] are what RelaxProblem gives for
 // actuations[k], bit for bit, whatever the thread count: with the batch kernel (several
-// equilibria per register) where BatchKernelHandles(options), else one RelaxProblem each.
+// equilibria per register) where BatchKernelHandles(options) and a thread's share fills its lanes,
+// else one RelaxProblem each.
 // Runs the copy BestKernelIsa() names, or `isa` (which must be available).
 void RelaxBatch(const Problem& problem, const DynamicRelaxationOptions& options,
                 const Positions& start, const std::vector<const double*>& actuations,
