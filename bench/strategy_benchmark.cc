@@ -17,6 +17,8 @@
 //          [--targets -0.03,-0.05] [--checkpoint 500] [--out DIR]
 //          [--min-cable-length L] [--max-cable-length L] [--min-rod-clearance G] [--step-checks]
 //          [--objective nominal|robust|tipping] [--actuator-error D] [--robust-scenarios K]
+//          [--robust-form scenario|cvar|linearised] [--robust-cvar-samples N]
+//          [--robust-cvar-tail A]
 // --step-checks: every candidate must pass the executable-step checks (standing, reachability
 //   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
 //   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy, and the same
@@ -24,6 +26,10 @@
 // --objective robust: every strategy minimises the scenario form of the robust score (the worst
 //   of the nominal forces and K fixed corners of the +-D box, default D = 2 N, K = 8, exact
 //   gradients); the curves and the solves to the targets are then of the robust value.
+//   --robust-form cvar: the mean of the worst A (default 0.05) of N (default 64) fixed uniform
+//   samples of the box instead (search/problem.h, RobustForm::kCvar).
+// Every run also counts which check rejects how many of its candidates (one candidate can fail
+// several): rejections.csv and the rejection table (fractions of all candidates solved).
 // CI smoke run: strategy_benchmark --budget 40 --seeds 1 --out /tmp/strategy_smoke
 #include <algorithm>
 #include <chrono>
@@ -120,6 +126,9 @@ struct Args {
   std::string objective = "nominal";
   double actuator_error = 2.0;
   int robust_scenarios = 8;
+  std::string robust_form = "scenario";
+  int robust_cvar_samples = 64;
+  double robust_cvar_tail = 0.05;
 };
 
 Args ParseArgs(int argc, char** argv) {
@@ -163,6 +172,12 @@ Args ParseArgs(int argc, char** argv) {
       args.actuator_error = std::stod(value());
     } else if (flag == "--robust-scenarios") {
       args.robust_scenarios = std::stoi(value());
+    } else if (flag == "--robust-form") {
+      args.robust_form = value();
+    } else if (flag == "--robust-cvar-samples") {
+      args.robust_cvar_samples = std::stoi(value());
+    } else if (flag == "--robust-cvar-tail") {
+      args.robust_cvar_tail = std::stod(value());
     } else {
       return false;
     }
@@ -171,6 +186,43 @@ Args ParseArgs(int argc, char** argv) {
   if (args.budget < 1) throw std::invalid_argument("--budget must be >= 1");
   if (args.seeds < 1) throw std::invalid_argument("--seeds must be >= 1");
   return args;
+}
+
+// The checks a candidate can fail, as the rejection table's columns.
+constexpr const char* kRejectionNames[] = {
+    "not converged",     "rod gap at the answer", "cable stroke / force box",
+    "standing",          "stability at the answer", "snap / incomplete ramp",
+    "path stability",    "path rod gap",          "path standing",
+    "other branch",      "robust scenario validity", "other"};
+constexpr int kRejections = sizeof(kRejectionNames) / sizeof(kRejectionNames[0]);
+
+// Which checks an invalid candidate failed (CandidateEvaluation::invalid_reason, "; "-joined
+// reasons; step failures after "step: "), one flag per kRejectionNames entry.
+std::vector<bool> Rejections(const CandidateEvaluation& candidate) {
+  std::vector<bool> failed(kRejections, false);
+  if (candidate.valid) return failed;
+  std::string rest = candidate.invalid_reason;
+  while (!rest.empty()) {
+    const size_t end = rest.find("; ");
+    std::string reason = rest.substr(0, end);
+    rest = end == std::string::npos ? "" : rest.substr(end + 2);
+    if (reason.rfind("step: ", 0) == 0) reason = reason.substr(6);
+    auto starts = [&](const char* prefix) { return reason.rfind(prefix, 0) == 0; };
+    int k = kRejections - 1;
+    if (starts("not converged") || starts("score =")) k = 0;
+    else if (starts("rods ")) k = 1;
+    else if (starts("force ") || reason.find("outside the stroke") != std::string::npos) k = 2;
+    else if (starts("standing")) k = 3;
+    else if (starts("stability") || starts("equilibrium")) k = 4;
+    else if (starts("reachability: stability margin")) k = 6;
+    else if (starts("reachability: rods")) k = 7;
+    else if (starts("reachability: face")) k = 8;
+    else if (starts("reachability")) k = 5;
+    else if (starts("not reachable")) k = 9;
+    else if (starts("robust objective")) k = 10;
+    failed[k] = true;
+  }
+  return failed;
 }
 
 struct Run {
@@ -182,6 +234,12 @@ struct Run {
   std::vector<double> robust_p95;  // per Args::robust_errors (with --step-checks), m
   std::vector<double> robust_valid_p95;  // the same, invalid samples counted as +inf, m
   double best_at_checkpoint = std::numeric_limits<double>::infinity();
+  // Candidates solved, invalid ones, and those each check rejected (kRejectionNames).
+  int candidates = 0;
+  int invalid = 0;
+  std::vector<int> rejected = std::vector<int>(kRejections, 0);
+  // The answer's sampled check at Args::actuator_error (with --step-checks): valid fraction.
+  double robust_valid_fraction = std::numeric_limits<double>::quiet_NaN();
 };
 
 std::string Fixed(double v, int digits = 4) {
@@ -213,9 +271,22 @@ int Main(int argc, char** argv) {
   problem.objective_kind = ObjectiveKindFromString(args.objective);
   if (problem.objective_kind == ObjectiveKind::kRobust) {
     problem.objective_actuator_error = args.actuator_error;
-    problem.robust_form = RobustForm::kScenario;
+    problem.robust_form = RobustFormFromString(args.robust_form);
     problem.robust_scenarios = args.robust_scenarios;
+    problem.robust_cvar_samples = args.robust_cvar_samples;
+    problem.robust_cvar_tail = args.robust_cvar_tail;
   }
+  // Rejection counts of the current run (the observer is called from the batch's threads).
+  std::mutex count_mutex;
+  Run* counting = nullptr;
+  problem.candidate_observer = [&](const CandidateEvaluation& candidate) {
+    const std::vector<bool> failed = Rejections(candidate);
+    std::lock_guard<std::mutex> lock(count_mutex);
+    if (counting == nullptr) return;
+    ++counting->candidates;
+    counting->invalid += candidate.valid ? 0 : 1;
+    for (int k = 0; k < kRejections; ++k) counting->rejected[k] += failed[k] ? 1 : 0;
+  };
   std::vector<std::unique_ptr<StepChecker>> robust_checkers;
   for (double error : args.robust_errors) {
     robust_checkers.push_back(std::make_unique<StepChecker>(
@@ -254,9 +325,11 @@ int Main(int argc, char** argv) {
       run.strategy = name;
       run.seed = args.first_seed + k;
       solver->Reset();
+      counting = &run;
       run.result = strategy->Run(problem, {.seed = static_cast<std::uint64_t>(run.seed),
                                            .threads = args.threads,
                                            .max_evaluations = args.budget});
+      counting = nullptr;
       run.times = solver->times();
       const SearchResult& r = run.result;
       // Checks before reporting: the budget, and the answer re-solved from scratch.
@@ -287,6 +360,9 @@ int Main(int argc, char** argv) {
               checker->Check(problem.FullActuation(r.best.forces), r.best.equilibrium.positions);
           run.robust_p95.push_back(report.robust_p95);
           run.robust_valid_p95.push_back(report.robust_valid_p95);
+          if (checker->options().robustness.actuator_error == args.actuator_error) {
+            run.robust_valid_fraction = report.robust_valid_fraction;
+          }
         }
       }
       const std::vector<double>& curve = r.best_score_after_evaluation;
@@ -432,10 +508,53 @@ int Main(int argc, char** argv) {
     }
     document["table"].push_back(row);
   }
+  // Which check rejects how many candidates: per strategy, summed over seeds, as a fraction of
+  // all candidates solved (the answer-side check: the answer's sampled robust check at D).
+  std::ofstream rejections(args.out + "/rejections.csv");
+  rejections << "strategy,seed,candidates,invalid";
+  for (const char* name : kRejectionNames) rejections << "," << name;
+  rejections << "\n";
+  for (const Run& run : runs) {
+    rejections << run.strategy << "," << run.seed << "," << run.candidates << "," << run.invalid;
+    for (int k = 0; k < kRejections; ++k) rejections << "," << run.rejected[k];
+    rejections << "\n";
+  }
+  std::ostringstream rejection_table;
+  rejection_table << "\n| strategy | candidates | invalid";
+  for (const char* name : kRejectionNames) rejection_table << " | " << name;
+  rejection_table << " | answers with > 5 % invalid samples at D = " << Fixed(args.actuator_error, 1)
+                  << " N |\n|---|---|---";
+  for (int k = 0; k <= kRejections; ++k) rejection_table << "|---";
+  rejection_table << "|\n";
+  for (const std::string& name : strategies) {
+    long candidates = 0, invalid = 0;
+    std::vector<long> rejected(kRejections, 0);
+    int answers = 0, fragile = 0;
+    for (const Run& run : runs) {
+      if (run.strategy != name) continue;
+      candidates += run.candidates;
+      invalid += run.invalid;
+      for (int k = 0; k < kRejections; ++k) rejected[k] += run.rejected[k];
+      if (!std::isnan(run.robust_valid_fraction)) {
+        ++answers;
+        fragile += run.robust_valid_fraction < 0.95 ? 1 : 0;
+      }
+    }
+    const double total = std::max<long>(1, candidates);
+    rejection_table << "| " << name << " | " << candidates << " | "
+                    << Fixed(static_cast<double>(invalid) / total, 3);
+    for (int k = 0; k < kRejections; ++k) {
+      rejection_table << " | " << Fixed(static_cast<double>(rejected[k]) / total, 3);
+    }
+    rejection_table << " | " << (answers > 0 ? std::to_string(fragile) + "/" + std::to_string(answers)
+                                              : std::string("-"))
+                    << " |\n";
+  }
   std::ofstream(args.out + "/summary.json") << document.dump(2) << "\n";
   std::cout << table.str();
   if (args.step_checks) std::cout << robust_table.str();
-  std::cout << "wrote " << args.out << "/{curves.csv,summary.csv,summary.json}\n";
+  std::cout << rejection_table.str();
+  std::cout << "wrote " << args.out << "/{curves.csv,summary.csv,summary.json,rejections.csv}\n";
   return 0;
 }
 

@@ -199,6 +199,8 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
     throw std::invalid_argument(std::string("--robust-form: ") + e.what());
   }
   problem.robust_scenarios = args.robust_scenarios;
+  problem.robust_cvar_samples = args.robust_cvar_samples;
+  problem.robust_cvar_tail = args.robust_cvar_tail;
   std::string why;
   // The tipping objective needs the step checker, which the caller attaches (and validates again).
   if (problem.objective_kind != ObjectiveKind::kTipping && !problem.IsValid(&why)) {
@@ -551,11 +553,22 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "--objective robust: linearised (first order from the adjoint gradients; "
                   "derivative-free strategies only) or scenario (the worst of the nominal forces "
                   "and --robust-scenarios fixed corners of the box, each re-solved; exact "
+                  "gradients) or cvar (the mean of the worst --robust-cvar-tail of "
+                  "--robust-cvar-samples fixed uniform samples of the box, each re-solved; exact "
                   "gradients). Default: scenario for nlopt:LD_* and ipopt, else linearised")
-      ->check(CLI::IsMember({"linearised", "scenario"}));
+      ->check(CLI::IsMember({"linearised", "scenario", "cvar"}));
   app->add_option("--robust-scenarios", args->robust_scenarios,
                   "--robust-form scenario: box corners besides the nominal forces, 1-64")
       ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app->add_option("--robust-cvar-samples", args->robust_cvar_samples,
+                  "--robust-form cvar: fixed uniform samples of the box, 1-1024")
+      ->check(CLI::Range(1, 1024))
+      ->capture_default_str();
+  app->add_option("--robust-cvar-tail", args->robust_cvar_tail,
+                  "--robust-form cvar: the fraction of worst samples whose mean is minimised, "
+                  "(0, 1] (0.05: CVaR at 95 %)")
+      ->check(CLI::Range(1e-6, 1.0))
       ->capture_default_str();
   app->add_option("--actuator-error", args->actuator_error,
                   "robustness: actuator error per cable, N (box +-D; default 0, or 2 N with "

@@ -91,10 +91,12 @@ struct SearchArgs {
   // N per cable; unset: 2 N with --objective robust, else 0.
   std::optional<double> actuator_error;
   std::string objective_kind = "nominal";  // what the search minimises: nominal, robust, tipping
-  // --objective robust: linearised or scenario; empty = scenario for gradient strategies
+  // --objective robust: linearised, scenario or cvar; empty = scenario for gradient strategies
   // (nlopt:LD_*, ipopt), linearised for the others.
   std::string robust_form;
   int robust_scenarios = 8;  // scenario form: box corners besides the nominal forces, [1, 64]
+  int robust_cvar_samples = 64;     // cvar form: fixed samples of the box, [1, 1024]
+  double robust_cvar_tail = 0.05;   // cvar form: tail fraction whose mean is minimised, (0, 1]
   double stiffness_error = 0.0;        // relative
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check

@@ -70,6 +70,7 @@ struct CandidateEvaluator::Entry {
   std::vector<Eigen::VectorXd> scenario_actuations;
   std::vector<Positions> scenario_positions;
   Eigen::VectorXi objective_scenarios;
+  Eigen::MatrixXi objective_tail_scenarios;  // kCvar
   std::vector<std::unique_ptr<EquilibriumSensitivity>> scenario_sensitivities;
   std::vector<bool> scenario_tried;
   // kTipping: the ramp's tipping point (StepReport) and the pair of the nominal score.
@@ -151,6 +152,7 @@ CandidateEvaluator::Entry* CandidateEvaluator::Insert(CandidateEvaluation candid
     entry->scenario_actuations = candidate.scenario_actuations;
     entry->scenario_positions = candidate.scenario_positions;
     entry->objective_scenarios = candidate.objective_scenarios;
+    entry->objective_tail_scenarios = candidate.objective_tail_scenarios;
     const size_t scenarios = entry->scenario_actuations.size();
     entry->scenario_sensitivities.resize(scenarios > 0 ? scenarios - 1 : 0);
     entry->scenario_tried.assign(entry->scenario_sensitivities.size(), false);
@@ -423,59 +425,70 @@ bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vec
     return nominal(indices, gradients);
   }
   if (problem_.objective_kind == ObjectiveKind::kRobust) {
-    if (problem_.robust_form != RobustForm::kScenario) {
+    if (problem_.robust_form == RobustForm::kLinearised) {
       point.message = "the linearised robust objective has no exact gradient here (it needs the "
                       "second-order adjoint); use the scenario form";
       return false;
     }
-    gradients->resize(problem_.dimension(), columns);
-    // Pairs grouped by their worst scenario: one sensitivity per scenario.
+    // The adjoint gradients of the distances `group` (3 · face + edge) at scenario k's
+    // equilibrium, dimension() × #group.
+    auto scenario_block = [&](int k, const std::vector<int>& group, Eigen::MatrixXd* block) {
+      if (k == 0) return nominal(group, block);
+      if (!entry->scenario_tried[k - 1]) {
+        entry->scenario_tried[k - 1] = true;
+        entry->scenario_sensitivities[k - 1] =
+            SensitivityAt(entry->scenario_actuations[k], entry->scenario_positions[k],
+                          "robust scenario " + std::to_string(k), &point);
+      }
+      if (entry->scenario_sensitivities[k - 1] == nullptr) {
+        if (point.message.empty()) point.message = "no exact gradient at robust scenario";
+        return false;
+      }
+      // dA_c/dF_c: 1, or 0 where the clipping at force_min holds the force.
+      const Eigen::VectorXd unclipped =
+          entry->actuation +
+          RobustFormPerturbation(problem_, static_cast<int>(entry->actuation.size()), k);
+      Eigen::VectorXd chain(unclipped.size());
+      for (int c = 0; c < chain.size(); ++c) {
+        chain[c] = unclipped[c] >= problem_.force_min ? 1.0 : 0.0;
+      }
+      std::vector<EdgeDistanceFunction> owned;
+      for (int index : group) owned.emplace_back(index / 3, index % 3);
+      std::vector<const PositionFunction*> functions;
+      for (const auto& f : owned) functions.push_back(&f);
+      return DecisionGradientsAt(*entry->scenario_sensitivities[k - 1], functions, &chain, &point,
+                                 block);
+    };
+    const bool cvar = problem_.robust_form == RobustForm::kCvar;
+    const int tail = cvar ? static_cast<int>(entry->objective_tail_scenarios.cols()) : 1;
+    // Does scenario k form column j's objective (its worst scenario, or one of its tail)?
+    auto uses = [&](int j, int k) {
+      if (!cvar) return entry->objective_scenarios[indices[j]] == k;
+      for (int t = 0; t < tail; ++t) {
+        if (entry->objective_tail_scenarios(indices[j], t) == k) return true;
+      }
+      return false;
+    };
+    *gradients = Eigen::MatrixXd::Zero(problem_.dimension(), columns);
+    // Pairs grouped by scenario: one sensitivity per scenario; a tail's gradient is the mean.
     const int scenarios = static_cast<int>(entry->scenario_actuations.size());
     for (int k = 0; k < scenarios; ++k) {
       std::vector<int> group, columns_of_group;
       for (int j = 0; j < columns; ++j) {
-        if (entry->objective_scenarios[indices[j]] == k) {
+        if (uses(j, k)) {
           group.push_back(indices[j]);
           columns_of_group.push_back(j);
         }
       }
       if (group.empty()) continue;
       Eigen::MatrixXd block;
-      if (k == 0) {
-        if (!nominal(group, &block)) return false;
-      } else {
-        if (!entry->scenario_tried[k - 1]) {
-          entry->scenario_tried[k - 1] = true;
-          entry->scenario_sensitivities[k - 1] =
-              SensitivityAt(entry->scenario_actuations[k], entry->scenario_positions[k],
-                            "robust scenario " + std::to_string(k), &point);
-        }
-        if (entry->scenario_sensitivities[k - 1] == nullptr) {
-          if (point.message.empty()) point.message = "no exact gradient at robust scenario";
-          return false;
-        }
-        // dA_c/dF_c: 1, or 0 where the clipping at force_min holds the force.
-        const Eigen::VectorXd& perturbed = entry->scenario_actuations[k];
-        const Eigen::VectorXd unclipped =
-            entry->actuation + RobustScenarioPerturbation(
-                                   static_cast<int>(entry->actuation.size()),
-                                   problem_.objective_actuator_error,
-                                   problem_.robust_scenario_seed, k);
-        Eigen::VectorXd chain(perturbed.size());
-        for (int c = 0; c < chain.size(); ++c) {
-          chain[c] = unclipped[c] >= problem_.force_min ? 1.0 : 0.0;
-        }
-        std::vector<EdgeDistanceFunction> owned;
-        for (int index : group) owned.emplace_back(index / 3, index % 3);
-        std::vector<const PositionFunction*> functions;
-        for (const auto& f : owned) functions.push_back(&f);
-        if (!DecisionGradientsAt(*entry->scenario_sensitivities[k - 1], functions, &chain, &point,
-                                 &block)) {
-          return false;
-        }
-      }
+      if (!scenario_block(k, group, &block)) return false;
       for (size_t g = 0; g < columns_of_group.size(); ++g) {
-        gradients->col(columns_of_group[g]) = block.col(static_cast<int>(g));
+        if (cvar) {
+          gradients->col(columns_of_group[g]) += block.col(static_cast<int>(g)) / tail;
+        } else {
+          gradients->col(columns_of_group[g]) = block.col(static_cast<int>(g));
+        }
       }
     }
     return true;
@@ -560,7 +573,7 @@ void RequireGradientObjective(const SearchProblem& problem, const std::string& s
         "nlopt:LN_BOBYQA)");
   }
   if (problem.objective_kind != ObjectiveKind::kRobust ||
-      problem.robust_form == RobustForm::kScenario) {
+      problem.robust_form != RobustForm::kLinearised) {
     return;
   }
   throw std::invalid_argument(

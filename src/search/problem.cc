@@ -79,8 +79,9 @@ void AppendReason(std::string* reasons, const std::string& reason) {
   *reasons += reason;
 }
 
-// kRobust, kScenario: solves every scenario from the candidate's equilibrium and sets each
-// objective pair's worst distance. False with `why` when a scenario does not converge.
+// kRobust, kScenario and kCvar: solves every scenario from the candidate's equilibrium and sets
+// each objective pair's worst distance (kScenario) or tail mean (kCvar). False with `why` when a
+// scenario does not converge or is not a valid step near the candidate's.
 bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd& actuation,
                             const Positions& positions, CandidateEvaluation* candidate,
                             std::string* why) {
@@ -98,11 +99,15 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
   }
   const double d = problem.objective_actuator_error;
   if (d == 0) return true;
+  const bool cvar = problem.robust_form == RobustForm::kCvar;
+  const int scenarios = cvar ? problem.robust_cvar_samples : problem.robust_scenarios;
+  // kCvar: every sample's distance per pair (row s − 1), for the tail.
+  Eigen::MatrixXd sample_distances;
+  if (cvar) sample_distances.resize(scenarios, size);
   const NewtonSolver newton({.residual_tolerance = 1e-9, .max_iterations = 50});
-  for (int k = 1; k <= problem.robust_scenarios; ++k) {
+  for (int k = 1; k <= scenarios; ++k) {
     const Eigen::VectorXd perturbed =
-        (actuation + RobustScenarioPerturbation(static_cast<int>(actuation.size()), d,
-                                                problem.robust_scenario_seed, k))
+        (actuation + RobustFormPerturbation(problem, static_cast<int>(actuation.size()), k))
             .cwiseMax(problem.force_min);
     SolveOptions solve_options;
     solve_options.start = positions;
@@ -145,6 +150,10 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
         *why = "robust objective: scenario " + std::to_string(k) + " distance not finite";
         return false;
       }
+      if (cvar) {
+        sample_distances(k - 1, p.index()) = value;
+        continue;
+      }
       // Ties keep the earlier scenario, so the choice is the same on every run.
       if (value > candidate->objective_distances[p.index()]) {
         candidate->objective_distances[p.index()] = value;
@@ -153,6 +162,29 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
     }
     candidate->scenario_actuations.push_back(perturbed);
     candidate->scenario_positions.push_back(solved.positions);
+  }
+  if (cvar) {
+    // Each pair's m worst samples (largest distance first; ties keep the earlier sample, so the
+    // choice is the same on every run) and their mean.
+    const int m = std::clamp(
+        static_cast<int>(std::ceil(problem.robust_cvar_tail * scenarios - 1e-9)), 1, scenarios);
+    candidate->objective_tail_scenarios = Eigen::MatrixXi::Constant(size, m, -1);
+    std::vector<int> order(scenarios);
+    for (const FaceEdge& p : pairs) {
+      const int i = p.index();
+      for (int s = 0; s < scenarios; ++s) order[s] = s;
+      std::partial_sort(order.begin(), order.begin() + m, order.end(), [&](int a, int b) {
+        const double va = sample_distances(a, i), vb = sample_distances(b, i);
+        return va > vb || (va == vb && a < b);
+      });
+      double sum = 0;
+      for (int j = 0; j < m; ++j) {
+        sum += sample_distances(order[j], i);
+        candidate->objective_tail_scenarios(i, j) = order[j] + 1;
+      }
+      candidate->objective_distances[i] = sum / m;
+      candidate->objective_scenarios[i] = order[0] + 1;
+    }
   }
   return true;
 }
@@ -186,15 +218,50 @@ const char* ToString(RobustForm form) {
   switch (form) {
     case RobustForm::kLinearised: return "linearised";
     case RobustForm::kScenario: return "scenario";
+    case RobustForm::kCvar: return "cvar";
   }
   return "unknown";
 }
 
 RobustForm RobustFormFromString(const std::string& name) {
-  for (RobustForm form : {RobustForm::kLinearised, RobustForm::kScenario}) {
+  for (RobustForm form : {RobustForm::kLinearised, RobustForm::kScenario, RobustForm::kCvar}) {
     if (name == ToString(form)) return form;
   }
-  throw std::invalid_argument("robust form '" + name + "': must be one of linearised, scenario");
+  throw std::invalid_argument("robust form '" + name +
+                              "': must be one of linearised, scenario, cvar");
+}
+
+Eigen::VectorXd RobustSamplePerturbation(int num_cables, double actuator_error,
+                                         std::uint64_t seed, int s) {
+  if (s < 1) {
+    throw std::invalid_argument("robust sample s = " + std::to_string(s) + "; must be >= 1");
+  }
+  if (num_cables < 0) {
+    throw std::invalid_argument("robust sample: num_cables = " + std::to_string(num_cables) +
+                                "; must be >= 0");
+  }
+  // A stream of its own: the multiplier differs from the corners' and from the step check's.
+  std::mt19937_64 rng(seed * 0xBF58476D1CE4E5B9ULL + static_cast<std::uint64_t>(s));
+  Eigen::VectorXd delta(num_cables);
+  for (int c = 0; c < num_cables; ++c) {
+    const double unit = static_cast<double>(rng() >> 11) * 0x1.0p-53;  // [0, 1)
+    delta[c] = actuator_error * (2.0 * unit - 1.0);
+  }
+  return delta;
+}
+
+Eigen::VectorXd RobustFormPerturbation(const SearchProblem& problem, int num_cables, int k) {
+  switch (problem.robust_form) {
+    case RobustForm::kScenario:
+      return RobustScenarioPerturbation(num_cables, problem.objective_actuator_error,
+                                        problem.robust_scenario_seed, k);
+    case RobustForm::kCvar:
+      return RobustSamplePerturbation(num_cables, problem.objective_actuator_error,
+                                      problem.robust_scenario_seed, k);
+    case RobustForm::kLinearised: break;
+  }
+  throw std::invalid_argument(std::string("robust form ") + ToString(problem.robust_form) +
+                              ": has no scenarios");
 }
 
 Eigen::VectorXd RobustScenarioPerturbation(int num_cables, double actuator_error,
@@ -268,6 +335,13 @@ bool SearchProblem::IsValid(std::string* why) const {
   if (robust_scenarios < 1 || robust_scenarios > 64) {
     return Fail(why, "robust_scenarios = " + std::to_string(robust_scenarios) +
                          "; must be in [1, 64]");
+  }
+  if (robust_cvar_samples < 1 || robust_cvar_samples > 1024) {
+    return Fail(why, "robust_cvar_samples = " + std::to_string(robust_cvar_samples) +
+                         "; must be in [1, 1024]");
+  }
+  if (!(robust_cvar_tail > 0 && robust_cvar_tail <= 1)) {
+    return Fail(why, "robust_cvar_tail = " + Num(robust_cvar_tail) + "; must be in (0, 1]");
   }
   if (objective_kind == ObjectiveKind::kTipping &&
       (step_checker == nullptr || !step_checker->options().check_reachability)) {
@@ -428,7 +502,7 @@ CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
     if (!candidate.step->passed) AppendReason(&reasons, "step: " + candidate.step->Reason());
   }
   if (reasons.empty() && problem.objective_kind == ObjectiveKind::kRobust &&
-      problem.robust_form == RobustForm::kScenario) {
+      problem.robust_form != RobustForm::kLinearised) {
     std::string why;
     if (ScenarioWorstDistances(problem, problem.FullActuation(decision),
                                candidate.equilibrium.positions, &candidate, &why)) {
@@ -456,6 +530,7 @@ CandidateEvaluation EvaluateCandidate(const SearchProblem& problem,
   }
   candidate.valid = reasons.empty();
   candidate.invalid_reason = std::move(reasons);
+  if (problem.candidate_observer) problem.candidate_observer(candidate);
   return candidate;
 }
 

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -69,8 +70,17 @@ enum class RobustForm {
   // brings rods together makes the candidate invalid (robust_scenario_max_jump). Every strategy,
   // gradient ones included.
   kScenario,
+  // The sample-average tail: CVaR at level 1 − α of the distance over N fixed samples of the
+  // box (uniform δ_s in [−D, D] per cable, common random numbers from the scenario seed:
+  // RobustSamplePerturbation), each equilibrium solved by Newton from the candidate's with the
+  // scenario form's validity requirements (stable, within robust_scenario_max_jump, rods clear):
+  // for pair p the mean of the m = ceil(α N) largest d_p(F + δ_s), s = 1..N (the nominal forces
+  // are not a sample). A smooth-ish surrogate of the sampled check's 95th percentile (α = 0.05)
+  // that, unlike the box corners, sees the errors a robot meets. Exact gradient where the tail
+  // set is unique: the mean of the adjoint gradients at the m tail samples. Every strategy.
+  kCvar,
 };
-// "linearised", "scenario".
+// "linearised", "scenario", "cvar".
 const char* ToString(RobustForm form);
 // The inverse of ToString; throws std::invalid_argument naming the value and the choices.
 RobustForm RobustFormFromString(const std::string& name);
@@ -80,6 +90,17 @@ RobustForm RobustFormFromString(const std::string& name);
 // k < 1 or a negative cable count.
 Eigen::VectorXd RobustScenarioPerturbation(int num_cables, double actuator_error,
                                            std::uint64_t seed, int k);
+// The perturbation δ_s (one per cable, N; uniform in [−actuator_error, actuator_error)) of sample
+// s >= 1 of RobustForm::kCvar: depends only on (seed, s, #cables), drawn from a stream of its own
+// (not the step check's samples). Throws std::invalid_argument for s < 1 or a negative cable count.
+Eigen::VectorXd RobustSamplePerturbation(int num_cables, double actuator_error,
+                                         std::uint64_t seed, int s);
+// The unclipped perturbation of scenario k >= 1 of the problem's robust form (kScenario: a box
+// corner; kCvar: a sample); the scenario's actuation is (actuation + δ_k) clipped at force_min.
+// Throws std::invalid_argument for k < 1 or the linearised form (it has no scenarios).
+struct SearchProblem;
+struct CandidateEvaluation;
+Eigen::VectorXd RobustFormPerturbation(const SearchProblem& problem, int num_cables, int k);
 // The inverse of ToString; throws std::invalid_argument naming the value and the choices.
 ObjectiveKind ObjectiveKindFromString(const std::string& name);
 
@@ -108,12 +129,23 @@ struct SearchProblem {
   // kRobust, kScenario: corners of the box besides the nominal forces, K in [1, 64]; each one
   // more equilibrium solve per valid candidate (CandidateEvaluation::scenario_solves).
   int robust_scenarios = 8;
-  // kRobust, kScenario: the seed of the corners (RobustScenarioPerturbation).
+  // kRobust, kScenario and kCvar: the seed of the corners (RobustScenarioPerturbation) or of the
+  // samples (RobustSamplePerturbation).
   std::uint64_t robust_scenario_seed = 1;
-  // kRobust, kScenario: a scenario whose equilibrium is unstable, has rods too close
+  // kRobust, kCvar: fixed samples N of the box, in [1, 1024]; each one more equilibrium solve
+  // per valid candidate (CandidateEvaluation::scenario_solves).
+  int robust_cvar_samples = 64;
+  // kRobust, kCvar: the tail fraction α in (0, 1] whose mean is the objective (the m = ceil(α N)
+  // worst samples; 0.05: CVaR at 95 %, the surrogate of the 95th percentile).
+  double robust_cvar_tail = 0.05;
+  // kRobust, kScenario and kCvar: a scenario whose equilibrium is unstable, has rods too close
   // (validity), or lies further than this from the candidate's shape (largest node distance after
   // alignment, m; > 0) makes the candidate invalid: the error box holds a fold or a snap.
   double robust_scenario_max_jump = 0.05;
+  // When set, called with every candidate EvaluateCandidate returns (valid or not; after every
+  // check), e.g. to count which check rejects how many candidates. A batch calls it from several
+  // threads at once: it must be thread-safe. It must not change the search.
+  std::function<void(const CandidateEvaluation&)> candidate_observer;
   // When set and true, the next candidate evaluation throws SearchInterrupted, which
   // Strategy::Run turns into SearchTermination::kInterrupted with the best so far kept (set by
   // the CLI's SIGINT/SIGTERM handler). Not owned.
@@ -175,6 +207,9 @@ struct CandidateEvaluation {
   std::vector<Eigen::VectorXd> scenario_actuations;
   std::vector<Positions> scenario_positions;
   Eigen::VectorXi objective_scenarios;
+  // kRobust, kCvar: for every pair (rows indexed as objective_distances) the m tail samples
+  // whose mean is its objective value, worst first (-1 outside the objective). Empty otherwise.
+  Eigen::MatrixXi objective_tail_scenarios;
   int scenario_solves = 0;
   // The score a strategy may select: when valid, evaluation.score (kNominal) or objective_value;
   // else +infinity.

@@ -124,6 +124,101 @@ TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCa
   EXPECT_LE((all.col(best) - gradient).cwiseAbs().maxCoeff(), 1e-14);
 }
 
+SearchProblem CvarProblem(double error) {
+  SearchProblem problem = BallProblem();
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.robust_form = RobustForm::kCvar;
+  problem.objective_actuator_error = error;
+  problem.robust_cvar_samples = 8;
+  problem.robust_cvar_tail = 0.25;  // the mean of the 2 worst of 8
+  return problem;
+}
+
+TEST(RobustCvar, SamplesAreFixedUniformDrawsInsideTheBox) {
+  const Eigen::VectorXd a = RobustSamplePerturbation(24, 2.0, 7, 1);
+  EXPECT_EQ(a, RobustSamplePerturbation(24, 2.0, 7, 1));
+  EXPECT_NE(a, RobustSamplePerturbation(24, 2.0, 7, 2));
+  EXPECT_NE(a, RobustSamplePerturbation(24, 2.0, 8, 1));
+  EXPECT_LE(a.cwiseAbs().maxCoeff(), 2.0);
+  // Not corners: uniform values, of both signs.
+  EXPECT_LT(a.cwiseAbs().minCoeff(), 1.9);
+  EXPECT_LT(a.minCoeff(), 0.0);
+  EXPECT_GT(a.maxCoeff(), 0.0);
+  EXPECT_THROW(RobustSamplePerturbation(24, 2.0, 7, 0), std::invalid_argument);
+  EXPECT_EQ(RobustFormFromString(ToString(RobustForm::kCvar)), RobustForm::kCvar);
+  SearchProblem problem = CvarProblem(1.0);
+  problem.robust_cvar_tail = 0.0;
+  std::string why;
+  EXPECT_FALSE(problem.IsValid(&why));
+  EXPECT_NE(why.find("robust_cvar_tail = 0"), std::string::npos) << why;
+  problem.robust_cvar_tail = 0.05;
+  problem.robust_cvar_samples = 0;
+  EXPECT_FALSE(problem.IsValid(&why));
+  EXPECT_NE(why.find("robust_cvar_samples = 0"), std::string::npos) << why;
+}
+
+TEST(RobustCvar, IsTheMeanOfTheWorstSamplesAndTheNominalScoreAtZeroError) {
+  SearchProblem problem = CvarProblem(0.0);
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const CandidateEvaluation zero = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(zero.valid) << zero.invalid_reason;
+  EXPECT_EQ(zero.objective_value, zero.evaluation.score);
+  problem.objective_actuator_error = 1.0;
+  const CandidateEvaluation robust = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(robust.valid) << robust.invalid_reason;
+  EXPECT_EQ(robust.scenario_solves, 8);
+  ASSERT_EQ(robust.objective_tail_scenarios.cols(), 2);
+  // Independently: re-solve every sample and average the two largest distances of one pair.
+  const NewtonSolver newton;
+  const int index = robust.evaluation.face * 3 + robust.evaluation.edge;
+  std::vector<double> values;
+  for (int s = 1; s <= 8; ++s) {
+    const Eigen::VectorXd perturbed =
+        (forces + RobustSamplePerturbation(24, 1.0, problem.robust_scenario_seed, s))
+            .cwiseMax(problem.force_min);
+    SolveOptions start;
+    start.start = robust.equilibrium.positions;
+    const EquilibriumResult solved = newton.Solve(*problem.structure, perturbed, start);
+    ASSERT_TRUE(solved.converged());
+    values.push_back(Evaluate(*problem.structure, solved.positions, problem.objective)
+                         .distances[index]);
+  }
+  std::sort(values.rbegin(), values.rend());
+  EXPECT_NEAR(robust.objective_distances[index], 0.5 * (values[0] + values[1]), 1e-9);
+  // The tail mean lies between the median sample and the worst one.
+  EXPECT_LE(robust.objective_distances[index], values[0]);
+  EXPECT_GE(robust.objective_distances[index], values[4]);
+}
+
+TEST(RobustCvar, GradientEqualsCentralFiniteDifferencesOfTheResolvedTailMean) {
+  const SearchProblem problem = CvarProblem(1.0);
+  SearchResult result;
+  CandidateEvaluator evaluator(problem, {}, &result, 10);
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const EvaluatedPoint* point = evaluator.Evaluate(forces);
+  ASSERT_NE(point, nullptr);
+  ASSERT_TRUE(point->valid) << point->message;
+  int best = 0;
+  for (int p = 1; p < static_cast<int>(evaluator.pairs().size()); ++p) {
+    if (evaluator.Objective(*point, p) < evaluator.Objective(*point, best)) best = p;
+  }
+  Eigen::VectorXd gradient;
+  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
+  const int index = evaluator.pairs()[best].index();
+  EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
+  const double h = 1e-3;
+  for (int c : {0, 3, 7, 14, 22}) {
+    Eigen::VectorXd up = forces, down = forces;
+    up[c] += h;
+    down[c] -= h;
+    const double fd = (ObjectiveAt(problem, up, index) - ObjectiveAt(problem, down, index)) / (2 * h);
+    EXPECT_NEAR(gradient[c], fd, 1e-7 + 1e-4 * std::abs(fd)) << "cable " << c;
+  }
+  Eigen::MatrixXd all;
+  ASSERT_TRUE(evaluator.ObjectiveGradients(*point, &all)) << point->message;
+  EXPECT_LE((all.col(best) - gradient).cwiseAbs().maxCoeff(), 1e-14);
+}
+
 TEST(RobustScenarios, LinearisedFormStillRefusesGradientStrategies) {
   SearchProblem problem = ScenarioProblem(1.0);
   problem.robust_form = RobustForm::kLinearised;
