@@ -494,15 +494,16 @@ int Main(int argc, char** argv) {
           if (run.strategy != name || run.robust_p95.size() <= e) continue;
           p95.push_back(run.robust_p95[e]);
           deep += run.robust_p95[e] <= -0.05;
+          // +inf (more than 5 % invalid samples) ranks last; the median is a value of the sample.
           valid_p95.push_back(run.robust_valid_p95[e]);
           valid_deep += run.robust_valid_p95[e] <= -0.05;
         }
         robust_table << "| " << name << " | " << Fixed(args.robust_errors[e], 1) << " | "
                      << Fixed(Median(p95)) << " | " << deep << "/" << p95.size() << " | "
-                     << Fixed(Median(valid_p95)) << " | " << valid_deep << "/"
-                     << valid_p95.size() << " |\n";
+                     << Fixed(bench::NearestRankPercentile(valid_p95, 0.5)) << " | " << valid_deep
+                     << "/" << valid_p95.size() << " |\n";
         row["median_robust_valid_p95_D" + Fixed(args.robust_errors[e], 1)] =
-            Number(Median(valid_p95));
+            Number(bench::NearestRankPercentile(valid_p95, 0.5));
         row["median_robust_p95_D" + Fixed(args.robust_errors[e], 1)] = Number(Median(p95));
       }
     }

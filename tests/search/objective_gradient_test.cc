@@ -340,5 +340,30 @@ TEST(GradientStrategies, MinimiseTheScenarioRobustAndTippingObjectives) {
   }
 }
 
+// The sample-tail form through both gradient strategies and a derivative-free one: the answer's
+// objective is its tail mean, re-evaluated identically, and the candidate observer sees every solve.
+TEST(GradientStrategies, MinimiseTheCvarRobustObjectiveAndReportEveryCandidate) {
+  const std::vector<std::string> registered = StrategyNames();
+  for (const std::string name : {"nlopt:LD_SLSQP", "ipopt", "nlopt:LN_COBYLA"}) {
+    if (std::find(registered.begin(), registered.end(), name) == registered.end()) continue;
+    SearchProblem problem = CvarProblem(1.0);
+    problem.robust_cvar_samples = 4;
+    int observed = 0, observed_valid = 0;
+    problem.candidate_observer = [&](const CandidateEvaluation& candidate) {
+      ++observed;  // one thread (RunOptions' default)
+      observed_valid += candidate.valid ? 1 : 0;
+    };
+    const SearchResult result = MakeStrategy(name)->Run(problem, {.seed = 2, .max_evaluations = 30});
+    ASSERT_TRUE(result.found()) << name << ": " << result.message;
+    EXPECT_EQ(observed, result.evaluations) << name;
+    EXPECT_EQ(observed_valid, result.evaluations - result.invalid - result.failures) << name;
+    EXPECT_GE(result.best.objective_value, result.best.evaluation.score) << name;
+    EXPECT_EQ(result.best.selectable_score(), result.best.objective_value) << name;
+    problem.candidate_observer = nullptr;
+    const CandidateEvaluation again = EvaluateCandidate(problem, result.best.forces);
+    EXPECT_EQ(again.objective_value, result.best.objective_value) << name;
+  }
+}
+
 }  // namespace
 }  // namespace tensegrity
