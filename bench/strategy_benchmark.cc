@@ -18,7 +18,7 @@
 //          [--min-cable-length L] [--max-cable-length L] [--min-rod-clearance G] [--step-checks]
 //          [--objective nominal|robust|tipping] [--actuator-error D] [--robust-scenarios K]
 //          [--robust-form scenario|cvar|linearised] [--robust-cvar-samples N]
-//          [--robust-cvar-tail A]
+//          [--robust-cvar-tail A] [--polish-solves P]
 // --step-checks: every candidate must pass the executable-step checks (standing, reachability
 //   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
 //   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy, and the same
@@ -28,6 +28,10 @@
 //   gradients); the curves and the solves to the targets are then of the robust value.
 //   --robust-form cvar: the mean of the worst A (default 0.05) of N (default 64) fixed uniform
 //   samples of the box instead (search/problem.h, RobustForm::kCvar).
+// --polish-solves P: the strategy gets budget − P solves, then its answer is polished by vertex
+//   flips (each cable in turn set to the other end of [f_min, f_max], the first flip that lowers
+//   the objective kept, sweeps until none does or P solves are spent); the robust checks and the
+//   tables are of the polished answer.
 // Every run also counts which check rejects how many of its candidates (one candidate can fail
 // several): rejections.csv and the rejection table (fractions of all candidates solved).
 // CI smoke run: strategy_benchmark --budget 40 --seeds 1 --out /tmp/strategy_smoke
@@ -129,6 +133,7 @@ struct Args {
   std::string robust_form = "scenario";
   int robust_cvar_samples = 64;
   double robust_cvar_tail = 0.05;
+  int polish_solves = 0;
 };
 
 Args ParseArgs(int argc, char** argv) {
@@ -178,12 +183,17 @@ Args ParseArgs(int argc, char** argv) {
       args.robust_cvar_samples = std::stoi(value());
     } else if (flag == "--robust-cvar-tail") {
       args.robust_cvar_tail = std::stod(value());
+    } else if (flag == "--polish-solves") {
+      args.polish_solves = std::stoi(value());
     } else {
       return false;
     }
     return true;
   });
   if (args.budget < 1) throw std::invalid_argument("--budget must be >= 1");
+  if (args.polish_solves < 0 || args.polish_solves >= args.budget) {
+    throw std::invalid_argument("--polish-solves must be in [0, budget)");
+  }
   if (args.seeds < 1) throw std::invalid_argument("--seeds must be >= 1");
   return args;
 }
@@ -240,7 +250,38 @@ struct Run {
   std::vector<int> rejected = std::vector<int>(kRejections, 0);
   // The answer's sampled check at Args::actuator_error (with --step-checks): valid fraction.
   double robust_valid_fraction = std::numeric_limits<double>::quiet_NaN();
+  // --polish-solves: the strategy's answer's objective before the polish.
+  double polish_from = std::numeric_limits<double>::quiet_NaN();
 };
+
+// Vertex flips of result->best (see --polish-solves): at most `solves` more candidates, each
+// recorded in the result (evaluations, best, curve); first improvement, sweep after sweep.
+void PolishByVertexFlips(const SearchProblem& problem, int solves, SearchResult* result) {
+  Eigen::VectorXd x = result->best.forces;
+  double best = result->best.selectable_score();
+  bool improved = true;
+  int used = 0;
+  while (improved && used < solves) {
+    improved = false;
+    for (int c = 0; c < x.size() && used < solves && !improved; ++c) {
+      for (double end : {problem.force_min, problem.force_max}) {
+        if (x[c] == end || used >= solves) continue;
+        Eigen::VectorXd y = x;
+        y[c] = end;
+        CandidateEvaluation candidate = EvaluateCandidate(problem, y);
+        ++used;
+        const double value = candidate.selectable_score();
+        RecordCandidate(std::move(candidate), result);
+        if (value < best) {
+          best = value;
+          x = y;
+          improved = true;
+          break;
+        }
+      }
+    }
+  }
+}
 
 std::string Fixed(double v, int digits = 4) {
   if (!std::isfinite(v)) return v > 0 ? "none" : "nan";
@@ -328,7 +369,11 @@ int Main(int argc, char** argv) {
       counting = &run;
       run.result = strategy->Run(problem, {.seed = static_cast<std::uint64_t>(run.seed),
                                            .threads = args.threads,
-                                           .max_evaluations = args.budget});
+                                           .max_evaluations = args.budget - args.polish_solves});
+      if (args.polish_solves > 0 && run.result.found()) {
+        run.polish_from = run.result.best.selectable_score();
+        PolishByVertexFlips(problem, args.polish_solves, &run.result);
+      }
       counting = nullptr;
       run.times = solver->times();
       const SearchResult& r = run.result;
@@ -438,7 +483,9 @@ int Main(int argc, char** argv) {
                                 {"robust_p95", run.robust_p95},
                                 {"robust_valid_p95", run.robust_valid_p95},
                                 {"objective_value", Number(r.best.objective_value)},
-                                {"scenario_solves", r.scenario_solves}});
+                                {"scenario_solves", r.scenario_solves},
+                                {"robust_valid_fraction_at_D", Number(run.robust_valid_fraction)},
+                                {"objective_before_polish", Number(run.polish_from)}});
   }
 
   // Per-strategy table.

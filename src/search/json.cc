@@ -223,7 +223,9 @@ void to_json(json& j, const SearchProblem& p) {
        {"robust_form", ToString(p.robust_form)},
        {"robust_scenarios", p.robust_scenarios},
        {"robust_scenario_seed", p.robust_scenario_seed},
-       {"robust_scenario_max_jump", JsonNumber(p.robust_scenario_max_jump)}};
+       {"robust_scenario_max_jump", JsonNumber(p.robust_scenario_max_jump)},
+       {"robust_cvar_samples", p.robust_cvar_samples},
+       {"robust_cvar_tail", JsonNumber(p.robust_cvar_tail)}};
   j.update(json(p.objective));
   j.update(json(p.validity));
 }
@@ -240,6 +242,8 @@ void from_json(const json& j, SearchProblem& p) {
   ReadField(j, "robust_scenarios", &p.robust_scenarios);
   ReadField(j, "robust_scenario_seed", &p.robust_scenario_seed);
   ReadField(j, "robust_scenario_max_jump", &p.robust_scenario_max_jump);
+  ReadField(j, "robust_cvar_samples", &p.robust_cvar_samples);
+  ReadField(j, "robust_cvar_tail", &p.robust_cvar_tail);
   from_json(j, p.objective);
   from_json(j, p.validity);
 }

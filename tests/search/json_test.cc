@@ -82,9 +82,11 @@ TEST(SearchJson, RunValidityAndProblemRoundTripWithEveryField) {
   problem.robust_scenarios = 5;
   problem.robust_scenario_seed = 9;
   problem.robust_scenario_max_jump = 0.02;
-  // structure, solver, step_checker, interrupt and deadline are not serialised; objective (2 keys)
-  // and validity (4 keys) are written flat.
-  ExpectCompleteRoundTrip(problem, /*unserialised_fields=*/5 + 2, /*derived_keys=*/2 + 4);
+  problem.robust_cvar_samples = 32;
+  problem.robust_cvar_tail = 0.1;
+  // structure, solver, step_checker, candidate_observer, interrupt and deadline are not
+  // serialised; objective (2 keys) and validity (4 keys) are written flat.
+  ExpectCompleteRoundTrip(problem, /*unserialised_fields=*/6 + 2, /*derived_keys=*/2 + 4);
 }
 
 TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
