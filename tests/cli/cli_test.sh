@@ -67,11 +67,17 @@ PY
   GradientStrategyMinimisesRobustAndTippingObjectives)
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust --robust-scenarios 2 \
       --max-evaluations 20 --robust-samples 5 --quiet --out r.json
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
+      --robust-form cvar --robust-cvar-samples 4 --robust-cvar-tail 0.5 --max-evaluations 20 \
+      --robust-samples 5 --quiet --out c.json
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective tipping \
       --max-evaluations 20 --robust-samples 5 --quiet --out t.json
     python3 - <<'PY' || fail "gradient strategy on the robust or tipping objective"
 import json
-r, t = json.load(open("r.json")), json.load(open("t.json"))
+r, t, c = json.load(open("r.json")), json.load(open("t.json")), json.load(open("c.json"))
+q = c["problem"]
+assert q["robust_form"] == "cvar" and q["robust_cvar_samples"] == 4 and q["robust_cvar_tail"] == 0.5, q
+assert c["scenario_solves"] > 0 and c["best"]["objective_value"] >= c["best"]["score"], c["best"]
 p = r["problem"]
 assert p["objective_kind"] == "robust" and p["robust_form"] == "scenario" and p["robust_scenarios"] == 2, p
 assert r["scenario_solves"] > 0 and r["best"]["objective_value"] >= r["best"]["score"], r["best"]
