@@ -570,7 +570,8 @@ int Main(int argc, char** argv) {
   std::ostringstream rejection_table;
   rejection_table << "\n| strategy | candidates | invalid";
   for (const char* name : kRejectionNames) rejection_table << " | " << name;
-  rejection_table << " | answers with > 5 % invalid samples at D = " << Fixed(args.actuator_error, 1)
+  rejection_table << " | answers with > 5 % invalid samples at D = "
+                  << Fixed(args.actuator_error, 1)
                   << " N |\n|---|---|---";
   for (int k = 0; k <= kRejections; ++k) rejection_table << "|---";
   rejection_table << "|\n";
@@ -594,9 +595,9 @@ int Main(int argc, char** argv) {
     for (int k = 0; k < kRejections; ++k) {
       rejection_table << " | " << Fixed(static_cast<double>(rejected[k]) / total, 3);
     }
-    rejection_table << " | " << (answers > 0 ? std::to_string(fragile) + "/" + std::to_string(answers)
-                                              : std::string("-"))
-                    << " |\n";
+    const std::string fragile_text =
+        answers > 0 ? std::to_string(fragile) + "/" + std::to_string(answers) : std::string("-");
+    rejection_table << " | " << fragile_text << " |\n";
   }
   std::ofstream(args.out + "/summary.json") << document.dump(2) << "\n";
   std::cout << table.str();

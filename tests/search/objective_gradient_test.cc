@@ -341,7 +341,8 @@ TEST(GradientStrategies, MinimiseTheScenarioRobustAndTippingObjectives) {
 }
 
 // The sample-tail form through both gradient strategies and a derivative-free one: the answer's
-// objective is its tail mean, re-evaluated identically, and the candidate observer sees every solve.
+// objective is its tail mean, re-evaluated identically, and the candidate observer sees every
+// solve.
 TEST(GradientStrategies, MinimiseTheCvarRobustObjectiveAndReportEveryCandidate) {
   const std::vector<std::string> registered = StrategyNames();
   for (const std::string name : {"nlopt:LD_SLSQP", "ipopt", "nlopt:LN_COBYLA"}) {
@@ -353,7 +354,8 @@ TEST(GradientStrategies, MinimiseTheCvarRobustObjectiveAndReportEveryCandidate) 
       ++observed;  // one thread (RunOptions' default)
       observed_valid += candidate.valid ? 1 : 0;
     };
-    const SearchResult result = MakeStrategy(name)->Run(problem, {.seed = 2, .max_evaluations = 30});
+    const SearchResult result =
+        MakeStrategy(name)->Run(problem, {.seed = 2, .max_evaluations = 30});
     ASSERT_TRUE(result.found()) << name << ": " << result.message;
     EXPECT_EQ(observed, result.evaluations) << name;
     EXPECT_EQ(observed_valid, result.evaluations - result.invalid - result.failures) << name;
