@@ -91,6 +91,15 @@ double ObjectiveAt(const SearchProblem& problem, const Eigen::VectorXd& forces, 
   return candidate.objective_distances[index];
 }
 
+// The sub-problem (face, edge pair) with the lowest objective at `point`.
+int BestSubproblem(const CandidateEvaluator& evaluator, const EvaluatedPoint& point) {
+  int best = 0;
+  for (int p = 1; p < static_cast<int>(evaluator.pairs().size()); ++p) {
+    if (evaluator.Objective(point, p) < evaluator.Objective(point, best)) best = p;
+  }
+  return best;
+}
+
 TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCase) {
   const SearchProblem problem = ScenarioProblem(1.0);
   SearchResult result;
@@ -100,10 +109,7 @@ TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCa
   ASSERT_NE(point, nullptr);
   ASSERT_TRUE(point->valid) << point->message;
   // The best sub-problem (its worst scenario is not the nominal one).
-  int best = 0;
-  for (int p = 1; p < static_cast<int>(evaluator.pairs().size()); ++p) {
-    if (evaluator.Objective(*point, p) < evaluator.Objective(*point, best)) best = p;
-  }
+  const int best = BestSubproblem(evaluator, *point);
   Eigen::VectorXd gradient;
   ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
   const int index = evaluator.pairs()[best].index();
@@ -198,10 +204,7 @@ TEST(RobustCvar, GradientEqualsCentralFiniteDifferencesOfTheResolvedTailMean) {
   const EvaluatedPoint* point = evaluator.Evaluate(forces);
   ASSERT_NE(point, nullptr);
   ASSERT_TRUE(point->valid) << point->message;
-  int best = 0;
-  for (int p = 1; p < static_cast<int>(evaluator.pairs().size()); ++p) {
-    if (evaluator.Objective(*point, p) < evaluator.Objective(*point, best)) best = p;
-  }
+  const int best = BestSubproblem(evaluator, *point);
   Eigen::VectorXd gradient;
   ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
   const int index = evaluator.pairs()[best].index();
