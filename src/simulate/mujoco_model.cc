@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <mujoco/mujoco.h>
 
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
@@ -73,12 +74,6 @@ std::string Vector3Text(const Eigen::Vector3d& v) {
 // The cable damping is capped for stability at this time step or the model's, whichever is larger,
 // so that every time step up to it simulates the same model.
 constexpr double kDampingTimeStep = 0.002;
-
-std::string TimeText(double t) {
-  std::ostringstream os;
-  os << t;
-  return os.str();
-}
 
 }  // namespace
 
@@ -486,14 +481,14 @@ bool MujocoCableModel::Step1AndSample(Positions* positions, double* max_speed,
   Step1();
   std::string warning;
   if (Warned(&warning)) {
-    *why = "MuJoCo warning at t = " + TimeText(time()) + " s: " + warning;
+    *why = "MuJoCo warning at t = " + internal::FormatNumber(time(), 6) + " s: " + warning;
     return false;
   }
   NodePositions(positions);
   *max_speed = MaxNodeSpeed();
   *kinetic_energy = KineticEnergy();
   if (!positions->allFinite() || !std::isfinite(*max_speed) || !std::isfinite(*kinetic_energy)) {
-    *why = "non-finite state at t = " + TimeText(time()) + " s";
+    *why = "non-finite state at t = " + internal::FormatNumber(time(), 6) + " s";
     return false;
   }
   return true;

@@ -8,16 +8,11 @@
 #include <stdexcept>
 
 #include "formfind/dynamic_relaxation.h"
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
 namespace {
-
-std::string Text(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
 
 std::string Nodes(const std::array<int, 3>& t) {
   return "n" + std::to_string(t[0]) + "-n" + std::to_string(t[1]) + "-n" + std::to_string(t[2]);
@@ -154,7 +149,7 @@ PlanSimulationInput PlanSimulationInputOf(const locomotion::FaceGraph& graph,
 
 bool PlanSimulationOptions::IsValid(std::string* why) const {
   if (!std::isfinite(relax_time)) {
-    if (why != nullptr) *why = "relax_time = " + Text(relax_time) + " s; must be finite";
+    if (why != nullptr) *why = "relax_time = " + internal::FormatNumber(relax_time, 6) + " s; must be finite";
     return false;
   }
   return step.IsValid(why);
@@ -258,7 +253,7 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
     if (still_steps >= rest_steps) break;
     if (model.time() >= o.settle_time_limit) {
       result.termination = PlanSimulationTermination::kStartNotAtRest;
-      result.message = "not at rest on the start face after " + Text(o.settle_time_limit) + " s";
+      result.message = "not at rest on the start face after " + internal::FormatNumber(o.settle_time_limit, 6) + " s";
       return finish();
     }
     model.Step2();
@@ -383,7 +378,7 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
     const std::string name = "step " + std::to_string(k + 1);
     if (!at_rest) {
       result.termination = PlanSimulationTermination::kStepNotAtRest;
-      result.message = name + " not at rest " + Text(o.time_limit) + " s after its ramp started";
+      result.message = name + " not at rest " + internal::FormatNumber(o.time_limit, 6) + " s after its ramp started";
       break;
     }
     if (step.landed_as_planned) {

@@ -12,18 +12,13 @@
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-std::string Text(double v) {
-  std::ostringstream os;
-  os << v;
-  return os.str();
-}
 
 // Centre of mass of the rods (uniform) and the point masses at the nodes.
 Eigen::Vector3d WeightedCenterOfMass(const Structure& structure, const Positions& positions,
@@ -71,29 +66,29 @@ bool StepSimulationOptions::IsValid(std::string* why) const {
   };
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   auto nonnegative = [](double v) { return std::isfinite(v) && v >= 0; };
-  if (!nonnegative(ramp_time)) return fail("ramp_time = " + Text(ramp_time) + " s; must be finite and >= 0");
+  if (!nonnegative(ramp_time)) return fail("ramp_time = " + internal::FormatNumber(ramp_time, 6) + " s; must be finite and >= 0");
   if (!(std::isfinite(time_limit) && time_limit > ramp_time)) {
-    return fail("time_limit = " + Text(time_limit) + " s; must be finite and > ramp_time (" +
-                Text(ramp_time) + " s)");
+    return fail("time_limit = " + internal::FormatNumber(time_limit, 6) + " s; must be finite and > ramp_time (" +
+                internal::FormatNumber(ramp_time, 6) + " s)");
   }
   if (!positive(settle_time_limit)) {
-    return fail("settle_time_limit = " + Text(settle_time_limit) + " s; must be finite and > 0");
+    return fail("settle_time_limit = " + internal::FormatNumber(settle_time_limit, 6) + " s; must be finite and > 0");
   }
-  if (!nonnegative(gravity)) return fail("gravity = " + Text(gravity) + " m/s^2; must be finite and >= 0");
+  if (!nonnegative(gravity)) return fail("gravity = " + internal::FormatNumber(gravity, 6) + " m/s^2; must be finite and >= 0");
   if (!positive(contact_height)) {
-    return fail("contact_height = " + Text(contact_height) + " m; must be finite and > 0");
+    return fail("contact_height = " + internal::FormatNumber(contact_height, 6) + " m; must be finite and > 0");
   }
-  if (!positive(lift_height)) return fail("lift_height = " + Text(lift_height) + " m; must be finite and > 0");
-  if (!positive(rest_speed)) return fail("rest_speed = " + Text(rest_speed) + " m/s; must be finite and > 0");
+  if (!positive(lift_height)) return fail("lift_height = " + internal::FormatNumber(lift_height, 6) + " m; must be finite and > 0");
+  if (!positive(rest_speed)) return fail("rest_speed = " + internal::FormatNumber(rest_speed, 6) + " m/s; must be finite and > 0");
   if (!positive(rest_kinetic_energy_per_kg)) {
-    return fail("rest_kinetic_energy_per_kg = " + Text(rest_kinetic_energy_per_kg) +
+    return fail("rest_kinetic_energy_per_kg = " + internal::FormatNumber(rest_kinetic_energy_per_kg, 6) +
                 " J/kg; must be finite and > 0");
   }
   if (!positive(rest_duration)) {
-    return fail("rest_duration = " + Text(rest_duration) + " s; must be finite and > 0");
+    return fail("rest_duration = " + internal::FormatNumber(rest_duration, 6) + " s; must be finite and > 0");
   }
   if (!positive(sample_interval)) {
-    return fail("sample_interval = " + Text(sample_interval) + " s; must be finite and > 0");
+    return fail("sample_interval = " + internal::FormatNumber(sample_interval, 6) + " s; must be finite and > 0");
   }
   if (integrator == MujocoIntegrator::kRk4) {
     return fail("integrator = rk4: the step simulation needs euler or implicit (mj_step1/2)");
@@ -307,7 +302,7 @@ StepSimulationResult SimulateStep(const Structure& structure, const Eigen::Vecto
     if (model.time() >= options.settle_time_limit) {
       result.termination = StepSimulationTermination::kStartNotAtRest;
       result.message = "not at rest on support face " + std::to_string(support_face) + " after " +
-                       Text(options.settle_time_limit) + " s of settling";
+                       internal::FormatNumber(options.settle_time_limit, 6) + " s of settling";
       result.final_positions = x;
       return finish();
     }
@@ -387,7 +382,7 @@ StepSimulationResult SimulateStep(const Structure& structure, const Eigen::Vecto
   result.simulated_time = model.time();
   result.termination =
       at_rest ? StepSimulationTermination::kAtRest : StepSimulationTermination::kTimeLimit;
-  result.message = at_rest ? "at rest" : "not at rest after " + Text(options.time_limit) + " s";
+  result.message = at_rest ? "at rest" : "not at rest after " + internal::FormatNumber(options.time_limit, 6) + " s";
   if (result.sample_times.empty() || result.sample_times.back() != model.time() - t0) {
     result.sample_times.push_back(model.time() - t0);
     result.center_of_mass_path.push_back(model.CenterOfMass());

@@ -7,17 +7,11 @@
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
+#include "formfind/internal/format.h"
 #include "formfind/statics.h"
 
 namespace tensegrity {
 namespace {
-
-std::string Text(double v) {
-  std::ostringstream os;
-  os.precision(4);
-  os << v;
-  return os.str();
-}
 
 std::array<int, 3> Sorted(std::array<int, 3> t) {
   std::sort(t.begin(), t.end());
@@ -48,7 +42,7 @@ bool DynamicsVerificationOptions::IsValid(std::string* why) const {
   if (!simulation.IsValid(why)) return false;
   if (!viability.IsValid(why)) return false;
   if (!(min_rest_height_ratio >= 0 && min_rest_height_ratio <= 1)) {
-    if (why) *why = "verification: min_rest_height_ratio = " + Text(min_rest_height_ratio) + "; must be in [0, 1]";
+    if (why) *why = "verification: min_rest_height_ratio = " + internal::FormatNumber(min_rest_height_ratio, 4) + "; must be in [0, 1]";
     return false;
   }
   return true;
@@ -223,8 +217,8 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
         s.termination != StepSimulationTermination::kAtRest
             ? "not at rest at the time limit"
             : "not standing at rest (" + std::to_string(s.faces_on_ground.size()) +
-                  " faces on the ground, CoM height " + Text(s.rest_center_of_mass_height) + " m of " +
-                  Text(start_com_height) + " m at the start)");
+                  " faces on the ground, CoM height " + internal::FormatNumber(s.rest_center_of_mass_height, 4) + " m of " +
+                  internal::FormatNumber(start_com_height, 4) + " m at the start)");
   }
   out.passed = out.failures.empty();
   return out;
