@@ -175,9 +175,6 @@ std::vector<Measurement> RunConfigurations(const fs::path& root, const std::stri
   const fs::path baseline = run_here("1 process", 1);
   if (MpiCompiled() && std::system("command -v mpirun > /dev/null 2>&1") == 0) {
     const fs::path folder = root / "out_mpi";
-    // Open MPI's own allocations are not ours to report under LeakSanitizer (sanitizer builds).
-    const char* asan = std::getenv("ASAN_OPTIONS");
-    ::setenv("ASAN_OPTIONS", (std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0").c_str(), 1);
     const std::string command = "mpirun --allow-run-as-root --oversubscribe -n 2 '" + SelfPath() +
                                 "' --child --spec '" + spec_file + "' --out '" + folder.string() + "'";
     const double cpu_start = CpuSeconds(RUSAGE_CHILDREN);
@@ -257,6 +254,10 @@ int main(int argc, char** argv) {
               << "; must be >= 1 and >= 0\n";
     return 2;
   }
+  // Open MPI's own allocations are not ours to report under LeakSanitizer (sanitizer builds):
+  // the mpirun children get detect_leaks=0 (set once, before any configuration runs).
+  const char* asan = std::getenv("ASAN_OPTIONS");
+  ::setenv("ASAN_OPTIONS", (std::string(asan ? asan : "") + (asan ? ":" : "") + "detect_leaks=0").c_str(), 1);
   const fs::path root = (folder_arg.empty() ? fs::temp_directory_path() : fs::path(folder_arg)) /
                         ("sweep_benchmark_" + std::to_string(::getpid()));
   fs::remove_all(root);
