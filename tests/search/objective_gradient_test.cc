@@ -100,6 +100,28 @@ int BestSubproblem(const CandidateEvaluator& evaluator, const EvaluatedPoint& po
   return best;
 }
 
+// The gradient of sub-problem `best` at `point` (of `forces`) against central differences of
+// its re-solved objective on the clipped cable (3: 2.5 − 1 < f_min in the perturbations that
+// lower it) and a few others, and against the column of every pair's gradients at once.
+void ExpectGradientMatchesCentralDifferences(const SearchProblem& problem,
+                                             const Eigen::VectorXd& forces,
+                                             CandidateEvaluator& evaluator,
+                                             const EvaluatedPoint& point, int best,
+                                             const Eigen::VectorXd& gradient) {
+  const int index = evaluator.pairs()[best].index();
+  const double h = 1e-3;
+  for (int c : {0, 3, 7, 14, 22}) {
+    Eigen::VectorXd up = forces, down = forces;
+    up[c] += h;
+    down[c] -= h;
+    const double fd = (ObjectiveAt(problem, up, index) - ObjectiveAt(problem, down, index)) / (2 * h);
+    EXPECT_NEAR(gradient[c], fd, 1e-7 + 1e-4 * std::abs(fd)) << "cable " << c;
+  }
+  Eigen::MatrixXd all;
+  ASSERT_TRUE(evaluator.ObjectiveGradients(point, &all)) << point.message;
+  EXPECT_LE((all.col(best) - gradient).cwiseAbs().maxCoeff(), 1e-14);
+}
+
 TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCase) {
   const SearchProblem problem = ScenarioProblem(1.0);
   SearchResult result;
@@ -115,19 +137,7 @@ TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCa
   const int index = evaluator.pairs()[best].index();
   EXPECT_GT(evaluator.Objective(*point, best), point->distances[index]);  // not the nominal
   EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
-  const double h = 1e-3;
-  // The clipped cable (3: 2.5 − 1 < f_min in the scenarios that lower it) and a few others.
-  for (int c : {0, 3, 7, 14, 22}) {
-    Eigen::VectorXd up = forces, down = forces;
-    up[c] += h;
-    down[c] -= h;
-    const double fd = (ObjectiveAt(problem, up, index) - ObjectiveAt(problem, down, index)) / (2 * h);
-    EXPECT_NEAR(gradient[c], fd, 1e-7 + 1e-4 * std::abs(fd)) << "cable " << c;
-  }
-  // Every pair's at once agrees with the one pair's.
-  Eigen::MatrixXd all;
-  ASSERT_TRUE(evaluator.ObjectiveGradients(*point, &all)) << point->message;
-  EXPECT_LE((all.col(best) - gradient).cwiseAbs().maxCoeff(), 1e-14);
+  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
 }
 
 SearchProblem CvarProblem(double error) {
@@ -207,19 +217,8 @@ TEST(RobustCvar, GradientEqualsCentralFiniteDifferencesOfTheResolvedTailMean) {
   const int best = BestSubproblem(evaluator, *point);
   Eigen::VectorXd gradient;
   ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
-  const int index = evaluator.pairs()[best].index();
   EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
-  const double h = 1e-3;
-  for (int c : {0, 3, 7, 14, 22}) {
-    Eigen::VectorXd up = forces, down = forces;
-    up[c] += h;
-    down[c] -= h;
-    const double fd = (ObjectiveAt(problem, up, index) - ObjectiveAt(problem, down, index)) / (2 * h);
-    EXPECT_NEAR(gradient[c], fd, 1e-7 + 1e-4 * std::abs(fd)) << "cable " << c;
-  }
-  Eigen::MatrixXd all;
-  ASSERT_TRUE(evaluator.ObjectiveGradients(*point, &all)) << point->message;
-  EXPECT_LE((all.col(best) - gradient).cwiseAbs().maxCoeff(), 1e-14);
+  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
 }
 
 TEST(RobustScenarios, LinearisedFormStillRefusesGradientStrategies) {
