@@ -117,6 +117,18 @@ GroundReactions ComputeGroundReactions(const Structure& structure, const Eigen::
                                        const std::array<int, 3>& support_nodes,
                                        GroundContact contact);
 
+// The stability margin of a grounded equilibrium, N/m: the smallest eigenvalue of the null-space
+// Hessian Zᵀ H_L Z (the Lagrangian's, gravity and ground reactions included) measured against node
+// displacements with their rigid-motion part removed, as StabilityMargin (step/step_check.h) for
+// the weightless case: the minimum over shape changes δ that keep the support nodes on the ground
+// (and are no gauge motion) of δᵀ H_L δ / |P δx|². Without gravity it equals the weightless
+// margin; > 0 at a stable grounded equilibrium, 0 at a fold. `positions`: an equilibrium of a
+// grounded solver with the same support nodes and contact (the ground frame). NaN when no shape
+// coordinate is left. Throws std::invalid_argument for wrong shapes or bad support nodes.
+double GroundedStabilityMargin(const Structure& structure, const Eigen::VectorXd& actuation,
+                               const Positions& positions, const std::array<int, 3>& support_nodes,
+                               GroundContact contact);
+
 // Newton's method on the rod manifold with the ground constraints (null-space method): registry
 // name "grounded-newton". Each step solves (Zᵀ H_L Z + μ I) δz = −Zᵀ g, H_L the Hessian of the
 // Lagrangian, Z a basis of the constraints' (and gauge's) null space, retracts, and restores the

@@ -814,6 +814,16 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     RampPoint p;
     p.fraction = point.lambda;
     p.score = point.evaluation.score;
+    if (options.compute_margin) {
+      p.stability_margin =
+          GroundedStabilityMargin(structure, start_actuation + point.lambda * delta, point.positions,
+                                  support_nodes, contact);
+      if (std::isnan(result.min_stability_margin) ||
+          !(p.stability_margin >= result.min_stability_margin)) {
+        result.min_stability_margin = p.stability_margin;
+        result.min_margin_fraction = point.lambda;
+      }
+    }
     if (structure.num_rods() > 1) {
       p.rod_gap = MinimumRodClearance(structure, point.positions).gap;
       if (std::isnan(result.min_rod_gap) || p.rod_gap < result.min_rod_gap) {
@@ -1292,9 +1302,15 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       report.failures.push_back("equilibrium: residual force on the ground " + Fmt(residual) +
                                 " N > 1e-3 N");
     }
+    report.stability_margin = GroundedStabilityMargin(structure_, actuation, positions,
+                                                      support_nodes_, options_.ground_contact);
     if (o.check_reachability && grounded->stability() != Stability::kStable) {
       report.failures.push_back(std::string("stability: the grounded equilibrium is ") +
                                 ToString(grounded->stability()));
+    } else if (o.check_reachability && !(report.stability_margin > o.min_stability_margin)) {
+      report.failures.push_back("stability: margin " + Fmt(report.stability_margin) +
+                                " N/m at the grounded answer; must be > " +
+                                Fmt(o.min_stability_margin));
     }
   } else {
     report.stability_margin = StabilityMargin(structure_, actuation, positions);
@@ -1382,7 +1398,7 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
           "ends " +
           Fmt(report.branch_distance) + " m away, at score " + Fmt(report.reachable_score) + " m)");
     }
-    if (!gravity_ && !(path.min_stability_margin > o.min_stability_margin)) {
+    if (!(path.min_stability_margin > o.min_stability_margin)) {
       ok = false;
       report.failures.push_back("reachability: stability margin " + Fmt(path.min_stability_margin) +
                                 " N/m at fraction " + Fmt(path.min_margin_fraction) +

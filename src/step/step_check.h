@@ -172,9 +172,10 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
 // the last step's rate predicts (× max_correction_ratio, + corrector_floor; a first probe at
 // min_step gives the first rate), halved otherwise; a branch end within min_step is a snap when
 // the shape just past it is more than snap_distance away. The tipping point is found by the
-// Illinois false position on λ. Positions are in the ground frame. min_stability_margin stays NaN
-// (every accepted point is stable: the null-space Hessian's pivots are positive). Throws as
-// FollowRamp, and for bad support nodes.
+// Illinois false position on λ. Positions are in the ground frame. Each accepted point is stable
+// (the null-space Hessian's pivots are positive); its margin is GroundedStabilityMargin
+// (optim/grounded_statics.h) when options.compute_margin. Throws as FollowRamp, and for bad
+// support nodes.
 RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
                               const Positions& start_positions, const Eigen::VectorXd& actuation,
                               const std::array<int, 3>& support_nodes, GroundContact contact,
@@ -270,8 +271,8 @@ struct StepReport {
   // The answer as given.
   double score = std::numeric_limits<double>::quiet_NaN();  // m
   int face = -1, edge = -1;
-  // N/m, at the answer (NaN with gravity: then only whether the grounded equilibrium is stable,
-  // which a failure reports).
+  // N/m, at the answer: StabilityMargin, or with gravity GroundedStabilityMargin on the support
+  // face (optim/grounded_statics.h).
   double stability_margin = std::numeric_limits<double>::quiet_NaN();
 
   // Standing.

@@ -34,7 +34,9 @@ d = json.load(open("s.json"))
 assert d["found"] is True and d["best"]["face"] == 0, d["termination"]
 r = d["step_report"]
 assert r["checks"]["viability"] is True and r["viability"]["message"], r
-assert r["stability_margin"] is None
+# The grounded margins (null-space Hessian on the support face), at the answer and along the ramp.
+assert r["stability_margin"] > 0, r["stability_margin"]
+assert r["reachability"]["path_min_stability_margin"] > 0, r["reachability"]
 PY
     expect_status 2 "$bin" search --gravity 9.81 --strategy ipopt --formulation simultaneous \
       --max-evaluations 20 --out s2.json

@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 #include "formfind/evaluation.h"
@@ -92,7 +93,10 @@ TEST(GroundedStepCheck, LightPaperStyleStepLandsOnThePredictedFaceAndIsViable) {
   EXPECT_TRUE(r.viability_checked);
   EXPECT_TRUE(r.viable) << r.viability_message;
   EXPECT_LT(r.branch_distance, 1e-6);
-  EXPECT_TRUE(std::isnan(r.stability_margin));
+  // The grounded margins: at the answer and the smallest along the ramp, both stable.
+  EXPECT_GT(r.stability_margin, 0);
+  EXPECT_GT(r.path_min_stability_margin, 0);
+  EXPECT_GE(r.stability_margin, (1 - 1e-6) * r.path_min_stability_margin);
   // The triangle checked is the landing of the rigid roll of the tipping-point shape.
   ASSERT_LT(r.score, 0);
   const RampResult path = FollowGroundedRamp(ball, Eigen::VectorXd::Zero(24), checker.start_positions(),
@@ -134,6 +138,68 @@ TEST(GroundedStepCheck, PaperStyleStepWithHalfKilogramRodsCollapsesOnItsLandingF
   const StepReport light = light_checker.Check(forces, light_path.end_positions);
   EXPECT_TRUE(light.viable) << light.viability_message;
   EXPECT_TRUE(light.passed) << light.Reason();
+}
+
+TEST(GroundedStabilityMargin, EqualsTheWeightlessMarginWithoutGravityWhenSliding) {
+  // Without gravity the ground reacts with nothing and, sliding, a shape change that keeps the
+  // support nodes on the ground is any shape change plus a rigid correction: the same margin as
+  // the weightless one (an independent computation: reduced coordinates with a pinned gauge there,
+  // the ground constraints' null space here).
+  const Structure ball = SixStrutBall();
+  const std::array<int, 3> nodes = ClosedFaceNodes(ball, kFace);
+  for (double fraction : {0.0, 0.5, 1.0}) {
+    const Eigen::VectorXd f = fraction * PaperStyleForces();
+    const Positions x = NewtonSolver({.residual_tolerance = 1e-11}).Solve(ball, f).positions;
+    const double weightless = StabilityMargin(ball, f, x);
+    ASSERT_GT(weightless, 0) << fraction;
+    const Positions placed = PlaceOnGround(ball, x, nodes);
+    EXPECT_NEAR(GroundedStabilityMargin(ball, f, placed, nodes, GroundContact::kSliding),
+                weightless, 1e-7 * weightless)
+        << "fraction " << fraction;
+    // Sticking also holds the support triangle's shape: a minimum over fewer shape changes.
+    EXPECT_GT(GroundedStabilityMargin(ball, f, placed, nodes, GroundContact::kSticking),
+              weightless * (1 + 1e-3))
+        << "fraction " << fraction;
+  }
+}
+
+TEST(GroundedStabilityMargin, AlongTheGroundedRampEqualsTheMarginAtColdGroundedSolves) {
+  const Structure ball = HeavyBall(0.3);
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24), forces = PaperStyleForces();
+  const Positions start = GroundedSolve(ball, zero);
+  const std::array<int, 3> nodes = ClosedFaceNodes(ball, kFace);
+  const RampResult path = FollowGroundedRamp(ball, zero, start, forces, nodes,
+                                             GroundContact::kSliding, OnFace(), {.record_points = true});
+  ASSERT_TRUE(path.smooth) << path.message;
+  double smallest = std::numeric_limits<double>::infinity();
+  Positions from = start;
+  for (const RampPoint& p : path.points) {
+    const Eigen::VectorXd f = p.fraction * forces;
+    from = GroundedSolve(ball, f, from);
+    const double cold = GroundedStabilityMargin(ball, f, from, nodes, GroundContact::kSliding);
+    EXPECT_GT(p.stability_margin, 0) << "fraction " << p.fraction;
+    EXPECT_NEAR(p.stability_margin, cold, 1e-6 * cold) << "fraction " << p.fraction;
+    smallest = std::min(smallest, p.stability_margin);
+  }
+  EXPECT_EQ(path.min_stability_margin, smallest);
+  // Weight on the rods changes the margin: the same step without gravity is not the same number.
+  const Structure weightless = SixStrutBall({.rod_mass = 0.3});
+  const Positions octahedron =
+      NewtonSolver({.residual_tolerance = 1e-10}).Solve(weightless, zero).positions;
+  const RampResult free = FollowRamp(weightless, zero, octahedron, forces, OnFace());
+  EXPECT_GT(std::abs(free.min_stability_margin - path.min_stability_margin),
+            1e-3 * free.min_stability_margin);
+}
+
+TEST(GroundedStabilityMargin, BadSupportNodesAreRefused) {
+  const Structure ball = HeavyBall(0.3);
+  const Positions x = ball.initial_positions();
+  EXPECT_THROW(GroundedStabilityMargin(ball, Eigen::VectorXd::Zero(24), x, {0, 0, 1},
+                                       GroundContact::kSliding),
+               std::invalid_argument);
+  EXPECT_THROW(GroundedStabilityMargin(ball, Eigen::VectorXd::Zero(23), x, ClosedFaceNodes(ball, 0),
+                                       GroundContact::kSliding),
+               std::invalid_argument);
 }
 
 TEST(GroundedStepCheck, GravityWithoutASupportFaceIsRefused) {
