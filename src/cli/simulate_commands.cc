@@ -12,6 +12,7 @@
 #include "formfind/atomic_file.h"
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
+#include "formfind/internal/format.h"
 #include "formfind/internal/json_fields.h"
 #include "formfind/json.h"
 #include "formfind/model_json.h"
@@ -426,8 +427,22 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
   const ViabilityReport& viability = p.viability;
   *passed = v.passed;
   *brief = v.BriefReport();
+  // A weightless model carries no physical masses of its own: say which were simulated.
+  std::string mass_note;
+  if (!structure.mass_model().has_gravity()) {
+    std::ostringstream note;
+    note << "the model is weightless: simulated with its own masses ("
+         << internal::FormatNumber(structure.total_mass(), 4)
+         << " kg in all) under " << internal::FormatNumber(options.simulation.gravity, 4)
+         << " m/s^2. A rod without a given mass weighs 1 kg, Table 1's nodal mass: a"
+            " dynamic-relaxation parameter, not a robot's; --robot six-strut-berkeley or --rod-mass/--end-cap-mass/"
+            "--actuator-mass give a physical one (docs/masses-and-gravity.md)";
+    mass_note = note.str();
+    *brief += "\n  note: " + mass_note;
+  }
   return {
       {"passed", v.passed},
+      {"mass_note", mass_note},
       {"failures", v.failures},
       {"support_face", v.support_face},
       {"prediction",
@@ -455,6 +470,7 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
        {{"termination", ToString(s.termination)},
         {"message", s.message},
         {"gravity_m_per_s2", options.simulation.gravity},
+        {"total_mass_kg", structure.total_mass()},
         {"ramp_time_s", options.simulation.ramp_time},
         {"time_limit_s", options.simulation.time_limit},
         {"tipped", s.tipped},
