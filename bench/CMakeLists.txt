@@ -44,6 +44,10 @@ if(TENSEGRITY_BUILD_TESTS)
                WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
       set_tests_properties(BenchSmoke.${name} BenchSmoke.${name}_prism PROPERTIES
                            SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS bench_smoke)
+    elseif(name STREQUAL "robust_landscape_study")
+      # One climb, one polished start with a tiny budget.
+      add_test(NAME BenchSmoke.${name} COMMAND ${name} --climbs 1 --polish 1 --budget 12
+               --out ${CMAKE_CURRENT_BINARY_DIR}/robust_landscape_smoke)
     elseif(name STREQUAL "step_benchmark")
       add_test(NAME BenchSmoke.${name} COMMAND ${name} --repeats 2 --samples 10)
     elseif(name STREQUAL "step_simulation_benchmark")

@@ -18,7 +18,8 @@
 //          [--min-cable-length L] [--max-cable-length L] [--min-rod-clearance G] [--step-checks]
 //          [--objective nominal|robust|tipping] [--actuator-error D] [--robust-scenarios K]
 //          [--robust-form scenario|cvar|linearised] [--robust-cvar-samples N]
-//          [--robust-cvar-tail A] [--polish-solves P]
+//          [--robust-cvar-tail A] [--polish-solves P] [--stiffness-error S]
+//          [--rest-length-error R] [--vertex-starts] [--starts-per-round K]
 // --step-checks: every candidate must pass the executable-step checks (standing, reachability
 //   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
 //   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy, and the same
@@ -28,6 +29,12 @@
 //   gradients); the curves and the solves to the targets are then of the robust value.
 //   --robust-form cvar: the mean of the worst A (default 0.05) of N (default 64) fixed uniform
 //   samples of the box instead (search/problem.h, RobustForm::kCvar).
+// --stiffness-error S, --rest-length-error R (relative, default 0): the box of the robust
+//   objective (search/problem.h) and of every sampled check gets these stiffness and rest-length
+//   errors too.
+// --vertex-starts: the nlopt:* strategies start at random vertices of the force box, each climbed
+//   by single-cable flips (NloptStrategyOptions::vertex_starts); --starts-per-round K their
+//   starts_per_round.
 // --polish-solves P: the strategy gets budget − P solves, then its answer is polished by vertex
 //   flips (each cable in turn set to the other end of [f_min, f_max], the first flip that lowers
 //   the objective kept, sweeps until none does or P solves are spent); the robust checks and the
@@ -129,6 +136,10 @@ struct Args {
   // What the strategies minimise (search/problem.h) and, for robust, the box and its corners.
   std::string objective = "nominal";
   double actuator_error = 2.0;
+  bool vertex_starts = false;      // nlopt:*: NloptStrategyOptions::vertex_starts
+  int starts_per_round = 0;        // nlopt:*: 0 = the strategy's own
+  double stiffness_error = 0.0;    // relative, objective and sampled checks
+  double rest_length_error = 0.0;  // relative, objective and sampled checks
   int robust_scenarios = 8;
   std::string robust_form = "scenario";
   int robust_cvar_samples = 64;
@@ -175,6 +186,14 @@ Args ParseArgs(int argc, char** argv) {
       args.objective = value();
     } else if (flag == "--actuator-error") {
       args.actuator_error = std::stod(value());
+    } else if (flag == "--vertex-starts") {
+      args.vertex_starts = true;
+    } else if (flag == "--starts-per-round") {
+      args.starts_per_round = std::stoi(value());
+    } else if (flag == "--stiffness-error") {
+      args.stiffness_error = std::stod(value());
+    } else if (flag == "--rest-length-error") {
+      args.rest_length_error = std::stod(value());
     } else if (flag == "--robust-scenarios") {
       args.robust_scenarios = std::stoi(value());
     } else if (flag == "--robust-form") {
@@ -312,6 +331,8 @@ int Main(int argc, char** argv) {
   problem.objective_kind = ObjectiveKindFromString(args.objective);
   if (problem.objective_kind == ObjectiveKind::kRobust) {
     problem.objective_actuator_error = args.actuator_error;
+    problem.objective_stiffness_error = args.stiffness_error;
+    problem.objective_rest_length_error = args.rest_length_error;
     problem.robust_form = RobustFormFromString(args.robust_form);
     problem.robust_scenarios = args.robust_scenarios;
     problem.robust_cvar_samples = args.robust_cvar_samples;
@@ -333,7 +354,10 @@ int Main(int argc, char** argv) {
     robust_checkers.push_back(std::make_unique<StepChecker>(
         *structure, StepCheckOptions{.check_standing = false,
                                      .check_reachability = false,
-                                     .robustness = {.actuator_error = error, .samples = 200}}));
+                                     .robustness = {.actuator_error = error,
+                                                    .stiffness_error = args.stiffness_error,
+                                                    .rest_length_error = args.rest_length_error,
+                                                    .samples = 200}}));
   }
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
@@ -360,7 +384,10 @@ int Main(int argc, char** argv) {
   curves.precision(10);
   std::vector<Run> runs;
   for (const std::string& name : strategies) {
-    const std::unique_ptr<Strategy> strategy = MakeStrategy(name, {});
+    StrategyConfig config;
+    config.nlopt.vertex_starts = args.vertex_starts;
+    if (args.starts_per_round > 0) config.nlopt.starts_per_round = args.starts_per_round;
+    const std::unique_ptr<Strategy> strategy = MakeStrategy(name, config);
     for (int k = 0; k < args.seeds; ++k) {
       Run run;
       run.strategy = name;

@@ -220,6 +220,11 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("--robust-form: ") + e.what());
   }
+  // The robust objective's error box is the sampled check's: stiffness and rest-length errors too.
+  if (problem.objective_kind == ObjectiveKind::kRobust) {
+    problem.objective_stiffness_error = args.stiffness_error;
+    problem.objective_rest_length_error = args.rest_length_error;
+  }
   problem.robust_scenarios = args.robust_scenarios;
   problem.robust_cvar_samples = args.robust_cvar_samples;
   problem.robust_cvar_tail = args.robust_cvar_tail;
@@ -298,6 +303,7 @@ StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
   config.evolution.center = EvolutionCenterFromString(args.center);
   if (args.starts > 0) config.nlopt.starts = args.starts;
   if (args.pairs_per_start > 0) config.nlopt.pairs_per_start = args.pairs_per_start;
+  config.nlopt.vertex_starts = args.vertex_starts;
   if (args.starts > 0) config.ipopt.starts = args.starts;
   if (args.pairs_per_start > 0) config.ipopt.pairs_per_start = args.pairs_per_start;
   if (!args.formulation.empty()) {
@@ -529,6 +535,10 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--starts", args->starts,
                   "local optimisers: random starts (0: the strategy's own; nlopt: new starts "
                   "until the budget is spent)")->capture_default_str();
+  app->add_flag("--vertex-starts", args->vertex_starts,
+                "nlopt: random starts at vertices of the force box (every force f_min or f_max), "
+                "each climbed by single-cable flips before its local runs (robust objectives: "
+                "their optima are bang-bang)");
   app->add_option("--pairs-per-start", args->pairs_per_start,
                   "nlopt, ipopt: (face, edge) sub-problems per start, the most promising by "
                   "screening (0: the strategy's own: nlopt 2, ipopt 1)")->capture_default_str();

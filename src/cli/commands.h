@@ -74,6 +74,7 @@ struct SearchArgs {
   std::optional<double> time_limit_s;  // s, wall clock of the whole search; none when unset
   int starts = 0;           // local optimisers' random starts; 0 = the strategy's own
   int pairs_per_start = 0;  // nlopt: (face, edge) sub-problems per start; 0 = the strategy's own
+  bool vertex_starts = false;  // nlopt: random starts at box vertices, climbed by single flips
   std::string formulation;  // ipopt: nested or simultaneous; empty = the strategy's own
   int population = 0;       // cmaes: samples per generation; 0 = 4 + 3 ln n
   std::optional<double> sigma0;  // cmaes: initial step, fraction of the force range

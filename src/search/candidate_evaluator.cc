@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <utility>
@@ -387,12 +388,12 @@ bool CandidateEvaluator::DecisionGradientsAt(const EquilibriumSensitivity& sensi
 }
 
 std::unique_ptr<EquilibriumSensitivity> CandidateEvaluator::SensitivityAt(
-    const Eigen::VectorXd& actuation, const Positions& positions, const std::string& what,
-    EvaluatedPoint* point) const {
+    const Structure& structure, const Eigen::VectorXd& actuation, const Positions& positions,
+    const std::string& what, EvaluatedPoint* point) const {
   std::unique_ptr<EquilibriumSensitivity> sensitivity;
   try {
     sensitivity = std::make_unique<EquilibriumSensitivity>(
-        *problem_.structure, actuation, positions,
+        structure, actuation, positions,
         SensitivityOptions{.max_residual = options_.sensitivity_max_residual});
   } catch (const std::invalid_argument& e) {
     point->message = "no exact gradient at " + what + ": " + e.what();
@@ -436,9 +437,15 @@ bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vec
       if (k == 0) return nominal(group, block);
       if (!entry->scenario_tried[k - 1]) {
         entry->scenario_tried[k - 1] = true;
+        // The scenario's own structure when it has stiffness or rest-length errors.
+        const RobustStructureError structure_error = RobustFormStructureError(
+            problem_, problem_.structure->num_cables(), k);
+        std::optional<Structure> own;
+        if (!structure_error.Zero()) own.emplace(RobustFormStructure(problem_, k));
         entry->scenario_sensitivities[k - 1] =
-            SensitivityAt(entry->scenario_actuations[k], entry->scenario_positions[k],
-                          "robust scenario " + std::to_string(k), &point);
+            SensitivityAt(own ? *own : *problem_.structure, entry->scenario_actuations[k],
+                          entry->scenario_positions[k], "robust scenario " + std::to_string(k),
+                          &point);
       }
       if (entry->scenario_sensitivities[k - 1] == nullptr) {
         if (point.message.empty()) point.message = "no exact gradient at robust scenario";
@@ -522,7 +529,8 @@ bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vec
     const double lambda = entry->tipping_point_fraction;
     const Eigen::VectorXd ramp_actuation = full_start + lambda * (entry->actuation - full_start);
     const auto sensitivity =
-        SensitivityAt(ramp_actuation, entry->tipping_positions, "the tipping point", &point);
+        SensitivityAt(*problem_.structure, ramp_actuation, entry->tipping_positions,
+                      "the tipping point", &point);
     if (sensitivity == nullptr) return false;
     const EdgeDistanceFunction crossing(entry->tipping_pair / 3, entry->tipping_pair % 3);
     Eigen::VectorXd per_cable;

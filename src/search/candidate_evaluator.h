@@ -184,9 +184,10 @@ class CandidateEvaluator {
                            const std::vector<const PositionFunction*>& functions,
                            const Eigen::VectorXd* chain, EvaluatedPoint* point,
                            Eigen::MatrixXd* gradients) const;
-  // The sensitivity at (actuation, positions), an equilibrium; null with point->message naming
-  // `what` when it has no gradient.
-  std::unique_ptr<EquilibriumSensitivity> SensitivityAt(const Eigen::VectorXd& actuation,
+  // The sensitivity of `structure` at (actuation, positions), an equilibrium; null with
+  // point->message naming `what` when it has no gradient.
+  std::unique_ptr<EquilibriumSensitivity> SensitivityAt(const Structure& structure,
+                                                        const Eigen::VectorXd& actuation,
                                                         const Positions& positions,
                                                         const std::string& what,
                                                         EvaluatedPoint* point) const;

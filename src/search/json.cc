@@ -80,7 +80,12 @@ void from_json(const json& j, CmaesStrategyOptions& o) {
 }
 
 void to_json(json& j, const NloptStrategyOptions& o) {
+  json initial_starts = json::array();
+  for (const Eigen::VectorXd& f : o.initial_starts) initial_starts.push_back(JsonVector(f));
   j = {{"starts", o.starts},
+       {"initial_starts", std::move(initial_starts)},
+       {"vertex_starts", o.vertex_starts},
+       {"max_climb_steps", o.max_climb_steps},
        {"starts_per_round", o.starts_per_round},
        {"pairs_per_start", o.pairs_per_start},
        {"max_evaluations_per_run", o.max_evaluations_per_run},
@@ -98,6 +103,20 @@ void to_json(json& j, const NloptStrategyOptions& o) {
 void from_json(const json& j, NloptStrategyOptions& o) {
   internal::RequireObject(j, "NLopt strategy options");
   ReadField(j, "starts", &o.starts);
+  if (const auto it = j.find("initial_starts"); it != j.end()) {
+    if (!it->is_array()) {
+      throw FieldError("initial_starts", internal::DescribeJson(*it) + "; must be a list of force vectors");
+    }
+    o.initial_starts.clear();
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const std::string key = "initial_starts[" + std::to_string(i) + "]";
+      Eigen::VectorXd f;
+      ReadField(json{{key, (*it)[i]}}, key, &f);
+      o.initial_starts.push_back(std::move(f));
+    }
+  }
+  ReadField(j, "vertex_starts", &o.vertex_starts);
+  ReadField(j, "max_climb_steps", &o.max_climb_steps);
   ReadField(j, "starts_per_round", &o.starts_per_round);
   ReadField(j, "pairs_per_start", &o.pairs_per_start);
   ReadField(j, "max_evaluations_per_run", &o.max_evaluations_per_run);
@@ -220,6 +239,8 @@ void to_json(json& j, const SearchProblem& p) {
        {"force_max", JsonNumber(p.force_max)},
        {"objective_kind", ToString(p.objective_kind)},
        {"objective_actuator_error", JsonNumber(p.objective_actuator_error)},
+       {"objective_stiffness_error", JsonNumber(p.objective_stiffness_error)},
+       {"objective_rest_length_error", JsonNumber(p.objective_rest_length_error)},
        {"robust_form", ToString(p.robust_form)},
        {"robust_scenarios", p.robust_scenarios},
        {"robust_scenario_seed", p.robust_scenario_seed},
@@ -238,6 +259,8 @@ void from_json(const json& j, SearchProblem& p) {
   ReadField(j, "force_max", &p.force_max);
   ReadEnum(j, "objective_kind", &p.objective_kind, &ObjectiveKindFromString);
   ReadField(j, "objective_actuator_error", &p.objective_actuator_error);
+  ReadField(j, "objective_stiffness_error", &p.objective_stiffness_error);
+  ReadField(j, "objective_rest_length_error", &p.objective_rest_length_error);
   ReadEnum(j, "robust_form", &p.robust_form, &RobustFormFromString);
   ReadField(j, "robust_scenarios", &p.robust_scenarios);
   ReadField(j, "robust_scenario_seed", &p.robust_scenario_seed);

@@ -232,6 +232,53 @@ struct PlannedRun {
 
 }  // namespace
 
+namespace {
+
+// The rank of a point for the vertex climb (lower is better): a valid point's objective; a
+// converged invalid one's score + failure_value (any valid point ranks first); else +infinity.
+double ClimbRank(const EvaluatedPoint* point, double failure_value) {
+  if (point == nullptr || !point->converged) return std::numeric_limits<double>::infinity();
+  if (point->valid) return point->objective;
+  return std::isfinite(point->score) ? point->score + failure_value
+                                     : std::numeric_limits<double>::infinity();
+}
+
+// Climbs the vertex `x` of the force box: solves every single-cable flip (to the other end of
+// [f_min, f_max]) as one batch and moves to the best while it lowers the rank (ties: the lowest
+// cable), at most options.max_climb_steps flips or until the budget is spent. Returns the flips
+// made; `x` is the vertex reached.
+int ClimbVertex(CandidateEvaluator* evaluator, const NloptStrategyOptions& options, int threads,
+                Eigen::VectorXd* x) {
+  const SearchProblem& problem = evaluator->problem();
+  const double f_min = problem.force_min, f_max = problem.force_max;
+  const EvaluatedPoint* start = evaluator->Evaluate(*x);
+  double rank = ClimbRank(start, options.failure_value);
+  int flips = 0;
+  while (flips < options.max_climb_steps && evaluator->remaining() > 0) {
+    std::vector<Eigen::VectorXd> neighbours;
+    for (Eigen::Index c = 0; c < x->size(); ++c) {
+      Eigen::VectorXd y = *x;
+      y[c] = y[c] == f_max ? f_min : f_max;
+      neighbours.push_back(std::move(y));
+    }
+    const std::vector<const EvaluatedPoint*> points = evaluator->EvaluateBatch(neighbours, threads);
+    int best = -1;
+    for (size_t k = 0; k < points.size(); ++k) {
+      const double r = ClimbRank(points[k], options.failure_value);
+      if (r < rank) {
+        rank = r;
+        best = static_cast<int>(k);
+      }
+    }
+    if (best < 0) break;
+    *x = neighbours[best];
+    ++flips;
+  }
+  return flips;
+}
+
+}  // namespace
+
 bool NloptStrategyOptions::IsValid(std::string* why) const {
   if (starts < 0) {
     return Fail(why, "starts = " + std::to_string(starts) +
@@ -250,6 +297,9 @@ bool NloptStrategyOptions::IsValid(std::string* why) const {
   if (default_max_evaluations < 1) {
     return Fail(why, "default_max_evaluations = " + std::to_string(default_max_evaluations) +
                          "; must be >= 1");
+  }
+  if (max_climb_steps < 0) {
+    return Fail(why, "max_climb_steps = " + std::to_string(max_climb_steps) + "; must be >= 0");
   }
   if (!(screening_radius > 0 && screening_radius <= 1)) {
     return Fail(why, "screening_radius = " + Num(screening_radius) + "; must be in (0, 1]");
@@ -360,8 +410,25 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     return;
   }
 
+  for (size_t i = 0; i < options_.initial_starts.size(); ++i) {
+    const Eigen::VectorXd& start = options_.initial_starts[i];
+    if (start.size() != dimension) {
+      throw std::invalid_argument(Name() + ": initial_starts[" + std::to_string(i) + "] has " +
+                                  std::to_string(start.size()) + " forces; must be " +
+                                  std::to_string(dimension) + " (one per actuated cable)");
+    }
+    for (Eigen::Index j = 0; j < start.size(); ++j) {
+      if (!(start[j] >= f_min && start[j] <= f_max)) {
+        throw std::invalid_argument(Name() + ": initial_starts[" + std::to_string(i) + "][" +
+                                    std::to_string(j) + "] = " + Num(start[j]) +
+                                    " N; must be in the force box [" + Num(f_min) + ", " +
+                                    Num(f_max) + "] N");
+      }
+    }
+  }
   std::mt19937_64 rng(options.seed);
   int total_starts = 0, rounds = 0, runs_done = 0, skipped_starts = 0;
+  int climb_flips = 0, climb_solves = 0, climbed_rounds = 0;
   int runs_by_end[6] = {0, 0, 0, 0, 0, 0};
   int failed_points = 0, gradient_failures = 0;
   std::string last_failure, nlopt_failure;
@@ -373,9 +440,37 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
       budget_out = true;
       break;
     }
-    const int count = std::min(options_.starts > 0 ? options_.starts : options_.starts_per_round,
-                               evaluator.remaining());
-    const std::vector<Eigen::VectorXd> starts = DrawStarts(problem, count, &rng);
+    const int round_size = options_.starts > 0 ? options_.starts : options_.starts_per_round;
+    std::vector<Eigen::VectorXd> starts;
+    if (rounds == 0) starts = options_.initial_starts;
+    const int given = static_cast<int>(starts.size());
+    const int count = std::min(std::max(round_size, given), evaluator.remaining());
+    starts.resize(std::min(given, count));
+    const int given_in_round = static_cast<int>(starts.size());
+    for (Eigen::VectorXd& random : DrawStarts(problem, count - static_cast<int>(starts.size()), &rng)) {
+      if (options_.vertex_starts) {
+        // The vertex on the same side of the box's centre as the uniform draw: each force f_min
+        // or f_max with probability 1/2, from the same stream.
+        for (Eigen::Index j = 0; j < random.size(); ++j) {
+          random[j] = random[j] < 0.5 * (f_min + f_max) ? f_min : f_max;
+        }
+      }
+      starts.push_back(std::move(random));
+    }
+    if (options_.vertex_starts) {
+      // Climb every random vertex by single flips (given starts are kept as they are).
+      for (int s = given_in_round; s < static_cast<int>(starts.size()); ++s) {
+        if (evaluator.remaining() < 1) break;
+        const int before = result->evaluations;
+        climb_flips += ClimbVertex(&evaluator, options_, options.threads, &starts[s]);
+        climb_solves += result->evaluations - before;
+        GenerationLog log = evaluator.TakeLog();
+        log.center = starts[s];  // the climbed vertex
+        result->generations.push_back(std::move(log));
+        report();
+      }
+      ++climbed_rounds;
+    }
     ++rounds;
     total_starts += count;
     const double best_before_screening = result->best.selectable_score();
@@ -463,9 +558,18 @@ void NloptStrategy::DoRun(const SearchProblem& problem, const RunOptions& option
     result->termination = SearchTermination::kCompleted;
   }
   os << ToString(algorithm_) << ": " << runs_done << " local runs from " << total_starts
-     << " random starts (" << rounds << (rounds == 1 ? " round" : " rounds") << ", "
+     << (options_.initial_starts.empty() ? " random starts ("
+                                         : " starts, " + std::to_string(std::min<int>(
+                                                             total_starts,
+                                                             options_.initial_starts.size())) +
+                                               " given, the rest random (")
+     << rounds << (rounds == 1 ? " round" : " rounds") << ", "
      << pairs_per_start << " of " << num_pairs << " (face, edge) pairs per start by "
      << (gradients ? "linearised screening" : "screening value") << ")";
+  if (options_.vertex_starts) {
+    os << "; random starts at box vertices, climbed by " << climb_flips << " single flips in "
+       << climb_solves << " solves";
+  }
   std::string ends;
   for (int e = 0; e < 6; ++e) {
     if (runs_by_end[e] == 0) continue;

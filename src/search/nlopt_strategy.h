@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "search/candidate_evaluator.h"
 #include "search/strategy.h"
 
@@ -19,7 +21,8 @@ namespace tensegrity {
 // The plan (how the budget of equilibrium solves is shared between starts and pairs):
 //  1. A round draws random starts, uniform in the force box, from RunOptions::seed (one
 //     std::mt19937_64 stream, UnitUniform per component) and solves them as one parallel batch:
-//     one solve per start gives all the pairs' distances at once (the screening).
+//     one solve per start gives all the pairs' distances at once (the screening). With
+//     vertex_starts the starts are vertices of the box, each climbed by single flips first.
 //  2. Each pair at each start gets a predicted reachable distance: gradient strategies use the
 //     linear model d_p + ∇d_p · ΔF minimised over the box of half-width screening_radius × range
 //     around the start (the exact gradients of all pairs cost one factorisation, no extra solve);
@@ -38,6 +41,22 @@ namespace tensegrity {
 struct NloptStrategyOptions {
   // Random starts; 0 = rounds of `starts_per_round` new starts until the budget is spent; >= 0.
   int starts = 0;
+  // Given starts (forces, N, one per decision variable, inside the force box: a previous answer,
+  // a symmetric image of one, a pattern from an offline search): the first round is these,
+  // followed by random draws up to the round's size (`starts` or `starts_per_round`, at least
+  // these), screened and run as any other round's. Empty: random starts only (the default).
+  std::vector<Eigen::VectorXd> initial_starts;
+  // Random starts at the vertices of the force box (each force f_min or f_max, probability 1/2,
+  // from the same stream), each climbed before its local runs: every single-cable flip of the
+  // vertex (to the other end of the range) is solved as one parallel batch and the best one taken
+  // while it lowers the vertex's rank (a valid point's objective; a converged invalid one's score
+  // + failure_value, so any valid vertex ranks first; a failed one last), at most
+  // `max_climb_steps` flips. For objectives whose optima are bang-bang (the robust ones: most
+  // forces at a bound), the climb reaches basins that local runs from interior starts miss.
+  // Given starts (initial_starts) are not climbed. False: uniform starts in the box (default).
+  bool vertex_starts = false;
+  // The most flips of one climb (each one batch of dimension() solves); >= 0.
+  int max_climb_steps = 12;
   // Starts drawn and screened together (one parallel batch) per round when starts == 0; >= 1.
   int starts_per_round = 4;
   // Local runs per start, on the pairs the screening ranks most promising; >= 1 (capped at the

@@ -9,6 +9,7 @@
 #include <chrono>
 
 #include <cmath>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -41,13 +42,29 @@ bool LinearisedWorstDistances(const SearchProblem& problem, const Eigen::VectorX
     for (const auto& f : functions) pointers.push_back(&f);
     const Eigen::MatrixXd gradients = sensitivity.Gradients(pointers);  // #cables × #pairs
     const double d = problem.objective_actuator_error;
+    const double s = problem.objective_stiffness_error, r = problem.objective_rest_length_error;
+    // The stiffness and rest-length errors as force errors on taut cables (step/step_check.h's
+    // bound): k_c (l_c − l0_c)₊ ε_c and −k_c l0_c η_c, so |∂d/∂F_c| times their widths.
+    Eigen::VectorXd structural = Eigen::VectorXd::Zero(actuation.size());
+    if (s > 0 || r > 0) {
+      for (int c = 0; c < actuation.size(); ++c) {
+        const Cable& cable = structure.cable(c);
+        const double length =
+            (positions.col(cable.node_a) - positions.col(cable.node_b)).norm();
+        const double stretch = length - cable.rest_length;
+        if (stretch > 0) {
+          structural[c] = cable.stiffness * (stretch * s + cable.rest_length * r);
+        }
+      }
+    }
     for (size_t k = 0; k < pairs.size(); ++k) {
       double value = sensitivity.Value(functions[k]);
-      if (d > 0) {
+      if (d > 0 || s > 0 || r > 0) {
         for (int c = 0; c < actuation.size(); ++c) {
           const double g = gradients(c, static_cast<int>(k));
           const double low = std::max(-d, problem.force_min - actuation[c]);
           value += std::max(g * low, g * d);  // lower is better: the worst raises the distance
+          value += std::abs(g) * structural[c];
         }
       }
       (*worst)[pairs[k].index()] = value;
@@ -97,8 +114,10 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
     candidate->objective_distances[p.index()] = candidate->evaluation.distances[p.index()];
     candidate->objective_scenarios[p.index()] = 0;
   }
-  const double d = problem.objective_actuator_error;
-  if (d == 0) return true;
+  if (problem.objective_actuator_error == 0 && problem.objective_stiffness_error == 0 &&
+      problem.objective_rest_length_error == 0) {
+    return true;
+  }
   const bool cvar = problem.robust_form == RobustForm::kCvar;
   const int scenarios = cvar ? problem.robust_cvar_samples : problem.robust_scenarios;
   // kCvar: every sample's distance per pair (row s − 1), for the tail.
@@ -111,7 +130,13 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
             .cwiseMax(problem.force_min);
     SolveOptions solve_options;
     solve_options.start = positions;
-    const EquilibriumResult solved = newton.Solve(structure, perturbed, solve_options);
+    // The scenario's stiffness and rest-length errors (the problem's structure when none).
+    const RobustStructureError structure_error =
+        RobustFormStructureError(problem, structure.num_cables(), k);
+    std::optional<Structure> own;
+    if (!structure_error.Zero()) own.emplace(RobustFormStructure(problem, k));
+    const Structure& scenario = own ? *own : structure;
+    const EquilibriumResult solved = newton.Solve(scenario, perturbed, solve_options);
     ++candidate->scenario_solves;
     if (!solved.converged()) {
       *why = "robust objective: scenario " + std::to_string(k) + " did not converge (" +
@@ -134,7 +159,7 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
       return false;
     }
     if (problem.validity.check_rod_clearance) {
-      const RodClearance clearance = MinimumRodClearance(structure, solved.positions);
+      const RodClearance clearance = MinimumRodClearance(scenario, solved.positions);
       if (!(clearance.gap >= problem.validity.min_rod_clearance)) {
         *why = "robust objective: scenario " + std::to_string(k) + ": rods " +
                std::to_string(clearance.rod_a) + " and " + std::to_string(clearance.rod_b) +
@@ -143,7 +168,7 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
         return false;
       }
     }
-    const Evaluation evaluation = Evaluate(structure, solved.positions, problem.objective);
+    const Evaluation evaluation = Evaluate(scenario, solved.positions, problem.objective);
     for (const FaceEdge& p : pairs) {
       const double value = evaluation.distances[p.index()];
       if (!std::isfinite(value)) {
@@ -250,6 +275,58 @@ Eigen::VectorXd RobustSamplePerturbation(int num_cables, double actuator_error,
   return delta;
 }
 
+RobustStructureError RobustFormStructureError(const SearchProblem& problem, int num_cables, int k) {
+  if (problem.robust_form == RobustForm::kLinearised) {
+    throw std::invalid_argument("robust form linearised: has no scenarios");
+  }
+  if (k < 1) {
+    throw std::invalid_argument("robust scenario k = " + std::to_string(k) + "; must be >= 1");
+  }
+  if (num_cables < 0) {
+    throw std::invalid_argument("robust scenario: num_cables = " + std::to_string(num_cables) +
+                                "; must be >= 0");
+  }
+  RobustStructureError error{Eigen::VectorXd::Zero(num_cables), Eigen::VectorXd::Zero(num_cables)};
+  const double s = problem.objective_stiffness_error, r = problem.objective_rest_length_error;
+  if (s == 0 && r == 0) return error;
+  const std::uint64_t seed = problem.robust_scenario_seed;
+  if (problem.robust_form == RobustForm::kScenario) {
+    // Corners: scenarios 2j − 1 and 2j share the draw j and have opposite signs.
+    const std::uint64_t draw = static_cast<std::uint64_t>((k + 1) / 2);
+    std::mt19937_64 rng(seed * 0xD6E8FEB86659FD93ULL + draw);
+    const double sign = (k % 2 == 1) ? 1.0 : -1.0;
+    for (int c = 0; c < num_cables; ++c) {
+      error.stiffness[c] = sign * ((rng() >> 63) != 0 ? s : -s);
+      error.rest[c] = sign * ((rng() >> 63) != 0 ? r : -r);
+    }
+    return error;
+  }
+  // kCvar: uniform samples, a stream of its own (not the force samples', not the step check's).
+  std::mt19937_64 rng(seed * 0x94D049BB133111EBULL + static_cast<std::uint64_t>(k));
+  for (int c = 0; c < num_cables; ++c) {
+    error.stiffness[c] = s * (2.0 * (static_cast<double>(rng() >> 11) * 0x1.0p-53) - 1.0);
+    error.rest[c] = r * (2.0 * (static_cast<double>(rng() >> 11) * 0x1.0p-53) - 1.0);
+  }
+  return error;
+}
+
+Structure RobustFormStructure(const SearchProblem& problem, int k) {
+  if (problem.structure == nullptr) {
+    throw std::invalid_argument("search problem: structure is null; no robust scenario structure");
+  }
+  const Structure& structure = *problem.structure;
+  const RobustStructureError error =
+      RobustFormStructureError(problem, structure.num_cables(), k);
+  if (error.Zero()) return structure;
+  std::vector<Cable> cables = structure.cables();
+  for (int c = 0; c < static_cast<int>(cables.size()); ++c) {
+    cables[c].stiffness *= 1 + error.stiffness[c];
+    cables[c].rest_length *= 1 + error.rest[c];
+  }
+  return Structure(structure.node_names(), structure.initial_positions(), structure.rods(),
+                   std::move(cables), structure.mass_model());
+}
+
 Eigen::VectorXd RobustFormPerturbation(const SearchProblem& problem, int num_cables, int k) {
   switch (problem.robust_form) {
     case RobustForm::kScenario:
@@ -327,6 +404,14 @@ bool SearchProblem::IsValid(std::string* why) const {
   if (!std::isfinite(objective_actuator_error) || objective_actuator_error < 0) {
     return Fail(why, "objective_actuator_error = " + Num(objective_actuator_error) +
                          " N; must be finite and >= 0");
+  }
+  if (!(objective_stiffness_error >= 0 && objective_stiffness_error < 1)) {
+    return Fail(why, "objective_stiffness_error = " + Num(objective_stiffness_error) +
+                         "; must be in [0, 1) (relative)");
+  }
+  if (!(objective_rest_length_error >= 0 && objective_rest_length_error < 1)) {
+    return Fail(why, "objective_rest_length_error = " + Num(objective_rest_length_error) +
+                         "; must be in [0, 1) (relative)");
   }
   if (!(robust_scenario_max_jump > 0) || !std::isfinite(robust_scenario_max_jump)) {
     return Fail(why, "robust_scenario_max_jump = " + Num(robust_scenario_max_jump) +

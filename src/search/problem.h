@@ -78,6 +78,10 @@ enum class RobustForm {
   // are not a sample). A smooth-ish surrogate of the sampled check's 95th percentile (α = 0.05)
   // that, unlike the box corners, sees the errors a robot meets. Exact gradient where the tail
   // set is unique: the mean of the adjoint gradients at the m tail samples. Every strategy.
+  // With SearchProblem::objective_stiffness_error / objective_rest_length_error, each sample (and
+  // each kScenario corner) also scales every cable's stiffness and rest length
+  // (RobustFormStructureError) and is solved, scored and differentiated on that structure: the
+  // sampled check's error box.
   kCvar,
 };
 // "linearised", "scenario", "cvar".
@@ -95,10 +99,25 @@ Eigen::VectorXd RobustScenarioPerturbation(int num_cables, double actuator_error
 // (not the step check's samples). Throws std::invalid_argument for s < 1 or a negative cable count.
 Eigen::VectorXd RobustSamplePerturbation(int num_cables, double actuator_error,
                                          std::uint64_t seed, int s);
+struct SearchProblem;
+// The relative stiffness and rest-length errors (ε_c, η_c; the cable's k_c (1 + ε_c) and
+// l0_c (1 + η_c), as the sampled check's RobustnessOptions) of scenario k >= 1 of the problem's
+// robust form: kScenario: a corner (±stiffness_error, ±rest_length_error per cable, random signs,
+// antithetic pairs as the force corners'); kCvar: uniform in [−error, error) per cable. Both from
+// streams of their own (seeded by robust_scenario_seed), so the force perturbations are the same
+// with and without them. Zero vectors when both errors are 0.
+struct RobustStructureError {
+  Eigen::VectorXd stiffness;  // ε_c, relative, one per cable
+  Eigen::VectorXd rest;       // η_c, relative, one per cable
+  bool Zero() const { return stiffness.isZero(0) && rest.isZero(0); }
+};
+RobustStructureError RobustFormStructureError(const SearchProblem& problem, int num_cables, int k);
+// The structure with scenario k's stiffness and rest-length errors applied (the problem's own
+// when the problem has none). Throws as RobustFormStructureError.
+Structure RobustFormStructure(const SearchProblem& problem, int k);
 // The unclipped perturbation of scenario k >= 1 of the problem's robust form (kScenario: a box
 // corner; kCvar: a sample); the scenario's actuation is (actuation + δ_k) clipped at force_min.
 // Throws std::invalid_argument for k < 1 or the linearised form (it has no scenarios).
-struct SearchProblem;
 struct CandidateEvaluation;
 Eigen::VectorXd RobustFormPerturbation(const SearchProblem& problem, int num_cables, int k);
 // The inverse of ToString; throws std::invalid_argument naming the value and the choices.
@@ -124,6 +143,12 @@ struct SearchProblem {
   ObjectiveKind objective_kind = ObjectiveKind::kNominal;
   // kRobust: the actuator error D per cable, N; finite, >= 0 (0: the robust value is the nominal).
   double objective_actuator_error = 0.0;
+  // kRobust: relative stiffness and rest-length errors per cable (box ±s, ±r: k_c (1 + ε_c),
+  // l0_c (1 + η_c), the sampled check's RobustnessOptions), in [0, 1); 0: actuator error only.
+  // Linearised form: their first-order force equivalents k_c (l_c − l0_c)₊ ε_c and −k_c l0_c η_c
+  // on taut cables; scenario form: the corners' (RobustFormStructureError); cvar: the samples'.
+  double objective_stiffness_error = 0.0;
+  double objective_rest_length_error = 0.0;
   // kRobust: how the worst case is formed (linearised: derivative-free strategies only).
   RobustForm robust_form = RobustForm::kLinearised;
   // kRobust, kScenario: corners of the box besides the nominal forces, K in [1, 64]; each one

@@ -37,7 +37,11 @@ TEST(SearchJson, StrategyOptionsRoundTripWithEveryField) {
                                        .default_max_evaluations = 500, .penalty_weight = 50,
                                        .bounds_penalty = 2, .failure_value = 3, .tol_x = 1e-6,
                                        .restarts = false});
-  ExpectCompleteRoundTrip(NloptStrategyOptions{.starts = 3, .starts_per_round = 2, .pairs_per_start = 4,
+  ExpectCompleteRoundTrip(NloptStrategyOptions{.starts = 3,
+                                               .initial_starts = {Eigen::VectorXd::Constant(3, 7.5),
+                                                                  Eigen::VectorXd::Zero(3)},
+                                               .vertex_starts = true, .max_climb_steps = 5,
+                                               .starts_per_round = 2, .pairs_per_start = 4,
                                              .max_evaluations_per_run = 50, .default_max_evaluations = 900,
                                              .screening_radius = 0.5, .xtol_rel = 1e-5, .ftol_abs = 1e-8,
                                              .initial_step = 0.2, .constraint_margin = 1e-4,
@@ -84,6 +88,8 @@ TEST(SearchJson, RunValidityAndProblemRoundTripWithEveryField) {
   problem.robust_scenario_max_jump = 0.02;
   problem.robust_cvar_samples = 32;
   problem.robust_cvar_tail = 0.1;
+  problem.objective_stiffness_error = 0.03;
+  problem.objective_rest_length_error = 0.01;
   // structure, solver, step_checker, candidate_observer, interrupt and deadline are not
   // serialised; objective (2 keys) and validity (4 keys) are written flat.
   ExpectCompleteRoundTrip(problem, /*unserialised_fields=*/6 + 2, /*derived_keys=*/2 + 4);

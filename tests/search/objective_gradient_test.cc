@@ -221,6 +221,161 @@ TEST(RobustCvar, GradientEqualsCentralFiniteDifferencesOfTheResolvedTailMean) {
   ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
 }
 
+// The ball with cable c's stiffness and rest length scaled by (1 + ε_c) and (1 + η_c), built
+// here independently of RobustFormStructure.
+Structure PerturbedBall(const Structure& ball, const RobustStructureError& error) {
+  std::vector<Cable> cables = ball.cables();
+  for (int c = 0; c < static_cast<int>(cables.size()); ++c) {
+    cables[c].stiffness = ball.cable(c).stiffness * (1 + error.stiffness[c]);
+    cables[c].rest_length = ball.cable(c).rest_length * (1 + error.rest[c]);
+  }
+  return Structure(ball.node_names(), ball.initial_positions(), ball.rods(), cables);
+}
+
+TEST(RobustStructureErrors, AreFixedDrawsOfTheirOwnInsideTheBoxAndZeroByDefault) {
+  SearchProblem problem = CvarProblem(2.0);
+  // Zero by default: the problem's own structure, and the force samples of the pinned results.
+  EXPECT_TRUE(RobustFormStructureError(problem, 24, 1).Zero());
+  const Eigen::VectorXd forces_only = RobustFormPerturbation(problem, 24, 3);
+  problem.objective_stiffness_error = 0.1;
+  problem.objective_rest_length_error = 0.02;
+  EXPECT_EQ(RobustFormPerturbation(problem, 24, 3), forces_only);
+  const RobustStructureError a = RobustFormStructureError(problem, 24, 1);
+  const RobustStructureError b = RobustFormStructureError(problem, 24, 1);
+  EXPECT_EQ(a.stiffness, b.stiffness);
+  EXPECT_EQ(a.rest, b.rest);
+  EXPECT_NE(a.stiffness, RobustFormStructureError(problem, 24, 2).stiffness);
+  EXPECT_LE(a.stiffness.cwiseAbs().maxCoeff(), 0.1);
+  EXPECT_LE(a.rest.cwiseAbs().maxCoeff(), 0.02);
+  EXPECT_LT(a.stiffness.minCoeff(), 0.0);  // uniform, of both signs
+  EXPECT_GT(a.stiffness.maxCoeff(), 0.0);
+  EXPECT_LT(a.rest.cwiseAbs().minCoeff(), 0.019);
+  const Structure perturbed = RobustFormStructure(problem, 1);
+  const Structure expected = PerturbedBall(*problem.structure, a);
+  for (int c = 0; c < 24; ++c) {
+    EXPECT_EQ(perturbed.cable(c).stiffness, expected.cable(c).stiffness) << c;
+    EXPECT_EQ(perturbed.cable(c).rest_length, expected.cable(c).rest_length) << c;
+  }
+  // The scenario form's corners: ±s, ±r, antithetic pairs.
+  problem.robust_form = RobustForm::kScenario;
+  const RobustStructureError c1 = RobustFormStructureError(problem, 24, 1);
+  EXPECT_EQ(c1.stiffness.cwiseAbs(), Eigen::VectorXd::Constant(24, 0.1));
+  EXPECT_EQ(c1.rest.cwiseAbs(), Eigen::VectorXd::Constant(24, 0.02));
+  EXPECT_EQ(RobustFormStructureError(problem, 24, 2).stiffness, -c1.stiffness);
+  EXPECT_EQ(RobustFormStructureError(problem, 24, 2).rest, -c1.rest);
+  EXPECT_THROW(RobustFormStructureError(problem, 24, 0), std::invalid_argument);
+  problem.robust_form = RobustForm::kLinearised;
+  EXPECT_THROW(RobustFormStructureError(problem, 24, 1), std::invalid_argument);
+  problem.objective_stiffness_error = 1.0;
+  std::string why;
+  EXPECT_FALSE(problem.IsValid(&why));
+  EXPECT_NE(why.find("objective_stiffness_error = 1"), std::string::npos) << why;
+  problem.objective_stiffness_error = 0;
+  problem.objective_rest_length_error = -0.1;
+  EXPECT_FALSE(problem.IsValid(&why));
+  EXPECT_NE(why.find("objective_rest_length_error = -0.1"), std::string::npos) << why;
+}
+
+// Every sample re-solved on its own perturbed structure, and one pair's mean of the two worst.
+TEST(RobustCvar, WithStiffnessAndRestLengthErrorsIsTheTailMeanOverThePerturbedStructures) {
+  SearchProblem problem = CvarProblem(1.0);
+  problem.objective_stiffness_error = 0.1;
+  problem.objective_rest_length_error = 0.03;
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const CandidateEvaluation robust = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(robust.valid) << robust.invalid_reason;
+  EXPECT_EQ(robust.scenario_solves, 8);
+  const NewtonSolver newton;
+  const int index = robust.evaluation.face * 3 + robust.evaluation.edge;
+  std::vector<double> values;
+  for (int s = 1; s <= 8; ++s) {
+    const Eigen::VectorXd perturbed =
+        (forces + RobustSamplePerturbation(24, 1.0, problem.robust_scenario_seed, s))
+            .cwiseMax(problem.force_min);
+    const Structure ball = PerturbedBall(*problem.structure, RobustFormStructureError(problem, 24, s));
+    SolveOptions start;
+    start.start = robust.equilibrium.positions;
+    const EquilibriumResult solved = newton.Solve(ball, perturbed, start);
+    ASSERT_TRUE(solved.converged());
+    values.push_back(Evaluate(ball, solved.positions, problem.objective).distances[index]);
+  }
+  std::sort(values.rbegin(), values.rend());
+  EXPECT_NEAR(robust.objective_distances[index], 0.5 * (values[0] + values[1]), 1e-9);
+  // The structural errors matter: the tail differs from the actuator-only one.
+  problem.objective_stiffness_error = problem.objective_rest_length_error = 0;
+  const CandidateEvaluation forces_only = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(forces_only.valid) << forces_only.invalid_reason;
+  EXPECT_GT(std::abs(robust.objective_distances[index] - forces_only.objective_distances[index]),
+            1e-4);
+  // Structural errors alone (D = 0) are a robust objective too.
+  problem.objective_actuator_error = 0;
+  problem.objective_rest_length_error = 0.03;
+  const CandidateEvaluation rest_only = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(rest_only.valid) << rest_only.invalid_reason;
+  EXPECT_EQ(rest_only.scenario_solves, 8);
+  EXPECT_GT(rest_only.objective_value, rest_only.evaluation.score);
+}
+
+TEST(RobustCvar, GradientWithStiffnessAndRestLengthErrorsEqualsCentralDifferences) {
+  SearchProblem problem = CvarProblem(1.0);
+  problem.objective_stiffness_error = 0.1;
+  problem.objective_rest_length_error = 0.03;
+  SearchResult result;
+  CandidateEvaluator evaluator(problem, {}, &result, 10);
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const EvaluatedPoint* point = evaluator.Evaluate(forces);
+  ASSERT_NE(point, nullptr);
+  ASSERT_TRUE(point->valid) << point->message;
+  const int best = BestSubproblem(evaluator, *point);
+  Eigen::VectorXd gradient;
+  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
+  EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
+  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
+}
+
+TEST(RobustScenarios, GradientWithStiffnessAndRestLengthCornersEqualsCentralDifferences) {
+  SearchProblem problem = ScenarioProblem(1.0);
+  problem.objective_stiffness_error = 0.1;
+  problem.objective_rest_length_error = 0.03;
+  SearchResult result;
+  CandidateEvaluator evaluator(problem, {}, &result, 10);
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const EvaluatedPoint* point = evaluator.Evaluate(forces);
+  ASSERT_NE(point, nullptr);
+  ASSERT_TRUE(point->valid) << point->message;
+  const int best = BestSubproblem(evaluator, *point);
+  Eigen::VectorXd gradient;
+  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
+  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
+}
+
+// The linearised form's structural terms are the step check's first-order bound (computed there
+// independently, with the same box).
+TEST(RobustLinearised, WithStiffnessAndRestLengthErrorsEqualsTheStepChecksFirstOrderBound) {
+  SearchProblem problem = BallProblem();
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.robust_form = RobustForm::kLinearised;
+  problem.objective_actuator_error = 1.0;
+  problem.objective_stiffness_error = 0.1;
+  problem.objective_rest_length_error = 0.03;
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const CandidateEvaluation candidate = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(candidate.valid) << candidate.invalid_reason;
+  const StepChecker checker(*problem.structure,
+                            StepCheckOptions{.check_standing = false,
+                                             .check_reachability = false,
+                                             .robustness = {.actuator_error = 1.0,
+                                                            .stiffness_error = 0.1,
+                                                            .rest_length_error = 0.03,
+                                                            .force_min = problem.force_min,
+                                                            .samples = 0}});
+  const StepReport report = checker.Check(forces, candidate.equilibrium.positions);
+  EXPECT_NEAR(candidate.objective_value, report.robust_bound, 1e-9);
+  problem.objective_stiffness_error = problem.objective_rest_length_error = 0;
+  const CandidateEvaluation forces_only = EvaluateCandidate(problem, forces);
+  EXPECT_GT(candidate.objective_value, forces_only.objective_value + 1e-4);
+}
+
 TEST(RobustScenarios, LinearisedFormStillRefusesGradientStrategies) {
   SearchProblem problem = ScenarioProblem(1.0);
   problem.robust_form = RobustForm::kLinearised;
