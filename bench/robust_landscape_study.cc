@@ -24,7 +24,8 @@
 // forces), and prints the best.
 //
 // Usage: robust_landscape_study [--climbs K] [--p-max P] [--seed S] [--polish T]
-//          [--random-starts K] [--budget B] [--actuator-error D] [--threads T] [--out DIR]
+//          [--random-starts K] [--budget B] [--actuator-error D] [--stiffness-error S]
+//          [--rest-length-error R] [--threads T] [--out DIR]
 //          [--starts-file FILE]   (polish the forces of FILE instead: one start per line, 24
 //                                  comma-separated forces; no screening)
 // CI smoke run: robust_landscape_study --climbs 1 --polish 1 --budget 12 --out /tmp/landscape
@@ -63,6 +64,8 @@ struct Args {
   int random_starts = 0;
   int budget = 400;
   double actuator_error = 2.0;
+  double stiffness_error = 0.0;    // relative: the cvar objective's and the judge's box
+  double rest_length_error = 0.0;  // relative: likewise
   int threads = 1;
   std::string out = "robust_landscape";
   std::string starts_file;
@@ -86,6 +89,10 @@ Args ParseArgs(int argc, char** argv) {
       args.budget = std::stoi(value());
     } else if (flag == "--actuator-error") {
       args.actuator_error = std::stod(value());
+    } else if (flag == "--stiffness-error") {
+      args.stiffness_error = std::stod(value());
+    } else if (flag == "--rest-length-error") {
+      args.rest_length_error = std::stod(value());
     } else if (flag == "--threads") {
       args.threads = std::stoi(value());
     } else if (flag == "--out") {
@@ -286,12 +293,17 @@ int Main(int argc, char** argv) {
       *structure, StepCheckOptions{.robustness = {.samples = 0}});  // as the CLI's search
   problem.objective_kind = ObjectiveKind::kRobust;
   problem.objective_actuator_error = args.actuator_error;
+  problem.objective_stiffness_error = args.stiffness_error;
+  problem.objective_rest_length_error = args.rest_length_error;
   problem.robust_form = RobustForm::kCvar;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
   const StepChecker judge(*structure,
                           StepCheckOptions{.check_standing = false,
                                            .check_reachability = false,
                                            .robustness = {.actuator_error = args.actuator_error,
+                                                          .stiffness_error = args.stiffness_error,
+                                                          .rest_length_error =
+                                                              args.rest_length_error,
                                                           .samples = 200,
                                                           .threads = args.threads}});
   std::ofstream polish_csv(args.out + "/polish.csv");
@@ -338,6 +350,39 @@ int Main(int argc, char** argv) {
           judge.Check(problem.FullActuation(r.best.forces), r.best.equilibrium.positions);
       p95 = report.robust_p95;
       valid_p95 = report.robust_valid_p95;
+      // Why samples are invalid: a snap (or an incomplete ramp) or rods too close on the way.
+      const std::vector<RobustSample> samples = judge.RobustSamples(
+          problem.FullActuation(r.best.forces), r.best.equilibrium.positions, true);
+      int snapped = 0, rods = 0;
+      for (const RobustSample& sample : samples) {
+        if (!sample.smooth) {
+          ++snapped;
+        } else if (!sample.valid) {
+          ++rods;
+        }
+      }
+      if (snapped > 0) {
+        // The snaps themselves: ramps with 20 uniform actuator errors of our own, the largest
+        // jump and where the branch ended.
+        std::mt19937_64 draws(7);
+        std::uniform_real_distribution<double> error(-args.actuator_error, args.actuator_error);
+        for (int k = 0; k < 20; ++k) {
+          Eigen::VectorXd f = problem.FullActuation(r.best.forces);
+          for (int c = 0; c < n; ++c) f[c] = std::max(base.force_min, f[c] + error(draws));
+          const RampResult path = FollowRamp(*structure, judge.start_actuation(),
+                                             judge.start_positions(), f);
+          if (path.snaps.empty()) continue;
+          std::cerr << "  ramp " << k << ": " << path.snaps.size() << " snaps, first at "
+                    << path.snaps.front().fraction << " jump " << path.snaps.front().jump
+                    << " m, score " << path.snaps.front().score_before << " -> "
+                    << path.snaps.front().score_after << ", end score "
+                    << path.end_evaluation.score << " m\n";
+        }
+      }
+      std::cerr << "start " << i << " answer: " << snapped << " of " << samples.size()
+                << " samples snap or do not complete, " << rods
+                << " smooth but rods too close on the way; rod gap at the answer "
+                << r.best.clearance.gap << " m\n";
       valid_fraction = report.robust_valid_fraction;
       for (int c = 0; c < n; ++c) {
         at_bounds += (r.best.forces[c] == base.force_min || r.best.forces[c] == base.force_max);

@@ -19,7 +19,8 @@
 //          [--objective nominal|robust|tipping] [--actuator-error D] [--robust-scenarios K]
 //          [--robust-form scenario|cvar|linearised] [--robust-cvar-samples N]
 //          [--robust-cvar-tail A] [--polish-solves P] [--stiffness-error S]
-//          [--rest-length-error R] [--vertex-starts] [--starts-per-round K]
+//          [--rest-length-error R] [--objective-actuator-error-only] [--vertex-starts]
+//          [--starts-per-round K] [--robust-max-jump J]
 // --step-checks: every candidate must pass the executable-step checks (standing, reachability
 //   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
 //   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy, and the same
@@ -31,10 +32,12 @@
 //   samples of the box instead (search/problem.h, RobustForm::kCvar).
 // --stiffness-error S, --rest-length-error R (relative, default 0): the box of the robust
 //   objective (search/problem.h) and of every sampled check gets these stiffness and rest-length
-//   errors too.
+//   errors too; --objective-actuator-error-only keeps them in the sampled checks only.
 // --vertex-starts: the nlopt:* strategies start at random vertices of the force box, each climbed
 //   by single-cable flips (NloptStrategyOptions::vertex_starts); --starts-per-round K their
 //   starts_per_round.
+// --robust-max-jump J: a scenario or sample further than J (m, default 0.05) from the candidate's
+//   shape makes it invalid (SearchProblem::robust_scenario_max_jump).
 // --polish-solves P: the strategy gets budget − P solves, then its answer is polished by vertex
 //   flips (each cable in turn set to the other end of [f_min, f_max], the first flip that lowers
 //   the objective kept, sweeps until none does or P solves are spent); the robust checks and the
@@ -137,6 +140,7 @@ struct Args {
   std::string objective = "nominal";
   double actuator_error = 2.0;
   bool vertex_starts = false;      // nlopt:*: NloptStrategyOptions::vertex_starts
+  bool objective_actuator_error_only = false;  // the objective without the structure errors
   int starts_per_round = 0;        // nlopt:*: 0 = the strategy's own
   double stiffness_error = 0.0;    // relative, objective and sampled checks
   double rest_length_error = 0.0;  // relative, objective and sampled checks
@@ -144,6 +148,7 @@ struct Args {
   std::string robust_form = "scenario";
   int robust_cvar_samples = 64;
   double robust_cvar_tail = 0.05;
+  double robust_max_jump = 0.05;  // SearchProblem::robust_scenario_max_jump, m
   int polish_solves = 0;
 };
 
@@ -186,6 +191,8 @@ Args ParseArgs(int argc, char** argv) {
       args.objective = value();
     } else if (flag == "--actuator-error") {
       args.actuator_error = std::stod(value());
+    } else if (flag == "--objective-actuator-error-only") {
+      args.objective_actuator_error_only = true;
     } else if (flag == "--vertex-starts") {
       args.vertex_starts = true;
     } else if (flag == "--starts-per-round") {
@@ -202,6 +209,8 @@ Args ParseArgs(int argc, char** argv) {
       args.robust_cvar_samples = std::stoi(value());
     } else if (flag == "--robust-cvar-tail") {
       args.robust_cvar_tail = std::stod(value());
+    } else if (flag == "--robust-max-jump") {
+      args.robust_max_jump = std::stod(value());
     } else if (flag == "--polish-solves") {
       args.polish_solves = std::stoi(value());
     } else {
@@ -331,12 +340,15 @@ int Main(int argc, char** argv) {
   problem.objective_kind = ObjectiveKindFromString(args.objective);
   if (problem.objective_kind == ObjectiveKind::kRobust) {
     problem.objective_actuator_error = args.actuator_error;
-    problem.objective_stiffness_error = args.stiffness_error;
-    problem.objective_rest_length_error = args.rest_length_error;
+    if (!args.objective_actuator_error_only) {
+      problem.objective_stiffness_error = args.stiffness_error;
+      problem.objective_rest_length_error = args.rest_length_error;
+    }
     problem.robust_form = RobustFormFromString(args.robust_form);
     problem.robust_scenarios = args.robust_scenarios;
     problem.robust_cvar_samples = args.robust_cvar_samples;
     problem.robust_cvar_tail = args.robust_cvar_tail;
+    problem.robust_scenario_max_jump = args.robust_max_jump;
   }
   // Rejection counts of the current run (the observer is called from the batch's threads).
   std::mutex count_mutex;

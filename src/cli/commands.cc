@@ -228,6 +228,7 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   problem.robust_scenarios = args.robust_scenarios;
   problem.robust_cvar_samples = args.robust_cvar_samples;
   problem.robust_cvar_tail = args.robust_cvar_tail;
+  problem.robust_scenario_max_jump = args.robust_max_jump;
   std::string why;
   // The tipping objective needs the step checker, which the caller attaches (and validates again).
   if (problem.objective_kind != ObjectiveKind::kTipping && !problem.IsValid(&why)) {
@@ -601,6 +602,12 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "--robust-form cvar: the fraction of worst samples whose mean is minimised, "
                   "(0, 1] (0.05: CVaR at 95 %)")
       ->check(CLI::Range(1e-6, 1.0))
+      ->capture_default_str();
+  app->add_option("--robust-max-jump", args->robust_max_jump,
+                  "--robust-form scenario, cvar: a sample (or corner) whose equilibrium lies "
+                  "further than this from the candidate's shape (largest node distance, m) makes "
+                  "the candidate invalid (another branch within the box)")
+      ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app->add_option("--actuator-error", args->actuator_error,
                   "robustness: actuator error per cable, N (box +-D; default 0, or 2 N with "

@@ -101,6 +101,7 @@ struct SearchArgs {
   int robust_scenarios = 8;  // scenario form: box corners besides the nominal forces, [1, 64]
   int robust_cvar_samples = 64;     // cvar form: fixed samples of the box, [1, 1024]
   double robust_cvar_tail = 0.05;   // cvar form: tail fraction whose mean is minimised, (0, 1]
+  double robust_max_jump = 0.05;    // scenario, cvar: a sample further from the shape is invalid, m
   double stiffness_error = 0.0;        // relative
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check

@@ -70,6 +70,9 @@ PY
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
       --robust-form cvar --robust-cvar-samples 4 --robust-cvar-tail 0.5 --max-evaluations 20 \
       --robust-samples 5 --quiet --out c.json
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
+      --robust-form cvar --robust-cvar-samples 4 --stiffness-error 0.05 --rest-length-error 0.01 \
+      --robust-max-jump 0.08 --vertex-starts --max-evaluations 30 --robust-samples 5 --quiet --out v.json
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective tipping \
       --max-evaluations 20 --robust-samples 5 --quiet --out t.json
     python3 - <<'PY' || fail "gradient strategy on the robust or tipping objective"
@@ -82,6 +85,12 @@ p = r["problem"]
 assert p["objective_kind"] == "robust" and p["robust_form"] == "scenario" and p["robust_scenarios"] == 2, p
 assert r["scenario_solves"] > 0 and r["best"]["objective_value"] >= r["best"]["score"], r["best"]
 assert t["problem"]["objective_kind"] == "tipping" and t["best"]["objective_value"] > 0, t["best"]
+v = json.load(open("v.json"))
+q = v["problem"]
+assert q["objective_stiffness_error"] == 0.05 and q["objective_rest_length_error"] == 0.01, q
+assert q["robust_scenario_max_jump"] == 0.08 and v["strategy_options"]["vertex_starts"] is True, v
+assert "climbed by" in v["message"], v["message"]
+assert c["problem"]["objective_stiffness_error"] == 0 and c["strategy_options"]["vertex_starts"] is False
 PY
     expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --objective robust --robust-form linearised --quiet --out x.json
     expect_err "scenario form"

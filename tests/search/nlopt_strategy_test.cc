@@ -82,6 +82,8 @@ TEST(NloptStrategyOptions, RefuseOutOfRangeValuesNamingTheField) {
   nan_margin.constraint_margin = std::nan("");
   EXPECT_FALSE(nan_margin.IsValid(&why));
   EXPECT_EQ(why, "constraint_margin = nan m; must be finite and >= 0");
+  EXPECT_FALSE(NloptStrategyOptions{.max_climb_steps = -1}.IsValid(&why));
+  EXPECT_EQ(why, "max_climb_steps = -1; must be >= 0");
 }
 
 #ifdef TENSEGRITY_WITH_NLOPT
@@ -297,6 +299,67 @@ TEST(NloptStrategy, FixedStartsShareTheBudgetAndStopWhenTheirRunsConverge) {
   int logged = 0;
   for (const GenerationLog& log : r.generations) logged += static_cast<int>(log.scores.size());
   EXPECT_EQ(logged, r.evaluations);
+}
+
+TEST(NloptStrategy, GivenStartsAreSolvedFirstAndMustFitTheForceBox) {
+  const SearchProblem problem = BallProblem();
+  Eigen::VectorXd given = Eigen::VectorXd::Constant(problem.dimension(), 10.0);
+  given[4] = 40.0;
+  const SearchResult r = NloptStrategy(NloptAlgorithm::kSlsqp,
+                                       {.starts = 2, .initial_starts = {given}, .pairs_per_start = 1})
+                             .Run(problem, {.seed = 3, .max_evaluations = 40});
+  ASSERT_FALSE(r.generations.empty());
+  ASSERT_EQ(r.generations[0].forces.size(), 2u);  // the given start, then one random
+  EXPECT_EQ(r.generations[0].forces[0], given);
+  EXPECT_NE(r.generations[0].forces[1], given);
+  EXPECT_NE(r.message.find("1 given"), std::string::npos) << r.message;
+  given[4] = 50.0;  // outside [0, 45] N
+  try {
+    NloptStrategy(NloptAlgorithm::kSlsqp, {.initial_starts = {given}})
+        .Run(problem, {.max_evaluations = 10});
+    ADD_FAILURE() << "a start outside the force box was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("initial_starts[0][4] = 50 N"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(NloptStrategy(NloptAlgorithm::kSlsqp, {.initial_starts = {Eigen::VectorXd::Zero(3)}})
+                   .Run(problem, {.max_evaluations = 10}),
+               std::invalid_argument);
+}
+
+TEST(NloptStrategy, VertexStartsAreBoxVerticesClimbedBySingleFlipsThatLowerTheScore) {
+  const SearchProblem problem = BallProblem();
+  const NloptStrategy strategy(NloptAlgorithm::kSlsqp, {.starts = 1,
+                                                        .vertex_starts = true,
+                                                        .max_climb_steps = 2,
+                                                        .pairs_per_start = 1});
+  const SearchResult r = strategy.Run(problem, {.seed = 5, .max_evaluations = 80});
+  ASSERT_TRUE(r.found());
+  EXPECT_LE(r.evaluations, 80);
+  // The climb's log: the vertex, then batches of its 24 single flips; at most 2 flips taken.
+  ASSERT_GE(r.generations.size(), 2u);
+  const GenerationLog& climb = r.generations[0];
+  ASSERT_GE(climb.forces.size(), 25u);
+  const Eigen::VectorXd& vertex = climb.forces[0];
+  for (int c = 0; c < vertex.size(); ++c) {
+    EXPECT_TRUE(vertex[c] == problem.force_min || vertex[c] == problem.force_max) << c;
+  }
+  for (int k = 1; k <= 24; ++k) {
+    EXPECT_EQ((climb.forces[k] - vertex).cwiseAbs().sum(), problem.force_max - problem.force_min);
+  }
+  // The climbed vertex (the log's centre) is a vertex at most 2 flips away, no worse than the
+  // first one, and it is where the local run started.
+  const Eigen::VectorXd& climbed = climb.center;
+  const double flipped = (climbed - vertex).cwiseAbs().sum() / (problem.force_max - problem.force_min);
+  EXPECT_LE(flipped, 2.0);
+  EXPECT_LE(EvaluateCandidate(problem, climbed).selectable_score(),
+            EvaluateCandidate(problem, vertex).selectable_score());
+  EXPECT_NE(r.message.find("random starts at box vertices, climbed by"), std::string::npos)
+      << r.message;
+  // The same seed, the same result; and on 2 threads (the flips are one parallel batch).
+  const SearchResult again = strategy.Run(problem, {.seed = 5, .threads = 2, .max_evaluations = 80});
+  EXPECT_EQ(again.best.forces, r.best.forces);
+  EXPECT_EQ(again.evaluations, r.evaluations);
 }
 
 TEST(NloptStrategy, DerivesItsNameAndRegistryEntryFromTheAlgorithm) {
