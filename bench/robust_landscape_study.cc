@@ -25,7 +25,7 @@
 //
 // Usage: robust_landscape_study [--climbs K] [--p-max P] [--seed S] [--polish T]
 //          [--random-starts K] [--budget B] [--actuator-error D] [--stiffness-error S]
-//          [--rest-length-error R] [--threads T] [--out DIR]
+//          [--rest-length-error R] [--jump-first-order] [--threads T] [--out DIR]
 //          [--starts-file FILE]   (polish the forces of FILE instead: one start per line, 24
 //                                  comma-separated forces; no screening)
 // CI smoke run: robust_landscape_study --climbs 1 --polish 1 --budget 12 --out /tmp/landscape
@@ -66,6 +66,7 @@ struct Args {
   double actuator_error = 2.0;
   double stiffness_error = 0.0;    // relative: the cvar objective's and the judge's box
   double rest_length_error = 0.0;  // relative: likewise
+  bool jump_first_order = false;   // SearchProblem::robust_jump_first_order
   int threads = 1;
   std::string out = "robust_landscape";
   std::string starts_file;
@@ -93,6 +94,8 @@ Args ParseArgs(int argc, char** argv) {
       args.stiffness_error = std::stod(value());
     } else if (flag == "--rest-length-error") {
       args.rest_length_error = std::stod(value());
+    } else if (flag == "--jump-first-order") {
+      args.jump_first_order = true;
     } else if (flag == "--threads") {
       args.threads = std::stoi(value());
     } else if (flag == "--out") {
@@ -296,6 +299,7 @@ int Main(int argc, char** argv) {
   problem.objective_stiffness_error = args.stiffness_error;
   problem.objective_rest_length_error = args.rest_length_error;
   problem.robust_form = RobustForm::kCvar;
+  problem.robust_jump_first_order = args.jump_first_order;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
   const StepChecker judge(*structure,
                           StepCheckOptions{.check_standing = false,

@@ -20,7 +20,7 @@
 //          [--robust-form scenario|cvar|linearised] [--robust-cvar-samples N]
 //          [--robust-cvar-tail A] [--polish-solves P] [--stiffness-error S]
 //          [--rest-length-error R] [--objective-actuator-error-only] [--vertex-starts]
-//          [--starts-per-round K] [--robust-max-jump J]
+//          [--starts-per-round K] [--robust-max-jump J] [--robust-jump-first-order]
 // --step-checks: every candidate must pass the executable-step checks (standing, reachability
 //   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
 //   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy, and the same
@@ -37,7 +37,8 @@
 //   by single-cable flips (NloptStrategyOptions::vertex_starts); --starts-per-round K their
 //   starts_per_round.
 // --robust-max-jump J: a scenario or sample further than J (m, default 0.05) from the candidate's
-//   shape makes it invalid (SearchProblem::robust_scenario_max_jump).
+//   shape makes it invalid (SearchProblem::robust_scenario_max_jump); --robust-jump-first-order
+//   measures it from the sample's first-order prediction (robust_jump_first_order).
 // --polish-solves P: the strategy gets budget − P solves, then its answer is polished by vertex
 //   flips (each cable in turn set to the other end of [f_min, f_max], the first flip that lowers
 //   the objective kept, sweeps until none does or P solves are spent); the robust checks and the
@@ -149,6 +150,7 @@ struct Args {
   int robust_cvar_samples = 64;
   double robust_cvar_tail = 0.05;
   double robust_max_jump = 0.05;  // SearchProblem::robust_scenario_max_jump, m
+  bool robust_jump_first_order = false;  // SearchProblem::robust_jump_first_order
   int polish_solves = 0;
 };
 
@@ -209,6 +211,8 @@ Args ParseArgs(int argc, char** argv) {
       args.robust_cvar_samples = std::stoi(value());
     } else if (flag == "--robust-cvar-tail") {
       args.robust_cvar_tail = std::stod(value());
+    } else if (flag == "--robust-jump-first-order") {
+      args.robust_jump_first_order = true;
     } else if (flag == "--robust-max-jump") {
       args.robust_max_jump = std::stod(value());
     } else if (flag == "--polish-solves") {
@@ -349,6 +353,7 @@ int Main(int argc, char** argv) {
     problem.robust_cvar_samples = args.robust_cvar_samples;
     problem.robust_cvar_tail = args.robust_cvar_tail;
     problem.robust_scenario_max_jump = args.robust_max_jump;
+    problem.robust_jump_first_order = args.robust_jump_first_order;
   }
   // Rejection counts of the current run (the observer is called from the batch's threads).
   std::mutex count_mutex;

@@ -229,6 +229,7 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
   problem.robust_cvar_samples = args.robust_cvar_samples;
   problem.robust_cvar_tail = args.robust_cvar_tail;
   problem.robust_scenario_max_jump = args.robust_max_jump;
+  problem.robust_jump_first_order = args.robust_jump_first_order;
   std::string why;
   // The tipping objective needs the step checker, which the caller attaches (and validates again).
   if (problem.objective_kind != ObjectiveKind::kTipping && !problem.IsValid(&why)) {
@@ -609,6 +610,10 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "the candidate invalid (another branch within the box)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app->add_flag("--robust-jump-first-order", args->robust_jump_first_order,
+                "--robust-max-jump measured from each sample's first-order prediction (adjoint "
+                "position Jacobian) instead of from the candidate's shape: soft steps that move "
+                "far but smoothly stay valid");
   app->add_option("--actuator-error", args->actuator_error,
                   "robustness: actuator error per cable, N (box +-D; default 0, or 2 N with "
                   "--objective robust)");

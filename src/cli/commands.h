@@ -102,6 +102,7 @@ struct SearchArgs {
   int robust_cvar_samples = 64;     // cvar form: fixed samples of the box, [1, 1024]
   double robust_cvar_tail = 0.05;   // cvar form: tail fraction whose mean is minimised, (0, 1]
   double robust_max_jump = 0.05;    // scenario, cvar: a sample further from the shape is invalid, m
+  bool robust_jump_first_order = false;  // ... measured from the sample's first-order prediction
   double stiffness_error = 0.0;        // relative
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check

@@ -245,6 +245,7 @@ void to_json(json& j, const SearchProblem& p) {
        {"robust_scenarios", p.robust_scenarios},
        {"robust_scenario_seed", p.robust_scenario_seed},
        {"robust_scenario_max_jump", JsonNumber(p.robust_scenario_max_jump)},
+       {"robust_jump_first_order", p.robust_jump_first_order},
        {"robust_cvar_samples", p.robust_cvar_samples},
        {"robust_cvar_tail", JsonNumber(p.robust_cvar_tail)}};
   j.update(json(p.objective));
@@ -265,6 +266,7 @@ void from_json(const json& j, SearchProblem& p) {
   ReadField(j, "robust_scenarios", &p.robust_scenarios);
   ReadField(j, "robust_scenario_seed", &p.robust_scenario_seed);
   ReadField(j, "robust_scenario_max_jump", &p.robust_scenario_max_jump);
+  ReadField(j, "robust_jump_first_order", &p.robust_jump_first_order);
   ReadField(j, "robust_cvar_samples", &p.robust_cvar_samples);
   ReadField(j, "robust_cvar_tail", &p.robust_cvar_tail);
   from_json(j, p.objective);

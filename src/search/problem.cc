@@ -124,6 +124,32 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
   Eigen::MatrixXd sample_distances;
   if (cvar) sample_distances.resize(scenarios, size);
   const NewtonSolver newton({.residual_tolerance = 1e-9, .max_iterations = 50});
+  // robust_jump_first_order: the position Jacobian at the candidate and each taut cable's
+  // tension change per unit stiffness error (k (l − l0)) and rest-length error (−k l0).
+  Eigen::MatrixXd position_jacobian;  // (3 · #nodes) × #cables, empty: from the candidate
+  Positions reference = positions;
+  Eigen::VectorXd stiffness_scale = Eigen::VectorXd::Zero(actuation.size());
+  Eigen::VectorXd rest_scale = Eigen::VectorXd::Zero(actuation.size());
+  if (problem.robust_jump_first_order) {
+    try {
+      const EquilibriumSensitivity sensitivity(structure, actuation, positions);
+      if (sensitivity.nonsingular()) {
+        position_jacobian = sensitivity.PositionJacobian();
+        reference = sensitivity.positions();
+      }
+    } catch (const std::invalid_argument&) {
+      position_jacobian.resize(0, 0);  // no first-order reference: from the candidate's shape
+    }
+    for (int c = 0; c < actuation.size(); ++c) {
+      const Cable& cable = structure.cable(c);
+      const double stretch =
+          (positions.col(cable.node_a) - positions.col(cable.node_b)).norm() - cable.rest_length;
+      if (stretch > 0) {
+        stiffness_scale[c] = cable.stiffness * stretch;
+        rest_scale[c] = -cable.stiffness * cable.rest_length;
+      }
+    }
+  }
   for (int k = 1; k <= scenarios; ++k) {
     const Eigen::VectorXd perturbed =
         (actuation + RobustFormPerturbation(problem, static_cast<int>(actuation.size()), k))
@@ -151,11 +177,21 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
              " is not a stable equilibrium near the candidate's (a fold within the error box)";
       return false;
     }
-    const double jump = AlignedMaxDistance(solved.positions, positions);
+    Positions predicted = positions;
+    if (position_jacobian.size() > 0) {
+      const Eigen::VectorXd change = (perturbed - actuation) +
+                                     stiffness_scale.cwiseProduct(structure_error.stiffness) +
+                                     rest_scale.cwiseProduct(structure_error.rest);
+      const Eigen::VectorXd move = position_jacobian * change;
+      predicted = reference + Eigen::Map<const Eigen::MatrixXd>(move.data(), 3, reference.cols());
+    }
+    const double jump = AlignedMaxDistance(solved.positions, predicted);
     if (!(jump <= problem.robust_scenario_max_jump)) {
       *why = "robust objective: scenario " + std::to_string(k) + " moved a node " + Num(jump) +
-             " m > " + Num(problem.robust_scenario_max_jump) +
-             " m from the candidate's shape (another branch: a snap within the error box)";
+             " m > " + Num(problem.robust_scenario_max_jump) + " m from " +
+             (position_jacobian.size() > 0 ? "its first-order prediction"
+                                           : "the candidate's shape") +
+             " (another branch: a snap within the error box)";
       return false;
     }
     if (problem.validity.check_rod_clearance) {

@@ -167,6 +167,12 @@ struct SearchProblem {
   // (validity), or lies further than this from the candidate's shape (largest node distance after
   // alignment, m; > 0) makes the candidate invalid: the error box holds a fold or a snap.
   double robust_scenario_max_jump = 0.05;
+  // kRobust, kScenario and kCvar: measure that distance from the first-order prediction of the
+  // scenario's shape, x + J (δF + δT) (J the adjoint position Jacobian at the candidate, δT the
+  // stiffness and rest-length errors' force equivalents on taut cables) instead of from the
+  // candidate's shape: a soft step that a small error moves far but smoothly stays near its
+  // prediction, another branch does not. False: from the candidate's shape (the default).
+  bool robust_jump_first_order = false;
   // When set, called with every candidate EvaluateCandidate returns (valid or not; after every
   // check), e.g. to count which check rejects how many candidates. A batch calls it from several
   // threads at once: it must be thread-safe. It must not change the search.

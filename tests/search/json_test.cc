@@ -86,6 +86,7 @@ TEST(SearchJson, RunValidityAndProblemRoundTripWithEveryField) {
   problem.robust_scenarios = 5;
   problem.robust_scenario_seed = 9;
   problem.robust_scenario_max_jump = 0.02;
+  problem.robust_jump_first_order = true;
   problem.robust_cvar_samples = 32;
   problem.robust_cvar_tail = 0.1;
   problem.objective_stiffness_error = 0.03;

@@ -349,6 +349,43 @@ TEST(RobustScenarios, GradientWithStiffnessAndRestLengthCornersEqualsCentralDiff
   ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
 }
 
+// The jump of a sample measured from its first-order prediction x + J (δF + δT): for tiny errors
+// it is second order (far below what the sample moves from the candidate's shape), with the
+// stiffness and rest-length errors' force equivalents too; and a soft step that a 2 N error moves
+// a node more than 5 cm, smoothly, stays valid.
+TEST(RobustCvar, JumpFromTheFirstOrderPredictionIsSecondOrderAndAdmitsSoftSteps) {
+  SearchProblem problem = CvarProblem(1e-3);
+  problem.objective_stiffness_error = 1e-4;
+  problem.objective_rest_length_error = 1e-5;
+  problem.robust_scenario_max_jump = 1e-6;
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const CandidateEvaluation from_shape = EvaluateCandidate(problem, forces);
+  EXPECT_FALSE(from_shape.valid);
+  EXPECT_NE(from_shape.invalid_reason.find("from the candidate's shape"), std::string::npos)
+      << from_shape.invalid_reason;
+  problem.robust_jump_first_order = true;
+  const CandidateEvaluation from_prediction = EvaluateCandidate(problem, forces);
+  EXPECT_TRUE(from_prediction.valid) << from_prediction.invalid_reason;
+
+  SearchProblem soft = CvarProblem(2.0);
+  soft.force_min = 0;
+  soft.force_max = 45;
+  soft.robust_cvar_samples = 64;
+  soft.robust_cvar_tail = 0.05;
+  // A bang-bang step with four slack cables: nominal -0.165 m, p95 of 200 ramps -0.084 m, 99.5 %
+  // of them valid (BENCHMARKS.md, robust-target2).
+  Eigen::VectorXd vertex = Eigen::VectorXd::Zero(24);
+  for (int c : {0, 3, 4, 7, 10, 13, 16, 19}) vertex[c] = 45;
+  const CandidateEvaluation far = EvaluateCandidate(soft, vertex);
+  EXPECT_FALSE(far.valid);
+  EXPECT_NE(far.invalid_reason.find("from the candidate's shape"), std::string::npos)
+      << far.invalid_reason;
+  soft.robust_jump_first_order = true;
+  const CandidateEvaluation near = EvaluateCandidate(soft, vertex);
+  EXPECT_TRUE(near.valid) << near.invalid_reason;
+  EXPECT_LT(near.objective_value, -0.05);
+}
+
 // The linearised form's structural terms are the step check's first-order bound (computed there
 // independently, with the same box).
 TEST(RobustLinearised, WithStiffnessAndRestLengthErrorsEqualsTheStepChecksFirstOrderBound) {
