@@ -74,6 +74,7 @@ struct SearchArgs {
   std::optional<double> time_limit_s;  // s, wall clock of the whole search; none when unset
   int starts = 0;           // local optimisers' random starts; 0 = the strategy's own
   int pairs_per_start = 0;  // nlopt: (face, edge) sub-problems per start; 0 = the strategy's own
+  bool vertex_starts = false;  // nlopt: random starts at box vertices, climbed by single flips
   std::string formulation;  // ipopt: nested or simultaneous; empty = the strategy's own
   int population = 0;       // cmaes: samples per generation; 0 = 4 + 3 ln n
   std::optional<double> sigma0;  // cmaes: initial step, fraction of the force range
@@ -100,6 +101,8 @@ struct SearchArgs {
   int robust_scenarios = 8;  // scenario form: box corners besides the nominal forces, [1, 64]
   int robust_cvar_samples = 64;     // cvar form: fixed samples of the box, [1, 1024]
   double robust_cvar_tail = 0.05;   // cvar form: tail fraction whose mean is minimised, (0, 1]
+  double robust_max_jump = 0.05;    // scenario, cvar: a sample further from the shape is invalid, m
+  bool robust_jump_first_order = false;  // ... measured from the sample's first-order prediction
   double stiffness_error = 0.0;        // relative
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check
