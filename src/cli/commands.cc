@@ -215,7 +215,7 @@ SearchProblem BuildProblem(const SearchArgs& args, std::shared_ptr<const Structu
       args.strategy.rfind("nlopt:LD_", 0) == 0 || args.strategy == "ipopt";
   try {
     problem.robust_form = !args.robust_form.empty() ? RobustFormFromString(args.robust_form)
-                          : gradient_strategy       ? RobustForm::kScenario
+                          : gradient_strategy       ? RobustForm::kCvar
                                                     : RobustForm::kLinearised;
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(std::string("--robust-form: ") + e.what());
@@ -255,6 +255,7 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
   options.robustness.rest_length_error = args.rest_length_error;
   options.robustness.force_min = args.force_min;
   options.robustness.samples = for_answer ? args.robust_samples : 0;
+  options.robustness.min_valid_fraction = args.min_robust_valid_fraction;
   options.robustness.seed = args.seed;
   options.robustness.threads = std::max(1, args.threads);
   if (!args.from.empty()) {
@@ -305,7 +306,13 @@ StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
   config.evolution.center = EvolutionCenterFromString(args.center);
   if (args.starts > 0) config.nlopt.starts = args.starts;
   if (args.pairs_per_start > 0) config.nlopt.pairs_per_start = args.pairs_per_start;
-  config.nlopt.vertex_starts = args.vertex_starts;
+  // Vertex starts by default where they were measured better: the robust objective's optima are
+  // bang-bang (BENCHMARKS.md, "Robust target reached").
+  if (args.vertex_starts && args.no_vertex_starts) {
+    throw std::invalid_argument("--vertex-starts and --no-vertex-starts: give at most one");
+  }
+  config.nlopt.vertex_starts =
+      args.vertex_starts || (!args.no_vertex_starts && args.objective_kind == "robust");
   if (args.starts > 0) config.ipopt.starts = args.starts;
   if (args.pairs_per_start > 0) config.ipopt.pairs_per_start = args.pairs_per_start;
   if (!args.formulation.empty()) {
@@ -539,8 +546,10 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "until the budget is spent)")->capture_default_str();
   app->add_flag("--vertex-starts", args->vertex_starts,
                 "nlopt: random starts at vertices of the force box (every force f_min or f_max), "
-                "each climbed by single-cable flips before its local runs (robust objectives: "
-                "their optima are bang-bang)");
+                "each climbed by single-cable flips before its local runs (the default with "
+                "--objective robust, whose optima are bang-bang)");
+  app->add_flag("--no-vertex-starts", args->no_vertex_starts,
+                "nlopt: uniform random starts in the force box even with --objective robust");
   app->add_option("--pairs-per-start", args->pairs_per_start,
                   "nlopt, ipopt: (face, edge) sub-problems per start, the most promising by "
                   "screening (0: the strategy's own: nlopt 2, ipopt 1)")->capture_default_str();
@@ -589,7 +598,7 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "and --robust-scenarios fixed corners of the box, each re-solved; exact "
                   "gradients) or cvar (the mean of the worst --robust-cvar-tail of "
                   "--robust-cvar-samples fixed uniform samples of the box, each re-solved; exact "
-                  "gradients). Default: scenario for nlopt:LD_* and ipopt, else linearised")
+                  "gradients). Default: cvar for nlopt:LD_* and ipopt, else linearised")
       ->check(CLI::IsMember({"linearised", "scenario", "cvar"}));
   app->add_option("--robust-scenarios", args->robust_scenarios,
                   "--robust-form scenario: box corners besides the nominal forces, 1-64")
@@ -623,6 +632,11 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "robustness: relative rest-length error (box +-r)")->capture_default_str();
   app->add_option("--robust-samples", args->robust_samples,
                   "robustness: samples of the answer's sampled check, each re-solved along the ramp")
+      ->capture_default_str();
+  app->add_option("--min-robust-valid-fraction", args->min_robust_valid_fraction,
+                  "robustness: the answer's step fails unless at least this fraction of its "
+                  "samples stays valid (no snap, rods clear on its ramp), in [0, 1]")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app->add_option("--verify", args->verify,
                   "dynamics: simulate the answer in MuJoCo (gravity: the model's, else 9.81; "

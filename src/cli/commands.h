@@ -75,6 +75,7 @@ struct SearchArgs {
   int starts = 0;           // local optimisers' random starts; 0 = the strategy's own
   int pairs_per_start = 0;  // nlopt: (face, edge) sub-problems per start; 0 = the strategy's own
   bool vertex_starts = false;  // nlopt: random starts at box vertices, climbed by single flips
+  bool no_vertex_starts = false;  // nlopt: uniform starts also with --objective robust
   std::string formulation;  // ipopt: nested or simultaneous; empty = the strategy's own
   int population = 0;       // cmaes: samples per generation; 0 = 4 + 3 ln n
   std::optional<double> sigma0;  // cmaes: initial step, fraction of the force range
@@ -106,6 +107,7 @@ struct SearchArgs {
   double stiffness_error = 0.0;        // relative
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check
+  double min_robust_valid_fraction = 0.95;  // of those samples, the fraction that must stay valid
   // "dynamics": simulate the answer in MuJoCo and compare with the statics' predictions
   // (simulate/step_verification.h); empty: no verification.
   std::string verify;

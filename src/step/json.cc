@@ -88,6 +88,7 @@ void to_json(json& j, const RobustnessOptions& o) {
        {"rest_length_error", JsonNumber(o.rest_length_error)},
        {"force_min", JsonNumber(o.force_min)},
        {"samples", o.samples},
+       {"min_valid_fraction", o.min_valid_fraction},
        {"seed", o.seed},
        {"threads", o.threads},
        {"warm_start", o.warm_start}};
@@ -100,6 +101,7 @@ void from_json(const json& j, RobustnessOptions& o) {
   ReadField(j, "rest_length_error", &o.rest_length_error);
   ReadField(j, "force_min", &o.force_min);
   ReadField(j, "samples", &o.samples);
+  ReadField(j, "min_valid_fraction", &o.min_valid_fraction);
   ReadField(j, "seed", &o.seed);
   ReadField(j, "threads", &o.threads);
   ReadField(j, "warm_start", &o.warm_start);

@@ -983,6 +983,9 @@ bool RobustnessOptions::IsValid(std::string* why) const {
   }
   if (!std::isfinite(force_min)) return bad("force_min = " + Fmt(force_min) + " N; must be finite");
   if (samples < 0) return bad("samples = " + std::to_string(samples) + "; must be >= 0");
+  if (!(min_valid_fraction >= 0 && min_valid_fraction <= 1)) {
+    return bad("min_valid_fraction = " + Fmt(min_valid_fraction) + "; must be in [0, 1]");
+  }
   if (threads < 1) return bad("threads = " + std::to_string(threads) + "; must be >= 1");
   return true;
 }
@@ -1538,6 +1541,12 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       report.robust_valid_fraction = static_cast<double>(valid) / r.samples;
       report.robust_same_edge_fraction = static_cast<double>(same) / r.samples;
       report.robust_linearisation_error = linearisation_error;
+      if (!(report.robust_valid_fraction >= r.min_valid_fraction)) {
+        report.failures.push_back(
+            "robustness: " + std::to_string(valid) + " of " + std::to_string(r.samples) +
+            " error samples stay valid (the others snap or bring rods together on their ramps); "
+            "must be at least " + Fmt(100 * r.min_valid_fraction) + " %");
+      }
     }
   }
 

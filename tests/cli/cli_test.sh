@@ -67,11 +67,17 @@ PY
     cmp -s b.json b_before.json || fail "a refused search overwrote the previous result"
     ;;
   GradientStrategyMinimisesRobustAndTippingObjectives)
-    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust --robust-scenarios 2 \
-      --max-evaluations 20 --robust-samples 5 --quiet --out r.json
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
+      --robust-form scenario --robust-scenarios 2 --max-evaluations 20 --robust-samples 5 --quiet --out r.json
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
       --robust-form cvar --robust-cvar-samples 4 --robust-cvar-tail 0.5 --max-evaluations 20 \
-      --robust-samples 5 --quiet --out c.json
+      --no-vertex-starts --robust-samples 5 --quiet --out c.json
+    # The defaults of a robust gradient search: the cvar form and vertex starts.
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
+      --robust-cvar-samples 4 --max-evaluations 30 --robust-samples 5 --quiet --out d.json
+    expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --objective robust --vertex-starts \
+      --no-vertex-starts --quiet --out x.json
+    expect_err "give at most one"
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
       --robust-form cvar --robust-cvar-samples 4 --stiffness-error 0.05 --rest-length-error 0.01 \
       --robust-max-jump 0.08 --vertex-starts --max-evaluations 30 --robust-samples 5 --quiet --out v.json
@@ -93,6 +99,9 @@ assert q["objective_stiffness_error"] == 0.05 and q["objective_rest_length_error
 assert q["robust_scenario_max_jump"] == 0.08 and v["strategy_options"]["vertex_starts"] is True, v
 assert "climbed by" in v["message"], v["message"]
 assert c["problem"]["objective_stiffness_error"] == 0 and c["strategy_options"]["vertex_starts"] is False
+assert r["strategy_options"]["vertex_starts"] is True and t["strategy_options"]["vertex_starts"] is False
+d = json.load(open("d.json"))
+assert d["problem"]["robust_form"] == "cvar" and d["strategy_options"]["vertex_starts"] is True, d["problem"]
 PY
     expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --objective robust --robust-form linearised --quiet --out x.json
     expect_err "scenario form"

@@ -38,6 +38,7 @@ RobustnessOptions EveryRobustnessField() {
           .rest_length_error = 0.002,
           .force_min = 1.5,
           .samples = 17,
+          .min_valid_fraction = 0.8,
           .seed = 99,
           .threads = 3,
           .warm_start = false};
@@ -57,6 +58,7 @@ TEST(StepJson, RampAndRobustnessOptionsRoundTripWithEveryField) {
   EXPECT_EQ(read.seed, 99u);
   EXPECT_EQ(read.threads, 3);
   EXPECT_FALSE(read.warm_start);
+  EXPECT_EQ(read.min_valid_fraction, 0.8);
 }
 
 TEST(StepJson, StepStartRoundTripsBitForBit) {

@@ -277,6 +277,31 @@ TEST(StepCheck, ValidPercentileCountsSamplesThatSnapAsFailures) {
   EXPECT_LT(r.robust_valid_fraction, 0.9);
   EXPECT_LT(r.robust_p95, 0.0);  // the plain percentile still looks like a robust step
   EXPECT_EQ(r.robust_valid_p95, std::numeric_limits<double>::infinity());
+  // ... but the step fails, naming how many samples stayed valid.
+  EXPECT_FALSE(r.passed);
+  const int valid = static_cast<int>(std::lround(r.robust_valid_fraction * 40));
+  const std::string expected = "robustness: " + std::to_string(valid) + " of 40 error samples";
+  bool named = false;
+  for (const std::string& f : r.failures) named = named || f.rfind(expected, 0) == 0;
+  EXPECT_TRUE(named) << r.Reason();
+  // With the rule at exactly the valid fraction it holds (and nothing else fails here).
+  const StepReport at = CheckStep(Ball(), forces, Solve(forces),
+                                  {.check_standing = false,
+                                   .check_reachability = false,
+                                   .robustness = {.actuator_error = 2.0,
+                                                  .samples = 40,
+                                                  .min_valid_fraction = valid / 40.0}});
+  EXPECT_TRUE(at.passed) << at.Reason();
+}
+
+TEST(StepCheck, MinValidFractionOutsideTheUnitIntervalIsRefused) {
+  for (double bad : {-0.1, 1.5, std::nan("")}) {
+    StepCheckOptions o;
+    o.robustness.min_valid_fraction = bad;
+    std::string why;
+    EXPECT_FALSE(o.IsValid(&why)) << bad;
+    EXPECT_NE(why.find("min_valid_fraction"), std::string::npos) << why;
+  }
 }
 
 // Every warm-started sample (RobustnessOptions::warm_start) against the independent plain ramp of
