@@ -454,6 +454,20 @@ struct WarmPoint {
   std::vector<int> pattern;
 };
 
+}  // namespace
+
+// The weightless ramp's start corrected at λ = 0, shared by every ramp of a StepChecker (it
+// depends only on the structure, the state before the step and the ramp options).
+struct RampStartState {
+  Linearisation lin;
+  int iterations = 0;                // the corrector's
+  double margin = kNaN;              // exact stability margin there (MarginFromHessian), N/m
+  Eigen::VectorXd margin_vector;     // its eigenvector
+  bool has_margin = false;           // margin computed
+};
+
+namespace {
+
 // Shortcuts for the ramps of the robustness samples (none: FollowRamp).
 struct RampShortcuts {
   // Points of a nearby structure's ramp: at a λ found there the corrector first runs chord
@@ -469,6 +483,10 @@ struct RampShortcuts {
   const Linearisation* start = nullptr;
   // Receives this ramp's corrected start (for `start` of other ramps).
   Linearisation* record_start = nullptr;
+  // The start corrected at λ = 0 by CorrectRampStart with this ramp's structure, start and
+  // options, and its exact margin: taken instead of correcting it again (it does not depend on
+  // the ramp's end actuation), counted in the corrector iterations as when corrected.
+  const RampStartState* corrected_start = nullptr;
 };
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
@@ -481,6 +499,35 @@ void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->hessian = from.hessian;
   to->llt = from.llt;
   to->positive_definite = from.positive_definite;
+}
+
+// The ramp's start corrected at λ = 0 (an energy-descending Newton solve from the start when the
+// corrector fails). Returns the corrector iterations, or −1 with result's message and end
+// positions set.
+int CorrectRampStart(const Structure& structure, const RampSystem& system,
+                     const Eigen::VectorXd& start_actuation, const Positions& start_positions,
+                     const RampOptions& options, Linearisation* out, RampResult* result) {
+  const double tol = options.residual_tolerance;
+  const int max_it = options.max_corrector_iterations;
+  const RodConfiguration start = RodConfigurationFromPositions(structure, start_positions);
+  int used = system.Correct(0.0, start, tol, 4 * max_it, out);
+  if (used >= 0) return used;
+  const NewtonSolver newton({.residual_tolerance = tol});
+  const EquilibriumResult solved =
+      newton.Solve(structure, start_actuation, {.start = start_positions});
+  if (!solved.converged()) {
+    result->message = "the state before the step is not an equilibrium and Newton from it " +
+                      std::string(ToString(solved.termination)) + ": " + solved.message;
+    result->end_positions = start_positions;
+    return -1;
+  }
+  used = system.Correct(0.0, RodConfigurationFromPositions(structure, solved.positions), tol,
+                        max_it, out);
+  if (used < 0) {
+    result->message = "the state before the step is not a stable equilibrium";
+    result->end_positions = solved.positions;
+  }
+  return used;
 }
 
 RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& start_actuation,
@@ -504,6 +551,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   const int max_it = options.max_corrector_iterations;
 
   Eigen::VectorXd margin_vector;  // the margin's eigenvector at the previous point
+  // The start's exact margin (and margin_vector) from shortcuts.corrected_start.
+  double start_margin = kNaN;
+  bool have_start_margin = false;
   auto record = [&](PathState& state) {
     state.evaluation = Evaluate(structure, state.lin.positions, evaluation);
     state.tangent = system.Tangent(state.lin);
@@ -511,8 +561,15 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     point.fraction = state.lambda;
     point.score = state.evaluation.score;
     if (options.compute_margin) {
-      // Exact at the start and the end, inverse iteration warm-started in between.
-      if (margin_vector.size() == 0 || state.lambda >= 1.0) {
+      // Exact at the start and the end, inverse iteration warm-started in between (the end's
+      // eigenvector is not needed: eigenvalues only, the same value).
+      if (have_start_margin) {
+        point.stability_margin = start_margin;
+        have_start_margin = false;
+      } else if (state.lambda >= 1.0) {
+        point.stability_margin = MarginFromHessian(structure, state.lin.positions,
+                                                   *state.lin.tangent, state.lin.hessian);
+      } else if (margin_vector.size() == 0) {
         point.stability_margin = MarginFromHessian(
             structure, state.lin.positions, *state.lin.tangent, state.lin.hessian, &margin_vector);
       } else {
@@ -552,25 +609,19 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     current.lambda = 0;
     record(current);
   } else {
-    const RodConfiguration start = RodConfigurationFromPositions(structure, start_positions);
-    int used = system.Correct(0.0, start, tol, 4 * max_it, &current.lin);
-    if (used < 0) {
-      const NewtonSolver newton({.residual_tolerance = tol});
-      const EquilibriumResult solved =
-          newton.Solve(structure, start_actuation, {.start = start_positions});
-      if (!solved.converged()) {
-        result.message = "the state before the step is not an equilibrium and Newton from it " +
-                         std::string(ToString(solved.termination)) + ": " + solved.message;
-        result.end_positions = start_positions;
-        return result;
+    int used = 0;
+    if (shortcuts.corrected_start) {
+      CopyLinearisation(shortcuts.corrected_start->lin, &current.lin);
+      used = shortcuts.corrected_start->iterations;
+      if (options.compute_margin && shortcuts.corrected_start->has_margin) {
+        start_margin = shortcuts.corrected_start->margin;
+        margin_vector = shortcuts.corrected_start->margin_vector;
+        have_start_margin = true;
       }
-      used = system.Correct(0.0, RodConfigurationFromPositions(structure, solved.positions), tol,
-                            max_it, &current.lin);
-      if (used < 0) {
-        result.message = "the state before the step is not a stable equilibrium";
-        result.end_positions = solved.positions;
-        return result;
-      }
+    } else {
+      used = CorrectRampStart(structure, system, start_actuation, start_positions, options,
+                              &current.lin, &result);
+      if (used < 0) return result;
     }
     result.corrector_iterations += used;
     current.lambda = 0;
@@ -1112,7 +1163,10 @@ class SampleRunner {
     ramp_.record_points = false;
     if (warm_start && !gravity_) {
       FollowRampImpl(checker.structure(), checker.start_actuation(), checker.start_positions(),
-                     actuation, o.evaluation, ramp_, {.record_warm = &warm_, .record_start = &start_});
+                     actuation, o.evaluation, ramp_,
+                     {.record_warm = &warm_,
+                      .record_start = &start_,
+                      .corrected_start = checker.ramp_start()});
       have_start_ = start_.tangent != nullptr;
       shortcuts_ = {.warm = &warm_};
     }
@@ -1256,6 +1310,21 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     CheckPositions(structure_, options_.start.positions, "step check start");
     start_positions_ = options_.start.positions;
   }
+  if (!gravity_ && (options_.check_reachability || options_.check_robustness)) {
+    const RampSystem system(structure_, start_actuation_, start_actuation_);
+    auto start = std::make_shared<RampStartState>();
+    RampResult unused;
+    start->iterations = CorrectRampStart(structure_, system, start_actuation_, start_positions_,
+                                         options_.ramp, &start->lin, &unused);
+    if (start->iterations >= 0) {
+      if (options_.check_reachability && options_.ramp.compute_margin) {
+        start->margin = MarginFromHessian(structure_, start->lin.positions, *start->lin.tangent,
+                                          start->lin.hessian, &start->margin_vector);
+        start->has_margin = true;
+      }
+      ramp_start_ = std::move(start);
+    }
+  }
 }
 
 StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions& positions) const {
@@ -1312,8 +1381,9 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
                     const RampOptions& ramp_options) {
     return gravity_ ? FollowGroundedRamp(structure, start_actuation_, start_positions_, forces,
                                          support_nodes_, o.ground_contact, o.evaluation, ramp_options)
-                    : FollowRamp(structure, start_actuation_, start_positions_, forces, o.evaluation,
-                                 ramp_options);
+                    : FollowRampImpl(structure, start_actuation_, start_positions_, forces,
+                                     o.evaluation, ramp_options,
+                                     {.corrected_start = ramp_start_.get()});
   };
   Positions tipping_positions;  // the ramp's tipping point, when found
 

@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -362,8 +363,11 @@ struct RobustSample {
   bool same_edge = false;  // ends scored over the answer's (face, edge)
 };
 
+struct RampStartState;  // step_check.cc
+
 // Checks steps of one structure against one set of options; resolves the state before the step
-// once. Immutable after construction: Check() may be called from several threads.
+// once (weightless: with the ramp's corrected start and its stability margin, shared by every
+// ramp of the checks). Immutable after construction: Check() may be called from several threads.
 class StepChecker {
  public:
   // With gravity the checks run on the grounded statics on options.evaluation.support_face: the
@@ -390,6 +394,8 @@ class StepChecker {
   const Positions& start_positions() const { return start_positions_; }
   // The node height the standing checks require, m (options' value, or the largest rod radius).
   double min_node_height() const { return min_node_height_; }
+  // The ramps' shared corrected start (opaque, step_check.cc); null with gravity or when it failed.
+  const RampStartState* ramp_start() const { return ramp_start_.get(); }
 
  private:
   Structure structure_;
@@ -399,6 +405,9 @@ class StepChecker {
   Positions start_positions_;
   bool gravity_ = false;                           // the structure has gravity
   std::array<int, 3> support_nodes_{-1, -1, -1};  // with gravity: the support face's nodes
+  // Weightless: the ramp's start corrected at λ = 0 (null when that failed: each ramp then
+  // reports it).
+  std::shared_ptr<const RampStartState> ramp_start_;
 };
 
 // One-shot form of StepChecker(structure, options).Check(actuation, positions).
