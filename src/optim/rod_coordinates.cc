@@ -417,22 +417,34 @@ Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::Vec
                                     const Positions& positions, const Positions& node_gradient,
                                     const RodConfiguration& configuration,
                                     const TangentSpace& tangent) {
-  Eigen::MatrixXd full = Eigen::MatrixXd::Zero(tangent.dimension(), tangent.dimension());
+  // Straight into the free rows and columns: every entry receives the same additions in the same
+  // order as the full matrix would (the same bits as gathering FullHessianDense's).
+  const std::vector<int>& index = tangent.reduced_index();
+  const int rods = structure.num_rods();
+  // A rod's first reduced coordinate when its five are free (and so consecutive), else −1.
+  std::vector<int> first(rods, -1);
+  for (int r = 0; r < rods; ++r) {
+    bool all_free = true;
+    for (int a = 0; a < 5; ++a) all_free = all_free && index[5 * r + a] >= 0;
+    if (all_free) first[r] = index[5 * r];
+  }
+  const int n = tangent.reduced_dimension();
+  Eigen::MatrixXd hessian = Eigen::MatrixXd::Zero(n, n);
   AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
                         /*keep_zeros=*/false, [&](int ri, int rj, const Matrix55& block) {
-                          full.block<5, 5>(5 * ri, 5 * rj) += block;
+                          if (first[ri] >= 0 && first[rj] >= 0) {
+                            hessian.block<5, 5>(first[ri], first[rj]) += block;
+                            return;
+                          }
+                          for (int b = 0; b < 5; ++b) {
+                            const int j = index[5 * rj + b];
+                            if (j < 0) continue;
+                            for (int a = 0; a < 5; ++a) {
+                              const int i = index[5 * ri + a];
+                              if (i >= 0) hessian(i, j) += block(a, b);
+                            }
+                          }
                         });
-  // Gather the free rows and columns.
-  std::vector<int> free;
-  free.reserve(tangent.reduced_dimension());
-  for (int i = 0; i < tangent.dimension(); ++i) {
-    if (tangent.reduced_index()[i] >= 0) free.push_back(i);
-  }
-  const int n = static_cast<int>(free.size());
-  Eigen::MatrixXd hessian(n, n);
-  for (int j = 0; j < n; ++j) {
-    for (int i = 0; i < n; ++i) hessian(i, j) = full(free[i], free[j]);
-  }
   return hessian;
 }
 

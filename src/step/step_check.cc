@@ -816,7 +816,8 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // The branch ends within min_step: let the robot settle where an energy-descending solve from
     // the last state lands, just past the end.
     const double past = std::min(1.0, current.lambda + 2 * options.min_step);
-    const NewtonSolver newton({.residual_tolerance = tol});
+    // (Its stability is not needed: the corrector below linearises the landed state.)
+    const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
     const EquilibriumResult settled =
         newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
     PathState landed;

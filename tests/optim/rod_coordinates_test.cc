@@ -125,6 +125,105 @@ TEST(ReducedHessian, SparseAssemblyEqualsTheTripletAssemblyExactly) {
   }
 }
 
+// The reduced Hessian by the general products of its definition, Σ_c J_cᵀ K_c J_c with the node
+// Jacobians [C | ±(l/2) B] of the tangent space (K_c = t' n nᵀ + t/l (I − n nᵀ)) and the sphere's
+// curvature −(u · ∂E/∂u) I₂ on each direction block, gathered to the free coordinates.
+Eigen::MatrixXd HessianByGeneralProducts(const Structure& structure,
+                                         const Eigen::VectorXd& actuation,
+                                         const Positions& positions, const Positions& node_gradient,
+                                         const RodConfiguration& configuration,
+                                         const TangentSpace& tangent) {
+  using Matrix35 = Eigen::Matrix<double, 3, 5>;
+  using Matrix55 = Eigen::Matrix<double, 5, 5>;
+  Eigen::MatrixXd full = Eigen::MatrixXd::Zero(tangent.dimension(), tangent.dimension());
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    const Eigen::Vector3d delta = positions.col(cable.node_b) - positions.col(cable.node_a);
+    const double length = delta.norm();
+    if (!(length > 0)) continue;
+    const Eigen::Vector3d n = delta / length;
+    const double stretch = length - cable.rest_length;
+    const double tension = actuation[c] + (stretch > 0 ? cable.stiffness * stretch : 0.0);
+    const double slope = stretch > 0 ? cable.stiffness : 0.0;
+    const Eigen::Matrix3d nn = n * n.transpose();
+    const Eigen::Matrix3d k = slope * nn + (tension / length) * (Eigen::Matrix3d::Identity() - nn);
+    const int ra = structure.RodOfNode(cable.node_a), rb = structure.RodOfNode(cable.node_b);
+    const Matrix35 ja = tangent.NodeJacobian(structure, cable.node_a);
+    const Matrix35 jb = tangent.NodeJacobian(structure, cable.node_b);
+    const Matrix35 kja = k * ja;
+    const Matrix35 kjb = k * jb;
+    const Matrix55 cross = -(ja.transpose() * kjb);
+    full.block<5, 5>(5 * ra, 5 * ra) += Matrix55(ja.transpose() * kja);
+    full.block<5, 5>(5 * rb, 5 * rb) += Matrix55(jb.transpose() * kjb);
+    full.block<5, 5>(5 * ra, 5 * rb) += cross;
+    full.block<5, 5>(5 * rb, 5 * ra) += Matrix55(cross.transpose());
+  }
+  for (int r = 0; r < structure.num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
+    const Eigen::Vector3d grad_u =
+        0.5 * rod.length * (node_gradient.col(rod.node_b) - node_gradient.col(rod.node_a));
+    Matrix55 curvature = Matrix55::Zero();
+    curvature(3, 3) = curvature(4, 4) = -configuration.directions.col(r).dot(grad_u);
+    full.block<5, 5>(5 * r, 5 * r) += curvature;
+  }
+  std::vector<int> free;
+  for (int i = 0; i < tangent.dimension(); ++i) {
+    if (tangent.reduced_index()[i] >= 0) free.push_back(i);
+  }
+  Eigen::MatrixXd reduced(free.size(), free.size());
+  for (int j = 0; j < reduced.cols(); ++j) {
+    for (int i = 0; i < reduced.rows(); ++i) reduced(i, j) = full(free[i], free[j]);
+  }
+  return reduced;
+}
+
+// The dense reduced Hessian (assembled straight into the free coordinates) is bit for bit that of
+// the general products and the full one's free rows and columns (rod 0 and the spin's gauge rod have pinned coordinates), at the initial
+// positions and after a step, with taut and slack cables.
+TEST(ReducedHessian, DenseAssemblyEqualsTheFullHessiansFreeBlockExactly) {
+  for (const Structure& structure :
+       {SixStrutBall(), PrismTower({.num_stages = 3, .num_struts = 3})}) {
+    const Eigen::VectorXd actuation =
+        Eigen::VectorXd::LinSpaced(structure.num_cables(), 0.5, 20.0);
+    const RodConfiguration start =
+        RodConfigurationFromPositions(structure, structure.initial_positions());
+    const TangentSpace first(structure, start);
+    Eigen::VectorXd step = Eigen::VectorXd::Zero(first.dimension());
+    for (int i = 0; i < step.size(); ++i) step[i] = 0.05 * std::sin(1.0 + i);
+    for (const RodConfiguration& configuration : {start, first.Retract(start, step)}) {
+      const TangentSpace tangent(structure, configuration);
+      const Positions positions = NodePositions(structure, configuration);
+      Positions node_gradient;
+      EnergyAndNodeGradient(structure, actuation, positions, &node_gradient);
+      const Eigen::MatrixXd full =
+          FullHessianDense(structure, actuation, positions, node_gradient, configuration, tangent);
+      const Eigen::MatrixXd reduced = ReducedHessianDense(structure, actuation, positions,
+                                                          node_gradient, configuration, tangent);
+      std::vector<int> free;
+      for (int i = 0; i < tangent.dimension(); ++i) {
+        if (tangent.reduced_index()[i] >= 0) free.push_back(i);
+      }
+      const Eigen::MatrixXd reference = HessianByGeneralProducts(
+          structure, actuation, positions, node_gradient, configuration, tangent);
+      ASSERT_EQ(reduced.rows(), static_cast<int>(free.size()));
+      ASSERT_EQ(reference.rows(), reduced.rows());
+      for (int j = 0; j < reduced.cols(); ++j) {
+        for (int i = 0; i < reduced.rows(); ++i) {
+          ASSERT_EQ(reduced(i, j), reference(i, j))
+              << "entry (" << i << ", " << j << ") against the general products";
+        }
+      }
+      ASSERT_EQ(reduced.cols(), static_cast<int>(free.size()));
+      for (int j = 0; j < reduced.cols(); ++j) {
+        for (int i = 0; i < reduced.rows(); ++i) {
+          ASSERT_EQ(reduced(i, j), full(free[i], free[j])) << "entry (" << i << ", " << j << ")";
+        }
+      }
+      EXPECT_GT(reduced.cwiseAbs().maxCoeff(), 0.0);
+    }
+  }
+}
+
 // The inertia-correcting LDLᵀ, dense and sparse: its count of negative pivots is the number of
 // negative eigenvalues of H + shift I (Sylvester's law), and its solve is the inverse of a
 // positive definite matrix, so −M⁻¹g is a descent direction; on a positive definite H it solves
