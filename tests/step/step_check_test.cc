@@ -212,6 +212,33 @@ TEST(StepCheck, StepJustPastASnapThroughIsNotReachableWithTheRampFraction) {
   EXPECT_NE(r.Reason().find("snap-through at fraction"), std::string::npos) << r.Reason();
 }
 
+// The checker corrects the ramp's start (and its exact margin) once and shares it with every
+// ramp: the reachability check reports bit for bit what FollowRamp from the same start gives, on
+// a smooth ramp and on one with a snap-through, for two steps checked by one checker.
+TEST(StepCheck, ReachabilityFromTheSharedStartIsFollowRampBitForBit) {
+  const StepChecker checker(Ball(), {.robustness = {.samples = 0}});
+  for (const Eigen::VectorXd& forces : {PaperStyleForces(), FoldForces()}) {
+    const Positions answer = Solve(forces);
+    const StepReport r = checker.Check(forces, answer);
+    RampOptions ramp = checker.options().ramp;
+    ramp.standing_face = Evaluate(Ball(), answer).face;
+    ramp.min_node_height = checker.min_node_height();
+    const RampResult path = FollowRamp(Ball(), checker.start_actuation(),
+                                       checker.start_positions(), forces, {}, ramp);
+    EXPECT_EQ(r.path_steps, path.steps);
+    EXPECT_EQ(r.path_rejected_steps, path.rejected_steps);
+    EXPECT_EQ(r.path_corrector_iterations, path.corrector_iterations);
+    EXPECT_EQ(r.path_min_stability_margin, path.min_stability_margin);
+    EXPECT_EQ(r.path_min_margin_fraction, path.min_margin_fraction);
+    EXPECT_EQ(r.path_min_rod_gap, path.min_rod_gap);
+    EXPECT_EQ(r.reachable_score, path.end_evaluation.score);
+    EXPECT_EQ(r.snaps, static_cast<int>(path.snaps.size()));
+    EXPECT_TRUE(r.snaps == 0 || r.fold_fraction == path.fold_fraction);
+    EXPECT_TRUE(std::isnan(r.tipping_fraction) ? std::isnan(path.tipping_fraction)
+                                               : r.tipping_fraction == path.tipping_fraction);
+  }
+}
+
 TEST(StepCheck, DynamicRelaxationAnswerOnAnotherBranchIsNotReachable) {
   const Eigen::VectorXd forces = TwoBranchForces();
   const EquilibriumResult dr = DynamicRelaxation().Solve(Ball(), forces);
