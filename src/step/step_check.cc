@@ -516,12 +516,13 @@ struct RampShortcuts {
   // options, and its exact margin: taken instead of correcting it again (it does not depend on
   // the ramp's end actuation), counted in the corrector iterations as when corrected.
   const RampStartState* corrected_start = nullptr;
-  // After the first rejected step of a branch, the next steps end just short of where a taut
-  // cable goes slack (SlackDistance; never longer than the plain halving after a rejection): a
-  // branch that ends there is approached in a step or two instead of by a rejection at every
-  // halving. The same acceptance test and end rule (a rejected step of min_step), so the same
-  // snaps; the accepted points (and so the path minima) and the branch end's λ within min_step
-  // differ from the plain ramp's.
+  // After a rejected step whose corrector met an indefinite Hessian with a slack point inside it,
+  // the next steps end just short of where that taut cable goes slack (SlackDistance): a branch
+  // that ends there (the six-strut's folds) is approached in a step or two instead of by a
+  // rejection at every halving; once a step is accepted past the predicted point, plain steps
+  // for the rest of the ramp. The same acceptance test and end rule (a rejected step of
+  // min_step), so the same snaps; the accepted points (and so the path minima) and the branch
+  // end's λ within min_step differ from the plain ramp's.
   bool predict_fold = false;
 };
 
@@ -757,13 +758,22 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
 
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
-  // shortcuts.predict_fold: after the branch's first rejected step, each step ends half a
-  // min_step short of the next slack point predicted at its start (at least min_step).
-  bool approaching = false;
-  double cap = kInf;
-  auto SlackCap = [&](const PathState& state) {
+  // shortcuts.predict_fold: after a rejected step whose corrector met an indefinite Hessian and
+  // that a slack point lies within, each step ends half a min_step short of that slack point as
+  // predicted at its start (at least min_step), until a step is rejected at min_step (the branch
+  // ends there) or one is accepted past it (the path continues through it: plain steps from then
+  // on, no more predictions on this ramp).
+  bool predict_fold = shortcuts.predict_fold, approaching = false;
+  double cap = kInf, slack_at = kInf;  // the step cap and the predicted slack point's λ
+  auto aim = [&](const PathState& state) {
     const double distance = SlackDistance(structure, state);
-    return distance > 0 ? std::max(options.min_step, distance - 0.5 * options.min_step) : kInf;
+    if (!(distance > 0)) {
+      approaching = false;
+      cap = slack_at = kInf;
+      return;
+    }
+    slack_at = state.lambda + distance;
+    cap = std::max(options.min_step, distance - 0.5 * options.min_step);
   };
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
@@ -801,15 +811,26 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       std::swap(current, trial);
       keep_warm(current);
       if (used <= 3) h = std::min(2 * h, options.max_step);
-      if (approaching) cap = SlackCap(current);
+      if (approaching) {
+        if (current.lambda > slack_at) {
+          // The path went on through the slack point: no more predictions on this ramp.
+          approaching = predict_fold = false;
+          cap = slack_at = kInf;
+        } else {
+          aim(current);
+        }
+      }
       continue;
     }
     ++result.rejected_steps;
     if (step > options.min_step) {
       h = std::max(0.5 * step, options.min_step);
-      if (shortcuts.predict_fold && !approaching) {
-        approaching = true;
-        cap = SlackCap(current);
+      if (predict_fold && !approaching && !trial.lin.positive_definite) {
+        const double distance = SlackDistance(structure, current);
+        if (distance < step) {
+          approaching = true;
+          aim(current);
+        }
       }
       continue;
     }
@@ -852,7 +873,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     std::swap(current, landed);
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
     approaching = false;
-    cap = kInf;
+    cap = slack_at = kInf;
   }
 
   FinishRamp(current.lambda, current.lin.positions, current.evaluation, &result);
