@@ -454,6 +454,49 @@ struct WarmPoint {
   std::vector<int> pattern;
 };
 
+// Where the followed branch may end next: the smallest λ-distance at which a taut cable goes
+// slack, from the cables' stretches and their rates along the path's tangent at an accepted
+// point (one Newton step on each stretch: accurate to second order). Past such a point E loses
+// that cable's stiffness; when the Hessian without it is indefinite the stable branch ends there
+// (the corrector fails just past it). NaN when no taut cable shortens.
+double SlackDistance(const Structure& structure, const PathState& state) {
+  if (state.tangent.size() == 0) return kNaN;
+  const Eigen::VectorXd expanded = state.lin.tangent->Expand(state.tangent);
+  Positions velocity(3, structure.num_nodes());
+  for (int i = 0; i < structure.num_nodes(); ++i) {
+    const int r = structure.RodOfNode(i);
+    velocity.col(i) = state.lin.tangent->NodeJacobian(structure, i) * expanded.segment<5>(5 * r);
+  }
+  double distance = kNaN;
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    const Eigen::Vector3d d =
+        state.lin.positions.col(cable.node_b) - state.lin.positions.col(cable.node_a);
+    const double length = d.norm();
+    const double stretch = length - cable.rest_length;
+    if (!(stretch > 0 && length > 0)) continue;
+    const double rate = d.dot(velocity.col(cable.node_b) - velocity.col(cable.node_a)) / length;
+    if (!(rate < 0)) continue;
+    const double to_slack = -stretch / rate;
+    if (!(to_slack >= distance)) distance = to_slack;
+  }
+  return distance;
+}
+
+}  // namespace
+
+// The weightless ramp's start corrected at λ = 0, shared by every ramp of a StepChecker (it
+// depends only on the structure, the state before the step and the ramp options).
+struct RampStartState {
+  Linearisation lin;
+  int iterations = 0;                // the corrector's
+  double margin = kNaN;              // exact stability margin there (MarginFromHessian), N/m
+  Eigen::VectorXd margin_vector;     // its eigenvector
+  bool has_margin = false;           // margin computed
+};
+
+namespace {
+
 // Shortcuts for the ramps of the robustness samples (none: FollowRamp).
 struct RampShortcuts {
   // Points of a nearby structure's ramp: at a λ found there the corrector first runs chord
@@ -469,6 +512,18 @@ struct RampShortcuts {
   const Linearisation* start = nullptr;
   // Receives this ramp's corrected start (for `start` of other ramps).
   Linearisation* record_start = nullptr;
+  // The start corrected at λ = 0 by CorrectRampStart with this ramp's structure, start and
+  // options, and its exact margin: taken instead of correcting it again (it does not depend on
+  // the ramp's end actuation), counted in the corrector iterations as when corrected.
+  const RampStartState* corrected_start = nullptr;
+  // After a rejected step whose corrector met an indefinite Hessian with a slack point inside it,
+  // the next steps end just short of where that taut cable goes slack (SlackDistance): a branch
+  // that ends there (the six-strut's folds) is approached in a step or two instead of by a
+  // rejection at every halving; once a step is accepted past the predicted point, plain steps
+  // for the rest of the ramp. The same acceptance test and end rule (a rejected step of
+  // min_step), so the same snaps; the accepted points (and so the path minima) and the branch
+  // end's λ within min_step differ from the plain ramp's.
+  bool predict_fold = false;
 };
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
@@ -481,6 +536,35 @@ void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->hessian = from.hessian;
   to->llt = from.llt;
   to->positive_definite = from.positive_definite;
+}
+
+// The ramp's start corrected at λ = 0 (an energy-descending Newton solve from the start when the
+// corrector fails). Returns the corrector iterations, or −1 with result's message and end
+// positions set.
+int CorrectRampStart(const Structure& structure, const RampSystem& system,
+                     const Eigen::VectorXd& start_actuation, const Positions& start_positions,
+                     const RampOptions& options, Linearisation* out, RampResult* result) {
+  const double tol = options.residual_tolerance;
+  const int max_it = options.max_corrector_iterations;
+  const RodConfiguration start = RodConfigurationFromPositions(structure, start_positions);
+  int used = system.Correct(0.0, start, tol, 4 * max_it, out);
+  if (used >= 0) return used;
+  const NewtonSolver newton({.residual_tolerance = tol});
+  const EquilibriumResult solved =
+      newton.Solve(structure, start_actuation, {.start = start_positions});
+  if (!solved.converged()) {
+    result->message = "the state before the step is not an equilibrium and Newton from it " +
+                      std::string(ToString(solved.termination)) + ": " + solved.message;
+    result->end_positions = start_positions;
+    return -1;
+  }
+  used = system.Correct(0.0, RodConfigurationFromPositions(structure, solved.positions), tol,
+                        max_it, out);
+  if (used < 0) {
+    result->message = "the state before the step is not a stable equilibrium";
+    result->end_positions = solved.positions;
+  }
+  return used;
 }
 
 RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& start_actuation,
@@ -504,6 +588,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   const int max_it = options.max_corrector_iterations;
 
   Eigen::VectorXd margin_vector;  // the margin's eigenvector at the previous point
+  // The start's exact margin (and margin_vector) from shortcuts.corrected_start.
+  double start_margin = kNaN;
+  bool have_start_margin = false;
   auto record = [&](PathState& state) {
     state.evaluation = Evaluate(structure, state.lin.positions, evaluation);
     state.tangent = system.Tangent(state.lin);
@@ -511,8 +598,15 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     point.fraction = state.lambda;
     point.score = state.evaluation.score;
     if (options.compute_margin) {
-      // Exact at the start and the end, inverse iteration warm-started in between.
-      if (margin_vector.size() == 0 || state.lambda >= 1.0) {
+      // Exact at the start and the end, inverse iteration warm-started in between (the end's
+      // eigenvector is not needed: eigenvalues only, the same value).
+      if (have_start_margin) {
+        point.stability_margin = start_margin;
+        have_start_margin = false;
+      } else if (state.lambda >= 1.0) {
+        point.stability_margin = MarginFromHessian(structure, state.lin.positions,
+                                                   *state.lin.tangent, state.lin.hessian);
+      } else if (margin_vector.size() == 0) {
         point.stability_margin = MarginFromHessian(
             structure, state.lin.positions, *state.lin.tangent, state.lin.hessian, &margin_vector);
       } else {
@@ -552,25 +646,19 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     current.lambda = 0;
     record(current);
   } else {
-    const RodConfiguration start = RodConfigurationFromPositions(structure, start_positions);
-    int used = system.Correct(0.0, start, tol, 4 * max_it, &current.lin);
-    if (used < 0) {
-      const NewtonSolver newton({.residual_tolerance = tol});
-      const EquilibriumResult solved =
-          newton.Solve(structure, start_actuation, {.start = start_positions});
-      if (!solved.converged()) {
-        result.message = "the state before the step is not an equilibrium and Newton from it " +
-                         std::string(ToString(solved.termination)) + ": " + solved.message;
-        result.end_positions = start_positions;
-        return result;
+    int used = 0;
+    if (shortcuts.corrected_start) {
+      CopyLinearisation(shortcuts.corrected_start->lin, &current.lin);
+      used = shortcuts.corrected_start->iterations;
+      if (options.compute_margin && shortcuts.corrected_start->has_margin) {
+        start_margin = shortcuts.corrected_start->margin;
+        margin_vector = shortcuts.corrected_start->margin_vector;
+        have_start_margin = true;
       }
-      used = system.Correct(0.0, RodConfigurationFromPositions(structure, solved.positions), tol,
-                            max_it, &current.lin);
-      if (used < 0) {
-        result.message = "the state before the step is not a stable equilibrium";
-        result.end_positions = solved.positions;
-        return result;
-      }
+    } else {
+      used = CorrectRampStart(structure, system, start_actuation, start_positions, options,
+                              &current.lin, &result);
+      if (used < 0) return result;
     }
     result.corrector_iterations += used;
     current.lambda = 0;
@@ -670,10 +758,27 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
 
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
+  // shortcuts.predict_fold: after a rejected step whose corrector met an indefinite Hessian and
+  // that a slack point lies within, each step ends half a min_step short of that slack point as
+  // predicted at its start (at least min_step), until a step is rejected at min_step (the branch
+  // ends there) or one is accepted past it (the path continues through it: plain steps from then
+  // on, no more predictions on this ramp).
+  bool predict_fold = shortcuts.predict_fold, approaching = false;
+  double cap = kInf, slack_at = kInf;  // the step cap and the predicted slack point's λ
+  auto aim = [&](const PathState& state) {
+    const double distance = SlackDistance(structure, state);
+    if (!(distance > 0)) {
+      approaching = false;
+      cap = slack_at = kInf;
+      return;
+    }
+    slack_at = state.lambda + distance;
+    cap = std::max(options.min_step, distance - 0.5 * options.min_step);
+  };
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
-    const double step = std::min(h, 1.0 - current.lambda);
-    const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
+    const double step = std::min({h, cap, 1.0 - current.lambda});
+    const double lambda = (1.0 - current.lambda <= step) ? 1.0 : current.lambda + step;
     const RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
     const Positions predicted_positions = NodePositions(structure, predicted);
     // The plain corrector's acceptance: the corrected point near the predicted one.
@@ -706,17 +811,34 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       std::swap(current, trial);
       keep_warm(current);
       if (used <= 3) h = std::min(2 * h, options.max_step);
+      if (approaching) {
+        if (current.lambda > slack_at) {
+          // The path went on through the slack point: no more predictions on this ramp.
+          approaching = predict_fold = false;
+          cap = slack_at = kInf;
+        } else {
+          aim(current);
+        }
+      }
       continue;
     }
     ++result.rejected_steps;
     if (step > options.min_step) {
       h = std::max(0.5 * step, options.min_step);
+      if (predict_fold && !approaching && !trial.lin.positive_definite) {
+        const double distance = SlackDistance(structure, current);
+        if (distance < step) {
+          approaching = true;
+          aim(current);
+        }
+      }
       continue;
     }
     // The branch ends within min_step: let the robot settle where an energy-descending solve from
     // the last state lands, just past the end.
     const double past = std::min(1.0, current.lambda + 2 * options.min_step);
-    const NewtonSolver newton({.residual_tolerance = tol});
+    // (Its stability is not needed: the corrector below linearises the landed state.)
+    const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
     const EquilibriumResult settled =
         newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
     PathState landed;
@@ -750,6 +872,8 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     ++result.steps;
     std::swap(current, landed);
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
+    approaching = false;
+    cap = slack_at = kInf;
   }
 
   FinishRamp(current.lambda, current.lin.positions, current.evaluation, &result);
@@ -1125,9 +1249,12 @@ class SampleRunner {
     ramp_.record_points = false;
     if (warm_start && !gravity_) {
       FollowRampImpl(checker.structure(), checker.start_actuation(), checker.start_positions(),
-                     actuation, o.evaluation, ramp_, {.record_warm = &warm_, .record_start = &start_});
+                     actuation, o.evaluation, ramp_,
+                     {.record_warm = &warm_,
+                      .record_start = &start_,
+                      .corrected_start = checker.ramp_start()});
       have_start_ = start_.tangent != nullptr;
-      shortcuts_ = {.warm = &warm_};
+      shortcuts_ = {.warm = &warm_, .predict_fold = true};
     }
   }
 
@@ -1269,6 +1396,21 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     CheckPositions(structure_, options_.start.positions, "step check start");
     start_positions_ = options_.start.positions;
   }
+  if (!gravity_ && (options_.check_reachability || options_.check_robustness)) {
+    const RampSystem system(structure_, start_actuation_, start_actuation_);
+    auto start = std::make_shared<RampStartState>();
+    RampResult unused;
+    start->iterations = CorrectRampStart(structure_, system, start_actuation_, start_positions_,
+                                         options_.ramp, &start->lin, &unused);
+    if (start->iterations >= 0) {
+      if (options_.check_reachability && options_.ramp.compute_margin) {
+        start->margin = MarginFromHessian(structure_, start->lin.positions, *start->lin.tangent,
+                                          start->lin.hessian, &start->margin_vector);
+        start->has_margin = true;
+      }
+      ramp_start_ = std::move(start);
+    }
+  }
 }
 
 StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions& positions) const {
@@ -1331,8 +1473,9 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
                     const RampOptions& ramp_options) {
     return gravity_ ? FollowGroundedRamp(structure, start_actuation_, start_positions_, forces,
                                          support_nodes_, o.ground_contact, o.evaluation, ramp_options)
-                    : FollowRamp(structure, start_actuation_, start_positions_, forces, o.evaluation,
-                                 ramp_options);
+                    : FollowRampImpl(structure, start_actuation_, start_positions_, forces,
+                                     o.evaluation, ramp_options,
+                                     {.corrected_start = ramp_start_.get()});
   };
   Positions tipping_positions;  // the ramp's tipping point, when found
 

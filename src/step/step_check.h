@@ -15,6 +15,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -215,9 +216,12 @@ struct RobustnessOptions {
   int threads = 1;
   // Weightless: each sample's corrector first tries chord Newton from the nominal ramp's point at
   // the same fraction with its factor (the plain corrector from the sample's own predictor when
-  // that does not contract or lands away from that predictor); false: each sample an independent
-  // plain ramp (FollowRamp). On the tested steps both give every sample's score within 1e-9 m and
-  // the same flags (the same step sequence; the equilibria differ at the corrector's tolerance).
+  // that does not contract or lands away from that predictor), and after a rejected step at a
+  // cable going slack its next steps aim just short of that slack point (predicted from the
+  // cables' stretch rates along the tangent) instead of halving toward the branch's end; false:
+  // each sample an independent plain ramp (FollowRamp). On the tested steps both give every
+  // sample's score within 1e-9 m and the same flags (the same snaps; the equilibria differ at the
+  // corrector's tolerance, a snapping sample's branch end by less than min_step).
   bool warm_start = true;
 
   bool IsValid(std::string* why) const;
@@ -367,8 +371,11 @@ struct RobustSample {
   bool same_edge = false;  // ends scored over the answer's (face, edge)
 };
 
+struct RampStartState;  // step_check.cc
+
 // Checks steps of one structure against one set of options; resolves the state before the step
-// once. Immutable after construction: Check() may be called from several threads.
+// once (weightless: with the ramp's corrected start and its stability margin, shared by every
+// ramp of the checks). Immutable after construction: Check() may be called from several threads.
 class StepChecker {
  public:
   // With gravity the checks run on the grounded statics on options.evaluation.support_face: the
@@ -395,6 +402,8 @@ class StepChecker {
   const Positions& start_positions() const { return start_positions_; }
   // The node height the standing checks require, m (options' value, or the largest rod radius).
   double min_node_height() const { return min_node_height_; }
+  // The ramps' shared corrected start (opaque, step_check.cc); null with gravity or when it failed.
+  const RampStartState* ramp_start() const { return ramp_start_.get(); }
 
  private:
   Structure structure_;
@@ -404,6 +413,9 @@ class StepChecker {
   Positions start_positions_;
   bool gravity_ = false;                           // the structure has gravity
   std::array<int, 3> support_nodes_{-1, -1, -1};  // with gravity: the support face's nodes
+  // Weightless: the ramp's start corrected at λ = 0 (null when that failed: each ramp then
+  // reports it).
+  std::shared_ptr<const RampStartState> ramp_start_;
 };
 
 // One-shot form of StepChecker(structure, options).Check(actuation, positions).
