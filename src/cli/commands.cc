@@ -10,7 +10,9 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <algorithm>
 #include <memory>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
@@ -399,6 +401,38 @@ void CheckResumeSettings(const std::string& path, const json& previous, const js
   }
 }
 
+// The `capacity` best distinct valid candidates a search evaluated, by selectable score (ties:
+// forces, lexicographically), whatever order the threads offer them in: the pool of the answer's
+// stand-ins when the search's best fails the answer's full step check (the sampled robustness,
+// which candidates do not get). Thread-safe.
+class CandidateKeeper {
+ public:
+  explicit CandidateKeeper(int capacity) : capacity_(capacity) {}
+  void Offer(const CandidateEvaluation& candidate) {
+    if (!candidate.valid || capacity_ <= 0) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const CandidateEvaluation& k : kept_) {
+      if (k.forces == candidate.forces) return;
+    }
+    if (static_cast<int>(kept_.size()) == capacity_ && !Less(candidate, kept_.back())) return;
+    kept_.insert(std::upper_bound(kept_.begin(), kept_.end(), candidate, Less), candidate);
+    if (static_cast<int>(kept_.size()) > capacity_) kept_.pop_back();
+  }
+  // Best first.
+  const std::vector<CandidateEvaluation>& kept() const { return kept_; }
+
+ private:
+  static bool Less(const CandidateEvaluation& a, const CandidateEvaluation& b) {
+    const double x = a.selectable_score(), y = b.selectable_score();
+    if (x != y) return x < y;
+    return std::lexicographical_compare(a.forces.begin(), a.forces.end(), b.forces.begin(),
+                                        b.forces.end());
+  }
+  int capacity_;
+  std::mutex mutex_;
+  std::vector<CandidateEvaluation> kept_;
+};
+
 // Validates everything, runs the search and builds the result document (no file written yet).
 SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::string& command_line,
                             bool record_best_trace, bool check_candidates) {
@@ -455,6 +489,13 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
     run_options.resume = &previous;
     run.document["resumed_from"] = args.resume;
   }
+  // search: the best candidates, in case the best fails the answer's check.
+  constexpr int kAnswerPool = 256;
+  std::shared_ptr<CandidateKeeper> keeper;
+  if (check_candidates && args.answer_candidates > 0) {
+    keeper = std::make_shared<CandidateKeeper>(kAnswerPool);
+    run.problem.candidate_observer = [keeper](const CandidateEvaluation& c) { keeper->Offer(c); };
+  }
   InstallSignalHandlers();
   run.result = strategy->Run(run.problem, run_options);
   if (!quiet) std::cerr << "\n";
@@ -465,14 +506,76 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
     run.result.best.equilibrium = run.solver->Solve(
         *run.structure, run.problem.FullActuation(run.result.best.forces), solve_options);
   }
+  // The answer's step check. When the search's best fails it, up to --answer-candidates more of
+  // the kept candidates are checked, best first, each at least a tenth of the force range (max
+  // norm) from every one checked before (neighbours of a failed answer, e.g. a local run's last
+  // iterates, share its fold); the first that passes is the answer (a failed check is flagged
+  // with its reason, never the answer). When none does, the search's best stays, flagged.
+  std::optional<StepReport> answer_report;
+  json selection = nullptr;
+  if (run.result.found()) {
+    const CandidateEvaluation& best = run.result.best;
+    answer_report = answer_checker.Check(run.problem.FullActuation(best.forces),
+                                         best.equilibrium.positions);
+    if (!answer_report->passed && keeper && !g_interrupt.load()) {
+      json rejected = json::array();
+      rejected.push_back({{"rank", 0},
+                          {"objective_value", internal::JsonNumber(best.selectable_score())},
+                          {"score", internal::JsonNumber(best.evaluation.score)},
+                          {"failures", answer_report->failures}});
+      const double niche = 0.1 * (run.problem.force_max - run.problem.force_min);
+      std::vector<Eigen::VectorXd> checked{best.forces};
+      int rank = 0, chosen = -1, checks = 0;
+      for (const CandidateEvaluation& candidate : keeper->kept()) {
+        ++rank;
+        if (checks == args.answer_candidates) break;
+        bool near = false;
+        for (const Eigen::VectorXd& f : checked) {
+          near = near || (candidate.forces - f).lpNorm<Eigen::Infinity>() < niche;
+        }
+        if (near) continue;
+        checked.push_back(candidate.forces);
+        ++checks;
+        const StepReport report = answer_checker.Check(run.problem.FullActuation(candidate.forces),
+                                                       candidate.equilibrium.positions);
+        if (report.passed) {
+          chosen = rank;
+          answer_report = report;
+          run.result.best = candidate;
+          break;
+        }
+        rejected.push_back({{"rank", rank},
+                            {"objective_value", internal::JsonNumber(candidate.selectable_score())},
+                            {"score", internal::JsonNumber(candidate.evaluation.score)},
+                            {"failures", report.failures}});
+      }
+      selection = {{"candidates_kept", static_cast<int>(keeper->kept().size())},
+                   {"niche_n", niche},
+                   {"checked", checks + 1},
+                   {"answer_rank", chosen >= 0 ? json(chosen) : json(nullptr)},
+                   {"rejected", rejected}};
+      if (!quiet) {
+        std::cerr << "step check: the search's best (score "
+                  << internal::FormatNumber(rejected[0]["score"].get<double>(), 4)
+                  << " m) fails it: " << rejected[0]["failures"][0].get<std::string>() << "\n";
+        if (chosen >= 0) {
+          std::cerr << "the answer is the search's candidate " << chosen << " by objective (0: "
+                    << "its best), the best of " << checks << " others checked that passes\n";
+        } else {
+          std::cerr << "none of " << checks
+                    << " other candidates checked passes: the search's best stays, flagged\n";
+        }
+      }
+    }
+  }
   run.document["run_options"] = run_options;
   run.document.update(SearchResultRecordJson(*run.structure, run.problem, run.result));
   if (run.result.found()) {
     const CandidateEvaluation& best = run.result.best;
     run.document["best"]["objective_kind"] = ToString(run.problem.objective_kind);
-    const StepReport report = answer_checker.Check(run.problem.FullActuation(best.forces),
-                                                   best.equilibrium.positions);
+    const StepReport& report = *answer_report;
     run.document["step_report"] = StepReportJson(report);
+    run.document["answer_selection"] = selection;
     run.document["step_report"]["options"] =
         StepCheckOptionsJson(answer_checker.options(), answer_checker.min_node_height());
     if (!quiet) std::cerr << "step check of the answer: " << report.BriefReport() << "\n";
@@ -632,6 +735,12 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "robustness: relative rest-length error (box +-r)")->capture_default_str();
   app->add_option("--robust-samples", args->robust_samples,
                   "robustness: samples of the answer's sampled check, each re-solved along the ramp")
+      ->capture_default_str();
+  app->add_option("--answer-candidates", args->answer_candidates,
+                  "search: when the best candidate fails the answer's step check (the sampled "
+                  "robustness included), the answer is the best of this many best candidates "
+                  "that passes; 0: the best, flagged")
+      ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   app->add_option("--min-robust-valid-fraction", args->min_robust_valid_fraction,
                   "robustness: the answer's step fails unless at least this fraction of its "

@@ -108,6 +108,9 @@ struct SearchArgs {
   double rest_length_error = 0.0;      // relative
   int robust_samples = 200;            // samples of the answer's sampled robustness check
   double min_robust_valid_fraction = 0.95;  // of those samples, the fraction that must stay valid
+  // search: when the best candidate fails the answer's step check, the next of this many best
+  // candidates that passes is the answer; 0: the best, flagged.
+  int answer_candidates = 8;
   // "dynamics": simulate the answer in MuJoCo and compare with the statics' predictions
   // (simulate/step_verification.h); empty: no verification.
   std::string verify;

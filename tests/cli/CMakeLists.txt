@@ -27,7 +27,8 @@ set(cli_cases
   SolveNewtonWarmStartRunsDrFirstAndReachesTheSameEquilibrium
   SolveWithGravityStandsOnItsFaceAndReportsReactions
   SearchFromPreviousResultRampsFromItsForcesAndShape
-  GradientStrategyMinimisesRobustAndTippingObjectives)
+  GradientStrategyMinimisesRobustAndTippingObjectives
+  AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure

@@ -66,6 +66,38 @@ PY
     expect_err "cannot be read"
     cmp -s b.json b_before.json || fail "a refused search overwrote the previous result"
     ;;
+  AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses)
+    # SLSQP's nominal best for seed 2 sits near a fold: 7 of 20 error samples snap, so it fails
+    # the answer's check; a candidate further than a tenth of the force range from it passes.
+    common=(search --strategy nlopt:LD_SLSQP --max-evaluations 300 --actuator-error 2
+            --robust-samples 20 --quiet)
+    expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 2 --out a.json
+    expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 2 --threads 2 --out a2.json
+    expect_status 0 "$bin" "${common[@]}" --answer-candidates 0 --seed 2 --out flagged.json
+    expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 1 --out none.json
+    python3 - <<'PY' || fail "the answer is not the best candidate that passes its step check"
+import json
+a, a2, f, n = (json.load(open(x)) for x in ("a.json", "a2.json", "flagged.json", "none.json"))
+s = a["answer_selection"]
+assert s is not None and s["answer_rank"] is not None and s["checked"] <= 4, s
+first = s["rejected"][0]
+assert first["rank"] == 0 and first["failures"][0].startswith("robustness: "), first
+assert a["step_report"]["passed"] is True and a["step_report"]["robustness"]["valid_fraction"] >= 0.95
+# The answer is another candidate than the search's best, worse by objective, and its record says so.
+assert a["best"]["score"] > first["score"], (a["best"]["score"], first["score"])
+assert abs(a["step_report"]["score"] - a["best"]["score"]) < 1e-12
+# Same seed, same answer, whatever the thread count.
+assert a2["best"]["forces"] == a["best"]["forces"] and a2["answer_selection"] == s
+# Without stand-ins the best stays, flagged with its reason.
+assert f["answer_selection"] is None and f["step_report"]["passed"] is False
+assert f["best"]["score"] == first["score"]
+assert any(x.startswith("robustness: ") for x in f["step_report"]["failures"]), f["step_report"]["failures"]
+# When none of the checked candidates passes, the search's best stays, flagged.
+t = n["answer_selection"]
+assert t is not None and t["answer_rank"] is None and len(t["rejected"]) == t["checked"], t
+assert n["step_report"]["passed"] is False and n["best"]["score"] == t["rejected"][0]["score"]
+PY
+    ;;
   GradientStrategyMinimisesRobustAndTippingObjectives)
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
       --robust-form scenario --robust-scenarios 2 --max-evaluations 20 --robust-samples 5 --quiet --out r.json
