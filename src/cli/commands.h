@@ -41,7 +41,7 @@ struct SolverArgs {
   std::string mass_scheme = "uniform";  // DR: uniform, stiffness or adaptive-time-step
   double mass_safety_factor = 1.3;      // DR: λ of the stiffness-based masses, >= 1
   // Newton: the DR warm start, "auto" (above the dense size), "off", "on", or a residual force
-  // in N (> 0: on, DR to that residual; the default residual is 0.1 N)
+  // in N (> 0: on, DR to that residual; the default residual is 0.03 N)
   std::string newton_warm_start = "auto";
 };
 

@@ -89,7 +89,7 @@ void AddSolverOptions(CLI::App* app, tensegrity::cli::SolverArgs* args) {
       ->check(kFinite)
       ->capture_default_str();
   app->add_option("--newton-warm-start", args->newton_warm_start,
-                  "Newton: dynamic relaxation first, to 0.1 N, then Newton: auto (structures above "
+                  "Newton: dynamic relaxation first, to 0.03 N, then Newton: auto (structures above "
                   "60 free coordinates, where it is faster), off, on, or a residual force in N "
                   "(on, DR to that residual)")
       ->capture_default_str();

@@ -93,8 +93,11 @@ struct NewtonSolverOptions {
   NewtonWarmStart warm_start = NewtonWarmStart::kAuto;
   // The warm start's DR runs until the largest residual nodal force is at most this, N; then
   // Newton starts from where it stopped. 0: no warm start whatever warm_start says (the
-  // option's former meaning); >= 0 and finite.
-  double warm_start_residual = 0.1;
+  // option's former meaning); >= 0 and finite. 0.03 N rather than the former 0.1 N: on the
+  // tallest towers the trust region after a looser warm start spends its steps on the soft
+  // bending modes (10,000 members: 70 Newton steps after DR to 0.1 N, 38 after 0.03 N, for 20 %
+  // less CPU; 2,008 members: 24 against 9; BENCHMARKS.md, branch newton-flat2).
+  double warm_start_residual = 0.03;
   // Cap on the warm start's DR steps (reaching it is no failure: Newton starts from there); >= 1.
   int warm_start_max_iterations = 100000;
   // Stability: kStable when every LDLᵀ pivot of the reduced Hessian at the solution exceeds this

@@ -71,10 +71,11 @@ TEST(PrismTowerAgreement, WarmStartedAndInertiaCorrectedNewtonMatchDynamicRelaxa
   }
 }
 
-// The trust region (the default above 60 free coordinates) on taller towers, up to 1,000 members
-// (42 stages): the same equilibrium as DR, with rod lengths exact.
+// The default solver above 60 free coordinates (DR warm start to 0.03 N, then the trust region)
+// on taller towers, up to 2,008 members (84 stages): the same equilibrium as DR, with rod lengths
+// exact.
 TEST(PrismTowerAgreement, TrustRegionNewtonMatchesDynamicRelaxationOnTallTowers) {
-  for (int k : {10, 21, 42}) {
+  for (int k : {10, 21, 42, 84}) {
     const Structure tower = PrismTower({.num_stages = k, .num_struts = 4});
     const Eigen::VectorXd actuation = Eigen::VectorXd::Zero(tower.num_cables());
     const DynamicRelaxation dr({.time_step = 0.01, .residual_tolerance = 1e-8, .max_iterations = 200000});
