@@ -1,8 +1,10 @@
 // Growth study: dynamic relaxation and Newton (line search with dense and sparse linear algebra,
 // the sparse trust region, the trust region on the inertia-correcting LDLᵀ, the trust region
 // after a DR warm start to 1 N and to 0.1 N, the latter also with the damping floor 1/10 and with
-// the first damping at its floor ("_undamped"), and the solver's defaults, "newton_default":
-// the automatic globalisation and warm start) on stacked prism towers (formfind/tower.h, 4 struts
+// the first damping at its floor ("_undamped"), the solver's defaults, "newton_default":
+// the automatic globalisation and warm start, and those defaults with the corotational
+// retraction's second-order term in the trust region's model and the damping floor 1/100,
+// "newton_corotational_model") on stacked prism towers (formfind/tower.h, 4 struts
 // per stage, no actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's
 // largest size is set below. Every Newton row uses a fresh sparse workspace per solve
 // (keep_symbolic_analysis off); BM_CandidateAnalysisReuse compares that with the kept one.
@@ -76,6 +78,17 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
     DynamicRelaxationOptions options{.time_step = 0.01, .residual_tolerance = 1e-4};
     *tolerance = options.residual_tolerance;
     return std::make_unique<DynamicRelaxation>(options);
+  }
+  if (name == "newton_corotational_model") {
+    // The defaults with the corotational retraction's second-order term in the trust region's
+    // model and the damping floor 1/100.
+    NewtonSolverOptions options{.max_iterations = 2000,
+                                .trust_region_damping_floor = 0.01,
+                                .trust_region_corotational_model = true,
+                                .compute_stability = false,
+                                .keep_symbolic_analysis = false};
+    *tolerance = options.residual_tolerance;
+    return std::make_unique<NewtonSolver>(options);
   }
   if (name == "newton_default") {
     // The solver's defaults (automatic globalisation and warm start), stability not classified,
@@ -162,7 +175,8 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
   state.counters["cpu_us_per_equil"] = cpu_us_per_equil;
   state.counters["heap_peak_kb"] = heap_peak_kb;
   state.counters["allocations"] = allocations;
-  if (solver_name.rfind("newton_warm_start", 0) == 0 || solver_name == "newton_default") {
+  if (solver_name.rfind("newton_warm_start", 0) == 0 || solver_name == "newton_default" ||
+      solver_name == "newton_corotational_model") {
     // The warm start's DR steps, as the solver's message reports them.
     const std::size_t at = check.message.find(" after ");
     state.counters["warm_start_steps"] =
@@ -206,6 +220,8 @@ BENCHMARK_CAPTURE(BM_Tower, newton_trust_region, std::string("newton_trust_regio
 BENCHMARK_CAPTURE(BM_Tower, newton_inertia_corrected, std::string("newton_inertia_corrected"))
     ->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_default, std::string("newton_default"))->Apply(AllSizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_corotational_model, std::string("newton_corotational_model"))
+    ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_1, std::string("newton_warm_start_1"))
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_0.1, std::string("newton_warm_start_0.1"))

@@ -33,6 +33,7 @@ void to_json(json& j, const NewtonSolverOptions& o) {
        {"trust_region_warm_start_damping", JsonNumber(o.trust_region_warm_start_damping)},
        {"min_pivot", JsonNumber(o.min_pivot)},
        {"trust_region_damping_floor", JsonNumber(o.trust_region_damping_floor)},
+       {"trust_region_corotational_model", o.trust_region_corotational_model},
        {"trust_region_min_gain_ratio", JsonNumber(o.trust_region_min_gain_ratio)},
        {"warm_start", ToString(o.warm_start)},
        {"warm_start_residual", JsonNumber(o.warm_start_residual)},
@@ -58,6 +59,7 @@ void from_json(const json& j, NewtonSolverOptions& o) {
   ReadField(j, "trust_region_warm_start_damping", &o.trust_region_warm_start_damping);
   ReadField(j, "min_pivot", &o.min_pivot);
   ReadField(j, "trust_region_damping_floor", &o.trust_region_damping_floor);
+  ReadField(j, "trust_region_corotational_model", &o.trust_region_corotational_model);
   ReadField(j, "trust_region_min_gain_ratio", &o.trust_region_min_gain_ratio);
   ReadEnum(j, "warm_start", &o.warm_start, &NewtonWarmStartFromString);
   ReadField(j, "warm_start_residual", &o.warm_start_residual);

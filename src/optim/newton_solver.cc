@@ -348,6 +348,10 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
                         : std::make_unique<TangentSpace>(structure, configuration);
       gradient = tangent->Reduce(tangent->PullBack(structure, node_gradient));
       hessian.Assemble(structure, actuation, positions, node_gradient, configuration, *tangent);
+      if (o.trust_region_corotational_model) {
+        hessian.AddMatrix(retraction.SecondOrderTerm(structure, *tangent, configuration, positions,
+                                                     node_gradient));
+      }
       scale = std::max(hessian.MaxAbsDiagonal(), 1e-300);
       assembled = true;
     }

@@ -83,6 +83,15 @@ struct NewtonSolverOptions {
   // update above); smaller lets λ fall faster after very good steps (after a warm start, 1/10:
   // BENCHMARKS.md); in (0, 1).
   double trust_region_damping_floor = 1.0 / 3.0;
+  // Trust region: add the corotational retraction's second-order term to the model's Hessian
+  // (CorotationalRetraction::SecondOrderTerm), so that the model is that of E along the path the
+  // steps follow. Without it the model is the linear retraction's, and along the soft bending
+  // modes of a tall tower its curvature is several times E's along the path (gain ratios ~1.85:
+  // BENCHMARKS.md, branch newton-flat2); with it the gain ratios are ≈ 1 and, with
+  // trust_region_damping_floor = 0.01, the 10,000-member tower takes 22 Newton steps instead of
+  // 38. Off by default: the term's assembly (triplets, a new sparse pattern and symbolic analysis
+  // every step) costs far more than the steps it saves.
+  bool trust_region_corotational_model = false;
   // Smallest gain ratio at which a trust-region step is accepted; in [0, 0.25).
   double trust_region_min_gain_ratio = 1e-4;
   // Dynamic-relaxation warm start (formfind/dynamic_relaxation.h: stiffness masses, Barnes'

@@ -377,6 +377,102 @@ RodConfiguration CorotationalRetraction::Retract(const Structure& structure,
   return moved;
 }
 
+Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
+    const Structure& structure, const TangentSpace& tangent, const RodConfiguration& configuration,
+    const Positions& positions, const Positions& node_gradient) const {
+  const int num_rods = structure.num_rods();
+  // W_r: ω_r = Σ_k W_r[k] δ_{rods_r[k]} (3 × 5 blocks).
+  std::vector<std::vector<int>> rods(num_rods);
+  std::vector<std::vector<Eigen::Matrix<double, 3, 5>>> blocks(num_rods);
+  for (int r = 0; r < num_rods; ++r) {
+    const std::vector<int>& nodes = fit_nodes_[r];
+    Eigen::Vector3d mean_position = Eigen::Vector3d::Zero();
+    for (int i : nodes) mean_position += positions.col(i);
+    mean_position /= static_cast<double>(nodes.size());
+    Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+    for (int i : nodes) {
+      const Eigen::Vector3d p = positions.col(i) - mean_position;
+      inertia += p.squaredNorm() * Eigen::Matrix3d::Identity() - p * p.transpose();
+    }
+    inertia.diagonal().array() += 1e-12 * inertia.trace() + 1e-300;
+    const Eigen::Matrix3d inverse = inertia.inverse();
+    for (int i : nodes) {
+      const Eigen::Vector3d p = positions.col(i) - mean_position;
+      Eigen::Matrix3d cross;
+      cross << 0, -p.z(), p.y(), p.z(), 0, -p.x(), -p.y(), p.x(), 0;
+      const int q = structure.RodOfNode(i);
+      const Eigen::Matrix<double, 3, 5> block = inverse * cross * tangent.NodeJacobian(structure, i);
+      auto it = std::find(rods[r].begin(), rods[r].end(), q);
+      if (it == rods[r].end()) {
+        rods[r].push_back(q);
+        blocks[r].push_back(block);
+      } else {
+        blocks[r][it - rods[r].begin()] += block;
+      }
+    }
+  }
+  // Subtree sums of the centre forces.
+  Eigen::Matrix3Xd subtree(3, num_rods);
+  for (int r = 0; r < num_rods; ++r) {
+    const Rod& rod = structure.rod(r);
+    subtree.col(r) = node_gradient.col(rod.node_a) + node_gradient.col(rod.node_b);
+  }
+  for (int k = num_rods - 1; k >= 0; --k) {
+    const int q = order_[k];
+    if (parent_[q] >= 0) subtree.col(parent_[q]) += subtree.col(q);
+  }
+  const std::vector<int>& index = tangent.reduced_index();
+  std::vector<Eigen::Triplet<double>> triplets;
+  auto add = [&](const std::vector<int>& rs, const std::vector<Eigen::Matrix<double, 3, 5>>& ws,
+                 const Eigen::Matrix3d& a) {
+    for (std::size_t x = 0; x < rs.size(); ++x) {
+      for (std::size_t y = 0; y < rs.size(); ++y) {
+        const Eigen::Matrix<double, 5, 5> m = ws[x].transpose() * a * ws[y];
+        for (int i = 0; i < 5; ++i) {
+          const int ri = index[5 * rs[x] + i];
+          if (ri < 0) continue;
+          for (int j = 0; j < 5; ++j) {
+            const int rj = index[5 * rs[y] + j];
+            if (rj < 0) continue;
+            triplets.emplace_back(ri, rj, m(i, j));
+          }
+        }
+      }
+    }
+  };
+  for (int q = 0; q < num_rods; ++q) {
+    const int p = parent_[q];
+    if (p >= 0) {
+      const Eigen::Vector3d d = configuration.centers.col(q) - configuration.centers.col(p);
+      const Eigen::Vector3d sum = subtree.col(q);
+      const Eigen::Matrix3d a =
+          0.5 * (d * sum.transpose() + sum * d.transpose()) - d.dot(sum) * Eigen::Matrix3d::Identity();
+      std::vector<int> rs = rods[p];
+      std::vector<Eigen::Matrix<double, 3, 5>> ws;
+      for (const auto& b : blocks[p]) ws.push_back(0.5 * b);
+      for (std::size_t k = 0; k < rods[q].size(); ++k) {
+        auto it = std::find(rs.begin(), rs.end(), rods[q][k]);
+        if (it == rs.end()) {
+          rs.push_back(rods[q][k]);
+          ws.push_back(0.5 * blocks[q][k]);
+        } else {
+          ws[it - rs.begin()] += 0.5 * blocks[q][k];
+        }
+      }
+      add(rs, ws, a);
+    }
+    const Rod& rod = structure.rod(q);
+    const Eigen::Vector3d u = configuration.directions.col(q);
+    const Eigen::Vector3d gu =
+        (0.5 * rod.length) * (node_gradient.col(rod.node_b) - node_gradient.col(rod.node_a));
+    const Eigen::Vector3d w = gu - u.dot(gu) * u;
+    add(rods[q], blocks[q], 0.5 * (u * w.transpose() + w * u.transpose()));
+  }
+  Eigen::SparseMatrix<double> result(tangent.reduced_dimension(), tangent.reduced_dimension());
+  result.setFromTriplets(triplets.begin(), triplets.end());
+  return result;
+}
+
 double EnergyAndNodeGradient(const Structure& structure, const Eigen::VectorXd& actuation,
                              const Positions& positions, Positions* node_gradient) {
   node_gradient->setZero(3, structure.num_nodes());
@@ -652,6 +748,23 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
   } else {
     dense_ = ReducedHessianDense(structure, actuation, positions, node_gradient, configuration,
                                  tangent);
+  }
+}
+
+void ReducedHessian::AddMatrix(const Eigen::SparseMatrix<double>& matrix) {
+  if (matrix.rows() != dimension() || matrix.cols() != dimension()) {
+    throw std::invalid_argument("reduced Hessian: a " + std::to_string(matrix.rows()) + " × " +
+                                std::to_string(matrix.cols()) + " matrix added to one of dimension " +
+                                std::to_string(dimension()) + "; must be the same size");
+  }
+  factors_->kind = Factors::Kind::kNone;
+  if (sparse_) {
+    sparse_matrix_ = Eigen::SparseMatrix<double>(sparse_matrix_ + matrix);
+    factors_->sparse->cholmod_analysed = false;
+    factors_->sparse->modified_analysed = false;
+    factors_->sparse->slots.clear();
+  } else {
+    dense_ += Eigen::MatrixXd(matrix);
   }
 }
 

@@ -125,6 +125,18 @@ class CorotationalRetraction {
                            const RodConfiguration& configuration, const Positions& positions,
                            const Eigen::VectorXd& step) const;
 
+  // The second-order term this retraction adds to the energy's model beyond the linear
+  // retraction's (whose model is the reduced Hessian): the symmetric matrix G in the free
+  // coordinates of `tangent` with d²/dt² E(Retract(t δ)) at t = 0 equal to δᵀ (H + G) δ.
+  // Per tree edge p → q with offset d = c_q − c_p and S the summed centre force ∂E/∂c of q's
+  // subtree: ω̄ᵀ (½ (d Sᵀ + S dᵀ) − (d · S) I) ω̄, ω̄ the edge's mean fitted rotation (linear in
+  // δ); per rod: (ω · u)(ω · P_u ∂E/∂u). It vanishes at an equilibrium (S = 0, P_u ∂E/∂u = 0)
+  // and couples rods up to three cable hops apart. `node_gradient` is ∂E/∂x at `positions`.
+  Eigen::SparseMatrix<double> SecondOrderTerm(const Structure& structure, const TangentSpace& tangent,
+                                              const RodConfiguration& configuration,
+                                              const Positions& positions,
+                                              const Positions& node_gradient) const;
+
  private:
   std::vector<int> order_;                    // rods in breadth-first order, roots first in each tree
   std::vector<int> parent_;                   // parent rod in the tree, −1 for a root
@@ -210,6 +222,11 @@ class ReducedHessian {
                 const Positions& positions, const Positions& node_gradient,
                 const RodConfiguration& configuration, const TangentSpace& tangent);
 
+  // Adds a symmetric matrix of dimension() (both triangles) to the assembled one; drops any
+  // factorisation. Sparse: the sum's pattern replaces the fixed one, so the next Assemble and
+  // factorisation rebuild the pattern and the symbolic analysis. Throws std::invalid_argument
+  // for a wrong size.
+  void AddMatrix(const Eigen::SparseMatrix<double>& matrix);
   // Largest absolute diagonal entry (the scale for damping and pivot tolerances); 0 when empty.
   double MaxAbsDiagonal() const;
 

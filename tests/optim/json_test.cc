@@ -28,6 +28,7 @@ NewtonSolverOptions EveryNewtonField() {
           .trust_region_warm_start_damping = 3e-11,
           .min_pivot = 3e-7,
           .trust_region_damping_floor = 0.2,
+          .trust_region_corotational_model = true,
           .trust_region_min_gain_ratio = 2e-4,
           .warm_start = NewtonWarmStart::kOn,
           .warm_start_residual = 0.5,

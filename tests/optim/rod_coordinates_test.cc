@@ -75,6 +75,49 @@ TEST(CorotationalRetraction, AgreesWithTheLinearRetractionToFirstOrder) {
   EXPECT_GT(previous, 0);
 }
 
+// The model of E along the corotational retraction: the second derivative of
+// φ(t) = E(Retract(t δ)) at t = 0 (central differences) is δᵀ (H + G) δ, H the reduced Hessian
+// (the linear retraction's model) and G the retraction's SecondOrderTerm, for random steps on a
+// tower far from equilibrium, where G is not small against H along them.
+TEST(CorotationalRetraction, SecondOrderTermMakesTheHessianTheModelAlongItsPath) {
+  const Structure tower = PrismTower({.num_stages = 3, .num_struts = 4});
+  const Eigen::VectorXd actuation = Eigen::VectorXd::Constant(tower.num_cables(), 0.5);
+  const RodConfiguration configuration =
+      RodConfigurationFromPositions(tower, tower.initial_positions());
+  const Positions positions = NodePositions(tower, configuration);
+  Positions node_gradient;
+  const double energy = EnergyAndNodeGradient(tower, actuation, positions, &node_gradient);
+  const TangentSpace tangent(tower, configuration);
+  const CorotationalRetraction retraction(tower);
+  const Eigen::SparseMatrix<double> hessian = ReducedHessianSparse(
+      tower, actuation, positions, node_gradient, configuration, tangent);
+  const Eigen::SparseMatrix<double> term =
+      retraction.SecondOrderTerm(tower, tangent, configuration, positions, node_gradient);
+  ASSERT_EQ(term.rows(), tangent.reduced_dimension());
+  EXPECT_LT((Eigen::MatrixXd(term) - Eigen::MatrixXd(term).transpose()).cwiseAbs().maxCoeff(),
+            1e-9 * Eigen::MatrixXd(term).cwiseAbs().maxCoeff());
+  std::mt19937 rng(5);
+  std::normal_distribution<double> normal;
+  for (int trial = 0; trial < 3; ++trial) {
+    Eigen::VectorXd step(tangent.reduced_dimension());
+    for (int i = 0; i < step.size(); ++i) step[i] = normal(rng);
+    const Eigen::VectorXd full = tangent.Expand(step);
+    const auto energy_at = [&](double t) {
+      Positions gradient;
+      return EnergyAndNodeGradient(
+          tower, actuation,
+          NodePositions(tower, retraction.Retract(tower, tangent, configuration, positions, t * full)),
+          &gradient);
+    };
+    const double t = 1e-4;
+    const double second = (energy_at(t) - 2 * energy + energy_at(-t)) / (t * t);
+    const double linear_model = step.dot(hessian * step);
+    const double model = linear_model + step.dot(term * step);
+    EXPECT_NEAR(model, second, 1e-5 * std::abs(second)) << "trial " << trial;
+    EXPECT_GT(std::abs(model - linear_model), 1e-3 * std::abs(second)) << "trial " << trial;
+  }
+}
+
 // A tangent space built with a previous one keeps that one's gauge after a small move (so the
 // sparse pattern, and its symbolic analysis, stay), and that gauge still removes the rigid
 // motions: their generators restricted to the pinned coordinates have full rank 6.
