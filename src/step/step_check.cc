@@ -454,35 +454,6 @@ struct WarmPoint {
   std::vector<int> pattern;
 };
 
-// Where the followed branch may end next: the smallest λ-distance at which a taut cable goes
-// slack, from the cables' stretches and their rates along the path's tangent at an accepted
-// point (one Newton step on each stretch: accurate to second order). Past such a point E loses
-// that cable's stiffness; when the Hessian without it is indefinite the stable branch ends there
-// (the corrector fails just past it). NaN when no taut cable shortens.
-double SlackDistance(const Structure& structure, const PathState& state) {
-  if (state.tangent.size() == 0) return kNaN;
-  const Eigen::VectorXd expanded = state.lin.tangent->Expand(state.tangent);
-  Positions velocity(3, structure.num_nodes());
-  for (int i = 0; i < structure.num_nodes(); ++i) {
-    const int r = structure.RodOfNode(i);
-    velocity.col(i) = state.lin.tangent->NodeJacobian(structure, i) * expanded.segment<5>(5 * r);
-  }
-  double distance = kNaN;
-  for (int c = 0; c < structure.num_cables(); ++c) {
-    const Cable& cable = structure.cable(c);
-    const Eigen::Vector3d d =
-        state.lin.positions.col(cable.node_b) - state.lin.positions.col(cable.node_a);
-    const double length = d.norm();
-    const double stretch = length - cable.rest_length;
-    if (!(stretch > 0 && length > 0)) continue;
-    const double rate = d.dot(velocity.col(cable.node_b) - velocity.col(cable.node_a)) / length;
-    if (!(rate < 0)) continue;
-    const double to_slack = -stretch / rate;
-    if (!(to_slack >= distance)) distance = to_slack;
-  }
-  return distance;
-}
-
 }  // namespace
 
 // The weightless ramp's start corrected at λ = 0, shared by every ramp of a StepChecker (it
@@ -516,14 +487,6 @@ struct RampShortcuts {
   // options, and its exact margin: taken instead of correcting it again (it does not depend on
   // the ramp's end actuation), counted in the corrector iterations as when corrected.
   const RampStartState* corrected_start = nullptr;
-  // After a rejected step whose corrector met an indefinite Hessian with a slack point inside it,
-  // the next steps end just short of where that taut cable goes slack (SlackDistance): a branch
-  // that ends there (the six-strut's folds) is approached in a step or two instead of by a
-  // rejection at every halving; once a step is accepted past the predicted point, plain steps
-  // for the rest of the ramp. The same acceptance test and end rule (a rejected step of
-  // min_step), so the same snaps; the accepted points (and so the path minima) and the branch
-  // end's λ within min_step differ from the plain ramp's.
-  bool predict_fold = false;
 };
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
@@ -758,27 +721,10 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
 
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
-  // shortcuts.predict_fold: after a rejected step whose corrector met an indefinite Hessian and
-  // that a slack point lies within, each step ends half a min_step short of that slack point as
-  // predicted at its start (at least min_step), until a step is rejected at min_step (the branch
-  // ends there) or one is accepted past it (the path continues through it: plain steps from then
-  // on, no more predictions on this ramp).
-  bool predict_fold = shortcuts.predict_fold, approaching = false;
-  double cap = kInf, slack_at = kInf;  // the step cap and the predicted slack point's λ
-  auto aim = [&](const PathState& state) {
-    const double distance = SlackDistance(structure, state);
-    if (!(distance > 0)) {
-      approaching = false;
-      cap = slack_at = kInf;
-      return;
-    }
-    slack_at = state.lambda + distance;
-    cap = std::max(options.min_step, distance - 0.5 * options.min_step);
-  };
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
-    const double step = std::min({h, cap, 1.0 - current.lambda});
-    const double lambda = (1.0 - current.lambda <= step) ? 1.0 : current.lambda + step;
+    const double step = std::min(h, 1.0 - current.lambda);
+    const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
     const RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
     const Positions predicted_positions = NodePositions(structure, predicted);
     // The plain corrector's acceptance: the corrected point near the predicted one.
@@ -811,27 +757,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       std::swap(current, trial);
       keep_warm(current);
       if (used <= 3) h = std::min(2 * h, options.max_step);
-      if (approaching) {
-        if (current.lambda > slack_at) {
-          // The path went on through the slack point: no more predictions on this ramp.
-          approaching = predict_fold = false;
-          cap = slack_at = kInf;
-        } else {
-          aim(current);
-        }
-      }
       continue;
     }
     ++result.rejected_steps;
     if (step > options.min_step) {
       h = std::max(0.5 * step, options.min_step);
-      if (predict_fold && !approaching && !trial.lin.positive_definite) {
-        const double distance = SlackDistance(structure, current);
-        if (distance < step) {
-          approaching = true;
-          aim(current);
-        }
-      }
       continue;
     }
     // The branch ends within min_step: let the robot settle where an energy-descending solve from
@@ -872,8 +802,6 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     ++result.steps;
     std::swap(current, landed);
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
-    approaching = false;
-    cap = slack_at = kInf;
   }
 
   FinishRamp(current.lambda, current.lin.positions, current.evaluation, &result);
@@ -1254,7 +1182,7 @@ class SampleRunner {
                       .record_start = &start_,
                       .corrected_start = checker.ramp_start()});
       have_start_ = start_.tangent != nullptr;
-      shortcuts_ = {.warm = &warm_, .predict_fold = true};
+      shortcuts_ = {.warm = &warm_};
     }
   }
 

@@ -216,12 +216,9 @@ struct RobustnessOptions {
   int threads = 1;
   // Weightless: each sample's corrector first tries chord Newton from the nominal ramp's point at
   // the same fraction with its factor (the plain corrector from the sample's own predictor when
-  // that does not contract or lands away from that predictor), and after a rejected step at a
-  // cable going slack its next steps aim just short of that slack point (predicted from the
-  // cables' stretch rates along the tangent) instead of halving toward the branch's end; false:
-  // each sample an independent plain ramp (FollowRamp). On the tested steps both give every
-  // sample's score within 1e-9 m and the same flags (the same snaps; the equilibria differ at the
-  // corrector's tolerance, a snapping sample's branch end by less than min_step).
+  // that does not contract or lands away from that predictor); false: each sample an independent
+  // plain ramp (FollowRamp). On the tested steps both give every sample's score within 1e-9 m and
+  // the same flags (the same step sequence; the equilibria differ at the corrector's tolerance).
   bool warm_start = true;
 
   bool IsValid(std::string* why) const;
