@@ -4,6 +4,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
@@ -334,13 +335,16 @@ TEST(StepCheck, MinValidFractionOutsideTheUnitIntervalIsRefused) {
 // Every warm-started sample (RobustnessOptions::warm_start) against the independent plain ramp of
 // the same perturbation: the score within 1e-9 m and the same flags, for a smooth answer and for
 // one whose ramp (and a share of the samples' ramps) has a fold.
-void ExpectWarmSamplesEqualPlainRamps(const Eigen::VectorXd& forces, int samples,
-                                      int* snapped) {
-  const StepChecker checker(Ball(), {.robustness = {.actuator_error = 2.0,
-                                                    .stiffness_error = 0.02,
-                                                    .rest_length_error = 0.002,
-                                                    .samples = samples,
-                                                    .seed = 5}});
+void ExpectWarmSamplesEqualPlainRamps(const Eigen::VectorXd& forces, int samples, int* snapped,
+                                      double stiffness_error = 0.02,
+                                      double rest_length_error = 0.002, std::uint64_t seed = 5) {
+  StepCheckOptions options;
+  options.robustness.actuator_error = 2.0;
+  options.robustness.stiffness_error = stiffness_error;
+  options.robustness.rest_length_error = rest_length_error;
+  options.robustness.samples = samples;
+  options.robustness.seed = seed;
+  const StepChecker checker(Ball(), options);
   const Positions answer = Solve(forces);
   const std::vector<RobustSample> warm = checker.RobustSamples(forces, answer, true);
   const std::vector<RobustSample> plain = checker.RobustSamples(forces, answer, false);
@@ -361,6 +365,16 @@ TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnASmoothAnswer
   int snapped = 0;
   ExpectWarmSamplesEqualPlainRamps(PaperStyleForces(), 16, &snapped);
   EXPECT_EQ(snapped, 0);
+}
+
+TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnASoftVertexAnswer) {
+  // The soft, flattened step the robust search finds for seed 4 (five cables at 45 N, the rest
+  // slack-free at 0; path margin 6.8 N/m): its samples' branches end where cables go slack, which
+  // a warm start that aims at the predicted slack point got wrong on 15 of 200 samples.
+  Eigen::VectorXd forces = Eigen::VectorXd::Zero(24);
+  for (int c : {0, 7, 16, 19, 20}) forces[c] = 45.0;
+  int snapped = 0;
+  ExpectWarmSamplesEqualPlainRamps(forces, 200, &snapped, 0.0, 0.0, 1);
 }
 
 TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnAnAnswerWithAFold) {
