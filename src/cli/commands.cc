@@ -519,10 +519,13 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
                                          best.equilibrium.positions);
     if (!answer_report->passed && keeper && !g_interrupt.load()) {
       json rejected = json::array();
-      rejected.push_back({{"rank", 0},
-                          {"objective_value", internal::JsonNumber(best.selectable_score())},
-                          {"score", internal::JsonNumber(best.evaluation.score)},
-                          {"failures", answer_report->failures}});
+      auto reject = [&rejected](int rank, const CandidateEvaluation& c, const StepReport& r) {
+        rejected.push_back({{"rank", rank},
+                            {"objective_value", internal::JsonNumber(c.selectable_score())},
+                            {"score", internal::JsonNumber(c.evaluation.score)},
+                            {"failures", r.failures}});
+      };
+      reject(0, best, *answer_report);
       const double niche = 0.1 * (run.problem.force_max - run.problem.force_min);
       std::vector<Eigen::VectorXd> checked{best.forces};
       int rank = 0, chosen = -1, checks = 0;
@@ -544,10 +547,7 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
           run.result.best = candidate;
           break;
         }
-        rejected.push_back({{"rank", rank},
-                            {"objective_value", internal::JsonNumber(candidate.selectable_score())},
-                            {"score", internal::JsonNumber(candidate.evaluation.score)},
-                            {"failures", report.failures}});
+        reject(rank, candidate, report);
       }
       selection = {{"candidates_kept", static_cast<int>(keeper->kept().size())},
                    {"niche_n", niche},

@@ -16,6 +16,7 @@
 #include "formfind/internal/format.h"
 #include "formfind/evaluation.h"
 #include "formfind/statics.h"
+#include "optim/internal/shape_metric.h"
 
 namespace tensegrity {
 namespace {
@@ -366,28 +367,11 @@ double GroundedStabilityMargin(const Structure& structure, const Eigen::VectorXd
     node_map.block<3, 5>(3 * i, 5 * structure.RodOfNode(i)) = f.tangent->NodeJacobian(structure, i);
   }
   const Eigen::MatrixXd displacements = node_map * z;
-  const Eigen::Vector3d centroid = f.positions.rowwise().mean();
-  Eigen::MatrixXd motions(3 * n, 6);
-  for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d arm = f.positions.col(i) - centroid;
-    for (int k = 0; k < 3; ++k) {
-      motions.block<3, 1>(3 * i, k) = Eigen::Vector3d::Unit(k);
-      motions.block<3, 1>(3 * i, 3 + k) = Eigen::Vector3d::Unit(k).cross(arm);
-    }
-  }
-  const Eigen::HouseholderQR<Eigen::MatrixXd> qr(motions);
-  const Eigen::MatrixXd rigid = qr.householderQ() * Eigen::MatrixXd::Identity(3 * n, 6);
-  const Eigen::MatrixXd rigid_part = rigid.transpose() * displacements;
+  const Eigen::MatrixXd rigid_part =
+      internal::RigidDisplacementBasis(f.positions).transpose() * displacements;
   const Eigen::MatrixXd metric =
       displacements.transpose() * displacements - rigid_part.transpose() * rigid_part;
-  const Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (metric + metric.transpose()));
-  if (llt.info() != Eigen::Success) return std::numeric_limits<double>::quiet_NaN();
-  const Eigen::MatrixXd left = llt.matrixL().solve(hessian);
-  const Eigen::MatrixXd whitened = llt.matrixL().solve(left.transpose());
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (whitened + whitened.transpose()),
-                                                             Eigen::EigenvaluesOnly);
-  if (eigen.info() != Eigen::Success) return std::numeric_limits<double>::quiet_NaN();
-  return eigen.eigenvalues()(0);
+  return internal::SmallestGeneralizedEigenvalue(hessian, metric);
 }
 
 GroundReactions ComputeGroundReactions(const Structure& structure, const Eigen::VectorXd& actuation,

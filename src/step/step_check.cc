@@ -15,6 +15,7 @@
 #include "formfind/statics.h"
 #include "formfind/landing.h"
 #include "optim/implicit_gradient.h"
+#include "optim/internal/shape_metric.h"
 #include "optim/newton_solver.h"
 #include "optim/rod_coordinates.h"
 
@@ -62,17 +63,7 @@ struct ShapeMetric {
         if (j >= 0) node_map.block<3, 1>(3 * i, j) = jacobian.col(k);
       }
     }
-    const Eigen::Vector3d centroid = positions.rowwise().mean();
-    Eigen::MatrixXd motions(3 * n, 6);
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d arm = positions.col(i) - centroid;
-      for (int k = 0; k < 3; ++k) {
-        motions.block<3, 1>(3 * i, k) = Eigen::Vector3d::Unit(k);
-        motions.block<3, 1>(3 * i, 3 + k) = Eigen::Vector3d::Unit(k).cross(arm);
-      }
-    }
-    const Eigen::HouseholderQR<Eigen::MatrixXd> qr(motions);
-    rigid = qr.householderQ() * Eigen::MatrixXd::Identity(3 * n, 6);
+    rigid = internal::RigidDisplacementBasis(positions);
   }
   Eigen::MatrixXd Matrix() const {
     const Eigen::MatrixXd qb = rigid.transpose() * node_map;
@@ -92,16 +83,7 @@ double MarginFromHessian(const Structure& structure, const Positions& positions,
                          Eigen::VectorXd* vector = nullptr) {
   if (tangent.reduced_dimension() == 0) return kNaN;
   const ShapeMetric shape(structure, positions, tangent);
-  const Eigen::LLT<Eigen::MatrixXd> llt(shape.Matrix());
-  if (llt.info() != Eigen::Success) return kNaN;
-  const Eigen::MatrixXd left = llt.matrixL().solve(hessian);
-  const Eigen::MatrixXd whitened = llt.matrixL().solve(left.transpose());
-  const Eigen::MatrixXd symmetric = 0.5 * (whitened + whitened.transpose());
-  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(
-      symmetric, vector ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
-  if (eigen.info() != Eigen::Success) return kNaN;
-  if (vector) *vector = llt.matrixU().solve(eigen.eigenvectors().col(0));
-  return eigen.eigenvalues()(0);
+  return internal::SmallestGeneralizedEigenvalue(hessian, shape.Matrix(), vector);
 }
 
 // The same margin by inverse iteration (v ← H⁻¹ M v, Rayleigh quotient) with the factor of a

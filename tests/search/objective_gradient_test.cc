@@ -140,6 +140,21 @@ TEST(RobustScenarios, GradientEqualsCentralFiniteDifferencesOfTheResolvedWorstCa
   ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
 }
 
+// The best sub-problem's objective gradient at SomeForces, checked against central differences
+// (ExpectGradientMatchesCentralDifferences); the gradient through `gradient`.
+void ExpectBestGradientMatchesCentralDifferences(const SearchProblem& problem,
+                                                 Eigen::VectorXd* gradient) {
+  SearchResult result;
+  CandidateEvaluator evaluator(problem, {}, &result, 10);
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const EvaluatedPoint* point = evaluator.Evaluate(forces);
+  ASSERT_NE(point, nullptr);
+  ASSERT_TRUE(point->valid) << point->message;
+  const int best = BestSubproblem(evaluator, *point);
+  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, gradient)) << point->message;
+  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, *gradient);
+}
+
 SearchProblem CvarProblem(double error) {
   SearchProblem problem = BallProblem();
   problem.objective_kind = ObjectiveKind::kRobust;
@@ -208,17 +223,9 @@ TEST(RobustCvar, IsTheMeanOfTheWorstSamplesAndTheNominalScoreAtZeroError) {
 
 TEST(RobustCvar, GradientEqualsCentralFiniteDifferencesOfTheResolvedTailMean) {
   const SearchProblem problem = CvarProblem(1.0);
-  SearchResult result;
-  CandidateEvaluator evaluator(problem, {}, &result, 10);
-  const Eigen::VectorXd forces = SomeForces(problem);
-  const EvaluatedPoint* point = evaluator.Evaluate(forces);
-  ASSERT_NE(point, nullptr);
-  ASSERT_TRUE(point->valid) << point->message;
-  const int best = BestSubproblem(evaluator, *point);
   Eigen::VectorXd gradient;
-  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
+  ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
   EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
-  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
 }
 
 // The ball with cable c's stiffness and rest length scaled by (1 + ε_c) and (1 + η_c), built
@@ -320,33 +327,17 @@ TEST(RobustCvar, GradientWithStiffnessAndRestLengthErrorsEqualsCentralDifference
   SearchProblem problem = CvarProblem(1.0);
   problem.objective_stiffness_error = 0.1;
   problem.objective_rest_length_error = 0.03;
-  SearchResult result;
-  CandidateEvaluator evaluator(problem, {}, &result, 10);
-  const Eigen::VectorXd forces = SomeForces(problem);
-  const EvaluatedPoint* point = evaluator.Evaluate(forces);
-  ASSERT_NE(point, nullptr);
-  ASSERT_TRUE(point->valid) << point->message;
-  const int best = BestSubproblem(evaluator, *point);
   Eigen::VectorXd gradient;
-  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
+  ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
   EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
-  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
 }
 
 TEST(RobustScenarios, GradientWithStiffnessAndRestLengthCornersEqualsCentralDifferences) {
   SearchProblem problem = ScenarioProblem(1.0);
   problem.objective_stiffness_error = 0.1;
   problem.objective_rest_length_error = 0.03;
-  SearchResult result;
-  CandidateEvaluator evaluator(problem, {}, &result, 10);
-  const Eigen::VectorXd forces = SomeForces(problem);
-  const EvaluatedPoint* point = evaluator.Evaluate(forces);
-  ASSERT_NE(point, nullptr);
-  ASSERT_TRUE(point->valid) << point->message;
-  const int best = BestSubproblem(evaluator, *point);
   Eigen::VectorXd gradient;
-  ASSERT_TRUE(evaluator.ObjectiveGradient(*point, best, &gradient)) << point->message;
-  ExpectGradientMatchesCentralDifferences(problem, forces, evaluator, *point, best, gradient);
+  ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
 }
 
 // The jump of a sample measured from its first-order prediction x + J (δF + δT): for tiny errors
