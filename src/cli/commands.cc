@@ -498,6 +498,7 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   }
   InstallSignalHandlers();
   run.result = strategy->Run(run.problem, run_options);
+  run.problem.candidate_observer = nullptr;  // the re-solves below are not the search's
   if (!quiet) std::cerr << "\n";
   if (record_best_trace && run.result.found() && !g_interrupt.load()) {
     // Re-solve the best forces with the trace on: the paper's Fig. 2 for the best sample.
@@ -539,15 +540,20 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
         if (near) continue;
         checked.push_back(candidate.forces);
         ++checks;
-        const StepReport report = answer_checker.Check(run.problem.FullActuation(candidate.forces),
-                                                       candidate.equilibrium.positions);
+        // A candidate a resumed run replayed has no shape: solved again, it is the one the
+        // previous run had (the replay checks that for its best).
+        const CandidateEvaluation solved = candidate.equilibrium.positions.size() > 0
+                                               ? candidate
+                                               : EvaluateCandidate(run.problem, candidate.forces);
+        const StepReport report = answer_checker.Check(run.problem.FullActuation(solved.forces),
+                                                       solved.equilibrium.positions);
         if (report.passed) {
           chosen = rank;
           answer_report = report;
-          run.result.best = candidate;
+          run.result.best = solved;
           break;
         }
-        reject(rank, candidate, report);
+        reject(rank, solved, report);
       }
       selection = {{"candidates_kept", static_cast<int>(keeper->kept().size())},
                    {"niche_n", niche},

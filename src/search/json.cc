@@ -288,12 +288,15 @@ void to_json(json& j, const GenerationLog& g) {
        {"center", JsonVector(g.center)},
        {"best_sample", g.best_sample},
        {"forces", std::move(forces)}};
+  if (!g.objectives.empty()) j["objectives"] = JsonNumbers(g.objectives);
 }
 
 void from_json(const json& j, GenerationLog& g) {
   internal::RequireObject(j, "generation");
   ReadField(j, "scores", &g.scores);
   ReadField(j, "valid", &g.valid);
+  g.objectives.clear();
+  if (j.contains("objectives")) ReadField(j, "objectives", &g.objectives);
   ReadField(j, "min", &g.min);
   ReadField(j, "mean", &g.mean);
   ReadField(j, "failures", &g.failures);

@@ -97,6 +97,32 @@ std::vector<Eigen::VectorXd> DrawGeneration(std::mt19937_64* rng, const Eigen::V
 
 std::string Num(double value) { return internal::FormatNumber(value, 17); }
 
+// Appends a solved sample to its generation's log: its score (NaN where not converged), its
+// validity and, for an objective other than the nominal score, its objective value (NaN where
+// not valid).
+void LogSample(const SearchProblem& problem, const CandidateEvaluation& c, GenerationLog* log) {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  log->scores.push_back(c.converged ? c.evaluation.score : kNaN);
+  log->valid.push_back(c.valid);
+  if (problem.objective_kind != ObjectiveKind::kNominal) {
+    log->objectives.push_back(c.valid ? c.selectable_score() : kNaN);
+  }
+}
+
+// What a replayed sample tells SearchProblem::candidate_observer: its forces, score, validity
+// and objective value, as recorded, without its equilibrium (it is not solved again; an observer
+// that needs the shape solves the forces itself).
+CandidateEvaluation ReplayedCandidate(const GenerationLog& log, int s) {
+  CandidateEvaluation c;
+  c.forces = log.forces[s];
+  c.converged = !std::isnan(log.scores[s]);
+  c.valid = log.valid[s];
+  c.evaluation.score = log.scores[s];
+  if (!log.objectives.empty()) c.objective_value = log.objectives[s];
+  if (!c.valid) c.invalid_reason = "replayed: recorded as not valid";
+  return c;
+}
+
 }  // namespace
 
 void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& options,
@@ -130,6 +156,15 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
       const int count = static_cast<int>(recorded.scores.size());
       const bool last = generation == static_cast<int>(options.resume->generations.size());
       // A generation cut short by a budget can only be the last one.
+      const bool by_objective = problem.objective_kind != ObjectiveKind::kNominal;
+      if (by_objective && recorded.objectives.size() != recorded.scores.size()) {
+        throw std::invalid_argument(
+            "resume: generation " + std::to_string(generation) + " of the previous result has " +
+            std::to_string(recorded.objectives.size()) + " objective values for " +
+            std::to_string(count) + " samples; a run with the objective '" +
+            ToString(problem.objective_kind) +
+            "' can only continue a result that records every sample's objective value");
+      }
       if ((last ? count > options_.samples || count < 1 : count != options_.samples) ||
           recorded.valid.size() != recorded.scores.size()) {
         throw std::invalid_argument(
@@ -146,6 +181,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
                                   f_min, f_max, delta);
       log.scores = recorded.scores;
       log.valid = recorded.valid;
+      if (by_objective) log.objectives = recorded.objectives;
       SummarizeLog(&log);
       for (int s = 0; s < count; ++s) {
         ++result->evaluations;
@@ -154,8 +190,10 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
         } else if (!log.valid[s]) {
           ++result->invalid;
         }
-        if (log.valid[s] && log.scores[s] < best_score) {
-          best_score = log.scores[s];
+        if (problem.candidate_observer) problem.candidate_observer(ReplayedCandidate(log, s));
+        const double value = by_objective ? log.objectives[s] : log.scores[s];
+        if (log.valid[s] && value < best_score) {
+          best_score = value;
           best_g = generation, best_s = s;
           best_decision = log.forces[s];
           best_generation = generation;
@@ -175,12 +213,12 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
     }
     if (best_g > 0) {
       CandidateEvaluation best = EvaluateCandidate(problem, best_decision);
-      if (!best.valid || best.evaluation.score != best_score) {
+      if (!best.valid || best.selectable_score() != best_score) {
         throw std::invalid_argument(
             "resume: the recorded best sample (generation " + std::to_string(best_g) +
-            ", sample " + std::to_string(best_s + 1) + ", score " + Num(best_score) +
-            " m) re-solved gives " +
-            (best.valid ? "score " + Num(best.evaluation.score) + " m"
+            ", sample " + std::to_string(best_s + 1) + ", objective value " + Num(best_score) +
+            ") re-solved gives " +
+            (best.valid ? "objective value " + Num(best.selectable_score())
                         : std::string("an invalid shape: ") + best.invalid_reason) +
             "; the previous run used other settings (model, solver, problem or seed) and "
             "cannot be resumed with these");
@@ -207,10 +245,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
         std::vector<CandidateEvaluation> candidates =
             EvaluateCandidates(problem, decisions, options.threads);
         for (int s = 0; s < count; ++s) {
-          const CandidateEvaluation& c = candidates[s];
-          log.scores.push_back(c.converged ? c.evaluation.score
-                                           : std::numeric_limits<double>::quiet_NaN());
-          log.valid.push_back(c.valid);
+          LogSample(problem, candidates[s], &log);
           log.forces.push_back(std::move(decisions[s]));
         }
         SummarizeLog(&log);
@@ -250,12 +285,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
     log.center = center;
     log.scores.reserve(count);
     log.valid.reserve(count);
-    for (int s = 0; s < count; ++s) {
-      const CandidateEvaluation& c = candidates[s];
-      log.scores.push_back(c.converged ? c.evaluation.score
-                                       : std::numeric_limits<double>::quiet_NaN());
-      log.valid.push_back(c.valid);
-    }
+    for (int s = 0; s < count; ++s) LogSample(problem, candidates[s], &log);
     SummarizeLog(&log);
     log.forces = std::move(decisions);
     if (log.best_sample >= 0 && log.min < 0 && first_negative_generation == 0) {

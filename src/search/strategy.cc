@@ -186,8 +186,9 @@ void SummarizeLog(GenerationLog* log) {
     if (valid) {
       ++num_valid;
       sum += log->scores[s];
-      if (log->best_sample < 0 || log->scores[s] < log->min) {
-        log->min = log->scores[s];
+      if (std::isnan(log->min) || log->scores[s] < log->min) log->min = log->scores[s];
+      const std::vector<double>& by = log->objectives.empty() ? log->scores : log->objectives;
+      if (log->best_sample < 0 || by[s] < by[log->best_sample]) {
         log->best_sample = static_cast<int>(s);
       }
     }

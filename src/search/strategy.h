@@ -64,12 +64,18 @@ SearchTermination SearchTerminationFromString(const std::string& name);
 struct GenerationLog {
   std::vector<double> scores;   // every sample's score, NaN where not converged
   std::vector<bool> valid;      // per sample
+  // Every sample's objective value (CandidateEvaluation::objective_value, NaN where not valid)
+  // when the problem's objective is not the nominal score (kRobust, kTipping); empty for the
+  // nominal objective, whose values are `scores`.
+  std::vector<double> objectives;
   double min = std::numeric_limits<double>::quiet_NaN();   // over valid samples
   double mean = std::numeric_limits<double>::quiet_NaN();  // over valid samples
   int failures = 0;             // samples that did not converge
   int invalid = 0;              // converged but physically invalid
   Eigen::VectorXd center;       // sampling centre (evolution), empty otherwise
-  int best_sample = -1;         // index of the generation's best valid sample, -1 if none
+  // Index of the generation's best valid sample by the objective (`objectives` where recorded,
+  // else `scores`), -1 if none. `min` and `mean` are of the nominal scores either way.
+  int best_sample = -1;
   std::vector<Eigen::VectorXd> forces;  // every sample's decision vector, N (for samples.csv)
 };
 
@@ -133,7 +139,8 @@ class Strategy {
 void RecordCandidate(CandidateEvaluation candidate, SearchResult* result);
 
 // Fills a log's summary (min, mean, failures, invalid, best_sample) from its per-sample scores
-// (NaN: not converged) and validity flags. Every strategy's logs go through it.
+// (NaN: not converged), validity flags and, where recorded, objective values (best_sample).
+// Every strategy's logs go through it.
 void SummarizeLog(GenerationLog* log);
 
 // Evaluates candidates in parallel over `threads` threads; the output order matches `decisions`,

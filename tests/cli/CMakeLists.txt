@@ -28,7 +28,8 @@ set(cli_cases
   SolveWithGravityStandsOnItsFaceAndReportsReactions
   SearchFromPreviousResultRampsFromItsForcesAndShape
   GradientStrategyMinimisesRobustAndTippingObjectives
-  AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses)
+  AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses
+  ResumedSearchChoosesTheSameStandInAnswerAsTheUninterruptedRun)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure

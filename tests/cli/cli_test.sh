@@ -98,6 +98,25 @@ assert t is not None and t["answer_rank"] is None and len(t["rejected"]) == t["c
 assert n["step_report"]["passed"] is False and n["best"]["score"] == t["rejected"][0]["score"]
 PY
     ;;
+  ResumedSearchChoosesTheSameStandInAnswerAsTheUninterruptedRun)
+    # At ±20 N the evolution's best fails its sampled check (17 of 20 samples valid, 90 % needed);
+    # the stand-in that passes was drawn in a generation the resumed run replays, not solves.
+    common=(search --strategy evolution --samples 30 --actuator-error 20 --robust-samples 20
+            --min-robust-valid-fraction 0.9 --seed 7 --quiet)
+    expect_status 0 "$bin" "${common[@]}" --generations 10 --out full.json
+    expect_status 0 "$bin" "${common[@]}" --generations 9 --out part.json
+    expect_status 0 "$bin" "${common[@]}" --generations 10 --resume part.json --out resumed.json
+    python3 - <<'PY' || fail "the resumed run chose another answer than the uninterrupted one"
+import json
+f, p, r = (json.load(open(x)) for x in ("full.json", "part.json", "resumed.json"))
+s = f["answer_selection"]
+assert s is not None and s["answer_rank"] is not None and f["step_report"]["passed"], s
+replayed = [x for g in p["generations"] for x in g["forces"]]
+assert f["best"]["forces"] in replayed  # else this case would not test the replay
+assert r["answer_selection"] == s, (r["answer_selection"], s)
+assert r["best"]["forces"] == f["best"]["forces"] and r["step_report"] == f["step_report"]
+PY
+    ;;
   GradientStrategyMinimisesRobustAndTippingObjectives)
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
       --robust-form scenario --robust-scenarios 2 --max-evaluations 20 --robust-samples 5 --quiet --out r.json

@@ -109,6 +109,9 @@ TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
   result.invalid = 2;
   result.generations.back().failures = 1;
   result.generations.back().invalid = 2;
+  // A robust run's per-sample objective values (NaN where not valid: written as null).
+  result.generations.back().objectives = {0.5, std::numeric_limits<double>::quiet_NaN(), 0.25,
+                                          0.0625, 0.125, 1.0};
   // The robust objective's values (a nominal run leaves them NaN and empty); +infinity marks a
   // pair outside the objective.
   result.best.objective_value = 0.125;
@@ -125,6 +128,10 @@ TEST(SearchJson, ASearchResultRoundTripsWithEveryField) {
   const SearchResult read = json(result).get<SearchResult>();
   ASSERT_EQ(read.generations.size(), result.generations.size());
   EXPECT_EQ(read.generations[1].forces, result.generations[1].forces);
+  ASSERT_EQ(read.generations[1].objectives.size(), 6u);
+  EXPECT_TRUE(std::isnan(read.generations[1].objectives[1]));
+  EXPECT_EQ(read.generations[1].objectives[3], 0.0625);
+  EXPECT_TRUE(read.generations[0].objectives.empty());  // a nominal run writes none
   EXPECT_EQ(read.best.forces, result.best.forces);
   EXPECT_EQ(read.best.equilibrium.positions, result.best.equilibrium.positions);
   EXPECT_EQ(read.best.evaluation.score, result.best.evaluation.score);

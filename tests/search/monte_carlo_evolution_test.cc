@@ -3,9 +3,12 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <algorithm>
 #include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -65,6 +68,11 @@ void ExpectIdenticalRuns(const SearchResult& a, const SearchResult& b) {
     EXPECT_TRUE(SameBits(x.mean, y.mean));
     EXPECT_TRUE(SameBits(x.center, y.center));
     EXPECT_EQ(x.best_sample, y.best_sample);
+    ASSERT_EQ(x.objectives.size(), y.objectives.size());
+    for (size_t s = 0; s < x.objectives.size(); ++s) {
+      EXPECT_TRUE(SameBits(x.objectives[s], y.objectives[s]))
+          << "generation " << g + 1 << " sample " << s;
+    }
   }
   ASSERT_EQ(a.best_score_after_evaluation.size(), b.best_score_after_evaluation.size());
   for (size_t i = 0; i < a.best_score_after_evaluation.size(); ++i) {
@@ -349,6 +357,7 @@ SearchResult AsRecorded(const SearchResult& result) {
     GenerationLog log;
     log.scores = g.scores;
     log.valid = g.valid;
+    log.objectives = g.objectives;
     recorded.generations.push_back(std::move(log));
   }
   return recorded;
@@ -440,6 +449,101 @@ TEST(MonteCarloEvolutionResume, RefusesAResultMadeWithOtherSettings) {
   other_seed.seed = 6;
   expect_refused(MonteCarloEvolution({.generations = 4, .samples = 10}), other_seed,
                  "seed 5, this run 6");
+}
+
+// The ball under the linearised robust objective (±2 N on every cable).
+SearchProblem RobustBallProblem() {
+  SearchProblem problem = BallProblem();
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.objective_actuator_error = 2.0;
+  return problem;
+}
+
+TEST(MonteCarloEvolution, UnderTheRobustObjectiveTheCentreIsTheGenerationsBestByThatObjective) {
+  const SearchProblem problem = RobustBallProblem();
+  const SearchResult result =
+      MonteCarloEvolution({.generations = 3, .samples = 12}).Run(problem, {.seed = 4});
+  ASSERT_TRUE(result.found());
+  bool nominal_would_differ = false;
+  for (size_t g = 0; g < result.generations.size(); ++g) {
+    const GenerationLog& log = result.generations[g];
+    ASSERT_EQ(log.objectives.size(), log.scores.size());
+    int by_objective = -1, by_score = -1;
+    for (int s = 0; s < static_cast<int>(log.scores.size()); ++s) {
+      if (!log.valid[s]) {
+        EXPECT_TRUE(std::isnan(log.objectives[s]));
+        continue;
+      }
+      // The robust value is a worst case: never better than the nominal score.
+      EXPECT_GE(log.objectives[s], log.scores[s] - 1e-12) << "generation " << g + 1 << " sample " << s;
+      if (by_objective < 0 || log.objectives[s] < log.objectives[by_objective]) by_objective = s;
+      if (by_score < 0 || log.scores[s] < log.scores[by_score]) by_score = s;
+    }
+    EXPECT_EQ(log.best_sample, by_objective) << "generation " << g + 1;
+    nominal_would_differ = nominal_would_differ || by_objective != by_score;
+    if (g + 1 < result.generations.size()) {
+      EXPECT_TRUE(SameBits(result.generations[g + 1].center, log.forces[log.best_sample]));
+    }
+  }
+  // Else this test could not tell the two rules apart.
+  EXPECT_TRUE(nominal_would_differ);
+  EXPECT_TRUE(SameBits(result.best.selectable_score(), result.best.objective_value));
+}
+
+TEST(MonteCarloEvolutionResume, UnderTheRobustObjectiveEqualsTheUninterruptedRunBitForBit) {
+  const SearchProblem problem = RobustBallProblem();
+  RunOptions options;
+  options.seed = 8;
+  const MonteCarloEvolution full({.generations = 4, .samples = 12});
+  const SearchResult reference = full.Run(problem, options);
+  const SearchResult first =
+      AsRecorded(MonteCarloEvolution({.generations = 2, .samples = 12}).Run(problem, options));
+  RunOptions resume = options;
+  resume.resume = &first;
+  const SearchResult resumed = full.Run(problem, resume);
+  ExpectIdenticalRuns(reference, resumed);
+  EXPECT_TRUE(SameBits(reference.best.objective_value, resumed.best.objective_value));
+  // A record without the objective values cannot be continued under this objective.
+  SearchResult without = first;
+  for (GenerationLog& log : without.generations) log.objectives.clear();
+  resume.resume = &without;
+  try {
+    full.Run(problem, resume);
+    FAIL() << "accepted a record without objective values";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("0 objective values for 12 samples"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(MonteCarloEvolutionResume, TheObserverSeesTheReplayedSamplesAsTheUninterruptedRunSawThem) {
+  // What a run offers SearchProblem::candidate_observer (e.g. the CLI's pool of stand-ins for an
+  // answer that fails its step check) must not depend on whether it was resumed.
+  using Seen = std::vector<std::tuple<std::vector<double>, double, bool>>;
+  auto run = [](const SearchResult* resume_from, int generations, Seen* seen) {
+    SearchProblem problem = RobustBallProblem();
+    auto mutex = std::make_shared<std::mutex>();
+    problem.candidate_observer = [seen, mutex](const CandidateEvaluation& c) {
+      std::lock_guard<std::mutex> lock(*mutex);
+      seen->emplace_back(std::vector<double>(c.forces.data(), c.forces.data() + c.forces.size()),
+                         c.selectable_score(), c.valid);
+    };
+    RunOptions options;
+    options.seed = 8;
+    options.resume = resume_from;
+    return MonteCarloEvolution({.generations = generations, .samples = 12}).Run(problem, options);
+  };
+  Seen reference, ignored, resumed;
+  run(nullptr, 4, &reference);
+  const SearchResult first = AsRecorded(run(nullptr, 2, &ignored));
+  run(&first, 4, &resumed);
+  std::sort(reference.begin(), reference.end());
+  std::sort(resumed.begin(), resumed.end());
+  // The resumed run also re-solves its recorded best once: the same forces, seen twice.
+  resumed.erase(std::unique(resumed.begin(), resumed.end()), resumed.end());
+  reference.erase(std::unique(reference.begin(), reference.end()), reference.end());
+  EXPECT_EQ(resumed, reference);
+  EXPECT_EQ(reference.size(), 48u);
 }
 
 }  // namespace
