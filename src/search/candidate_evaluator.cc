@@ -173,6 +173,10 @@ CandidateEvaluator::Entry* CandidateEvaluator::Insert(CandidateEvaluation candid
   log_.scores.push_back(candidate.converged ? candidate.evaluation.score
                                             : std::numeric_limits<double>::quiet_NaN());
   log_.valid.push_back(candidate.valid);
+  if (problem_.objective_kind != ObjectiveKind::kNominal) {
+    log_.objectives.push_back(candidate.valid ? candidate.selectable_score()
+                                              : std::numeric_limits<double>::quiet_NaN());
+  }
   log_.forces.push_back(candidate.forces);
   RecordCandidate(std::move(candidate), result_);
   cache_.push_back(std::move(entry));

@@ -153,6 +153,16 @@ assert c["problem"]["objective_stiffness_error"] == 0 and c["strategy_options"][
 assert r["strategy_options"]["vertex_starts"] is True and t["strategy_options"]["vertex_starts"] is False
 d = json.load(open("d.json"))
 assert d["problem"]["robust_form"] == "cvar" and d["strategy_options"]["vertex_starts"] is True, d["problem"]
+# Every solve's objective value is logged beside its score, the log's best is the best by it.
+for run in (r, t, c):
+    for g in run["generations"]:
+        o = g.get("objectives", [])  # not written for an empty log
+        assert len(o) == len(g["scores"]), (len(o), len(g["scores"]))
+        ok = [i for i, x in enumerate(o) if x is not None]
+        assert ok == [i for i, x in enumerate(g["valid"]) if x]
+        if ok:
+            assert g["best_sample"] == min(ok, key=lambda i: (o[i], i)), g["best_sample"]
+            assert min(o[i] for i in ok) == run["best"]["objective_value"] or len(run["generations"]) > 1
 PY
     expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --objective robust --robust-form linearised --quiet --out x.json
     expect_err "scenario form"
