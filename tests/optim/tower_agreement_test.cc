@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "formfind/dynamic_relaxation.h"
+#include "formfind/evaluation.h"
 #include "formfind/statics.h"
 #include "formfind/tower.h"
 #include "optim/newton_solver.h"
@@ -11,8 +12,9 @@
 namespace tensegrity {
 namespace {
 
-// Positions compared up to the rigid motion: DR and Newton may end translated/rotated, so
-// compare cable lengths (invariant) instead.
+// DR and Newton may end translated or rotated: the shapes are compared after the best rigid
+// motion (AlignedMaxDistance, which a mirror image, the other twist of a prism with the same
+// member lengths, does not pass), and the cable lengths directly.
 TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibrium) {
   for (int k : {2, 5}) {
     const Structure tower = PrismTower({.num_stages = k, .num_struts = 4});
@@ -20,6 +22,10 @@ TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibriu
     const DynamicRelaxation dr({.time_step = 0.01, .residual_tolerance = 1e-8});
     const EquilibriumResult a = dr.Solve(tower, actuation);
     ASSERT_TRUE(a.converged()) << a.BriefReport();
+    // The mirror image has every member length of the equilibrium but is another shape.
+    Positions mirror = a.positions;
+    mirror.row(0) *= -1.0;
+    EXPECT_GT(AlignedMaxDistance(a.positions, mirror), 0.01) << "k = " << k;
     for (LinearSolverType type : {LinearSolverType::kDense, LinearSolverType::kSparse}) {
       for (NewtonGlobalization globalization :
            {NewtonGlobalization::kLineSearch, NewtonGlobalization::kTrustRegion}) {
@@ -34,6 +40,7 @@ TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibriu
           EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
               << "k = " << k << ", " << ToString(type) << ", " << ToString(globalization) << ", "
               << ToString(warm_start);
+          EXPECT_LT(AlignedMaxDistance(a.positions, b.positions), 1e-6) << "k = " << k;
         }
       }
     }
@@ -70,6 +77,7 @@ TEST(PrismTowerAgreement, WarmStartedAndInertiaCorrectedNewtonMatchDynamicRelaxa
       EXPECT_LT(b.max_rod_length_error, 1e-12);
       EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
           << "k = " << k << ", " << ToString(options.globalization) << ": " << b.message;
+      EXPECT_LT(AlignedMaxDistance(a.positions, b.positions), 1e-6) << "k = " << k;
     }
   }
 }
@@ -92,6 +100,7 @@ TEST(PrismTowerAgreement, TrustRegionNewtonMatchesDynamicRelaxationOnTallTowers)
     EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
     EXPECT_LT(b.max_rod_length_error, 1e-12);
     EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6) << "k = " << k;
+    EXPECT_LT(AlignedMaxDistance(a.positions, b.positions), 1e-6) << "k = " << k;
   }
 }
 
