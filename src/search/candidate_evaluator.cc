@@ -22,20 +22,6 @@ using internal::Fail;
 // Option values in messages: 6 significant digits.
 std::string Num(double value) { return internal::FormatNumber(value, 6); }
 
-// With gravity: the grounded solver's options (its support nodes and contact), or the support
-// face's nodes with sliding contact when the solver is another one.
-GroundedStaticsOptions GroundedOptionsOf(const SearchProblem& problem) {
-  if (const auto* newton = dynamic_cast<const GroundedNewtonSolver*>(problem.solver.get())) {
-    return newton->options();
-  }
-  if (const auto* dr = dynamic_cast<const GroundedDynamicRelaxation*>(problem.solver.get())) {
-    return dr->options();
-  }
-  GroundedStaticsOptions options;
-  options.support_nodes = ClosedFaceNodes(*problem.structure, problem.objective.support_face.value_or(0));
-  return options;
-}
-
 bool SameBits(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
   return a.size() == b.size() &&
          std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<size_t>(a.size())) == 0;
@@ -73,6 +59,7 @@ struct CandidateEvaluator::Entry {
   Eigen::VectorXi objective_scenarios;
   Eigen::MatrixXi objective_tail_scenarios;  // kCvar
   std::vector<std::unique_ptr<EquilibriumSensitivity>> scenario_sensitivities;
+  std::vector<std::unique_ptr<GroundedSensitivity>> scenario_grounded;  // with gravity, instead
   std::vector<bool> scenario_tried;
   // kTipping: the ramp's tipping point (StepReport) and the pair of the nominal score.
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
@@ -156,6 +143,7 @@ CandidateEvaluator::Entry* CandidateEvaluator::Insert(CandidateEvaluation candid
     entry->objective_tail_scenarios = candidate.objective_tail_scenarios;
     const size_t scenarios = entry->scenario_actuations.size();
     entry->scenario_sensitivities.resize(scenarios > 0 ? scenarios - 1 : 0);
+    entry->scenario_grounded.resize(entry->scenario_sensitivities.size());
     entry->scenario_tried.assign(entry->scenario_sensitivities.size(), false);
     entry->score_pair = 3 * candidate.evaluation.face + candidate.evaluation.edge;
     if (candidate.step.has_value()) {
@@ -341,26 +329,34 @@ bool CandidateEvaluator::DecisionGradients(Entry* entry,
                                            Eigen::MatrixXd* gradients) {
   if (!Sensitivity(entry)) return false;
   if (entry->grounded_sensitivity) {
-    // With gravity: the grounded adjoint, one function at a time.
-    Eigen::MatrixXd per_cable(problem_.structure->num_cables(), static_cast<int>(functions.size()));
-    for (int k = 0; k < static_cast<int>(functions.size()); ++k) {
-      per_cable.col(k) = entry->grounded_sensitivity->Gradient(*functions[k]);
-    }
-    if (problem_.actuated_cables.empty()) {
-      *gradients = std::move(per_cable);
-    } else {
-      gradients->resize(problem_.dimension(), per_cable.cols());
-      for (int i = 0; i < problem_.dimension(); ++i) {
-        gradients->row(i) = per_cable.row(problem_.actuated_cables[i]);
-      }
-    }
-    if (!gradients->allFinite()) {
-      entry->point.message = "no exact gradient: not finite (singular grounded Hessian?)";
-      return false;
-    }
-    return true;
+    return GroundedDecisionGradientsAt(*entry->grounded_sensitivity, functions, nullptr,
+                                       &entry->point, gradients);
   }
   return DecisionGradientsAt(*entry->sensitivity, functions, nullptr, &entry->point, gradients);
+}
+
+bool CandidateEvaluator::GroundedDecisionGradientsAt(
+    const GroundedSensitivity& sensitivity, const std::vector<const PositionFunction*>& functions,
+    const Eigen::VectorXd* chain, EvaluatedPoint* point, Eigen::MatrixXd* gradients) const {
+  // With gravity: the grounded adjoint, one function at a time.
+  Eigen::MatrixXd per_cable(problem_.structure->num_cables(), static_cast<int>(functions.size()));
+  for (int k = 0; k < static_cast<int>(functions.size()); ++k) {
+    per_cable.col(k) = sensitivity.Gradient(*functions[k]);
+  }
+  if (chain != nullptr) per_cable = chain->asDiagonal() * per_cable;
+  if (problem_.actuated_cables.empty()) {
+    *gradients = std::move(per_cable);
+  } else {
+    gradients->resize(problem_.dimension(), per_cable.cols());
+    for (int i = 0; i < problem_.dimension(); ++i) {
+      gradients->row(i) = per_cable.row(problem_.actuated_cables[i]);
+    }
+  }
+  if (!gradients->allFinite()) {
+    point->message = "no exact gradient: not finite (singular grounded Hessian?)";
+    return false;
+  }
+  return true;
 }
 
 bool CandidateEvaluator::DecisionGradientsAt(const EquilibriumSensitivity& sensitivity,
@@ -389,6 +385,26 @@ bool CandidateEvaluator::DecisionGradientsAt(const EquilibriumSensitivity& sensi
     return false;
   }
   return true;
+}
+
+std::unique_ptr<GroundedSensitivity> CandidateEvaluator::GroundedSensitivityAt(
+    const Structure& structure, const Eigen::VectorXd& actuation, const Positions& positions,
+    const std::string& what, EvaluatedPoint* point) const {
+  const GroundedStaticsOptions grounded = GroundedOptionsOf(problem_);
+  std::unique_ptr<GroundedSensitivity> sensitivity;
+  try {
+    sensitivity = std::make_unique<GroundedSensitivity>(structure, actuation, positions,
+                                                        grounded.support_nodes, grounded.contact,
+                                                        options_.sensitivity_max_residual);
+  } catch (const std::invalid_argument& e) {
+    point->message = "no exact gradient at " + what + ": " + e.what();
+    return nullptr;
+  }
+  if (!sensitivity->nonsingular()) {
+    point->message = "no exact gradient at " + what + ": the grounded null-space Hessian is singular";
+    return nullptr;
+  }
+  return sensitivity;
 }
 
 std::unique_ptr<EquilibriumSensitivity> CandidateEvaluator::SensitivityAt(
@@ -437,8 +453,12 @@ bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vec
     }
     // The adjoint gradients of the distances `group` (3 · face + edge) at scenario k's
     // equilibrium, dimension() × #group.
+    // With gravity each scenario is a grounded equilibrium on the same support face (the
+    // scenario solves are the grounded solver's): its grounded adjoint.
+    const bool gravity = problem_.structure->mass_model().has_gravity();
     auto scenario_block = [&](int k, const std::vector<int>& group, Eigen::MatrixXd* block) {
       if (k == 0) return nominal(group, block);
+      const std::string what = "robust scenario " + std::to_string(k);
       if (!entry->scenario_tried[k - 1]) {
         entry->scenario_tried[k - 1] = true;
         // The scenario's own structure when it has stiffness or rest-length errors.
@@ -446,13 +466,19 @@ bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vec
             problem_, problem_.structure->num_cables(), k);
         std::optional<Structure> own;
         if (!structure_error.Zero()) own.emplace(RobustFormStructure(problem_, k));
-        entry->scenario_sensitivities[k - 1] =
-            SensitivityAt(own ? *own : *problem_.structure, entry->scenario_actuations[k],
-                          entry->scenario_positions[k], "robust scenario " + std::to_string(k),
-                          &point);
+        const Structure& structure = own ? *own : *problem_.structure;
+        if (gravity) {
+          entry->scenario_grounded[k - 1] = GroundedSensitivityAt(
+              structure, entry->scenario_actuations[k], entry->scenario_positions[k], what, &point);
+        } else {
+          entry->scenario_sensitivities[k - 1] =
+              SensitivityAt(structure, entry->scenario_actuations[k], entry->scenario_positions[k],
+                            what, &point);
+        }
       }
-      if (entry->scenario_sensitivities[k - 1] == nullptr) {
-        if (point.message.empty()) point.message = "no exact gradient at robust scenario";
+      if (entry->scenario_sensitivities[k - 1] == nullptr &&
+          entry->scenario_grounded[k - 1] == nullptr) {
+        if (point.message.empty()) point.message = "no exact gradient at " + what;
         return false;
       }
       // dA_c/dF_c: 1, or 0 where the clipping at force_min holds the force.
@@ -467,6 +493,10 @@ bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vec
       for (int index : group) owned.emplace_back(index / 3, index % 3);
       std::vector<const PositionFunction*> functions;
       for (const auto& f : owned) functions.push_back(&f);
+      if (gravity) {
+        return GroundedDecisionGradientsAt(*entry->scenario_grounded[k - 1], functions, &chain,
+                                           &point, block);
+      }
       return DecisionGradientsAt(*entry->scenario_sensitivities[k - 1], functions, &chain, &point,
                                  block);
     };
@@ -574,15 +604,14 @@ std::vector<std::shared_ptr<const PositionFunction>> CandidateEvaluator::Objecti
 }
 
 void RequireGradientObjective(const SearchProblem& problem, const std::string& strategy) {
-  if (problem.objective_kind != ObjectiveKind::kNominal && problem.structure != nullptr &&
+  if (problem.objective_kind == ObjectiveKind::kTipping && problem.structure != nullptr &&
       problem.structure->mass_model().has_gravity()) {
-    // The scenario and tipping-point sensitivities are the weightless adjoint's; under gravity
-    // only the nominal objective has the grounded one.
+    // The tipping point's sensitivity is the weightless ramp's; under gravity the nominal and the
+    // robust scenario and cvar objectives have the grounded adjoint.
     throw std::invalid_argument(
-        "strategy " + strategy + ": the " + ToString(problem.objective_kind) +
-        " objective has exact gradients for the weightless robot only; with gravity use "
-        "--objective nominal or a derivative-free strategy (cmaes, evolution, nlopt:LN_COBYLA, "
-        "nlopt:LN_BOBYQA)");
+        "strategy " + strategy + ": the tipping objective has exact gradients for the weightless "
+        "robot only; with gravity use --objective nominal or robust, or a derivative-free "
+        "strategy (cmaes, evolution, nlopt:LN_COBYLA, nlopt:LN_BOBYQA)");
   }
   if (problem.objective_kind != ObjectiveKind::kRobust ||
       problem.robust_form != RobustForm::kLinearised) {

@@ -50,6 +50,7 @@
 namespace tensegrity {
 
 class EquilibriumSensitivity;
+class GroundedSensitivity;
 class PositionFunction;
 
 // One (closed face, edge) pair of the score: entry 3 · face + edge of Evaluation::distances.
@@ -184,6 +185,11 @@ class CandidateEvaluator {
                            const std::vector<const PositionFunction*>& functions,
                            const Eigen::VectorXd* chain, EvaluatedPoint* point,
                            Eigen::MatrixXd* gradients) const;
+  // The same with the grounded adjoint (gravity).
+  bool GroundedDecisionGradientsAt(const GroundedSensitivity& sensitivity,
+                                   const std::vector<const PositionFunction*>& functions,
+                                   const Eigen::VectorXd* chain, EvaluatedPoint* point,
+                                   Eigen::MatrixXd* gradients) const;
   // The sensitivity of `structure` at (actuation, positions), an equilibrium; null with
   // point->message naming `what` when it has no gradient.
   std::unique_ptr<EquilibriumSensitivity> SensitivityAt(const Structure& structure,
@@ -191,6 +197,12 @@ class CandidateEvaluator {
                                                         const Positions& positions,
                                                         const std::string& what,
                                                         EvaluatedPoint* point) const;
+  // The grounded one (gravity; the problem's support face and contact), likewise.
+  std::unique_ptr<GroundedSensitivity> GroundedSensitivityAt(const Structure& structure,
+                                                             const Eigen::VectorXd& actuation,
+                                                             const Positions& positions,
+                                                             const std::string& what,
+                                                             EvaluatedPoint* point) const;
   // d objective_p / dF (dimension() × #pairs) of the objective kind for sub-problems `pairs`:
   // nominal, scenario-robust (the worst scenario's adjoint gradient) or tipping (the implicit
   // function theorem on the ramp); false with the point's message set.

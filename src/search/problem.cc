@@ -1,6 +1,7 @@
 #include "search/problem.h"
 
 #include "formfind/internal/format.h"
+#include "optim/grounded_statics.h"
 #include "optim/implicit_gradient.h"
 #include "optim/newton_solver.h"
 #include "search/candidate_evaluator.h"
@@ -9,6 +10,7 @@
 #include <chrono>
 
 #include <cmath>
+#include <memory>
 #include <optional>
 #include <random>
 #include <sstream>
@@ -31,16 +33,37 @@ bool LinearisedWorstDistances(const SearchProblem& problem, const Eigen::VectorX
   for (const FaceEdge& p : pairs) size = std::max(size, p.index() + 1);
   *worst = Eigen::VectorXd::Constant(size, std::numeric_limits<double>::infinity());
   try {
-    const EquilibriumSensitivity sensitivity(structure, actuation, positions);
-    if (!sensitivity.nonsingular()) {
-      *why = "robust objective: singular reduced Hessian, no gradient";
-      return false;
-    }
     std::vector<EdgeDistanceFunction> functions;
     for (const FaceEdge& p : pairs) functions.emplace_back(p.face, p.edge);
     std::vector<const PositionFunction*> pointers;
     for (const auto& f : functions) pointers.push_back(&f);
-    const Eigen::MatrixXd gradients = sensitivity.Gradients(pointers);  // #cables × #pairs
+    // The adjoint gradients, #cables × #pairs: with gravity the grounded statics' on the
+    // problem's support face, else the weightless ones.
+    Eigen::MatrixXd gradients(actuation.size(), static_cast<int>(pairs.size()));
+    Eigen::VectorXd values(static_cast<int>(pairs.size()));  // the pairs' distances
+    if (structure.mass_model().has_gravity()) {
+      const GroundedStaticsOptions grounded = GroundedOptionsOf(problem);
+      const GroundedSensitivity sensitivity(structure, actuation, positions,
+                                            grounded.support_nodes, grounded.contact);
+      if (!sensitivity.nonsingular()) {
+        *why = "robust objective: singular grounded null-space Hessian, no gradient";
+        return false;
+      }
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        gradients.col(static_cast<int>(k)) = sensitivity.Gradient(functions[k]);
+        values[static_cast<int>(k)] = functions[k].Evaluate(structure, positions, nullptr);
+      }
+    } else {
+      const EquilibriumSensitivity sensitivity(structure, actuation, positions);
+      if (!sensitivity.nonsingular()) {
+        *why = "robust objective: singular reduced Hessian, no gradient";
+        return false;
+      }
+      gradients = sensitivity.Gradients(pointers);
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        values[static_cast<int>(k)] = sensitivity.Value(functions[k]);
+      }
+    }
     const double d = problem.objective_actuator_error;
     const double s = problem.objective_stiffness_error, r = problem.objective_rest_length_error;
     // The stiffness and rest-length errors as force errors on taut cables (step/step_check.h's
@@ -58,7 +81,7 @@ bool LinearisedWorstDistances(const SearchProblem& problem, const Eigen::VectorX
       }
     }
     for (size_t k = 0; k < pairs.size(); ++k) {
-      double value = sensitivity.Value(functions[k]);
+      double value = values[static_cast<int>(k)];
       if (d > 0 || s > 0 || r > 0) {
         for (int c = 0; c < actuation.size(); ++c) {
           const double g = gradients(c, static_cast<int>(k));
@@ -123,14 +146,26 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
   // kCvar: every sample's distance per pair (row s − 1), for the tail.
   Eigen::MatrixXd sample_distances;
   if (cvar) sample_distances.resize(scenarios, size);
-  const NewtonSolver newton({.residual_tolerance = 1e-9, .max_iterations = 50});
+  // The scenarios' solver: Newton from the candidate's equilibrium; with gravity the grounded
+  // statics on the problem's support face, as the candidate's own solve.
+  std::unique_ptr<EquilibriumSolver> scenario_solver;
+  if (structure.mass_model().has_gravity()) {
+    GroundedStaticsOptions grounded = GroundedOptionsOf(problem);
+    grounded.residual_tolerance = 1e-9;
+    grounded.max_iterations = 50;
+    scenario_solver = std::make_unique<GroundedNewtonSolver>(grounded);
+  } else {
+    scenario_solver = std::make_unique<NewtonSolver>(
+        NewtonSolverOptions{.residual_tolerance = 1e-9, .max_iterations = 50});
+  }
   // robust_jump_first_order: the position Jacobian at the candidate and each taut cable's
   // tension change per unit stiffness error (k (l − l0)) and rest-length error (−k l0).
   Eigen::MatrixXd position_jacobian;  // (3 · #nodes) × #cables, empty: from the candidate
   Positions reference = positions;
   Eigen::VectorXd stiffness_scale = Eigen::VectorXd::Zero(actuation.size());
   Eigen::VectorXd rest_scale = Eigen::VectorXd::Zero(actuation.size());
-  if (problem.robust_jump_first_order) {
+  // (Weightless only: under gravity the jump is measured from the candidate's shape.)
+  if (problem.robust_jump_first_order && !structure.mass_model().has_gravity()) {
     try {
       const EquilibriumSensitivity sensitivity(structure, actuation, positions);
       if (sensitivity.nonsingular()) {
@@ -162,7 +197,7 @@ bool ScenarioWorstDistances(const SearchProblem& problem, const Eigen::VectorXd&
     std::optional<Structure> own;
     if (!structure_error.Zero()) own.emplace(RobustFormStructure(problem, k));
     const Structure& scenario = own ? *own : structure;
-    const EquilibriumResult solved = newton.Solve(scenario, perturbed, solve_options);
+    const EquilibriumResult solved = scenario_solver->Solve(scenario, perturbed, solve_options);
     ++candidate->scenario_solves;
     if (!solved.converged()) {
       *why = "robust objective: scenario " + std::to_string(k) + " did not converge (" +
@@ -518,6 +553,19 @@ Eigen::VectorXd SearchProblem::FullActuation(const Eigen::VectorXd& decision) co
     actuation[actuated_cables[i]] = decision[static_cast<Eigen::Index>(i)];
   }
   return actuation;
+}
+
+GroundedStaticsOptions GroundedOptionsOf(const SearchProblem& problem) {
+  if (const auto* newton = dynamic_cast<const GroundedNewtonSolver*>(problem.solver.get())) {
+    return newton->options();
+  }
+  if (const auto* dr = dynamic_cast<const GroundedDynamicRelaxation*>(problem.solver.get())) {
+    return dr->options();
+  }
+  GroundedStaticsOptions options;
+  options.support_nodes =
+      ClosedFaceNodes(*problem.structure, problem.objective.support_face.value_or(0));
+  return options;
 }
 
 bool DeadlinePassed(const SearchProblem& problem) {

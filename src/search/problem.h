@@ -23,6 +23,9 @@
 
 namespace tensegrity {
 
+struct GroundedStaticsOptions;
+
+
 // Physical validity of a shape offered as a step (docs/architecture.md, "When a shape is a step").
 struct ValidityOptions {
   // Minimum rod surface-to-surface clearance, m: rods must not come closer than axis distance
@@ -212,6 +215,12 @@ class SearchTimeLimitReached : public SearchInterrupted {
 
 // True when `problem` has a deadline and it has passed.
 bool DeadlinePassed(const SearchProblem& problem);
+
+// With gravity (the structure's mass model): the grounded statics the problem's candidates are
+// solved with, its solver's options (support nodes, contact) when that is a grounded solver, else
+// the support face's nodes with sliding contact. The robust objective's scenarios and first-order
+// bound, and the gradients, use the same (optim/grounded_statics.h).
+GroundedStaticsOptions GroundedOptionsOf(const SearchProblem& problem);
 
 // The outcome of evaluating one candidate force vector.
 struct CandidateEvaluation {

@@ -134,8 +134,18 @@ PY
       --robust-max-jump 0.08 --vertex-starts --max-evaluations 30 --robust-samples 5 --quiet --out v.json
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective tipping \
       --max-evaluations 20 --robust-samples 5 --quiet --out t.json
+    # Under gravity the robust objective is the grounded one, with exact gradients; tipping is not.
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
+      --robot six-strut-berkeley --robust-cvar-samples 4 --max-evaluations 40 --robust-samples 5 \
+      --quiet --out g.json
+    expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective tipping \
+      --robot six-strut-berkeley --quiet --out gt.json
+    expect_err "tipping objective has exact gradients for the weightless robot only"
     python3 - <<'PY' || fail "gradient strategy on the robust or tipping objective"
 import json
+g = json.load(open("g.json"))
+assert g["found"] and g["scenario_solves"] > 0 and g["best"]["objective_value"] >= g["best"]["score"], g["best"]
+assert g["model"]["gravity"][2] < 0, g["model"]["gravity"]
 r, t, c = json.load(open("r.json")), json.load(open("t.json")), json.load(open("c.json"))
 q = c["problem"]
 assert q["robust_form"] == "cvar" and q["robust_cvar_samples"] == 4 and q["robust_cvar_tail"] == 0.5, q

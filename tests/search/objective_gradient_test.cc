@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "formfind/structure.h"
+#include "optim/grounded_statics.h"
 #include "optim/newton_solver.h"
 #include "search/candidate_evaluator.h"
 #include "search/nlopt_strategy.h"
@@ -416,20 +417,138 @@ TEST(RobustScenarios, LinearisedFormStillRefusesGradientStrategies) {
   }
 }
 
-// Under gravity the scenario and tipping sensitivities would be the weightless adjoint's: a
-// gradient strategy is refused with a message naming the rule, before any solve.
-TEST(RobustScenarios, GradientStrategiesRefuseNonNominalObjectivesUnderGravity) {
-  SearchProblem problem = ScenarioProblem(1.0);
+// `problem` on the ball with 0.3 kg rods under gravity, standing on face 0 (the grounded Newton
+// solver; the score on that face's edges).
+SearchProblem UnderGravity(SearchProblem problem) {
   MassModel masses;
   masses.gravity = Eigen::Vector3d(0, 0, -9.81);
   problem.structure = std::make_shared<const Structure>(
       SixStrutBall({.rod_mass = 0.3}).WithMassModel(masses));
+  GroundedStaticsOptions grounded;
+  grounded.support_nodes = ClosedFaceNodes(*problem.structure, 0);
+  grounded.residual_tolerance = 1e-12;
+  problem.solver = std::make_shared<const GroundedNewtonSolver>(grounded);
+  problem.objective = {.support_face = 0};
+  return problem;
+}
+
+// Under gravity the robust scenarios are grounded equilibria: their gradients are the grounded
+// adjoint's (GroundedSensitivity at each scenario), against central differences of the
+// re-solved grounded objective, with stiffness and rest-length errors too.
+TEST(RobustCvar, GradientUnderGravityEqualsCentralDifferencesOfTheGroundedTailMean) {
+  SearchProblem problem = UnderGravity(CvarProblem(1.0));
+  Eigen::VectorXd gradient;
+  ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
+  EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
+  problem.objective_stiffness_error = 0.1;
+  problem.objective_rest_length_error = 0.03;
+  ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
+  // Not the weightless gradient: the robot's weight changes the shape's response.
+  SearchProblem weightless = CvarProblem(1.0);
+  weightless.objective = {.support_face = 0};
+  weightless.objective_stiffness_error = 0.1;
+  weightless.objective_rest_length_error = 0.03;
+  Eigen::VectorXd weightless_gradient;
+  ASSERT_NO_FATAL_FAILURE(
+      ExpectBestGradientMatchesCentralDifferences(weightless, &weightless_gradient));
+  EXPECT_GT((gradient - weightless_gradient).cwiseAbs().maxCoeff(), 1e-4);
+}
+
+TEST(RobustScenarios, GradientUnderGravityEqualsCentralDifferencesOfTheGroundedWorstCase) {
+  const SearchProblem problem = UnderGravity(ScenarioProblem(1.0));
+  Eigen::VectorXd gradient;
+  ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
+  EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
+}
+
+// Under gravity every cvar sample is a grounded equilibrium on the support face: the tail mean
+// equals the two worst of 8 samples re-solved here by a fresh grounded Newton solver.
+TEST(RobustCvar, UnderGravityIsTheMeanOfTheWorstGroundedSamples) {
+  const SearchProblem problem = UnderGravity(CvarProblem(1.0));
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const CandidateEvaluation robust = EvaluateCandidate(problem, forces);
+  ASSERT_TRUE(robust.valid) << robust.invalid_reason;
+  ASSERT_EQ(robust.scenario_solves, 8);
+  GroundedStaticsOptions grounded;
+  grounded.support_nodes = ClosedFaceNodes(*problem.structure, 0);
+  const GroundedNewtonSolver newton(grounded);
+  for (int index = 0; index < 3; ++index) {  // face 0's three edges
+    std::vector<double> values;
+    for (int s = 1; s <= 8; ++s) {
+      const Eigen::VectorXd perturbed =
+          (forces + RobustSamplePerturbation(24, 1.0, problem.robust_scenario_seed, s))
+              .cwiseMax(problem.force_min);
+      SolveOptions start;
+      start.start = robust.equilibrium.positions;
+      const EquilibriumResult solved = newton.Solve(*problem.structure, perturbed, start);
+      ASSERT_TRUE(solved.converged());
+      values.push_back(
+          Evaluate(*problem.structure, solved.positions, problem.objective).distances[index]);
+    }
+    std::sort(values.rbegin(), values.rend());
+    EXPECT_NEAR(robust.objective_distances[index], 0.5 * (values[0] + values[1]), 1e-9)
+        << "edge " << index;
+  }
+}
+
+// The linearised form under gravity (the grounded adjoint's first-order worst case) against the
+// grounded solve at the worst corner it predicts, F_c + D sign(∂d/∂F_c): equal to second order
+// in D (the error shrinks ~4x when D halves).
+TEST(RobustLinearised, UnderGravityAgreesWithTheGroundedWorstCornerToSecondOrder) {
+  SearchProblem problem = UnderGravity(BallProblem());
+  problem.objective_kind = ObjectiveKind::kRobust;
+  problem.robust_form = RobustForm::kLinearised;
+  const Eigen::VectorXd forces = SomeForces(problem);
+  const GroundedNewtonSolver newton(GroundedOptionsOf(problem));
+  const CandidateEvaluation nominal = EvaluateCandidate(UnderGravity(BallProblem()), forces);
+  ASSERT_TRUE(nominal.valid) << nominal.invalid_reason;
+  const int index = nominal.evaluation.face * 3 + nominal.evaluation.edge;
+  std::vector<double> errors;
+  for (double d : {0.4, 0.2}) {
+    problem.objective_actuator_error = d;
+    const CandidateEvaluation robust = EvaluateCandidate(problem, forces);
+    ASSERT_TRUE(robust.valid) << robust.invalid_reason;
+    const double bound = robust.objective_distances[index];
+    // The corner: each cable moved by ±D toward a larger distance, by the sign of the grounded
+    // gradient (central differences of the re-solved distance here, not the adjoint).
+    Eigen::VectorXd corner = forces;
+    for (int c = 0; c < 24; ++c) {
+      Eigen::VectorXd up = forces, down = forces;
+      up[c] += 1e-4;
+      down[c] -= 1e-4;
+      SolveOptions start;
+      start.start = nominal.equilibrium.positions;
+      const double du = Evaluate(*problem.structure, newton.Solve(*problem.structure, up, start).positions,
+                                 problem.objective).distances[index];
+      const double dd = Evaluate(*problem.structure, newton.Solve(*problem.structure, down, start).positions,
+                                 problem.objective).distances[index];
+      corner[c] = std::max(problem.force_min, forces[c] + (du > dd ? d : -d));
+    }
+    SolveOptions start;
+    start.start = nominal.equilibrium.positions;
+    const EquilibriumResult solved = newton.Solve(*problem.structure, corner, start);
+    ASSERT_TRUE(solved.converged());
+    const double at_corner =
+        Evaluate(*problem.structure, solved.positions, problem.objective).distances[index];
+    EXPECT_GT(bound, nominal.evaluation.distances[index] + 1e-3) << "D = " << d;
+    errors.push_back(std::abs(bound - at_corner));
+  }
+  EXPECT_LT(errors[0], 0.1 * std::abs(nominal.evaluation.distances[index]) + 1e-3);
+  EXPECT_LT(errors[1], 0.35 * errors[0]) << errors[0] << " -> " << errors[1];
+}
+
+// The tipping point's sensitivity is the weightless ramp's: under gravity a gradient strategy on
+// the tipping objective is refused, naming the rule, before any solve; nominal and robust pass.
+TEST(TippingObjective, GradientStrategiesRefuseItUnderGravity) {
+  SearchProblem problem = UnderGravity(ScenarioProblem(1.0));
+  EXPECT_NO_THROW(RequireGradientObjective(problem, "nlopt:LD_SLSQP"));
+  problem.objective_kind = ObjectiveKind::kTipping;
   try {
     RequireGradientObjective(problem, "nlopt:LD_SLSQP");
-    FAIL() << "a weightless gradient was offered for a robust objective under gravity";
+    FAIL() << "a weightless gradient was offered for the tipping objective under gravity";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("weightless robot only"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("robust"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("tipping"), std::string::npos) << e.what();
   }
   problem.objective_kind = ObjectiveKind::kNominal;
   EXPECT_NO_THROW(RequireGradientObjective(problem, "nlopt:LD_SLSQP"));
