@@ -43,7 +43,9 @@ void AssembleHessianBlocks(const Structure& structure, const Eigen::VectorXd& ac
                            const Positions& positions, const Positions& node_gradient,
                            const RodConfiguration& configuration, const TangentSpace& tangent,
                            bool keep_zeros, AddBlock add_block) {
-  std::vector<Matrix35> jacobians(structure.num_nodes());
+  // Scratch kept per thread: no allocation per call once it has grown.
+  thread_local std::vector<Matrix35> jacobians;
+  jacobians.resize(structure.num_nodes());
   for (int i = 0; i < structure.num_nodes(); ++i) jacobians[i] = tangent.NodeJacobian(structure, i);
   for (int c = 0; c < structure.num_cables(); ++c) {
     const Cable& cable = structure.cable(c);
@@ -238,6 +240,30 @@ Eigen::VectorXd TangentSpace::PullBack(const Structure& structure,
   return gradient;
 }
 
+void TangentSpace::PullBackReduced(const Structure& structure, const Positions& node_gradient,
+                                   Eigen::VectorXd* reduced) const {
+  reduced->resize(reduced_dimension_);
+  for (int r = 0; r < num_rods(); ++r) {
+    const Rod& rod = structure.rod(r);
+    const Eigen::Vector3d ga = node_gradient.col(rod.node_a);
+    const Eigen::Vector3d gb = node_gradient.col(rod.node_b);
+    Eigen::Matrix<double, 5, 1> g;
+    g.head<3>() = center_frames_[r].transpose() * (ga + gb);
+    g.tail<2>() = direction_bases_[r].transpose() * ((0.5 * rod.length) * (gb - ga));
+    for (int a = 0; a < 5; ++a) {
+      const int i = reduced_index_[5 * r + a];
+      if (i >= 0) (*reduced)[i] = g[a];
+    }
+  }
+}
+
+void TangentSpace::Rebuild(const Structure& structure, const RodConfiguration& configuration) {
+  reduced_dimension_ = 0;
+  gauge_rod_ = -1;
+  pin_direction_ = false;
+  Build(structure, configuration, nullptr);
+}
+
 Eigen::MatrixXd TangentSpace::RigidMotions(const Structure& structure,
                                            const RodConfiguration& configuration) const {
   (void)structure;
@@ -271,6 +297,13 @@ Eigen::VectorXd TangentSpace::Expand(const Eigen::VectorXd& reduced) const {
     if (reduced_index_[i] >= 0) full[i] = reduced[reduced_index_[i]];
   }
   return full;
+}
+
+void TangentSpace::Expand(const Eigen::VectorXd& reduced, Eigen::VectorXd* full) const {
+  full->setZero(dimension());
+  for (int i = 0; i < dimension(); ++i) {
+    if (reduced_index_[i] >= 0) (*full)[i] = reduced[reduced_index_[i]];
+  }
 }
 
 namespace {
@@ -513,35 +546,165 @@ Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::Vec
                                     const Positions& positions, const Positions& node_gradient,
                                     const RodConfiguration& configuration,
                                     const TangentSpace& tangent) {
+  Eigen::MatrixXd hessian;
+  ReducedHessianDenseInto(structure, actuation, positions, node_gradient, configuration, tangent,
+                          &hessian);
+  return hessian;
+}
+
+namespace {
+
+// k u for a 3 × 3 k and a 3-vector u, each entry summed in the order Eigen's fixed-size lazy
+// product k * J (3 × 3 by 3 × 5, SSE2 packets of two rows) sums it: rows 0 and 1 as
+// (k_i0 u_0 + k_i1 u_1) + k_i2 u_2, row 2 as k_20 u_0 + (k_21 u_1 + k_22 u_2). The bitwise test
+// DenseAssemblyEqualsTheFullHessiansFreeBlockExactly holds this to the general products.
+inline Eigen::Vector3d ProductAsEigen(const Eigen::Matrix3d& k, const Eigen::Vector3d& u) {
+  Eigen::Vector3d out;
+  out[0] = (k(0, 0) * u[0] + k(0, 1) * u[1]) + k(0, 2) * u[2];
+  out[1] = (k(1, 0) * u[0] + k(1, 1) * u[1]) + k(1, 2) * u[2];
+  out[2] = k(2, 0) * u[0] + (k(2, 1) * u[1] + k(2, 2) * u[2]);
+  return out;
+}
+
+// vᵀ w summed as Eigen's Jᵀ (K J) (5 × 3 by 3 × 5) sums every entry: (v_0 w_0 + v_1 w_1) + v_2 w_2.
+inline double DotAsEigen(const Eigen::Vector3d& v, const Eigen::Vector3d& w) {
+  return (v[0] * w[0] + v[1] * w[1]) + v[2] * w[2];
+}
+
+// The blocks Jaᵀ K Ja, Jbᵀ K Jb and −Jaᵀ K Jb of one cable whose two rods have identity centre
+// frames (every rod but the spin's gauge rod when it pins a centre coordinate): J = [I, V] with
+// V = ±h B (3 × 2), so K J = [K, K V] and the centre rows of Jᵀ (K J) are K J itself, entry for
+// entry the same sums as the general products (a product by 1 and additions of zeros are exact).
+// Only the blocks a caller uses are computed: `need_a` / `need_b` say whether rod a / b has a
+// free coordinate.
+void IdentityFrameBlocks(const Eigen::Matrix3d& k, const Matrix35& ja, const Matrix35& jb,
+                         bool need_a, bool need_b, Matrix55* aa, Matrix55* bb, Matrix55* ab) {
+  Eigen::Matrix<double, 3, 2> kva, kvb;
+  for (int m = 0; m < 2; ++m) {
+    kva.col(m) = ProductAsEigen(k, ja.col(3 + m));
+    kvb.col(m) = ProductAsEigen(k, jb.col(3 + m));
+  }
+  // Column b of K J: K's column or K V's.
+  auto kj_col = [&](const Eigen::Matrix<double, 3, 2>& kv, int b) -> Eigen::Vector3d {
+    return b < 3 ? Eigen::Vector3d(k.col(b)) : Eigen::Vector3d(kv.col(b - 3));
+  };
+  if (need_a) {
+    for (int b = 0; b < 5; ++b) {
+      const Eigen::Vector3d col = kj_col(kva, b);
+      aa->block<3, 1>(0, b) = col;
+      (*aa)(3, b) = DotAsEigen(ja.col(3), col);
+      (*aa)(4, b) = DotAsEigen(ja.col(4), col);
+    }
+  }
+  if (need_b) {
+    for (int b = 0; b < 5; ++b) {
+      const Eigen::Vector3d col = kj_col(kvb, b);
+      bb->block<3, 1>(0, b) = col;
+      (*bb)(3, b) = DotAsEigen(jb.col(3), col);
+      (*bb)(4, b) = DotAsEigen(jb.col(4), col);
+    }
+  }
+  if (need_a && need_b) {
+    for (int b = 0; b < 5; ++b) {
+      const Eigen::Vector3d col = kj_col(kvb, b);
+      ab->block<3, 1>(0, b) = -col;
+      (*ab)(3, b) = -DotAsEigen(ja.col(3), col);
+      (*ab)(4, b) = -DotAsEigen(ja.col(4), col);
+    }
+  }
+}
+
+}  // namespace
+
+void ReducedHessianDenseInto(const Structure& structure, const Eigen::VectorXd& actuation,
+                             const Positions& positions, const Positions& node_gradient,
+                             const RodConfiguration& configuration, const TangentSpace& tangent,
+                             Eigen::MatrixXd* hessian_out) {
   // Straight into the free rows and columns: every entry receives the same additions in the same
-  // order as the full matrix would (the same bits as gathering FullHessianDense's).
+  // order as the full matrix would (the same bits as gathering FullHessianDense's), but with the
+  // blocks of identity centre frames computed by the reduced sums of IdentityFrameBlocks, and
+  // none for a rod without free coordinates. Scratch is kept per thread.
   const std::vector<int>& index = tangent.reduced_index();
   const int rods = structure.num_rods();
-  // A rod's first reduced coordinate when its five are free (and so consecutive), else −1.
-  std::vector<int> first(rods, -1);
+  // A rod's first reduced coordinate when its five are free (and so consecutive), else −1;
+  // whether it has any free coordinate; whether its centre frame is the identity.
+  thread_local std::vector<int> first;
+  thread_local std::vector<char> any_free, identity;
+  thread_local std::vector<Matrix35> jacobians;
+  first.assign(rods, -1);
+  any_free.assign(rods, 0);
+  identity.assign(rods, 0);
   for (int r = 0; r < rods; ++r) {
     bool all_free = true;
-    for (int a = 0; a < 5; ++a) all_free = all_free && index[5 * r + a] >= 0;
+    for (int a = 0; a < 5; ++a) {
+      all_free = all_free && index[5 * r + a] >= 0;
+      any_free[r] = any_free[r] || index[5 * r + a] >= 0;
+    }
     if (all_free) first[r] = index[5 * r];
+    identity[r] = tangent.center_frame(r) == Eigen::Matrix3d::Identity();
   }
+  jacobians.resize(structure.num_nodes());
+  for (int i = 0; i < structure.num_nodes(); ++i) jacobians[i] = tangent.NodeJacobian(structure, i);
   const int n = tangent.reduced_dimension();
-  Eigen::MatrixXd hessian = Eigen::MatrixXd::Zero(n, n);
-  AssembleHessianBlocks(structure, actuation, positions, node_gradient, configuration, tangent,
-                        /*keep_zeros=*/false, [&](int ri, int rj, const Matrix55& block) {
-                          if (first[ri] >= 0 && first[rj] >= 0) {
-                            hessian.block<5, 5>(first[ri], first[rj]) += block;
-                            return;
-                          }
-                          for (int b = 0; b < 5; ++b) {
-                            const int j = index[5 * rj + b];
-                            if (j < 0) continue;
-                            for (int a = 0; a < 5; ++a) {
-                              const int i = index[5 * ri + a];
-                              if (i >= 0) hessian(i, j) += block(a, b);
-                            }
-                          }
-                        });
-  return hessian;
+  hessian_out->setZero(n, n);
+  Eigen::MatrixXd& hessian = *hessian_out;
+  auto add_block = [&](int ri, int rj, const Matrix55& block) {
+    if (first[ri] >= 0 && first[rj] >= 0) {
+      hessian.block<5, 5>(first[ri], first[rj]) += block;
+      return;
+    }
+    for (int b = 0; b < 5; ++b) {
+      const int j = index[5 * rj + b];
+      if (j < 0) continue;
+      for (int a = 0; a < 5; ++a) {
+        const int i = index[5 * ri + a];
+        if (i >= 0) hessian(i, j) += block(a, b);
+      }
+    }
+  };
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    const int ra = structure.RodOfNode(cable.node_a);
+    const int rb = structure.RodOfNode(cable.node_b);
+    const bool need_a = any_free[ra], need_b = any_free[rb];
+    if (!need_a && !need_b) continue;
+    Eigen::Matrix3d k;
+    if (!CableStiffness(cable, positions.col(cable.node_b) - positions.col(cable.node_a),
+                        actuation[c], &k)) {
+      continue;
+    }
+    const Matrix35& ja = jacobians[cable.node_a];
+    const Matrix35& jb = jacobians[cable.node_b];
+    if (identity[ra] && identity[rb]) {
+      Matrix55 aa, bb, ab;
+      IdentityFrameBlocks(k, ja, jb, need_a, need_b, &aa, &bb, &ab);
+      if (need_a) add_block(ra, ra, aa);
+      if (need_b) add_block(rb, rb, bb);
+      if (need_a && need_b) {
+        add_block(ra, rb, ab);
+        add_block(rb, ra, Matrix55(ab.transpose()));
+      }
+      continue;
+    }
+    // As AssembleHessianBlocks.
+    const Matrix35 kja = k * ja;
+    const Matrix35 kjb = k * jb;
+    const Matrix55 cross = -(ja.transpose() * kjb);
+    add_block(ra, ra, Matrix55(ja.transpose() * kja));
+    add_block(rb, rb, Matrix55(jb.transpose() * kjb));
+    add_block(ra, rb, cross);
+    add_block(rb, ra, Matrix55(cross.transpose()));
+  }
+  // Curvature of the sphere constraint: −(u · ∂E/∂u) on each direction block.
+  for (int r = 0; r < rods; ++r) {
+    if (!any_free[r]) continue;
+    const Rod& rod = structure.rod(r);
+    const double h = 0.5 * rod.length;
+    const Eigen::Vector3d grad_u = h * (node_gradient.col(rod.node_b) - node_gradient.col(rod.node_a));
+    Matrix55 curvature = Matrix55::Zero();
+    curvature(3, 3) = curvature(4, 4) = -configuration.directions.col(r).dot(grad_u);
+    add_block(r, r, curvature);
+  }
 }
 
 Eigen::MatrixXd FullHessianDense(const Structure& structure, const Eigen::VectorXd& actuation,

@@ -81,6 +81,14 @@ class TangentSpace {
   // The tangent-coordinate gradient (dimension()) of a function of the node positions from its
   // node gradient (3 × #nodes): Σ over a rod's nodes of NodeJacobianᵀ ∂φ/∂x.
   Eigen::VectorXd PullBack(const Structure& structure, const Positions& node_gradient) const;
+  // Reduce(PullBack(structure, node_gradient)) into `reduced` (the same values; no temporary,
+  // and no allocation when `reduced` already has reduced_dimension() entries).
+  void PullBackReduced(const Structure& structure, const Positions& node_gradient,
+                       Eigen::VectorXd* reduced) const;
+
+  // This tangent space rebuilt at `configuration` (as if constructed there without `previous`),
+  // reusing its storage.
+  void Rebuild(const Structure& structure, const RodConfiguration& configuration);
 
   // The six (or five) infinitesimal rigid motions in tangent coordinates, one per column
   // (dimension() × 6): translations along x, y, z, then rotations about x, y, z through c_0.
@@ -90,6 +98,8 @@ class TangentSpace {
   // Keeps only the free coordinates of a full tangent vector, and the inverse (zeros when pinned).
   Eigen::VectorXd Reduce(const Eigen::VectorXd& full) const;
   Eigen::VectorXd Expand(const Eigen::VectorXd& reduced) const;
+  // Expand into `full` (no allocation when it already has dimension() entries).
+  void Expand(const Eigen::VectorXd& reduced, Eigen::VectorXd* full) const;
 
  private:
   std::vector<Eigen::Matrix3d> center_frames_;
@@ -165,6 +175,12 @@ Eigen::MatrixXd ReducedHessianDense(const Structure& structure, const Eigen::Vec
                                     const Positions& positions, const Positions& node_gradient,
                                     const RodConfiguration& configuration,
                                     const TangentSpace& tangent);
+// ReducedHessianDense into `hessian` (the same bits; no allocation when it already has the
+// reduced size, none for scratch either after the first call on a thread).
+void ReducedHessianDenseInto(const Structure& structure, const Eigen::VectorXd& actuation,
+                             const Positions& positions, const Positions& node_gradient,
+                             const RodConfiguration& configuration, const TangentSpace& tangent,
+                             Eigen::MatrixXd* hessian);
 // The same Riemannian Hessian in all dimension() tangent coordinates (no gauge), dense. With
 // `node_gradient` the node gradient of a Lagrangian E + (terms linear in x: gravity, ground
 // constraints times their multipliers) it is that Lagrangian's Hessian (the linear terms enter

@@ -140,17 +140,11 @@ class RampSystem {
 
   Eigen::VectorXd Actuation(double lambda) const { return start_ + lambda * delta_; }
 
-  // Gradient, Hessian and factorisation at (configuration, λ).
+  // Gradient, Hessian and factorisation at (configuration, λ). Reuses `out`'s storage.
   void Linearise(double lambda, RodConfiguration configuration, Linearisation* out) const {
-    const Eigen::VectorXd actuation = Actuation(lambda);
-    out->configuration = std::move(configuration);
-    NodePositions(structure_, out->configuration, &out->positions);
-    EnergyAndNodeGradient(structure_, actuation, out->positions, &out->node_gradient);
-    out->residual = MaxResidualFromNodeGradient(structure_, out->configuration, out->node_gradient);
-    out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
-    out->gradient = out->tangent->Reduce(out->tangent->PullBack(structure_, out->node_gradient));
-    out->hessian = ReducedHessianDense(structure_, actuation, out->positions, out->node_gradient,
-                                       out->configuration, *out->tangent);
+    Gradient(lambda, std::move(configuration), out);
+    ReducedHessianDenseInto(structure_, actuation_, out->positions, out->node_gradient,
+                            out->configuration, *out->tangent, &out->hessian);
     out->llt.compute(out->hessian);
     out->positive_definite = out->llt.info() == Eigen::Success && out->hessian.allFinite();
   }
@@ -172,15 +166,21 @@ class RampSystem {
     return -at.llt.solve(rhs);
   }
 
-  // Gradient only (no Hessian) at (configuration, λ): the chord iterations' evaluation.
+  // Gradient only (no Hessian) at (configuration, λ): the chord iterations' evaluation. Reuses
+  // `out`'s storage (and the actuation buffer of this system: not thread-safe, one per ramp).
   void Gradient(double lambda, RodConfiguration configuration, Linearisation* out) const {
-    const Eigen::VectorXd actuation = Actuation(lambda);
+    actuation_.resize(start_.size());
+    actuation_ = start_ + lambda * delta_;
     out->configuration = std::move(configuration);
     NodePositions(structure_, out->configuration, &out->positions);
-    EnergyAndNodeGradient(structure_, actuation, out->positions, &out->node_gradient);
+    EnergyAndNodeGradient(structure_, actuation_, out->positions, &out->node_gradient);
     out->residual = MaxResidualFromNodeGradient(structure_, out->configuration, out->node_gradient);
-    out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
-    out->gradient = out->tangent->Reduce(out->tangent->PullBack(structure_, out->node_gradient));
+    if (out->tangent) {
+      out->tangent->Rebuild(structure_, out->configuration);
+    } else {
+      out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
+    }
+    out->tangent->PullBackReduced(structure_, out->node_gradient, &out->gradient);
     out->positive_definite = false;
   }
 
@@ -195,15 +195,19 @@ class RampSystem {
     if (!std::isfinite(out->residual)) return -1;
     if (out->residual <= tolerance) return out->positive_definite ? 0 : -1;
     if (!out->positive_definite) return -1;
-    const Eigen::LLT<Eigen::MatrixXd> chord = out->llt;
+    chord_ = out->llt;
+    const Eigen::LLT<Eigen::MatrixXd>& chord = chord_;
     bool full = true;  // `out` holds a factor at the current iterate
     bool use_chord = true;
     double last_residual = out->residual;
+    Eigen::VectorXd& step = step_;
+    Eigen::VectorXd& expanded = expanded_;
     for (int iteration = 1; iteration <= max_iterations; ++iteration) {
-      const Eigen::VectorXd step =
-          -((full && !use_chord) ? out->llt.solve(out->gradient) : chord.solve(out->gradient));
+      step = out->gradient;
+      ((full && !use_chord) ? out->llt : chord).solveInPlace(step);
+      step = -step;
       if (!step.allFinite()) return -1;
-      const Eigen::VectorXd expanded = out->tangent->Expand(step);
+      out->tangent->Expand(step, &expanded);
       // Refuse steps that turn a rod by more than half a radian: far from the branch.
       for (int r = 0; r < structure_.num_rods(); ++r) {
         if (expanded.segment<2>(5 * r + 3).norm() > 0.5) return -1;
@@ -251,9 +255,13 @@ class RampSystem {
         return out->positive_definite ? iteration : -1;
       }
       if (iteration == max_iterations) break;
-      const Eigen::VectorXd step = -factor.solve(out->gradient);
+      Eigen::VectorXd& step = step_;
+      step = out->gradient;
+      factor.solveInPlace(step);
+      step = -step;
       if (!step.allFinite()) return -1;
-      const Eigen::VectorXd expanded = out->tangent->Expand(step);
+      Eigen::VectorXd& expanded = expanded_;
+      out->tangent->Expand(step, &expanded);
       for (int r = 0; r < structure_.num_rods(); ++r) {
         if (expanded.segment<2>(5 * r + 3).norm() > 0.5) return -1;
       }
@@ -275,6 +283,11 @@ class RampSystem {
  private:
   const Structure& structure_;
   Eigen::VectorXd start_, delta_;
+  // Scratch of the corrector (no allocation per iteration): the actuation at the current λ, the
+  // chord factor, the step in reduced and in full tangent coordinates.
+  mutable Eigen::VectorXd actuation_;
+  mutable Eigen::LLT<Eigen::MatrixXd> chord_;
+  mutable Eigen::VectorXd step_, expanded_;
 };
 
 // One accepted point with what the path needs from it.
