@@ -30,8 +30,17 @@ bool CableStiffness(const Cable& cable, const Eigen::Vector3d& delta, double act
   const double stretch = length - cable.rest_length;
   const double tension = actuation + (stretch > 0 ? cable.stiffness * stretch : 0.0);
   const double slope = stretch > 0 ? cable.stiffness : 0.0;
-  const Eigen::Matrix3d nn = n * n.transpose();
-  *stiffness = slope * nn + (tension / length) * (Eigen::Matrix3d::Identity() - nn);
+  // slope n nᵀ + t/l (I − n nᵀ) entry by entry (the same operations as the matrix expression),
+  // the upper triangle mirrored: n_i n_j = n_j n_i exactly.
+  const double geometric = tension / length;
+  for (int j = 0; j < 3; ++j) {
+    for (int i = 0; i <= j; ++i) {
+      const double nn = n[i] * n[j];
+      const double value = slope * nn + geometric * ((i == j ? 1.0 : 0.0) - nn);
+      (*stiffness)(i, j) = value;
+      (*stiffness)(j, i) = value;
+    }
+  }
   return true;
 }
 
@@ -921,8 +930,8 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
       sparse.analysed_index = index;
     }
   } else {
-    dense_ = ReducedHessianDense(structure, actuation, positions, node_gradient, configuration,
-                                 tangent);
+    ReducedHessianDenseInto(structure, actuation, positions, node_gradient, configuration, tangent,
+                            &dense_);
   }
 }
 

@@ -143,6 +143,12 @@ class RampSystem {
   // Gradient, Hessian and factorisation at (configuration, λ). Reuses `out`'s storage.
   void Linearise(double lambda, RodConfiguration configuration, Linearisation* out) const {
     Gradient(lambda, std::move(configuration), out);
+    AddHessian(out);
+  }
+
+  // Linearise at the point where `out` holds the Gradient (at the λ of the last Gradient call):
+  // only the Hessian and its factor are computed (the same values as Linearise there).
+  void AddHessian(Linearisation* out) const {
     ReducedHessianDenseInto(structure_, actuation_, out->positions, out->node_gradient,
                             out->configuration, *out->tangent, &out->hessian);
     out->llt.compute(out->hessian);
@@ -218,12 +224,12 @@ class RampSystem {
         full = false;
         if (!std::isfinite(out->residual)) return -1;
         if (out->residual <= tolerance) {
-          Linearise(lambda, out->configuration, out);
+          AddHessian(out);
           return out->positive_definite ? iteration : -1;
         }
         if (out->residual > 0.5 * last_residual) {
           use_chord = false;
-          Linearise(lambda, out->configuration, out);
+          AddHessian(out);
           full = true;
           if (!out->positive_definite) return -1;
         }
@@ -251,7 +257,7 @@ class RampSystem {
     double last_residual = out->residual;
     for (int iteration = 0; iteration <= max_iterations; ++iteration) {
       if (out->residual <= tolerance) {
-        Linearise(lambda, out->configuration, out);
+        AddHessian(out);
         return out->positive_definite ? iteration : -1;
       }
       if (iteration == max_iterations) break;
