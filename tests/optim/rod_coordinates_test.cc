@@ -267,6 +267,64 @@ TEST(ReducedHessian, DenseAssemblyEqualsTheFullHessiansFreeBlockExactly) {
   }
 }
 
+// ReducedHessianDenseInto, into one reused matrix (stale entries from the previous call), is the
+// general products' Hessian bit for bit at random configurations with random forces, both where
+// the spin's gauge pins a direction (every centre frame the identity: the reduced sums) and
+// where it pins a centre (that rod's blocks by the general products); TangentSpace::Rebuild and
+// PullBackReduced give what a fresh tangent space and Reduce(PullBack) give.
+TEST(ReducedHessian, ReusedDenseAssemblyEqualsTheGeneralProductsWithEitherGauge) {
+  std::mt19937_64 random(11);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  int centre_gauges = 0, direction_gauges = 0;
+  for (const Structure& structure :
+       {SixStrutBall(), PrismTower({.num_stages = 2, .num_struts = 4})}) {
+    Eigen::MatrixXd reused;
+    const RodConfiguration start =
+        RodConfigurationFromPositions(structure, structure.initial_positions());
+    TangentSpace rebuilt(structure, start);
+    Eigen::VectorXd reduced_gradient;
+    for (int trial = 0; trial < 30; ++trial) {
+      Eigen::VectorXd actuation(structure.num_cables());
+      for (int c = 0; c < actuation.size(); ++c) actuation[c] = 20.0 * (1.0 + unit(random));
+      Eigen::VectorXd step(5 * structure.num_rods());
+      for (int i = 0; i < step.size(); ++i) step[i] = 0.1 * unit(random);
+      const RodConfiguration configuration = TangentSpace(structure, start).Retract(start, step);
+      const TangentSpace tangent(structure, configuration);
+      rebuilt.Rebuild(structure, configuration);
+      ASSERT_EQ(rebuilt.reduced_index(), tangent.reduced_index());
+      bool identity_frames = true;
+      for (int r = 0; r < structure.num_rods(); ++r) {
+        ASSERT_EQ(rebuilt.center_frame(r), tangent.center_frame(r));
+        ASSERT_EQ(rebuilt.direction_basis(r), tangent.direction_basis(r));
+        identity_frames = identity_frames && tangent.center_frame(r) == Eigen::Matrix3d::Identity();
+      }
+      ++(identity_frames ? direction_gauges : centre_gauges);
+      const Positions positions = NodePositions(structure, configuration);
+      Positions node_gradient;
+      EnergyAndNodeGradient(structure, actuation, positions, &node_gradient);
+      rebuilt.PullBackReduced(structure, node_gradient, &reduced_gradient);
+      const Eigen::VectorXd expected = tangent.Reduce(tangent.PullBack(structure, node_gradient));
+      ASSERT_EQ(reduced_gradient.size(), expected.size());
+      for (int i = 0; i < expected.size(); ++i) ASSERT_EQ(reduced_gradient[i], expected[i]);
+      ReducedHessianDenseInto(structure, actuation, positions, node_gradient, configuration,
+                              rebuilt, &reused);
+      const Eigen::MatrixXd reference = HessianByGeneralProducts(
+          structure, actuation, positions, node_gradient, configuration, tangent);
+      ASSERT_EQ(reused.rows(), tangent.reduced_dimension());
+      ASSERT_EQ(reused.cols(), tangent.reduced_dimension());
+      ASSERT_EQ(reference.rows(), tangent.reduced_dimension());
+      for (int j = 0; j < reused.cols(); ++j) {
+        for (int i = 0; i < reused.rows(); ++i) {
+          ASSERT_EQ(reused(i, j), reference(i, j))
+              << "trial " << trial << ", entry (" << i << ", " << j << ")";
+        }
+      }
+    }
+  }
+  EXPECT_GT(centre_gauges, 0) << "no configuration exercised a centre-pinned gauge rod";
+  EXPECT_GT(direction_gauges, 0) << "no configuration exercised identity centre frames only";
+}
+
 // The inertia-correcting LDLᵀ, dense and sparse: its count of negative pivots is the number of
 // negative eigenvalues of H + shift I (Sylvester's law), and its solve is the inverse of a
 // positive definite matrix, so −M⁻¹g is a descent direction; on a positive definite H it solves
