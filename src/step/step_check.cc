@@ -133,6 +133,15 @@ struct Linearisation {
   bool positive_definite = false;
 };
 
+// A corrector's early rejection (robustness samples only): the step is refused as soon as the
+// iterates contract (residual ratio below 1/2) toward a point that cannot pass the acceptance
+// test, the distance from the predicted node positions beyond `allowed` by more than ten times
+// the geometric bound on the rest of the iteration (the last node move times q / (1 − q)).
+struct EarlyRejection {
+  const Positions* predicted = nullptr;
+  double allowed = 0;
+};
+
 class RampSystem {
  public:
   RampSystem(const Structure& structure, const Eigen::VectorXd& start, const Eigen::VectorXd& end)
@@ -140,17 +149,17 @@ class RampSystem {
 
   Eigen::VectorXd Actuation(double lambda) const { return start_ + lambda * delta_; }
 
-  // Gradient, Hessian and factorisation at (configuration, λ).
+  // Gradient, Hessian and factorisation at (configuration, λ). Reuses `out`'s storage.
   void Linearise(double lambda, RodConfiguration configuration, Linearisation* out) const {
-    const Eigen::VectorXd actuation = Actuation(lambda);
-    out->configuration = std::move(configuration);
-    NodePositions(structure_, out->configuration, &out->positions);
-    EnergyAndNodeGradient(structure_, actuation, out->positions, &out->node_gradient);
-    out->residual = MaxResidualFromNodeGradient(structure_, out->configuration, out->node_gradient);
-    out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
-    out->gradient = out->tangent->Reduce(out->tangent->PullBack(structure_, out->node_gradient));
-    out->hessian = ReducedHessianDense(structure_, actuation, out->positions, out->node_gradient,
-                                       out->configuration, *out->tangent);
+    Gradient(lambda, std::move(configuration), out);
+    AddHessian(out);
+  }
+
+  // Linearise at the point where `out` holds the Gradient (at the λ of the last Gradient call):
+  // only the Hessian and its factor are computed (the same values as Linearise there).
+  void AddHessian(Linearisation* out) const {
+    ReducedHessianDenseInto(structure_, actuation_, out->positions, out->node_gradient,
+                            out->configuration, *out->tangent, &out->hessian);
     out->llt.compute(out->hessian);
     out->positive_definite = out->llt.info() == Eigen::Success && out->hessian.allFinite();
   }
@@ -172,15 +181,21 @@ class RampSystem {
     return -at.llt.solve(rhs);
   }
 
-  // Gradient only (no Hessian) at (configuration, λ): the chord iterations' evaluation.
+  // Gradient only (no Hessian) at (configuration, λ): the chord iterations' evaluation. Reuses
+  // `out`'s storage (and the actuation buffer of this system: not thread-safe, one per ramp).
   void Gradient(double lambda, RodConfiguration configuration, Linearisation* out) const {
-    const Eigen::VectorXd actuation = Actuation(lambda);
+    actuation_.resize(start_.size());
+    actuation_ = start_ + lambda * delta_;
     out->configuration = std::move(configuration);
     NodePositions(structure_, out->configuration, &out->positions);
-    EnergyAndNodeGradient(structure_, actuation, out->positions, &out->node_gradient);
+    EnergyAndNodeGradient(structure_, actuation_, out->positions, &out->node_gradient);
     out->residual = MaxResidualFromNodeGradient(structure_, out->configuration, out->node_gradient);
-    out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
-    out->gradient = out->tangent->Reduce(out->tangent->PullBack(structure_, out->node_gradient));
+    if (out->tangent) {
+      out->tangent->Rebuild(structure_, out->configuration);
+    } else {
+      out->tangent = std::make_unique<TangentSpace>(structure_, out->configuration);
+    }
+    out->tangent->PullBackReduced(structure_, out->node_gradient, &out->gradient);
     out->positive_definite = false;
   }
 
@@ -190,20 +205,34 @@ class RampSystem {
   // or −1 when it did not converge (or met a Hessian that is not positive definite: the iterate
   // left the stable branch).
   int Correct(double lambda, const RodConfiguration& start, double tolerance, int max_iterations,
-              Linearisation* out) const {
+              Linearisation* out, const EarlyRejection* early = nullptr) const {
     Linearise(lambda, start, out);
     if (!std::isfinite(out->residual)) return -1;
     if (out->residual <= tolerance) return out->positive_definite ? 0 : -1;
     if (!out->positive_definite) return -1;
-    const Eigen::LLT<Eigen::MatrixXd> chord = out->llt;
+    chord_ = out->llt;
+    const Eigen::LLT<Eigen::MatrixXd>& chord = chord_;
     bool full = true;  // `out` holds a factor at the current iterate
     bool use_chord = true;
     double last_residual = out->residual;
+    Eigen::VectorXd& step = step_;
+    Eigen::VectorXd& expanded = expanded_;
+    // Whether the iterate just reached (from previous_) is bound for a rejected point.
+    auto hopeless = [&] {
+      if (!early || !(out->residual < 0.5 * last_residual)) return false;
+      const double q = out->residual / last_residual;
+      const double margin =
+          early->allowed + 10 * LargestNodeMove(out->positions, previous_) * q / (1 - q);
+      return LargestNodeMove(out->positions, *early->predicted) > margin &&
+             AlignedMaxDistance(out->positions, *early->predicted) > margin;
+    };
     for (int iteration = 1; iteration <= max_iterations; ++iteration) {
-      const Eigen::VectorXd step =
-          -((full && !use_chord) ? out->llt.solve(out->gradient) : chord.solve(out->gradient));
+      if (early) previous_ = out->positions;
+      step = out->gradient;
+      ((full && !use_chord) ? out->llt : chord).solveInPlace(step);
+      step = -step;
       if (!step.allFinite()) return -1;
-      const Eigen::VectorXd expanded = out->tangent->Expand(step);
+      out->tangent->Expand(step, &expanded);
       // Refuse steps that turn a rod by more than half a radian: far from the branch.
       for (int r = 0; r < structure_.num_rods(); ++r) {
         if (expanded.segment<2>(5 * r + 3).norm() > 0.5) return -1;
@@ -214,12 +243,13 @@ class RampSystem {
         full = false;
         if (!std::isfinite(out->residual)) return -1;
         if (out->residual <= tolerance) {
-          Linearise(lambda, out->configuration, out);
+          AddHessian(out);
           return out->positive_definite ? iteration : -1;
         }
+        if (hopeless()) return -1;
         if (out->residual > 0.5 * last_residual) {
           use_chord = false;
-          Linearise(lambda, out->configuration, out);
+          AddHessian(out);
           full = true;
           if (!out->positive_definite) return -1;
         }
@@ -229,6 +259,7 @@ class RampSystem {
         if (!std::isfinite(out->residual)) return -1;
         if (out->residual <= tolerance) return out->positive_definite ? iteration : -1;
         if (!out->positive_definite) return -1;
+        if (hopeless()) return -1;
       }
       last_residual = out->residual;
     }
@@ -247,13 +278,17 @@ class RampSystem {
     double last_residual = out->residual;
     for (int iteration = 0; iteration <= max_iterations; ++iteration) {
       if (out->residual <= tolerance) {
-        Linearise(lambda, out->configuration, out);
+        AddHessian(out);
         return out->positive_definite ? iteration : -1;
       }
       if (iteration == max_iterations) break;
-      const Eigen::VectorXd step = -factor.solve(out->gradient);
+      Eigen::VectorXd& step = step_;
+      step = out->gradient;
+      factor.solveInPlace(step);
+      step = -step;
       if (!step.allFinite()) return -1;
-      const Eigen::VectorXd expanded = out->tangent->Expand(step);
+      Eigen::VectorXd& expanded = expanded_;
+      out->tangent->Expand(step, &expanded);
       for (int r = 0; r < structure_.num_rods(); ++r) {
         if (expanded.segment<2>(5 * r + 3).norm() > 0.5) return -1;
       }
@@ -275,6 +310,12 @@ class RampSystem {
  private:
   const Structure& structure_;
   Eigen::VectorXd start_, delta_;
+  // Scratch of the corrector (no allocation per iteration): the actuation at the current λ, the
+  // chord factor, the step in reduced and in full tangent coordinates.
+  mutable Eigen::VectorXd actuation_;
+  mutable Eigen::LLT<Eigen::MatrixXd> chord_;
+  mutable Eigen::VectorXd step_, expanded_;
+  mutable Positions previous_;  // the corrector's previous iterate (EarlyRejection)
 };
 
 // One accepted point with what the path needs from it.
@@ -469,6 +510,9 @@ struct RampShortcuts {
   // options, and its exact margin: taken instead of correcting it again (it does not depend on
   // the ramp's end actuation), counted in the corrector iterations as when corrected.
   const RampStartState* corrected_start = nullptr;
+  // Refuse a step's corrector early when it is bound for a point the acceptance test rejects
+  // (EarlyRejection).
+  bool early_rejection = false;
 };
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
@@ -727,7 +771,13 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       accepted = used >= 0 && near_prediction(trial.lin);
     }
     if (!accepted) {
-      used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
+      const EarlyRejection early{
+          .predicted = &predicted_positions,
+          .allowed = options.max_correction_ratio *
+                         LargestNodeMove(predicted_positions, current.lin.positions) +
+                     options.corrector_floor};
+      used = system.Correct(lambda, predicted, tol, max_it, &trial.lin,
+                            shortcuts.early_rejection ? &early : nullptr);
       accepted = used >= 0 && near_prediction(trial.lin);
     }
     if (accepted) {
@@ -1164,7 +1214,7 @@ class SampleRunner {
                       .record_start = &start_,
                       .corrected_start = checker.ramp_start()});
       have_start_ = start_.tangent != nullptr;
-      shortcuts_ = {.warm = &warm_};
+      shortcuts_ = {.warm = &warm_, .early_rejection = true};
     }
   }
 
