@@ -133,15 +133,6 @@ struct Linearisation {
   bool positive_definite = false;
 };
 
-// A corrector's early rejection (robustness samples only): the step is refused as soon as the
-// iterates contract (residual ratio below 1/2) toward a point that cannot pass the acceptance
-// test, the distance from the predicted node positions beyond `allowed` by more than ten times
-// the geometric bound on the rest of the iteration (the last node move times q / (1 − q)).
-struct EarlyRejection {
-  const Positions* predicted = nullptr;
-  double allowed = 0;
-};
-
 class RampSystem {
  public:
   RampSystem(const Structure& structure, const Eigen::VectorXd& start, const Eigen::VectorXd& end)
@@ -205,7 +196,7 @@ class RampSystem {
   // or −1 when it did not converge (or met a Hessian that is not positive definite: the iterate
   // left the stable branch).
   int Correct(double lambda, const RodConfiguration& start, double tolerance, int max_iterations,
-              Linearisation* out, const EarlyRejection* early = nullptr) const {
+              Linearisation* out) const {
     Linearise(lambda, start, out);
     if (!std::isfinite(out->residual)) return -1;
     if (out->residual <= tolerance) return out->positive_definite ? 0 : -1;
@@ -217,17 +208,7 @@ class RampSystem {
     double last_residual = out->residual;
     Eigen::VectorXd& step = step_;
     Eigen::VectorXd& expanded = expanded_;
-    // Whether the iterate just reached (from previous_) is bound for a rejected point.
-    auto hopeless = [&] {
-      if (!early || !(out->residual < 0.5 * last_residual)) return false;
-      const double q = out->residual / last_residual;
-      const double margin =
-          early->allowed + 10 * LargestNodeMove(out->positions, previous_) * q / (1 - q);
-      return LargestNodeMove(out->positions, *early->predicted) > margin &&
-             AlignedMaxDistance(out->positions, *early->predicted) > margin;
-    };
     for (int iteration = 1; iteration <= max_iterations; ++iteration) {
-      if (early) previous_ = out->positions;
       step = out->gradient;
       ((full && !use_chord) ? out->llt : chord).solveInPlace(step);
       step = -step;
@@ -246,7 +227,6 @@ class RampSystem {
           AddHessian(out);
           return out->positive_definite ? iteration : -1;
         }
-        if (hopeless()) return -1;
         if (out->residual > 0.5 * last_residual) {
           use_chord = false;
           AddHessian(out);
@@ -259,7 +239,6 @@ class RampSystem {
         if (!std::isfinite(out->residual)) return -1;
         if (out->residual <= tolerance) return out->positive_definite ? iteration : -1;
         if (!out->positive_definite) return -1;
-        if (hopeless()) return -1;
       }
       last_residual = out->residual;
     }
@@ -315,7 +294,6 @@ class RampSystem {
   mutable Eigen::VectorXd actuation_;
   mutable Eigen::LLT<Eigen::MatrixXd> chord_;
   mutable Eigen::VectorXd step_, expanded_;
-  mutable Positions previous_;  // the corrector's previous iterate (EarlyRejection)
 };
 
 // One accepted point with what the path needs from it.
@@ -510,9 +488,6 @@ struct RampShortcuts {
   // options, and its exact margin: taken instead of correcting it again (it does not depend on
   // the ramp's end actuation), counted in the corrector iterations as when corrected.
   const RampStartState* corrected_start = nullptr;
-  // Refuse a step's corrector early when it is bound for a point the acceptance test rejects
-  // (EarlyRejection).
-  bool early_rejection = false;
 };
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
@@ -771,13 +746,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       accepted = used >= 0 && near_prediction(trial.lin);
     }
     if (!accepted) {
-      const EarlyRejection early{
-          .predicted = &predicted_positions,
-          .allowed = options.max_correction_ratio *
-                         LargestNodeMove(predicted_positions, current.lin.positions) +
-                     options.corrector_floor};
-      used = system.Correct(lambda, predicted, tol, max_it, &trial.lin,
-                            shortcuts.early_rejection ? &early : nullptr);
+      used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
       accepted = used >= 0 && near_prediction(trial.lin);
     }
     if (accepted) {
@@ -1214,7 +1183,7 @@ class SampleRunner {
                       .record_start = &start_,
                       .corrected_start = checker.ramp_start()});
       have_start_ = start_.tangent != nullptr;
-      shortcuts_ = {.warm = &warm_, .early_rejection = true};
+      shortcuts_ = {.warm = &warm_};
     }
   }
 
