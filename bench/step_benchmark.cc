@@ -6,7 +6,11 @@
 // for the smooth steps and the robust score at zero error must equal the nominal one.
 //
 // Usage: step_benchmark [--repeats N] [--samples S] [--actuator-error D] [--forces FILE ...]
+//                       [--fine-reference [--fine-factor F]]
 //                       [--growth [--ntrt FILE ...] [--ntrt-length-scale M]]
+//   --fine-reference: also follow every sample's ramp refined F times (default 100;
+//   FineSampleRamp) and F/10 times, and print how many samples the plain and the warm-started
+//   ramps (and the F/10 one) get other flags or scores (beyond 1e-6 m) for than the refined one.
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
 //   --growth: instead, both checks (robustness warm-started and plain) against structure size:
@@ -16,6 +20,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <iostream>
 #include <string>
@@ -151,19 +156,119 @@ void GrowthRow(const std::string& name, const Structure& structure, double force
   }
 }
 
+// Differences of one set of samples from a reference set: flags and scores.
+struct SampleDisagreement {
+  int smooth = 0, valid = 0, same_edge = 0, score = 0;  // samples with another flag / score
+  int any = 0;                                          // samples with any of these
+  double largest_score_difference = 0;                  // m, over the samples
+};
+
+SampleDisagreement Disagreement(const std::vector<RobustSample>& a,
+                                const std::vector<RobustSample>& reference, double score_tolerance) {
+  SampleDisagreement d;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const bool smooth = a[i].smooth != reference[i].smooth;
+    const bool valid = a[i].valid != reference[i].valid;
+    const bool edge = a[i].same_edge != reference[i].same_edge;
+    const double diff = a[i].score == reference[i].score
+                            ? 0.0
+                            : std::abs(a[i].score - reference[i].score);  // inf - inf: NaN
+    const bool score = !(diff <= score_tolerance);
+    if (!std::isnan(diff)) d.largest_score_difference = std::max(d.largest_score_difference, diff);
+    d.smooth += smooth;
+    d.valid += valid;
+    d.same_edge += edge;
+    d.score += score;
+    d.any += smooth || valid || edge || score;
+  }
+  return d;
+}
+
+std::string Describe(const SampleDisagreement& d) {
+  char buffer[200];
+  std::snprintf(buffer, sizeof buffer,
+                "%d differ (smooth %d, valid %d, same edge %d, score > 1e-6 m %d; largest %.1e m)",
+                d.any, d.smooth, d.valid, d.same_edge, d.score, d.largest_score_difference);
+  return buffer;
+}
+
+std::string Flags(const RobustSample& s) {
+  char buffer[128];
+  std::snprintf(buffer, sizeof buffer, "%s%s%s %.6f m", s.smooth ? "S" : "s", s.valid ? "V" : "v",
+                s.same_edge ? "E" : "e", s.score);
+  if (s.max_jump > 0) {
+    const std::size_t used = std::strlen(buffer);
+    std::snprintf(buffer + used, sizeof buffer - used, " (snap %.2e m at %.6f)", s.max_jump,
+                  s.fold_fraction);
+  }
+  return buffer;
+}
+
+// --fine-reference: the samples' plain and warm-started ramps against the same samples' ramps
+// refined `factor` times (FineSampleRamp), and the reference's own convergence (refined factor / 10
+// times against factor times, and each --fine-candidate factor). Prints the counts and each sample
+// the plain ramp gets otherwise: S/s smooth or not, V/v valid or not, E/e same edge or not, score.
+void FineReferenceStudy(const StepChecker& robust, const Eigen::VectorXd& forces,
+                        const Positions& positions, double factor,
+                        const std::vector<double>& candidates) {
+  constexpr double kScoreTolerance = 1e-6;
+  const std::vector<RobustSample> warm = robust.RobustSamples(forces, positions, true);
+  double t0 = Clock::now();
+  const std::vector<RobustSample> plain = robust.RobustSamples(forces, positions, false);
+  const double plain_s = Seconds(t0);
+  t0 = Clock::now();
+  const std::vector<RobustSample> fine =
+      robust.RobustSamples(forces, positions, FineSampleRamp(robust.options().ramp, factor));
+  const double fine_s = Seconds(t0);
+  const double coarse_factor = std::max(1.0, factor / 10);
+  const std::vector<RobustSample> fine_coarse =
+      robust.RobustSamples(forces, positions, FineSampleRamp(robust.options().ramp, coarse_factor));
+  std::printf("    fine reference (x%g, %.0f ms; plain %.1f ms): plain %s; warm-started %s; x%g %s\n",
+              factor, 1e3 * fine_s, 1e3 * plain_s,
+              Describe(Disagreement(plain, fine, kScoreTolerance)).c_str(),
+              Describe(Disagreement(warm, fine, kScoreTolerance)).c_str(), coarse_factor,
+              Describe(Disagreement(fine_coarse, fine, kScoreTolerance)).c_str());
+  for (double candidate : candidates) {
+    t0 = Clock::now();
+    const std::vector<RobustSample> c =
+        robust.RobustSamples(forces, positions, FineSampleRamp(robust.options().ramp, candidate));
+    const double c_s = Seconds(t0);
+    std::printf("      refined x%g: %.1f ms, %s\n", candidate, 1e3 * c_s,
+                Describe(Disagreement(c, fine, kScoreTolerance)).c_str());
+  }
+  for (std::size_t i = 0; i < plain.size(); ++i) {
+    const bool differs = plain[i].smooth != fine[i].smooth || plain[i].valid != fine[i].valid ||
+                         plain[i].same_edge != fine[i].same_edge ||
+                         (plain[i].score != fine[i].score &&
+                          !(std::abs(plain[i].score - fine[i].score) <= kScoreTolerance));
+    if (differs) {
+      std::printf("      sample %3zu: plain %s, warm %s, fine x%g %s, fine x%g %s\n", i,
+                  Flags(plain[i]).c_str(), Flags(warm[i]).c_str(), coarse_factor,
+                  Flags(fine_coarse[i]).c_str(), factor, Flags(fine[i]).c_str());
+    }
+  }
+}
+
 int Main(int argc, char** argv) {
   int repeats = 20, samples = 200;
   double actuator_error = 2.0;
   std::vector<std::string> files, ntrt_files;
-  bool growth = false;
-  double ntrt_scale = 1.0;
+  bool growth = false, fine_reference = false;
+  double ntrt_scale = 1.0, fine_factor = 100.0;
+  std::vector<double> fine_candidates;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto next = [&]() -> std::string {
       if (i + 1 >= argc) throw std::invalid_argument(arg + " needs a value");
       return argv[++i];
     };
-    if (arg == "--repeats")
+    if (arg == "--fine-reference")
+      fine_reference = true;
+    else if (arg == "--fine-candidate")
+      fine_candidates.push_back(std::stod(next()));
+    else if (arg == "--fine-factor")
+      fine_factor = std::stod(next());
+    else if (arg == "--repeats")
       repeats = std::stoi(next());
     else if (arg == "--samples")
       samples = std::stoi(next());
@@ -279,6 +384,9 @@ int Main(int argc, char** argv) {
                      rr.robust_p95, rp.robust_p95);
         return 1;
       }
+    }
+    if (fine_reference && samples > 0) {
+      FineReferenceStudy(robust, forces, eq.positions, fine_factor, fine_candidates);
     }
     // Verification before reporting: a smooth ramp ends on the solver's equilibrium; zero error
     // gives the nominal score.

@@ -1193,21 +1193,25 @@ std::vector<Perturbation> DrawPerturbations(const RobustnessOptions& r, int cabl
 // same options (RampShortcuts), which is followed once here.
 class SampleRunner {
  public:
+  // ramp: the samples' step control and tolerances as given (each sample a plain ramp), instead
+  // of options().ramp with initial_step max(initial_step, 0.5) and max_step 1.
   SampleRunner(const StepChecker& checker, const Eigen::VectorXd& actuation, int face, int edge,
-               bool warm_start)
+               bool warm_start, const RampOptions* ramp = nullptr)
       : checker_(checker), actuation_(actuation), face_(face), edge_(edge) {
     const StepCheckOptions& o = checker.options();
     gravity_ = checker.structure().mass_model().has_gravity();
     if (gravity_) support_nodes_ = ClosedFaceNodes(checker.structure(), *o.evaluation.support_face);
-    ramp_ = o.ramp;
+    ramp_ = ramp ? *ramp : o.ramp;
     ramp_.standing_face = o.check_standing ? face : -1;
     ramp_.min_node_height = checker.min_node_height();
     ramp_.compute_margin = false;
     ramp_.find_tipping = false;
-    ramp_.initial_step = std::max(o.ramp.initial_step, 0.5);
-    ramp_.max_step = 1.0;
+    if (!ramp) {
+      ramp_.initial_step = std::max(o.ramp.initial_step, 0.5);
+      ramp_.max_step = 1.0;
+    }
     ramp_.record_points = false;
-    if (warm_start && !gravity_) {
+    if (warm_start && !gravity_ && !ramp) {
       FollowRampImpl(checker.structure(), checker.start_actuation(), checker.start_positions(),
                      actuation, o.evaluation, ramp_,
                      {.record_warm = &warm_,
@@ -1236,6 +1240,8 @@ class SampleRunner {
     out.score = path.end_evaluation.score;
     out.smooth = path.smooth;
     out.same_edge = path.end_evaluation.face == face_ && path.end_evaluation.edge == edge_;
+    out.max_jump = path.max_jump;
+    out.fold_fraction = path.fold_fraction;
     out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
                 (!o.check_standing || path.min_node_height >= checker_.min_node_height());
     return out;
@@ -1691,6 +1697,32 @@ std::vector<RobustSample> StepChecker::RobustSamples(const Eigen::VectorXd& actu
   const SampleRunner runner(*this, actuation, ev.face, ev.edge, warm_start);
   return runner.RunAll(DrawPerturbations(options_.robustness, structure_.num_cables()),
                        options_.robustness.threads);
+}
+
+std::vector<RobustSample> StepChecker::RobustSamples(const Eigen::VectorXd& actuation,
+                                                     const Positions& positions,
+                                                     const RampOptions& ramp) const {
+  ValidateActuation(structure_, actuation);
+  CheckPositions(structure_, positions, "robust samples");
+  std::string why;
+  if (!ramp.IsValid(&why)) throw std::invalid_argument("robust samples: " + why);
+  const Evaluation ev = Evaluate(structure_, positions, options_.evaluation);
+  const SampleRunner runner(*this, actuation, ev.face, ev.edge, false, &ramp);
+  return runner.RunAll(DrawPerturbations(options_.robustness, structure_.num_cables()),
+                       options_.robustness.threads);
+}
+
+RampOptions FineSampleRamp(const RampOptions& ramp, double factor) {
+  if (!(std::isfinite(factor) && factor >= 1)) {
+    throw std::invalid_argument("fine sample ramp: factor = " + Fmt(factor) +
+                                "; must be finite and >= 1");
+  }
+  RampOptions fine = ramp;
+  fine.initial_step = std::max(ramp.initial_step, 0.5) / factor;
+  fine.max_step = 1.0 / factor;
+  fine.min_step = ramp.min_step / factor;
+  fine.corrector_floor = ramp.corrector_floor / factor;
+  return fine;
 }
 
 StepReport CheckStep(const Structure& structure, const Eigen::VectorXd& actuation,

@@ -366,6 +366,8 @@ struct RobustSample {
   bool smooth = false;     // no snap-through on the ramp (and completed)
   bool valid = false;      // smooth, rods clear and standing along it
   bool same_edge = false;  // ends scored over the answer's (face, edge)
+  double max_jump = 0;     // the ramp's largest snap, m (0: none; RampResult::max_jump)
+  double fold_fraction = std::numeric_limits<double>::quiet_NaN();  // its first fold's λ
 };
 
 struct RampStartState;  // step_check.cc
@@ -393,6 +395,15 @@ class StepChecker {
   std::vector<RobustSample> RobustSamples(const Eigen::VectorXd& actuation,
                                           const Positions& positions, bool warm_start) const;
 
+  // The same samples, each an independent ramp (as warm_start = false) followed with `ramp`'s
+  // step control and tolerances as given (its standing, margin, tipping and recording fields are
+  // the samples' own) instead of the samples' plain ramp (options().ramp with initial_step
+  // max(initial_step, 0.5) and max_step 1): a reference for the samples' discretisation
+  // (FineSampleRamp). Throws as Check, and for invalid ramp options.
+  std::vector<RobustSample> RobustSamples(const Eigen::VectorXd& actuation,
+                                          const Positions& positions,
+                                          const RampOptions& ramp) const;
+
   const Structure& structure() const { return structure_; }
   const StepCheckOptions& options() const { return options_; }
   const Eigen::VectorXd& start_actuation() const { return start_actuation_; }
@@ -414,6 +425,13 @@ class StepChecker {
   // reports it).
   std::shared_ptr<const RampStartState> ramp_start_;
 };
+
+// The robustness samples' plain ramp refined `factor` times, for StepChecker::RobustSamples: the
+// initial step max(ramp.initial_step, 0.5), the largest step 1, ramp.min_step and
+// ramp.corrector_floor (the acceptance's absolute allowance) each divided by factor; the
+// tolerances, the correction ratio and the snap distance as in ramp. Throws
+// std::invalid_argument unless factor is finite and >= 1.
+RampOptions FineSampleRamp(const RampOptions& ramp, double factor);
 
 // One-shot form of StepChecker(structure, options).Check(actuation, positions).
 StepReport CheckStep(const Structure& structure, const Eigen::VectorXd& actuation,
