@@ -358,6 +358,10 @@ int Main(int argc, char** argv) {
       rr = robust.Check(forces, eq.positions);
       robust_s.push_back(Seconds(t0));
     }
+    // Before the verification below (it stops the run at a disagreement).
+    if (fine_reference && samples > 0) {
+      FineReferenceStudy(robust, forces, eq.positions, fine_factor, fine_candidates);
+    }
     // Verification of the warm-started samples: every sample's score within 1e-9 m of its plain
     // ramp's and the same flags.
     double largest_difference = 0;
@@ -384,9 +388,6 @@ int Main(int argc, char** argv) {
                      rr.robust_p95, rp.robust_p95);
         return 1;
       }
-    }
-    if (fine_reference && samples > 0) {
-      FineReferenceStudy(robust, forces, eq.positions, fine_factor, fine_candidates);
     }
     // Verification before reporting: a smooth ramp ends on the solver's equilibrium; zero error
     // gives the nominal score.

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <limits>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "formfind/dynamic_relaxation.h"
@@ -382,6 +383,112 @@ TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnAnAnswerWithA
   ExpectWarmSamplesEqualPlainRamps(FoldForces(), 16, &snapped);
   EXPECT_GT(snapped, 0);  // the comparison covers samples that snap
   EXPECT_LT(snapped, 16);  // and samples that do not
+}
+
+// The samples of the bench's robustness checker (no standing, no reachability, ±2 N, seed 1).
+StepChecker SampleChecker(int samples, double stiffness_error = 0.0,
+                          double rest_length_error = 0.0) {
+  return StepChecker(Ball(), {.check_standing = false,
+                              .check_reachability = false,
+                              .robustness = {.actuator_error = 2.0,
+                                             .stiffness_error = stiffness_error,
+                                             .rest_length_error = rest_length_error,
+                                             .samples = samples}});
+}
+
+// The soft, flattened answer of the robust search (five cables at 45 N): its samples' ramps cross
+// cables going slack near λ 0.92-0.96.
+Eigen::VectorXd SoftVertexForces() {
+  Eigen::VectorXd forces = Eigen::VectorXd::Zero(24);
+  for (int c : {0, 7, 16, 19, 20}) forces[c] = 45.0;
+  return forces;
+}
+
+TEST(StepCheck, FineSampleRampRefinedOnceIsTheSamplesPlainRampBitForBit) {
+  const StepChecker checker = SampleChecker(12, 0.02, 0.002);
+  const Eigen::VectorXd forces = SoftVertexForces();
+  const Positions answer = Solve(forces);
+  const RampOptions once = FineSampleRamp(checker.options().ramp, 1.0);
+  EXPECT_EQ(once.initial_step, 0.5);
+  EXPECT_EQ(once.max_step, 1.0);
+  const std::vector<RobustSample> plain = checker.RobustSamples(forces, answer, false);
+  const std::vector<RobustSample> given = checker.RobustSamples(forces, answer, once);
+  ASSERT_EQ(given.size(), plain.size());
+  for (std::size_t i = 0; i < plain.size(); ++i) {
+    EXPECT_EQ(given[i].score, plain[i].score) << "sample " << i;
+    EXPECT_EQ(given[i].smooth, plain[i].smooth) << "sample " << i;
+    EXPECT_EQ(given[i].valid, plain[i].valid) << "sample " << i;
+    EXPECT_EQ(given[i].same_edge, plain[i].same_edge) << "sample " << i;
+    EXPECT_EQ(given[i].max_jump, plain[i].max_jump) << "sample " << i;
+  }
+}
+
+TEST(StepCheck, FineSampleRampDividesTheStepsAndTheCorrectorFloorAndRefusesAFactorBelowOne) {
+  const RampOptions base;
+  const RampOptions fine = FineSampleRamp(base, 100.0);
+  EXPECT_DOUBLE_EQ(fine.initial_step, 0.005);
+  EXPECT_DOUBLE_EQ(fine.max_step, 0.01);
+  EXPECT_DOUBLE_EQ(fine.min_step, 1e-6);
+  EXPECT_DOUBLE_EQ(fine.corrector_floor, 1e-6);
+  EXPECT_EQ(fine.residual_tolerance, base.residual_tolerance);
+  EXPECT_EQ(fine.snap_distance, base.snap_distance);
+  std::string why;
+  EXPECT_TRUE(fine.IsValid(&why)) << why;
+  for (double bad : {0.5, 0.0, -2.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    try {
+      FineSampleRamp(base, bad);
+      ADD_FAILURE() << "factor " << bad << " accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("factor"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(StepCheck, PlainSampleRampsAgreeWithAHundredfoldRefinedRampOnTheFirstSamplesOfASoftStep) {
+  // Samples 0-19 of the soft answer: the plain ramps (steps 0.5 up to 1, halved down to 1e-4)
+  // and ramps with 100 times smaller steps and corrector floor (steps of at most 0.01) end on the
+  // same equilibria with the same flags. (Of all 200 samples, 10 get other smooth flags: small
+  // jumps of 2-13 mm near cables going slack; step_benchmark --fine-reference.)
+  const StepChecker checker = SampleChecker(20);
+  const Eigen::VectorXd forces = SoftVertexForces();
+  const Positions answer = Solve(forces);
+  const std::vector<RobustSample> plain = checker.RobustSamples(forces, answer, false);
+  const std::vector<RobustSample> fine =
+      checker.RobustSamples(forces, answer, FineSampleRamp(checker.options().ramp, 100.0));
+  ASSERT_EQ(fine.size(), plain.size());
+  int same_edge = 0;
+  for (std::size_t i = 0; i < plain.size(); ++i) {
+    ASSERT_TRUE(std::isfinite(fine[i].score)) << "sample " << i;
+    EXPECT_NEAR(plain[i].score, fine[i].score, 1e-6) << "sample " << i;
+    EXPECT_EQ(plain[i].smooth, fine[i].smooth) << "sample " << i;
+    EXPECT_EQ(plain[i].valid, fine[i].valid) << "sample " << i;
+    EXPECT_EQ(plain[i].same_edge, fine[i].same_edge) << "sample " << i;
+    same_edge += fine[i].same_edge;
+  }
+  EXPECT_GT(same_edge, 0);
+}
+
+TEST(StepCheck, PlainSampleRampStepsOverASmallSnapThatRefinedRampsFind) {
+  // Sample 41 of the fold answer (±2 N, seed 1): the plain ramp's large step crosses a fold near
+  // λ 0.9983 whose jump (about 2 mm, over snap_distance = 1 mm) ramps with 30 and 100 times
+  // smaller steps resolve; all three end on the same equilibrium. The plain ramp's smooth flag
+  // depends on its discretisation here.
+  const StepChecker checker = SampleChecker(42);
+  const Eigen::VectorXd forces = FoldForces();
+  const Positions answer = Solve(forces);
+  const RobustSample plain = checker.RobustSamples(forces, answer, false).back();
+  EXPECT_TRUE(plain.smooth);
+  EXPECT_EQ(plain.max_jump, 0.0);
+  for (double factor : {30.0, 100.0}) {
+    const RobustSample fine =
+        checker.RobustSamples(forces, answer, FineSampleRamp(checker.options().ramp, factor))
+            .back();
+    EXPECT_FALSE(fine.smooth) << factor;
+    EXPECT_GT(fine.max_jump, checker.options().ramp.snap_distance) << factor;
+    EXPECT_LT(fine.max_jump, 5e-3) << factor;
+    EXPECT_NEAR(fine.fold_fraction, 0.9983, 1e-4) << factor;
+    EXPECT_NEAR(fine.score, plain.score, 1e-6) << factor;
+  }
 }
 
 TEST(StepCheck, FirstOrderBoundAgreesWithSolvedWorstCaseForSmallErrors) {
