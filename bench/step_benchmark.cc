@@ -6,11 +6,13 @@
 // for the smooth steps and the robust score at zero error must equal the nominal one.
 //
 // Usage: step_benchmark [--repeats N] [--samples S] [--actuator-error D] [--forces FILE ...]
-//                       [--fine-reference [--fine-factor F]]
+//                       [--fine-reference [--fine-factor F] [--fine-candidate G ...]]
 //                       [--growth [--ntrt FILE ...] [--ntrt-length-scale M]]
 //   --fine-reference: also follow every sample's ramp refined F times (default 100;
 //   FineSampleRamp) and F/10 times, and print how many samples the plain and the warm-started
-//   ramps (and the F/10 one) get other flags or scores (beyond 1e-6 m) for than the refined one.
+//   ramps (and the F/10 one, and each candidate refinement G) get other flags or scores (beyond
+//   1e-6 m) for than the refined one, with the samples where the plain ramp differs. Runs before
+//   the check that the warm-started samples agree with the plain ones (which stops the run).
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
 //   --growth: instead, both checks (robustness warm-started and plain) against structure size:
