@@ -4,7 +4,8 @@
 // the first damping at its floor ("_undamped"), the solver's defaults, "newton_default":
 // the automatic globalisation and warm start, and those defaults with the corotational
 // retraction's second-order term in the trust region's model and the damping floor 1/100,
-// "newton_corotational_model") on stacked prism towers (formfind/tower.h, 4 struts
+// "newton_corotational_model", and the same model applied as an operator through preconditioned
+// CG instead of assembled, "newton_corotational_cg") on stacked prism towers (formfind/tower.h, 4 struts
 // per stage, no actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's
 // largest size is set below. Every Newton row uses a fresh sparse workspace per solve
 // (keep_symbolic_analysis off); BM_CandidateAnalysisReuse compares that with the kept one.
@@ -85,6 +86,18 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
     NewtonSolverOptions options{.max_iterations = 2000,
                                 .trust_region_damping_floor = 0.01,
                                 .trust_region_corotational_model = true,
+                                .compute_stability = false,
+                                .keep_symbolic_analysis = false};
+    *tolerance = options.residual_tolerance;
+    return std::make_unique<NewtonSolver>(options);
+  }
+  if (name == "newton_corotational_cg") {
+    // The defaults with the same corotational model applied as an operator: up to 4 CG
+    // iterations per step preconditioned by the factor of H + λI (trust_region_cg_iterations),
+    // and the damping floor 1/10.
+    NewtonSolverOptions options{.max_iterations = 2000,
+                                .trust_region_damping_floor = 0.1,
+                                .trust_region_cg_iterations = 4,
                                 .compute_stability = false,
                                 .keep_symbolic_analysis = false};
     *tolerance = options.residual_tolerance;
@@ -176,7 +189,7 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
   state.counters["heap_peak_kb"] = heap_peak_kb;
   state.counters["allocations"] = allocations;
   if (solver_name.rfind("newton_warm_start", 0) == 0 || solver_name == "newton_default" ||
-      solver_name == "newton_corotational_model") {
+      solver_name == "newton_corotational_model" || solver_name == "newton_corotational_cg") {
     // The warm start's DR steps, as the solver's message reports them.
     const std::size_t at = check.message.find(" after ");
     state.counters["warm_start_steps"] =
@@ -221,6 +234,8 @@ BENCHMARK_CAPTURE(BM_Tower, newton_inertia_corrected, std::string("newton_inerti
     ->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_default, std::string("newton_default"))->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_corotational_model, std::string("newton_corotational_model"))
+    ->Apply(AllSizes);
+BENCHMARK_CAPTURE(BM_Tower, newton_corotational_cg, std::string("newton_corotational_cg"))
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_warm_start_1, std::string("newton_warm_start_1"))
     ->Apply(AllSizes);

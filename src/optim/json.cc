@@ -34,6 +34,8 @@ void to_json(json& j, const NewtonSolverOptions& o) {
        {"min_pivot", JsonNumber(o.min_pivot)},
        {"trust_region_damping_floor", JsonNumber(o.trust_region_damping_floor)},
        {"trust_region_corotational_model", o.trust_region_corotational_model},
+       {"trust_region_cg_iterations", o.trust_region_cg_iterations},
+       {"trust_region_cg_tolerance", JsonNumber(o.trust_region_cg_tolerance)},
        {"trust_region_min_gain_ratio", JsonNumber(o.trust_region_min_gain_ratio)},
        {"warm_start", ToString(o.warm_start)},
        {"warm_start_residual", JsonNumber(o.warm_start_residual)},
@@ -60,6 +62,8 @@ void from_json(const json& j, NewtonSolverOptions& o) {
   ReadField(j, "min_pivot", &o.min_pivot);
   ReadField(j, "trust_region_damping_floor", &o.trust_region_damping_floor);
   ReadField(j, "trust_region_corotational_model", &o.trust_region_corotational_model);
+  ReadField(j, "trust_region_cg_iterations", &o.trust_region_cg_iterations);
+  ReadField(j, "trust_region_cg_tolerance", &o.trust_region_cg_tolerance);
   ReadField(j, "trust_region_min_gain_ratio", &o.trust_region_min_gain_ratio);
   ReadEnum(j, "warm_start", &o.warm_start, &NewtonWarmStartFromString);
   ReadField(j, "warm_start_residual", &o.warm_start_residual);

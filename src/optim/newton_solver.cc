@@ -129,6 +129,14 @@ bool NewtonSolverOptions::IsValid(std::string* why) const {
     return bad("trust_region_damping_floor = " + Fmt(trust_region_damping_floor) +
                "; must be in (0, 1)");
   }
+  if (trust_region_cg_iterations < 0) {
+    return bad("trust_region_cg_iterations = " + std::to_string(trust_region_cg_iterations) +
+               "; must be >= 0");
+  }
+  if (!(trust_region_cg_tolerance > 0 && trust_region_cg_tolerance < 1)) {
+    return bad("trust_region_cg_tolerance = " + Fmt(trust_region_cg_tolerance) +
+               "; must be in (0, 1)");
+  }
   if (!(trust_region_min_gain_ratio >= 0 && trust_region_min_gain_ratio < 0.25)) {
     return bad("trust_region_min_gain_ratio = " + Fmt(trust_region_min_gain_ratio) +
                "; must be in [0, 0.25)");
@@ -337,6 +345,17 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
   double scale = 1;
   bool assembled = false;
   double damping = initial_damping, growth = 2;
+  // The corotational model by preconditioned CG (trust_region_cg_iterations).
+  const bool corrected = o.trust_region_cg_iterations > 0 && !o.trust_region_corotational_model &&
+                         !inertia_correcting && hessian.sparse();
+  CorotationalRetraction::SecondOrderOperator second_order;
+  // The model's Hessian times v: H v, plus G v with the corrected model.
+  auto model_product = [&](const Eigen::VectorXd& v) -> Eigen::VectorXd {
+    Eigen::VectorXd product = hessian.sparse() ? Eigen::VectorXd(hessian.sparse_matrix() * v)
+                                               : Eigen::VectorXd(hessian.dense_matrix() * v);
+    if (corrected) product += second_order.Apply(v);
+    return product;
+  };
   int iteration = 0;
   result.termination = EquilibriumTermination::kMaxIterations;
   for (;; ++iteration) {
@@ -351,6 +370,9 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
       if (o.trust_region_corotational_model) {
         hessian.AddMatrix(retraction.SecondOrderTerm(structure, *tangent, configuration, positions,
                                                      node_gradient));
+      } else if (corrected) {
+        second_order = retraction.SecondOrderOperatorAt(structure, *tangent, configuration,
+                                                        positions, node_gradient);
       }
       scale = std::max(hessian.MaxAbsDiagonal(), 1e-300);
       assembled = true;
@@ -373,16 +395,51 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
       result.message = "the damped Hessian stayed indefinite up to damping " + Fmt(o.max_damping);
       break;
     }
-    const Eigen::VectorXd step = -hessian.Solve(gradient);
+    Eigen::VectorXd step = -hessian.Solve(gradient);
+    bool corrected_step = corrected;  // the step and its predicted decrease from H + G
+    if (corrected) {
+      // Preconditioned CG on m(δ) = gᵀδ + ½ δᵀ (H + G + λ·scale I) δ from δ = 0, preconditioner
+      // (H + λ·scale I)⁻¹: the first direction is the plain step. At negative curvature the last
+      // iterate is kept (the plain step when that is the first direction).
+      const double shift = damping * scale;
+      Eigen::VectorXd x = Eigen::VectorXd::Zero(step.size());
+      Eigen::VectorXd r = -gradient;
+      Eigen::VectorXd z = step;
+      Eigen::VectorXd p = z;
+      double rz = r.dot(z);
+      const double stop = o.trust_region_cg_tolerance * o.trust_region_cg_tolerance * rz;
+      for (int k = 0; k < o.trust_region_cg_iterations; ++k) {
+        const Eigen::VectorXd ap = model_product(p) + shift * p;
+        const double curvature = p.dot(ap);
+        if (!(curvature > 0)) {
+          if (k == 0) {
+            x = step;
+            corrected_step = false;  // along the plain step H + G is not convex: H's model
+          }
+          break;
+        }
+        const double alpha = rz / curvature;
+        x += alpha * p;
+        r -= alpha * ap;
+        if (k + 1 == o.trust_region_cg_iterations) break;
+        z = hessian.Solve(r);
+        const double rz_next = r.dot(z);
+        if (!(rz_next > stop)) break;
+        p = z + (rz_next / rz) * p;
+        rz = rz_next;
+      }
+      step = x;
+    }
     double predicted;
     if (inertia_correcting) {
       // Decrease of the model the step minimises, m(δ) = E + gᵀδ + ½ δᵀMδ (M = L|D|Lᵀ): −½ gᵀδ.
       predicted = -0.5 * gradient.dot(step);
     } else {
-      const Eigen::VectorXd curvature = hessian.sparse()
-                                            ? Eigen::VectorXd(hessian.sparse_matrix() * step)
-                                            : Eigen::VectorXd(hessian.dense_matrix() * step);
-      // Decrease of the quadratic model m(δ) = E + gᵀδ + ½ δᵀHδ.
+      const Eigen::VectorXd curvature =
+          corrected_step ? model_product(step)
+                         : (hessian.sparse() ? Eigen::VectorXd(hessian.sparse_matrix() * step)
+                                             : Eigen::VectorXd(hessian.dense_matrix() * step));
+      // Decrease of the quadratic model m(δ) = E + gᵀδ + ½ δᵀHδ (H + G with the corrected one).
       predicted = -(gradient.dot(step) + 0.5 * step.dot(curvature));
     }
     if (!step.allFinite() || !(gradient.dot(step) < 0)) {

@@ -92,6 +92,19 @@ struct NewtonSolverOptions {
   // 38. Off by default: the term's assembly (triplets, a new sparse pattern and symbolic analysis
   // every step) costs far more than the steps it saves.
   bool trust_region_corotational_model = false;
+  // Trust region: the same corotational model H + G without assembling G. Each step solves
+  // (H + G + λ·scale I) δ = −g by up to this many conjugate-gradient iterations preconditioned
+  // by the Cholesky factor of H + λ·scale I (which the step factorises anyway; the first
+  // iterate is then the plain step along it), G applied as an operator
+  // (CorotationalRetraction::SecondOrderOperator), stopped at negative curvature (Steihaug) or
+  // once the preconditioned residual has fallen to trust_region_cg_tolerance of its start; the
+  // gain ratio is taken against that model. 0: off (the model H). Sparse trust region only;
+  // ignored with trust_region_corotational_model. Off by default: it saves Newton steps on the
+  // tall towers (10,000 members: 26 against 38) but the CG iterations cost more than the steps
+  // saved (BENCHMARKS.md, branch newton-flat3); >= 0.
+  int trust_region_cg_iterations = 0;
+  // Relative preconditioned-residual tolerance of those iterations; in (0, 1).
+  double trust_region_cg_tolerance = 0.1;
   // Smallest gain ratio at which a trust-region step is accepted; in [0, 0.25).
   double trust_region_min_gain_ratio = 1e-4;
   // Dynamic-relaxation warm start (formfind/dynamic_relaxation.h: stiffness masses, Barnes'

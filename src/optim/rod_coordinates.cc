@@ -377,13 +377,15 @@ RodConfiguration CorotationalRetraction::Retract(const Structure& structure,
   return moved;
 }
 
-Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
-    const Structure& structure, const TangentSpace& tangent, const RodConfiguration& configuration,
-    const Positions& positions, const Positions& node_gradient) const {
+void CorotationalRetraction::RotationMaps(
+    const Structure& structure, const TangentSpace& tangent, const Positions& positions,
+    std::vector<std::vector<int>>* rods_out,
+    std::vector<std::vector<Eigen::Matrix<double, 3, 5>>>* blocks_out) const {
   const int num_rods = structure.num_rods();
-  // W_r: ω_r = Σ_k W_r[k] δ_{rods_r[k]} (3 × 5 blocks).
-  std::vector<std::vector<int>> rods(num_rods);
-  std::vector<std::vector<Eigen::Matrix<double, 3, 5>>> blocks(num_rods);
+  std::vector<std::vector<int>>& rods = *rods_out;
+  std::vector<std::vector<Eigen::Matrix<double, 3, 5>>>& blocks = *blocks_out;
+  rods.assign(num_rods, {});
+  blocks.assign(num_rods, {});
   for (int r = 0; r < num_rods; ++r) {
     const std::vector<int>& nodes = fit_nodes_[r];
     Eigen::Vector3d mean_position = Eigen::Vector3d::Zero();
@@ -411,7 +413,11 @@ Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
       }
     }
   }
-  // Subtree sums of the centre forces.
+}
+
+Eigen::Matrix3Xd CorotationalRetraction::SubtreeForces(const Structure& structure,
+                                                       const Positions& node_gradient) const {
+  const int num_rods = structure.num_rods();
   Eigen::Matrix3Xd subtree(3, num_rods);
   for (int r = 0; r < num_rods; ++r) {
     const Rod& rod = structure.rod(r);
@@ -421,6 +427,100 @@ Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
     const int q = order_[k];
     if (parent_[q] >= 0) subtree.col(parent_[q]) += subtree.col(q);
   }
+  return subtree;
+}
+
+// The 3 × 3 form of tree edge p → q's term (offset d, subtree force sum S) and of rod q's
+// direction term (SecondOrderTerm's comment).
+namespace {
+Eigen::Matrix3d EdgeForm(const Eigen::Vector3d& d, const Eigen::Vector3d& sum) {
+  return 0.5 * (d * sum.transpose() + sum * d.transpose()) -
+         d.dot(sum) * Eigen::Matrix3d::Identity();
+}
+Eigen::Matrix3d DirectionForm(const Rod& rod, const Eigen::Vector3d& u,
+                              const Positions& node_gradient) {
+  const Eigen::Vector3d gu =
+      (0.5 * rod.length) * (node_gradient.col(rod.node_b) - node_gradient.col(rod.node_a));
+  const Eigen::Vector3d w = gu - u.dot(gu) * u;
+  return 0.5 * (u * w.transpose() + w * u.transpose());
+}
+}  // namespace
+
+CorotationalRetraction::SecondOrderOperator CorotationalRetraction::SecondOrderOperatorAt(
+    const Structure& structure, const TangentSpace& tangent, const RodConfiguration& configuration,
+    const Positions& positions, const Positions& node_gradient) const {
+  const int num_rods = structure.num_rods();
+  std::vector<std::vector<int>> rods;
+  std::vector<std::vector<Eigen::Matrix<double, 3, 5>>> blocks;
+  RotationMaps(structure, tangent, positions, &rods, &blocks);
+  const Eigen::Matrix3Xd subtree = SubtreeForces(structure, node_gradient);
+  SecondOrderOperator g;
+  g.reduced_index_ = tangent.reduced_index();
+  g.parent_ = parent_;
+  g.rod_begin_.reserve(num_rods + 1);
+  g.rod_begin_.push_back(0);
+  g.edge_.assign(num_rods, Eigen::Matrix3d::Zero());
+  g.rod_.resize(num_rods);
+  for (int r = 0; r < num_rods; ++r) {
+    g.rods_.insert(g.rods_.end(), rods[r].begin(), rods[r].end());
+    g.blocks_.insert(g.blocks_.end(), blocks[r].begin(), blocks[r].end());
+    g.rod_begin_.push_back(static_cast<int>(g.rods_.size()));
+    const int p = parent_[r];
+    if (p >= 0) {
+      g.edge_[r] = EdgeForm(configuration.centers.col(r) - configuration.centers.col(p),
+                            subtree.col(r));
+    }
+    g.rod_[r] = DirectionForm(structure.rod(r), configuration.directions.col(r), node_gradient);
+  }
+  return g;
+}
+
+Eigen::VectorXd CorotationalRetraction::SecondOrderOperator::Apply(const Eigen::VectorXd& v) const {
+  const int num_rods = static_cast<int>(parent_.size());
+  const std::vector<int>& index = reduced_index_;
+  Eigen::VectorXd full = Eigen::VectorXd::Zero(5 * num_rods);
+  for (int k = 0; k < 5 * num_rods; ++k) {
+    if (index[k] >= 0) full[k] = v[index[k]];
+  }
+  // ω_r = W_r δ, then the dual τ_r of each rod's rotation: ½ a_e ω̄_e to both ends of each
+  // edge (ω̄_e = ½ (ω_p + ω_q)), b_r ω_r to the rod; G δ = Σ_r W_rᵀ τ_r.
+  Eigen::Matrix3Xd omega(3, num_rods), tau(3, num_rods);
+  for (int r = 0; r < num_rods; ++r) {
+    Eigen::Vector3d w = Eigen::Vector3d::Zero();
+    for (int k = rod_begin_[r]; k < rod_begin_[r + 1]; ++k) {
+      w += blocks_[k] * full.segment<5>(5 * rods_[k]);
+    }
+    omega.col(r) = w;
+  }
+  for (int r = 0; r < num_rods; ++r) tau.col(r) = rod_[r] * omega.col(r);
+  for (int q = 0; q < num_rods; ++q) {
+    const int p = parent_[q];
+    if (p < 0) continue;
+    const Eigen::Vector3d t = 0.25 * (edge_[q] * (omega.col(p) + omega.col(q)));
+    tau.col(p) += t;
+    tau.col(q) += t;
+  }
+  Eigen::VectorXd out_full = Eigen::VectorXd::Zero(5 * num_rods);
+  for (int r = 0; r < num_rods; ++r) {
+    for (int k = rod_begin_[r]; k < rod_begin_[r + 1]; ++k) {
+      out_full.segment<5>(5 * rods_[k]) += blocks_[k].transpose() * tau.col(r);
+    }
+  }
+  Eigen::VectorXd out(v.size());
+  for (int k = 0; k < 5 * num_rods; ++k) {
+    if (index[k] >= 0) out[index[k]] = out_full[k];
+  }
+  return out;
+}
+
+Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
+    const Structure& structure, const TangentSpace& tangent, const RodConfiguration& configuration,
+    const Positions& positions, const Positions& node_gradient) const {
+  const int num_rods = structure.num_rods();
+  std::vector<std::vector<int>> rods;
+  std::vector<std::vector<Eigen::Matrix<double, 3, 5>>> blocks;
+  RotationMaps(structure, tangent, positions, &rods, &blocks);
+  const Eigen::Matrix3Xd subtree = SubtreeForces(structure, node_gradient);
   const std::vector<int>& index = tangent.reduced_index();
   std::vector<Eigen::Triplet<double>> triplets;
   auto add = [&](const std::vector<int>& rs, const std::vector<Eigen::Matrix<double, 3, 5>>& ws,
@@ -445,8 +545,7 @@ Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
     if (p >= 0) {
       const Eigen::Vector3d d = configuration.centers.col(q) - configuration.centers.col(p);
       const Eigen::Vector3d sum = subtree.col(q);
-      const Eigen::Matrix3d a =
-          0.5 * (d * sum.transpose() + sum * d.transpose()) - d.dot(sum) * Eigen::Matrix3d::Identity();
+      const Eigen::Matrix3d a = EdgeForm(d, sum);
       std::vector<int> rs = rods[p];
       std::vector<Eigen::Matrix<double, 3, 5>> ws;
       for (const auto& b : blocks[p]) ws.push_back(0.5 * b);
@@ -461,12 +560,8 @@ Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
       }
       add(rs, ws, a);
     }
-    const Rod& rod = structure.rod(q);
-    const Eigen::Vector3d u = configuration.directions.col(q);
-    const Eigen::Vector3d gu =
-        (0.5 * rod.length) * (node_gradient.col(rod.node_b) - node_gradient.col(rod.node_a));
-    const Eigen::Vector3d w = gu - u.dot(gu) * u;
-    add(rods[q], blocks[q], 0.5 * (u * w.transpose() + w * u.transpose()));
+    add(rods[q], blocks[q],
+        DirectionForm(structure.rod(q), configuration.directions.col(q), node_gradient));
   }
   Eigen::SparseMatrix<double> result(tangent.reduced_dimension(), tangent.reduced_dimension());
   result.setFromTriplets(triplets.begin(), triplets.end());
@@ -668,6 +763,16 @@ struct SparseFactors {
   }
   Eigen::CholmodDecomposition<Eigen::SparseMatrix<double>, Eigen::Upper> cholmod;
   bool cholmod_analysed = false;
+  // CHOLMOD factorises the matrix permuted once per analysis: left to its own fill-reducing
+  // ordering it forms A(p, p) by two transposes into fresh memory at every factorisation (at
+  // 10,000 members a fifth of a Newton solve's time, most of it page faults). The analysis takes
+  // CHOLMOD's ordering p (AMD, postordered, as before), builds the upper triangle of A(p, p)
+  // once, and analyses that with the natural ordering: the same factor, the same sums in the
+  // same order, without the copies. order[k] = p[k]: the row of A that is row k of A(p, p).
+  std::vector<int> order;
+  Eigen::SparseMatrix<double> permuted;  // upper triangle of A(p, p)
+  std::vector<int> permuted_source;      // per value of `permuted`: its index in A's values
+  bool permuted_current = false;         // `permuted` holds the last assembly's values
   std::vector<int> analysed_index;  // the gauge (reduced_index) the CHOLMOD analysis was made for
   // Fixed-pattern assembly: for the gauge `slots_index`, the position in sparse_matrix_'s value
   // array of every entry AssembleHessianBlocks visits (in its order), −1 for pinned ones.
@@ -678,6 +783,71 @@ struct SparseFactors {
   Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Lower> modified_ldlt;
   bool modified_analysed = false;
 };
+
+// The Cholesky analysis of `matrix` (symmetric, its upper triangle read): CHOLMOD's ordering p
+// with the solver's settings, the upper triangle of A(p, p) with the value map into `matrix`,
+// and CHOLMOD's analysis of that with the natural ordering (SparseFactors::order).
+void AnalyseCholesky(const Eigen::SparseMatrix<double>& matrix, SparseFactors* sparse) {
+  cholmod_common& common = sparse->cholmod.cholmod();
+  const int n = static_cast<int>(matrix.rows());
+  // The ordering CHOLMOD picks for the matrix itself (the same settings as the factorisation).
+  common.nmethods = 0;
+  common.postorder = 1;
+
+  cholmod_sparse view = Eigen::viewAsCholmod(matrix.selfadjointView<Eigen::Upper>());
+  cholmod_factor* symbolic = cholmod_analyze(&view, &common);
+  if (symbolic == nullptr) throw std::runtime_error("reduced Hessian: CHOLMOD analysis failed");
+  const int* perm = static_cast<const int*>(symbolic->Perm);
+  sparse->order.assign(perm, perm + n);
+  cholmod_free_factor(&symbolic, &common);
+  std::vector<int> position(n);
+  for (int k = 0; k < n; ++k) position[sparse->order[k]] = k;
+
+  // Upper triangle of A(p, p): entry (i, j) of A's upper triangle goes to
+  // (min(p⁻¹ i, p⁻¹ j), max(...)); rows sorted within each column.
+  std::vector<int> counts(n + 1, 0);
+  for (int j = 0; j < n; ++j) {
+    for (Eigen::SparseMatrix<double>::InnerIterator it(matrix, j); it; ++it) {
+      if (it.row() > j) continue;
+      ++counts[std::max(position[it.row()], position[j]) + 1];
+    }
+  }
+  for (int j = 0; j < n; ++j) counts[j + 1] += counts[j];
+  const int entries = counts[n];
+  std::vector<std::pair<int, int>> row_and_source(entries);
+  std::vector<int> next(counts.begin(), counts.end() - 1);
+  const int* outer = matrix.outerIndexPtr();
+  const int* inner = matrix.innerIndexPtr();
+  for (int j = 0; j < n; ++j) {
+    for (int k = outer[j]; k < outer[j + 1]; ++k) {
+      const int i = inner[k];
+      if (i > j) continue;
+      const int a = position[i], b = position[j];
+      row_and_source[next[std::max(a, b)]++] = {std::min(a, b), k};
+    }
+  }
+  sparse->permuted.resize(n, n);
+  sparse->permuted.resizeNonZeros(entries);
+  sparse->permuted_source.resize(entries);
+  int* permuted_outer = sparse->permuted.outerIndexPtr();
+  int* permuted_inner = sparse->permuted.innerIndexPtr();
+  for (int j = 0; j < n; ++j) {
+    permuted_outer[j] = counts[j];
+    std::sort(row_and_source.begin() + counts[j], row_and_source.begin() + counts[j + 1]);
+    for (int k = counts[j]; k < counts[j + 1]; ++k) {
+      permuted_inner[k] = row_and_source[k].first;
+      sparse->permuted_source[k] = row_and_source[k].second;
+    }
+  }
+  permuted_outer[n] = entries;
+  std::fill(sparse->permuted.valuePtr(), sparse->permuted.valuePtr() + entries, 0.0);
+
+  // The factorisation on A(p, p) as it is.
+  common.nmethods = 1;
+  common.method[0].ordering = CHOLMOD_NATURAL;
+  common.postorder = 0;
+  sparse->cholmod.analyzePattern(sparse->permuted);
+}
 
 }  // namespace
 
@@ -735,6 +905,9 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
                               }
                             });
       sparse.slots_index = index;
+      // A new pattern (after AddMatrix's wider one, say): the analyses were of another matrix.
+      sparse.cholmod_analysed = false;
+      sparse.modified_analysed = false;
     }
     {
       std::fill(sparse_matrix_.valuePtr(), sparse_matrix_.valuePtr() + sparse_matrix_.nonZeros(),
@@ -757,6 +930,7 @@ void ReducedHessian::Assemble(const Structure& structure, const Eigen::VectorXd&
       sparse.modified_analysed = false;
       sparse.analysed_index = index;
     }
+    sparse.permuted_current = false;
   } else {
     dense_ = ReducedHessianDense(structure, actuation, positions, node_gradient, configuration,
                                  tangent);
@@ -790,13 +964,23 @@ bool ReducedHessian::FactorizeCholesky(double shift) {
   factors_->kind = Factors::Kind::kNone;
   bool ok = false;
   if (sparse_) {
-    if (!factors_->sparse->cholmod_analysed) {
-      factors_->sparse->cholmod.analyzePattern(sparse_matrix_);
-      factors_->sparse->cholmod_analysed = true;
+    SparseFactors& sparse = *factors_->sparse;
+    if (!sparse.cholmod_analysed) {
+      AnalyseCholesky(sparse_matrix_, &sparse);
+      sparse.cholmod_analysed = true;
+      sparse.permuted_current = false;
     }
-    factors_->sparse->cholmod.setShift(shift);
-    factors_->sparse->cholmod.factorize(sparse_matrix_);
-    ok = factors_->sparse->cholmod.info() == Eigen::Success;
+    if (!sparse.permuted_current) {
+      const double* values = sparse_matrix_.valuePtr();
+      double* permuted = sparse.permuted.valuePtr();
+      for (std::size_t k = 0; k < sparse.permuted_source.size(); ++k) {
+        permuted[k] = values[sparse.permuted_source[k]];
+      }
+      sparse.permuted_current = true;
+    }
+    sparse.cholmod.setShift(shift);
+    sparse.cholmod.factorize(sparse.permuted);
+    ok = sparse.cholmod.info() == Eigen::Success;
   } else {
     factors_->shifted = dense_;
     factors_->shifted.diagonal().array() += shift;
@@ -880,9 +1064,18 @@ Eigen::VectorXd ReducedHessian::Solve(const Eigen::VectorXd& rhs) const {
       }
       return y;
     }
-    case Factors::Kind::kCholesky:
-      return sparse_ ? Eigen::VectorXd(factors_->sparse->cholmod.solve(rhs))
-                     : Eigen::VectorXd(factors_->dense_llt.solve(rhs));
+    case Factors::Kind::kCholesky: {
+      if (!sparse_) return factors_->dense_llt.solve(rhs);
+      // (A + shift I) y = rhs through the factor of A(p, p) + shift I.
+      const SparseFactors& sparse = *factors_->sparse;
+      const std::vector<int>& order = sparse.order;
+      Eigen::VectorXd permuted(rhs.size());
+      for (Eigen::Index k = 0; k < rhs.size(); ++k) permuted[k] = rhs[order[k]];
+      const Eigen::VectorXd solved = sparse.cholmod.solve(permuted);
+      Eigen::VectorXd y(rhs.size());
+      for (Eigen::Index k = 0; k < rhs.size(); ++k) y[order[k]] = solved[k];
+      return y;
+    }
     case Factors::Kind::kLdlt:
       return sparse_ ? Eigen::VectorXd(factors_->sparse->ldlt.solve(rhs))
                      : Eigen::VectorXd(factors_->dense_ldlt.solve(rhs));
@@ -898,9 +1091,16 @@ Eigen::MatrixXd ReducedHessian::Solve(const Eigen::MatrixXd& rhs) const {
       for (int j = 0; j < rhs.cols(); ++j) y.col(j) = Solve(Eigen::VectorXd(rhs.col(j)));
       return y;
     }
-    case Factors::Kind::kCholesky:
-      return sparse_ ? Eigen::MatrixXd(factors_->sparse->cholmod.solve(rhs))
-                     : Eigen::MatrixXd(factors_->dense_llt.solve(rhs));
+    case Factors::Kind::kCholesky: {
+      if (!sparse_) return factors_->dense_llt.solve(rhs);
+      const std::vector<int>& order = factors_->sparse->order;
+      Eigen::MatrixXd permuted(rhs.rows(), rhs.cols());
+      for (Eigen::Index k = 0; k < rhs.rows(); ++k) permuted.row(k) = rhs.row(order[k]);
+      const Eigen::MatrixXd solved = factors_->sparse->cholmod.solve(permuted);
+      Eigen::MatrixXd y(rhs.rows(), rhs.cols());
+      for (Eigen::Index k = 0; k < rhs.rows(); ++k) y.row(order[k]) = solved.row(k);
+      return y;
+    }
     case Factors::Kind::kLdlt:
       return sparse_ ? Eigen::MatrixXd(factors_->sparse->ldlt.solve(rhs))
                      : Eigen::MatrixXd(factors_->dense_ldlt.solve(rhs));

@@ -137,7 +137,37 @@ class CorotationalRetraction {
                                               const Positions& positions,
                                               const Positions& node_gradient) const;
 
+  // The same G as an operator: products G v without assembling G (which couples rods three
+  // cable hops apart: 3.6× the reduced Hessian's non-zeros on the towers). Built in
+  // O(#rods + #cables); one product costs about as much as one Retract.
+  class SecondOrderOperator {
+   public:
+    // G v for v in the free coordinates of the tangent space it was made for.
+    Eigen::VectorXd Apply(const Eigen::VectorXd& v) const;
+
+   private:
+    friend class CorotationalRetraction;
+    std::vector<int> reduced_index_;
+    // ω_r = Σ_k blocks_[k] δ_{rods_[k]}, k in [rod_begin_[r], rod_begin_[r + 1]).
+    std::vector<int> rod_begin_, rods_;
+    std::vector<Eigen::Matrix<double, 3, 5>> blocks_;
+    std::vector<int> parent_;
+    std::vector<Eigen::Matrix3d> edge_;  // per rod with a parent: the tree edge's 3 × 3 form
+    std::vector<Eigen::Matrix3d> rod_;   // per rod: its direction term's 3 × 3 form
+  };
+  SecondOrderOperator SecondOrderOperatorAt(const Structure& structure, const TangentSpace& tangent,
+                                            const RodConfiguration& configuration,
+                                            const Positions& positions,
+                                            const Positions& node_gradient) const;
+
  private:
+  // W_r (SecondOrderTerm): ω_r = Σ_k (*blocks)[r][k] δ_{(*rods)[r][k]} (3 × 5 blocks).
+  void RotationMaps(const Structure& structure, const TangentSpace& tangent,
+                    const Positions& positions, std::vector<std::vector<int>>* rods,
+                    std::vector<std::vector<Eigen::Matrix<double, 3, 5>>>* blocks) const;
+  // Per rod: the summed centre force ∂E/∂c of its subtree.
+  Eigen::Matrix3Xd SubtreeForces(const Structure& structure, const Positions& node_gradient) const;
+
   std::vector<int> order_;                    // rods in breadth-first order, roots first in each tree
   std::vector<int> parent_;                   // parent rod in the tree, −1 for a root
   std::vector<std::vector<int>> fit_nodes_;   // per rod: its nodes and their cable neighbours

@@ -29,6 +29,8 @@ NewtonSolverOptions EveryNewtonField() {
           .min_pivot = 3e-7,
           .trust_region_damping_floor = 0.2,
           .trust_region_corotational_model = true,
+          .trust_region_cg_iterations = 3,
+          .trust_region_cg_tolerance = 0.05,
           .trust_region_min_gain_ratio = 2e-4,
           .warm_start = NewtonWarmStart::kOn,
           .warm_start_residual = 0.5,

@@ -138,6 +138,10 @@ TEST(NewtonSolver, RejectsInvalidOptionsNamingTheField) {
   EXPECT_NE(why.find("warm_start_residual"), std::string::npos) << why;
   EXPECT_FALSE(NewtonSolverOptions{.warm_start_max_iterations = 0}.IsValid(&why));
   EXPECT_NE(why.find("warm_start_max_iterations"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.trust_region_cg_iterations = -1}.IsValid(&why));
+  EXPECT_NE(why.find("trust_region_cg_iterations"), std::string::npos) << why;
+  EXPECT_FALSE(NewtonSolverOptions{.trust_region_cg_tolerance = 1}.IsValid(&why));
+  EXPECT_NE(why.find("trust_region_cg_tolerance"), std::string::npos) << why;
   EXPECT_TRUE(NewtonSolverOptions{}.IsValid(&why));
   EXPECT_THROW(NewtonSolver({.residual_tolerance = -1}), std::invalid_argument);
 }

@@ -118,6 +118,68 @@ TEST(CorotationalRetraction, SecondOrderTermMakesTheHessianTheModelAlongItsPath)
   }
 }
 
+// The second-order term as an operator (no assembly) gives the assembled matrix's products, on
+// a tower far from equilibrium (G not small) and for a gauge that pins a direction coordinate.
+TEST(CorotationalRetraction, SecondOrderOperatorAppliesTheAssembledTerm) {
+  const Structure tower = PrismTower({.num_stages = 3, .num_struts = 4});
+  const Eigen::VectorXd actuation = Eigen::VectorXd::Constant(tower.num_cables(), 0.5);
+  const RodConfiguration configuration =
+      RodConfigurationFromPositions(tower, tower.initial_positions());
+  const Positions positions = NodePositions(tower, configuration);
+  Positions node_gradient;
+  EnergyAndNodeGradient(tower, actuation, positions, &node_gradient);
+  const TangentSpace tangent(tower, configuration);
+  const CorotationalRetraction retraction(tower);
+  const Eigen::SparseMatrix<double> term =
+      retraction.SecondOrderTerm(tower, tangent, configuration, positions, node_gradient);
+  const CorotationalRetraction::SecondOrderOperator op =
+      retraction.SecondOrderOperatorAt(tower, tangent, configuration, positions, node_gradient);
+  std::mt19937 rng(9);
+  std::normal_distribution<double> normal;
+  for (int trial = 0; trial < 3; ++trial) {
+    Eigen::VectorXd v(tangent.reduced_dimension());
+    for (int i = 0; i < v.size(); ++i) v[i] = normal(rng);
+    const Eigen::VectorXd expected = term * v;
+    const Eigen::VectorXd product = op.Apply(v);
+    ASSERT_EQ(product.size(), expected.size());
+    EXPECT_GT(expected.norm(), 0);
+    EXPECT_LT((product - expected).norm(), 1e-12 * expected.norm()) << "trial " << trial;
+  }
+}
+
+// The sparse Cholesky factor (of H permuted once by CHOLMOD's ordering, then factorised as it
+// is) solves (H + shift I) y = b: checked against Eigen's dense LLᵀ of the same matrix, for one
+// and for several right-hand sides, and it reports an indefinite H as not positive definite.
+TEST(ReducedHessian, SparseCholeskySolvesTheShiftedSystemAndRejectsIndefiniteOnes) {
+  const Structure tower = PrismTower({.num_stages = 4, .num_struts = 4});
+  const Eigen::VectorXd actuation = Eigen::VectorXd::Constant(tower.num_cables(), 2.0);
+  const RodConfiguration start = RodConfigurationFromPositions(tower, tower.initial_positions());
+  const Positions positions = NodePositions(tower, start);
+  Positions node_gradient;
+  EnergyAndNodeGradient(tower, actuation, positions, &node_gradient);
+  const TangentSpace tangent(tower, start);
+  ReducedHessian hessian(true);
+  hessian.Assemble(tower, actuation, positions, node_gradient, start, tangent);
+  const Eigen::MatrixXd dense = Eigen::MatrixXd(hessian.sparse_matrix());
+  const double scale = hessian.MaxAbsDiagonal();
+  const double smallest = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(dense).eigenvalues()[0];
+  ASSERT_LT(smallest, 0);  // far from equilibrium: indefinite
+  EXPECT_FALSE(hessian.FactorizeCholesky(0.0));
+  const double shift = -smallest + 1e-2 * scale;
+  ASSERT_TRUE(hessian.FactorizeCholesky(shift));
+  std::mt19937 rng(3);
+  std::normal_distribution<double> normal;
+  Eigen::MatrixXd rhs(dense.rows(), 3);
+  for (Eigen::Index i = 0; i < rhs.size(); ++i) rhs.data()[i] = normal(rng);
+  const Eigen::MatrixXd shifted =
+      dense + shift * Eigen::MatrixXd::Identity(dense.rows(), dense.cols());
+  const Eigen::MatrixXd expected = shifted.llt().solve(rhs);
+  const Eigen::MatrixXd solved = hessian.Solve(rhs);
+  EXPECT_LT((solved - expected).norm(), 1e-10 * expected.norm());
+  const Eigen::VectorXd one = hessian.Solve(Eigen::VectorXd(rhs.col(1)));
+  EXPECT_LT((one - expected.col(1)).norm(), 1e-10 * expected.col(1).norm());
+}
+
 // A tangent space built with a previous one keeps that one's gauge after a small move (so the
 // sparse pattern, and its symbolic analysis, stay), and that gauge still removes the rigid
 // motions: their generators restricted to the pinned coordinates have full rank 6.

@@ -41,7 +41,8 @@ TEST(PrismTowerAgreement, DynamicRelaxationAndNewtonReachTheSameStableEquilibriu
 }
 
 // The DR warm start (to 1 N; to 0.1 N with the damping floor 1/10; to 0.03 N with the
-// corotational model and the floor 1/100) then the trust region, and the inertia-correcting
+// corotational model and the floor 1/100, and with that model by preconditioned CG and the
+// floor 1/10) then the trust region, and the inertia-correcting
 // trust region, on towers up to 1,000 members (42 stages; the
 // inertia-correcting one to 232): the same equilibrium as DR to 1e-8 N, stable, rod lengths exact.
 TEST(PrismTowerAgreement, WarmStartedAndInertiaCorrectedNewtonMatchDynamicRelaxation) {
@@ -57,7 +58,9 @@ TEST(PrismTowerAgreement, WarmStartedAndInertiaCorrectedNewtonMatchDynamicRelaxa
         {.max_iterations = 1000, .globalization = NewtonGlobalization::kTrustRegion,
          .trust_region_damping_floor = 0.1, .warm_start_residual = 0.1},
         {.max_iterations = 1000, .globalization = NewtonGlobalization::kTrustRegion,
-         .trust_region_damping_floor = 0.01, .trust_region_corotational_model = true}};
+         .trust_region_damping_floor = 0.01, .trust_region_corotational_model = true},
+        {.max_iterations = 1000, .globalization = NewtonGlobalization::kTrustRegion,
+         .trust_region_damping_floor = 0.1, .trust_region_cg_iterations = 4}};
     if (k <= 10) {
       variants.push_back({.max_iterations = 1000,
                           .globalization = NewtonGlobalization::kInertiaCorrected});
