@@ -98,6 +98,25 @@ assert t is not None and t["answer_rank"] is None and len(t["rejected"]) == t["c
 assert n["step_report"]["passed"] is False and n["best"]["score"] == t["rejected"][0]["score"]
 PY
     ;;
+  ResumedSearchChoosesTheSameStandInAnswerAsTheUninterruptedRun)
+    # At ±20 N the evolution's best fails its sampled check (17 of 20 samples valid, 90 % needed);
+    # the stand-in that passes was drawn in a generation the resumed run replays, not solves.
+    common=(search --strategy evolution --samples 30 --actuator-error 20 --robust-samples 20
+            --min-robust-valid-fraction 0.9 --seed 7 --quiet)
+    expect_status 0 "$bin" "${common[@]}" --generations 10 --out full.json
+    expect_status 0 "$bin" "${common[@]}" --generations 9 --out part.json
+    expect_status 0 "$bin" "${common[@]}" --generations 10 --resume part.json --out resumed.json
+    python3 - <<'PY' || fail "the resumed run chose another answer than the uninterrupted one"
+import json
+f, p, r = (json.load(open(x)) for x in ("full.json", "part.json", "resumed.json"))
+s = f["answer_selection"]
+assert s is not None and s["answer_rank"] is not None and f["step_report"]["passed"], s
+replayed = [x for g in p["generations"] for x in g["forces"]]
+assert f["best"]["forces"] in replayed  # else this case would not test the replay
+assert r["answer_selection"] == s, (r["answer_selection"], s)
+assert r["best"]["forces"] == f["best"]["forces"] and r["step_report"] == f["step_report"]
+PY
+    ;;
   GradientStrategyMinimisesRobustAndTippingObjectives)
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
       --robust-form scenario --robust-scenarios 2 --max-evaluations 20 --robust-samples 5 --quiet --out r.json
@@ -115,8 +134,18 @@ PY
       --robust-max-jump 0.08 --vertex-starts --max-evaluations 30 --robust-samples 5 --quiet --out v.json
     expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective tipping \
       --max-evaluations 20 --robust-samples 5 --quiet --out t.json
+    # Under gravity the robust objective is the grounded one, with exact gradients; tipping is not.
+    expect_status 0 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective robust \
+      --robot six-strut-berkeley --robust-cvar-samples 4 --max-evaluations 40 --robust-samples 5 \
+      --quiet --out g.json
+    expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --solver newton --objective tipping \
+      --robot six-strut-berkeley --quiet --out gt.json
+    expect_err "tipping objective has exact gradients for the weightless robot only"
     python3 - <<'PY' || fail "gradient strategy on the robust or tipping objective"
 import json
+g = json.load(open("g.json"))
+assert g["found"] and g["scenario_solves"] > 0 and g["best"]["objective_value"] >= g["best"]["score"], g["best"]
+assert g["model"]["gravity"][2] < 0, g["model"]["gravity"]
 r, t, c = json.load(open("r.json")), json.load(open("t.json")), json.load(open("c.json"))
 q = c["problem"]
 assert q["robust_form"] == "cvar" and q["robust_cvar_samples"] == 4 and q["robust_cvar_tail"] == 0.5, q
@@ -134,6 +163,16 @@ assert c["problem"]["objective_stiffness_error"] == 0 and c["strategy_options"][
 assert r["strategy_options"]["vertex_starts"] is True and t["strategy_options"]["vertex_starts"] is False
 d = json.load(open("d.json"))
 assert d["problem"]["robust_form"] == "cvar" and d["strategy_options"]["vertex_starts"] is True, d["problem"]
+# Every solve's objective value is logged beside its score, the log's best is the best by it.
+for run in (r, t, c):
+    for g in run["generations"]:
+        o = g.get("objectives", [])  # not written for an empty log
+        assert len(o) == len(g["scores"]), (len(o), len(g["scores"]))
+        ok = [i for i, x in enumerate(o) if x is not None]
+        assert ok == [i for i, x in enumerate(g["valid"]) if x]
+        if ok:
+            assert g["best_sample"] == min(ok, key=lambda i: (o[i], i)), g["best_sample"]
+            assert min(o[i] for i in ok) == run["best"]["objective_value"] or len(run["generations"]) > 1
 PY
     expect_status 2 "$bin" search --strategy nlopt:LD_SLSQP --objective robust --robust-form linearised --quiet --out x.json
     expect_err "scenario form"
