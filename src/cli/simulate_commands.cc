@@ -424,6 +424,27 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
                                            : json(nullptr)},
                {"rotation_angle_rad", JsonNumber(p.landing->rotation_angle)}};
   }
+  json momentum = nullptr;
+  if (p.momentum_landing) {
+    json touchdowns = json::array();
+    for (const MomentumTouchdown& t : p.momentum_landing->touchdowns) {
+      touchdowns.push_back({{"pivot_edge", t.pivot_edge},
+                            {"landing_nodes", t.roll.landing_nodes},
+                            {"omega_before_rad_per_s", JsonNumber(t.omega_before)},
+                            {"kinetic_energy_before_j", JsonNumber(t.kinetic_energy_before)},
+                            {"next_edge", t.next_edge},
+                            {"omega_after_rad_per_s", JsonNumber(t.omega_after)},
+                            {"kinetic_energy_after_j", JsonNumber(t.kinetic_energy_after)},
+                            {"barrier_j", JsonNumber(t.barrier)},
+                            {"energy_margin_j", JsonNumber(t.energy_margin)},
+                            {"rolls_on", t.rolls_on}});
+    }
+    momentum = {{"rest_nodes", p.momentum_landing->rest_nodes},
+                {"faces_passed", p.momentum_landing->faces_passed},
+                {"capped", p.momentum_landing->capped},
+                {"impact_energy_retention", options.momentum.impact_energy_retention},
+                {"touchdowns", touchdowns}};
+  }
   const ViabilityReport& viability = p.viability;
   *passed = v.passed;
   *brief = v.BriefReport();
@@ -455,6 +476,8 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
         {"tipping_edge", p.edge[0] >= 0 ? json(p.edge) : json(nullptr)},
         {"landing", landing},
         {"rest_nodes", p.rest_nodes},
+        {"momentum_landing", momentum},
+        {"momentum_rest_nodes", triangle(p.momentum_rest_nodes)},
         {"viable", viability.viable},
         {"viability_message", viability.message},
         {"viability_com_margin_m", JsonNumber(viability.com_margin)},
@@ -465,6 +488,7 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
       {"gravity_holds", p.gravity_computed ? json(v.gravity_holds) : json(nullptr)},
       {"landing_holds", v.landing_holds},
       {"touchdown_holds", v.touchdown_holds},
+      {"momentum_landing_holds", v.momentum_landing_holds},
       {"viability_holds", v.viability_holds},
       {"simulation",
        {{"termination", ToString(s.termination)},

@@ -16,6 +16,7 @@
 
 #include <array>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -67,5 +68,82 @@ LandingPrediction PredictLanding(const Structure& structure, const Positions& po
 // The same for closed face `face` (index into closed_faces()) and its edge `edge`.
 LandingPrediction PredictLanding(const Structure& structure, const Positions& positions, int face,
                                  int edge);
+
+// ---------------------------------------------------------------------------------------------
+// Momentum-aware roll (docs/masses-and-gravity.md, "Landing with momentum").
+//
+// PredictLanding stops at the first touchdown. A falling robot carries kinetic energy there and
+// may roll on. Here the robot is a rigid body with the structure's mass model: each rod a uniform
+// thin rod (Rod::mass along its segment, radius ignored), a point mass at each node of its end
+// cap plus half the actuator mass of each cable ending there (NodeMasses less the rods' halves).
+// Gravity magnitude g (the argument: the mass model's gravity need not be set).
+//
+//  1. Roll about the tipping edge e1 from rest with the CoM over e1 (the tipping point), to the
+//     touchdown of PredictLanding: ½ I_e1 ω1² = m g (r⊥ − h), r⊥ the CoM's distance from e1's line
+//     and h its height at touchdown; I_e1 the inertia about e1's line.
+//  2. At touchdown on the triangle (a, b, n) (e1 = (a, b), n touching): a perfectly inelastic
+//     impact. The next pivot e2 is the edge through n, (a, n) or (b, n), that the CoM's ground
+//     projection, moving along its horizontal velocity, crosses first (the continuing roll
+//     direction). The impulses act at e2's nodes (the other e1 node lifts off), so the angular
+//     momentum about e2's line is conserved: ω2 = ê2 · H_p / I_e2, p on e2, H_p the angular
+//     momentum before the impact about p, ê2 oriented so that ω2 > 0 carries the CoM over e2.
+//     The kinetic energy after is retention × ½ I_e2 ω2² (retention = 1: the rigid model).
+//  3. It rests on (a, b, n) when ω2 <= 0 or that energy is below the barrier m g (r⊥2 − h2) (the
+//     CoM's rise until it is above e2; zero when it is already beyond e2); else it rolls over e2
+//     (PredictLanding about e2 from the landed shape) to the next touchdown with
+//     T = T_after + m g (h_after − h_touchdown), and so on, at most max_faces touchdowns.
+struct MomentumLandingOptions {
+  double gravity = 9.81;                // m/s², finite and > 0
+  double impact_energy_retention = 1.0;  // fraction of ½ I_e2 ω2² kept after each impact, in (0, 1]
+  int max_faces = 6;                    // touchdowns followed at most, >= 1
+  bool IsValid(std::string* why) const;
+};
+
+// One touchdown and its impact.
+struct MomentumTouchdown {
+  LandingPrediction roll;  // the roll that ends in this touchdown (its landing_nodes, landed shape)
+  std::array<int, 2> pivot_edge{-1, -1};  // the first roll's edge, or the previous impact's e2
+  double inertia_about_edge = std::numeric_limits<double>::quiet_NaN();      // I about pivot_edge, kg m²
+  double omega_before = std::numeric_limits<double>::quiet_NaN();            // rad/s at touchdown (>= 0)
+  double kinetic_energy_before = std::numeric_limits<double>::quiet_NaN();   // J, at touchdown
+  std::array<int, 2> next_edge{-1, -1};  // e2: the touching node and one node of pivot_edge
+  double inertia_about_next_edge = std::numeric_limits<double>::quiet_NaN();  // kg m²
+  double omega_after = std::numeric_limits<double>::quiet_NaN();   // ω2 of the rigid impact, rad/s (signed)
+  double kinetic_energy_after = std::numeric_limits<double>::quiet_NaN();  // retention × ½ I_e2 ω2² (0 if ω2 <= 0), J
+  double barrier = std::numeric_limits<double>::quiet_NaN();  // m g × the CoM's rise to above e2, J
+  double energy_margin = std::numeric_limits<double>::quiet_NaN();  // kinetic_energy_after − barrier, J
+  bool rolls_on = false;  // ω2 > 0 and energy_margin > 0 (or the CoM is already beyond e2)
+};
+
+struct MomentumLandingPrediction {
+  std::vector<MomentumTouchdown> touchdowns;  // in order; the last one is where it rests
+  // The triangle it rests on (sorted), the touchdowns passed before it, and whether it stopped
+  // because max_faces was reached (still rolling: rest_nodes is then the last touchdown's).
+  std::array<int, 3> rest_nodes{-1, -1, -1};
+  int faces_passed = 0;
+  bool capped = false;
+  double total_mass = std::numeric_limits<double>::quiet_NaN();  // kg
+  Positions rest_positions;  // the shape on rest_nodes (3 × #nodes, the first roll's ground)
+};
+
+// The inertia tensor of the rigid body (rods as uniform thin rods, point masses as above) about
+// `point`, kg m², in the positions' coordinates. Throws for positions of the wrong shape.
+Eigen::Matrix3d InertiaTensorAbout(const Structure& structure, const Positions& positions,
+                                   const Eigen::Vector3d& point);
+
+// The rigid inelastic impact of a body rotating about the line (p1, axis1) at `omega1` (rad/s,
+// the sense of axis1 by the right hand) onto the line (p2, axis2): ω2 = ê2 · H_p2 / I_e2 (axes
+// normalised here; the result's sense is that of axis2). Throws for non-finite input or a zero axis.
+double RigidImpactAngularVelocity(const Structure& structure, const Positions& positions,
+                                  const Eigen::Vector3d& p1, const Eigen::Vector3d& axis1,
+                                  double omega1, const Eigen::Vector3d& p2,
+                                  const Eigen::Vector3d& axis2);
+
+// The momentum-aware roll from the tipping shape `positions` on `support_nodes` over
+// `tipping_edge` (as PredictLanding). Throws std::invalid_argument as PredictLanding does, for
+// invalid options, or when the structure has no mass.
+MomentumLandingPrediction PredictMomentumLanding(const Structure& structure, const Positions& positions,
+                                                 const std::array<int, 3>& support_nodes, int tipping_edge,
+                                                 const MomentumLandingOptions& options = {});
 
 }  // namespace tensegrity

@@ -41,6 +41,9 @@ bool TippingHolds(const StepSimulationResult& simulation, bool tips, const std::
 bool DynamicsVerificationOptions::IsValid(std::string* why) const {
   if (!simulation.IsValid(why)) return false;
   if (!viability.IsValid(why)) return false;
+  MomentumLandingOptions roll = momentum;
+  roll.gravity = 9.81;  // the simulation's replaces it (checked there)
+  if (!roll.IsValid(why)) return false;
   if (!(min_rest_height_ratio >= 0 && min_rest_height_ratio <= 1)) {
     if (why) *why = "verification: min_rest_height_ratio = " + internal::FormatNumber(min_rest_height_ratio, 4) + "; must be in [0, 1]";
     return false;
@@ -60,6 +63,10 @@ std::string DynamicsVerification::BriefReport() const {
      << (standing_at_rest ? ", standing" : ", not standing") << " | predicted: "
      << (prediction.edge[0] >= 0 ? "tips" : "stays") << ", rests on "
      << TriangleText(prediction.rest_nodes) << (prediction.viability.viable ? ", viable" : ", not viable");
+  if (prediction.momentum_landing) {
+    os << " | momentum: rests on " << TriangleText(prediction.momentum_rest_nodes) << " after "
+       << prediction.momentum_landing->faces_passed << " face(s) passed";
+  }
   return os.str();
 }
 
@@ -166,8 +173,17 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
     p.landing = PredictLanding(heavy, tipping_shape, support_face, edge);
     p.rest_nodes = Sorted(p.landing->landing_nodes);
     rest_shape = p.landing->landed_positions;
+    p.momentum_rest_nodes = p.rest_nodes;
+    if (simulation.gravity > 0) {
+      MomentumLandingOptions momentum = options.momentum;
+      momentum.gravity = simulation.gravity;
+      p.momentum_landing = PredictMomentumLanding(
+          heavy, tipping_shape, structure.closed_faces()[support_face].nodes, edge, momentum);
+      p.momentum_rest_nodes = p.momentum_landing->rest_nodes;
+    }
   } else {
     p.rest_nodes = Sorted(support);
+    p.momentum_rest_nodes = p.rest_nodes;
   }
   p.viability = CheckViability(heavy, step_actuation, rest_shape, p.rest_nodes, options.viability);
 
@@ -194,6 +210,7 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                                    p.gravity_tips ? EdgeNodes(structure, support_face, p.gravity_edge)
                                                   : std::array<int, 2>{-1, -1});
   out.landing_holds = s.landed_on_predicted_face.value_or(false);
+  out.momentum_landing_holds = s.rest_face_nodes == p.momentum_rest_nodes;
   out.touchdown_holds = p.edge[0] >= 0 ? s.tipped && s.touched_down_on_predicted_face.value_or(false)
                                        : out.landing_holds;
   out.viability_holds = p.viability.viable == out.standing_at_rest;

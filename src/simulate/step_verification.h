@@ -11,7 +11,13 @@
 //   landing     the rigid roll about the predicted edge of the tipping shape (formfind/landing.h):
 //               the landing triangle; a step predicted not to tip rests on its support face;
 //   viability   the grounded statics on that triangle with the step's actuation held
-//               (CheckViability): the robot stands there.
+//               (CheckViability): the robot stands there;
+//   momentum    the momentum-aware roll (formfind/landing.h, PredictMomentumLanding) from the same
+//               tipping shape over the same edge, under the simulation's gravity: the rigid body
+//               falls to the landing triangle, an inelastic impact there, and it rolls on over the
+//               next edge while the kinetic energy clears the barrier; the triangle it rests on.
+//               Reported beside the quasi-static landing (momentum_landing_holds); the verdict
+//               keeps judging the quasi-static one (landing_holds).
 // The predicted edge and the landing come from the gravity-aware shape when the grounded solve
 // converged, else from the weightless one (or from a given tipping shape).
 //
@@ -50,6 +56,8 @@ struct DynamicsVerificationOptions {
   // The shape the robot has when it starts to tip (3 × #nodes, m; e.g. the tipping point of the
   // ramp); empty: the gravity-aware equilibrium (the weightless one when that did not converge).
   Positions tipping_positions;
+  // The momentum-aware roll; its gravity is replaced by the simulation's.
+  MomentumLandingOptions momentum;
   bool IsValid(std::string* why) const;
 };
 
@@ -74,6 +82,10 @@ struct DynamicsPrediction {
   // (sorted).
   std::array<int, 3> rest_nodes{-1, -1, -1};
   ViabilityReport viability;  // on rest_nodes with the step's actuation
+  // The momentum-aware roll (set when predicted to tip under a gravity > 0) and the triangle it
+  // rests on (sorted; the support face when it does not tip).
+  std::optional<MomentumLandingPrediction> momentum_landing;
+  std::array<int, 3> momentum_rest_nodes{-1, -1, -1};
 };
 
 struct DynamicsVerification {
@@ -93,6 +105,8 @@ struct DynamicsVerification {
   // Touches down first on prediction.rest_nodes (it may roll on from there: light rods do); for a
   // step predicted not to tip, the same as landing_holds.
   bool touchdown_holds = false;
+  // Rests on prediction.momentum_rest_nodes (not part of the verdict).
+  bool momentum_landing_holds = false;
   // prediction.viability.viable == standing_at_rest.
   bool viability_holds = false;
   // The verdict: the simulation is valid, the prediction of the score kind given (gravity-aware
