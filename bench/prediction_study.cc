@@ -4,7 +4,10 @@
 // gravity-aware score's (the grounded statics under the simulation's gravity and masses; a grounded
 // solve that does not converge counts as a miss), (c) the landing prediction (rests on the
 // triangle of the rigid roll, or on the support face when it does not tip; also: touches down on
-// it first) and (d) the viability prediction (stands at rest iff CheckViability says viable), all
+// it first), (c') the momentum-aware landing (rests on the triangle of PredictMomentumLanding: the
+// rigid fall, inelastic impacts, rolling on while the energy clears the barrier; the rigid model,
+// impact_energy_retention 1, unless --retention; VerifyStepDynamics' landing_holds and rest
+// triangle) and (d) the viability prediction (on the momentum-aware rest triangle) (stands at rest iff CheckViability says viable), all
 // from simulate/step_verification.h (VerifyStepDynamics). Fractions are over the steps whose
 // simulation is valid and whose start settled on its face (a robot too soft for its weight does
 // not: counted as start_not_at_rest).
@@ -23,7 +26,7 @@
 //
 // Usage: prediction_study [--masses 0.02,0.1,0.3,0.5,1,2] [--stiffness 225,450,900]
 //          [--strategies evolution,cmaes,nlopt:LN_COBYLA] [--budget 300] [--ramp-time 2]
-//          [--out DIR]
+//          [--retention 1] [--out DIR]
 // Smoke run (CTest): prediction_study --masses 0.3 --stiffness 450 --strategies none --ramp-time 0.5
 //
 // Built without MuJoCo this program says how to enable it and exits with 77 (CTest: skipped).
@@ -72,6 +75,7 @@ struct Args {
   std::vector<std::string> strategies{"evolution", "cmaes", "nlopt:LN_COBYLA"};
   int budget = 300;
   double ramp_time = 2.0;
+  double retention = 1.0;  // impact_energy_retention of the momentum prediction
   std::string out = "prediction_study";
 };
 
@@ -116,6 +120,9 @@ Args ParseArgs(int argc, char** argv) {
       if (args.budget < 1) throw std::invalid_argument("--budget: must be >= 1");
     } else if (flag == "--ramp-time") {
       args.ramp_time = Numbers(flag, value()).front();
+    } else if (flag == "--retention") {
+      args.retention = Numbers(flag, value()).front();
+      if (args.retention > 1) throw std::invalid_argument("--retention: must be in (0, 1]");
     } else if (flag == "--out") {
       args.out = value();
     } else {
@@ -184,12 +191,16 @@ int Main(int argc, char** argv) {
   csv << "stiffness_n_per_m,rod_mass_kg,step,face,weightless_score_m,gravity_score_m,"
          "gravity_folds,predicted_tips,predicted_rest,viable,sim_valid,sim_tipped,sim_edge,sim_rest,"
          "standing_at_rest,weightless_holds,gravity_holds,landing_holds,touchdown_holds,viability_holds,"
-         "termination,wall_s\n";
+         "momentum_rest,momentum_faces_passed,momentum_landing_holds,termination,wall_s\n";
   nlohmann::json cells = nlohmann::json::array();
   const std::string data = TENSEGRITY_TEST_DATA_DIR;
   int unstable = 0;
-  std::printf("%9s %7s %6s %10s %10s %10s %10s %10s %10s %10s\n", "k_N/m", "mass", "steps",
-              "weightless", "gravity", "landing", "touchdown", "viability", "no_start", "unstable");
+  // Over the whole grid: valid simulations, landing and momentum hits (all, and the steps
+  // predicted to tip).
+  int all_valid = 0, all_landing = 0, all_momentum = 0, all_tips = 0, all_tips_landing = 0, all_tips_momentum = 0;
+  std::printf("%9s %7s %6s %10s %10s %10s %10s %10s %10s %10s %10s\n", "k_N/m", "mass", "steps",
+              "weightless", "gravity", "landing", "momentum", "touchdown", "viability", "no_start",
+              "unstable");
   // (also per cell in the JSON: gravity_computed, gravity_folds)
   for (double k : args.stiffness) {
     const auto weightless = std::make_shared<const Structure>(SixStrutBall({.stiffness = k}));
@@ -211,12 +222,14 @@ int Main(int argc, char** argv) {
     for (double mass : args.masses) {
       const Structure ball = SixStrutBall({.stiffness = k, .rod_mass = mass});
       int valid = 0, weightless_holds = 0, gravity_holds = 0, landing_holds = 0, viability_holds = 0;
+      int momentum_holds = 0, tipped_steps = 0, tipped_landing = 0, tipped_momentum = 0;
       int touchdown_holds = 0, gravity_computed = 0, gravity_folds = 0, cell_unstable = 0, no_start = 0;
       for (const Step& step : steps) {
         DynamicsVerificationOptions options;
         options.simulation.ramp_time = args.ramp_time;
         options.simulation.time_limit = args.ramp_time + 28.0;
         options.step_positions = step.positions;
+        options.momentum.impact_energy_retention = args.retention;
         const Eigen::VectorXd zero = Eigen::VectorXd::Zero(ball.num_cables());
         const DynamicsVerification v = VerifyStepDynamics(ball, zero, step.forces, step.face, options);
         const DynamicsPrediction& p = v.prediction;
@@ -225,7 +238,13 @@ int Main(int argc, char** argv) {
           ++valid;
           weightless_holds += v.weightless_holds;
           gravity_holds += v.gravity_holds;
-          landing_holds += v.landing_holds;
+          landing_holds += v.quasi_static_landing_holds;
+          momentum_holds += v.momentum_landing_holds;
+          if (p.edge[0] >= 0) {  // predicted to tip: where the two landing predictions differ
+            ++tipped_steps;
+            tipped_landing += v.quasi_static_landing_holds;
+            tipped_momentum += v.momentum_landing_holds;
+          }
           touchdown_holds += v.touchdown_holds;
           viability_holds += v.viability_holds;
           gravity_computed += p.gravity_computed;
@@ -236,20 +255,28 @@ int Main(int argc, char** argv) {
         }
         csv << k << "," << mass << "," << step.name << "," << step.face << ","
             << Num(p.weightless_score) << "," << Num(p.gravity_score) << "," << p.gravity_folds << ","
-            << (p.edge[0] >= 0) << "," << Nodes(p.rest_nodes) << "," << p.viability.viable << ","
+            << (p.edge[0] >= 0) << "," << Nodes(p.quasi_static_rest_nodes) << "," << p.viability.viable << ","
             << v.simulation_valid << "," << s.tipped << ","
             << (s.tipped ? std::to_string(s.tipping_edge[0]) + "-" + std::to_string(s.tipping_edge[1]) : "")
             << "," << Nodes(s.rest_face_nodes) << "," << v.standing_at_rest << ","
-            << v.weightless_holds << "," << v.gravity_holds << "," << v.landing_holds << ","
-            << v.touchdown_holds << "," << v.viability_holds << "," << ToString(s.termination) << ","
+            << v.weightless_holds << "," << v.gravity_holds << "," << v.quasi_static_landing_holds << ","
+            << v.touchdown_holds << "," << v.viability_holds << "," << Nodes(p.momentum_rest_nodes) << ","
+            << (p.momentum_landing ? p.momentum_landing->faces_passed : 0) << "," << v.momentum_landing_holds
+            << "," << ToString(s.termination) << ","
             << Num(s.wall_time_s) << "\n";
       }
       unstable += cell_unstable;
+      all_valid += valid;
+      all_landing += landing_holds;
+      all_momentum += momentum_holds;
+      all_tips += tipped_steps;
+      all_tips_landing += tipped_landing;
+      all_tips_momentum += tipped_momentum;
       auto fraction = [&](int n) { return valid > 0 ? static_cast<double>(n) / valid : std::nan(""); };
-      std::printf("%9.0f %7.2f %6d %10.2f %10.2f %10.2f %10.2f %10.2f %10d %10d\n", k, mass,
+      std::printf("%9.0f %7.2f %6d %10.2f %10.2f %10.2f %10.2f %10.2f %10.2f %10d %10d\n", k, mass,
                   static_cast<int>(steps.size()), fraction(weightless_holds), fraction(gravity_holds),
-                  fraction(landing_holds), fraction(touchdown_holds), fraction(viability_holds),
-                  no_start, cell_unstable);
+                  fraction(landing_holds), fraction(momentum_holds), fraction(touchdown_holds),
+                  fraction(viability_holds), no_start, cell_unstable);
       std::fflush(stdout);
       cells.push_back({{"stiffness_n_per_m", k},
                        {"rod_mass_kg", mass},
@@ -263,12 +290,29 @@ int Main(int argc, char** argv) {
                        {"weightless", fraction(weightless_holds)},
                        {"gravity", fraction(gravity_holds)},
                        {"landing", fraction(landing_holds)},
+                       {"momentum_landing", fraction(momentum_holds)},
+                       {"predicted_tips", tipped_steps},
+                       {"landing_when_tipping", tipped_landing},
+                       {"momentum_landing_when_tipping", tipped_momentum},
                        {"viability", fraction(viability_holds)}});
     }
   }
+  std::printf("all cells: %d valid simulations, landing %d (%.2f), momentum landing %d (%.2f); of the %d "
+              "predicted to tip: landing %d, momentum landing %d\n",
+              all_valid, all_landing, all_valid ? static_cast<double>(all_landing) / all_valid : std::nan(""),
+              all_momentum, all_valid ? static_cast<double>(all_momentum) / all_valid : std::nan(""), all_tips,
+              all_tips_landing, all_tips_momentum);
   nlohmann::json document = {{"ramp_time_s", args.ramp_time},
                              {"budget", args.budget},
+                             {"impact_energy_retention", args.retention},
                              {"strategies", args.strategies},
+                             {"totals",
+                              {{"valid_simulations", all_valid},
+                               {"landing_holds", all_landing},
+                               {"momentum_landing_holds", all_momentum},
+                               {"predicted_tips", all_tips},
+                               {"landing_holds_when_tipping", all_tips_landing},
+                               {"momentum_landing_holds_when_tipping", all_tips_momentum}}},
                              {"cells", cells}};
   std::ofstream(args.out + "/prediction_study.json") << document.dump(1) << "\n";
   std::printf("wrote %s/prediction_study.csv and prediction_study.json\n", args.out.c_str());

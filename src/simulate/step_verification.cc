@@ -64,8 +64,8 @@ std::string DynamicsVerification::BriefReport() const {
      << (prediction.edge[0] >= 0 ? "tips" : "stays") << ", rests on "
      << TriangleText(prediction.rest_nodes) << (prediction.viability.viable ? ", viable" : ", not viable");
   if (prediction.momentum_landing) {
-    os << " | momentum: rests on " << TriangleText(prediction.momentum_rest_nodes) << " after "
-       << prediction.momentum_landing->faces_passed << " face(s) passed";
+    os << " (momentum-aware: touches down on " << TriangleText(prediction.quasi_static_rest_nodes)
+       << ", " << prediction.momentum_landing->faces_passed << " face(s) rolled over)";
   }
   return os.str();
 }
@@ -171,20 +171,22 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
   if (tips) {
     p.edge = EdgeNodes(structure, support_face, edge);
     p.landing = PredictLanding(heavy, tipping_shape, support_face, edge);
-    p.rest_nodes = Sorted(p.landing->landing_nodes);
+    p.quasi_static_rest_nodes = Sorted(p.landing->landing_nodes);
+    p.momentum_rest_nodes = p.quasi_static_rest_nodes;
     rest_shape = p.landing->landed_positions;
-    p.momentum_rest_nodes = p.rest_nodes;
     if (simulation.gravity > 0) {
       MomentumLandingOptions momentum = options.momentum;
       momentum.gravity = simulation.gravity;
       p.momentum_landing = PredictMomentumLanding(
           heavy, tipping_shape, structure.closed_faces()[support_face].nodes, edge, momentum);
       p.momentum_rest_nodes = p.momentum_landing->rest_nodes;
+      rest_shape = p.momentum_landing->rest_positions;
     }
   } else {
-    p.rest_nodes = Sorted(support);
-    p.momentum_rest_nodes = p.rest_nodes;
+    p.quasi_static_rest_nodes = Sorted(support);
+    p.momentum_rest_nodes = p.quasi_static_rest_nodes;
   }
+  p.rest_nodes = p.momentum_rest_nodes;
   p.viability = CheckViability(heavy, step_actuation, rest_shape, p.rest_nodes, options.viability);
 
   // The simulation.
@@ -210,8 +212,9 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                                    p.gravity_tips ? EdgeNodes(structure, support_face, p.gravity_edge)
                                                   : std::array<int, 2>{-1, -1});
   out.landing_holds = s.landed_on_predicted_face.value_or(false);
-  out.momentum_landing_holds = s.rest_face_nodes == p.momentum_rest_nodes;
-  out.touchdown_holds = p.edge[0] >= 0 ? s.tipped && s.touched_down_on_predicted_face.value_or(false)
+  out.momentum_landing_holds = out.landing_holds;
+  out.quasi_static_landing_holds = s.rest_face_nodes == p.quasi_static_rest_nodes;
+  out.touchdown_holds = p.edge[0] >= 0 ? s.tipped && Sorted(s.touchdown_face_nodes) == p.quasi_static_rest_nodes
                                        : out.landing_holds;
   out.viability_holds = p.viability.viable == out.standing_at_rest;
 
@@ -227,7 +230,10 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
   }
   if (!out.landing_holds) {
     out.failures.push_back("rests on " + TriangleText(s.rest_face_nodes) + ", predicted " +
-                           TriangleText(p.rest_nodes));
+                           TriangleText(p.rest_nodes) +
+                           (p.momentum_landing ? " (momentum-aware roll; first touchdown " +
+                                                     TriangleText(p.quasi_static_rest_nodes) + ")"
+                                               : std::string()));
   }
   if (!out.standing_at_rest) {
     out.failures.push_back(

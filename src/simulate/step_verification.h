@@ -8,16 +8,18 @@
 //               (formfind/evaluation.h): it tips iff the score < 0, over the score's edge;
 //   gravity     the same signed distance on the grounded equilibrium under the simulation's
 //               gravity and masses (optim/grounded_statics.h, Newton, sliding contact);
-//   landing     the rigid roll about the predicted edge of the tipping shape (formfind/landing.h):
-//               the landing triangle; a step predicted not to tip rests on its support face;
-//   viability   the grounded statics on that triangle with the step's actuation held
+//   touchdown   the quasi-static rigid roll about the predicted edge of the tipping shape
+//               (formfind/landing.h, PredictLanding): the triangle it touches down on first;
+//   landing     the momentum-aware roll (PredictMomentumLanding) from the same tipping shape over
+//               the same edge, under the simulation's gravity: the rigid body falls to that
+//               triangle, an inelastic impact there, and it rolls on over the next edge while its
+//               kinetic energy clears the barrier: the triangle it rests on. A step predicted not
+//               to tip rests on its support face. (The prediction study found the momentum-aware
+//               rest triangle right on 17 of 43 steps predicted to tip, the quasi-static one on 1,
+//               and never the quasi-static one alone: BENCHMARKS.md, prediction_study. The
+//               quasi-static rest prediction stays reported: quasi_static_rest_nodes.)
+//   viability   the grounded statics on the rest triangle with the step's actuation held
 //               (CheckViability): the robot stands there;
-//   momentum    the momentum-aware roll (formfind/landing.h, PredictMomentumLanding) from the same
-//               tipping shape over the same edge, under the simulation's gravity: the rigid body
-//               falls to the landing triangle, an inelastic impact there, and it rolls on over the
-//               next edge while the kinetic energy clears the barrier; the triangle it rests on.
-//               Reported beside the quasi-static landing (momentum_landing_holds); the verdict
-//               keeps judging the quasi-static one (landing_holds).
 // The predicted edge and the landing come from the gravity-aware shape when the grounded solve
 // converged, else from the weightless one (or from a given tipping shape).
 //
@@ -76,16 +78,17 @@ struct DynamicsPrediction {
   std::string gravity_message;  // the grounded solve's message when it did not converge
   // The edge it tips over (two node indices, sorted; -1: predicted not to tip).
   std::array<int, 2> edge{-1, -1};
-  // The rigid roll about that edge (set when predicted to tip).
+  // The quasi-static rigid roll about that edge (set when predicted to tip): the touchdown.
   std::optional<LandingPrediction> landing;
-  // The triangle it rests on: the landing triangle, or the support face when it does not tip
-  // (sorted).
-  std::array<int, 3> rest_nodes{-1, -1, -1};
-  ViabilityReport viability;  // on rest_nodes with the step's actuation
+  // Its landing triangle as a rest prediction (sorted; the support face when it does not tip).
+  std::array<int, 3> quasi_static_rest_nodes{-1, -1, -1};
   // The momentum-aware roll (set when predicted to tip under a gravity > 0) and the triangle it
-  // rests on (sorted; the support face when it does not tip).
+  // rests on (sorted; the quasi-static one without it).
   std::optional<MomentumLandingPrediction> momentum_landing;
   std::array<int, 3> momentum_rest_nodes{-1, -1, -1};
+  // The triangle it rests on: momentum_rest_nodes (sorted).
+  std::array<int, 3> rest_nodes{-1, -1, -1};
+  ViabilityReport viability;  // on rest_nodes (the momentum roll's shape there) with the step's actuation
 };
 
 struct DynamicsVerification {
@@ -100,13 +103,15 @@ struct DynamicsVerification {
   // as predicted, and over the predicted edge when both tip.
   bool weightless_holds = false;
   bool gravity_holds = false;  // false when !prediction.gravity_computed
-  // Rests on prediction.rest_nodes.
+  // Rests on prediction.rest_nodes (the momentum-aware prediction).
   bool landing_holds = false;
-  // Touches down first on prediction.rest_nodes (it may roll on from there: light rods do); for a
+  // Rests on prediction.momentum_rest_nodes: landing_holds (kept under its own name).
+  bool momentum_landing_holds = false;
+  // Rests on prediction.quasi_static_rest_nodes (the rigid roll's first touchdown).
+  bool quasi_static_landing_holds = false;
+  // Touches down first on the quasi-static landing triangle (it may roll on from there); for a
   // step predicted not to tip, the same as landing_holds.
   bool touchdown_holds = false;
-  // Rests on prediction.momentum_rest_nodes (not part of the verdict).
-  bool momentum_landing_holds = false;
   // prediction.viability.viable == standing_at_rest.
   bool viability_holds = false;
   // The verdict: the simulation is valid, the prediction of the score kind given (gravity-aware

@@ -457,6 +457,10 @@ assert 0 < p["gravity_score_m"] < p["weightless_score_m"], p
 assert p["rest_nodes"] == sorted(s["rest_face_nodes"]) and s["landed_on_predicted_face"] is True
 assert p["viable"] is True and v["standing_at_rest"] is True and v["viability_holds"] is True
 assert v["weightless_holds"] and v["gravity_holds"] and v["landing_holds"]
+# Not predicted to tip: the momentum-aware and the quasi-static landing are the support face.
+assert p["momentum_landing"] is None and p["momentum_rest_nodes"] == p["rest_nodes"]
+assert p["quasi_static_rest_nodes"] == p["rest_nodes"]
+assert v["momentum_landing_holds"] is True and v["quasi_static_landing_holds"] is True
 PY
     # 1 kg rods: a +4 cm weightless answer tips all the same, and folds: exit 3, the file says why.
     expect_status 3 "$bin" search --generations 1 --samples 6 --seed 2 --no-step-checks \
@@ -470,6 +474,16 @@ assert d["best"]["score"] > 0.03 and v["prediction"]["weightless_tips"] is False
 assert v["simulation_valid"] is True and v["simulation"]["tipped"] is True
 assert v["passed"] is False and v["weightless_holds"] is False and len(v["failures"]) >= 1
 assert any("predicts no tip" in f for f in v["failures"]), v["failures"]
+p, s = v["prediction"], v["simulation"]
+# The landing judged is the momentum-aware one; the quasi-static one is reported beside it.
+assert p["rest_nodes"] == p["momentum_rest_nodes"]
+assert v["landing_holds"] == v["momentum_landing_holds"] == (sorted(s["rest_face_nodes"]) == p["rest_nodes"])
+assert v["quasi_static_landing_holds"] == (sorted(s["rest_face_nodes"]) == p["quasi_static_rest_nodes"])
+if p["tipping_edge"] is not None:  # the momentum roll starts from the quasi-static landing
+    m = p["momentum_landing"]
+    assert m["rest_nodes"] == p["momentum_rest_nodes"] and m["faces_passed"] == len(m["touchdowns"]) - 1
+    assert sorted(m["touchdowns"][0]["landing_nodes"]) == p["quasi_static_rest_nodes"]
+    assert sorted(m["touchdowns"][0]["pivot_edge"]) == p["tipping_edge"]
 PY
     expect_status 2 "$bin" search --generations 1 --samples 4 --verify statics --out bad.json
     [ ! -e bad.json ] || fail "bad.json written on bad input"
