@@ -3,7 +3,8 @@
 
 Reads DIR/prediction_study.json and writes OUT (default DIR/prediction_study.png): one panel per
 cable stiffness, the rod mass (log scale) across, and for each prediction (weightless score,
-gravity-aware score, landing = rest face, touchdown face, viability) the fraction of the steps
+gravity-aware score, quasi-static and momentum-aware landing = rest face, touchdown face,
+viability) the fraction of the steps
 whose MuJoCo simulation matches it. Cells without a valid simulation are left out.
 
 Usage: scripts/prediction_study_figure.py DIR [--out FILE]
@@ -25,7 +26,9 @@ except ImportError:  # pragma: no cover
     sys.exit(4)
 
 PREDICTIONS = [("weightless", "weightless score", "-o"), ("gravity", "gravity-aware score", "-s"),
-               ("landing", "landing (rest face)", "-^"), ("touchdown", "landing (touchdown)", ":^"),
+               ("landing", "quasi-static landing (rest face)", "-^"),
+               ("momentum_landing", "momentum-aware landing (rest face)", "-v"),
+               ("touchdown", "landing (touchdown)", ":^"),
                ("viability", "viability", "-D")]
 
 

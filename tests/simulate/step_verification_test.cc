@@ -1,0 +1,50 @@
+#include "simulate/step_verification.h"
+
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "formfind/dynamic_relaxation.h"
+#include "formfind/evaluation.h"
+#include "formfind/model_json.h"
+#include "formfind/structure.h"
+
+namespace tensegrity {
+namespace {
+
+// The paper experiment's best step (−0.035 m weightless) on the ball with 0.3 kg rods, as in the
+// prediction study (bench/prediction_study.cc): MuJoCo touches down on the rigid roll's triangle
+// (2, 5, 7) and rolls on to (2, 5, 8). The momentum-aware roll predicts that; the verdict's
+// landing is judged on it, the quasi-static one stays reported.
+TEST(StepVerification, PaperStepRollsOnPastItsTouchdownAsTheMomentumAwareRollPredicts) {
+  const Structure weightless = SixStrutBall();
+  const Eigen::VectorXd forces = LoadForcesJson(
+      std::string(TENSEGRITY_TEST_DATA_DIR) + "/simulate/paper_forces.json", weightless.num_cables());
+  const EquilibriumResult eq = DynamicRelaxation({.time_step = 0.02}).Solve(weightless, forces);
+  ASSERT_TRUE(eq.converged());
+  const int face = Evaluate(weightless, eq.positions).face;
+  const Structure ball = SixStrutBall({.rod_mass = 0.3});
+  DynamicsVerificationOptions options;
+  options.simulation.ramp_time = 2.0;
+  options.simulation.time_limit = 30.0;
+  options.step_positions = eq.positions;
+  const DynamicsVerification v =
+      VerifyStepDynamics(ball, Eigen::VectorXd::Zero(ball.num_cables()), forces, face, options);
+  ASSERT_TRUE(v.simulation_valid) << v.simulation.message;
+  const DynamicsPrediction& p = v.prediction;
+  ASSERT_TRUE(p.landing.has_value());
+  ASSERT_TRUE(p.momentum_landing.has_value());
+  EXPECT_EQ(p.quasi_static_rest_nodes, (std::array<int, 3>{2, 5, 7}));
+  EXPECT_EQ(p.momentum_landing->faces_passed, 1);
+  EXPECT_EQ(p.rest_nodes, (std::array<int, 3>{2, 5, 8}));
+  EXPECT_EQ(p.momentum_rest_nodes, p.rest_nodes);
+  EXPECT_EQ(v.simulation.rest_face_nodes, (std::array<int, 3>{2, 5, 8}));
+  EXPECT_TRUE(v.touchdown_holds);
+  EXPECT_TRUE(v.landing_holds);
+  EXPECT_TRUE(v.momentum_landing_holds);
+  EXPECT_FALSE(v.quasi_static_landing_holds);
+  EXPECT_TRUE(v.passed) << v.BriefReport();
+}
+
+}  // namespace
+}  // namespace tensegrity
