@@ -7,8 +7,8 @@
 // it first), (c') the momentum-aware landing (rests on the triangle of PredictMomentumLanding: the
 // rigid fall, inelastic impacts, rolling on while the energy clears the barrier; the rigid model,
 // impact_energy_retention 1, unless --retention; VerifyStepDynamics' landing_holds and rest
-// triangle) and (d) the viability prediction (on the momentum-aware rest triangle) (stands at rest iff CheckViability says viable), all
-// from simulate/step_verification.h (VerifyStepDynamics). Fractions are over the steps whose
+// triangle) and (d) the viability prediction (stands at rest iff CheckViability on the
+// momentum-aware rest triangle says viable), all from simulate/step_verification.h (VerifyStepDynamics). Fractions are over the steps whose
 // simulation is valid and whose start settled on its face (a robot too soft for its weight does
 // not: counted as start_not_at_rest).
 //
@@ -197,7 +197,8 @@ int Main(int argc, char** argv) {
   int unstable = 0;
   // Over the whole grid: valid simulations, landing and momentum hits (all, and the steps
   // predicted to tip).
-  int all_valid = 0, all_landing = 0, all_momentum = 0, all_tips = 0, all_tips_landing = 0, all_tips_momentum = 0;
+  int all_valid = 0, all_landing = 0, all_momentum = 0;
+  int all_tips = 0, all_tips_landing = 0, all_tips_momentum = 0;
   std::printf("%9s %7s %6s %10s %10s %10s %10s %10s %10s %10s %10s\n", "k_N/m", "mass", "steps",
               "weightless", "gravity", "landing", "momentum", "touchdown", "viability", "no_start",
               "unstable");

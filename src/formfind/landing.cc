@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include "formfind/evaluation.h"
+#include "formfind/internal/format.h"
 
 namespace tensegrity {
 namespace {
@@ -128,10 +129,11 @@ bool MomentumLandingOptions::IsValid(std::string* why) const {
     return false;
   };
   if (!(std::isfinite(gravity) && gravity > 0)) {
-    return fail("gravity = " + std::to_string(gravity) + " m/s^2; must be finite and > 0");
+    return fail("gravity = " + internal::FormatNumber(gravity) + " m/s^2; must be finite and > 0");
   }
   if (!(impact_energy_retention > 0 && impact_energy_retention <= 1)) {
-    return fail("impact_energy_retention = " + std::to_string(impact_energy_retention) + "; must be in (0, 1]");
+    return fail("impact_energy_retention = " + internal::FormatNumber(impact_energy_retention) +
+                "; must be in (0, 1]");
   }
   if (max_faces < 1) return fail("max_faces = " + std::to_string(max_faces) + "; must be >= 1");
   return true;
@@ -157,7 +159,8 @@ void CheckPositions(const Structure& structure, const Positions& positions) {
 }
 
 // The distance of `point` from the line through `origin` along unit `axis`.
-double DistanceFromLine(const Eigen::Vector3d& point, const Eigen::Vector3d& origin, const Eigen::Vector3d& axis) {
+double DistanceFromLine(const Eigen::Vector3d& point, const Eigen::Vector3d& origin,
+                        const Eigen::Vector3d& axis) {
   const Eigen::Vector3d r = point - origin;
   return (r - r.dot(axis) * axis).norm();
 }
@@ -189,7 +192,8 @@ double RigidImpactAngularVelocity(const Structure& structure, const Positions& p
                                   double omega1, const Eigen::Vector3d& p2,
                                   const Eigen::Vector3d& axis2) {
   CheckPositions(structure, positions);
-  if (!p1.allFinite() || !p2.allFinite() || !axis1.allFinite() || !axis2.allFinite() || !std::isfinite(omega1)) {
+  if (!p1.allFinite() || !p2.allFinite() || !axis1.allFinite() || !axis2.allFinite() ||
+      !std::isfinite(omega1)) {
     Fail("impact: pivot points, axes and angular velocity must be finite");
   }
   if (!(axis1.norm() > 0) || !(axis2.norm() > 0)) Fail("impact: pivot axes must be non-zero");
@@ -200,7 +204,8 @@ double RigidImpactAngularVelocity(const Structure& structure, const Positions& p
   const Eigen::Vector3d v_com = w.cross(com - p1);
   // Angular momentum about p2 before the impact; the impulses at the new pivot's line leave its
   // component along that line unchanged.
-  const Eigen::Vector3d h = InertiaTensorAbout(structure, positions, com) * w + mass * (com - p2).cross(v_com);
+  const Eigen::Vector3d h =
+      InertiaTensorAbout(structure, positions, com) * w + mass * (com - p2).cross(v_com);
   const double inertia = e2.dot(InertiaTensorAbout(structure, positions, p2) * e2);
   if (!(inertia > 0)) Fail("impact: zero inertia about the new pivot (every mass on its line)");
   return e2.dot(h) / inertia;
@@ -267,7 +272,8 @@ MomentumLandingPrediction PredictMomentumLanding(const Structure& structure, con
       candidates[k] = {x, q, distance, time, inward};
     }
     const bool first = candidates[0].time < candidates[1].time ||
-                       (candidates[0].time == candidates[1].time && candidates[0].distance <= candidates[1].distance);
+                       (candidates[0].time == candidates[1].time &&
+                        candidates[0].distance <= candidates[1].distance);
     const Candidate& c = first ? candidates[0] : candidates[1];
     t.next_edge = {c.node, in};
     const Eigen::Vector3d p2 = landed.col(c.node);

@@ -109,7 +109,8 @@ struct MomentumTouchdown {
   std::array<int, 2> next_edge{-1, -1};  // e2: the touching node and one node of pivot_edge
   double inertia_about_next_edge = std::numeric_limits<double>::quiet_NaN();  // kg m²
   double omega_after = std::numeric_limits<double>::quiet_NaN();   // ω2 of the rigid impact, rad/s (signed)
-  double kinetic_energy_after = std::numeric_limits<double>::quiet_NaN();  // retention × ½ I_e2 ω2² (0 if ω2 <= 0), J
+  // retention × ½ I_e2 ω2² (0 if ω2 <= 0), J
+  double kinetic_energy_after = std::numeric_limits<double>::quiet_NaN();
   double barrier = std::numeric_limits<double>::quiet_NaN();  // m g × the CoM's rise to above e2, J
   double energy_margin = std::numeric_limits<double>::quiet_NaN();  // kinetic_energy_after − barrier, J
   bool rolls_on = false;  // ω2 > 0 and energy_margin > 0 (or the CoM is already beyond e2)

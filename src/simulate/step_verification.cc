@@ -214,8 +214,9 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
   out.landing_holds = s.landed_on_predicted_face.value_or(false);
   out.momentum_landing_holds = out.landing_holds;
   out.quasi_static_landing_holds = s.rest_face_nodes == p.quasi_static_rest_nodes;
-  out.touchdown_holds = p.edge[0] >= 0 ? s.tipped && Sorted(s.touchdown_face_nodes) == p.quasi_static_rest_nodes
-                                       : out.landing_holds;
+  out.touchdown_holds = p.edge[0] >= 0
+                            ? s.tipped && Sorted(s.touchdown_face_nodes) == p.quasi_static_rest_nodes
+                            : out.landing_holds;
   out.viability_holds = p.viability.viable == out.standing_at_rest;
 
   const bool score_holds = structure.mass_model().has_gravity() ? out.gravity_holds : out.weightless_holds;

@@ -213,7 +213,9 @@ TEST(MomentumLanding, AConeFallingOverAWideGapRollsOnOverNarrowOnesWithEnergyCar
   }
   x.col(12) << 0, 0, 0;       // the polygon's centre
   x.col(13) << length, 0, 0;  // the apex
-  for (int k = 0; k < 6; ++k) rods.push_back({.node_a = k, .node_b = k + 6, .length = (x.col(k) - x.col(k + 6)).norm(), .mass = 0.5});
+  for (int k = 0; k < 6; ++k) {
+    rods.push_back({.node_a = k, .node_b = k + 6, .length = (x.col(k) - x.col(k + 6)).norm(), .mass = 0.5});
+  }
   rods.push_back({.node_a = 12, .node_b = 13, .length = length, .mass = 0.2});
   // Polygon order: 0..5 then 6..11 (angles increase).
   for (int k = 0; k < 12; ++k) {
@@ -224,11 +226,13 @@ TEST(MomentumLanding, AConeFallingOverAWideGapRollsOnOverNarrowOnesWithEnergyCar
   const double g = 9.81, m = cone.total_mass();
   // On (apex, node 11 at 340°, node 0 at 0°), tipping over (apex, 0) away from node 11: toward
   // node 1 at 80°.
-  const MomentumLandingPrediction p = PredictMomentumLanding(cone, x, {13, 0, 11}, 0, {.gravity = g, .max_faces = 4});
+  const MomentumLandingPrediction p =
+      PredictMomentumLanding(cone, x, {13, 0, 11}, 0, {.gravity = g, .max_faces = 4});
   ASSERT_GE(p.touchdowns.size(), 2u);
   EXPECT_EQ(p.touchdowns.front().roll.touching_node, 1);
   EXPECT_EQ(p.faces_passed, static_cast<int>(p.touchdowns.size()) - 1);
-  const Eigen::Vector3d origin = p.touchdowns.front().roll.frame_origin, up = p.touchdowns.front().roll.frame_z;
+  const Eigen::Vector3d origin = p.touchdowns.front().roll.frame_origin;
+  const Eigen::Vector3d up = p.touchdowns.front().roll.frame_z;
   for (std::size_t i = 0; i < p.touchdowns.size(); ++i) {
     const MomentumTouchdown& t = p.touchdowns[i];
     // Every pivot through the apex; the rolls go round the polygon: 1, 2, 3, ...
