@@ -41,6 +41,9 @@ bool TippingHolds(const StepSimulationResult& simulation, bool tips, const std::
 bool DynamicsVerificationOptions::IsValid(std::string* why) const {
   if (!simulation.IsValid(why)) return false;
   if (!viability.IsValid(why)) return false;
+  MomentumLandingOptions roll = momentum;
+  roll.gravity = 9.81;  // the simulation's replaces it (checked there)
+  if (!roll.IsValid(why)) return false;
   if (!(min_rest_height_ratio >= 0 && min_rest_height_ratio <= 1)) {
     if (why) *why = "verification: min_rest_height_ratio = " + internal::FormatNumber(min_rest_height_ratio, 4) + "; must be in [0, 1]";
     return false;
@@ -60,6 +63,10 @@ std::string DynamicsVerification::BriefReport() const {
      << (standing_at_rest ? ", standing" : ", not standing") << " | predicted: "
      << (prediction.edge[0] >= 0 ? "tips" : "stays") << ", rests on "
      << TriangleText(prediction.rest_nodes) << (prediction.viability.viable ? ", viable" : ", not viable");
+  if (prediction.momentum_landing) {
+    os << " (momentum-aware: touches down on " << TriangleText(prediction.quasi_static_rest_nodes)
+       << ", " << prediction.momentum_landing->faces_passed << " face(s) rolled over)";
+  }
   return os.str();
 }
 
@@ -164,11 +171,22 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
   if (tips) {
     p.edge = EdgeNodes(structure, support_face, edge);
     p.landing = PredictLanding(heavy, tipping_shape, support_face, edge);
-    p.rest_nodes = Sorted(p.landing->landing_nodes);
+    p.quasi_static_rest_nodes = Sorted(p.landing->landing_nodes);
+    p.momentum_rest_nodes = p.quasi_static_rest_nodes;
     rest_shape = p.landing->landed_positions;
+    if (simulation.gravity > 0) {
+      MomentumLandingOptions momentum = options.momentum;
+      momentum.gravity = simulation.gravity;
+      p.momentum_landing = PredictMomentumLanding(
+          heavy, tipping_shape, structure.closed_faces()[support_face].nodes, edge, momentum);
+      p.momentum_rest_nodes = p.momentum_landing->rest_nodes;
+      rest_shape = p.momentum_landing->rest_positions;
+    }
   } else {
-    p.rest_nodes = Sorted(support);
+    p.quasi_static_rest_nodes = Sorted(support);
+    p.momentum_rest_nodes = p.quasi_static_rest_nodes;
   }
+  p.rest_nodes = p.momentum_rest_nodes;
   p.viability = CheckViability(heavy, step_actuation, rest_shape, p.rest_nodes, options.viability);
 
   // The simulation.
@@ -194,8 +212,11 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                                    p.gravity_tips ? EdgeNodes(structure, support_face, p.gravity_edge)
                                                   : std::array<int, 2>{-1, -1});
   out.landing_holds = s.landed_on_predicted_face.value_or(false);
-  out.touchdown_holds = p.edge[0] >= 0 ? s.tipped && s.touched_down_on_predicted_face.value_or(false)
-                                       : out.landing_holds;
+  out.momentum_landing_holds = out.landing_holds;
+  out.quasi_static_landing_holds = s.rest_face_nodes == p.quasi_static_rest_nodes;
+  out.touchdown_holds = p.edge[0] >= 0
+                            ? s.tipped && Sorted(s.touchdown_face_nodes) == p.quasi_static_rest_nodes
+                            : out.landing_holds;
   out.viability_holds = p.viability.viable == out.standing_at_rest;
 
   const bool score_holds = structure.mass_model().has_gravity() ? out.gravity_holds : out.weightless_holds;
@@ -210,7 +231,10 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
   }
   if (!out.landing_holds) {
     out.failures.push_back("rests on " + TriangleText(s.rest_face_nodes) + ", predicted " +
-                           TriangleText(p.rest_nodes));
+                           TriangleText(p.rest_nodes) +
+                           (p.momentum_landing ? " (momentum-aware roll; first touchdown " +
+                                                     TriangleText(p.quasi_static_rest_nodes) + ")"
+                                               : std::string()));
   }
   if (!out.standing_at_rest) {
     out.failures.push_back(
