@@ -1629,17 +1629,21 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
   }
 
   if (gravity_) {
-    // Viability: the landing face of a rigid roll of the tipping-point shape over the answer's
-    // edge (the answer's shape when the ramp did not find the point), or the support face.
+    // Viability: the face the robot comes to rest on after tipping over the answer's edge (the
+    // momentum-aware roll of the tipping-point shape, PredictMomentumLanding; the answer's shape
+    // when the ramp did not find the point), or the support face.
     report.viability_checked = true;
     try {
       Positions landed = positions;
       std::array<int, 3> nodes = support_nodes_;
       if (ev.score < 0) {
-        const LandingPrediction landing = PredictLanding(
-            structure_, tipping_positions.cols() != 0 ? tipping_positions : positions, ev.face, ev.edge);
-        landed = landing.landed_positions;
-        nodes = landing.landing_nodes;
+        MomentumLandingOptions momentum;
+        momentum.gravity = structure_.mass_model().gravity.norm();
+        const MomentumLandingPrediction landing = PredictMomentumLanding(
+            structure_, tipping_positions.cols() != 0 ? tipping_positions : positions,
+            structure_.closed_faces()[ev.face].nodes, ev.edge, momentum);
+        landed = landing.rest_positions;
+        nodes = landing.rest_nodes;
       }
       report.viability_nodes = nodes;
       const ViabilityReport viability = CheckViability(structure_, actuation, landed, nodes, o.viability);

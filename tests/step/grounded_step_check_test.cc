@@ -97,13 +97,21 @@ TEST(GroundedStepCheck, LightPaperStyleStepLandsOnThePredictedFaceAndIsViable) {
   EXPECT_GT(r.stability_margin, 0);
   EXPECT_GT(r.path_min_stability_margin, 0);
   EXPECT_GE(r.stability_margin, (1 - 1e-6) * r.path_min_stability_margin);
-  // The triangle checked is the landing of the rigid roll of the tipping-point shape.
+  // The triangle checked is where the momentum-aware roll of the tipping-point shape rests: past
+  // the quasi-static roll's touchdown triangle (2, 7, 5) the light robot rolls on to (2, 5, 8),
+  // as MuJoCo does with this step on 0.3 kg rods (tests/simulate/step_verification_test.cc).
   ASSERT_LT(r.score, 0);
   const RampResult path = FollowGroundedRamp(ball, Eigen::VectorXd::Zero(24), checker.start_positions(),
                                              forces, ClosedFaceNodes(ball, kFace),
                                              GroundContact::kSliding, OnFace());
   const LandingPrediction landing = PredictLanding(ball, path.tipping_positions, r.face, r.edge);
-  EXPECT_EQ(r.viability_nodes, landing.landing_nodes);
+  MomentumLandingOptions momentum;
+  momentum.gravity = ball.mass_model().gravity.norm();
+  const MomentumLandingPrediction rolled = PredictMomentumLanding(
+      ball, path.tipping_positions, ball.closed_faces()[r.face].nodes, r.edge, momentum);
+  EXPECT_EQ(r.viability_nodes, rolled.rest_nodes);
+  EXPECT_GE(rolled.faces_passed, 1);
+  EXPECT_NE(r.viability_nodes, landing.landing_nodes);
 }
 
 // The MuJoCo finding: paper-style shapes stand on the face they land on only up to about
