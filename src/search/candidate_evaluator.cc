@@ -343,6 +343,12 @@ bool CandidateEvaluator::GroundedDecisionGradientsAt(
   for (int k = 0; k < static_cast<int>(functions.size()); ++k) {
     per_cable.col(k) = sensitivity.Gradient(*functions[k]);
   }
+  return DecisionRows(std::move(per_cable), chain, "singular grounded Hessian?", point, gradients);
+}
+
+bool CandidateEvaluator::DecisionRows(Eigen::MatrixXd per_cable, const Eigen::VectorXd* chain,
+                                      const char* if_not_finite, EvaluatedPoint* point,
+                                      Eigen::MatrixXd* gradients) const {
   if (chain != nullptr) per_cable = chain->asDiagonal() * per_cable;
   if (problem_.actuated_cables.empty()) {
     *gradients = std::move(per_cable);
@@ -353,7 +359,7 @@ bool CandidateEvaluator::GroundedDecisionGradientsAt(
     }
   }
   if (!gradients->allFinite()) {
-    point->message = "no exact gradient: not finite (singular grounded Hessian?)";
+    point->message = std::string("no exact gradient: not finite (") + if_not_finite + ")";
     return false;
   }
   return true;
@@ -371,20 +377,8 @@ bool CandidateEvaluator::DecisionGradientsAt(const EquilibriumSensitivity& sensi
     point->message = std::string("no exact gradient: ") + e.what();
     return false;
   }
-  if (chain != nullptr) per_cable = chain->asDiagonal() * per_cable;
-  if (problem_.actuated_cables.empty()) {
-    *gradients = std::move(per_cable);
-  } else {
-    gradients->resize(problem_.dimension(), per_cable.cols());
-    for (int i = 0; i < problem_.dimension(); ++i) {
-      gradients->row(i) = per_cable.row(problem_.actuated_cables[i]);
-    }
-  }
-  if (!gradients->allFinite()) {
-    point->message = "no exact gradient: not finite (rod axes touching or exactly parallel?)";
-    return false;
-  }
-  return true;
+  return DecisionRows(std::move(per_cable), chain, "rod axes touching or exactly parallel?", point,
+                      gradients);
 }
 
 std::unique_ptr<GroundedSensitivity> CandidateEvaluator::GroundedSensitivityAt(

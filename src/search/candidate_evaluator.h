@@ -185,6 +185,12 @@ class CandidateEvaluator {
                            const std::vector<const PositionFunction*>& functions,
                            const Eigen::VectorXd* chain, EvaluatedPoint* point,
                            Eigen::MatrixXd* gradients) const;
+  // Per-cable gradients (#cables × #functions) as decision gradients: each cable's row scaled by
+  // chain[c] (null: 1), the actuated cables' rows; false with point->message ("no exact
+  // gradient: not finite (if_not_finite)") when any entry is not finite.
+  bool DecisionRows(Eigen::MatrixXd per_cable, const Eigen::VectorXd* chain,
+                    const char* if_not_finite, EvaluatedPoint* point,
+                    Eigen::MatrixXd* gradients) const;
   // The same with the grounded adjoint (gravity).
   bool GroundedDecisionGradientsAt(const GroundedSensitivity& sensitivity,
                                    const std::vector<const PositionFunction*>& functions,
