@@ -189,6 +189,27 @@ TEST(RobustCvar, SamplesAreFixedUniformDrawsInsideTheBox) {
   EXPECT_NE(why.find("robust_cvar_samples = 0"), std::string::npos) << why;
 }
 
+// Distance `index` of each of the 8 cvar samples (±1 N) of `forces`, re-solved here by `solver`
+// from `start`, largest first.
+std::vector<double> ResolvedSampleDistances(const SearchProblem& problem, const Eigen::VectorXd& forces,
+                                            const Positions& start, const EquilibriumSolver& solver,
+                                            int index) {
+  std::vector<double> values;
+  for (int s = 1; s <= 8; ++s) {
+    const Eigen::VectorXd perturbed =
+        (forces + RobustSamplePerturbation(24, 1.0, problem.robust_scenario_seed, s))
+            .cwiseMax(problem.force_min);
+    SolveOptions options;
+    options.start = start;
+    const EquilibriumResult solved = solver.Solve(*problem.structure, perturbed, options);
+    EXPECT_TRUE(solved.converged()) << "sample " << s;
+    values.push_back(
+        Evaluate(*problem.structure, solved.positions, problem.objective).distances[index]);
+  }
+  std::sort(values.rbegin(), values.rend());
+  return values;
+}
+
 TEST(RobustCvar, IsTheMeanOfTheWorstSamplesAndTheNominalScoreAtZeroError) {
   SearchProblem problem = CvarProblem(0.0);
   const Eigen::VectorXd forces = SomeForces(problem);
@@ -201,21 +222,9 @@ TEST(RobustCvar, IsTheMeanOfTheWorstSamplesAndTheNominalScoreAtZeroError) {
   EXPECT_EQ(robust.scenario_solves, 8);
   ASSERT_EQ(robust.objective_tail_scenarios.cols(), 2);
   // Independently: re-solve every sample and average the two largest distances of one pair.
-  const NewtonSolver newton;
   const int index = robust.evaluation.face * 3 + robust.evaluation.edge;
-  std::vector<double> values;
-  for (int s = 1; s <= 8; ++s) {
-    const Eigen::VectorXd perturbed =
-        (forces + RobustSamplePerturbation(24, 1.0, problem.robust_scenario_seed, s))
-            .cwiseMax(problem.force_min);
-    SolveOptions start;
-    start.start = robust.equilibrium.positions;
-    const EquilibriumResult solved = newton.Solve(*problem.structure, perturbed, start);
-    ASSERT_TRUE(solved.converged());
-    values.push_back(Evaluate(*problem.structure, solved.positions, problem.objective)
-                         .distances[index]);
-  }
-  std::sort(values.rbegin(), values.rend());
+  const std::vector<double> values = ResolvedSampleDistances(
+      problem, forces, robust.equilibrium.positions, NewtonSolver(), index);
   EXPECT_NEAR(robust.objective_distances[index], 0.5 * (values[0] + values[1]), 1e-9);
   // The tail mean lies between the median sample and the worst one.
   EXPECT_LE(robust.objective_distances[index], values[0]);
@@ -473,19 +482,8 @@ TEST(RobustCvar, UnderGravityIsTheMeanOfTheWorstGroundedSamples) {
   grounded.support_nodes = ClosedFaceNodes(*problem.structure, 0);
   const GroundedNewtonSolver newton(grounded);
   for (int index = 0; index < 3; ++index) {  // face 0's three edges
-    std::vector<double> values;
-    for (int s = 1; s <= 8; ++s) {
-      const Eigen::VectorXd perturbed =
-          (forces + RobustSamplePerturbation(24, 1.0, problem.robust_scenario_seed, s))
-              .cwiseMax(problem.force_min);
-      SolveOptions start;
-      start.start = robust.equilibrium.positions;
-      const EquilibriumResult solved = newton.Solve(*problem.structure, perturbed, start);
-      ASSERT_TRUE(solved.converged());
-      values.push_back(
-          Evaluate(*problem.structure, solved.positions, problem.objective).distances[index]);
-    }
-    std::sort(values.rbegin(), values.rend());
+    const std::vector<double> values =
+        ResolvedSampleDistances(problem, forces, robust.equilibrium.positions, newton, index);
     EXPECT_NEAR(robust.objective_distances[index], 0.5 * (values[0] + values[1]), 1e-9)
         << "edge " << index;
   }
