@@ -381,43 +381,50 @@ bool CandidateEvaluator::DecisionGradientsAt(const EquilibriumSensitivity& sensi
                       gradients);
 }
 
-std::unique_ptr<GroundedSensitivity> CandidateEvaluator::GroundedSensitivityAt(
-    const Structure& structure, const Eigen::VectorXd& actuation, const Positions& positions,
-    const std::string& what, EvaluatedPoint* point) const {
-  const GroundedStaticsOptions grounded = GroundedOptionsOf(problem_);
-  std::unique_ptr<GroundedSensitivity> sensitivity;
+namespace {
+// The sensitivity `make()` builds, or null with point->message naming `what` and why: the
+// constructor's refusal, or `singular` when its Hessian is singular.
+template <class Sensitivity, class Make>
+std::unique_ptr<Sensitivity> SensitivityOrReason(const Make& make, const std::string& what,
+                                                 const char* singular, EvaluatedPoint* point) {
+  std::unique_ptr<Sensitivity> sensitivity;
   try {
-    sensitivity = std::make_unique<GroundedSensitivity>(structure, actuation, positions,
-                                                        grounded.support_nodes, grounded.contact,
-                                                        options_.sensitivity_max_residual);
+    sensitivity = make();
   } catch (const std::invalid_argument& e) {
     point->message = "no exact gradient at " + what + ": " + e.what();
     return nullptr;
   }
   if (!sensitivity->nonsingular()) {
-    point->message = "no exact gradient at " + what + ": the grounded null-space Hessian is singular";
+    point->message = "no exact gradient at " + what + ": " + singular;
     return nullptr;
   }
   return sensitivity;
+}
+}  // namespace
+
+std::unique_ptr<GroundedSensitivity> CandidateEvaluator::GroundedSensitivityAt(
+    const Structure& structure, const Eigen::VectorXd& actuation, const Positions& positions,
+    const std::string& what, EvaluatedPoint* point) const {
+  const GroundedStaticsOptions grounded = GroundedOptionsOf(problem_);
+  return SensitivityOrReason<GroundedSensitivity>(
+      [&] {
+        return std::make_unique<GroundedSensitivity>(structure, actuation, positions,
+                                                     grounded.support_nodes, grounded.contact,
+                                                     options_.sensitivity_max_residual);
+      },
+      what, "the grounded null-space Hessian is singular", point);
 }
 
 std::unique_ptr<EquilibriumSensitivity> CandidateEvaluator::SensitivityAt(
     const Structure& structure, const Eigen::VectorXd& actuation, const Positions& positions,
     const std::string& what, EvaluatedPoint* point) const {
-  std::unique_ptr<EquilibriumSensitivity> sensitivity;
-  try {
-    sensitivity = std::make_unique<EquilibriumSensitivity>(
-        structure, actuation, positions,
-        SensitivityOptions{.max_residual = options_.sensitivity_max_residual});
-  } catch (const std::invalid_argument& e) {
-    point->message = "no exact gradient at " + what + ": " + e.what();
-    return nullptr;
-  }
-  if (!sensitivity->nonsingular()) {
-    point->message = "no exact gradient at " + what + ": the reduced Hessian is singular";
-    return nullptr;
-  }
-  return sensitivity;
+  return SensitivityOrReason<EquilibriumSensitivity>(
+      [&] {
+        return std::make_unique<EquilibriumSensitivity>(
+            structure, actuation, positions,
+            SensitivityOptions{.max_residual = options_.sensitivity_max_residual});
+      },
+      what, "the reduced Hessian is singular", point);
 }
 
 bool CandidateEvaluator::ObjectiveDecisionGradients(Entry* entry, const std::vector<int>& pairs,
