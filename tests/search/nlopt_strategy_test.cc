@@ -178,16 +178,7 @@ TEST(CandidateEvaluator, ExactGradientsEqualCentralDifferences) {
 // With gravity the gradients are the grounded statics' (GroundedSensitivity on the solver's
 // support face): against central differences through the grounded Newton solver.
 TEST(CandidateEvaluator, GroundedExactGradientsEqualCentralDifferences) {
-  MassModel masses;
-  masses.gravity = Eigen::Vector3d(0, 0, -9.81);
-  SearchProblem problem;
-  problem.structure =
-      std::make_shared<const Structure>(SixStrutBall({.rod_mass = 0.3}).WithMassModel(masses));
-  GroundedStaticsOptions grounded;
-  grounded.support_nodes = ClosedFaceNodes(*problem.structure, 0);
-  grounded.residual_tolerance = 1e-12;
-  problem.solver = std::make_shared<const GroundedNewtonSolver>(grounded);
-  problem.objective = {.support_face = 0};
+  const SearchProblem problem = testing::OnTheGround(SearchProblem{});
   SearchResult result;
   CandidateEvaluator evaluator(problem, {}, &result, 1000);
   const Eigen::VectorXd x = Eigen::VectorXd::Constant(24, 10.0);

@@ -18,6 +18,7 @@
 #include "search/nlopt_strategy.h"
 #include "search/problem.h"
 #include "search/strategy_registry.h"
+#include "search_test_util.h"
 #include "step/step_check.h"
 
 namespace tensegrity {
@@ -426,26 +427,11 @@ TEST(RobustScenarios, LinearisedFormStillRefusesGradientStrategies) {
   }
 }
 
-// `problem` on the ball with 0.3 kg rods under gravity, standing on face 0 (the grounded Newton
-// solver; the score on that face's edges).
-SearchProblem UnderGravity(SearchProblem problem) {
-  MassModel masses;
-  masses.gravity = Eigen::Vector3d(0, 0, -9.81);
-  problem.structure = std::make_shared<const Structure>(
-      SixStrutBall({.rod_mass = 0.3}).WithMassModel(masses));
-  GroundedStaticsOptions grounded;
-  grounded.support_nodes = ClosedFaceNodes(*problem.structure, 0);
-  grounded.residual_tolerance = 1e-12;
-  problem.solver = std::make_shared<const GroundedNewtonSolver>(grounded);
-  problem.objective = {.support_face = 0};
-  return problem;
-}
-
 // Under gravity the robust scenarios are grounded equilibria: their gradients are the grounded
 // adjoint's (GroundedSensitivity at each scenario), against central differences of the
 // re-solved grounded objective, with stiffness and rest-length errors too.
 TEST(RobustCvar, GradientUnderGravityEqualsCentralDifferencesOfTheGroundedTailMean) {
-  SearchProblem problem = UnderGravity(CvarProblem(1.0));
+  SearchProblem problem = testing::OnTheGround(CvarProblem(1.0));
   Eigen::VectorXd gradient;
   ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
   EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
@@ -464,7 +450,7 @@ TEST(RobustCvar, GradientUnderGravityEqualsCentralDifferencesOfTheGroundedTailMe
 }
 
 TEST(RobustScenarios, GradientUnderGravityEqualsCentralDifferencesOfTheGroundedWorstCase) {
-  const SearchProblem problem = UnderGravity(ScenarioProblem(1.0));
+  const SearchProblem problem = testing::OnTheGround(ScenarioProblem(1.0));
   Eigen::VectorXd gradient;
   ASSERT_NO_FATAL_FAILURE(ExpectBestGradientMatchesCentralDifferences(problem, &gradient));
   EXPECT_GT(gradient.cwiseAbs().maxCoeff(), 1e-4);
@@ -473,7 +459,7 @@ TEST(RobustScenarios, GradientUnderGravityEqualsCentralDifferencesOfTheGroundedW
 // Under gravity every cvar sample is a grounded equilibrium on the support face: the tail mean
 // equals the two worst of 8 samples re-solved here by a fresh grounded Newton solver.
 TEST(RobustCvar, UnderGravityIsTheMeanOfTheWorstGroundedSamples) {
-  const SearchProblem problem = UnderGravity(CvarProblem(1.0));
+  const SearchProblem problem = testing::OnTheGround(CvarProblem(1.0));
   const Eigen::VectorXd forces = SomeForces(problem);
   const CandidateEvaluation robust = EvaluateCandidate(problem, forces);
   ASSERT_TRUE(robust.valid) << robust.invalid_reason;
@@ -493,12 +479,12 @@ TEST(RobustCvar, UnderGravityIsTheMeanOfTheWorstGroundedSamples) {
 // grounded solve at the worst corner it predicts, F_c + D sign(∂d/∂F_c): equal to second order
 // in D (the error shrinks ~4x when D halves).
 TEST(RobustLinearised, UnderGravityAgreesWithTheGroundedWorstCornerToSecondOrder) {
-  SearchProblem problem = UnderGravity(BallProblem());
+  SearchProblem problem = testing::OnTheGround(BallProblem());
   problem.objective_kind = ObjectiveKind::kRobust;
   problem.robust_form = RobustForm::kLinearised;
   const Eigen::VectorXd forces = SomeForces(problem);
   const GroundedNewtonSolver newton(GroundedOptionsOf(problem));
-  const CandidateEvaluation nominal = EvaluateCandidate(UnderGravity(BallProblem()), forces);
+  const CandidateEvaluation nominal = EvaluateCandidate(testing::OnTheGround(BallProblem()), forces);
   ASSERT_TRUE(nominal.valid) << nominal.invalid_reason;
   const int index = nominal.evaluation.face * 3 + nominal.evaluation.edge;
   std::vector<double> errors;
@@ -538,7 +524,7 @@ TEST(RobustLinearised, UnderGravityAgreesWithTheGroundedWorstCornerToSecondOrder
 // The tipping point's sensitivity is the weightless ramp's: under gravity a gradient strategy on
 // the tipping objective is refused, naming the rule, before any solve; nominal and robust pass.
 TEST(TippingObjective, GradientStrategiesRefuseItUnderGravity) {
-  SearchProblem problem = UnderGravity(ScenarioProblem(1.0));
+  SearchProblem problem = testing::OnTheGround(ScenarioProblem(1.0));
   EXPECT_NO_THROW(RequireGradientObjective(problem, "nlopt:LD_SLSQP"));
   problem.objective_kind = ObjectiveKind::kTipping;
   try {

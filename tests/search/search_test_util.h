@@ -14,6 +14,7 @@
 
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/structure.h"
+#include "optim/grounded_statics.h"
 #include "optim/newton_solver.h"
 #include "search/problem.h"
 #include "search/strategy_registry.h"
@@ -33,6 +34,21 @@ inline SearchProblem BallProblem(const DynamicRelaxationOptions& dr = {}) {
 inline SearchProblem NewtonBallProblem() {
   SearchProblem problem = BallProblem();
   problem.solver = std::make_shared<const NewtonSolver>();
+  return problem;
+}
+
+// `problem` on the six-strut ball with 0.3 kg rods under gravity, standing on closed face 0: the
+// grounded Newton solver (to 1e-12 N), the score on that face's edges.
+inline SearchProblem OnTheGround(SearchProblem problem) {
+  MassModel masses;
+  masses.gravity = Eigen::Vector3d(0, 0, -9.81);
+  problem.structure =
+      std::make_shared<const Structure>(SixStrutBall({.rod_mass = 0.3}).WithMassModel(masses));
+  GroundedStaticsOptions grounded;
+  grounded.support_nodes = ClosedFaceNodes(*problem.structure, 0);
+  grounded.residual_tolerance = 1e-12;
+  problem.solver = std::make_shared<const GroundedNewtonSolver>(grounded);
+  problem.objective = {.support_face = 0};
   return problem;
 }
 
