@@ -75,11 +75,9 @@ TEST(CorotationalRetraction, AgreesWithTheLinearRetractionToFirstOrder) {
   EXPECT_GT(previous, 0);
 }
 
-// The model of E along the corotational retraction: the second derivative of
-// φ(t) = E(Retract(t δ)) at t = 0 (central differences) is δᵀ (H + G) δ, H the reduced Hessian
-// (the linear retraction's model) and G the retraction's SecondOrderTerm, for random steps on a
-// tower far from equilibrium, where G is not small against H along them.
-TEST(CorotationalRetraction, SecondOrderTermMakesTheHessianTheModelAlongItsPath) {
+// A 3-stage, 4-strut prism tower at its initial positions under 0.5 N per cable: far from
+// equilibrium, so the corotational retraction's second-order term is not small there.
+struct TowerFarFromEquilibrium {
   const Structure tower = PrismTower({.num_stages = 3, .num_struts = 4});
   const Eigen::VectorXd actuation = Eigen::VectorXd::Constant(tower.num_cables(), 0.5);
   const RodConfiguration configuration =
@@ -87,8 +85,18 @@ TEST(CorotationalRetraction, SecondOrderTermMakesTheHessianTheModelAlongItsPath)
   const Positions positions = NodePositions(tower, configuration);
   Positions node_gradient;
   const double energy = EnergyAndNodeGradient(tower, actuation, positions, &node_gradient);
-  const TangentSpace tangent(tower, configuration);
-  const CorotationalRetraction retraction(tower);
+  const TangentSpace tangent{tower, configuration};
+  const CorotationalRetraction retraction{tower};
+};
+
+// The model of E along the corotational retraction: the second derivative of
+// φ(t) = E(Retract(t δ)) at t = 0 (central differences) is δᵀ (H + G) δ, H the reduced Hessian
+// (the linear retraction's model) and G the retraction's SecondOrderTerm, for random steps on a
+// tower far from equilibrium, where G is not small against H along them.
+TEST(CorotationalRetraction, SecondOrderTermMakesTheHessianTheModelAlongItsPath) {
+  const TowerFarFromEquilibrium far;
+  const auto& [tower, actuation, configuration, positions, node_gradient, energy, tangent,
+               retraction] = far;
   const Eigen::SparseMatrix<double> hessian = ReducedHessianSparse(
       tower, actuation, positions, node_gradient, configuration, tangent);
   const Eigen::SparseMatrix<double> term =
@@ -121,15 +129,9 @@ TEST(CorotationalRetraction, SecondOrderTermMakesTheHessianTheModelAlongItsPath)
 // The second-order term as an operator (no assembly) gives the assembled matrix's products, on
 // a tower far from equilibrium (G not small) and for a gauge that pins a direction coordinate.
 TEST(CorotationalRetraction, SecondOrderOperatorAppliesTheAssembledTerm) {
-  const Structure tower = PrismTower({.num_stages = 3, .num_struts = 4});
-  const Eigen::VectorXd actuation = Eigen::VectorXd::Constant(tower.num_cables(), 0.5);
-  const RodConfiguration configuration =
-      RodConfigurationFromPositions(tower, tower.initial_positions());
-  const Positions positions = NodePositions(tower, configuration);
-  Positions node_gradient;
-  EnergyAndNodeGradient(tower, actuation, positions, &node_gradient);
-  const TangentSpace tangent(tower, configuration);
-  const CorotationalRetraction retraction(tower);
+  const TowerFarFromEquilibrium far;
+  const auto& [tower, actuation, configuration, positions, node_gradient, energy, tangent,
+               retraction] = far;
   const Eigen::SparseMatrix<double> term =
       retraction.SecondOrderTerm(tower, tangent, configuration, positions, node_gradient);
   const CorotationalRetraction::SecondOrderOperator op =
