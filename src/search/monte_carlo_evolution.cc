@@ -155,7 +155,6 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
       const int generation = resumed_generations + 1;
       const int count = static_cast<int>(recorded.scores.size());
       const bool last = generation == static_cast<int>(options.resume->generations.size());
-      // A generation cut short by a budget can only be the last one.
       const bool by_objective = problem.objective_kind != ObjectiveKind::kNominal;
       if (by_objective && recorded.objectives.size() != recorded.scores.size()) {
         throw std::invalid_argument(
@@ -165,6 +164,7 @@ void MonteCarloEvolution::DoRun(const SearchProblem& problem, const RunOptions& 
             ToString(problem.objective_kind) +
             "' can only continue a result that records every sample's objective value");
       }
+      // A generation cut short by a budget can only be the last one.
       if ((last ? count > options_.samples || count < 1 : count != options_.samples) ||
           recorded.valid.size() != recorded.scores.size()) {
         throw std::invalid_argument(
