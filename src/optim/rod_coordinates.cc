@@ -734,17 +734,30 @@ void ReducedHessianDenseInto(const Structure& structure, const Eigen::VectorXd& 
   const int rods = structure.num_rods();
   // A rod's first reduced coordinate when its five are free (and so consecutive), else −1;
   // whether it has any free coordinate; whether its centre frame is the identity.
+  // A rod's free coordinates: how many, their local numbers (ascending) and reduced indices.
+  struct FreeCoordinates {
+    int count = 0;
+    int local[5];
+    int reduced[5];
+  };
   thread_local std::vector<int> first;
   thread_local std::vector<char> any_free, identity;
+  thread_local std::vector<FreeCoordinates> free;
   thread_local std::vector<Matrix35> jacobians;
   first.assign(rods, -1);
   any_free.assign(rods, 0);
   identity.assign(rods, 0);
+  free.assign(rods, FreeCoordinates{});
   for (int r = 0; r < rods; ++r) {
     bool all_free = true;
     for (int a = 0; a < 5; ++a) {
       all_free = all_free && index[5 * r + a] >= 0;
       any_free[r] = any_free[r] || index[5 * r + a] >= 0;
+      if (index[5 * r + a] >= 0) {
+        free[r].local[free[r].count] = a;
+        free[r].reduced[free[r].count] = index[5 * r + a];
+        ++free[r].count;
+      }
     }
     if (all_free) first[r] = index[5 * r];
     identity[r] = tangent.center_frame(r) == Eigen::Matrix3d::Identity();
@@ -754,18 +767,19 @@ void ReducedHessianDenseInto(const Structure& structure, const Eigen::VectorXd& 
   const int n = tangent.reduced_dimension();
   hessian_out->setZero(n, n);
   Eigen::MatrixXd& hessian = *hessian_out;
+  // (Each free entry gets one addition, the blocks in the cables' order: the same sums as the full
+  // matrix's.)
   auto add_block = [&](int ri, int rj, const Matrix55& block) {
     if (first[ri] >= 0 && first[rj] >= 0) {
       hessian.block<5, 5>(first[ri], first[rj]) += block;
       return;
     }
-    for (int b = 0; b < 5; ++b) {
-      const int j = index[5 * rj + b];
-      if (j < 0) continue;
-      for (int a = 0; a < 5; ++a) {
-        const int i = index[5 * ri + a];
-        if (i >= 0) hessian(i, j) += block(a, b);
-      }
+    const FreeCoordinates& rows = free[ri];
+    const FreeCoordinates& cols = free[rj];
+    for (int q = 0; q < cols.count; ++q) {
+      double* column = hessian.data() + static_cast<Eigen::Index>(cols.reduced[q]) * n;
+      const double* source = block.data() + 5 * cols.local[q];
+      for (int p = 0; p < rows.count; ++p) column[rows.reduced[p]] += source[rows.local[p]];
     }
   };
   for (int c = 0; c < structure.num_cables(); ++c) {

@@ -489,6 +489,13 @@ struct RampShortcuts {
   // options, and its exact margin: taken instead of correcting it again (it does not depend on
   // the ramp's end actuation), counted in the corrector iterations as when corrected.
   const RampStartState* corrected_start = nullptr;
+  // The states a nearby structure's ramp landed on after its snaps (the nominal ramp's): at a
+  // branch end the corrector first runs from each of them at λ just past the end, and takes the
+  // first that converges to a stable equilibrium farther than snap_distance from the branch end
+  // and lower in energy there, instead of the energy-descending solve from the branch end.
+  const std::vector<WarmPoint>* landings = nullptr;
+  // Receives this ramp's landed states (for `landings` of other ramps).
+  std::vector<WarmPoint>* record_landings = nullptr;
 };
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
@@ -769,23 +776,51 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // The branch ends within min_step: let the robot settle where an energy-descending solve from
     // the last state lands, just past the end.
     const double past = std::min(1.0, current.lambda + 2 * options.min_step);
-    // (Its stability is not needed: the corrector below linearises the landed state.)
-    const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
-    const EquilibriumResult settled =
-        newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
     PathState landed;
     int used_landing = -1;
-    if (settled.converged()) {
-      used_landing =
-          system.Correct(past, RodConfigurationFromPositions(structure, settled.positions), tol,
-                         max_it, &landed.lin);
+    if (shortcuts.landings) {
+      const Eigen::VectorXd past_actuation = system.Actuation(past);
+      Positions gradient_scratch;
+      const double end_energy =
+          EnergyAndNodeGradient(structure, past_actuation, current.lin.positions, &gradient_scratch);
+      for (const WarmPoint& w : *shortcuts.landings) {
+        const int used = system.Correct(past, w.configuration, tol, max_it, &landed.lin);
+        if (used < 0) continue;
+        if (!(AlignedMaxDistance(current.lin.positions, landed.lin.positions) >
+              options.snap_distance)) {
+          continue;
+        }
+        if (!(EnergyAndNodeGradient(structure, past_actuation, landed.lin.positions,
+                                    &gradient_scratch) < end_energy)) {
+          continue;
+        }
+        used_landing = used;
+        ++result.warm_landings;
+        break;
+      }
+    }
+    if (used_landing < 0) {
+      // (Its stability is not needed: the corrector below linearises the landed state.)
+      const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
+      const EquilibriumResult settled =
+          newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
+      if (settled.converged()) {
+        used_landing =
+            system.Correct(past, RodConfigurationFromPositions(structure, settled.positions), tol,
+                           max_it, &landed.lin);
+      }
+      if (used_landing >= 0) used_landing += settled.iterations;
     }
     if (used_landing < 0) {
       result.message = "the path ends at fraction " + Fmt(current.lambda) +
                        " and no stable equilibrium was found just past it";
       break;
     }
-    result.corrector_iterations += used_landing + settled.iterations;
+    if (shortcuts.record_landings) {
+      shortcuts.record_landings->push_back(
+          {.lambda = past, .configuration = landed.lin.configuration});
+    }
+    result.corrector_iterations += used_landing;
     landed.lambda = past;
     record(landed);
     const double jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
@@ -1186,9 +1221,11 @@ class SampleRunner {
                      actuation, o.evaluation, ramp_,
                      {.record_warm = &warm_,
                       .record_start = &start_,
-                      .corrected_start = checker.ramp_start()});
+                      .corrected_start = checker.ramp_start(),
+                      .record_landings = &landings_});
       have_start_ = start_.tangent != nullptr;
       shortcuts_ = {.warm = &warm_};
+      if (!landings_.empty()) shortcuts_.landings = &landings_;
     }
   }
 
@@ -1212,6 +1249,7 @@ class SampleRunner {
     out.same_edge = path.end_evaluation.face == face_ && path.end_evaluation.edge == edge_;
     out.max_jump = path.max_jump;
     out.fold_fraction = path.fold_fraction;
+    out.warm_landings = path.warm_landings;
     out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
                 (!o.check_standing || path.min_node_height >= checker_.min_node_height());
     return out;
@@ -1253,6 +1291,7 @@ class SampleRunner {
   std::array<int, 3> support_nodes_{-1, -1, -1};
   RampOptions ramp_;
   std::vector<WarmPoint> warm_;
+  std::vector<WarmPoint> landings_;  // the nominal ramp's landed states
   Linearisation start_;  // the nominal ramp's corrected start
   bool have_start_ = false;
   RampShortcuts shortcuts_;

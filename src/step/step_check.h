@@ -156,6 +156,9 @@ struct RampResult {
   int steps = 0;                  // accepted continuation steps
   int rejected_steps = 0;         // halved steps
   int corrector_iterations = 0;   // Newton iterations, all steps
+  // Branch ends where the landing was corrected from a nearby ramp's landed state instead of an
+  // energy-descending solve (robustness samples only: their nominal ramp's landings).
+  int warm_landings = 0;
   std::vector<RampPoint> points;  // when record_points
 };
 
@@ -368,6 +371,7 @@ struct RobustSample {
   bool same_edge = false;  // ends scored over the answer's (face, edge)
   double max_jump = 0;     // the ramp's largest snap, m (0: none; RampResult::max_jump)
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();  // its first fold's λ
+  int warm_landings = 0;   // RampResult::warm_landings of its ramp
 };
 
 struct RampStartState;  // step_check.cc

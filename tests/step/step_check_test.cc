@@ -338,7 +338,8 @@ TEST(StepCheck, MinValidFractionOutsideTheUnitIntervalIsRefused) {
 // one whose ramp (and a share of the samples' ramps) has a fold.
 void ExpectWarmSamplesEqualPlainRamps(const Eigen::VectorXd& forces, int samples, int* snapped,
                                       double stiffness_error = 0.02,
-                                      double rest_length_error = 0.002, std::uint64_t seed = 5) {
+                                      double rest_length_error = 0.002, std::uint64_t seed = 5,
+                                      int* warm_landed = nullptr) {
   StepCheckOptions options;
   options.robustness.actuator_error = 2.0;
   options.robustness.stiffness_error = stiffness_error;
@@ -359,6 +360,8 @@ void ExpectWarmSamplesEqualPlainRamps(const Eigen::VectorXd& forces, int samples
     EXPECT_EQ(warm[i].valid, plain[i].valid) << "sample " << i;
     EXPECT_EQ(warm[i].same_edge, plain[i].same_edge) << "sample " << i;
     *snapped += !plain[i].smooth;
+    EXPECT_EQ(plain[i].warm_landings, 0) << "sample " << i;
+    if (warm_landed) *warm_landed += warm[i].warm_landings > 0;
   }
 }
 
@@ -380,9 +383,13 @@ TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnASoftVertexAn
 
 TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnAnAnswerWithAFold) {
   int snapped = 0;
-  ExpectWarmSamplesEqualPlainRamps(FoldForces(), 16, &snapped);
+  int warm_landed = 0;
+  ExpectWarmSamplesEqualPlainRamps(FoldForces(), 16, &snapped, 0.02, 0.002, 5, &warm_landed);
   EXPECT_GT(snapped, 0);  // the comparison covers samples that snap
   EXPECT_LT(snapped, 16);  // and samples that do not
+  // and samples whose landing was corrected from the nominal ramp's landed state (RampShortcuts::
+  // landings) instead of the energy-descending solve: it must find the same equilibrium.
+  EXPECT_GT(warm_landed, 0);
 }
 
 // The samples of the bench's robustness checker (no standing, no reachability, ±2 N, seed 1).
