@@ -784,7 +784,8 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       const double end_energy =
           EnergyAndNodeGradient(structure, past_actuation, current.lin.positions, &gradient_scratch);
       for (const WarmPoint& w : *shortcuts.landings) {
-        const int used = system.Correct(past, w.configuration, tol, max_it, &landed.lin);
+        // (As many iterations as the ramp's start gets: the landed state is a λ-step away.)
+        const int used = system.Correct(past, w.configuration, tol, 4 * max_it, &landed.lin);
         if (used < 0) continue;
         if (!(AlignedMaxDistance(current.lin.positions, landed.lin.positions) >
               options.snap_distance)) {
