@@ -368,6 +368,7 @@ int Main(int argc, char** argv) {
     // ramp's and the same flags.
     double largest_difference = 0;
     int flag_mismatches = 0;
+    int snapping = 0, warm_landed = 0;  // samples whose plain ramp snaps; warm landings taken
     if (samples > 0) {
       const std::vector<RobustSample> warm = robust.RobustSamples(forces, eq.positions, true);
       const std::vector<RobustSample> plain = robust.RobustSamples(forces, eq.positions, false);
@@ -377,6 +378,8 @@ int Main(int argc, char** argv) {
         }
         flag_mismatches += warm[i].smooth != plain[i].smooth || warm[i].valid != plain[i].valid ||
                            warm[i].same_edge != plain[i].same_edge;
+        snapping += !plain[i].smooth && std::isfinite(plain[i].score);
+        warm_landed += warm[i].warm_landings > 0;
       }
       if (!(largest_difference <= 1e-9) || flag_mismatches > 0) {
         std::fprintf(stderr,
@@ -418,11 +421,12 @@ int Main(int argc, char** argv) {
         "at %.4f)"
         "; robust: median %.4f m, worst %.4f m, corner %.4f m, same edge %.2f, "
         "linearisation error %.2g m, %.2f ms for %d samples (plain ramps %.2f ms, %.1f x; "
-        "largest sample score difference %.1e m)\n",
+        "largest sample score difference %.1e m; %d samples snap, %d landed from the nominal "
+        "ramp's landing)\n",
         r.path_steps, r.path_rejected_steps, r.path_corrector_iterations, r.snaps, r.snap_jump,
         r.fold_fraction, rr.robust_median, rr.robust_worst, rr.robust_corner_score,
         rr.robust_same_edge_fraction, rr.robust_linearisation_error, robust_ms, samples, plain_ms,
-        plain_ms / robust_ms, largest_difference);
+        plain_ms / robust_ms, largest_difference, snapping, warm_landed);
     plain_ms_all.push_back(plain_ms);
     ratios_reach.push_back(reach_ms / newton_ms);
     if (samples > 0) ratios_robust.push_back(robust_ms / newton_ms);

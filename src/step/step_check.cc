@@ -494,9 +494,13 @@ struct RampShortcuts {
   // first that converges to a stable equilibrium farther than snap_distance from the branch end
   // and lower in energy there, instead of the energy-descending solve from the branch end.
   const std::vector<WarmPoint>* landings = nullptr;
-  // Receives this ramp's landed states (for `landings` of other ramps).
+  // Receives this ramp's landed states found by the energy-descending solve (for `landings` of
+  // other ramps).
   std::vector<WarmPoint>* record_landings = nullptr;
 };
+
+// At most this many of RampShortcuts::landings are tried at one branch end.
+constexpr int kMaxWarmLandingTries = 4;
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->configuration = from.configuration;
@@ -778,12 +782,15 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     const double past = std::min(1.0, current.lambda + 2 * options.min_step);
     PathState landed;
     int used_landing = -1;
+    const int warm_landings_before = result.warm_landings;
     if (shortcuts.landings) {
       const Eigen::VectorXd past_actuation = system.Actuation(past);
       Positions gradient_scratch;
       const double end_energy =
           EnergyAndNodeGradient(structure, past_actuation, current.lin.positions, &gradient_scratch);
+      int tries = 0;
       for (const WarmPoint& w : *shortcuts.landings) {
+        if (++tries > kMaxWarmLandingTries) break;
         // (As many iterations as the ramp's start gets: the landed state is a λ-step away.)
         const int used = system.Correct(past, w.configuration, tol, 4 * max_it, &landed.lin);
         if (used < 0) continue;
@@ -817,7 +824,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
                        " and no stable equilibrium was found just past it";
       break;
     }
-    if (shortcuts.record_landings) {
+    if (shortcuts.record_landings && result.warm_landings == warm_landings_before) {
       shortcuts.record_landings->push_back(
           {.lambda = past, .configuration = landed.lin.configuration});
     }
@@ -1226,11 +1233,12 @@ class SampleRunner {
                       .record_landings = &landings_});
       have_start_ = start_.tangent != nullptr;
       shortcuts_ = {.warm = &warm_};
-      if (!landings_.empty()) shortcuts_.landings = &landings_;
+      warm_path_ = true;
     }
   }
 
-  RobustSample Run(const Perturbation& p) const {
+  RobustSample Run(const Perturbation& p, const std::vector<WarmPoint>* landings = nullptr,
+                   std::vector<WarmPoint>* record_landings = nullptr) const {
     const StepCheckOptions& o = checker_.options();
     const int cables = checker_.structure().num_cables();
     RobustSample out;
@@ -1243,7 +1251,7 @@ class SampleRunner {
                                       o.ground_contact, o.evaluation, ramp_)
                  : FollowRampImpl(perturbed, checker_.start_actuation(),
                                   checker_.start_positions(), forces, o.evaluation, ramp_,
-                                  SampleShortcuts(p));
+                                  SampleShortcuts(p, landings, record_landings));
     if (!path.completed) return out;
     out.score = path.end_evaluation.score;
     out.smooth = path.smooth;
@@ -1258,9 +1266,14 @@ class SampleRunner {
 
   // The shortcuts of one sample: the nominal start when the sample's structure is the nominal
   // one at λ = 0 (no stiffness or rest-length error).
-  RampShortcuts SampleShortcuts(const Perturbation& p) const {
+  RampShortcuts SampleShortcuts(const Perturbation& p, const std::vector<WarmPoint>* landings,
+                                std::vector<WarmPoint>* record_landings) const {
     RampShortcuts shortcuts = shortcuts_;
     if (have_start_ && p.stiffness.isZero(0) && p.rest.isZero(0)) shortcuts.start = &start_;
+    if (warm_path_) {
+      shortcuts.landings = landings && !landings->empty() ? landings : nullptr;
+      shortcuts.record_landings = record_landings;
+    }
     return shortcuts;
   }
 
@@ -1269,9 +1282,21 @@ class SampleRunner {
                                    int threads) const {
     const int samples = static_cast<int>(perturbations.size());
     std::vector<RobustSample> outcomes(samples);
-    std::atomic<int> next{0};
+    // Warm-started path: the first kPilotSamples samples run first, one after the other, with the
+    // nominal ramp's landings; the landings they find by the energy-descending solve join those
+    // for the other samples (the same for any thread count).
+    std::vector<WarmPoint> landings = landings_;
+    const int pilots = warm_path_ ? std::min(kPilotSamples, samples) : 0;
+    for (int i = 0; i < pilots; ++i) {
+      std::vector<WarmPoint> found;
+      outcomes[i] = Run(perturbations[i], &landings_, &found);
+      for (WarmPoint& w : found) landings.push_back(std::move(w));
+    }
+    std::atomic<int> next{pilots};
     auto worker = [&] {
-      for (int i; (i = next.fetch_add(1)) < samples;) outcomes[i] = Run(perturbations[i]);
+      for (int i; (i = next.fetch_add(1)) < samples;) {
+        outcomes[i] = Run(perturbations[i], &landings);
+      }
     };
     threads = std::min(threads, samples);
     if (threads <= 1) {
@@ -1292,7 +1317,10 @@ class SampleRunner {
   std::array<int, 3> support_nodes_{-1, -1, -1};
   RampOptions ramp_;
   std::vector<WarmPoint> warm_;
+  // Samples run before the others to collect landings (warm-started path).
+  static constexpr int kPilotSamples = 8;
   std::vector<WarmPoint> landings_;  // the nominal ramp's landed states
+  bool warm_path_ = false;           // warm-started samples (the nominal ramp was followed)
   Linearisation start_;  // the nominal ramp's corrected start
   bool have_start_ = false;
   RampShortcuts shortcuts_;
