@@ -421,8 +421,7 @@ int Main(int argc, char** argv) {
         "at %.4f)"
         "; robust: median %.4f m, worst %.4f m, corner %.4f m, same edge %.2f, "
         "linearisation error %.2g m, %.2f ms for %d samples (plain ramps %.2f ms, %.1f x; "
-        "largest sample score difference %.1e m; %d samples snap, %d landed from the nominal "
-        "ramp's landing)\n",
+        "largest sample score difference %.1e m; %d samples snap, %d warm landings)\n",
         r.path_steps, r.path_rejected_steps, r.path_corrector_iterations, r.snaps, r.snap_jump,
         r.fold_fraction, rr.robust_median, rr.robust_worst, rr.robust_corner_score,
         rr.robust_same_edge_fraction, rr.robust_linearisation_error, robust_ms, samples, plain_ms,

@@ -1318,7 +1318,7 @@ class SampleRunner {
   RampOptions ramp_;
   std::vector<WarmPoint> warm_;
   // Samples run before the others to collect landings (warm-started path).
-  static constexpr int kPilotSamples = 8;
+  static constexpr int kPilotSamples = 16;
   std::vector<WarmPoint> landings_;  // the nominal ramp's landed states
   bool warm_path_ = false;           // warm-started samples (the nominal ramp was followed)
   Linearisation start_;  // the nominal ramp's corrected start

@@ -384,9 +384,10 @@ TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnASoftVertexAn
 TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnAnAnswerWithAFold) {
   int snapped = 0;
   int warm_landed = 0;
-  ExpectWarmSamplesEqualPlainRamps(FoldForces(), 16, &snapped, 0.02, 0.002, 5, &warm_landed);
+  // 40 samples: the 16 pilot samples and 24 that also try the pilots' landings.
+  ExpectWarmSamplesEqualPlainRamps(FoldForces(), 40, &snapped, 0.02, 0.002, 5, &warm_landed);
   EXPECT_GT(snapped, 0);  // the comparison covers samples that snap
-  EXPECT_LT(snapped, 16);  // and samples that do not
+  EXPECT_LT(snapped, 40);  // and samples that do not
   // and samples whose landing was corrected from the nominal ramp's landed state (RampShortcuts::
   // landings) instead of the energy-descending solve: it must find the same equilibrium.
   EXPECT_GT(warm_landed, 0);
@@ -542,6 +543,33 @@ TEST(StepCheck, SampledRobustnessIsTheSameForAnyThreadCount) {
   EXPECT_EQ(one.robust_valid_fraction, three.robust_valid_fraction);
   options.robustness.seed = 8;
   EXPECT_NE(CheckStep(Ball(), forces, answer, options).robust_median, one.robust_median);
+}
+
+// On an answer whose samples snap: the warm landings from the nominal ramp's and the pilot
+// samples' landings give every sample the same bits on one thread and on three.
+TEST(StepCheck, SnappingSamplesAreTheSameForAnyThreadCount) {
+  const Eigen::VectorXd forces = FoldForces();
+  const Positions answer = Solve(forces);
+  StepCheckOptions options{.check_standing = false,
+                           .check_reachability = false,
+                           .robustness = {.actuator_error = 2.0, .samples = 40, .seed = 3}};
+  const std::vector<RobustSample> one =
+      StepChecker(Ball(), options).RobustSamples(forces, answer, true);
+  options.robustness.threads = 3;
+  const std::vector<RobustSample> three =
+      StepChecker(Ball(), options).RobustSamples(forces, answer, true);
+  ASSERT_EQ(one.size(), three.size());
+  int warm_landed = 0, snapped = 0;
+  for (std::size_t i = 0; i < one.size(); ++i) {
+    EXPECT_EQ(one[i].score, three[i].score) << "sample " << i;
+    EXPECT_EQ(one[i].smooth, three[i].smooth) << "sample " << i;
+    EXPECT_EQ(one[i].valid, three[i].valid) << "sample " << i;
+    EXPECT_EQ(one[i].warm_landings, three[i].warm_landings) << "sample " << i;
+    warm_landed += one[i].warm_landings > 0;
+    snapped += !one[i].smooth;
+  }
+  EXPECT_GT(snapped, 0);
+  EXPECT_GT(warm_landed, 0);
 }
 
 TEST(StepCheck, ChecksTurnedOffAreReportedOffAndNotComputed) {
