@@ -501,6 +501,9 @@ struct RampShortcuts {
 
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
+// The Newton steps of the energy-descending landing within which it counts as short (no warm
+// landing tried).
+constexpr int kShortLandingSteps = 6;
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->configuration = from.configuration;
@@ -783,7 +786,28 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     PathState landed;
     int used_landing = -1;
     const int warm_landings_before = result.warm_landings;
+    // Only where the descent from the branch end is long: it is first run with a budget of
+    // kShortLandingSteps Newton steps (when it converges within them its result is the plain
+    // ramp's, bit for bit); the candidates are tried only when it did not converge (a long descent,
+    // the snaps of far landings), else a near landing (a smooth continuation across a cable's
+    // slack point) could be replaced by a far candidate that also converges and lies lower.
+    bool must_leave = false;
+    EquilibriumResult short_landing;
     if (shortcuts.landings) {
+      const NewtonSolver newton({.residual_tolerance = tol,
+                                 .max_iterations = kShortLandingSteps,
+                                 .compute_stability = false});
+      short_landing =
+          newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
+      must_leave = !short_landing.converged();
+      if (short_landing.converged()) {
+        used_landing =
+            system.Correct(past, RodConfigurationFromPositions(structure, short_landing.positions),
+                           tol, max_it, &landed.lin);
+        if (used_landing >= 0) used_landing += short_landing.iterations;
+      }
+    }
+    if (must_leave) {
       const Eigen::VectorXd past_actuation = system.Actuation(past);
       Positions gradient_scratch;
       const double end_energy =
@@ -807,7 +831,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         break;
       }
     }
-    if (used_landing < 0) {
+    if (used_landing < 0 && !(short_landing.converged())) {
       // (Its stability is not needed: the corrector below linearises the landed state.)
       const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
       const EquilibriumResult settled =
