@@ -219,11 +219,11 @@ struct RobustnessOptions {
   int threads = 1;
   // Weightless: each sample's corrector first tries chord Newton from the nominal ramp's point at
   // the same fraction with its factor (the plain corrector from the sample's own predictor when
-  // that does not contract or lands away from that predictor), and at a branch end first tries
-  // to land by the corrector from a landed state of the nominal ramp or of the first 16 samples
-  // (which run first, one after the other): taken when it converges to a stable equilibrium
-  // beyond snap_distance and lower in energy than the branch end, else the energy-descending
-  // solve as on a plain ramp; false: each sample an independent plain ramp (FollowRamp). On the
+  // that does not contract or lands away from that predictor), and at a branch end whose
+  // energy-descending landing does not converge within 6 Newton steps first tries to land by the
+  // corrector from a landed state of the nominal ramp or of the first 16 samples (which run
+  // first, one after the other): taken when it converges to a stable equilibrium beyond
+  // snap_distance and lower in energy than the branch end, else the descent as on a plain ramp; false: each sample an independent plain ramp (FollowRamp). On the
   // tested steps both give every sample's score within 1e-9 m and the same flags (the same step
   // sequence; the equilibria differ at the corrector's tolerance).
   bool warm_start = true;
