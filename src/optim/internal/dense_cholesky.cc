@@ -72,14 +72,13 @@ inline void ColumnSums(const double* a, Eigen::Index lda, const double* x, Eigen
 }  // namespace
 
 DenseCholesky& DenseCholesky::compute(const Eigen::MatrixXd& a) {
-  if (a.rows() >= kUnblockedBelow) {
-    large_.compute(a);
-    info_ = large_.info();
-    factor_.resize(0, 0);
-    return *this;
-  }
   factor_ = a;
   const Eigen::Index n = factor_.rows();
+  if (n >= kUnblockedBelow) {
+    const Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> in_place(factor_);
+    info_ = in_place.info();
+    return *this;
+  }
   double* m = factor_.data();
   // llt_inplace<double, Lower>::unblocked, entry for entry.
   double sums[kUnblockedBelow];
@@ -117,10 +116,6 @@ DenseCholesky& DenseCholesky::compute(const Eigen::MatrixXd& a) {
 }
 
 void DenseCholesky::solveInPlace(Eigen::VectorXd& b) const {
-  if (large()) {
-    large_.solveInPlace(b);
-    return;
-  }
   const Eigen::Index n = factor_.rows();
   const double* m = factor_.data();
   double* r = b.data();
@@ -199,7 +194,6 @@ void DenseCholesky::solveInPlace(Eigen::VectorXd& b) const {
 }
 
 Eigen::MatrixXd DenseCholesky::solve(const Eigen::MatrixXd& b) const {
-  if (large()) return large_.solve(b);
   Eigen::MatrixXd x = b;
   factor_.triangularView<Eigen::Lower>().solveInPlace(x);
   factor_.transpose().triangularView<Eigen::Upper>().solveInPlace(x);

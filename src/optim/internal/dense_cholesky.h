@@ -12,9 +12,9 @@
 // by the diagonal), and its solves (triangular_solve_vector, panels of 8: the lower solve with
 // column-major kernels, the upper one with row-major kernels that sum in two interleaved lanes of
 // an SSE2 packet, and Eigen's vectorised redux inside a panel). From 32 rows on, Eigen's blocked
-// factorisation (matrix-matrix kernels) runs instead: from 32 rows on this class is an
-// Eigen::LLT (the plain loops gain nothing there). dense_cholesky_test holds all of it to
-// Eigen::LLT bit for bit.
+// factorisation (matrix-matrix kernels) runs instead, in place, with the same result as
+// Eigen::LLT; the solves stay the emulated ones (their kernels do not change with the size below
+// 4,000 rows). dense_cholesky_test holds all of it to Eigen::LLT bit for bit.
 #pragma once
 
 #include <Eigen/Cholesky>
@@ -31,10 +31,10 @@ class DenseCholesky {
   // Eigen::NumericalIssue when a pivot is not positive (as Eigen::LLT: NaN pivots pass).
   DenseCholesky& compute(const Eigen::MatrixXd& a);
   Eigen::ComputationInfo info() const { return info_; }
-  Eigen::Index rows() const { return large() ? large_.rows() : factor_.rows(); }
-  Eigen::Index cols() const { return rows(); }
+  Eigen::Index rows() const { return factor_.rows(); }
+  Eigen::Index cols() const { return factor_.cols(); }
   // L in the lower triangle (the upper one holds the input's), as Eigen::LLT::matrixLLT().
-  const Eigen::MatrixXd& matrixLLT() const { return large() ? large_.matrixLLT() : factor_; }
+  const Eigen::MatrixXd& matrixLLT() const { return factor_; }
 
   // b ← H⁻¹ b (b: n-vector, contiguous).
   void solveInPlace(Eigen::VectorXd& b) const;
@@ -47,10 +47,7 @@ class DenseCholesky {
   Eigen::MatrixXd solve(const Eigen::MatrixXd& b) const;
 
  private:
-  bool large() const { return factor_.size() == 0 && large_.rows() > 0; }
-
-  Eigen::MatrixXd factor_;          // below 32 rows
-  Eigen::LLT<Eigen::MatrixXd> large_;  // from 32 rows
+  Eigen::MatrixXd factor_;
   Eigen::ComputationInfo info_ = Eigen::InvalidInput;
 };
 
