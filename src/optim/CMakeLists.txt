@@ -3,7 +3,6 @@ set(optim_sources
   equilibrium_solvers.cc
   grounded_statics.cc
   implicit_gradient.cc
-  internal/dense_cholesky.cc
   json.cc
   newton_solver.cc
   rod_coordinates.cc)

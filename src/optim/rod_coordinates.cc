@@ -11,8 +11,6 @@
 #include <Eigen/CholmodSupport>
 #include <Eigen/SparseCholesky>
 
-#include "optim/internal/dense_cholesky.h"
-
 namespace tensegrity {
 namespace {
 
@@ -1043,7 +1041,7 @@ struct ReducedHessian::Factors {
   enum class Kind { kNone, kCholesky, kLdlt, kModifiedLdlt } kind = Kind::kNone;
   Eigen::VectorXd modified_pivots;  // max(|d|, min_pivot) of FactorizeModifiedLdlt
   int negative_pivots = 0;
-  internal::DenseCholesky dense_llt;  // Eigen::LLT's bits, cheaper
+  Eigen::LLT<Eigen::MatrixXd> dense_llt;
   Eigen::LDLT<Eigen::MatrixXd> dense_ldlt;
   Eigen::MatrixXd shifted;  // dense H + shift I (kept to avoid reallocation)
   std::unique_ptr<SparseFactors> sparse;

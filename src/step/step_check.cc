@@ -15,7 +15,6 @@
 #include "formfind/statics.h"
 #include "formfind/landing.h"
 #include "optim/implicit_gradient.h"
-#include "optim/internal/dense_cholesky.h"
 #include "optim/internal/shape_metric.h"
 #include "optim/newton_solver.h"
 #include "optim/rod_coordinates.h"
@@ -93,7 +92,7 @@ double MarginFromHessian(const Structure& structure, const Positions& positions,
 // fastest. Stops when the quotient changes by less than `relative_tolerance`.
 double MarginByInverseIteration(const Structure& structure, const Positions& positions,
                                 const TangentSpace& tangent, const Eigen::MatrixXd& hessian,
-                                const internal::DenseCholesky& factor, Eigen::VectorXd* vector,
+                                const Eigen::LLT<Eigen::MatrixXd>& factor, Eigen::VectorXd* vector,
                                 double relative_tolerance = 1e-4, int max_iterations = 20) {
   if (tangent.reduced_dimension() == 0 || vector->size() != tangent.reduced_dimension())
     return kNaN;
@@ -116,7 +115,7 @@ double MarginByInverseIteration(const Structure& structure, const Positions& pos
   *vector = v;
   // A Rayleigh quotient is never below the smallest eigenvalue; Sylvester's law certifies it is
   // within 0.1 % above: H − 0.999 μ M positive definite means μ₁ > 0.999 μ. Else: exactly.
-  const internal::DenseCholesky certificate(hessian - (1 - 1e-3) * quotient * shape.Matrix());
+  const Eigen::LLT<Eigen::MatrixXd> certificate(hessian - (1 - 1e-3) * quotient * shape.Matrix());
   if (std::isfinite(quotient) && certificate.info() == Eigen::Success) return quotient;
   return MarginFromHessian(structure, positions, tangent, hessian, vector);
 }
@@ -130,7 +129,7 @@ struct Linearisation {
   std::unique_ptr<TangentSpace> tangent;
   Eigen::VectorXd gradient;  // reduced
   Eigen::MatrixXd hessian;   // reduced, dense
-  internal::DenseCholesky llt;
+  Eigen::LLT<Eigen::MatrixXd> llt;
   bool positive_definite = false;
 };
 
@@ -203,7 +202,7 @@ class RampSystem {
     if (out->residual <= tolerance) return out->positive_definite ? 0 : -1;
     if (!out->positive_definite) return -1;
     chord_ = out->llt;
-    const internal::DenseCholesky& chord = chord_;
+    const Eigen::LLT<Eigen::MatrixXd>& chord = chord_;
     bool full = true;  // `out` holds a factor at the current iterate
     bool use_chord = true;
     double last_residual = out->residual;
@@ -251,7 +250,7 @@ class RampSystem {
   // contract the residual at least twofold; on success `out` is linearised at the converged point
   // as in Correct. Returns the iterations, or −1 (no contraction, another pattern, not stable).
   int CorrectWithFactor(double lambda, const RodConfiguration& start,
-                        const internal::DenseCholesky& factor, const std::vector<int>& pattern,
+                        const Eigen::LLT<Eigen::MatrixXd>& factor, const std::vector<int>& pattern,
                         double tolerance, int max_iterations, Linearisation* out) const {
     Gradient(lambda, start, out);
     if (!std::isfinite(out->residual) || out->tangent->reduced_index() != pattern) return -1;
@@ -293,7 +292,7 @@ class RampSystem {
   // Scratch of the corrector (no allocation per iteration): the actuation at the current λ, the
   // chord factor, the step in reduced and in full tangent coordinates.
   mutable Eigen::VectorXd actuation_;
-  mutable internal::DenseCholesky chord_;
+  mutable Eigen::LLT<Eigen::MatrixXd> chord_;
   mutable Eigen::VectorXd step_, expanded_;
 };
 
@@ -452,7 +451,7 @@ namespace {
 struct WarmPoint {
   double lambda = 0;
   RodConfiguration configuration;
-  internal::DenseCholesky factor;
+  Eigen::LLT<Eigen::MatrixXd> factor;
   std::vector<int> pattern;
 };
 
