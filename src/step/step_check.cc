@@ -488,7 +488,21 @@ struct RampShortcuts {
   // options, and its exact margin: taken instead of correcting it again (it does not depend on
   // the ramp's end actuation), counted in the corrector iterations as when corrected.
   const RampStartState* corrected_start = nullptr;
+  // The states a nearby structure's ramp landed on after its snaps (the nominal ramp's): at a
+  // branch end the corrector first runs from each of them at λ just past the end, and takes the
+  // first that converges to a stable equilibrium farther than snap_distance from the branch end
+  // and lower in energy there, instead of the energy-descending solve from the branch end.
+  const std::vector<WarmPoint>* landings = nullptr;
+  // Receives this ramp's landed states found by the energy-descending solve (for `landings` of
+  // other ramps).
+  std::vector<WarmPoint>* record_landings = nullptr;
 };
+
+// At most this many of RampShortcuts::landings are tried at one branch end.
+constexpr int kMaxWarmLandingTries = 4;
+// The Newton steps of the energy-descending landing within which it counts as short (no warm
+// landing tried).
+constexpr int kShortLandingSteps = 6;
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->configuration = from.configuration;
@@ -768,23 +782,76 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // The branch ends within min_step: let the robot settle where an energy-descending solve from
     // the last state lands, just past the end.
     const double past = std::min(1.0, current.lambda + 2 * options.min_step);
-    // (Its stability is not needed: the corrector below linearises the landed state.)
-    const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
-    const EquilibriumResult settled =
-        newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
     PathState landed;
     int used_landing = -1;
-    if (settled.converged()) {
-      used_landing =
-          system.Correct(past, RodConfigurationFromPositions(structure, settled.positions), tol,
-                         max_it, &landed.lin);
+    const int warm_landings_before = result.warm_landings;
+    // Only where the descent from the branch end is long: it is first run with a budget of
+    // kShortLandingSteps Newton steps (when it converges within them its result is the plain
+    // ramp's, bit for bit); the candidates are tried only when it did not converge (a long descent,
+    // the snaps of far landings), else a near landing (a smooth continuation across a cable's
+    // slack point) could be replaced by a far candidate that also converges and lies lower.
+    bool must_leave = false;
+    EquilibriumResult short_landing;
+    if (shortcuts.landings) {
+      const NewtonSolver newton({.residual_tolerance = tol,
+                                 .max_iterations = kShortLandingSteps,
+                                 .compute_stability = false});
+      short_landing =
+          newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
+      must_leave = !short_landing.converged();
+      if (short_landing.converged()) {
+        used_landing =
+            system.Correct(past, RodConfigurationFromPositions(structure, short_landing.positions),
+                           tol, max_it, &landed.lin);
+        if (used_landing >= 0) used_landing += short_landing.iterations;
+      }
+    }
+    if (must_leave) {
+      const Eigen::VectorXd past_actuation = system.Actuation(past);
+      Positions gradient_scratch;
+      const double end_energy =
+          EnergyAndNodeGradient(structure, past_actuation, current.lin.positions, &gradient_scratch);
+      int tries = 0;
+      for (const WarmPoint& w : *shortcuts.landings) {
+        if (++tries > kMaxWarmLandingTries) break;
+        // (As many iterations as the ramp's start gets: the landed state is a λ-step away.)
+        const int used = system.Correct(past, w.configuration, tol, 4 * max_it, &landed.lin);
+        if (used < 0) continue;
+        if (!(AlignedMaxDistance(current.lin.positions, landed.lin.positions) >
+              options.snap_distance)) {
+          continue;
+        }
+        if (!(EnergyAndNodeGradient(structure, past_actuation, landed.lin.positions,
+                                    &gradient_scratch) < end_energy)) {
+          continue;
+        }
+        used_landing = used;
+        ++result.warm_landings;
+        break;
+      }
+    }
+    if (used_landing < 0 && !(short_landing.converged())) {
+      // (Its stability is not needed: the corrector below linearises the landed state.)
+      const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
+      const EquilibriumResult settled =
+          newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
+      if (settled.converged()) {
+        used_landing =
+            system.Correct(past, RodConfigurationFromPositions(structure, settled.positions), tol,
+                           max_it, &landed.lin);
+      }
+      if (used_landing >= 0) used_landing += settled.iterations;
     }
     if (used_landing < 0) {
       result.message = "the path ends at fraction " + Fmt(current.lambda) +
                        " and no stable equilibrium was found just past it";
       break;
     }
-    result.corrector_iterations += used_landing + settled.iterations;
+    if (shortcuts.record_landings && result.warm_landings == warm_landings_before) {
+      shortcuts.record_landings->push_back(
+          {.lambda = past, .configuration = landed.lin.configuration});
+    }
+    result.corrector_iterations += used_landing;
     landed.lambda = past;
     record(landed);
     const double jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
@@ -1185,13 +1252,16 @@ class SampleRunner {
                      actuation, o.evaluation, ramp_,
                      {.record_warm = &warm_,
                       .record_start = &start_,
-                      .corrected_start = checker.ramp_start()});
+                      .corrected_start = checker.ramp_start(),
+                      .record_landings = &landings_});
       have_start_ = start_.tangent != nullptr;
       shortcuts_ = {.warm = &warm_};
+      warm_path_ = true;
     }
   }
 
-  RobustSample Run(const Perturbation& p) const {
+  RobustSample Run(const Perturbation& p, const std::vector<WarmPoint>* landings = nullptr,
+                   std::vector<WarmPoint>* record_landings = nullptr) const {
     const StepCheckOptions& o = checker_.options();
     const int cables = checker_.structure().num_cables();
     RobustSample out;
@@ -1204,13 +1274,14 @@ class SampleRunner {
                                       o.ground_contact, o.evaluation, ramp_)
                  : FollowRampImpl(perturbed, checker_.start_actuation(),
                                   checker_.start_positions(), forces, o.evaluation, ramp_,
-                                  SampleShortcuts(p));
+                                  SampleShortcuts(p, landings, record_landings));
     if (!path.completed) return out;
     out.score = path.end_evaluation.score;
     out.smooth = path.smooth;
     out.same_edge = path.end_evaluation.face == face_ && path.end_evaluation.edge == edge_;
     out.max_jump = path.max_jump;
     out.fold_fraction = path.fold_fraction;
+    out.warm_landings = path.warm_landings;
     out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
                 (!o.check_standing || path.min_node_height >= checker_.min_node_height());
     return out;
@@ -1218,9 +1289,14 @@ class SampleRunner {
 
   // The shortcuts of one sample: the nominal start when the sample's structure is the nominal
   // one at λ = 0 (no stiffness or rest-length error).
-  RampShortcuts SampleShortcuts(const Perturbation& p) const {
+  RampShortcuts SampleShortcuts(const Perturbation& p, const std::vector<WarmPoint>* landings,
+                                std::vector<WarmPoint>* record_landings) const {
     RampShortcuts shortcuts = shortcuts_;
     if (have_start_ && p.stiffness.isZero(0) && p.rest.isZero(0)) shortcuts.start = &start_;
+    if (warm_path_) {
+      shortcuts.landings = landings && !landings->empty() ? landings : nullptr;
+      shortcuts.record_landings = record_landings;
+    }
     return shortcuts;
   }
 
@@ -1229,9 +1305,21 @@ class SampleRunner {
                                    int threads) const {
     const int samples = static_cast<int>(perturbations.size());
     std::vector<RobustSample> outcomes(samples);
-    std::atomic<int> next{0};
+    // Warm-started path: the first kPilotSamples samples run first, one after the other, with the
+    // nominal ramp's landings; the landings they find by the energy-descending solve join those
+    // for the other samples (the same for any thread count).
+    std::vector<WarmPoint> landings = landings_;
+    const int pilots = warm_path_ ? std::min(kPilotSamples, samples) : 0;
+    for (int i = 0; i < pilots; ++i) {
+      std::vector<WarmPoint> found;
+      outcomes[i] = Run(perturbations[i], &landings_, &found);
+      for (WarmPoint& w : found) landings.push_back(std::move(w));
+    }
+    std::atomic<int> next{pilots};
     auto worker = [&] {
-      for (int i; (i = next.fetch_add(1)) < samples;) outcomes[i] = Run(perturbations[i]);
+      for (int i; (i = next.fetch_add(1)) < samples;) {
+        outcomes[i] = Run(perturbations[i], &landings);
+      }
     };
     threads = std::min(threads, samples);
     if (threads <= 1) {
@@ -1252,6 +1340,10 @@ class SampleRunner {
   std::array<int, 3> support_nodes_{-1, -1, -1};
   RampOptions ramp_;
   std::vector<WarmPoint> warm_;
+  // Samples run before the others to collect landings (warm-started path).
+  static constexpr int kPilotSamples = 16;
+  std::vector<WarmPoint> landings_;  // the nominal ramp's landed states
+  bool warm_path_ = false;           // warm-started samples (the nominal ramp was followed)
   Linearisation start_;  // the nominal ramp's corrected start
   bool have_start_ = false;
   RampShortcuts shortcuts_;

@@ -156,6 +156,9 @@ struct RampResult {
   int steps = 0;                  // accepted continuation steps
   int rejected_steps = 0;         // halved steps
   int corrector_iterations = 0;   // Newton iterations, all steps
+  // Branch ends where the landing was corrected from a nearby ramp's landed state instead of an
+  // energy-descending solve (robustness samples only: their nominal ramp's landings).
+  int warm_landings = 0;
   std::vector<RampPoint> points;  // when record_points
 };
 
@@ -216,9 +219,13 @@ struct RobustnessOptions {
   int threads = 1;
   // Weightless: each sample's corrector first tries chord Newton from the nominal ramp's point at
   // the same fraction with its factor (the plain corrector from the sample's own predictor when
-  // that does not contract or lands away from that predictor); false: each sample an independent
-  // plain ramp (FollowRamp). On the tested steps both give every sample's score within 1e-9 m and
-  // the same flags (the same step sequence; the equilibria differ at the corrector's tolerance).
+  // that does not contract or lands away from that predictor), and at a branch end whose
+  // energy-descending landing does not converge within 6 Newton steps first tries to land by the
+  // corrector from a landed state of the nominal ramp or of the first 16 samples (which run
+  // first, one after the other): taken when it converges to a stable equilibrium beyond
+  // snap_distance and lower in energy than the branch end, else the descent as on a plain ramp; false: each sample an independent plain ramp (FollowRamp). On the
+  // tested steps both give every sample's score within 1e-9 m and the same flags (the same step
+  // sequence; the equilibria differ at the corrector's tolerance).
   bool warm_start = true;
 
   bool IsValid(std::string* why) const;
@@ -368,6 +375,7 @@ struct RobustSample {
   bool same_edge = false;  // ends scored over the answer's (face, edge)
   double max_jump = 0;     // the ramp's largest snap, m (0: none; RampResult::max_jump)
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();  // its first fold's λ
+  int warm_landings = 0;   // RampResult::warm_landings of its ramp
 };
 
 struct RampStartState;  // step_check.cc
