@@ -848,8 +848,10 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       break;
     }
     if (shortcuts.record_landings && result.warm_landings == warm_landings_before) {
-      shortcuts.record_landings->push_back(
-          {.lambda = past, .configuration = landed.lin.configuration});
+      WarmPoint point;
+      point.lambda = past;
+      point.configuration = landed.lin.configuration;
+      shortcuts.record_landings->push_back(std::move(point));
     }
     result.corrector_iterations += used_landing;
     landed.lambda = past;
