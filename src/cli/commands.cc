@@ -39,6 +39,19 @@
 #include "study/study_runner.h"
 
 namespace tensegrity::cli {
+
+const CLI::Validator& SeedValidator() {
+  static const CLI::Validator validator(
+      [](std::string& input) -> std::string {
+        if (input.empty() || input.find_first_not_of("0123456789") != std::string::npos) {
+          return "'" + input + "' is not a whole number >= 0; a seed must be one";
+        }
+        return {};
+      },
+      "UINT");
+  return validator;
+}
+
 namespace {
 
 using nlohmann::json;
@@ -249,7 +262,16 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
   options.check_reachability = !args.no_reachability_check;
   options.check_robustness = !args.no_robustness_check;
   options.ground_contact = GroundContactFromString(args.model.ground_contact);
-  if (args.min_node_height) options.min_node_height = *args.min_node_height;
+  if (args.min_node_height) {
+    // NaN would silently mean the default (the rod radius), a negative margin a node under the
+    // support plane counted as standing.
+    if (!(std::isfinite(*args.min_node_height) && *args.min_node_height >= 0)) {
+      throw std::invalid_argument("--min-node-height = " + internal::FormatNumber(*args.min_node_height, 6) +
+                                  " m; must be finite and >= 0 (a node below the support face's "
+                                  "plane cannot stand)");
+    }
+    options.min_node_height = *args.min_node_height;
+  }
   options.min_rod_gap = args.no_rod_check ? -std::numeric_limits<double>::infinity()
                                           : args.min_rod_clearance;
   options.robustness.actuator_error = ActuatorError(args);
@@ -301,6 +323,15 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
 }
 
 StrategyConfig StrategyConfigFromArgs(const SearchArgs& args) {
+  // 0 asks for the strategy's own value; a negative count is refused, not read as 0.
+  for (const auto& [flag, value] : {std::pair<const char*, int>{"--starts", args.starts},
+                                    {"--pairs-per-start", args.pairs_per_start},
+                                    {"--population", args.population}}) {
+    if (value < 0) {
+      throw std::invalid_argument(std::string(flag) + " = " + std::to_string(value) +
+                                  "; must be >= 0 (0: the strategy's own)");
+    }
+  }
   StrategyConfig config;
   config.evolution.generations = args.generations;
   config.evolution.samples = args.samples;
@@ -639,7 +670,9 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_option("--center", args->center,
                   "evolution: sample around previous_generation_best (paper) or best_so_far")
       ->capture_default_str();
-  app->add_option("--seed", args->seed, "random seed (same seed, same result)")->capture_default_str();
+  app->add_option("--seed", args->seed, "random seed (same seed, same result)")
+      ->check(SeedValidator())
+      ->capture_default_str();
   app->add_option("--threads", args->threads, "worker threads (results do not depend on it)")->capture_default_str();
   app->add_option("--max-evaluations", args->max_evaluations,
                   "budget in equilibrium solves (0: the strategy's own)")->capture_default_str();

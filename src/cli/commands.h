@@ -8,6 +8,7 @@
 
 namespace CLI {
 class App;
+class Validator;
 }
 
 namespace tensegrity {
@@ -15,6 +16,9 @@ class Structure;
 }
 
 namespace tensegrity::cli {
+
+// CLI11 validator of a --seed: digits only (CLI11 reads "-1" into an unsigned as 2^64 - 1).
+const CLI::Validator& SeedValidator();
 
 struct ModelArgs {
   std::string spec = "six-strut";  // six-strut, prism:N, file.yaml, file.json

@@ -1,4 +1,5 @@
 #include "cli/locomotion_commands.h"
+#include "cli/commands.h"
 
 #include <cmath>
 #include <iostream>
@@ -66,7 +67,9 @@ void AddShared(CLI::App* cmd, LocomotionCommands* c) {
       ->capture_default_str();
   cmd->add_option("--generations", c->generations, "evolution: generations")->capture_default_str();
   cmd->add_option("--samples", c->samples, "evolution: samples per generation")->capture_default_str();
-  cmd->add_option("--seed", c->seed, "every strategy's seed")->capture_default_str();
+  cmd->add_option("--seed", c->seed, "every strategy's seed")
+      ->check(SeedValidator())
+      ->capture_default_str();
   cmd->add_option("--threads", c->threads, "worker threads (results do not depend on it)")
       ->capture_default_str();
   cmd->add_option("--out", c->out, "output JSON file (written atomically)")->required();

@@ -173,7 +173,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version exit 0; every refused flag or value is bad input: 2, as documented
+    // (CLI11's own codes, 105 for a failed validator and so on, would say otherwise).
+    return app.exit(e) == 0 ? 0 : 2;
   }
   try {
     if (*solve_cmd) return cli::RunSolve(solve, quiet);

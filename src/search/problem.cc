@@ -517,9 +517,10 @@ bool SearchProblem::IsValid(std::string* why) const {
                        "be the same");
     }
   }
-  if (!std::isfinite(validity.min_rod_clearance)) {
+  if (!(std::isfinite(validity.min_rod_clearance) && validity.min_rod_clearance >= 0)) {
+    // A negative gap lets rods pass through each other with the rod check on.
     return Fail(why, "validity.min_rod_clearance = " + Num(validity.min_rod_clearance) +
-                         " m; must be finite");
+                         " m; must be finite and >= 0 (check_rod_clearance = false for none)");
   }
   const double lo = validity.min_cable_length;
   const double hi = validity.max_cable_length;

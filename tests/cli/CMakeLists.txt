@@ -15,6 +15,7 @@ set(cli_cases
   RefusesUnknownModelForm
   RefusesUnknownSubcommand
   RefusesNegativeNumbersWhereTheyMustBePositive
+  RefusesHolesInTheStepChecksAndSeedsWithoutTouchingTheResult
   RefusesTetrahedronModelSayingRodsShareANode
   RefusesMalformedYamlNamingTheLine
   ReportsNonConvergenceInResultAndExitStatus

@@ -288,6 +288,24 @@ PY
     expect_err "force"
     [ ! -e r.json ] && [ ! -e eq.json ] || fail "wrote a result"
     ;;
+  RefusesHolesInTheStepChecksAndSeedsWithoutTouchingTheResult)
+    # Each was accepted before (a NaN node height read as the default, a negative one or a
+    # negative rod clearance letting a node under the ground or rods through each other pass,
+    # -1 counts read as the default, --seed -1 as 2^64 - 1) or refused with CLI11's own status.
+    echo '{"kept": true}' > r.json
+    refuse() { local what=$1; shift; expect_status 2 "$bin" search --generations 1 --samples 2 --quiet "$@" --out r.json
+               expect_err "$what"; }
+    refuse "--min-node-height = nan m; must be finite and >= 0" --min-node-height nan
+    refuse "--min-node-height = -0.01 m; must be finite and >= 0" --min-node-height -0.01
+    refuse "min_rod_clearance = -0.001 m; must be finite and >= 0" --min-rod-clearance -0.001
+    refuse "--starts = -1; must be >= 0" --strategy nlopt:LN_COBYLA --starts -1
+    refuse "--pairs-per-start = -2; must be >= 0" --strategy ipopt --pairs-per-start -2
+    refuse "--population = -3; must be >= 0" --strategy cmaes --population -3
+    refuse "--seed: '-1' is not a whole number >= 0" --seed -1
+    refuse "--end-cap-mass: 'nan' is not finite" --end-cap-mass nan
+    refuse "--objective: foo not in" --objective foo
+    [ "$(cat r.json)" = '{"kept": true}' ] || fail "a refused search overwrote the previous result"
+    ;;
   RefusesTetrahedronModelSayingRodsShareANode)
     expect_status 2 "$bin" solve --model "$data/ntrt/Tetrahedron.yaml" --out eq.json
     expect_err "center"; expect_err "isolated"

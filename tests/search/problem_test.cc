@@ -111,6 +111,9 @@ TEST(SearchProblem, RefusesBadObjectiveAndValidityOptions) {
   problem.validity.min_rod_clearance = kNaN;
   ExpectRefused(problem, "min_rod_clearance");
   problem = BallProblem();
+  problem.validity.min_rod_clearance = -0.001;  // would let rods pass through each other
+  ExpectRefused(problem, "min_rod_clearance = -0.001 m; must be finite and >= 0");
+  problem = BallProblem();
   problem.validity.min_cable_length = 0.5;
   problem.validity.max_cable_length = 0.4;
   ExpectRefused(problem, "must be min <= max");
