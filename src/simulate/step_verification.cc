@@ -161,11 +161,14 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
     }
   }
 
-  // Edge, landing and viability from the tipping shape.
-  const bool tips = p.gravity_computed ? p.gravity_tips : p.weightless_tips;
-  const int edge = p.gravity_computed ? p.gravity_edge : p.weightless_edge;
+  // Edge, landing and viability from the tipping shape: the grounded one unless it did not
+  // converge or folded through the ground (its nodes under the plane, its CoM below it: no shape
+  // a robot has when it starts to tip), then the weightless one.
+  const bool grounded = p.gravity_computed && !p.gravity_folds;
+  const bool tips = grounded ? p.gravity_tips : p.weightless_tips;
+  const int edge = grounded ? p.gravity_edge : p.weightless_edge;
   const Positions& tipping_shape = options.tipping_positions.size() != 0 ? options.tipping_positions
-                                   : p.gravity_computed                  ? grounded_shape
+                                   : grounded                            ? grounded_shape
                                                                          : weightless_shape;
   Positions rest_shape = tipping_shape;
   if (tips) {

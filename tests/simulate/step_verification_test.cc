@@ -46,5 +46,33 @@ TEST(StepVerification, PaperStepRollsOnPastItsTouchdownAsTheMomentumAwareRollPre
   EXPECT_TRUE(v.passed) << v.BriefReport();
 }
 
+// The same step on the weightless model, simulated with its 1 kg rods: the grounded statics folds
+// through the ground (CoM under the plane) and says "no tip"; a shape under the ground predicts
+// nothing, so the tip, its edge and the touchdown come from the weightless shape, as MuJoCo does
+// them (it tips over (2, 7) and touches down on (2, 5, 7) before it folds flat).
+TEST(StepVerification, GroundedShapeFoldedThroughTheGroundDoesNotPredictTheTip) {
+  const Structure ball = SixStrutBall();
+  const Eigen::VectorXd forces = LoadForcesJson(
+      std::string(TENSEGRITY_TEST_DATA_DIR) + "/simulate/paper_forces.json", ball.num_cables());
+  const EquilibriumResult eq = DynamicRelaxation({.time_step = 0.02}).Solve(ball, forces);
+  ASSERT_TRUE(eq.converged());
+  const int face = Evaluate(ball, eq.positions).face;
+  DynamicsVerificationOptions options;
+  options.step_positions = eq.positions;
+  const DynamicsVerification v =
+      VerifyStepDynamics(ball, Eigen::VectorXd::Zero(ball.num_cables()), forces, face, options);
+  ASSERT_TRUE(v.simulation_valid) << v.simulation.message;
+  const DynamicsPrediction& p = v.prediction;
+  ASSERT_TRUE(p.gravity_computed);
+  ASSERT_TRUE(p.gravity_folds);
+  ASSERT_TRUE(p.weightless_tips);
+  EXPECT_TRUE(v.simulation.tipped);
+  EXPECT_EQ(p.edge, v.simulation.tipping_edge);
+  EXPECT_EQ(p.quasi_static_rest_nodes, (std::array<int, 3>{2, 5, 7}));
+  EXPECT_TRUE(v.touchdown_holds) << v.BriefReport();
+  EXPECT_TRUE(v.weightless_holds);
+  EXPECT_FALSE(v.passed);  // it folds flat after the landing (the 1 kg rods)
+}
+
 }  // namespace
 }  // namespace tensegrity
