@@ -341,11 +341,14 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
     std::stringstream stream(*args.predicted_face);
     std::string item;
     int k = 0;
+    bool numbers = true;  // std::stoi alone would throw "stoi" for "a" and read "1.5" as 1
     while (std::getline(stream, item, ',')) {
-      if (k == 3) break;
-      nodes[k++] = std::stoi(item);
+      numbers = numbers && !item.empty() && item.size() <= 9 &&
+                item.find_first_not_of("0123456789") == std::string::npos;
+      if (k < 3) nodes[k] = numbers ? std::stoi(item) : -1;
+      ++k;
     }
-    if (k != 3 || std::getline(stream, item, ',')) {
+    if (!numbers || k != 3) {
       throw std::invalid_argument("--predicted-face '" + *args.predicted_face +
                                   "': must be three node indices a,b,c");
     }

@@ -436,6 +436,15 @@ PY
     expect_status 2 "$bin" solve --mass-scheme stiffness --rod-constraint paper --out x.json
     [ ! -e x.json ] || fail "x.json written on bad input"
     ;;
+  SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndices)
+    # "a" was refused as "error: stoi" and "1.5" read as node 1.
+    for face in a,b,c 1.5,2,3 1x,2,3 1,2 1,2,3,4 1,2,99; do
+      expect_status 2 "$bin" simulate --forces zero --predicted-face "$face" --out sim.json
+      expect_err "predicted"
+      grep -q "stoi" err.txt && fail "--predicted-face $face: the message does not name the rule"
+    done
+    [ ! -e sim.json ] || fail "wrote a result"
+    ;;
   SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure)
     expect_status 0 "$bin" simulate --model six-strut --forces "$data/simulate/tipping_forces.json" \
       --ramp-time 0.5 --time-limit 15 --quiet --out sim.json
