@@ -759,8 +759,7 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "--robust-form scenario, cvar: a sample (or corner) whose equilibrium lies "
                   "further than this from the candidate's shape (largest node distance, m) makes "
                   "the candidate invalid (another branch within the box)")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
+      ->capture_default_str();  // refused by SearchProblem::IsValid unless finite and > 0
   app->add_flag("--robust-jump-first-order", args->robust_jump_first_order,
                 "--robust-max-jump measured from each sample's first-order prediction (adjoint "
                 "position Jacobian) instead of from the candidate's shape: soft steps that move "

@@ -304,6 +304,7 @@ PY
     refuse "--seed: '-1' is not a whole number >= 0" --seed -1
     refuse "--end-cap-mass: 'nan' is not finite" --end-cap-mass nan
     refuse "--objective: foo not in" --objective foo
+    refuse "robust_scenario_max_jump = 0 m; must be finite and > 0" --robust-max-jump 0  # was a 300-digit range
     [ "$(cat r.json)" = '{"kept": true}' ] || fail "a refused search overwrote the previous result"
     ;;
   RefusesTetrahedronModelSayingRodsShareANode)
