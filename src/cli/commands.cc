@@ -868,7 +868,19 @@ int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_lin
               << args.out << " says why)\n";
     return 3;
   }
-  return run.result.found() ? 0 : 3;
+  if (!run.result.found()) return 3;
+  // The step checks were on and the answer fails them (no checked candidate passed, or
+  // --answer-candidates 0): the result is written, flagged with its reasons, and it is no step.
+  // (With --no-step-checks the answer's report is information only.)
+  const auto report = run.document.find("step_report");
+  if (!args.no_step_checks && report != run.document.end() && report->is_object() &&
+      !report->value("passed", true)) {
+    std::cerr << "tensegrity: the answer fails its step checks (no checked candidate passed; "
+                 "step_report.failures in "
+              << args.out << " says why)\n";
+    return 3;
+  }
+  return 0;
 }
 
 int RunReproduce(const ReproduceArgs& args, bool quiet, const std::string& command_line) {

@@ -73,8 +73,9 @@ PY
             --robust-samples 20 --quiet)
     expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 2 --out a.json
     expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 2 --threads 2 --out a2.json
-    expect_status 0 "$bin" "${common[@]}" --answer-candidates 0 --seed 2 --out flagged.json
-    expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 1 --out none.json
+    expect_status 3 "$bin" "${common[@]}" --answer-candidates 0 --seed 2 --out flagged.json
+    expect_err "the answer fails its step checks"
+    expect_status 3 "$bin" "${common[@]}" --answer-candidates 3 --seed 1 --out none.json
     python3 - <<'PY' || fail "the answer is not the best candidate that passes its step check"
 import json
 a, a2, f, n = (json.load(open(x)) for x in ("a.json", "a2.json", "flagged.json", "none.json"))
