@@ -433,7 +433,9 @@ StepSimulationResult SimulateStep(const Structure& structure, const Eigen::Vecto
   }
   if (options.predicted_face) {
     const std::set<int> predicted(options.predicted_face->begin(), options.predicted_face->end());
-    result.landed_on_predicted_face = predicted == rest_set;
+    // On the face means on it alone: its three nodes are the only ones touching the ground (a
+    // robot folded flat, or lying across an edge on four or more contacts, rests on no face).
+    result.landed_on_predicted_face = predicted == contact;
     const std::set<int> touchdown(result.touchdown_face_nodes.begin(),
                                   result.touchdown_face_nodes.end());
     result.touched_down_on_predicted_face = predicted == touchdown;

@@ -129,8 +129,8 @@ struct StepSimulationResult {
   std::array<int, 3> rest_face_nodes{-1, -1, -1};  // the three lowest of them (the support triangle)
   int rest_face = -1;                    // the closed face with those nodes; -1: an open triangle
   std::vector<int> faces_on_ground;      // closed faces with all three nodes touching the ground
-  // When options.predicted_face is given: whether the robot rests on it, and whether it touched
-  // down on it first.
+  // When options.predicted_face is given: whether the robot rests on it (its three nodes the only
+  // ones touching the ground), and whether it touched down on it first.
   std::optional<bool> landed_on_predicted_face;
   std::optional<bool> touched_down_on_predicted_face;
   double rest_height = std::numeric_limits<double>::quiet_NaN();  // highest node's height, m

@@ -233,7 +233,11 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                                      : std::string()));
   }
   if (!out.landing_holds) {
-    out.failures.push_back("rests on " + TriangleText(s.rest_face_nodes) + ", predicted " +
+    const std::string contacts =
+        s.contact_nodes.size() > 3
+            ? " (" + std::to_string(s.contact_nodes.size()) + " nodes on the ground: on no single face)"
+            : std::string();
+    out.failures.push_back("rests on " + TriangleText(s.rest_face_nodes) + contacts + ", predicted " +
                            TriangleText(p.rest_nodes) +
                            (p.momentum_landing ? " (momentum-aware roll; first touchdown " +
                                                      TriangleText(p.quasi_static_rest_nodes) + ")"

@@ -235,3 +235,26 @@ TEST(StepSimulation, RefusesBadInputNamingIt) {
 
 }  // namespace
 }  // namespace tensegrity
+
+namespace tensegrity {
+namespace {
+
+// The robust LN_COBYLA answer of seed 1 (search --strategy nlopt:LN_COBYLA --objective robust
+// --seed 1) with the default 1 kg rods: it does not tip but folds flat, four or more nodes down. The three
+// lowest contacts form a face, yet more nodes touch the ground, so it rests on no single face
+// and "landed on the predicted face" must not hold for those three nodes.
+TEST(StepSimulation, BallFoldedFlatOnMoreThanThreeContactsHasNotLandedOnItsLowestFace) {
+  const Structure ball = SixStrutBall();
+  const Eigen::VectorXd forces = Forces("folds_flat", ball.num_cables());
+  const StepSimulationResult first = SimulateStep(ball, Zero(ball), forces, 7, Quick());
+  ASSERT_GT(first.contact_nodes.size(), 3u) << first.message;
+  StepSimulationOptions options = Quick();
+  options.predicted_face = first.rest_face_nodes;
+  const StepSimulationResult r = SimulateStep(ball, Zero(ball), forces, 7, options);
+  EXPECT_EQ(r.rest_face_nodes, first.rest_face_nodes);
+  ASSERT_TRUE(r.landed_on_predicted_face.has_value());
+  EXPECT_FALSE(*r.landed_on_predicted_face);
+}
+
+}  // namespace
+}  // namespace tensegrity
