@@ -1,6 +1,8 @@
 #include "simulate/step_verification.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -46,6 +48,10 @@ bool DynamicsVerificationOptions::IsValid(std::string* why) const {
   if (!roll.IsValid(why)) return false;
   if (!(min_rest_height_ratio >= 0 && min_rest_height_ratio <= 1)) {
     if (why) *why = "verification: min_rest_height_ratio = " + internal::FormatNumber(min_rest_height_ratio, 4) + "; must be in [0, 1]";
+    return false;
+  }
+  if (!std::isnan(max_penetration) && !(std::isfinite(max_penetration) && max_penetration > 0)) {
+    if (why) *why = "verification: max_penetration = " + internal::FormatNumber(max_penetration, 4) + " m; must be NaN (the thinnest rod's radius) or finite and > 0";
     return false;
   }
   return true;
@@ -223,6 +229,13 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                             ? s.tipped && Sorted(s.touchdown_face_nodes) == p.quasi_static_rest_nodes
                             : out.landing_holds;
   out.viability_holds = p.viability.viable == out.standing_at_rest;
+  out.max_penetration = options.max_penetration;
+  if (std::isnan(out.max_penetration)) {
+    out.max_penetration = std::numeric_limits<double>::infinity();
+    for (const Rod& rod : structure.rods()) out.max_penetration = std::min(out.max_penetration, rod.radius);
+  }
+  out.contacts_hold = s.max_ground_penetration <= out.max_penetration &&
+                      s.max_rod_penetration <= out.max_penetration;
 
   const bool score_holds = structure.mass_model().has_gravity() ? out.gravity_holds : out.weightless_holds;
   if (!score_holds) {
@@ -244,6 +257,13 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                            (p.momentum_landing ? " (momentum-aware roll; first touchdown " +
                                                      TriangleText(p.quasi_static_rest_nodes) + ")"
                                                : std::string()));
+  }
+  if (!out.contacts_hold) {
+    out.failures.push_back(
+        "MuJoCo contacts penetrate up to " + internal::FormatNumber(s.max_ground_penetration, 3) +
+        " m into the ground and " + internal::FormatNumber(s.max_rod_penetration, 3) +
+        " m rod into rod, more than " + internal::FormatNumber(out.max_penetration, 3) +
+        " m: the contact model is too soft for this weight, the simulated path is not trusted");
   }
   if (!out.standing_at_rest) {
     out.failures.push_back(

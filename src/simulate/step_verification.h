@@ -60,6 +60,10 @@ struct DynamicsVerificationOptions {
   Positions tipping_positions;
   // The momentum-aware roll; its gravity is replaced by the simulation's.
   MomentumLandingOptions momentum;
+  // The deepest MuJoCo contact (rod into ground or rod into rod, m) that the verdict trusts:
+  // beyond it the contact model is too soft for the robot's weight and the simulated path is
+  // not that of rigid rods on a hard floor. NaN: the thinnest rod's radius; else > 0.
+  double max_penetration = std::numeric_limits<double>::quiet_NaN();
   bool IsValid(std::string* why) const;
 };
 
@@ -114,9 +118,13 @@ struct DynamicsVerification {
   bool touchdown_holds = false;
   // prediction.viability.viable == standing_at_rest.
   bool viability_holds = false;
-  // The verdict: the simulation is valid, the prediction of the score kind given (gravity-aware
-  // when the structure has gravity, else weightless) and the landing prediction hold, and the
-  // robot stands at rest. `failures`: one reason per failed condition.
+  // The simulation's deepest ground and rod-rod contacts are within max_penetration (the limit
+  // used, m, is reported beside).
+  bool contacts_hold = false;
+  double max_penetration = std::numeric_limits<double>::quiet_NaN();
+  // The verdict: the simulation is valid, its contacts penetrate no deeper than max_penetration,
+  // the prediction of the score kind given (gravity-aware when the structure has gravity, else
+  // weightless) and the landing prediction hold, and the robot stands at rest. `failures`: one reason per failed condition.
   bool passed = false;
   std::vector<std::string> failures;
   std::string BriefReport() const;

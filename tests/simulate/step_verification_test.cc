@@ -1,5 +1,7 @@
 #include "simulate/step_verification.h"
 
+#include <algorithm>
+#include <limits>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -43,7 +45,35 @@ TEST(StepVerification, PaperStepRollsOnPastItsTouchdownAsTheMomentumAwareRollPre
   EXPECT_TRUE(v.landing_holds);
   EXPECT_TRUE(v.momentum_landing_holds);
   EXPECT_FALSE(v.quasi_static_landing_holds);
+  // Its contacts stay within the rod radius (the default limit), so the simulated path counts.
+  EXPECT_EQ(v.max_penetration, 0.00635);
+  EXPECT_TRUE(v.contacts_hold);
+  EXPECT_LE(v.simulation.max_ground_penetration, v.max_penetration);
   EXPECT_TRUE(v.passed) << v.BriefReport();
+
+  // The same run judged with a limit below its deepest contact fails on that alone.
+  options.max_penetration = 0.5 * std::max(v.simulation.max_ground_penetration,
+                                           v.simulation.max_rod_penetration);
+  ASSERT_GT(options.max_penetration, 0.0);
+  const DynamicsVerification strict =
+      VerifyStepDynamics(ball, Eigen::VectorXd::Zero(ball.num_cables()), forces, face, options);
+  EXPECT_FALSE(strict.contacts_hold);
+  EXPECT_FALSE(strict.passed);
+  ASSERT_EQ(strict.failures.size(), 1u) << strict.BriefReport();
+  EXPECT_EQ(strict.failures[0].rfind("MuJoCo contacts penetrate up to ", 0), 0u) << strict.failures[0];
+}
+
+TEST(StepVerification, RefusesAPenetrationLimitThatIsNotPositive) {
+  for (double limit : {0.0, -1e-3, std::numeric_limits<double>::infinity()}) {
+    DynamicsVerificationOptions options;
+    options.max_penetration = limit;
+    std::string why;
+    EXPECT_FALSE(options.IsValid(&why)) << limit;
+    EXPECT_NE(why.find("max_penetration"), std::string::npos) << why;
+  }
+  DynamicsVerificationOptions fine;
+  std::string why;
+  EXPECT_TRUE(fine.IsValid(&why)) << why;
 }
 
 // The same step on the weightless model, simulated with its 1 kg rods: the grounded statics folds
