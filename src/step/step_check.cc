@@ -1117,9 +1117,10 @@ bool StepCheckOptions::IsValid(std::string* why) const {
     if (why) *why = "step check: " + m;
     return false;
   };
-  if (!(std::isnan(min_node_height) || std::isfinite(min_node_height))) {
+  if (!(std::isnan(min_node_height) || (std::isfinite(min_node_height) && min_node_height >= 0))) {
     return bad("min_node_height = " + Fmt(min_node_height) +
-               " m; must be finite (or NaN: rod radius)");
+               " m; must be finite and >= 0 (or NaN: the rod radius); below 0 a node under the "
+               "support plane would count as standing");
   }
   if (!(std::isfinite(branch_tolerance) && branch_tolerance > 0)) {
     return bad("branch_tolerance = " + Fmt(branch_tolerance) + " m; must be finite and > 0");

@@ -240,7 +240,7 @@ struct StepCheckOptions {
   EvaluationOptions evaluation;
   // Standing on the answer's support face.
   bool check_standing = true;
-  // Required height of every node off the support face, m; NaN: the largest rod radius.
+  // Required height of every node off the support face, m, >= 0; NaN: the largest rod radius.
   double min_node_height = std::numeric_limits<double>::quiet_NaN();
   // Reachability (the ramp) and, with it, the tipping point and the margins along the path.
   bool check_reachability = true;

@@ -333,6 +333,23 @@ TEST(StepCheck, MinValidFractionOutsideTheUnitIntervalIsRefused) {
   }
 }
 
+TEST(StepCheck, NegativeOrInfiniteMinNodeHeightIsRefusedAndNaNMeansTheRodRadius) {
+  for (double bad : {-0.01, -std::numeric_limits<double>::infinity(),
+                     std::numeric_limits<double>::infinity()}) {
+    StepCheckOptions o;
+    o.min_node_height = bad;
+    std::string why;
+    EXPECT_FALSE(o.IsValid(&why)) << bad;
+    EXPECT_NE(why.find("min_node_height"), std::string::npos) << why;
+  }
+  for (double fine : {std::nan(""), 0.0, 0.01}) {
+    StepCheckOptions o;
+    o.min_node_height = fine;
+    std::string why;
+    EXPECT_TRUE(o.IsValid(&why)) << fine << ": " << why;
+  }
+}
+
 // Every warm-started sample (RobustnessOptions::warm_start) against the independent plain ramp of
 // the same perturbation: the score within 1e-9 m and the same flags, for a smooth answer and for
 // one whose ramp (and a share of the samples' ramps) has a fold.
