@@ -332,6 +332,16 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   NeedsMujoco("simulate");
 #else
   if (!args.plan.empty()) return RunSimulatePlan(args, quiet, command_line);
+  // The plan's settings mean nothing for one step: refused rather than ignored.
+  const SimulateArgs defaults;
+  if (args.replan || args.no_hold ||
+      !(args.relax_time == defaults.relax_time)) {  // NaN included
+    const std::string which = args.replan    ? "--replan"
+                              : args.no_hold ? "--no-hold"
+                                             : "--relax-time " + internal::FormatNumber(args.relax_time, 6);
+    throw std::invalid_argument(which + ": applies only with --plan (a plan's steps); "
+                                "without --plan simulate runs one step");
+  }
   const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
   const Eigen::VectorXd step = ForcesArg(args.forces, *structure);
   const Eigen::VectorXd start = ForcesArg(args.from, *structure);

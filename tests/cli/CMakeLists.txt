@@ -33,7 +33,7 @@ set(cli_cases
   ResumedSearchChoosesTheSameStandInAnswerAsTheUninterruptedRun)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
-    SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndices
+    SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndicesAndPlanSettingsWithoutAPlan
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure
     SearchVerifyDynamicsSimulatesTheAnswerAndSaysWhichPredictionsHold
     ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)

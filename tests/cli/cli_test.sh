@@ -438,12 +438,19 @@ PY
     expect_status 2 "$bin" solve --mass-scheme stiffness --rod-constraint paper --out x.json
     [ ! -e x.json ] || fail "x.json written on bad input"
     ;;
-  SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndices)
+  SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndicesAndPlanSettingsWithoutAPlan)
     # "a" was refused as "error: stoi" and "1.5" read as node 1.
     for face in a,b,c 1.5,2,3 1x,2,3 1,2 1,2,3,4 1,2,99; do
       expect_status 2 "$bin" simulate --forces zero --predicted-face "$face" --out sim.json
       expect_err "predicted"
       grep -q "stoi" err.txt && fail "--predicted-face $face: the message does not name the rule"
+    done
+    [ ! -e sim.json ] || fail "wrote a result"
+    # The plan's settings without a plan were ignored silently.
+    for flag in "--relax-time nan" "--relax-time 1" "--replan" "--no-hold"; do
+      # shellcheck disable=SC2086
+      expect_status 2 "$bin" simulate --forces zero $flag --out sim.json
+      expect_err "applies only with --plan"
     done
     [ ! -e sim.json ] || fail "wrote a result"
     ;;
