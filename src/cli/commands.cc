@@ -545,13 +545,6 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
         const CandidateEvaluation solved = candidate.equilibrium.positions.size() > 0
                                                ? candidate
                                                : EvaluateCandidate(run.problem, candidate.forces);
-        if (std::getenv("DUMP_CANDIDATES")) {
-          std::ofstream dump(std::string(std::getenv("DUMP_CANDIDATES")) + std::to_string(rank) + ".json");
-          json f = json::array();
-          const Eigen::VectorXd full = run.problem.FullActuation(solved.forces);
-          for (int i = 0; i < full.size(); ++i) f.push_back(full[i]);
-          dump << json{{"forces", f}}.dump() << "\n";
-        }
         const StepReport report = answer_checker.Check(run.problem.FullActuation(solved.forces),
                                                        solved.equilibrium.positions);
         if (report.passed) {

@@ -7,9 +7,6 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
-#include <Eigen/Eigenvalues>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -738,36 +735,13 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
 
   double h = std::min(options.initial_step, options.max_step);
-  const double event_factor = std::getenv("EVENT") ? std::atof(std::getenv("EVENT")) : 0;
   constexpr int kMaxSteps = 100000;
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
-    double step = std::min(h, 1.0 - current.lambda);
-    bool shortened = false, crossing = false;
-    double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
-    RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
-    Positions predicted_positions = NodePositions(structure, predicted);
-    if (shortcuts.warm && event_factor > 0 && step > 4 * options.min_step) {
-      double first = 1;
-      for (int c = 0; c < structure.num_cables(); ++c) {
-        const Cable& cb = structure.cable(c);
-        const double a = (current.lin.positions.col(cb.node_b) - current.lin.positions.col(cb.node_a)).norm() - cb.rest_length;
-        const double b = (predicted_positions.col(cb.node_b) - predicted_positions.col(cb.node_a)).norm() - cb.rest_length;
-        if ((a > 0) != (b > 0)) first = std::min(first, a / (a - b));
-      }
-      if (first < 1) {
-        const double before = first * step - options.min_step;
-        const double shorter = before > 2 * options.min_step ? before : std::min(step, first * step + options.min_step);
-        if (shorter < step) {
-          shortened = true;
-          crossing = before <= 2 * options.min_step;
-          step = shorter;
-          lambda = current.lambda + step;
-          predicted = system.Predict(current.lin, current.tangent, step);
-          predicted_positions = NodePositions(structure, predicted);
-        }
-      }
-    }
+    const double step = std::min(h, 1.0 - current.lambda);
+    const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
+    const RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
+    const Positions predicted_positions = NodePositions(structure, predicted);
     // The plain corrector's acceptance: the corrected point near the predicted one.
     auto near_prediction = [&](const Linearisation& corrected) {
       const double predicted_move = LargestNodeMove(predicted_positions, current.lin.positions);
@@ -789,28 +763,6 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
       accepted = used >= 0 && near_prediction(trial.lin);
     }
-    if (std::getenv("RAMP_TRACE") && shortcuts.warm) {
-      auto slack = [&](const Positions& x) {
-        std::string m;
-        for (int c = 0; c < structure.num_cables(); ++c) {
-          const Cable& cb = structure.cable(c);
-          m += ((x.col(cb.node_b) - x.col(cb.node_a)).norm() > cb.rest_length) ? '1' : '0';
-        }
-        return m;
-      };
-      const double pm = LargestNodeMove(predicted_positions, current.lin.positions);
-      double cm = -1, ev = kNaN;
-      if (used >= 0) {
-        cm = std::min(LargestNodeMove(trial.lin.positions, predicted_positions),
-                      AlignedMaxDistance(trial.lin.positions, predicted_positions));
-        ev = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(trial.lin.hessian, Eigen::EigenvaluesOnly).eigenvalues()[0];
-      }
-      const double ev0 = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(current.lin.hessian, Eigen::EigenvaluesOnly).eigenvalues()[0];
-      std::fprintf(stderr, "TR lam=%.6f step=%.3e used=%d acc=%d pmove=%.3e cmove=%.3e ev0=%.4g ev=%.4g cur=%s pred=%s trial=%s\n",
-                   current.lambda, step, used, int(accepted), pm, cm, ev0, ev,
-                   slack(current.lin.positions).c_str(), slack(predicted_positions).c_str(),
-                   used >= 0 ? slack(trial.lin.positions).c_str() : "-");
-    }
     if (accepted) {
       result.corrector_iterations += used;
       ++result.steps;
@@ -819,8 +771,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
       keep_warm(current);
-      if (crossing && event_factor > 1) h = std::max(options.min_step, std::min(h, event_factor * step));
-      if (used <= 3 && !shortened) h = std::min(2 * h, options.max_step);
+      if (used <= 3) h = std::min(2 * h, options.max_step);
       continue;
     }
     ++result.rejected_steps;
