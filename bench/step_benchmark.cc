@@ -11,8 +11,9 @@
 //   --fine-reference: also follow every sample's ramp refined F times (default 100;
 //   FineSampleRamp) and F/10 times, and print how many samples the plain and the warm-started
 //   ramps (and the F/10 one, and each candidate refinement G) get other flags or scores (beyond
-//   1e-6 m) for than the refined one, with the samples where the plain ramp differs. Runs before
-//   the check that the warm-started samples agree with the plain ones (which stops the run).
+//   1e-6 m) for than the refined one, with the samples where the plain or the warm-started ramp
+//   differs. Runs before the check that the warm-started samples agree with the plain ones (which
+//   stops the run).
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
 //   --growth: instead, both checks (robustness warm-started and plain) against structure size:
@@ -209,7 +210,8 @@ std::string Flags(const RobustSample& s) {
 // --fine-reference: the samples' plain and warm-started ramps against the same samples' ramps
 // refined `factor` times (FineSampleRamp), and the reference's own convergence (refined factor / 10
 // times against factor times, and each --fine-candidate factor). Prints the counts and each sample
-// the plain ramp gets otherwise: S/s smooth or not, V/v valid or not, E/e same edge or not, score.
+// the plain or the warm-started ramp gets otherwise: S/s smooth or not, V/v valid or not, E/e same
+// edge or not, score.
 void FineReferenceStudy(const StepChecker& robust, const Eigen::VectorXd& forces,
                         const Positions& positions, double factor,
                         const std::vector<double>& candidates) {
@@ -238,12 +240,12 @@ void FineReferenceStudy(const StepChecker& robust, const Eigen::VectorXd& forces
     std::printf("      refined x%g: %.1f ms, %s\n", candidate, 1e3 * c_s,
                 Describe(Disagreement(c, fine, kScoreTolerance)).c_str());
   }
+  auto differs = [&](const RobustSample& a, const RobustSample& b) {
+    return a.smooth != b.smooth || a.valid != b.valid || a.same_edge != b.same_edge ||
+           (a.score != b.score && !(std::abs(a.score - b.score) <= kScoreTolerance));
+  };
   for (std::size_t i = 0; i < plain.size(); ++i) {
-    const bool differs = plain[i].smooth != fine[i].smooth || plain[i].valid != fine[i].valid ||
-                         plain[i].same_edge != fine[i].same_edge ||
-                         (plain[i].score != fine[i].score &&
-                          !(std::abs(plain[i].score - fine[i].score) <= kScoreTolerance));
-    if (differs) {
+    if (differs(plain[i], fine[i]) || differs(warm[i], fine[i])) {
       std::printf("      sample %3zu: plain %s, warm %s, fine x%g %s, fine x%g %s\n", i,
                   Flags(plain[i]).c_str(), Flags(warm[i]).c_str(), coarse_factor,
                   Flags(fine_coarse[i]).c_str(), factor, Flags(fine[i]).c_str());
