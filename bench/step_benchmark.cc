@@ -7,13 +7,15 @@
 //
 // Usage: step_benchmark [--repeats N] [--samples S] [--actuator-error D] [--forces FILE ...]
 //                       [--fine-reference [--fine-factor F] [--fine-candidate G ...]]
-//                       [--growth [--ntrt FILE ...] [--ntrt-length-scale M]]
+//                       [--growth [--ntrt FILE ...] [--ntrt-length-scale M]] [--flag-matrix]
 //   --fine-reference: also follow every sample's ramp refined F times (default 100;
 //   FineSampleRamp) and F/10 times, and print how many samples the plain and the warm-started
 //   ramps (and the F/10 one, and each candidate refinement G) get other flags or scores (beyond
 //   1e-6 m) for than the refined one, with the samples where the plain or the warm-started ramp
 //   differs. Runs before the check that the warm-started samples agree with the plain ones (which
 //   stops the run).
+//   --flag-matrix: also the samples' plain ramps and ramps refined 10, 30, 100, 300 times, and
+//   for each pair how many samples get another smooth or valid flag (FlagMatrix).
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
 //   --growth: instead, both checks (robustness warm-started and plain) against structure size:
@@ -253,11 +255,41 @@ void FineReferenceStudy(const StepChecker& robust, const Eigen::VectorXd& forces
   }
 }
 
+// --flag-matrix: the samples' plain ramps and the ramps refined 10, 30, 100 and 300 times
+// (FineSampleRamp), and for each pair the number of samples whose smooth or valid flag differs
+// (the snap test's dependence on the step sequence), with the samples each ramp calls smooth.
+void FlagMatrix(const StepChecker& robust, const Eigen::VectorXd& forces,
+                const Positions& positions) {
+  const std::vector<double> factors = {1, 10, 30, 100, 300};
+  std::vector<std::vector<RobustSample>> runs;
+  for (double f : factors) {
+    runs.push_back(f == 1 ? robust.RobustSamples(forces, positions, false)
+                          : robust.RobustSamples(forces, positions,
+                                                 FineSampleRamp(robust.options().ramp, f)));
+  }
+  std::printf("    flag matrix (samples with another smooth or valid flag; diagonal: smooth count)\n");
+  std::printf("    %8s", "");
+  for (double f : factors) std::printf(" %6s", f == 1 ? "plain" : ("x" + std::to_string(int(f))).c_str());
+  std::printf("\n");
+  for (std::size_t a = 0; a < runs.size(); ++a) {
+    std::printf("    %8s", factors[a] == 1 ? "plain" : ("x" + std::to_string(int(factors[a]))).c_str());
+    for (std::size_t b = 0; b < runs.size(); ++b) {
+      int n = 0;
+      for (std::size_t i = 0; i < runs[a].size(); ++i) {
+        n += a == b ? runs[a][i].smooth
+                    : (runs[a][i].smooth != runs[b][i].smooth || runs[a][i].valid != runs[b][i].valid);
+      }
+      std::printf(" %6d", n);
+    }
+    std::printf("\n");
+  }
+}
+
 int Main(int argc, char** argv) {
   int repeats = 20, samples = 200;
   double actuator_error = 2.0;
   std::vector<std::string> files, ntrt_files;
-  bool growth = false, fine_reference = false;
+  bool growth = false, fine_reference = false, flag_matrix = false;
   double ntrt_scale = 1.0, fine_factor = 100.0;
   std::vector<double> fine_candidates;
   for (int i = 1; i < argc; ++i) {
@@ -268,6 +300,8 @@ int Main(int argc, char** argv) {
     };
     if (arg == "--fine-reference")
       fine_reference = true;
+    else if (arg == "--flag-matrix")
+      flag_matrix = true;
     else if (arg == "--fine-candidate")
       fine_candidates.push_back(std::stod(next()));
     else if (arg == "--fine-factor")
@@ -366,6 +400,7 @@ int Main(int argc, char** argv) {
     if (fine_reference && samples > 0) {
       FineReferenceStudy(robust, forces, eq.positions, fine_factor, fine_candidates);
     }
+    if (flag_matrix && samples > 0) FlagMatrix(robust, forces, eq.positions);
     // Verification of the warm-started samples: every sample's score within 1e-9 m of its plain
     // ramp's and the same flags.
     double largest_difference = 0;
