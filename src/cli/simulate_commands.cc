@@ -223,6 +223,7 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
                      {"tipped_over_planned_edge", s.tipped_over_planned_edge},
                      {"planned_landing_face_nodes", p.landing_nodes},
                      {"rest_face_nodes", s.rest_face_nodes[0] >= 0 ? json(s.rest_face_nodes) : json(nullptr)},
+                     {"contacts", s.contacts},
                      {"landed_as_planned", s.landed_as_planned},
                      {"lift_time_s", JsonNumber(s.lift_time)},
                      {"rest_time_s", JsonNumber(s.rest_time)},

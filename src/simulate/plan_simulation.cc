@@ -362,7 +362,8 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
         std::min(planned.tipping_edge[0], planned.tipping_edge[1]),
         std::max(planned.tipping_edge[0], planned.tipping_edge[1])};
     step.tipped_over_planned_edge = step.tipping_edge == planned_edge;
-    step.landed_as_planned = SameSet(step.rest_face_nodes, planned.landing_nodes);
+    step.contacts = static_cast<int>(contact.size());
+    step.landed_as_planned = contact.size() == 3 && SameSet(step.rest_face_nodes, planned.landing_nodes);
     step.center_of_mass = world(model.CenterOfMass());
     step.position_error = (step.center_of_mass - planned.center_of_mass).norm();
     if (step.landed_as_planned) {
@@ -399,8 +400,10 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
         if (!check.IsValid(structure, &why)) throw std::invalid_argument("replanned: " + why);
       }
     } else {
-      const std::string miss = name + " rests on " + Nodes(step.rest_face_nodes) +
-                               ", planned " + Nodes(planned.landing_nodes);
+      const std::string miss =
+          name + " rests on " + Nodes(step.rest_face_nodes) +
+          (step.contacts > 3 ? " (" + std::to_string(step.contacts) + " nodes on the ground)" : "") +
+          ", planned " + Nodes(planned.landing_nodes);
       if (result.message.empty()) result.message = miss;
       if (options.stop_at_first_miss) {
         result.termination = PlanSimulationTermination::kMissed;

@@ -97,7 +97,9 @@ struct SimulatedStep {
   std::array<int, 2> tipping_edge{-1, -1};   // support nodes still down at the first lift-off
   std::array<int, 3> rest_face_nodes{-1, -1, -1};  // the three lowest contact nodes, sorted
   bool tipped_over_planned_edge = false;
-  bool landed_as_planned = false;  // rests on exactly the planned landing face
+  int contacts = 0;  // nodes touching the ground at the end
+  // Rests on exactly the planned landing face: its three nodes, and they alone, touch the ground.
+  bool landed_as_planned = false;
   double lift_time = std::numeric_limits<double>::quiet_NaN();  // s from the step's ramp start
   // When the CoM's ground projection first left the support triangle (s from the step's ramp
   // start) and the ramp fraction then (0: the previous forces, 1: the step's).
