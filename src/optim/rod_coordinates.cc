@@ -558,12 +558,11 @@ Eigen::VectorXd CorotationalRetraction::SecondOrderOperator::Apply(const Eigen::
 Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
     const Structure& structure, const TangentSpace& tangent, const RodConfiguration& configuration,
     const Positions& positions, const Positions& node_gradient) const {
+  // The operator's rotation maps and 3 × 3 forms, assembled: Σ W_aᵀ A W_b over each term's rods.
+  const SecondOrderOperator g =
+      SecondOrderOperatorAt(structure, tangent, configuration, positions, node_gradient);
   const int num_rods = structure.num_rods();
-  std::vector<std::vector<int>> rods;
-  std::vector<std::vector<Eigen::Matrix<double, 3, 5>>> blocks;
-  RotationMaps(structure, tangent, positions, &rods, &blocks);
-  const Eigen::Matrix3Xd subtree = SubtreeForces(structure, node_gradient);
-  const std::vector<int>& index = tangent.reduced_index();
+  const std::vector<int>& index = g.reduced_index_;
   std::vector<Eigen::Triplet<double>> triplets;
   auto add = [&](const std::vector<int>& rs, const std::vector<Eigen::Matrix<double, 3, 5>>& ws,
                  const Eigen::Matrix3d& a) {
@@ -582,28 +581,33 @@ Eigen::SparseMatrix<double> CorotationalRetraction::SecondOrderTerm(
       }
     }
   };
+  // Rod r's rotation map W_r: the rods it reads and their 3 × 5 blocks.
+  auto rods_of = [&](int r) {
+    return std::vector<int>(g.rods_.begin() + g.rod_begin_[r], g.rods_.begin() + g.rod_begin_[r + 1]);
+  };
+  auto blocks_of = [&](int r) {
+    return std::vector<Eigen::Matrix<double, 3, 5>>(g.blocks_.begin() + g.rod_begin_[r],
+                                                    g.blocks_.begin() + g.rod_begin_[r + 1]);
+  };
   for (int q = 0; q < num_rods; ++q) {
     const int p = parent_[q];
     if (p >= 0) {
-      const Eigen::Vector3d d = configuration.centers.col(q) - configuration.centers.col(p);
-      const Eigen::Vector3d sum = subtree.col(q);
-      const Eigen::Matrix3d a = EdgeForm(d, sum);
-      std::vector<int> rs = rods[p];
+      // The edge's mean rotation ω̄ = ½ (W_p + W_q) δ.
+      std::vector<int> rs = rods_of(p);
       std::vector<Eigen::Matrix<double, 3, 5>> ws;
-      for (const auto& b : blocks[p]) ws.push_back(0.5 * b);
-      for (std::size_t k = 0; k < rods[q].size(); ++k) {
-        auto it = std::find(rs.begin(), rs.end(), rods[q][k]);
+      for (const auto& b : blocks_of(p)) ws.push_back(0.5 * b);
+      for (int k = g.rod_begin_[q]; k < g.rod_begin_[q + 1]; ++k) {
+        auto it = std::find(rs.begin(), rs.end(), g.rods_[k]);
         if (it == rs.end()) {
-          rs.push_back(rods[q][k]);
-          ws.push_back(0.5 * blocks[q][k]);
+          rs.push_back(g.rods_[k]);
+          ws.push_back(0.5 * g.blocks_[k]);
         } else {
-          ws[it - rs.begin()] += 0.5 * blocks[q][k];
+          ws[it - rs.begin()] += 0.5 * g.blocks_[k];
         }
       }
-      add(rs, ws, a);
+      add(rs, ws, g.edge_[q]);
     }
-    add(rods[q], blocks[q],
-        DirectionForm(structure.rod(q), configuration.directions.col(q), node_gradient));
+    add(rods_of(q), blocks_of(q), g.rod_[q]);
   }
   Eigen::SparseMatrix<double> result(tangent.reduced_dimension(), tangent.reduced_dimension());
   result.setFromTriplets(triplets.begin(), triplets.end());
