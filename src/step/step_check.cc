@@ -790,21 +790,26 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // ramp's, bit for bit); the candidates are tried only when it did not converge (a long descent,
     // the snaps of far landings), else a near landing (a smooth continuation across a cable's
     // slack point) could be replaced by a far candidate that also converges and lies lower.
-    bool must_leave = false;
-    EquilibriumResult short_landing;
-    if (shortcuts.landings) {
+    // The energy-descending landing: Newton from the branch end's state at `past` within
+    // `max_newton` steps (its stability is not needed: the corrector linearises the landed
+    // state), then the corrector from where it settled; both's iterations, or −1.
+    auto descend = [&](int max_newton, bool* converged) {
       const NewtonSolver newton({.residual_tolerance = tol,
-                                 .max_iterations = kShortLandingSteps,
+                                 .max_iterations = max_newton,
                                  .compute_stability = false});
-      short_landing =
+      const EquilibriumResult settled =
           newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
-      must_leave = !short_landing.converged();
-      if (short_landing.converged()) {
-        used_landing =
-            system.Correct(past, RodConfigurationFromPositions(structure, short_landing.positions),
-                           tol, max_it, &landed.lin);
-        if (used_landing >= 0) used_landing += short_landing.iterations;
-      }
+      *converged = settled.converged();
+      if (!settled.converged()) return -1;
+      const int used = system.Correct(
+          past, RodConfigurationFromPositions(structure, settled.positions), tol, max_it, &landed.lin);
+      return used >= 0 ? used + settled.iterations : -1;
+    };
+    bool must_leave = false;
+    bool short_converged = false;
+    if (shortcuts.landings) {
+      used_landing = descend(kShortLandingSteps, &short_converged);
+      must_leave = !short_converged;
     }
     if (must_leave) {
       const Eigen::VectorXd past_actuation = system.Actuation(past);
@@ -830,17 +835,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         break;
       }
     }
-    if (used_landing < 0 && !(short_landing.converged())) {
-      // (Its stability is not needed: the corrector below linearises the landed state.)
-      const NewtonSolver newton({.residual_tolerance = tol, .compute_stability = false});
-      const EquilibriumResult settled =
-          newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
-      if (settled.converged()) {
-        used_landing =
-            system.Correct(past, RodConfigurationFromPositions(structure, settled.positions), tol,
-                           max_it, &landed.lin);
-      }
-      if (used_landing >= 0) used_landing += settled.iterations;
+    if (used_landing < 0 && !short_converged) {
+      bool converged = false;
+      used_landing = descend(NewtonSolverOptions{}.max_iterations, &converged);
     }
     if (used_landing < 0) {
       result.message = "the path ends at fraction " + Fmt(current.lambda) +
