@@ -363,7 +363,7 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
         std::max(planned.tipping_edge[0], planned.tipping_edge[1])};
     step.tipped_over_planned_edge = step.tipping_edge == planned_edge;
     step.contacts = static_cast<int>(contact.size());
-    step.landed_as_planned = contact.size() == 3 && SameSet(step.rest_face_nodes, planned.landing_nodes);
+    step.landed_as_planned = RestsOnlyOn(contact, planned.landing_nodes);
     step.center_of_mass = world(model.CenterOfMass());
     step.position_error = (step.center_of_mass - planned.center_of_mass).norm();
     if (step.landed_as_planned) {

@@ -186,6 +186,11 @@ std::string StepSimulationResult::BriefReport() const {
   return os.str();
 }
 
+bool RestsOnlyOn(const std::vector<int>& contact_nodes, const std::array<int, 3>& face) {
+  return std::set<int>(contact_nodes.begin(), contact_nodes.end()) ==
+         std::set<int>(face.begin(), face.end());
+}
+
 StepSimulationResult SimulateStep(const Structure& structure, const Eigen::VectorXd& start_actuation,
                                   const Eigen::VectorXd& step_actuation, int support_face,
                                   const StepSimulationOptions& options) {
@@ -433,9 +438,7 @@ StepSimulationResult SimulateStep(const Structure& structure, const Eigen::Vecto
   }
   if (options.predicted_face) {
     const std::set<int> predicted(options.predicted_face->begin(), options.predicted_face->end());
-    // On the face means on it alone: its three nodes are the only ones touching the ground (a
-    // robot folded flat, or lying across an edge on four or more contacts, rests on no face).
-    result.landed_on_predicted_face = predicted == contact;
+    result.landed_on_predicted_face = RestsOnlyOn(result.contact_nodes, *options.predicted_face);
     const std::set<int> touchdown(result.touchdown_face_nodes.begin(),
                                   result.touchdown_face_nodes.end());
     result.touched_down_on_predicted_face = predicted == touchdown;

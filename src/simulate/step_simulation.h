@@ -152,6 +152,11 @@ struct StepSimulationResult {
   std::string BriefReport() const;
 };
 
+// Whether a robot whose nodes `contact_nodes` touch the ground rests on the triangle `face`: its
+// three nodes are those contacts, and they alone (a robot folded flat, or lying across an edge on
+// four or more contacts, rests on no face).
+bool RestsOnlyOn(const std::vector<int>& contact_nodes, const std::array<int, 3>& face);
+
 // Simulates one step of `structure` standing on closed face `support_face` (index into
 // structure.closed_faces()): actuation from `start_actuation` to `step_actuation` (N, one per
 // cable each). Throws std::invalid_argument for invalid options, actuation (ValidateActuation),

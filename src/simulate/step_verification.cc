@@ -222,9 +222,7 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                                                   : std::array<int, 2>{-1, -1});
   out.landing_holds = s.landed_on_predicted_face.value_or(false);
   out.momentum_landing_holds = out.landing_holds;
-  // As landed_on_predicted_face: the triangle's three nodes are the only contacts at rest.
-  out.quasi_static_landing_holds =
-      s.contact_nodes.size() == 3 && s.rest_face_nodes == p.quasi_static_rest_nodes;
+  out.quasi_static_landing_holds = RestsOnlyOn(s.contact_nodes, p.quasi_static_rest_nodes);
   out.touchdown_holds = p.edge[0] >= 0
                             ? s.tipped && Sorted(s.touchdown_face_nodes) == p.quasi_static_rest_nodes
                             : out.landing_holds;

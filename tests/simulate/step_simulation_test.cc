@@ -239,6 +239,14 @@ TEST(StepSimulation, RefusesBadInputNamingIt) {
 namespace tensegrity {
 namespace {
 
+TEST(StepSimulation, RestsOnlyOnAFaceWhoseThreeNodesAreTheOnlyContacts) {
+  EXPECT_TRUE(RestsOnlyOn({7, 2, 5}, {2, 5, 7}));       // any order
+  EXPECT_FALSE(RestsOnlyOn({2, 5, 7, 9}, {2, 5, 7}));   // a fourth node down: on no face
+  EXPECT_FALSE(RestsOnlyOn({2, 5}, {2, 5, 7}));         // one of its nodes is up
+  EXPECT_FALSE(RestsOnlyOn({2, 5, 8}, {2, 5, 7}));      // another triangle
+  EXPECT_FALSE(RestsOnlyOn({}, {-1, -1, -1}));          // no prediction, no contacts
+}
+
 // The robust LN_COBYLA answer of seed 1 (search --strategy nlopt:LN_COBYLA --objective robust
 // --seed 1) with the default 1 kg rods: it does not tip but folds flat, four or more nodes down. The three
 // lowest contacts form a face, yet more nodes touch the ground, so it rests on no single face
