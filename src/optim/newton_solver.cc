@@ -349,10 +349,13 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
   const bool corrected = o.trust_region_cg_iterations > 0 && !o.trust_region_corotational_model &&
                          !inertia_correcting && hessian.sparse();
   CorotationalRetraction::SecondOrderOperator second_order;
-  // The model's Hessian times v: H v, plus G v with the corrected model.
+  // H v, and the model's Hessian times v: H v, plus G v with the corrected model.
+  auto hessian_product = [&](const Eigen::VectorXd& v) -> Eigen::VectorXd {
+    return hessian.sparse() ? Eigen::VectorXd(hessian.sparse_matrix() * v)
+                            : Eigen::VectorXd(hessian.dense_matrix() * v);
+  };
   auto model_product = [&](const Eigen::VectorXd& v) -> Eigen::VectorXd {
-    Eigen::VectorXd product = hessian.sparse() ? Eigen::VectorXd(hessian.sparse_matrix() * v)
-                                               : Eigen::VectorXd(hessian.dense_matrix() * v);
+    Eigen::VectorXd product = hessian_product(v);
     if (corrected) product += second_order.Apply(v);
     return product;
   };
@@ -436,9 +439,7 @@ EquilibriumResult SolveByTrustRegion(const NewtonSolverOptions& o, const Structu
       predicted = -0.5 * gradient.dot(step);
     } else {
       const Eigen::VectorXd curvature =
-          corrected_step ? model_product(step)
-                         : (hessian.sparse() ? Eigen::VectorXd(hessian.sparse_matrix() * step)
-                                             : Eigen::VectorXd(hessian.dense_matrix() * step));
+          corrected_step ? model_product(step) : hessian_product(step);
       // Decrease of the quadratic model m(δ) = E + gᵀδ + ½ δᵀHδ (H + G with the corrected one).
       predicted = -(gradient.dot(step) + 0.5 * step.dot(curvature));
     }
