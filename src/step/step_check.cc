@@ -455,6 +455,14 @@ struct WarmPoint {
   std::vector<int> pattern;
 };
 
+// A state a ramp landed on after a snap (just past its branch's end), offered to the ramps of
+// nearby structures as a warm landing (RampShortcuts::landings). No factor: a default-constructed
+// Eigen::LLT leaves its status uninitialised, and moving one reads it.
+struct LandedState {
+  double lambda = 0;
+  RodConfiguration configuration;
+};
+
 }  // namespace
 
 // The weightless ramp's start corrected at λ = 0, shared by every ramp of a StepChecker (it
@@ -492,10 +500,10 @@ struct RampShortcuts {
   // branch end the corrector first runs from each of them at λ just past the end, and takes the
   // first that converges to a stable equilibrium farther than snap_distance from the branch end
   // and lower in energy there, instead of the energy-descending solve from the branch end.
-  const std::vector<WarmPoint>* landings = nullptr;
+  const std::vector<LandedState>* landings = nullptr;
   // Receives this ramp's landed states found by the energy-descending solve (for `landings` of
   // other ramps).
-  std::vector<WarmPoint>* record_landings = nullptr;
+  std::vector<LandedState>* record_landings = nullptr;
 };
 
 // At most this many of RampShortcuts::landings are tried at one branch end.
@@ -817,7 +825,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       const double end_energy =
           EnergyAndNodeGradient(structure, past_actuation, current.lin.positions, &gradient_scratch);
       int tries = 0;
-      for (const WarmPoint& w : *shortcuts.landings) {
+      for (const LandedState& w : *shortcuts.landings) {
         if (++tries > kMaxWarmLandingTries) break;
         // (As many iterations as the ramp's start gets: the landed state is a λ-step away.)
         const int used = system.Correct(past, w.configuration, tol, 4 * max_it, &landed.lin);
@@ -845,10 +853,8 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       break;
     }
     if (shortcuts.record_landings && result.warm_landings == warm_landings_before) {
-      WarmPoint point;
-      point.lambda = past;
-      point.configuration = landed.lin.configuration;
-      shortcuts.record_landings->push_back(std::move(point));
+      shortcuts.record_landings->push_back(
+          {.lambda = past, .configuration = landed.lin.configuration});
     }
     result.corrector_iterations += used_landing;
     landed.lambda = past;
@@ -1260,8 +1266,8 @@ class SampleRunner {
     }
   }
 
-  RobustSample Run(const Perturbation& p, const std::vector<WarmPoint>* landings = nullptr,
-                   std::vector<WarmPoint>* record_landings = nullptr) const {
+  RobustSample Run(const Perturbation& p, const std::vector<LandedState>* landings = nullptr,
+                   std::vector<LandedState>* record_landings = nullptr) const {
     const StepCheckOptions& o = checker_.options();
     const int cables = checker_.structure().num_cables();
     RobustSample out;
@@ -1289,8 +1295,8 @@ class SampleRunner {
 
   // The shortcuts of one sample: the nominal start when the sample's structure is the nominal
   // one at λ = 0 (no stiffness or rest-length error).
-  RampShortcuts SampleShortcuts(const Perturbation& p, const std::vector<WarmPoint>* landings,
-                                std::vector<WarmPoint>* record_landings) const {
+  RampShortcuts SampleShortcuts(const Perturbation& p, const std::vector<LandedState>* landings,
+                                std::vector<LandedState>* record_landings) const {
     RampShortcuts shortcuts = shortcuts_;
     if (have_start_ && p.stiffness.isZero(0) && p.rest.isZero(0)) shortcuts.start = &start_;
     if (warm_path_) {
@@ -1308,12 +1314,12 @@ class SampleRunner {
     // Warm-started path: the first kPilotSamples samples run first, one after the other, with the
     // nominal ramp's landings; the landings they find by the energy-descending solve join those
     // for the other samples (the same for any thread count).
-    std::vector<WarmPoint> landings = landings_;
+    std::vector<LandedState> landings = landings_;
     const int pilots = warm_path_ ? std::min(kPilotSamples, samples) : 0;
     for (int i = 0; i < pilots; ++i) {
-      std::vector<WarmPoint> found;
+      std::vector<LandedState> found;
       outcomes[i] = Run(perturbations[i], &landings_, &found);
-      for (WarmPoint& w : found) landings.push_back(std::move(w));
+      for (LandedState& w : found) landings.push_back(std::move(w));
     }
     std::atomic<int> next{pilots};
     auto worker = [&] {
@@ -1342,7 +1348,7 @@ class SampleRunner {
   std::vector<WarmPoint> warm_;
   // Samples run before the others to collect landings (warm-started path).
   static constexpr int kPilotSamples = 16;
-  std::vector<WarmPoint> landings_;  // the nominal ramp's landed states
+  std::vector<LandedState> landings_;  // the nominal ramp's landed states
   bool warm_path_ = false;           // warm-started samples (the nominal ramp was followed)
   Linearisation start_;  // the nominal ramp's corrected start
   bool have_start_ = false;
