@@ -7,6 +7,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -506,6 +508,13 @@ struct RampShortcuts {
   std::vector<LandedState>* record_landings = nullptr;
 };
 
+// Steps below min_step, down to this fraction of it, resolve a step whose Hermite consistency
+// fails (FollowRampImpl), and the branch end's bisection stops at this width.
+constexpr double kSmallestResolvingStep = 1.0 / 4096;
+// An accepted step's Hermite inconsistency (HermiteInconsistency) is at most this fraction of
+// snap_distance; the next step is sized for kHermiteTarget of that at the cubic rate.
+constexpr double kHermiteFraction = 0.5;
+constexpr double kHermiteTarget = 0.5;
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
@@ -658,10 +667,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
                                       .factor = state.lin.llt,
                                       .pattern = state.lin.tangent->reduced_index()});
   };
-  // After a rejected step this path has left the nominal one's step sequence (it nears a branch
-  // end the nominal path does not have there): no warm starts from then on.
+  // The nominal ramp's point at this λ, if any (where this path keeps the nominal one's step
+  // sequence, rejected steps included; a warm start is only a start: its point is accepted by the
+  // same tests, the consistency with the branch included).
   auto warm_at = [&](double lambda) -> const WarmPoint* {
-    if (!shortcuts.warm || result.rejected_steps > 0) return nullptr;
+    if (!shortcuts.warm) return nullptr;
     for (const WarmPoint& w : *shortcuts.warm) {
       if (w.lambda == lambda) return &w;
     }
@@ -742,6 +752,34 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   };
   if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
 
+  // The Hermite (trapezoid) consistency of two linearised points a and b (with their tangents) as
+  // points of one smooth branch: the shapes predicted from each to the middle λ (a forward, b
+  // backward) differ by O(h³) on a smooth branch (the retraction's second-order terms cancel to
+  // that order), by O(h |Δx'|) across a cable's slack switch (E is C¹ there), and by about the
+  // jump when b lies on another branch (a corrector that landed past a fold). Largest node
+  // distance, rigid motions aside (the two points' gauges may pin other coordinates), m.
+  const double hermite_tolerance = kHermiteFraction * options.snap_distance;
+  const double smallest_step = kSmallestResolvingStep * options.min_step;
+  auto inconsistency = [&](const PathState& a, const PathState& b) {
+    const double half = 0.5 * (b.lambda - a.lambda);
+    const Positions from_a = NodePositions(structure, system.Predict(a.lin, a.tangent, half));
+    const Positions from_b = NodePositions(structure, system.Predict(b.lin, b.tangent, -half));
+    const double plain = LargestNodeMove(from_a, from_b);
+    if (plain <= hermite_tolerance) return plain;
+    return std::min(plain, AlignedMaxDistance(from_a, from_b));
+  };
+  // The step after a rejected one whose inconsistency was e: halved as often as the cubic rate
+  // needs to bring e to kHermiteTarget of the tolerance (at least once; halvings, not the rate's
+  // step itself, so that nearby ramps keep the same λ sequence, the robustness samples' warm
+  // starts).
+  auto hermite_shortened = [&](double step, double e) {
+    double shorter = 0.5 * step;
+    while (shorter > smallest_step && e * std::pow(shorter / step, 3) > kHermiteTarget * hermite_tolerance) {
+      shorter *= 0.5;
+    }
+    return std::max(shorter, smallest_step);
+  };
+
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
   PathState trial;
@@ -771,15 +809,33 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
       accepted = used >= 0 && near_prediction(trial.lin);
     }
+    // The step must be consistent with one smooth branch (inconsistency): else the corrector may
+    // have landed past a fold on another branch (a steep predictor moves far, and so may the
+    // corrector), so it is shortened like a rejected step, below min_step too (the corrector
+    // converged: the path is there, only steep or kinked); then no jump hides in an accepted step
+    // and the branch end is found whatever the step sequence.
+    double error = 0;
+    if (accepted) {
+      trial.lambda = lambda;
+      trial.tangent = system.Tangent(trial.lin);
+      error = inconsistency(current, trial);
+      if (std::getenv("RAMP_TRACE")) std::fprintf(stderr, "trial %.9f step %.3g used %d err %.3g\n", lambda, step, used, error);
+      if (!(error <= hermite_tolerance) && step > smallest_step) {
+        ++result.rejected_steps;
+        h = hermite_shortened(step, error);
+        continue;
+      }
+    }
     if (accepted) {
       result.corrector_iterations += used;
       ++result.steps;
-      trial.lambda = lambda;
       record(trial);
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
       keep_warm(current);
       if (used <= 3) h = std::min(2 * h, options.max_step);
+      // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
+      if (h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
       continue;
     }
     ++result.rejected_steps;
@@ -801,17 +857,21 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // The energy-descending landing: Newton from the branch end's state at `past` within
     // `max_newton` steps (its stability is not needed: the corrector linearises the landed
     // state), then the corrector from where it settled; both's iterations, or −1.
-    auto descend = [&](int max_newton, bool* converged) {
+    auto descend_to = [&](const PathState& from, double at, int max_newton, bool* converged,
+                          PathState* out) {
       const NewtonSolver newton({.residual_tolerance = tol,
                                  .max_iterations = max_newton,
                                  .compute_stability = false});
       const EquilibriumResult settled =
-          newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
+          newton.Solve(structure, system.Actuation(at), {.start = from.lin.positions});
       *converged = settled.converged();
       if (!settled.converged()) return -1;
       const int used = system.Correct(
-          past, RodConfigurationFromPositions(structure, settled.positions), tol, max_it, &landed.lin);
+          at, RodConfigurationFromPositions(structure, settled.positions), tol, max_it, &out->lin);
       return used >= 0 ? used + settled.iterations : -1;
+    };
+    auto descend = [&](int max_newton, bool* converged) {
+      return descend_to(current, past, max_newton, converged, &landed);
     };
     bool must_leave = false;
     bool short_converged = false;
@@ -858,8 +918,93 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     }
     result.corrector_iterations += used_landing;
     landed.lambda = past;
+    double jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+    if (jump > options.snap_distance) {
+      // A fold, or a steep but continuous path (a soft mode after a cable went slack moves the
+      // shape some mm per min_step)? A landing consistent with the branch end as a point of one
+      // smooth branch is continuous. Else the branch's end is located by bisection in λ down to
+      // kSmallestResolvingStep min_step, with the steps' corrector and consistency test from the
+      // last point of the path (each point it accepts is one), and the robot lands again just
+      // past that: a fold's jump stays finite there however fine the bisection (D + c√h), a
+      // continuous path's does not (the landing is then within snap_distance and followed on).
+      landed.tangent = system.Tangent(landed.lin);
+      if (inconsistency(current, landed) <= hermite_tolerance) {
+        jump = 0;
+        ++result.continued_branch_ends;
+      } else {
+        // The corrector from the path failed at `beyond` (the rejected step's end).
+        double beyond = std::min(past, current.lambda + step);
+        while (beyond - current.lambda > smallest_step) {
+          const double mid = 0.5 * (current.lambda + beyond);
+          const RodConfiguration guess =
+              system.Predict(current.lin, current.tangent, mid - current.lambda);
+          const Positions guess_positions = NodePositions(structure, guess);
+          const int used_mid = system.Correct(mid, guess, tol, max_it, &trial.lin);
+          bool on_path = false;
+          if (used_mid >= 0) {
+            const double allowed =
+                options.max_correction_ratio *
+                    LargestNodeMove(guess_positions, current.lin.positions) +
+                options.corrector_floor;
+            if (LargestNodeMove(trial.lin.positions, guess_positions) <= allowed ||
+                AlignedMaxDistance(trial.lin.positions, guess_positions) <= allowed) {
+              trial.lambda = mid;
+              trial.tangent = system.Tangent(trial.lin);
+              on_path = inconsistency(current, trial) <= hermite_tolerance;
+            }
+          }
+          if (!on_path) {
+            beyond = mid;
+            continue;
+          }
+          result.corrector_iterations += used_mid;
+          ++result.steps;
+          record(trial);
+          note_crossing(current, trial, false, 0);
+          std::swap(current, trial);
+          keep_warm(current);
+        }
+        // Land just past the located end: a descent of kShortLandingSteps Newton steps from
+        // it, else the corrector from the landing at `past` (when it converges to a stable
+        // equilibrium farther than snap_distance and lower in energy: the same far branch),
+        // else the full descent.
+        const double at = std::min(1.0, current.lambda + 2 * smallest_step);
+        PathState again;
+        bool converged = false;
+        int used_again =
+            descend_to(current, at, kShortLandingSteps, &converged, &again);
+        if (used_again < 0 && !converged) {
+          const int used = system.Correct(at, landed.lin.configuration, tol, max_it, &again.lin);
+          if (used >= 0 &&
+              AlignedMaxDistance(current.lin.positions, again.lin.positions) >
+                  options.snap_distance) {
+            Positions gradient_scratch;
+            const Eigen::VectorXd at_actuation = system.Actuation(at);
+            if (EnergyAndNodeGradient(structure, at_actuation, again.lin.positions,
+                                      &gradient_scratch) <
+                EnergyAndNodeGradient(structure, at_actuation, current.lin.positions,
+                                      &gradient_scratch)) {
+              used_again = used;
+            }
+          }
+          if (used_again < 0) {
+            used_again =
+                descend_to(current, at, NewtonSolverOptions{}.max_iterations, &converged, &again);
+          }
+        }
+        if (used_again < 0) {
+          result.message = "the path ends at fraction " + Fmt(current.lambda) +
+                           " and no stable equilibrium was found just past it";
+          break;
+        }
+        result.corrector_iterations += used_again;
+        again.lambda = at;
+        std::swap(landed, again);
+        jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+        if (!(jump > options.snap_distance)) ++result.continued_branch_ends;
+      }
+    }
     record(landed);
-    const double jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
     if (jump > options.snap_distance) {
       RampSnap snap{.fraction = current.lambda,
                     .jump = jump,

@@ -155,6 +155,9 @@ struct RampResult {
   double max_jump = 0;            // largest snap, m (0: none)
   int steps = 0;                  // accepted continuation steps
   int rejected_steps = 0;         // halved steps
+  // Branch ends with a landing farther than snap_distance that turned out to be on the path: a
+  // steep but continuous stretch, followed on (FollowRamp; not snaps).
+  int continued_branch_ends = 0;
   int corrector_iterations = 0;   // Newton iterations, all steps
   // Branch ends where the landing was corrected from a nearby ramp's landed state instead of an
   // energy-descending solve (robustness samples only: their nominal ramp's landings).
