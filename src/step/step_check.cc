@@ -515,11 +515,27 @@ constexpr double kSmallestResolvingStep = 1.0 / 4096;
 // snap_distance; the next step is sized for kHermiteTarget of that at the cubic rate.
 constexpr double kHermiteFraction = 0.5;
 constexpr double kHermiteTarget = 0.5;
+// A step towards a cable's slack switch ends this fraction of the way to it (FollowRampImpl).
+constexpr double kSlackAim = 0.9;
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
 // landing tried).
 constexpr int kShortLandingSteps = 6;
+
+// The first fraction θ of the straight way from shape `a` to shape `b` at which a cable's stretch
+// (length − rest length) changes sign, interpolated linearly; kInf when none does. Where one does,
+// E is only C¹ and the path has a kink (its tangent jumps).
+double FirstSlackSwitch(const Structure& structure, const Positions& a, const Positions& b) {
+  double first = kInf;
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    const double sa = (a.col(cable.node_b) - a.col(cable.node_a)).norm() - cable.rest_length;
+    const double sb = (b.col(cable.node_b) - b.col(cable.node_a)).norm() - cable.rest_length;
+    if ((sa > 0) != (sb > 0)) first = std::min(first, sa / (sa - sb));
+  }
+  return first;
+}
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->configuration = from.configuration;
@@ -780,14 +796,35 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     return std::max(shorter, smallest_step);
   };
 
+  // The step towards a slack switch `distance` ahead in λ: to just short of it (kSlackAim of the
+  // way) while it is more than 2 min_step ahead, then across it by min_step (the kink near the
+  // step's start); kInf when there is none.
+  auto slack_aimed = [&](double distance) {
+    if (!(distance < kInf)) return kInf;
+    return distance > 2 * options.min_step ? kSlackAim * distance : distance + options.min_step;
+  };
+
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
-    const double step = std::min(h, 1.0 - current.lambda);
-    const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
-    const RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
-    const Positions predicted_positions = NodePositions(structure, predicted);
+    double step = std::min(h, 1.0 - current.lambda);
+    bool to_end = 1.0 - current.lambda <= h;
+    RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
+    Positions predicted_positions = NodePositions(structure, predicted);
+    // A cable's slack switch ahead (along the predictor): the kink is approached by steps ending
+    // just short of it and crossed by a short step (slack_aimed), so that the step across it
+    // passes the consistency test without a cascade of halvings.
+    const double switch_at =
+        FirstSlackSwitch(structure, current.lin.positions, predicted_positions) * step;
+    const bool aimed = slack_aimed(switch_at) < step;
+    if (aimed) {
+      step = slack_aimed(switch_at);
+      to_end = false;
+      predicted = system.Predict(current.lin, current.tangent, step);
+      predicted_positions = NodePositions(structure, predicted);
+    }
+    const double lambda = to_end ? 1.0 : current.lambda + step;
     // The plain corrector's acceptance: the corrected point near the predicted one.
     auto near_prediction = [&](const Linearisation& corrected) {
       const double predicted_move = LargestNodeMove(predicted_positions, current.lin.positions);
@@ -822,7 +859,13 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       if (std::getenv("RAMP_TRACE")) std::fprintf(stderr, "trial %.9f step %.3g used %d err %.3g\n", lambda, step, used, error);
       if (!(error <= hermite_tolerance) && step > smallest_step) {
         ++result.rejected_steps;
-        h = hermite_shortened(step, error);
+        // A kink (a slack switch between the two points) is aimed at as above, else the step is
+        // shortened at the cubic rate.
+        const double kink =
+            FirstSlackSwitch(structure, current.lin.positions, trial.lin.positions) * step;
+        h = std::max(smallest_step,
+                     std::min(hermite_shortened(step, error) * (kink < kInf ? kInf : 1.0),
+                              std::min(slack_aimed(kink), 0.9 * step)));
         continue;
       }
     }
@@ -833,9 +876,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
       keep_warm(current);
-      if (used <= 3) h = std::min(2 * h, options.max_step);
+      if (used <= 3 && !aimed) h = std::min(2 * h, options.max_step);
       // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
-      if (h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
+      if (!aimed && h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
       continue;
     }
     ++result.rejected_steps;
