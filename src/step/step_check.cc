@@ -517,6 +517,8 @@ constexpr double kHermiteFraction = 0.5;
 constexpr double kHermiteTarget = 0.5;
 // A step towards a cable's slack switch ends this fraction of the way to it (FollowRampImpl).
 constexpr double kSlackAim = 0.9;
+// A cable's slack switch nearer than this in λ is crossed by a step with the kink in its middle.
+constexpr double kCrossDistance = 0.01;
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
@@ -796,12 +798,16 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     return std::max(shorter, smallest_step);
   };
 
-  // The step towards a slack switch `distance` ahead in λ: to just short of it (kSlackAim of the
-  // way) while it is more than 2 min_step ahead, then across it by min_step (the kink near the
-  // step's start); kInf when there is none.
+  // The step towards a cable's slack switch `distance` ahead in λ (its estimate along the
+  // predictor, off by about 0.15 distance² on the built-in steps), kInf when there is none. The
+  // consistency error of a step across a kink at δ from its middle is about δ |Δx'| (plus
+  // O(h²)), so a near switch (within kCrossDistance) is crossed by a step twice as long, the kink
+  // in its middle; a farther one is approached to just short of it (by distance², at most
+  // 1 − kSlackAim of the way), to estimate it again from there.
   auto slack_aimed = [&](double distance) {
     if (!(distance < kInf)) return kInf;
-    return distance > 2 * options.min_step ? kSlackAim * distance : distance + options.min_step;
+    if (distance <= kCrossDistance) return 2 * distance;
+    return distance - std::min((1 - kSlackAim) * distance, distance * distance);
   };
 
   double h = std::min(options.initial_step, options.max_step);
@@ -861,11 +867,18 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         ++result.rejected_steps;
         // A kink (a slack switch between the two points) is aimed at as above, else the step is
         // shortened at the cubic rate.
-        const double kink =
-            FirstSlackSwitch(structure, current.lin.positions, trial.lin.positions) * step;
-        h = std::max(smallest_step,
-                     std::min(hermite_shortened(step, error) * (kink < kInf ? kInf : 1.0),
-                              std::min(slack_aimed(kink), 0.9 * step)));
+        // (From the corrected point the switch's estimate is better than the predictor's: a
+        // kink in the first part of the step is put in the middle of the next, one in the
+        // second part, where a centred crossing was too long, is approached to an eighth of its
+        // distance, to be crossed from there by a step four times shorter.)
+        const double theta =
+            FirstSlackSwitch(structure, current.lin.positions, trial.lin.positions);
+        if (theta < kInf) {
+          h = std::max(smallest_step, std::min(0.9 * step, theta < 0.45 ? 2 * theta * step
+                                                                        : 0.875 * theta * step));
+        } else {
+          h = hermite_shortened(step, error);
+        }
         continue;
       }
     }
