@@ -517,6 +517,9 @@ constexpr double kHermiteFraction = 0.5;
 constexpr double kHermiteTarget = 0.5;
 // A step towards a cable's slack switch ends this fraction of the way to it (FollowRampImpl).
 constexpr double kSlackAim = 0.9;
+// A step whose correction exceeds snap_distance and this fraction of its move is halved (see
+// FollowRampImpl: a jump to the far branch of a fold that the consistency test cannot see).
+constexpr double kTangentTurn = 0.5;
 // A cable's slack switch nearer than this in λ is crossed by a step with the kink in its middle.
 constexpr double kCrossDistance = 0.01;
 // At most this many of RampShortcuts::landings are tried at one branch end.
@@ -798,6 +801,15 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     return std::max(shorter, smallest_step);
   };
 
+  // Whether the corrector's move from the predictor to b (`predicted`: the predictor from a at b's
+  // λ) exceeds snap_distance and kTangentTurn of the move from a to b (FollowRampImpl's step test).
+  auto turned_away = [&](const PathState& a, const PathState& b, const Positions& predicted) {
+    const double correction = LargestNodeMove(b.lin.positions, predicted);
+    if (!(correction > options.snap_distance)) return false;
+    const double aligned = std::min(correction, AlignedMaxDistance(b.lin.positions, predicted));
+    return aligned > options.snap_distance &&
+           aligned > kTangentTurn * AlignedMaxDistance(b.lin.positions, a.lin.positions);
+  };
   // The step towards a cable's slack switch `distance` ahead in λ (its estimate along the
   // predictor, off by about 0.15 distance² on the built-in steps), kInf when there is none. The
   // consistency error of a step across a kink at δ from its middle is about δ |Δx'| (plus
@@ -862,9 +874,20 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       trial.lambda = lambda;
       trial.tangent = system.Tangent(trial.lin);
       error = inconsistency(current, trial);
-      if (std::getenv("RAMP_TRACE")) std::fprintf(stderr, "trial %.9f step %.3g used %d err %.3g\n", lambda, step, used, error);
-      if (!(error <= hermite_tolerance) && step > smallest_step) {
+      // The one data set the test cannot tell from a smooth branch: near a fold the tangent
+      // grows without bound along the critical mode, which is also the jump's direction, so a
+      // step whose corrector landed on the far branch D away (tangent there small) with
+      // (h/2) |t_a| ≈ D passes it; its correction is then about its move. A smooth step's
+      // correction is (h/2) |t_b − t_a|, small against its move (h/2) |t_a + t_b|, so a step
+      // whose correction exceeds snap_distance and kTangentTurn of its move is halved too.
+      const bool turned = error <= hermite_tolerance && turned_away(current, trial, predicted_positions);
+      if (std::getenv("RAMP_TRACE")) std::fprintf(stderr, "trial %.9f step %.3g used %d err %.3g corr %.3g move %.3g\n", lambda, step, used, error, AlignedMaxDistance(trial.lin.positions, predicted_positions), AlignedMaxDistance(trial.lin.positions, current.lin.positions));
+      if ((turned || !(error <= hermite_tolerance)) && step > smallest_step) {
         ++result.rejected_steps;
+        if (turned) {
+          h = std::max(smallest_step, 0.5 * step);
+          continue;
+        }
         // A kink (a slack switch between the two points) is aimed at as above, else the step is
         // shortened at the cubic rate.
         // (From the corrected point the switch's estimate is better than the predictor's: a
@@ -984,7 +1007,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       // past that: a fold's jump stays finite there however fine the bisection (D + c√h), a
       // continuous path's does not (the landing is then within snap_distance and followed on).
       landed.tangent = system.Tangent(landed.lin);
-      if (inconsistency(current, landed) <= hermite_tolerance) {
+      if (std::getenv("RAMP_TRACE2") && current.lambda > 0.884 && current.lambda < 0.885) std::fprintf(stderr, "end %.9f min %.3g jump %.3g cons %.3g\n", current.lambda, options.min_step, jump, inconsistency(current, landed));
+      if (inconsistency(current, landed) <= hermite_tolerance &&
+          !turned_away(current, landed,
+                       NodePositions(structure, system.Predict(current.lin, current.tangent,
+                                                               past - current.lambda)))) {
         jump = 0;
         ++result.continued_branch_ends;
       } else {
@@ -1006,7 +1033,8 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
                 AlignedMaxDistance(trial.lin.positions, guess_positions) <= allowed) {
               trial.lambda = mid;
               trial.tangent = system.Tangent(trial.lin);
-              on_path = inconsistency(current, trial) <= hermite_tolerance;
+              on_path = inconsistency(current, trial) <= hermite_tolerance &&
+                        !turned_away(current, trial, guess_positions);
             }
           }
           if (!on_path) {
@@ -1057,6 +1085,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         again.lambda = at;
         std::swap(landed, again);
         jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+        if (std::getenv("RAMP_TRACE2") && current.lambda > 0.884 && current.lambda < 0.885) std::fprintf(stderr, "  located %.9f jump %.3g\n", current.lambda, jump);
         if (!(jump > options.snap_distance)) ++result.continued_branch_ends;
       }
     }

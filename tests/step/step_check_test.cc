@@ -201,6 +201,80 @@ TEST(StepCheck, LandingIsPredictedFromTheTippingPointShapeNotFromZeroActuation) 
   EXPECT_FALSE(off.landing.has_value());
 }
 
+// A continuous path that moves more than snap_distance within min_step (here made so by a coarse
+// min_step of 0.01 and a corrector that rejects every correction, so that every step ends at the
+// branch-end test): the landing just past each end lies on the path (consistent with the branch
+// end, or within snap_distance of the located end), so it is no snap-through, and the ramp ends on
+// the cold solve's equilibrium. (The fixed-distance test called it a snap.)
+TEST(FollowRamp, SteepButContinuousPathIsNotASnapThroughWhateverTheSmallestStep) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const RampOptions coarse{.initial_step = 0.01,
+                           .max_step = 0.01,
+                           .min_step = 0.01,
+                           .max_correction_ratio = 1e-9,
+                           .corrector_floor = 0,
+                           .snap_distance = 1e-3};
+  const RampResult path = FollowRamp(Ball(), zero, Solve(zero), forces, {}, coarse);
+  EXPECT_TRUE(path.completed) << path.message;
+  EXPECT_TRUE(path.smooth) << path.message;
+  EXPECT_TRUE(path.snaps.empty());
+  EXPECT_GT(path.continued_branch_ends, 10);  // the jumps over 2 min_step exceed snap_distance
+  EXPECT_LT(AlignedMaxDistance(path.end_positions, Solve(forces)), 1e-7);
+}
+
+// A genuine fold (FoldForces' ramp) stays a snap-through, at the same fraction and with about the
+// same jump (D + c√h: a finite jump as the step shrinks), for steps from one ramp-wide step down to
+// min_step 1e-5: a first step over the whole ramp (whose corrector may land past the fold on the
+// far branch) is caught by the consistency test. The steep-path allowance does not continue
+// through it either.
+TEST(FollowRamp, FoldIsASnapThroughAtTheSameFractionWhateverTheStepSequence) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Positions start = Solve(zero);
+  const RampResult reference = FollowRamp(Ball(), zero, start, FoldForces());
+  ASSERT_FALSE(reference.snaps.empty()) << reference.message;
+  EXPECT_GT(reference.max_jump, 0.01);
+  EXPECT_NEAR(reference.fold_fraction, 0.9985, 1e-4);
+  for (double initial : {1.0, 0.5, 0.1}) {
+    for (double min_step : {1e-3, 1e-4, 1e-5}) {
+      const RampResult path =
+          FollowRamp(Ball(), zero, start, FoldForces(), {},
+                     {.initial_step = initial, .max_step = initial, .min_step = min_step});
+      ASSERT_FALSE(path.snaps.empty()) << "initial " << initial << ", min_step " << min_step;
+      EXPECT_FALSE(path.smooth);
+      EXPECT_NEAR(path.fold_fraction, reference.fold_fraction, 2e-3);
+      EXPECT_NEAR(path.snaps.front().jump, reference.snaps.front().jump,
+                  0.25 * reference.snaps.front().jump);
+    }
+  }
+  const RampResult coarse =
+      FollowRamp(Ball(), zero, start, FoldForces(), {},
+                 {.initial_step = 0.01, .max_step = 0.01, .min_step = 0.01,
+                  .max_correction_ratio = 1e-9, .corrector_floor = 0});
+  ASSERT_FALSE(coarse.snaps.empty()) << coarse.message;
+  EXPECT_GT(coarse.max_jump, 0.01);
+}
+
+// The seed-4 robust search's candidate of rank 6 (45 N on cables 0, 7, 11, 19 and 20): its ramp
+// folds near λ 0.910 and jumps about 54 mm. Main's ramp called it smooth: a long accepted step
+// with a steep predictor let the corrector land past the fold on the other branch (within the
+// allowed correction). Every step sequence (one step over the whole ramp included) finds it.
+TEST(FollowRamp, LongStepAcrossAFoldIsASnapThroughWhateverTheStepSizes) {
+  Eigen::VectorXd forces = Eigen::VectorXd::Zero(24);
+  for (int c : {0, 7, 11, 19, 20}) forces[c] = 45.0;
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Positions start = Solve(zero);
+  for (double initial : {1.0, 0.5, 0.25, 0.05}) {
+    const RampResult path = FollowRamp(Ball(), zero, start, forces, {},
+                                       {.initial_step = initial, .max_step = initial});
+    ASSERT_FALSE(path.snaps.empty()) << "initial " << initial << ": " << path.message;
+    EXPECT_FALSE(path.smooth);
+    EXPECT_NEAR(path.fold_fraction, 0.9101, 1e-3) << initial;
+    EXPECT_GT(path.snaps.front().jump, 0.04) << initial;
+    EXPECT_LT(path.snaps.front().jump, 0.07) << initial;
+  }
+}
+
 TEST(StepCheck, StepJustPastASnapThroughIsNotReachableWithTheRampFraction) {
   const Eigen::VectorXd forces = FoldForces();
   const Positions answer = Solve(forces);  // the project's solvers from the icosahedron
@@ -493,17 +567,19 @@ TEST(StepCheck, PlainSampleRampsAgreeWithAHundredfoldRefinedRampOnTheFirstSample
   EXPECT_GT(same_edge, 0);
 }
 
-TEST(StepCheck, PlainSampleRampStepsOverASmallSnapThatRefinedRampsFind) {
-  // Sample 41 of the fold answer (±2 N, seed 1): the plain ramp's large step crosses a fold near
-  // λ 0.9983 whose jump (about 2 mm, over snap_distance = 1 mm) ramps with 30 and 100 times
-  // smaller steps resolve; all three end on the same equilibrium. The plain ramp's smooth flag
-  // depends on its discretisation here.
+TEST(StepCheck, SmallSnapIsFoundByThePlainSampleRampAsByRefinedOnes) {
+  // Sample 41 of the fold answer (±2 N, seed 1): a fold near λ 0.99829 whose jump just past it is
+  // about 1.5-4 mm (over snap_distance = 1 mm). Main's fixed-distance test let the plain ramp's
+  // large step cross it (smooth, while ramps with 30 and 100 times smaller steps found it); with
+  // every accepted step consistent with one smooth branch the plain ramp finds it at the same
+  // place, and all three end on the same equilibrium.
   const StepChecker checker = SampleChecker(42);
   const Eigen::VectorXd forces = FoldForces();
   const Positions answer = Solve(forces);
   const RobustSample plain = checker.RobustSamples(forces, answer, false).back();
-  EXPECT_TRUE(plain.smooth);
-  EXPECT_EQ(plain.max_jump, 0.0);
+  EXPECT_FALSE(plain.smooth);
+  EXPECT_GT(plain.max_jump, checker.options().ramp.snap_distance);
+  EXPECT_NEAR(plain.fold_fraction, 0.99829, 1e-5);
   for (double factor : {30.0, 100.0}) {
     const RobustSample fine =
         checker.RobustSamples(forces, answer, FineSampleRamp(checker.options().ramp, factor))
@@ -511,7 +587,7 @@ TEST(StepCheck, PlainSampleRampStepsOverASmallSnapThatRefinedRampsFind) {
     EXPECT_FALSE(fine.smooth) << factor;
     EXPECT_GT(fine.max_jump, checker.options().ramp.snap_distance) << factor;
     EXPECT_LT(fine.max_jump, 5e-3) << factor;
-    EXPECT_NEAR(fine.fold_fraction, 0.9983, 1e-4) << factor;
+    EXPECT_NEAR(fine.fold_fraction, plain.fold_fraction, 1e-5) << factor;
     EXPECT_NEAR(fine.score, plain.score, 1e-6) << factor;
   }
 }
