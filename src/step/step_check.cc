@@ -517,9 +517,10 @@ constexpr double kHermiteFraction = 0.5;
 constexpr double kHermiteTarget = 0.5;
 // A step towards a cable's slack switch ends this fraction of the way to it (FollowRampImpl).
 constexpr double kSlackAim = 0.9;
-// A step whose correction exceeds snap_distance and this fraction of its move is halved (see
-// FollowRampImpl: a jump to the far branch of a fold that the consistency test cannot see).
-constexpr double kTangentTurn = 0.5;
+// A step moving the shape more than snap_distance whose end's tangent predicts under this fraction
+// of the motion its start's does is halved (FollowRampImpl: a jump to the far branch of a fold
+// that the consistency test cannot see).
+constexpr double kTangentDrop = 0.25;
 // A cable's slack switch nearer than this in λ is crossed by a step with the kink in its middle.
 constexpr double kCrossDistance = 0.01;
 // At most this many of RampShortcuts::landings are tried at one branch end.
@@ -801,14 +802,23 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     return std::max(shorter, smallest_step);
   };
 
-  // Whether the corrector's move from the predictor to b (`predicted`: the predictor from a at b's
-  // λ) exceeds snap_distance and kTangentTurn of the move from a to b (FollowRampImpl's step test).
+  // Whether b's tangent predicts much less motion over the step than a's (under kTangentDrop of
+  // it) while the shape moved more than snap_distance: the one data set the consistency test
+  // cannot tell from a smooth branch. Near a fold the tangent grows without bound along the
+  // critical mode, which is also the direction of the jump, so a corrector that landed on the far
+  // branch D away (its tangent small there) with (h/2) |t_a| ≈ D passes it. On the steps of the
+  // built-in steps and seed4.json (9,448 steps moving over 1 mm) the ratio was never under 0.5.
+  // `predicted`: the predictor from a at b's λ.
   auto turned_away = [&](const PathState& a, const PathState& b, const Positions& predicted) {
-    const double correction = LargestNodeMove(b.lin.positions, predicted);
-    if (!(correction > options.snap_distance)) return false;
-    const double aligned = std::min(correction, AlignedMaxDistance(b.lin.positions, predicted));
-    return aligned > options.snap_distance &&
-           aligned > kTangentTurn * AlignedMaxDistance(b.lin.positions, a.lin.positions);
+    const double forward = LargestNodeMove(predicted, a.lin.positions);
+    if (!(LargestNodeMove(b.lin.positions, a.lin.positions) > options.snap_distance &&
+          AlignedMaxDistance(b.lin.positions, a.lin.positions) > options.snap_distance)) {
+      return false;
+    }
+    const double backward = LargestNodeMove(
+        NodePositions(structure, system.Predict(b.lin, b.tangent, a.lambda - b.lambda)),
+        b.lin.positions);
+    return !(backward >= kTangentDrop * forward);
   };
   // The step towards a cable's slack switch `distance` ahead in λ (its estimate along the
   // predictor, off by about 0.15 distance² on the built-in steps), kInf when there is none. The
@@ -881,7 +891,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       // correction is (h/2) |t_b − t_a|, small against its move (h/2) |t_a + t_b|, so a step
       // whose correction exceeds snap_distance and kTangentTurn of its move is halved too.
       const bool turned = error <= hermite_tolerance && turned_away(current, trial, predicted_positions);
-      if (std::getenv("RAMP_TRACE")) std::fprintf(stderr, "trial %.9f step %.3g used %d err %.3g corr %.3g move %.3g\n", lambda, step, used, error, AlignedMaxDistance(trial.lin.positions, predicted_positions), AlignedMaxDistance(trial.lin.positions, current.lin.positions));
+      if (std::getenv("RAMP_TRACE")) std::fprintf(stderr, "trial %.9f step %.3g used %d err %.3g corr %.3g move %.3g fwd %.3g back %.3g\n", lambda, step, used, error, AlignedMaxDistance(trial.lin.positions, predicted_positions), AlignedMaxDistance(trial.lin.positions, current.lin.positions), AlignedMaxDistance(predicted_positions, current.lin.positions), AlignedMaxDistance(NodePositions(structure, system.Predict(trial.lin, trial.tangent, -step)), trial.lin.positions));
       if ((turned || !(error <= hermite_tolerance)) && step > smallest_step) {
         ++result.rejected_steps;
         if (turned) {
