@@ -1017,7 +1017,6 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       // past that: a fold's jump stays finite there however fine the bisection (D + c√h), a
       // continuous path's does not (the landing is then within snap_distance and followed on).
       landed.tangent = system.Tangent(landed.lin);
-      if (std::getenv("RAMP_TRACE2") && current.lambda > 0.884 && current.lambda < 0.885) std::fprintf(stderr, "end %.9f min %.3g jump %.3g cons %.3g\n", current.lambda, options.min_step, jump, inconsistency(current, landed));
       if (inconsistency(current, landed) <= hermite_tolerance &&
           !turned_away(current, landed,
                        NodePositions(structure, system.Predict(current.lin, current.tangent,
@@ -1025,9 +1024,35 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         jump = 0;
         ++result.continued_branch_ends;
       } else {
-        // The corrector from the path failed at `beyond` (the rejected step's end).
+        // The corrector from the path failed at `beyond` (the rejected step's end). The
+        // bisection stops where the path's predicted move to `beyond` is under half of
+        // snap_distance: a continuous path moves at most about twice its first-order prediction
+        // there (the √ of a fold's approach), so a landing there within snap_distance is then the
+        // path's, one farther a jump; when that holds for `past` from the start, the landing
+        // there already tells, and none is made again. The prediction is the branch end's
+        // tangent's, and where a cable's slack switch lies between the branch end and the
+        // landing (the path's rate may jump there) the larger of it and the landing's tangent's.
+        // Else the bisection goes down to kSmallestResolvingStep min_step.
         double beyond = std::min(past, current.lambda + step);
-        while (beyond - current.lambda > smallest_step) {
+        const bool kinked =
+            FirstSlackSwitch(structure, current.lin.positions, landed.lin.positions) < kInf;
+        auto predicted_move = [&](double distance) {
+          const double ahead = LargestNodeMove(
+              NodePositions(structure, system.Predict(current.lin, current.tangent, distance)),
+              current.lin.positions);
+          if (!kinked) return ahead;
+          return std::max(ahead, LargestNodeMove(NodePositions(structure,
+                                                               system.Predict(landed.lin,
+                                                                              landed.tangent,
+                                                                              -distance)),
+                                                 landed.lin.positions));
+        };
+        const bool landing_tells =
+            predicted_move(past - current.lambda) <= 0.5 * options.snap_distance;
+        bool bisected = false;
+        while (beyond - current.lambda > smallest_step &&
+               predicted_move(beyond - current.lambda) > 0.5 * options.snap_distance) {
+          bisected = true;
           const double mid = 0.5 * (current.lambda + beyond);
           const RodConfiguration guess =
               system.Predict(current.lin, current.tangent, mid - current.lambda);
@@ -1058,45 +1083,47 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
           std::swap(current, trial);
           keep_warm(current);
         }
-        // Land just past the located end: a descent of kShortLandingSteps Newton steps from
-        // it, else the corrector from the landing at `past` (when it converges to a stable
+        // Land just past the located end (at `beyond`, or 2 kSmallestResolvingStep min_step on
+        // where that is nearer): a descent of kShortLandingSteps Newton steps from it, else the corrector from the landing at `past` (when it converges to a stable
         // equilibrium farther than snap_distance and lower in energy: the same far branch),
         // else the full descent.
-        const double at = std::min(1.0, current.lambda + 2 * smallest_step);
-        PathState again;
-        bool converged = false;
-        int used_again =
-            descend_to(current, at, kShortLandingSteps, &converged, &again);
-        if (used_again < 0 && !converged) {
-          const int used = system.Correct(at, landed.lin.configuration, tol, max_it, &again.lin);
-          if (used >= 0 &&
-              AlignedMaxDistance(current.lin.positions, again.lin.positions) >
-                  options.snap_distance) {
-            Positions gradient_scratch;
-            const Eigen::VectorXd at_actuation = system.Actuation(at);
-            if (EnergyAndNodeGradient(structure, at_actuation, again.lin.positions,
-                                      &gradient_scratch) <
-                EnergyAndNodeGradient(structure, at_actuation, current.lin.positions,
-                                      &gradient_scratch)) {
-              used_again = used;
+        if (bisected || !landing_tells) {
+          const double at =
+              std::min(1.0, current.lambda + std::max(2 * smallest_step, beyond - current.lambda));
+          PathState again;
+          bool converged = false;
+          int used_again =
+              descend_to(current, at, kShortLandingSteps, &converged, &again);
+          if (used_again < 0 && !converged) {
+            const int used = system.Correct(at, landed.lin.configuration, tol, max_it, &again.lin);
+            if (used >= 0 &&
+                AlignedMaxDistance(current.lin.positions, again.lin.positions) >
+                    options.snap_distance) {
+              Positions gradient_scratch;
+              const Eigen::VectorXd at_actuation = system.Actuation(at);
+              if (EnergyAndNodeGradient(structure, at_actuation, again.lin.positions,
+                                        &gradient_scratch) <
+                  EnergyAndNodeGradient(structure, at_actuation, current.lin.positions,
+                                        &gradient_scratch)) {
+                used_again = used;
+              }
+            }
+            if (used_again < 0) {
+              used_again =
+                  descend_to(current, at, NewtonSolverOptions{}.max_iterations, &converged, &again);
             }
           }
           if (used_again < 0) {
-            used_again =
-                descend_to(current, at, NewtonSolverOptions{}.max_iterations, &converged, &again);
+            result.message = "the path ends at fraction " + Fmt(current.lambda) +
+                             " and no stable equilibrium was found just past it";
+            break;
           }
+          result.corrector_iterations += used_again;
+          again.lambda = at;
+          std::swap(landed, again);
+          jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+          if (!(jump > options.snap_distance)) ++result.continued_branch_ends;
         }
-        if (used_again < 0) {
-          result.message = "the path ends at fraction " + Fmt(current.lambda) +
-                           " and no stable equilibrium was found just past it";
-          break;
-        }
-        result.corrector_iterations += used_again;
-        again.lambda = at;
-        std::swap(landed, again);
-        jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
-        if (std::getenv("RAMP_TRACE2") && current.lambda > 0.884 && current.lambda < 0.885) std::fprintf(stderr, "  located %.9f jump %.3g\n", current.lambda, jump);
-        if (!(jump > options.snap_distance)) ++result.continued_branch_ends;
       }
     }
     record(landed);
