@@ -7,8 +7,6 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -511,11 +509,13 @@ struct RampShortcuts {
 // Steps below min_step, down to this fraction of it, resolve a step whose Hermite consistency
 // fails (FollowRampImpl), and the branch end's bisection stops at this width.
 constexpr double kSmallestResolvingStep = 1.0 / 4096;
-// An accepted step's Hermite inconsistency (HermiteInconsistency) is at most this fraction of
-// snap_distance; the next step is sized for kHermiteTarget of that at the cubic rate.
+// An accepted step's Hermite inconsistency (FollowRampImpl's `inconsistency`) is at most this
+// fraction of snap_distance; a rejected one is halved until the cubic rate puts it at
+// kHermiteTarget of that.
 constexpr double kHermiteFraction = 0.5;
 constexpr double kHermiteTarget = 0.5;
-// A step towards a cable's slack switch ends this fraction of the way to it (FollowRampImpl).
+// A step towards a cable's slack switch more than kCrossDistance ahead ends at least 1 − this
+// fraction of the way short of it (FollowRampImpl).
 constexpr double kSlackAim = 0.9;
 // A step moving the shape more than snap_distance whose end's tangent predicts under this fraction
 // of the motion its start's does is halved (FollowRampImpl: a jump to the far branch of a fold
@@ -796,7 +796,8 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   // starts).
   auto hermite_shortened = [&](double step, double e) {
     double shorter = 0.5 * step;
-    while (shorter > smallest_step && e * std::pow(shorter / step, 3) > kHermiteTarget * hermite_tolerance) {
+    while (shorter > smallest_step &&
+           e * std::pow(shorter / step, 3) > kHermiteTarget * hermite_tolerance) {
       shorter *= 0.5;
     }
     return std::max(shorter, smallest_step);
@@ -840,9 +841,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     bool to_end = 1.0 - current.lambda <= h;
     RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
     Positions predicted_positions = NodePositions(structure, predicted);
-    // A cable's slack switch ahead (along the predictor): the kink is approached by steps ending
-    // just short of it and crossed by a short step (slack_aimed), so that the step across it
-    // passes the consistency test without a cascade of halvings.
+    // A cable's slack switch ahead (along the predictor): the kink is approached and crossed by
+    // the steps of slack_aimed, so that the step across it passes the consistency test without a
+    // cascade of halvings (a shortened step does not double the step size).
     const double switch_at =
         FirstSlackSwitch(structure, current.lin.positions, predicted_positions) * step;
     const bool aimed = slack_aimed(switch_at) < step;
@@ -884,26 +885,20 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       trial.lambda = lambda;
       trial.tangent = system.Tangent(trial.lin);
       error = inconsistency(current, trial);
-      // The one data set the test cannot tell from a smooth branch: near a fold the tangent
-      // grows without bound along the critical mode, which is also the jump's direction, so a
-      // step whose corrector landed on the far branch D away (tangent there small) with
-      // (h/2) |t_a| ≈ D passes it; its correction is then about its move. A smooth step's
-      // correction is (h/2) |t_b − t_a|, small against its move (h/2) |t_a + t_b|, so a step
-      // whose correction exceeds snap_distance and kTangentTurn of its move is halved too.
-      const bool turned = error <= hermite_tolerance && turned_away(current, trial, predicted_positions);
-      if (std::getenv("RAMP_TRACE")) std::fprintf(stderr, "trial %.9f step %.3g used %d err %.3g corr %.3g move %.3g fwd %.3g back %.3g\n", lambda, step, used, error, AlignedMaxDistance(trial.lin.positions, predicted_positions), AlignedMaxDistance(trial.lin.positions, current.lin.positions), AlignedMaxDistance(predicted_positions, current.lin.positions), AlignedMaxDistance(NodePositions(structure, system.Predict(trial.lin, trial.tangent, -step)), trial.lin.positions));
+      // (And the one jump that test cannot see, turned_away: halved.)
+      const bool turned =
+          error <= hermite_tolerance && turned_away(current, trial, predicted_positions);
       if ((turned || !(error <= hermite_tolerance)) && step > smallest_step) {
         ++result.rejected_steps;
         if (turned) {
           h = std::max(smallest_step, 0.5 * step);
           continue;
         }
-        // A kink (a slack switch between the two points) is aimed at as above, else the step is
-        // shortened at the cubic rate.
-        // (From the corrected point the switch's estimate is better than the predictor's: a
-        // kink in the first part of the step is put in the middle of the next, one in the
-        // second part, where a centred crossing was too long, is approached to an eighth of its
-        // distance, to be crossed from there by a step four times shorter.)
+        // A kink (a slack switch between the two points, estimated from the corrected point,
+        // better than from the predictor) in the first part of the step is put in the middle of
+        // the next; one in the second part, where a centred crossing was too long, is approached
+        // to an eighth of its distance, to be crossed from there by a step four times shorter.
+        // Without one the step is shortened at the cubic rate.
         const double theta =
             FirstSlackSwitch(structure, current.lin.positions, trial.lin.positions);
         if (theta < kInf) {
@@ -1011,11 +1006,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     if (jump > options.snap_distance) {
       // A fold, or a steep but continuous path (a soft mode after a cable went slack moves the
       // shape some mm per min_step)? A landing consistent with the branch end as a point of one
-      // smooth branch is continuous. Else the branch's end is located by bisection in λ down to
-      // kSmallestResolvingStep min_step, with the steps' corrector and consistency test from the
-      // last point of the path (each point it accepts is one), and the robot lands again just
-      // past that: a fold's jump stays finite there however fine the bisection (D + c√h), a
-      // continuous path's does not (the landing is then within snap_distance and followed on).
+      // smooth branch is continuous. Else the branch's end is located by bisection in λ, with
+      // the steps' corrector and tests from the last point of the path (each point it accepts is
+      // one), and the robot lands again just past that: a fold's jump stays finite there however
+      // fine the bisection (D + c√h), a continuous path's does not (the landing is then within
+      // snap_distance and followed on).
       landed.tangent = system.Tangent(landed.lin);
       if (inconsistency(current, landed) <= hermite_tolerance &&
           !turned_away(current, landed,
@@ -1083,17 +1078,16 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
           std::swap(current, trial);
           keep_warm(current);
         }
-        // Land just past the located end (at `beyond`, or 2 kSmallestResolvingStep min_step on
-        // where that is nearer): a descent of kShortLandingSteps Newton steps from it, else the corrector from the landing at `past` (when it converges to a stable
-        // equilibrium farther than snap_distance and lower in energy: the same far branch),
-        // else the full descent.
+        // Land just past the located end (at `beyond`, at least 2 kSmallestResolvingStep
+        // min_step on): a descent of kShortLandingSteps Newton steps from it, else the corrector
+        // from the landing at `past` (when it converges to a stable equilibrium farther than
+        // snap_distance and lower in energy: the same far branch), else the full descent.
         if (bisected || !landing_tells) {
           const double at =
               std::min(1.0, current.lambda + std::max(2 * smallest_step, beyond - current.lambda));
           PathState again;
           bool converged = false;
-          int used_again =
-              descend_to(current, at, kShortLandingSteps, &converged, &again);
+          int used_again = descend_to(current, at, kShortLandingSteps, &converged, &again);
           if (used_again < 0 && !converged) {
             const int used = system.Correct(at, landed.lin.configuration, tol, max_it, &again.lin);
             if (used >= 0 &&

@@ -10,6 +10,21 @@
 // Hessian H, Newton corrector, step halving and doubling. A quasi-static ramp follows a stable
 // branch in λ until that branch ends in a fold; what the robot does there (it snaps to another
 // equilibrium) is what an energy-descending solve from the fold's last state finds.
+//
+// The snap test (FollowRamp) does not depend on the step sequence: (1) every accepted step must be
+// consistent with one smooth branch: the shapes predicted from its two ends along their tangents
+// to its middle λ agree within snap_distance / 2 (O(h³) on a smooth branch; about the jump when
+// the corrector landed past a fold on another branch), and its end's tangent may not predict
+// under a quarter of the motion its start's does when it moved more than snap_distance (the
+// fold's approach, where the tangent blows up along the jump's direction); a step failing either
+// is shortened, below min_step too (down to min_step / 4096), so no jump hides in an accepted
+// step; cables' slack switches (kinks: E is only C¹) are approached along the predictor and
+// crossed by a step with the kink in its middle; (2) at a branch end (the corrector fails at
+// min_step) whose landing is farther than snap_distance, the landing is continuous when it passes
+// the same tests with the branch end; else the end is located by bisection in λ (the steps'
+// corrector and tests) until the path's predicted move to the bracket's end is under
+// snap_distance / 2 (or down to min_step / 4096), and the robot lands again there: a fold's jump
+// stays finite (D + c√h), a continuous path's landing is within snap_distance and followed on.
 #pragma once
 
 #include <Eigen/Core>
@@ -83,8 +98,9 @@ struct RampOptions {
   // Absolute allowance for the corrector's move, m; >= 0.
   double corrector_floor = 1e-4;
   // A change of shape across a branch's end larger than this (largest node distance after
-  // alignment, m) is a snap-through; smaller ones (a cable going slack, which E only has C¹
-  // across) are continued through; > 0.
+  // alignment, m) is a snap-through when it does not shrink with the distance in λ (see the file
+  // comment); smaller ones (a cable going slack, which E only has C¹ across) are continued
+  // through. An accepted step's Hermite inconsistency is at most half of it (FollowRamp); > 0.
   double snap_distance = 1e-3;
   // Tolerance in λ of the tipping point (where the score crosses zero); in (0, 0.01].
   double tipping_tolerance = 1e-7;
@@ -155,8 +171,8 @@ struct RampResult {
   double max_jump = 0;            // largest snap, m (0: none)
   int steps = 0;                  // accepted continuation steps
   int rejected_steps = 0;         // halved steps
-  // Branch ends with a landing farther than snap_distance that turned out to be on the path: a
-  // steep but continuous stretch, followed on (FollowRamp; not snaps).
+  // Branch ends with a landing farther than snap_distance that turned out to be on the path (a
+  // steep but continuous stretch, followed on; FollowRamp; not snaps).
   int continued_branch_ends = 0;
   int corrector_iterations = 0;   // Newton iterations, all steps
   // Branch ends where the landing was corrected from a nearby ramp's landed state instead of an
