@@ -1044,79 +1044,92 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         };
         const bool landing_tells =
             predicted_move(past - current.lambda) <= 0.5 * options.snap_distance;
-        bool bisected = false;
-        while (beyond - current.lambda > smallest_step &&
-               predicted_move(beyond - current.lambda) > 0.5 * options.snap_distance) {
-          bisected = true;
-          const double mid = 0.5 * (current.lambda + beyond);
-          const RodConfiguration guess =
-              system.Predict(current.lin, current.tangent, mid - current.lambda);
-          const Positions guess_positions = NodePositions(structure, guess);
-          const int used_mid = system.Correct(mid, guess, tol, max_it, &trial.lin);
-          bool on_path = false;
-          if (used_mid >= 0) {
-            const double allowed =
-                options.max_correction_ratio *
-                    LargestNodeMove(guess_positions, current.lin.positions) +
-                options.corrector_floor;
-            if (LargestNodeMove(trial.lin.positions, guess_positions) <= allowed ||
-                AlignedMaxDistance(trial.lin.positions, guess_positions) <= allowed) {
-              trial.lambda = mid;
-              trial.tangent = system.Tangent(trial.lin);
-              on_path = inconsistency(current, trial) <= hermite_tolerance &&
-                        !turned_away(current, trial, guess_positions);
+        bool no_landing = false;
+        // A jump under twice snap_distance is decided where the end is located down to
+        // kSmallestResolvingStep min_step and the landing made 2 kSmallestResolvingStep min_step
+        // on (a second pass; D + c√h: there the landing's distance matters).
+        for (bool full : {false, true}) {
+          bool bisected = false;
+          while (beyond - current.lambda > smallest_step &&
+                 (full || predicted_move(beyond - current.lambda) > 0.5 * options.snap_distance)) {
+            bisected = true;
+            const double mid = 0.5 * (current.lambda + beyond);
+            const RodConfiguration guess =
+                system.Predict(current.lin, current.tangent, mid - current.lambda);
+            const Positions guess_positions = NodePositions(structure, guess);
+            const int used_mid = system.Correct(mid, guess, tol, max_it, &trial.lin);
+            bool on_path = false;
+            if (used_mid >= 0) {
+              const double allowed =
+                  options.max_correction_ratio *
+                      LargestNodeMove(guess_positions, current.lin.positions) +
+                  options.corrector_floor;
+              if (LargestNodeMove(trial.lin.positions, guess_positions) <= allowed ||
+                  AlignedMaxDistance(trial.lin.positions, guess_positions) <= allowed) {
+                trial.lambda = mid;
+                trial.tangent = system.Tangent(trial.lin);
+                on_path = inconsistency(current, trial) <= hermite_tolerance &&
+                          !turned_away(current, trial, guess_positions);
+              }
             }
+            if (!on_path) {
+              beyond = mid;
+              continue;
+            }
+            result.corrector_iterations += used_mid;
+            ++result.steps;
+            record(trial);
+            note_crossing(current, trial, false, 0);
+            std::swap(current, trial);
+            keep_warm(current);
           }
-          if (!on_path) {
-            beyond = mid;
-            continue;
-          }
-          result.corrector_iterations += used_mid;
-          ++result.steps;
-          record(trial);
-          note_crossing(current, trial, false, 0);
-          std::swap(current, trial);
-          keep_warm(current);
-        }
-        // Land just past the located end (at `beyond`, at least 2 kSmallestResolvingStep
-        // min_step on): a descent of kShortLandingSteps Newton steps from it, else the corrector
-        // from the landing at `past` (when it converges to a stable equilibrium farther than
-        // snap_distance and lower in energy: the same far branch), else the full descent.
-        if (bisected || !landing_tells) {
-          const double at =
-              std::min(1.0, current.lambda + std::max(2 * smallest_step, beyond - current.lambda));
-          PathState again;
-          bool converged = false;
-          int used_again = descend_to(current, at, kShortLandingSteps, &converged, &again);
-          if (used_again < 0 && !converged) {
-            const int used = system.Correct(at, landed.lin.configuration, tol, max_it, &again.lin);
-            if (used >= 0 &&
-                AlignedMaxDistance(current.lin.positions, again.lin.positions) >
-                    options.snap_distance) {
-              Positions gradient_scratch;
-              const Eigen::VectorXd at_actuation = system.Actuation(at);
-              if (EnergyAndNodeGradient(structure, at_actuation, again.lin.positions,
-                                        &gradient_scratch) <
-                  EnergyAndNodeGradient(structure, at_actuation, current.lin.positions,
-                                        &gradient_scratch)) {
-                used_again = used;
+          // Land just past the located end (at `beyond`, at least 2 kSmallestResolvingStep
+          // min_step on): a descent of kShortLandingSteps Newton steps from it, else the corrector
+          // from the landing at `past` (when it converges to a stable equilibrium farther than
+          // snap_distance and lower in energy: the same far branch), else the full descent.
+          if (bisected || full || !landing_tells) {
+            const double distance =
+                full ? 2 * smallest_step : std::max(2 * smallest_step, beyond - current.lambda);
+            const double at = std::min(1.0, current.lambda + distance);
+            PathState again;
+            bool converged = false;
+            int used_again = descend_to(current, at, kShortLandingSteps, &converged, &again);
+            if (used_again < 0 && !converged) {
+              const int used =
+                  system.Correct(at, landed.lin.configuration, tol, max_it, &again.lin);
+              if (used >= 0 &&
+                  AlignedMaxDistance(current.lin.positions, again.lin.positions) >
+                      options.snap_distance) {
+                Positions gradient_scratch;
+                const Eigen::VectorXd at_actuation = system.Actuation(at);
+                if (EnergyAndNodeGradient(structure, at_actuation, again.lin.positions,
+                                          &gradient_scratch) <
+                    EnergyAndNodeGradient(structure, at_actuation, current.lin.positions,
+                                          &gradient_scratch)) {
+                  used_again = used;
+                }
+              }
+              if (used_again < 0) {
+                used_again = descend_to(current, at, NewtonSolverOptions{}.max_iterations,
+                                        &converged, &again);
               }
             }
             if (used_again < 0) {
-              used_again =
-                  descend_to(current, at, NewtonSolverOptions{}.max_iterations, &converged, &again);
+              no_landing = true;
+              break;
             }
+            result.corrector_iterations += used_again;
+            again.lambda = at;
+            std::swap(landed, again);
+            jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+            if (!(jump > options.snap_distance)) ++result.continued_branch_ends;
           }
-          if (used_again < 0) {
-            result.message = "the path ends at fraction " + Fmt(current.lambda) +
-                             " and no stable equilibrium was found just past it";
-            break;
-          }
-          result.corrector_iterations += used_again;
-          again.lambda = at;
-          std::swap(landed, again);
-          jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
-          if (!(jump > options.snap_distance)) ++result.continued_branch_ends;
+          if (full || !(jump > options.snap_distance) || jump > 2 * options.snap_distance) break;
+        }
+        if (no_landing) {
+          result.message = "the path ends at fraction " + Fmt(current.lambda) +
+                           " and no stable equilibrium was found just past it";
+          break;
         }
       }
     }
