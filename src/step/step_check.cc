@@ -825,11 +825,12 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   // predictor, off by about 0.15 distance² on the built-in steps), kInf when there is none. The
   // consistency error of a step across a kink at δ from its middle is about δ |Δx'| (plus
   // O(h²)), so a near switch (within kCrossDistance) is crossed by a step twice as long, the kink
-  // in its middle; a farther one is approached to just short of it (by distance², at most
-  // 1 − kSlackAim of the way), to estimate it again from there.
+  // in its middle (at least kSmallestResolvingStep min_step: a cable at its rest length along
+  // the path does not stall it); a farther one is approached to just short of it (by distance², at
+  // most 1 − kSlackAim of the way), to estimate it again from there.
   auto slack_aimed = [&](double distance) {
     if (!(distance < kInf)) return kInf;
-    if (distance <= kCrossDistance) return 2 * distance;
+    if (distance <= kCrossDistance) return std::max(2 * distance, smallest_step);
     return distance - std::min((1 - kSlackAim) * distance, distance * distance);
   };
 
