@@ -514,8 +514,8 @@ constexpr double kSmallestResolvingStep = 1.0 / 4096;
 // kHermiteTarget of that.
 constexpr double kHermiteFraction = 0.5;
 constexpr double kHermiteTarget = 0.5;
-// A step towards a cable's slack switch more than kCrossDistance ahead ends at least 1 − this
-// fraction of the way short of it (FollowRampImpl).
+// A step towards a cable's slack switch more than kCrossDistance ahead ends short of it by the
+// distance², at most by 1 − this fraction of the distance (FollowRampImpl).
 constexpr double kSlackAim = 0.9;
 // A step moving the shape more than snap_distance whose end's tangent predicts under this fraction
 // of the motion its start's does is halved (FollowRampImpl: a jump to the far branch of a fold
