@@ -506,11 +506,42 @@ struct RampShortcuts {
   std::vector<LandedState>* record_landings = nullptr;
 };
 
+// Steps below min_step, down to this fraction of it, resolve a step whose Hermite consistency
+// fails (FollowRampImpl), and the branch end's bisection stops at this width.
+constexpr double kSmallestResolvingStep = 1.0 / 4096;
+// An accepted step's Hermite inconsistency (FollowRampImpl's `inconsistency`) is at most this
+// fraction of snap_distance; a rejected one is halved until the cubic rate puts it at
+// kHermiteTarget of that.
+constexpr double kHermiteFraction = 0.5;
+constexpr double kHermiteTarget = 0.5;
+// A step towards a cable's slack switch more than kCrossDistance ahead ends short of it by the
+// distance², at most by 1 − this fraction of the distance (FollowRampImpl).
+constexpr double kSlackAim = 0.9;
+// A step moving the shape more than snap_distance whose end's tangent predicts under this fraction
+// of the motion its start's does is halved (FollowRampImpl: a jump to the far branch of a fold
+// that the consistency test cannot see).
+constexpr double kTangentDrop = 0.25;
+// A cable's slack switch nearer than this in λ is crossed by a step with the kink in its middle.
+constexpr double kCrossDistance = 0.01;
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
 // landing tried).
 constexpr int kShortLandingSteps = 6;
+
+// The first fraction θ of the straight way from shape `a` to shape `b` at which a cable's stretch
+// (length − rest length) changes sign, interpolated linearly; kInf when none does. Where one does,
+// E is only C¹ and the path has a kink (its tangent jumps).
+double FirstSlackSwitch(const Structure& structure, const Positions& a, const Positions& b) {
+  double first = kInf;
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    const double sa = (a.col(cable.node_b) - a.col(cable.node_a)).norm() - cable.rest_length;
+    const double sb = (b.col(cable.node_b) - b.col(cable.node_a)).norm() - cable.rest_length;
+    if ((sa > 0) != (sb > 0)) first = std::min(first, sa / (sa - sb));
+  }
+  return first;
+}
 
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->configuration = from.configuration;
@@ -658,10 +689,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
                                       .factor = state.lin.llt,
                                       .pattern = state.lin.tangent->reduced_index()});
   };
-  // After a rejected step this path has left the nominal one's step sequence (it nears a branch
-  // end the nominal path does not have there): no warm starts from then on.
+  // The nominal ramp's point at this λ, if any (where this path keeps the nominal one's step
+  // sequence, rejected steps included; a warm start is only a start: its point is accepted by the
+  // same tests, the consistency with the branch included).
   auto warm_at = [&](double lambda) -> const WarmPoint* {
-    if (!shortcuts.warm || result.rejected_steps > 0) return nullptr;
+    if (!shortcuts.warm) return nullptr;
     for (const WarmPoint& w : *shortcuts.warm) {
       if (w.lambda == lambda) return &w;
     }
@@ -742,14 +774,87 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   };
   if (current.evaluation.score <= 0) note_crossing(current, current, false, 0);
 
+  // The Hermite (trapezoid) consistency of two linearised points a and b (with their tangents) as
+  // points of one smooth branch: the shapes predicted from each to the middle λ (a forward, b
+  // backward) differ by O(h³) on a smooth branch (the retraction's second-order terms cancel to
+  // that order), by O(h |Δx'|) across a cable's slack switch (E is C¹ there), and by about the
+  // jump when b lies on another branch (a corrector that landed past a fold). Largest node
+  // distance, rigid motions aside (the two points' gauges may pin other coordinates), m.
+  const double hermite_tolerance = kHermiteFraction * options.snap_distance;
+  const double smallest_step = kSmallestResolvingStep * options.min_step;
+  auto inconsistency = [&](const PathState& a, const PathState& b) {
+    const double half = 0.5 * (b.lambda - a.lambda);
+    const Positions from_a = NodePositions(structure, system.Predict(a.lin, a.tangent, half));
+    const Positions from_b = NodePositions(structure, system.Predict(b.lin, b.tangent, -half));
+    const double plain = LargestNodeMove(from_a, from_b);
+    if (plain <= hermite_tolerance) return plain;
+    return std::min(plain, AlignedMaxDistance(from_a, from_b));
+  };
+  // The step after a rejected one whose inconsistency was e: halved as often as the cubic rate
+  // needs to bring e to kHermiteTarget of the tolerance (at least once; halvings, not the rate's
+  // step itself, so that nearby ramps keep the same λ sequence, the robustness samples' warm
+  // starts).
+  auto hermite_shortened = [&](double step, double e) {
+    double shorter = 0.5 * step;
+    while (shorter > smallest_step &&
+           e * std::pow(shorter / step, 3) > kHermiteTarget * hermite_tolerance) {
+      shorter *= 0.5;
+    }
+    return std::max(shorter, smallest_step);
+  };
+
+  // Whether b's tangent predicts much less motion over the step than a's (under kTangentDrop of
+  // it) while the shape moved more than snap_distance: the one data set the consistency test
+  // cannot tell from a smooth branch. Near a fold the tangent grows without bound along the
+  // critical mode, which is also the direction of the jump, so a corrector that landed on the far
+  // branch D away (its tangent small there) with (h/2) |t_a| ≈ D passes it. On the steps of the
+  // built-in steps and seed4.json (9,448 steps moving over 1 mm) the ratio was never under 0.5.
+  // `predicted`: the predictor from a at b's λ.
+  auto turned_away = [&](const PathState& a, const PathState& b, const Positions& predicted) {
+    const double forward = LargestNodeMove(predicted, a.lin.positions);
+    if (!(LargestNodeMove(b.lin.positions, a.lin.positions) > options.snap_distance &&
+          AlignedMaxDistance(b.lin.positions, a.lin.positions) > options.snap_distance)) {
+      return false;
+    }
+    const double backward = LargestNodeMove(
+        NodePositions(structure, system.Predict(b.lin, b.tangent, a.lambda - b.lambda)),
+        b.lin.positions);
+    return !(backward >= kTangentDrop * forward);
+  };
+  // The step towards a cable's slack switch `distance` ahead in λ (its estimate along the
+  // predictor, off by about 0.15 distance² on the built-in steps), kInf when there is none. The
+  // consistency error of a step across a kink at δ from its middle is about δ |Δx'| (plus
+  // O(h²)), so a near switch (within kCrossDistance) is crossed by a step twice as long, the kink
+  // in its middle (at least kSmallestResolvingStep min_step: a cable at its rest length along
+  // the path does not stall it); a farther one is approached to just short of it (by distance², at
+  // most 1 − kSlackAim of the way), to estimate it again from there.
+  auto slack_aimed = [&](double distance) {
+    if (!(distance < kInf)) return kInf;
+    if (distance <= kCrossDistance) return std::max(2 * distance, smallest_step);
+    return distance - std::min((1 - kSlackAim) * distance, distance * distance);
+  };
+
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
-    const double step = std::min(h, 1.0 - current.lambda);
-    const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
-    const RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
-    const Positions predicted_positions = NodePositions(structure, predicted);
+    double step = std::min(h, 1.0 - current.lambda);
+    bool to_end = 1.0 - current.lambda <= h;
+    RodConfiguration predicted = system.Predict(current.lin, current.tangent, step);
+    Positions predicted_positions = NodePositions(structure, predicted);
+    // A cable's slack switch ahead (along the predictor): the kink is approached and crossed by
+    // the steps of slack_aimed, so that the step across it passes the consistency test without a
+    // cascade of halvings (a shortened step does not double the step size).
+    const double switch_at =
+        FirstSlackSwitch(structure, current.lin.positions, predicted_positions) * step;
+    const bool aimed = slack_aimed(switch_at) < step;
+    if (aimed) {
+      step = slack_aimed(switch_at);
+      to_end = false;
+      predicted = system.Predict(current.lin, current.tangent, step);
+      predicted_positions = NodePositions(structure, predicted);
+    }
+    const double lambda = to_end ? 1.0 : current.lambda + step;
     // The plain corrector's acceptance: the corrected point near the predicted one.
     auto near_prediction = [&](const Linearisation& corrected) {
       const double predicted_move = LargestNodeMove(predicted_positions, current.lin.positions);
@@ -771,15 +876,51 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
       accepted = used >= 0 && near_prediction(trial.lin);
     }
+    // The step must be consistent with one smooth branch (inconsistency): else the corrector may
+    // have landed past a fold on another branch (a steep predictor moves far, and so may the
+    // corrector), so it is shortened like a rejected step, below min_step too (the corrector
+    // converged: the path is there, only steep or kinked); then no jump hides in an accepted step
+    // and the branch end is found whatever the step sequence.
+    double error = 0;
+    if (accepted) {
+      trial.lambda = lambda;
+      trial.tangent = system.Tangent(trial.lin);
+      error = inconsistency(current, trial);
+      // (And the one jump that test cannot see, turned_away: halved.)
+      const bool turned =
+          error <= hermite_tolerance && turned_away(current, trial, predicted_positions);
+      if ((turned || !(error <= hermite_tolerance)) && step > smallest_step) {
+        ++result.rejected_steps;
+        if (turned) {
+          h = std::max(smallest_step, 0.5 * step);
+          continue;
+        }
+        // A kink (a slack switch between the two points, estimated from the corrected point,
+        // better than from the predictor) in the first part of the step is put in the middle of
+        // the next; one in the second part, where a centred crossing was too long, is approached
+        // to an eighth of its distance, to be crossed from there by a step four times shorter.
+        // Without one the step is shortened at the cubic rate.
+        const double theta =
+            FirstSlackSwitch(structure, current.lin.positions, trial.lin.positions);
+        if (theta < kInf) {
+          h = std::max(smallest_step, std::min(0.9 * step, theta < 0.45 ? 2 * theta * step
+                                                                        : 0.875 * theta * step));
+        } else {
+          h = hermite_shortened(step, error);
+        }
+        continue;
+      }
+    }
     if (accepted) {
       result.corrector_iterations += used;
       ++result.steps;
-      trial.lambda = lambda;
       record(trial);
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
       keep_warm(current);
-      if (used <= 3) h = std::min(2 * h, options.max_step);
+      if (used <= 3 && !aimed) h = std::min(2 * h, options.max_step);
+      // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
+      if (!aimed && h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
       continue;
     }
     ++result.rejected_steps;
@@ -801,17 +942,21 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // The energy-descending landing: Newton from the branch end's state at `past` within
     // `max_newton` steps (its stability is not needed: the corrector linearises the landed
     // state), then the corrector from where it settled; both's iterations, or −1.
-    auto descend = [&](int max_newton, bool* converged) {
+    auto descend_to = [&](const PathState& from, double at, int max_newton, bool* converged,
+                          PathState* out) {
       const NewtonSolver newton({.residual_tolerance = tol,
                                  .max_iterations = max_newton,
                                  .compute_stability = false});
       const EquilibriumResult settled =
-          newton.Solve(structure, system.Actuation(past), {.start = current.lin.positions});
+          newton.Solve(structure, system.Actuation(at), {.start = from.lin.positions});
       *converged = settled.converged();
       if (!settled.converged()) return -1;
       const int used = system.Correct(
-          past, RodConfigurationFromPositions(structure, settled.positions), tol, max_it, &landed.lin);
+          at, RodConfigurationFromPositions(structure, settled.positions), tol, max_it, &out->lin);
       return used >= 0 ? used + settled.iterations : -1;
+    };
+    auto descend = [&](int max_newton, bool* converged) {
+      return descend_to(current, past, max_newton, converged, &landed);
     };
     bool must_leave = false;
     bool short_converged = false;
@@ -858,8 +1003,138 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     }
     result.corrector_iterations += used_landing;
     landed.lambda = past;
+    double jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+    if (jump > options.snap_distance) {
+      // A fold, or a steep but continuous path (a soft mode after a cable went slack moves the
+      // shape some mm per min_step)? A landing consistent with the branch end as a point of one
+      // smooth branch is continuous. Else the branch's end is located by bisection in λ, with
+      // the steps' corrector and tests from the last point of the path (each point it accepts is
+      // one), and the robot lands again just past that: a fold's jump stays finite there however
+      // fine the bisection (D + c√h), a continuous path's does not (the landing is then within
+      // snap_distance and followed on).
+      landed.tangent = system.Tangent(landed.lin);
+      if (inconsistency(current, landed) <= hermite_tolerance &&
+          !turned_away(current, landed,
+                       NodePositions(structure, system.Predict(current.lin, current.tangent,
+                                                               past - current.lambda)))) {
+        jump = 0;
+        ++result.continued_branch_ends;
+      } else {
+        // The corrector from the path failed at `beyond` (the rejected step's end). The
+        // bisection stops where the path's predicted move to `beyond` is under half of
+        // snap_distance: a continuous path moves at most about twice its first-order prediction
+        // there (the √ of a fold's approach), so a landing there within snap_distance is then the
+        // path's, one farther a jump; when that holds for `past` from the start, the landing
+        // there already tells, and none is made again. The prediction is the branch end's
+        // tangent's, and where a cable's slack switch lies between the branch end and the
+        // landing (the path's rate may jump there) the larger of it and the landing's tangent's.
+        // Else the bisection goes down to kSmallestResolvingStep min_step.
+        double beyond = std::min(past, current.lambda + step);
+        const bool kinked =
+            FirstSlackSwitch(structure, current.lin.positions, landed.lin.positions) < kInf;
+        auto predicted_move = [&](double distance) {
+          const double ahead = LargestNodeMove(
+              NodePositions(structure, system.Predict(current.lin, current.tangent, distance)),
+              current.lin.positions);
+          if (!kinked) return ahead;
+          return std::max(ahead, LargestNodeMove(NodePositions(structure,
+                                                               system.Predict(landed.lin,
+                                                                              landed.tangent,
+                                                                              -distance)),
+                                                 landed.lin.positions));
+        };
+        const bool landing_tells =
+            predicted_move(past - current.lambda) <= 0.5 * options.snap_distance;
+        bool no_landing = false;
+        // A jump under twice snap_distance is decided where the end is located down to
+        // kSmallestResolvingStep min_step and the landing made 2 kSmallestResolvingStep min_step
+        // on (a second pass; D + c√h: there the landing's distance matters).
+        for (bool full : {false, true}) {
+          bool bisected = false;
+          while (beyond - current.lambda > smallest_step &&
+                 (full || predicted_move(beyond - current.lambda) > 0.5 * options.snap_distance)) {
+            bisected = true;
+            const double mid = 0.5 * (current.lambda + beyond);
+            const RodConfiguration guess =
+                system.Predict(current.lin, current.tangent, mid - current.lambda);
+            const Positions guess_positions = NodePositions(structure, guess);
+            const int used_mid = system.Correct(mid, guess, tol, max_it, &trial.lin);
+            bool on_path = false;
+            if (used_mid >= 0) {
+              const double allowed =
+                  options.max_correction_ratio *
+                      LargestNodeMove(guess_positions, current.lin.positions) +
+                  options.corrector_floor;
+              if (LargestNodeMove(trial.lin.positions, guess_positions) <= allowed ||
+                  AlignedMaxDistance(trial.lin.positions, guess_positions) <= allowed) {
+                trial.lambda = mid;
+                trial.tangent = system.Tangent(trial.lin);
+                on_path = inconsistency(current, trial) <= hermite_tolerance &&
+                          !turned_away(current, trial, guess_positions);
+              }
+            }
+            if (!on_path) {
+              beyond = mid;
+              continue;
+            }
+            result.corrector_iterations += used_mid;
+            ++result.steps;
+            record(trial);
+            note_crossing(current, trial, false, 0);
+            std::swap(current, trial);
+            keep_warm(current);
+          }
+          // Land just past the located end (at `beyond`, at least 2 kSmallestResolvingStep
+          // min_step on): a descent of kShortLandingSteps Newton steps from it, else the corrector
+          // from the landing at `past` (when it converges to a stable equilibrium farther than
+          // snap_distance and lower in energy: the same far branch), else the full descent.
+          if (bisected || full || !landing_tells) {
+            const double distance =
+                full ? 2 * smallest_step : std::max(2 * smallest_step, beyond - current.lambda);
+            const double at = std::min(1.0, current.lambda + distance);
+            PathState again;
+            bool converged = false;
+            int used_again = descend_to(current, at, kShortLandingSteps, &converged, &again);
+            if (used_again < 0 && !converged) {
+              const int used =
+                  system.Correct(at, landed.lin.configuration, tol, max_it, &again.lin);
+              if (used >= 0 &&
+                  AlignedMaxDistance(current.lin.positions, again.lin.positions) >
+                      options.snap_distance) {
+                Positions gradient_scratch;
+                const Eigen::VectorXd at_actuation = system.Actuation(at);
+                if (EnergyAndNodeGradient(structure, at_actuation, again.lin.positions,
+                                          &gradient_scratch) <
+                    EnergyAndNodeGradient(structure, at_actuation, current.lin.positions,
+                                          &gradient_scratch)) {
+                  used_again = used;
+                }
+              }
+              if (used_again < 0) {
+                used_again = descend_to(current, at, NewtonSolverOptions{}.max_iterations,
+                                        &converged, &again);
+              }
+            }
+            if (used_again < 0) {
+              no_landing = true;
+              break;
+            }
+            result.corrector_iterations += used_again;
+            again.lambda = at;
+            std::swap(landed, again);
+            jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
+            if (!(jump > options.snap_distance)) ++result.continued_branch_ends;
+          }
+          if (full || !(jump > options.snap_distance) || jump > 2 * options.snap_distance) break;
+        }
+        if (no_landing) {
+          result.message = "the path ends at fraction " + Fmt(current.lambda) +
+                           " and no stable equilibrium was found just past it";
+          break;
+        }
+      }
+    }
     record(landed);
-    const double jump = AlignedMaxDistance(current.lin.positions, landed.lin.positions);
     if (jump > options.snap_distance) {
       RampSnap snap{.fraction = current.lambda,
                     .jump = jump,
