@@ -274,6 +274,9 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
   }
   options.min_rod_gap = args.no_rod_check ? -std::numeric_limits<double>::infinity()
                                           : args.min_rod_clearance;
+  // The actuators' stroke (every cable is actuated): at the answer and along the ramp.
+  if (args.min_cable_length) options.min_cable_length = *args.min_cable_length;
+  if (args.max_cable_length) options.max_cable_length = *args.max_cable_length;
   options.robustness.actuator_error = ActuatorError(args);
   options.robustness.stiffness_error = args.stiffness_error;
   options.robustness.rest_length_error = args.rest_length_error;
@@ -789,8 +792,11 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "dynamics: simulate the answer in MuJoCo (gravity: the model's, else 9.81; "
                   "ground, rod contact) and report whether the statics' predictions hold (tips, "
                   "edge, landing face, standing at rest); exit 3 when they do not");
-  app->add_option("--min-cable-length", args->min_cable_length, "actuator stroke: shortest cable, m");
-  app->add_option("--max-cable-length", args->max_cable_length, "actuator stroke: longest cable, m");
+  app->add_option("--min-cable-length", args->min_cable_length,
+                  "actuator stroke: shortest cable, m (at the answer and, with the step checks, "
+                  "all along the ramp from the state before the step)");
+  app->add_option("--max-cable-length", args->max_cable_length,
+                  "actuator stroke: longest cable, m (at the answer and along the ramp)");
 }
 
 int RunSolve(const SolveArgs& args, bool quiet) {

@@ -115,6 +115,9 @@ void to_json(json& j, const StepCheckOptions& o) {
        {"branch_tolerance", JsonNumber(o.branch_tolerance)},
        {"min_stability_margin", JsonNumber(o.min_stability_margin)},
        {"min_rod_gap", JsonNumber(o.min_rod_gap)},
+       {"min_cable_length", JsonNumber(o.min_cable_length)},
+       {"max_cable_length", JsonNumber(o.max_cable_length)},
+       {"stroke_cables", o.stroke_cables},
        {"ramp", o.ramp},
        {"start", o.start},
        {"check_robustness", o.check_robustness},
@@ -132,6 +135,9 @@ void from_json(const json& j, StepCheckOptions& o) {
   ReadField(j, "branch_tolerance", &o.branch_tolerance);
   ReadField(j, "min_stability_margin", &o.min_stability_margin);
   ReadField(j, "min_rod_gap", &o.min_rod_gap);
+  ReadField(j, "min_cable_length", &o.min_cable_length);
+  ReadField(j, "max_cable_length", &o.max_cable_length);
+  ReadField(j, "stroke_cables", &o.stroke_cables);
   ReadObject(j, "ramp", &o.ramp);
   ReadObject(j, "start", &o.start);
   ReadField(j, "check_robustness", &o.check_robustness);
@@ -190,6 +196,14 @@ void to_json(json& j, const StepReport& o) {
        {"max_cable_length", JsonNumber(o.max_cable_length)},
        {"min_length_over_rest", JsonNumber(o.min_length_over_rest)},
        {"max_length_over_rest", JsonNumber(o.max_length_over_rest)},
+       {"path_min_cable_length", JsonNumber(o.path_min_cable_length)},
+       {"path_min_cable", o.path_min_cable},
+       {"path_min_cable_fraction", JsonNumber(o.path_min_cable_fraction)},
+       {"path_max_cable_length", JsonNumber(o.path_max_cable_length)},
+       {"path_max_cable", o.path_max_cable},
+       {"path_max_cable_fraction", JsonNumber(o.path_max_cable_fraction)},
+       {"path_min_length_over_rest", JsonNumber(o.path_min_length_over_rest)},
+       {"path_max_length_over_rest", JsonNumber(o.path_max_length_over_rest)},
        {"viability_checked", o.viability_checked},
        {"viable", o.viable},
        {"viability_nodes", std::vector<int>(o.viability_nodes.begin(), o.viability_nodes.end())},
@@ -252,6 +266,14 @@ void from_json(const json& j, StepReport& o) {
   ReadField(j, "max_cable_length", &o.max_cable_length);
   ReadField(j, "min_length_over_rest", &o.min_length_over_rest);
   ReadField(j, "max_length_over_rest", &o.max_length_over_rest);
+  ReadField(j, "path_min_cable_length", &o.path_min_cable_length);
+  ReadField(j, "path_min_cable", &o.path_min_cable);
+  ReadField(j, "path_min_cable_fraction", &o.path_min_cable_fraction);
+  ReadField(j, "path_max_cable_length", &o.path_max_cable_length);
+  ReadField(j, "path_max_cable", &o.path_max_cable);
+  ReadField(j, "path_max_cable_fraction", &o.path_max_cable_fraction);
+  ReadField(j, "path_min_length_over_rest", &o.path_min_length_over_rest);
+  ReadField(j, "path_max_length_over_rest", &o.path_max_length_over_rest);
   ReadField(j, "viability_checked", &o.viability_checked);
   ReadField(j, "viable", &o.viable);
   std::vector<int> nodes(o.viability_nodes.begin(), o.viability_nodes.end());
@@ -320,7 +342,21 @@ json StepReportJson(const StepReport& r) {
   out["cable_stroke"] = {{"min_length", JsonNumber(r.min_cable_length)},
                          {"max_length", JsonNumber(r.max_cable_length)},
                          {"min_length_over_rest", JsonNumber(r.min_length_over_rest)},
-                         {"max_length_over_rest", JsonNumber(r.max_length_over_rest)}};
+                         {"max_length_over_rest", JsonNumber(r.max_length_over_rest)},
+                         {"path", nullptr}};
+  // Along the ramp (with the reachability check): the shortest and longest cable over its
+  // accepted points, which cable and at which λ.
+  if (r.path_min_cable >= 0) {
+    out["cable_stroke"]["path"] = {
+        {"min_length", JsonNumber(r.path_min_cable_length)},
+        {"min_cable", r.path_min_cable},
+        {"min_fraction", JsonNumber(r.path_min_cable_fraction)},
+        {"max_length", JsonNumber(r.path_max_cable_length)},
+        {"max_cable", r.path_max_cable},
+        {"max_fraction", JsonNumber(r.path_max_cable_fraction)},
+        {"min_length_over_rest", JsonNumber(r.path_min_length_over_rest)},
+        {"max_length_over_rest", JsonNumber(r.path_max_length_over_rest)}};
+  }
   if (r.viability_checked) {  // with gravity only
     out["checks"]["viability"] = true;
     out["viability"] = {{"viable", r.viable},
@@ -338,6 +374,8 @@ json StepCheckOptionsJson(const StepCheckOptions& o, double min_node_height) {
               {"branch_tolerance", o.branch_tolerance},
               {"min_stability_margin", o.min_stability_margin},
               {"min_rod_gap", JsonNumber(o.min_rod_gap)},
+              {"min_cable_length", JsonNumber(o.min_cable_length)},
+              {"max_cable_length", JsonNumber(o.max_cable_length)},
               {"from_state", o.start.actuation.size() > 0 ? "given" : "zero actuation"},
               {"actuator_error", o.robustness.actuator_error},
               {"stiffness_error", o.robustness.stiffness_error},

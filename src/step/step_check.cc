@@ -512,6 +512,37 @@ constexpr int kMaxWarmLandingTries = 4;
 // landing tried).
 constexpr int kShortLandingSteps = 6;
 
+// A ramp point's cable lengths: its shortest and longest cable (into `point`, and its
+// positions when recorded) and each cable's extremes over the ramp so far (into `result`).
+void NoteCableLengths(const Structure& structure, const Positions& positions, double lambda,
+                      bool record_positions, RampPoint* point, RampResult* result) {
+  const int cables = structure.num_cables();
+  if (record_positions) point->positions = positions;
+  if (cables == 0) return;
+  const Eigen::VectorXd lengths = CableLengths(structure, positions);
+  lengths.minCoeff(&point->min_cable);
+  lengths.maxCoeff(&point->max_cable);
+  point->min_cable_length = lengths[point->min_cable];
+  point->max_cable_length = lengths[point->max_cable];
+  if (result->cable_min_length.size() == 0) {
+    result->cable_min_length = lengths;
+    result->cable_max_length = lengths;
+    result->cable_min_length_fraction = Eigen::VectorXd::Constant(cables, lambda);
+    result->cable_max_length_fraction = Eigen::VectorXd::Constant(cables, lambda);
+    return;
+  }
+  for (int c = 0; c < cables; ++c) {
+    if (lengths[c] < result->cable_min_length[c]) {
+      result->cable_min_length[c] = lengths[c];
+      result->cable_min_length_fraction[c] = lambda;
+    }
+    if (lengths[c] > result->cable_max_length[c]) {
+      result->cable_max_length[c] = lengths[c];
+      result->cable_max_length_fraction[c] = lambda;
+    }
+  }
+}
+
 void CopyLinearisation(const Linearisation& from, Linearisation* to) {
   to->configuration = from.configuration;
   to->positions = from.positions;
@@ -622,6 +653,8 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         result.min_node_height_fraction = state.lambda;
       }
     }
+    NoteCableLengths(structure, state.lin.positions, state.lambda, options.record_points, &point,
+                     &result);
     if (options.record_points) result.points.push_back(point);
   };
 
@@ -965,6 +998,7 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
         result.min_node_height_fraction = point.lambda;
       }
     }
+    NoteCableLengths(structure, point.positions, point.lambda, options.record_points, &p, &result);
     if (options.record_points) result.points.push_back(p);
   };
   // The tipping point between `before` (score > 0) and `after` (score <= 0): Illinois false
@@ -1135,6 +1169,17 @@ bool StepCheckOptions::IsValid(std::string* why) const {
   if (std::isnan(min_rod_gap) || min_rod_gap == kInf) {
     return bad("min_rod_gap = " + Fmt(min_rod_gap) + " m; must be finite or -infinity");
   }
+  for (const auto& [name, value] : {std::pair<const char*, double>{"min_cable_length", min_cable_length},
+                                    {"max_cable_length", max_cable_length}}) {
+    if (!(std::isnan(value) || (std::isfinite(value) && value > 0))) {
+      return bad(std::string(name) + " = " + Fmt(value) +
+                 " m; must be finite and > 0 (or NaN: unbounded)");
+    }
+  }
+  if (min_cable_length > max_cable_length) {
+    return bad("min_cable_length = " + Fmt(min_cable_length) + " m > max_cable_length = " +
+               Fmt(max_cable_length) + " m; must be min <= max");
+  }
   if (!ramp.IsValid(why)) return false;
   if (!robustness.IsValid(why)) return false;
   return true;
@@ -1158,6 +1203,9 @@ std::string StepReport::BriefReport() const {
     os << ", reachable " << (reachable ? "yes" : "no") << ", tipping at " << tipping_fraction
        << ", path margin " << path_min_stability_margin << " N/m, path rod gap " << path_min_rod_gap
        << " m";
+    if (path_min_cable >= 0) {
+      os << ", path cables " << path_min_cable_length << " to " << path_max_cable_length << " m";
+    }
   }
   if (viability_checked) os << ", " << (viable ? "viable" : "not viable");
   if (robustness_checked) {
@@ -1369,6 +1417,22 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     for (const Rod& rod : structure_.rods())
       min_node_height_ = std::max(min_node_height_, rod.radius);
   }
+  const int cables = structure_.num_cables();
+  std::vector<bool> listed(cables, false);
+  for (size_t i = 0; i < options_.stroke_cables.size(); ++i) {
+    const int c = options_.stroke_cables[i];
+    if (c < 0 || c >= cables || listed[c]) {
+      throw std::invalid_argument(
+          "step check: stroke_cables[" + std::to_string(i) + "] = " + std::to_string(c) +
+          (c >= 0 && c < cables ? " is listed twice; each cable at most once"
+                                : "; must be a cable index in [0, " + std::to_string(cables - 1) + "]"));
+    }
+    listed[c] = true;
+  }
+  stroke_cables_ = options_.stroke_cables;
+  if (stroke_cables_.empty()) {
+    for (int c = 0; c < cables; ++c) stroke_cables_.push_back(c);
+  }
   start_actuation_ = options_.start.actuation.size() == 0
                          ? Eigen::VectorXd::Zero(structure_.num_cables())
                          : options_.start.actuation;
@@ -1461,14 +1525,35 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
   report.face = ev.face;
   report.edge = ev.edge;
   const Eigen::VectorXd lengths = CableLengths(structure_, positions);
-  report.min_cable_length = lengths.minCoeff();
-  report.max_cable_length = lengths.maxCoeff();
-  report.min_length_over_rest = kInf;
-  report.max_length_over_rest = -kInf;
-  for (int c = 0; c < structure_.num_cables(); ++c) {
+  // The stroke at the answer; a cable outside the bounds fails the step (the first such cable
+  // below and above).
+  const double stroke_lo = o.min_cable_length, stroke_hi = o.max_cable_length;
+  auto stroke_text = [&] {
+    std::ostringstream text;
+    text << "[" << (std::isnan(stroke_lo) ? "-" : Fmt(stroke_lo)) << ", "
+         << (std::isnan(stroke_hi) ? "-" : Fmt(stroke_hi)) << "] m";
+    return text.str();
+  };
+  int short_cable = -1, long_cable = -1;  // at the answer, outside the stroke
+  if (!stroke_cables_.empty()) {
+    report.min_cable_length = kInf;
+    report.max_cable_length = -kInf;
+    report.min_length_over_rest = kInf;
+    report.max_length_over_rest = -kInf;
+  }
+  for (const int c : stroke_cables_) {
     const double ratio = lengths[c] / structure_.cable(c).rest_length;
+    report.min_cable_length = std::min(report.min_cable_length, lengths[c]);
+    report.max_cable_length = std::max(report.max_cable_length, lengths[c]);
     report.min_length_over_rest = std::min(report.min_length_over_rest, ratio);
     report.max_length_over_rest = std::max(report.max_length_over_rest, ratio);
+    if (short_cable < 0 && lengths[c] < stroke_lo) short_cable = c;
+    if (long_cable < 0 && lengths[c] > stroke_hi) long_cable = c;
+  }
+  for (const int c : {short_cable, long_cable}) {
+    if (c < 0) continue;
+    report.failures.push_back("stroke: " + structure_.CableLabel(c) + " is " + Fmt(lengths[c]) +
+                              " m long at the answer; the stroke is " + stroke_text());
   }
   // With gravity: the grounded statics' residual, stability and gradients.
   std::unique_ptr<GroundedSensitivity> grounded;
@@ -1539,6 +1624,29 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     report.path_min_margin_fraction = path.min_margin_fraction;
     report.path_min_rod_gap = path.min_rod_gap;
     report.path_min_node_height = path.min_node_height;
+    if (path.cable_min_length.size() == structure_.num_cables() && !stroke_cables_.empty()) {
+      report.path_min_cable_length = kInf;
+      report.path_max_cable_length = -kInf;
+      report.path_min_length_over_rest = kInf;
+      report.path_max_length_over_rest = -kInf;
+      for (const int c : stroke_cables_) {
+        const double rest = structure_.cable(c).rest_length;
+        if (path.cable_min_length[c] < report.path_min_cable_length) {
+          report.path_min_cable_length = path.cable_min_length[c];
+          report.path_min_cable = c;
+          report.path_min_cable_fraction = path.cable_min_length_fraction[c];
+        }
+        if (path.cable_max_length[c] > report.path_max_cable_length) {
+          report.path_max_cable_length = path.cable_max_length[c];
+          report.path_max_cable = c;
+          report.path_max_cable_fraction = path.cable_max_length_fraction[c];
+        }
+        report.path_min_length_over_rest =
+            std::min(report.path_min_length_over_rest, path.cable_min_length[c] / rest);
+        report.path_max_length_over_rest =
+            std::max(report.path_max_length_over_rest, path.cable_max_length[c] / rest);
+      }
+    }
     report.fold_fraction = path.fold_fraction;
     report.snap_jump = path.max_jump;
     report.snaps = static_cast<int>(path.snaps.size());
@@ -1595,6 +1703,24 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
                                 " stops being a face of the hull at fraction " +
                                 Fmt(path.min_node_height_fraction) + " (node height " +
                                 Fmt(path.min_node_height) + " m)");
+    }
+    // The stroke along the ramp, when the answer is within it on that side (else the answer's
+    // failure says it).
+    if (short_cable < 0 && report.path_min_cable >= 0 &&
+        report.path_min_cable_length < stroke_lo) {
+      ok = false;
+      report.failures.push_back(
+          "reachability: " + structure_.CableLabel(report.path_min_cable) + " is " +
+          Fmt(report.path_min_cable_length) + " m long at fraction " +
+          Fmt(report.path_min_cable_fraction) + " of the ramp; the stroke is " + stroke_text());
+    }
+    if (long_cable < 0 && report.path_max_cable >= 0 &&
+        report.path_max_cable_length > stroke_hi) {
+      ok = false;
+      report.failures.push_back(
+          "reachability: " + structure_.CableLabel(report.path_max_cable) + " is " +
+          Fmt(report.path_max_cable_length) + " m long at fraction " +
+          Fmt(report.path_max_cable_fraction) + " of the ramp; the stroke is " + stroke_text());
     }
     report.reachable = ok;
   }

@@ -111,6 +111,11 @@ struct RampPoint {
   double stability_margin = std::numeric_limits<double>::quiet_NaN();  // N/m
   double rod_gap = std::numeric_limits<double>::quiet_NaN();           // m
   double min_node_height = std::numeric_limits<double>::quiet_NaN();   // m, standing_face
+  // The shortest and longest cable there (m) and which cables (-1: the structure has none).
+  double min_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double max_cable_length = std::numeric_limits<double>::quiet_NaN();
+  int min_cable = -1, max_cable = -1;
+  Positions positions;  // the equilibrium there, 3 × #nodes
 };
 
 // A place where the followed branch ended and the state jumped to another equilibrium.
@@ -137,6 +142,11 @@ struct RampResult {
   double min_rod_gap_fraction = std::numeric_limits<double>::quiet_NaN();
   double min_node_height = std::numeric_limits<double>::quiet_NaN();  // m, standing_face
   double min_node_height_fraction = std::numeric_limits<double>::quiet_NaN();
+  // The stroke the ramp uses: per cable, its shortest and longest length over the accepted points
+  // (m) and the λ of each (the first where it is attained); #cables entries each, empty when no
+  // point was accepted.
+  Eigen::VectorXd cable_min_length, cable_min_length_fraction;
+  Eigen::VectorXd cable_max_length, cable_max_length_fraction;
   // The first λ at which the score crosses zero from above (NaN: it never does), the score's
   // slope dscore/dλ there (m; NaN when the crossing is a snap), and whether it crossed by a snap.
   double tipping_fraction = std::numeric_limits<double>::quiet_NaN();
@@ -252,6 +262,13 @@ struct StepCheckOptions {
   // Smallest acceptable rod surface gap along the path, m (rods of the structure's radii);
   // -infinity switches the rod check along the path off.
   double min_rod_gap = 0.0;
+  // The actuators' stroke, m: every cable of stroke_cables (empty: every cable) is at least
+  // min_cable_length and at most max_cable_length long at the answer and, with the reachability
+  // check, at every accepted point of the ramp. NaN: that side unbounded; else finite and > 0,
+  // min <= max. stroke_cables also selects the cables of StepReport's cable stroke fields.
+  double min_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double max_cable_length = std::numeric_limits<double>::quiet_NaN();
+  std::vector<int> stroke_cables;
   RampOptions ramp;
   StepStart start;
   // Robustness: the first-order bound always when the box is not zero; samples when > 0.
@@ -347,11 +364,23 @@ struct StepReport {
   // The largest difference between a sample's score and its first-order prediction, m.
   double robust_linearisation_error = std::numeric_limits<double>::quiet_NaN();
 
-  // Cable stroke at the answer: shortest and longest cable (m) and their ratios to the rest length.
+  // Cable stroke at the answer (over StepCheckOptions::stroke_cables): shortest and longest cable
+  // (m) and the smallest and largest ratio of a cable's length to its rest length.
   double min_cable_length = std::numeric_limits<double>::quiet_NaN();
   double max_cable_length = std::numeric_limits<double>::quiet_NaN();
   double min_length_over_rest = std::numeric_limits<double>::quiet_NaN();
   double max_length_over_rest = std::numeric_limits<double>::quiet_NaN();
+  // Cable stroke along the ramp (with the reachability check; the same cables), over its
+  // accepted points: the shortest and longest cable length (m), which cable and at which λ, and
+  // the smallest and largest length over rest length.
+  double path_min_cable_length = std::numeric_limits<double>::quiet_NaN();
+  int path_min_cable = -1;
+  double path_min_cable_fraction = std::numeric_limits<double>::quiet_NaN();
+  double path_max_cable_length = std::numeric_limits<double>::quiet_NaN();
+  int path_max_cable = -1;
+  double path_max_cable_fraction = std::numeric_limits<double>::quiet_NaN();
+  double path_min_length_over_rest = std::numeric_limits<double>::quiet_NaN();
+  double path_max_length_over_rest = std::numeric_limits<double>::quiet_NaN();
 
   // Viability (with gravity): after the step the robot stands on the face it lands on, under its
   // weight with the step's actuation held (CheckViability, optim/grounded_statics.h). The landing
@@ -389,7 +418,8 @@ class StepChecker {
   // start is the grounded equilibrium of the start actuation, the ramp FollowGroundedRamp, the
   // robustness gradients GroundedSensitivity, and the viability is checked.
   // Throws std::invalid_argument for invalid options, a start that does not fit the structure or
-  // does not converge, or gravity without options.evaluation.support_face.
+  // does not converge, gravity without options.evaluation.support_face, or a stroke cable that is
+  // not a cable of the structure (or is listed twice).
   StepChecker(const Structure& structure, const StepCheckOptions& options = {});
 
   // Checks the step `actuation` (one force per cable, N) whose equilibrium a solver reported at
@@ -425,6 +455,7 @@ class StepChecker {
   Structure structure_;
   StepCheckOptions options_;
   double min_node_height_;
+  std::vector<int> stroke_cables_;  // options' stroke_cables, or every cable when empty
   Eigen::VectorXd start_actuation_;
   Positions start_positions_;
   bool gravity_ = false;                           // the structure has gravity

@@ -66,6 +66,33 @@ PY
     expect_err "cannot be read"
     cmp -s b.json b_before.json || fail "a refused search overwrote the previous result"
     ;;
+  SearchChecksTheStrokeAlongTheAnswersRampAndReportsItsExtremes)
+    common=(search --solver newton --generations 2 --samples 5 --seed 3 --robust-samples 0 --quiet)
+    expect_status 0 "$bin" "${common[@]}" --min-cable-length 0.3 --out a.json
+    # From a's shape (its shortest cable 0.378 m) with a stroke from 0.39 m: the answer is within
+    # it, its ramp starts outside. Checked on the answer only, it is flagged; checked on every
+    # candidate, none is valid.
+    expect_status 0 "$bin" "${common[@]}" --from a.json --min-cable-length 0.39 --no-step-checks --out b.json
+    expect_status 3 "$bin" "${common[@]}" --from a.json --min-cable-length 0.39 --out c.json
+    python3 - <<'PY' || fail "the cable stroke along the ramp is not reported or not checked"
+import json
+a, b, c = (json.load(open(x)) for x in ("a.json", "b.json", "c.json"))
+assert a["problem"]["step_checks"]["min_cable_length"] == 0.3, a["problem"]["step_checks"]
+assert a["problem"]["step_checks"]["max_cable_length"] is None, a["problem"]["step_checks"]
+s = a["step_report"]["cable_stroke"]
+p = s["path"]
+assert a["step_report"]["passed"] is True, a["step_report"]["failures"]
+assert p["min_length"] <= s["min_length"] + 1e-9 and p["max_length"] >= s["max_length"] - 1e-9, s
+assert 0 <= p["min_cable"] < 24 and 0 <= p["max_fraction"] <= 1, p
+r = b["step_report"]
+assert r["cable_stroke"]["min_length"] >= 0.39, r["cable_stroke"]
+assert r["cable_stroke"]["path"]["min_fraction"] == 0 and r["cable_stroke"]["path"]["min_length"] < 0.39
+assert r["passed"] is False and r["reachability"]["reachable"] is False, r
+assert r["failures"] == ["reachability: cable %d (n3-n7) is 0.3777 m long at fraction 0 of the ramp; "
+                         "the stroke is [0.39, -] m" % r["cable_stroke"]["path"]["min_cable"]], r["failures"]
+assert c["found"] is False and c["termination"] == "no_valid_candidate", c["termination"]
+PY
+    ;;
   AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses)
     # SLSQP's nominal best for seed 2 sits near a fold: 7 of 20 error samples snap, so it fails
     # the answer's check; a candidate further than a tenth of the force range from it passes.

@@ -78,6 +78,9 @@ TEST(StepJson, StepCheckOptionsRoundTripWithEveryField) {
   options.branch_tolerance = 3e-4;
   options.min_stability_margin = 0.5;
   options.min_rod_gap = 0.001;
+  options.min_cable_length = 0.3;
+  options.max_cable_length = 0.5;
+  options.stroke_cables = {1, 4, 7};
   options.ramp = EveryRampField();
   options.start = EveryStartField();
   options.check_robustness = false;
@@ -93,6 +96,7 @@ TEST(StepJson, StepCheckOptionsRoundTripWithEveryField) {
   EXPECT_EQ(read.ramp.standing_face, 3);
   EXPECT_EQ(read.robustness.samples, 17);
   EXPECT_EQ(read.start.positions, options.start.positions);
+  EXPECT_EQ(read.stroke_cables, options.stroke_cables);
   EXPECT_THROW(json({{"ramp", {{"max_step", "big"}}}}).get<StepCheckOptions>(), std::invalid_argument);
 }
 
@@ -145,6 +149,14 @@ TEST(StepJson, StepReportRoundTripsWithEveryField) {
   r.max_cable_length = 0.3;
   r.min_length_over_rest = 1.01;
   r.max_length_over_rest = 1.4;
+  r.path_min_cable_length = 0.09;
+  r.path_min_cable = 5;
+  r.path_min_cable_fraction = 0.25;
+  r.path_max_cable_length = 0.32;
+  r.path_max_cable = 11;
+  r.path_max_cable_fraction = 0.75;
+  r.path_min_length_over_rest = 1.005;
+  r.path_max_length_over_rest = 1.45;
   r.viability_checked = true;
   r.viable = true;
   r.viability_nodes = {2, 7, 9};

@@ -9,6 +9,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "formfind/dynamic_relaxation.h"
@@ -66,6 +67,41 @@ Eigen::VectorXd TwoBranchForces() {
       44.994980008336555, 0.014091017504278859, 0.00853388426659531, 2.942754964602387e-10,
       6.366717273805671e-09, 6.561988579303468, 24.038366905885493, 44.99998602551126;
   return f;
+}
+
+// The ramp's stroke by brute force at its recorded points: each cable's length |x_b − x_a| at
+// every point, its shortest and longest (the first point attaining each) against RampResult's and
+// each point's own extremes.
+void ExpectStrokeIsTheLengthsAtTheRecordedPoints(const Structure& structure, const RampResult& path) {
+  const int cables = structure.num_cables();
+  ASSERT_FALSE(path.points.empty());
+  ASSERT_EQ(path.cable_min_length.size(), cables);
+  for (int c = 0; c < cables; ++c) {
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    double lo_at = std::nan(""), hi_at = std::nan("");
+    for (const RampPoint& p : path.points) {
+      ASSERT_EQ(p.positions.cols(), structure.num_nodes());
+      const Cable& cable = structure.cable(c);
+      const double length = (p.positions.col(cable.node_a) - p.positions.col(cable.node_b)).norm();
+      if (length < lo) lo = length, lo_at = p.fraction;
+      if (length > hi) hi = length, hi_at = p.fraction;
+    }
+    EXPECT_NEAR(path.cable_min_length[c], lo, 1e-15) << "cable " << c;
+    EXPECT_NEAR(path.cable_max_length[c], hi, 1e-15) << "cable " << c;
+    EXPECT_EQ(path.cable_min_length_fraction[c], lo_at) << "cable " << c;
+    EXPECT_EQ(path.cable_max_length_fraction[c], hi_at) << "cable " << c;
+  }
+  for (const RampPoint& p : path.points) {
+    Eigen::VectorXd lengths(cables);
+    for (int c = 0; c < cables; ++c) {
+      const Cable& cable = structure.cable(c);
+      lengths[c] = (p.positions.col(cable.node_a) - p.positions.col(cable.node_b)).norm();
+    }
+    EXPECT_NEAR(p.min_cable_length, lengths.minCoeff(), 1e-15) << "at " << p.fraction;
+    EXPECT_NEAR(p.max_cable_length, lengths.maxCoeff(), 1e-15) << "at " << p.fraction;
+    EXPECT_NEAR(lengths[p.min_cable], lengths.minCoeff(), 1e-15) << "at " << p.fraction;
+    EXPECT_NEAR(lengths[p.max_cable], lengths.maxCoeff(), 1e-15) << "at " << p.fraction;
+  }
 }
 
 TEST(Standing, ExpandedOctahedronStandsOnEveryClosedFace) {
@@ -159,6 +195,18 @@ TEST(FollowRamp, TippingPointIsWhereAColdSolveScoresZeroWithItsSlope) {
   for (const RampPoint& p : path.points) EXPECT_GT(p.stability_margin, 0);
 }
 
+TEST(FollowRamp, CableStrokeIsTheCableLengthsAtTheRecordedPointsThroughSnapsToo) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  for (const Eigen::VectorXd& forces : {PaperStyleForces(), FoldForces()}) {
+    const RampResult path =
+        FollowRamp(Ball(), zero, Solve(zero), forces, {}, {.record_points = true});
+    ASSERT_TRUE(path.completed) << path.message;
+    ExpectStrokeIsTheLengthsAtTheRecordedPoints(Ball(), path);
+  }
+  // The fold's ramp has a snap: its landed points are among the recorded ones.
+  EXPECT_FALSE(FollowRamp(Ball(), zero, Solve(zero), FoldForces()).smooth);
+}
+
 TEST(StepCheck, PaperStyleStepPassesEveryCheck) {
   const Eigen::VectorXd forces = PaperStyleForces();
   const StepReport r = CheckStep(Ball(), forces, Solve(forces), {.robustness = {.samples = 0}});
@@ -233,11 +281,104 @@ TEST(StepCheck, ReachabilityFromTheSharedStartIsFollowRampBitForBit) {
     EXPECT_EQ(r.path_min_stability_margin, path.min_stability_margin);
     EXPECT_EQ(r.path_min_margin_fraction, path.min_margin_fraction);
     EXPECT_EQ(r.path_min_rod_gap, path.min_rod_gap);
+    // The stroke over every cable (no stroke_cables given): the ramp's per-cable extremes.
+    Eigen::Index shortest = -1, longest = -1;
+    EXPECT_EQ(r.path_min_cable_length, path.cable_min_length.minCoeff(&shortest));
+    EXPECT_EQ(r.path_max_cable_length, path.cable_max_length.maxCoeff(&longest));
+    EXPECT_EQ(r.path_min_cable, shortest);
+    EXPECT_EQ(r.path_max_cable, longest);
+    EXPECT_EQ(r.path_min_cable_fraction, path.cable_min_length_fraction[shortest]);
+    EXPECT_EQ(r.path_max_cable_fraction, path.cable_max_length_fraction[longest]);
+    // The ramp's end is the answer (to the corrector's tolerance).
+    EXPECT_LE(r.path_min_cable_length, r.min_cable_length + 1e-8);
+    EXPECT_GE(r.path_max_cable_length, r.max_cable_length - 1e-8);
     EXPECT_EQ(r.reachable_score, path.end_evaluation.score);
     EXPECT_EQ(r.snaps, static_cast<int>(path.snaps.size()));
     EXPECT_TRUE(r.snaps == 0 || r.fold_fraction == path.fold_fraction);
     EXPECT_TRUE(std::isnan(r.tipping_fraction) ? std::isnan(path.tipping_fraction)
                                                : r.tipping_fraction == path.tipping_fraction);
+  }
+}
+
+// The paper-style ramp from rest: cable 7 is 0.4225 m at rest and 0.4262 m at the answer but
+// 0.4211 m at λ = 0.25 (the first step): a stroke from 0.422 m holds at both ends, not on the way.
+TEST(StepCheck, RampThatLeavesTheStrokeBetweenItsEndsIsFlaggedWithTheCableAndFraction) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const Positions answer = Solve(forces);
+  StepCheckOptions options{.robustness = {.samples = 0}};
+  options.min_cable_length = 0.422;
+  options.stroke_cables = {7};
+  const StepReport r = CheckStep(Ball(), forces, answer, options);
+  EXPECT_GE(r.min_cable_length, 0.422);  // the answer and the rest state are within the stroke
+  const Positions rest = Solve(Eigen::VectorXd::Zero(24));
+  EXPECT_GE((rest.col(Ball().cable(7).node_a) - rest.col(Ball().cable(7).node_b)).norm(), 0.422);
+  EXPECT_FALSE(r.passed);
+  EXPECT_FALSE(r.reachable);
+  EXPECT_EQ(r.path_min_cable, 7);
+  EXPECT_EQ(r.path_max_cable, 7);
+  EXPECT_LT(r.path_min_cable_length, 0.422);
+  EXPECT_EQ(r.path_min_cable_fraction, 0.25);
+  ASSERT_EQ(r.failures.size(), 1u) << r.Reason();
+  EXPECT_EQ(r.failures[0].rfind("reachability: " + Ball().CableLabel(7) + " is 0.421", 0), 0u)
+      << r.failures[0];
+  EXPECT_NE(r.failures[0].find("at fraction 0.25 of the ramp; the stroke is [0.422, -] m"),
+            std::string::npos)
+      << r.failures[0];
+  // Every cable, within the stroke the answer and the rest state span: the path stays inside.
+  options.stroke_cables.clear();
+  options.min_cable_length = 0.34;
+  options.max_cable_length = 0.48;
+  const StepReport spanned = CheckStep(Ball(), forces, answer, options);
+  EXPECT_TRUE(spanned.passed) << spanned.Reason();
+  EXPECT_LT(spanned.path_min_cable_length, 0.35);  // cable 1 at the answer: 0.3487 m
+  EXPECT_GT(spanned.path_max_cable_length, 0.47);  // cable 8 at the answer: 0.4770 m
+  // Without bounds the extremes are reported and nothing is checked.
+  const StepReport unbounded = CheckStep(Ball(), forces, answer, {.robustness = {.samples = 0}});
+  EXPECT_TRUE(unbounded.passed) << unbounded.Reason();
+  EXPECT_EQ(unbounded.path_min_cable_length, spanned.path_min_cable_length);
+  EXPECT_EQ(unbounded.path_max_cable_fraction, 1.0);
+}
+
+// An answer outside the stroke fails at the answer, once: the ramp that ends there is not
+// flagged again for the same bound.
+TEST(StepCheck, AnswerOutsideTheStrokeFailsOnceNamingTheCable) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  StepCheckOptions options{.robustness = {.samples = 0}};
+  options.max_cable_length = 0.47;  // cable 8 at the answer: 0.4770 m
+  const StepReport r = CheckStep(Ball(), forces, Solve(forces), options);
+  EXPECT_FALSE(r.passed);
+  ASSERT_EQ(r.failures.size(), 1u) << r.Reason();
+  EXPECT_EQ(r.failures[0], "stroke: " + Ball().CableLabel(8) +
+                               " is 0.477 m long at the answer; the stroke is [-, 0.47] m");
+  EXPECT_TRUE(r.reachable);  // the ramp itself is fine
+}
+
+TEST(StepCheck, StrokeBoundsAndCablesAreValidatedNamingTheField) {
+  const double kNaN = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& [lo, hi, field] :
+       {std::tuple<double, double, const char*>{-0.1, kNaN, "min_cable_length = -0.1"},
+        {kNaN, 0.0, "max_cable_length = 0"},
+        {std::numeric_limits<double>::infinity(), kNaN, "min_cable_length = inf"},
+        {0.5, 0.4, "min_cable_length = 0.5 m > max_cable_length = 0.4 m"}}) {
+    StepCheckOptions o;
+    o.min_cable_length = lo;
+    o.max_cable_length = hi;
+    std::string why;
+    EXPECT_FALSE(o.IsValid(&why)) << field;
+    EXPECT_NE(why.find(field), std::string::npos) << why;
+  }
+  for (const auto& [cables, message] :
+       {std::pair<std::vector<int>, const char*>{{3, 24}, "stroke_cables[1] = 24; must be a cable"},
+        {{-1}, "stroke_cables[0] = -1; must be a cable"},
+        {{5, 5}, "stroke_cables[1] = 5 is listed twice"}}) {
+    StepCheckOptions o;
+    o.stroke_cables = cables;
+    try {
+      StepChecker checker(Ball(), o);
+      ADD_FAILURE() << message << ": no exception";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+    }
   }
 }
 
