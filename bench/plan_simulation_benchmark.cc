@@ -28,6 +28,7 @@ int main() {
 
 #else  // TENSEGRITY_WITH_MUJOCO
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -97,8 +98,8 @@ int Main(int argc, char** argv) {
   std::printf("%8s %6s %7s %9s %10s %8s %9s %9s %8s\n", "dir_deg", "steps", "landed", "error_m",
               "one_step", "plan_ms", "sim_s", "wall_s", "x_real");
   nlohmann::json rows = nlohmann::json::array();
-  int status = 0, planned = 0, landed = 0, within = 0;
-  double worst_error = 0;
+  int status = 0, planned = 0, landed = 0, within = 0, simulated = 0, beyond = 0;
+  double worst_error = 0, deepest_ground = 0, deepest_rod = 0, limit = 0;
   for (int g = 0; g < args.goals; ++g) {
     const double direction = 2 * M_PI * g / args.goals;
     const auto plan_start = std::chrono::steady_clock::now();
@@ -136,6 +137,11 @@ int Main(int argc, char** argv) {
     }
     planned += r.planned_steps;
     landed += r.landed_as_planned;
+    simulated += static_cast<int>(r.steps.size());
+    beyond += r.steps_beyond_penetration;
+    deepest_ground = std::max(deepest_ground, r.max_ground_penetration);
+    deepest_rod = std::max(deepest_rod, r.max_rod_penetration);
+    limit = r.max_penetration;
     const bool one_step = r.final_error <= step_length;
     within += one_step ? 1 : 0;
     worst_error = std::max(worst_error, r.final_error);
@@ -148,6 +154,10 @@ int Main(int argc, char** argv) {
                     {"landed_as_planned", r.landed_as_planned},
                     {"final_error_m", r.final_error},
                     {"within_one_step", one_step},
+                    {"contacts_hold", r.contacts_hold},
+                    {"steps_beyond_penetration", r.steps_beyond_penetration},
+                    {"max_ground_penetration_m", r.max_ground_penetration},
+                    {"max_rod_penetration_m", r.max_rod_penetration},
                     {"plan_ms", plan_ms},
                     {"simulated_time_s", r.simulated_time},
                     {"wall_time_s", r.wall_time_s}});
@@ -156,11 +166,19 @@ int Main(int argc, char** argv) {
   std::printf("landed as planned: %d of %d steps (%.1f %%); within one step length: %d of %d "
               "goals; worst final error %.4f m\n",
               landed, planned, 100 * fraction, within, args.goals, worst_error);
+  std::printf("contacts within %.4g m (the thinnest rod's radius): %d of %d simulated steps; "
+              "deepest %.4g m into the ground, %.4g m rod into rod\n",
+              limit, simulated - beyond, simulated, deepest_ground, deepest_rod);
   if (!args.json.empty()) {
     const nlohmann::json document = {{"rod_mass_kg", args.rod_mass}, {"distance_m", args.distance},
                                      {"step_length_m", step_length}, {"library", args.library},
                                      {"replan", args.replan},
                                      {"landed_fraction", fraction}, {"within_one_step", within},
+                                     {"max_penetration_m", limit},
+                                     {"steps_within_penetration", simulated - beyond},
+                                     {"simulated_steps", simulated},
+                                     {"max_ground_penetration_m", deepest_ground},
+                                     {"max_rod_penetration_m", deepest_rod},
                                      {"goals", rows}};
     std::ofstream(args.json) << document.dump(2) << "\n";
     std::printf("wrote %s\n", args.json.c_str());

@@ -233,7 +233,9 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
                      {"planned_heading_rad", p.heading},
                      {"simulated_heading_rad", JsonNumber(s.heading)},
                      {"heading_error_rad", JsonNumber(s.heading_error)},
-                     {"max_rod_penetration_m", s.max_rod_penetration}});
+                     {"max_rod_penetration_m", s.max_rod_penetration},
+                     {"max_ground_penetration_m", s.max_ground_penetration},
+                     {"contacts_hold", s.contacts_hold}});
   }
   json path = json::array();
   for (std::size_t k = 0; k < r.sample_times.size(); ++k) {
@@ -263,14 +265,21 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
       {"final_error_m", JsonNumber(r.final_error)},
       {"step_length_m", JsonNumber(step_length)},
       {"within_one_step", r.final_error <= step_length},
+      // The contact limit (the thinnest rod's radius) and the deepest contacts over the steps.
+      {"max_penetration_m", JsonNumber(r.max_penetration)},
+      {"max_rod_penetration_m", r.max_rod_penetration},
+      {"max_ground_penetration_m", r.max_ground_penetration},
+      {"contacts_hold", r.contacts_hold},
+      {"steps_beyond_penetration", r.steps_beyond_penetration},
       {"simulated_time_s", r.simulated_time},
       {"wall_time_s", JsonNumber(r.wall_time_s)},
       {"steps", steps},
       {"com_path", path}};
   WriteFileAtomically(args.out, DumpJson(document));
   if (!quiet) std::cerr << "simulate --plan: " << r.BriefReport() << "; wrote " << args.out << "\n";
+  // Every step landed as planned, on contacts the simulation is trusted with.
   const bool all = r.termination == PlanSimulationTermination::kCompleted &&
-                   r.landed_as_planned == r.planned_steps;
+                   r.landed_as_planned == r.planned_steps && r.contacts_hold;
   return all ? 0 : 3;
 }
 #endif

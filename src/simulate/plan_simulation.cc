@@ -152,6 +152,13 @@ bool PlanSimulationOptions::IsValid(std::string* why) const {
     if (why != nullptr) *why = "relax_time = " + internal::FormatNumber(relax_time, 6) + " s; must be finite";
     return false;
   }
+  if (!std::isnan(max_penetration) && !(std::isfinite(max_penetration) && max_penetration > 0)) {
+    if (why != nullptr) {
+      *why = "max_penetration = " + internal::FormatNumber(max_penetration, 4) +
+             " m; must be NaN (the thinnest rod's radius) or finite and > 0";
+    }
+    return false;
+  }
   return step.IsValid(why);
 }
 
@@ -161,6 +168,15 @@ std::string PlanSimulationResult::BriefReport() const {
      << " steps landed as planned (" << steps.size() << " simulated), final error "
      << final_error << " m";
   if (!message.empty()) os << "; " << message;
+  if (!contacts_hold) {
+    os << "; MuJoCo contacts of " << steps_beyond_penetration << " step"
+       << (steps_beyond_penetration == 1 ? "" : "s") << " penetrate deeper than "
+       << internal::FormatNumber(max_penetration, 3) << " m (up to "
+       << internal::FormatNumber(max_ground_penetration, 3) << " m into the ground, "
+       << internal::FormatNumber(max_rod_penetration, 3)
+       << " m rod into rod): the contact model is too soft for this weight, those steps' paths are "
+          "not trusted";
+  }
   return os.str();
 }
 
@@ -187,6 +203,25 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
   PlanSimulationResult result;
   result.planned_steps = static_cast<int>(input.steps.size());
   result.plan = input.steps;
+  result.max_penetration = options.max_penetration;
+  if (std::isnan(result.max_penetration)) {
+    result.max_penetration = std::numeric_limits<double>::infinity();
+    for (const Rod& rod : structure.rods()) {
+      result.max_penetration = std::min(result.max_penetration, rod.radius);
+    }
+  }
+  // A simulated step's contacts against the limit, into the overall ones.
+  auto note_contacts = [&](SimulatedStep* step) {
+    step->contacts_hold = step->max_ground_penetration <= result.max_penetration &&
+                          step->max_rod_penetration <= result.max_penetration;
+    result.max_rod_penetration = std::max(result.max_rod_penetration, step->max_rod_penetration);
+    result.max_ground_penetration =
+        std::max(result.max_ground_penetration, step->max_ground_penetration);
+    if (!step->contacts_hold) {
+      result.contacts_hold = false;
+      ++result.steps_beyond_penetration;
+    }
+  };
   auto finish = [&]() {
     result.wall_time_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
@@ -294,11 +329,16 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
       }
       model.SetActuation(actuation);
       if (!evaluate()) {
+        note_contacts(&step);
         result.steps.push_back(step);
         result.plan = plan_steps;
         return finish();
       }
       step.max_rod_penetration = std::max(step.max_rod_penetration, model.MaxRodPenetration());
+      for (int i = 0; i < n; ++i) {
+        step.max_ground_penetration =
+            std::max(step.max_ground_penetration, contact_level[i] - x(2, i));
+      }
       if (j % sample_every == 0) {
         result.sample_times.push_back(model.time() - t0);
         result.center_of_mass_path.push_back(world(model.CenterOfMass()));
@@ -373,9 +413,10 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
       step.heading_error = std::remainder(step.heading - planned.heading, 2 * M_PI);
     }
     result.final_center_of_mass = step.center_of_mass;
-    result.steps.push_back(step);
+    note_contacts(&step);
     previous = model.actuation();
     step.end_actuation = previous;
+    result.steps.push_back(step);
     const std::string name = "step " + std::to_string(k + 1);
     if (!at_rest) {
       result.termination = PlanSimulationTermination::kStepNotAtRest;

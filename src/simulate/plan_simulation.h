@@ -89,6 +89,11 @@ struct PlanSimulationOptions {
   // Needed: a library step's tipping-point shape, rolled onto its landing face, can have its CoM
   // outside that face (the six-strut's closed -> open step by 1.8 cm), so holding it rolls on.
   double relax_time = 0.2;
+  // The deepest MuJoCo contact (rod into ground or rod into rod, m) a step's simulated path is
+  // trusted with, as DynamicsVerificationOptions::max_penetration (simulate/step_verification.h):
+  // beyond it the contact model is too soft for the robot's weight. NaN: the thinnest rod's
+  // radius; else finite and > 0.
+  double max_penetration = std::numeric_limits<double>::quiet_NaN();
   bool IsValid(std::string* why) const;
 };
 
@@ -114,7 +119,10 @@ struct SimulatedStep {
   double heading = std::numeric_limits<double>::quiet_NaN();
   double position_error = std::numeric_limits<double>::quiet_NaN();  // m
   double heading_error = std::numeric_limits<double>::quiet_NaN();   // rad, in (−π, π]
-  double max_rod_penetration = 0.0;  // m, during the step
+  double max_rod_penetration = 0.0;     // m, during the step (its ramp, hold and landing)
+  double max_ground_penetration = 0.0;  // m, deepest rod-ground contact during the step
+  // Both within the limit (PlanSimulationResult::max_penetration).
+  bool contacts_hold = true;
 };
 
 enum class PlanSimulationTermination {
@@ -139,6 +147,15 @@ struct PlanSimulationResult {
   // The CoM's ground position at the end (world, m) and its distance to the goal (m).
   Eigen::Vector2d final_center_of_mass = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
   double final_error = std::numeric_limits<double>::quiet_NaN();
+  // The contact limit used (m: options.max_penetration, or the thinnest rod's radius), the
+  // deepest rod-rod and rod-ground contacts over the simulated steps (m; settling not included,
+  // as in the step simulation) and whether every simulated step's contacts are within the limit
+  // (a step beyond it may still land as planned: its path is not trusted).
+  double max_penetration = std::numeric_limits<double>::quiet_NaN();
+  double max_rod_penetration = 0.0;
+  double max_ground_penetration = 0.0;
+  bool contacts_hold = true;
+  int steps_beyond_penetration = 0;  // simulated steps whose contacts exceed the limit
   // Samples every options.step.sample_interval from the first ramp's start: time (s), the CoM's
   // ground position (world, m) and the index of the step under way.
   std::vector<double> sample_times;

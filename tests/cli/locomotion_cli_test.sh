@@ -64,6 +64,11 @@ for s, p in zip(r["steps"], plan["steps"]):
     assert s["planned_com"] == p["com_after"]
 assert math.dist(r["final_com"], plan["goal"]) == r["final_error_m"]
 assert r["within_one_step"]
+# The contact limit (the rod radius, as --verify dynamics): every step within it.
+assert r["max_penetration_m"] == 0.00635 and r["contacts_hold"] is True, r
+assert r["steps_beyond_penetration"] == 0
+assert r["max_ground_penetration_m"] == max(s["max_ground_penetration_m"] for s in r["steps"]) > 0
+assert all(s["contacts_hold"] and s["max_rod_penetration_m"] <= 0.00635 for s in r["steps"])
 PY
     expect_status 0 "$bin" simulate --plan plan.json --rod-mass 0.3 --replan --out replanned.json
     python3 - <<'PY' || fail "replanned.json is not as expected"

@@ -2,7 +2,9 @@
 
 #include "simulate/plan_simulation.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -129,6 +131,62 @@ TEST(PlanSimulation, ReplanningGetsTheSimulatedStateAfterEveryLandedStep) {
   const PlanSimulationResult stopped = SimulatePlan(s.ball, input, none);
   EXPECT_EQ(stopped.termination, PlanSimulationTermination::kMissed);
   EXPECT_EQ(stopped.steps.size(), 1u);
+}
+
+// The contact limit of `--verify dynamics` (the thinnest rod's radius) per step and overall: the
+// same run judged with a limit below its deepest contact flags the steps beyond it, and only the
+// verdict on the contacts changes.
+TEST(PlanSimulation, StepsWhoseContactsPenetrateBeyondTheLimitAreFlaggedPerStepAndOverall) {
+  const Locomotion& s = Six();
+  const loco::Plan plan = loco::PlanSteps(s.graph, {.goal = Eigen::Vector2d(0.44, 0.07)});
+  PlanSimulationInput input = InputOf(s, plan);
+  ASSERT_GE(input.steps.size(), 2u);
+  input.steps.resize(2);
+  const PlanSimulationResult r = SimulatePlan(s.ball, input);
+  ASSERT_EQ(r.termination, PlanSimulationTermination::kCompleted) << r.BriefReport();
+  ASSERT_EQ(r.steps.size(), 2u);
+  EXPECT_EQ(r.max_penetration, 0.00635);
+  EXPECT_TRUE(r.contacts_hold) << r.BriefReport();
+  EXPECT_EQ(r.steps_beyond_penetration, 0);
+  double ground = 0, rod = 0;
+  for (const SimulatedStep& step : r.steps) {
+    EXPECT_TRUE(step.contacts_hold);
+    EXPECT_GT(step.max_ground_penetration, 0.0);  // rods rest on the ground: some penetration
+    EXPECT_LE(step.max_ground_penetration, r.max_penetration);
+    EXPECT_LE(step.max_rod_penetration, r.max_penetration);
+    EXPECT_EQ(step.end_actuation.size(), s.ball.num_cables());  // the next ramp's start
+    ground = std::max(ground, step.max_ground_penetration);
+    rod = std::max(rod, step.max_rod_penetration);
+  }
+  EXPECT_EQ(r.max_ground_penetration, ground);
+  EXPECT_EQ(r.max_rod_penetration, rod);
+
+  // Between the two steps' deepest contacts: the deeper step alone is beyond it.
+  const double a = std::max(r.steps[0].max_ground_penetration, r.steps[0].max_rod_penetration);
+  const double b = std::max(r.steps[1].max_ground_penetration, r.steps[1].max_rod_penetration);
+  ASSERT_NE(a, b);
+  PlanSimulationOptions strict;
+  strict.max_penetration = 0.5 * (a + b);
+  const PlanSimulationResult judged = SimulatePlan(s.ball, input, strict);
+  EXPECT_EQ(judged.max_penetration, strict.max_penetration);
+  EXPECT_FALSE(judged.contacts_hold);
+  EXPECT_EQ(judged.steps_beyond_penetration, 1);
+  EXPECT_EQ(judged.steps[0].contacts_hold, a < b);
+  EXPECT_EQ(judged.steps[1].contacts_hold, b < a);
+  EXPECT_EQ(judged.landed_as_planned, r.landed_as_planned);  // the same physics
+  EXPECT_EQ(judged.final_center_of_mass, r.final_center_of_mass);
+  EXPECT_NE(judged.BriefReport().find("MuJoCo contacts of 1 step penetrate deeper than"),
+            std::string::npos)
+      << judged.BriefReport();
+
+  for (double limit : {0.0, -1e-3, std::numeric_limits<double>::infinity()}) {
+    PlanSimulationOptions bad;
+    bad.max_penetration = limit;
+    std::string why;
+    EXPECT_FALSE(bad.IsValid(&why)) << limit;
+    EXPECT_NE(why.find("max_penetration"), std::string::npos) << why;
+    EXPECT_THROW(SimulatePlan(s.ball, input, bad), std::invalid_argument);
+  }
 }
 
 TEST(PlanSimulation, RejectsAStepThatDoesNotStartWhereThePreviousOneLanded) {
