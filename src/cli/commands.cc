@@ -398,6 +398,7 @@ struct SearchRun {
   json document;
   // --verify: whether the answer's verification passed; none when not verified.
   std::optional<bool> verification_passed;
+  double simulated_mass = std::numeric_limits<double>::quiet_NaN();  // kg, --verify dynamics
 };
 
 // Whether `now` differs from the recorded `before` in a setting that `before` records: keys
@@ -494,6 +495,13 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   {
     std::string why;
     if (!run.problem.IsValid(&why)) throw std::invalid_argument(why);
+  }
+  // --verify dynamics: the masses MuJoCo will simulate, said before the search.
+  std::shared_ptr<const Structure> simulated;
+  std::string mass_note;
+  if (args.verify == "dynamics") {
+    simulated = VerificationMasses(args.model, run.structure, &mass_note);
+    if (!quiet && !mass_note.empty()) std::cerr << "--verify dynamics: " << mass_note << "\n";
   }
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
@@ -626,9 +634,10 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
       bool passed = false;
       std::string brief;
       run.document["verification"]["dynamics"] = VerifyDynamicsJson(
-          *run.structure, answer_checker.start_actuation(), run.problem.FullActuation(best.forces),
+          *simulated, answer_checker.start_actuation(), run.problem.FullActuation(best.forces),
           best.evaluation.face, weightless ? best.equilibrium.positions : Positions(),
-          answer_checker.start_positions(), &passed, &brief);
+          answer_checker.start_positions(), mass_note, &passed, &brief);
+      run.simulated_mass = simulated->total_mass();
       run.verification_passed = passed;
       if (!quiet) std::cerr << "verification of the answer: " << brief << "\n";
     }
@@ -870,7 +879,8 @@ int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_lin
   if (!quiet) std::cerr << run.result.BriefReport() << "\nwrote " << args.out << "\n";
   if (run.result.termination == SearchTermination::kInterrupted) return 130;
   if (run.verification_passed && !*run.verification_passed) {
-    std::cerr << "tensegrity: --verify " << args.verify << ": the answer did not pass (the result in "
+    std::cerr << "tensegrity: --verify " << args.verify << ": the answer did not pass, simulated "
+              << "with " << internal::FormatNumber(run.simulated_mass, 4) << " kg (the result in "
               << args.out << " says why)\n";
     return 3;
   }

@@ -1,6 +1,7 @@
 #include "cli/simulate_commands.h"
 
 #include <iostream>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 
@@ -16,6 +17,7 @@
 #include "formfind/internal/json_fields.h"
 #include "formfind/json.h"
 #include "formfind/model_json.h"
+#include "formfind/robot_presets.h"
 #include "formfind/statics.h"
 #ifdef TENSEGRITY_WITH_MUJOCO
 #include "locomotion/planner.h"
@@ -417,12 +419,51 @@ bool HasDynamicsVerification() {
 #endif
 }
 
+std::shared_ptr<const Structure> VerificationMasses(const ModelArgs& model,
+                                                    std::shared_ptr<const Structure> structure,
+                                                    std::string* note) {
+  note->clear();
+  if (structure->mass_model().has_gravity()) return structure;
+  const bool masses_given = !model.robot.empty() || model.rod_mass || model.end_cap_mass ||
+                            model.actuator_mass;
+  const std::string gravity = internal::FormatNumber(GravityOf(*structure), 4) + " m/s^2";
+  const std::string where = " (docs/masses-and-gravity.md)";
+  if (masses_given) {
+    *note = "the model is weightless: simulated with the masses given (" +
+            internal::FormatNumber(structure->total_mass(), 4) + " kg in all) under " + gravity;
+    return structure;
+  }
+  if (model.spec == "six-strut") {
+    const RobotPreset robot = GetRobotPreset("six-strut-berkeley");
+    Structure physical = ApplyRobotPreset(*structure, robot.name);
+    MassModel masses = physical.mass_model();
+    masses.gravity = Eigen::Vector3d::Zero();  // weightless as searched: its masses only
+    physical = physical.WithMassModel(masses);
+    *note = "the model is weightless and gives no masses: simulated as the paper's robot, " +
+            robot.name + "'s estimated masses (rods " + internal::FormatNumber(robot.rod_mass, 4) +
+            " kg, end caps " + internal::FormatNumber(robot.end_cap_mass, 4) + " kg, actuators " +
+            internal::FormatNumber(robot.actuator_mass, 4) + " kg: " +
+            internal::FormatNumber(physical.total_mass(), 4) + " kg in all) under " + gravity +
+            ", not the model's " + internal::FormatNumber(structure->rod(0).mass, 4) +
+            " kg rods (Table 1's nodal mass, a dynamic-relaxation parameter); --robot, "
+            "--rod-mass, --end-cap-mass or --actuator-mass set the masses simulated" + where;
+    return std::make_shared<const Structure>(std::move(physical));
+  }
+  *note = "the model is weightless and gives no masses: simulated with its own (" +
+          internal::FormatNumber(structure->total_mass(), 4) + " kg in all) under " + gravity +
+          "; a rod without a given mass weighs 1 kg, Table 1's nodal mass: a dynamic-relaxation "
+          "parameter, not a robot's, under which a step often folds flat once it lands; "
+          "--rod-mass, --end-cap-mass or --actuator-mass give a physical one" + where;
+  return structure;
+}
+
 json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
                         [[maybe_unused]] const Eigen::VectorXd& start_forces,
                         [[maybe_unused]] const Eigen::VectorXd& forces,
                         [[maybe_unused]] int support_face,
                         [[maybe_unused]] const Positions& step_positions,
                         [[maybe_unused]] const Positions& start_positions,
+                        [[maybe_unused]] const std::string& mass_note,
                         [[maybe_unused]] bool* passed, [[maybe_unused]] std::string* brief) {
 #ifndef TENSEGRITY_WITH_MUJOCO
   NeedsMujoco("--verify dynamics");
@@ -471,19 +512,7 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
   const ViabilityReport& viability = p.viability;
   *passed = v.passed;
   *brief = v.BriefReport();
-  // A weightless model carries no physical masses of its own: say which were simulated.
-  std::string mass_note;
-  if (!structure.mass_model().has_gravity()) {
-    std::ostringstream note;
-    note << "the model is weightless: simulated with its own masses ("
-         << internal::FormatNumber(structure.total_mass(), 4)
-         << " kg in all) under " << internal::FormatNumber(options.simulation.gravity, 4)
-         << " m/s^2. A rod without a given mass weighs 1 kg, Table 1's nodal mass: a"
-            " dynamic-relaxation parameter, not a robot's; --robot six-strut-berkeley or --rod-mass/--end-cap-mass/"
-            "--actuator-mass give a physical one (docs/masses-and-gravity.md)";
-    mass_note = note.str();
-    *brief += "\n  note: " + mass_note;
-  }
+  if (!mass_note.empty()) *brief += "\n  note: " + mass_note;
   return {
       {"passed", v.passed},
       {"mass_note", mass_note},

@@ -71,11 +71,24 @@ bool HasDynamicsVerification();
 // face `support_face`, its predictions against a MuJoCo simulation (simulate/step_verification.h).
 // `step_positions`: the weightless equilibrium of `forces` (3 × #nodes) or empty; `start_positions`
 // the start's or empty. Returns the result's `verification.dynamics` object (docs/results.md);
-// *passed says whether the verification passed, *brief is one line for stderr. Throws
-// std::runtime_error without MuJoCo.
+// *passed says whether the verification passed, *brief is one line for stderr. `mass_note`
+// (VerificationMasses' sentence; empty: none) is the result's `mass_note` and ends the brief.
+// Throws std::runtime_error without MuJoCo.
 nlohmann::json VerifyDynamicsJson(const Structure& structure, const Eigen::VectorXd& start_forces,
                                   const Eigen::VectorXd& forces, int support_face,
                                   const Positions& step_positions, const Positions& start_positions,
-                                  bool* passed, std::string* brief);
+                                  const std::string& mass_note, bool* passed, std::string* brief);
+
+// The structure `search --verify dynamics` simulates for `structure` loaded from `model`, and in
+// *note a sentence saying which masses (empty with gravity: the model's own, as searched). A
+// weightless model is simulated under Earth's gravity with the masses the user gave (--robot,
+// --rod-mass, --end-cap-mass, --actuator-mass); with none, the six-strut is simulated as the
+// paper's robot, six-strut-berkeley's estimated masses (formfind/robot_presets.h), not its 1 kg
+// rods (Table 1's nodal mass, a dynamic-relaxation parameter, under which a weightless answer
+// folds flat once it lands), and another model with its own masses, the note warning of them.
+// The returned structure stays weightless (the verdict judges the weightless prediction).
+std::shared_ptr<const Structure> VerificationMasses(const ModelArgs& model,
+                                                    std::shared_ptr<const Structure> structure,
+                                                    std::string* note);
 
 }  // namespace tensegrity::cli

@@ -525,10 +525,30 @@ assert p["momentum_landing"] is None and p["momentum_rest_nodes"] == p["rest_nod
 assert p["quasi_static_rest_nodes"] == p["rest_nodes"]
 assert v["momentum_landing_holds"] is True and v["quasi_static_landing_holds"] is True
 PY
-    # 1 kg rods: a +4 cm weightless answer tips all the same, and folds: exit 3, the file says why.
-    expect_status 3 "$bin" search --generations 1 --samples 6 --seed 2 --no-step-checks \
+    # 1 kg rods (given): a +4 cm weightless answer tips all the same, and folds: exit 3, the file
+    # says why.
+    expect_status 3 "$bin" search --rod-mass 1 --generations 1 --samples 6 --seed 2 --no-step-checks \
       --verify dynamics --quiet --out heavy.json
-    expect_err "did not pass"
+    expect_err "did not pass, simulated with 6 kg"
+    # No masses given: the same answer simulated as the paper's robot (six-strut-berkeley's
+    # estimated masses, 1.569 kg), said before the search: it stands, as predicted.
+    expect_status 0 "$bin" search --generations 1 --samples 6 --seed 2 --no-step-checks \
+      --verify dynamics --out default.json
+    expect_err "verify dynamics: the model is weightless and gives no masses: simulated as the paper's robot, six-strut-berkeley's estimated masses"
+    [ "$(grep -n 'gives no masses' err.txt | head -1 | cut -d: -f1)" -lt "$(grep -n 'generation 1 of 1' err.txt | head -1 | cut -d: -f1)" ] \
+      || fail "the simulated masses are not said before the search"
+    python3 - <<'PY' || fail "verification with the default masses malformed or wrong"
+import json
+d, h = json.load(open("default.json")), json.load(open("heavy.json"))
+v = d["verification"]["dynamics"]
+assert d["best"]["forces"] == h["best"]["forces"], "not the same answer"
+assert abs(v["simulation"]["total_mass_kg"] - 1.569) < 1e-9, v["simulation"]["total_mass_kg"]
+assert "six-strut-berkeley" in v["mass_note"] and "not the model's 1 kg rods" in v["mass_note"], v["mass_note"]
+assert v["passed"] is True and v["failures"] == [], v["failures"]
+assert v["prediction"]["weightless_tips"] is False and v["simulation"]["tipped"] is False
+assert h["verification"]["dynamics"]["simulation"]["total_mass_kg"] == 6
+assert h["verification"]["dynamics"]["mass_note"].startswith("the model is weightless: simulated with the masses given (6 kg")
+PY
     python3 - <<'PY' || fail "verification of a heavy robot's answer malformed or wrong"
 import json
 d = json.load(open("heavy.json"))
