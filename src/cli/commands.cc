@@ -274,6 +274,9 @@ StepCheckOptions StepOptions(const SearchArgs& args, const Structure& structure,
   }
   options.min_rod_gap = args.no_rod_check ? -std::numeric_limits<double>::infinity()
                                           : args.min_rod_clearance;
+  // The actuators' stroke (every cable is actuated): at the answer and along the ramp.
+  if (args.min_cable_length) options.min_cable_length = *args.min_cable_length;
+  if (args.max_cable_length) options.max_cable_length = *args.max_cable_length;
   options.robustness.actuator_error = ActuatorError(args);
   options.robustness.stiffness_error = args.stiffness_error;
   options.robustness.rest_length_error = args.rest_length_error;
@@ -395,6 +398,7 @@ struct SearchRun {
   json document;
   // --verify: whether the answer's verification passed; none when not verified.
   std::optional<bool> verification_passed;
+  double simulated_mass = std::numeric_limits<double>::quiet_NaN();  // kg, --verify dynamics
 };
 
 // Whether `now` differs from the recorded `before` in a setting that `before` records: keys
@@ -491,6 +495,13 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   {
     std::string why;
     if (!run.problem.IsValid(&why)) throw std::invalid_argument(why);
+  }
+  // --verify dynamics: the masses MuJoCo will simulate, said before the search.
+  std::shared_ptr<const Structure> simulated;
+  std::string mass_note;
+  if (args.verify == "dynamics") {
+    simulated = VerificationMasses(args.model, run.structure, &mass_note);
+    if (!quiet && !mass_note.empty()) std::cerr << "--verify dynamics: " << mass_note << "\n";
   }
   const StrategyConfig config = StrategyConfigFromArgs(args);
   std::unique_ptr<Strategy> strategy = MakeStrategy(args.strategy, config);
@@ -623,9 +634,10 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
       bool passed = false;
       std::string brief;
       run.document["verification"]["dynamics"] = VerifyDynamicsJson(
-          *run.structure, answer_checker.start_actuation(), run.problem.FullActuation(best.forces),
+          *simulated, answer_checker.start_actuation(), run.problem.FullActuation(best.forces),
           best.evaluation.face, weightless ? best.equilibrium.positions : Positions(),
-          answer_checker.start_positions(), &passed, &brief);
+          answer_checker.start_positions(), mass_note, &passed, &brief);
+      run.simulated_mass = simulated->total_mass();
       run.verification_passed = passed;
       if (!quiet) std::cerr << "verification of the answer: " << brief << "\n";
     }
@@ -789,8 +801,11 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "dynamics: simulate the answer in MuJoCo (gravity: the model's, else 9.81; "
                   "ground, rod contact) and report whether the statics' predictions hold (tips, "
                   "edge, landing face, standing at rest); exit 3 when they do not");
-  app->add_option("--min-cable-length", args->min_cable_length, "actuator stroke: shortest cable, m");
-  app->add_option("--max-cable-length", args->max_cable_length, "actuator stroke: longest cable, m");
+  app->add_option("--min-cable-length", args->min_cable_length,
+                  "actuator stroke: shortest cable, m (at the answer and, with the step checks, "
+                  "all along the ramp from the state before the step)");
+  app->add_option("--max-cable-length", args->max_cable_length,
+                  "actuator stroke: longest cable, m (at the answer and along the ramp)");
 }
 
 int RunSolve(const SolveArgs& args, bool quiet) {
@@ -864,7 +879,8 @@ int RunSearch(const SearchArgs& args, bool quiet, const std::string& command_lin
   if (!quiet) std::cerr << run.result.BriefReport() << "\nwrote " << args.out << "\n";
   if (run.result.termination == SearchTermination::kInterrupted) return 130;
   if (run.verification_passed && !*run.verification_passed) {
-    std::cerr << "tensegrity: --verify " << args.verify << ": the answer did not pass (the result in "
+    std::cerr << "tensegrity: --verify " << args.verify << ": the answer did not pass, simulated "
+              << "with " << internal::FormatNumber(run.simulated_mass, 4) << " kg (the result in "
               << args.out << " says why)\n";
     return 3;
   }
