@@ -1,5 +1,6 @@
 # Exact statics (Newton, Ceres), implicit gradients.
 set(optim_sources
+  block_gauss_seidel.cc
   equilibrium_solvers.cc
   grounded_statics.cc
   implicit_gradient.cc

@@ -40,6 +40,8 @@ void to_json(json& j, const NewtonSolverOptions& o) {
        {"warm_start", ToString(o.warm_start)},
        {"warm_start_residual", JsonNumber(o.warm_start_residual)},
        {"warm_start_max_iterations", o.warm_start_max_iterations},
+       {"warm_start_method", ToString(o.warm_start_method)},
+       {"warm_start_max_sweeps", o.warm_start_max_sweeps},
        {"stability_tolerance", JsonNumber(o.stability_tolerance)},
        {"compute_stability", o.compute_stability},
        {"keep_symbolic_analysis", o.keep_symbolic_analysis}};
@@ -68,6 +70,8 @@ void from_json(const json& j, NewtonSolverOptions& o) {
   ReadEnum(j, "warm_start", &o.warm_start, &NewtonWarmStartFromString);
   ReadField(j, "warm_start_residual", &o.warm_start_residual);
   ReadField(j, "warm_start_max_iterations", &o.warm_start_max_iterations);
+  ReadEnum(j, "warm_start_method", &o.warm_start_method, &NewtonWarmStartMethodFromString);
+  ReadField(j, "warm_start_max_sweeps", &o.warm_start_max_sweeps);
   ReadField(j, "stability_tolerance", &o.stability_tolerance);
   ReadField(j, "compute_stability", &o.compute_stability);
   ReadField(j, "keep_symbolic_analysis", &o.keep_symbolic_analysis);

@@ -10,6 +10,7 @@
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/internal/format.h"
 #include "formfind/statics.h"
+#include "optim/block_gauss_seidel.h"
 
 namespace tensegrity {
 namespace {
@@ -85,6 +86,22 @@ NewtonWarmStart NewtonWarmStartFromString(const std::string& name) {
   throw std::invalid_argument("newton warm start '" + name + "': unknown; must be auto, off or on");
 }
 
+const char* ToString(NewtonWarmStartMethod method) {
+  switch (method) {
+    case NewtonWarmStartMethod::kDynamicRelaxation: return "dynamic_relaxation";
+    case NewtonWarmStartMethod::kBlockGaussSeidel: return "block_gauss_seidel";
+  }
+  return "unknown";
+}
+
+NewtonWarmStartMethod NewtonWarmStartMethodFromString(const std::string& name) {
+  for (auto m : {NewtonWarmStartMethod::kDynamicRelaxation, NewtonWarmStartMethod::kBlockGaussSeidel}) {
+    if (name == ToString(m)) return m;
+  }
+  throw std::invalid_argument("newton warm start method '" + name +
+                              "': unknown; must be dynamic_relaxation or block_gauss_seidel");
+}
+
 NewtonGlobalization NewtonGlobalizationFromString(const std::string& name) {
   for (auto g : {NewtonGlobalization::kAuto, NewtonGlobalization::kLineSearch,
                  NewtonGlobalization::kTrustRegion, NewtonGlobalization::kInertiaCorrected}) {
@@ -150,6 +167,10 @@ bool NewtonSolverOptions::IsValid(std::string* why) const {
   }
   if (warm_start_max_iterations < 1) {
     return bad("warm_start_max_iterations = " + std::to_string(warm_start_max_iterations) +
+               "; must be >= 1");
+  }
+  if (warm_start_max_sweeps < 1) {
+    return bad("warm_start_max_sweeps = " + std::to_string(warm_start_max_sweeps) +
                "; must be >= 1");
   }
   if (!(stability_tolerance >= 0 && stability_tolerance < 1)) {
@@ -521,7 +542,16 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
                     (options_.warm_start == NewtonWarmStart::kOn ||
                      (options_.warm_start == NewtonWarmStart::kAuto &&
                       reduced_dimension > options_.dense_max_dimension));
-  if (warm) {
+  const bool gauss_seidel =
+      options_.warm_start_method == NewtonWarmStartMethod::kBlockGaussSeidel;
+  if (warm && gauss_seidel) {
+    const BlockGaussSeidelResult relaxed = RelaxByBlockGaussSeidel(
+        structure, actuation, start,
+        {.max_sweeps = options_.warm_start_max_sweeps,
+         .residual_tolerance = options_.warm_start_residual});
+    warm_start_steps = relaxed.sweeps;
+    if (relaxed.positions.allFinite()) warm_start = relaxed.positions;
+  } else if (warm) {
     const DynamicRelaxation relaxation({.residual_tolerance = options_.warm_start_residual,
                                         .max_iterations = options_.warm_start_max_iterations,
                                         .back_step = true,
@@ -551,7 +581,9 @@ EquilibriumResult NewtonSolver::DoSolve(const Structure& structure,
       break;
   }
   if (warm) {
-    result.message += " after " + std::to_string(warm_start_steps) + " DR warm-start steps";
+    result.message += " after " + std::to_string(warm_start_steps) +
+                      (gauss_seidel ? " block Gauss-Seidel warm-start sweeps"
+                                    : " DR warm-start steps");
   }
   return result;
 }

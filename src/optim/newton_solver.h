@@ -41,6 +41,17 @@ const char* ToString(NewtonWarmStart warm_start);
 // Throws std::invalid_argument for an unknown name ("auto", "off", "on").
 NewtonWarmStart NewtonWarmStartFromString(const std::string& name);
 
+// What the warm start runs.
+enum class NewtonWarmStartMethod {
+  kDynamicRelaxation,  // DR (stiffness masses, Barnes' back-step) to warm_start_residual
+  kBlockGaussSeidel,   // symmetric sweeps of nonlinear block Gauss-Seidel with the unvisited
+                       // blocks carried along (optim/block_gauss_seidel.h) to
+                       // warm_start_residual or warm_start_max_sweeps
+};
+const char* ToString(NewtonWarmStartMethod method);
+// Throws std::invalid_argument for an unknown name ("dynamic_relaxation", "block_gauss_seidel").
+NewtonWarmStartMethod NewtonWarmStartMethodFromString(const std::string& name);
+
 struct NewtonSolverOptions {
   // Converged when the largest residual nodal force after the rods' reactions (MaxResidualForce,
   // formfind/statics.h, the measure every solver uses) is at most this, N; > 0.
@@ -113,7 +124,7 @@ struct NewtonSolverOptions {
   // once, and the trust region's one damping, set by the worst of them, holds every step short
   // (BENCHMARKS.md, growth_benchmark); a few DR steps settle that.
   NewtonWarmStart warm_start = NewtonWarmStart::kAuto;
-  // The warm start's DR runs until the largest residual nodal force is at most this, N; then
+  // The warm start runs until the largest residual nodal force is at most this, N; then
   // Newton starts from where it stopped. 0: no warm start whatever warm_start says (the
   // option's former meaning); >= 0 and finite. 0.03 N rather than the former 0.1 N: on the
   // tallest towers the trust region after a looser warm start spends its steps on the soft
@@ -122,6 +133,16 @@ struct NewtonSolverOptions {
   double warm_start_residual = 0.03;
   // Cap on the warm start's DR steps (reaching it is no failure: Newton starts from there); >= 1.
   int warm_start_max_iterations = 100000;
+  // What the warm start runs (NewtonWarmStartMethod). kBlockGaussSeidel: each sweep costs
+  // O(#rods + #cables) and the sweeps needed do not grow with a tower's height (9 to 0.03 N at
+  // every size; DR's steps grow like the height), so the 10,000-member tower takes ~150 instead
+  // of ~500 ms CPU, but each sweep costs ~150 DR steps: slower on towers below ~500 members
+  // (112 members: ~0.9 against ~0.35 ms), so DR stays the default (BENCHMARKS.md, branch
+  // newton-gs9). The same tolerance warm_start_residual ends either.
+  NewtonWarmStartMethod warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation;
+  // Cap on the block Gauss-Seidel warm start's symmetric sweeps (reaching it is no failure);
+  // >= 1.
+  int warm_start_max_sweeps = 20;
   // Stability: kStable when every LDLᵀ pivot of the reduced Hessian at the solution exceeds this
   // times the largest |pivot| (positive definite, rigid motions removed); in [0, 1).
   double stability_tolerance = 1e-10;

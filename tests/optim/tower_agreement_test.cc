@@ -85,9 +85,9 @@ TEST(PrismTowerAgreement, WarmStartedAndInertiaCorrectedNewtonMatchDynamicRelaxa
   }
 }
 
-// The default solver above 60 free coordinates (DR warm start to 0.03 N, then the trust region)
-// on taller towers, up to 2,008 members (84 stages): the same equilibrium as DR, with rod lengths
-// exact.
+// The default solver above 60 free coordinates (DR warm start to 0.03 N, then the trust region),
+// and the same with the block Gauss-Seidel warm start, on taller towers, up to 2,008 members (84
+// stages): the same equilibrium as DR, with rod lengths exact.
 TEST(PrismTowerAgreement, TrustRegionNewtonMatchesDynamicRelaxationOnTallTowers) {
   for (int k : {10, 21, 42, 84}) {
     const Structure tower = PrismTower({.num_stages = k, .num_struts = 4});
@@ -95,15 +95,21 @@ TEST(PrismTowerAgreement, TrustRegionNewtonMatchesDynamicRelaxationOnTallTowers)
     const DynamicRelaxation dr({.time_step = 0.01, .residual_tolerance = 1e-8, .max_iterations = 200000});
     const EquilibriumResult a = dr.Solve(tower, actuation);
     ASSERT_TRUE(a.converged()) << a.BriefReport();
-    const NewtonSolver newton({.max_iterations = 1000});
-    const EquilibriumResult b = newton.Solve(tower, actuation);
-    ASSERT_TRUE(b.converged()) << "k = " << k << ": " << b.BriefReport();
-    EXPECT_NE(b.message.find("trust region"), std::string::npos) << b.message;
-    EXPECT_EQ(b.stability, Stability::kStable);
-    EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
-    EXPECT_LT(b.max_rod_length_error, 1e-12);
-    EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6) << "k = " << k;
-    EXPECT_LT(AlignedMaxDistance(a.positions, b.positions), 1e-6) << "k = " << k;
+    // The default warm start (DR) and the block Gauss-Seidel one.
+    for (NewtonWarmStartMethod method :
+         {NewtonWarmStartMethod::kDynamicRelaxation, NewtonWarmStartMethod::kBlockGaussSeidel}) {
+      const NewtonSolver newton({.max_iterations = 1000, .warm_start_method = method});
+      const EquilibriumResult b = newton.Solve(tower, actuation);
+      ASSERT_TRUE(b.converged()) << "k = " << k << ": " << b.BriefReport();
+      EXPECT_NE(b.message.find("trust region"), std::string::npos) << b.message;
+      EXPECT_EQ(b.stability, Stability::kStable);
+      EXPECT_LT(MaxResidualForce(tower, b.positions, actuation), 1e-9);
+      EXPECT_LT(b.max_rod_length_error, 1e-12);
+      EXPECT_LT((a.cable_lengths - b.cable_lengths).cwiseAbs().maxCoeff(), 1e-6)
+          << "k = " << k << ", " << ToString(method);
+      EXPECT_LT(AlignedMaxDistance(a.positions, b.positions), 1e-6)
+          << "k = " << k << ", " << ToString(method);
+    }
   }
 }
 
