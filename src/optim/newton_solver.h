@@ -136,7 +136,7 @@ struct NewtonSolverOptions {
   // What the warm start runs (NewtonWarmStartMethod). kBlockGaussSeidel: each sweep costs
   // O(#rods + #cables) and the sweeps needed do not grow with a tower's height (9 to 0.03 N at
   // every size; DR's steps grow like the height), so the 10,000-member tower takes ~150 instead
-  // of ~500 ms CPU, but each sweep costs ~150 DR steps: slower on towers below ~500 members
+  // of ~500 ms CPU, but each sweep costs ~185 DR steps: slower on towers below ~500 members
   // (112 members: ~0.9 against ~0.35 ms), so DR stays the default (BENCHMARKS.md, branch
   // newton-gs9). The same tolerance warm_start_residual ends either.
   NewtonWarmStartMethod warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation;
