@@ -183,6 +183,7 @@ EquilibriumSolverOptions SolverOptions(const SolverArgs& args) {
   options.dr.mass_scheme = MassSchemeFromString(args.mass_scheme);
   options.dr.mass_safety_factor = args.mass_safety_factor;
   SetNewtonWarmStart(&options.newton, args.newton_warm_start);
+  options.newton.warm_start_method = NewtonWarmStartMethodFromString(args.newton_warm_start_method);
   if (args.residual_tolerance) SetResidualTolerance(&options, *args.residual_tolerance);
   if (args.max_iterations) SetMaxIterations(&options, *args.max_iterations);
   return options;

@@ -47,6 +47,8 @@ struct SolverArgs {
   // Newton: the DR warm start, "auto" (above the dense size), "off", "on", or a residual force
   // in N (> 0: on, DR to that residual; the default residual is 0.03 N)
   std::string newton_warm_start = "auto";
+  // Newton: what the warm start runs, "dynamic_relaxation" or "block_gauss_seidel"
+  std::string newton_warm_start_method = "dynamic_relaxation";
 };
 
 struct ObjectiveArgs {

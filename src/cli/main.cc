@@ -93,6 +93,11 @@ void AddSolverOptions(CLI::App* app, tensegrity::cli::SolverArgs* args) {
                   "60 free coordinates, where it is faster), off, on, or a residual force in N "
                   "(on, DR to that residual)")
       ->capture_default_str();
+  app->add_option("--newton-warm-start-method", args->newton_warm_start_method,
+                  "Newton: what the warm start runs: dynamic_relaxation, or block_gauss_seidel "
+                  "(sweeps over blocks of rods that carry the rest along; faster on tall "
+                  "structures, slower on small ones)")
+      ->capture_default_str();
 }
 
 }  // namespace

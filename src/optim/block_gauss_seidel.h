@@ -19,6 +19,9 @@
 // deterministic: the same result whatever the thread count.
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include <Eigen/Core>
 
 #include "formfind/structure.h"

@@ -416,6 +416,17 @@ assert w["solver"]["options"]["warm_start"] == "on" and w["solver"]["options"]["
 assert a["solver"]["options"]["warm_start"] == "auto" and o["solver"]["options"]["warm_start"] == "off"
 assert max(abs(x - y) for x, y in zip(a["cable_lengths"], w["cable_lengths"])) < 1e-8
 PY
+    expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start on --newton-warm-start-method block_gauss_seidel --out gs.json
+    python3 - <<'PY' || fail "--newton-warm-start-method block_gauss_seidel did not sweep first or changed the equilibrium"
+import json
+a = json.load(open("auto.json")); g = json.load(open("gs.json"))
+assert g["converged"] and " block Gauss-Seidel warm-start sweeps" in g["message"], g["message"]
+assert g["solver"]["options"]["warm_start_method"] == "block_gauss_seidel"
+assert a["solver"]["options"]["warm_start_method"] == "dynamic_relaxation"
+assert max(abs(x - y) for x, y in zip(a["cable_lengths"], g["cable_lengths"])) < 1e-8
+PY
+    expect_status 2 "$bin" solve --solver newton --newton-warm-start-method gauss --out x.json
+    expect_err "gauss"
     expect_status 2 "$bin" solve --solver newton --newton-warm-start -1 --out x.json
     expect_err "newton-warm-start"
     [ ! -e x.json ] || fail "a refused solve wrote its result file"
