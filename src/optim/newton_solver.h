@@ -140,8 +140,8 @@ struct NewtonSolverOptions {
   // (112 members: ~0.9 against ~0.35 ms), so DR stays the default (BENCHMARKS.md, branch
   // newton-gs9). The same tolerance warm_start_residual ends either.
   NewtonWarmStartMethod warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation;
-  // Cap on the block Gauss-Seidel warm start's symmetric sweeps (reaching it is no failure);
-  // >= 1.
+  // Cap on the block Gauss-Seidel warm start's symmetric sweeps (reaching it is no failure;
+  // the sweeps are not cut by the solve's time limit, so this bounds them); >= 1.
   int warm_start_max_sweeps = 20;
   // Stability: kStable when every LDLᵀ pivot of the reduced Hessian at the solution exceeds this
   // times the largest |pivot| (positive definite, rigid motions removed); in [0, 1).
