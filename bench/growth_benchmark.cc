@@ -5,8 +5,8 @@
 // the automatic globalisation and warm start, and those defaults with the corotational
 // retraction's second-order term in the trust region's model and the damping floor 1/100,
 // "newton_corotational_model", and the same model applied as an operator through preconditioned
-// CG instead of assembled, "newton_corotational_cg", and the defaults with the block Gauss-Seidel
-// warm start instead of DR, "newton_gauss_seidel") on stacked prism towers (formfind/tower.h, 4 struts
+// CG instead of assembled, "newton_corotational_cg", and the defaults with the DR warm start
+// instead of the block Gauss-Seidel sweeps, "newton_dr_warm_start") on stacked prism towers (formfind/tower.h, 4 struts
 // per stage, no actuation) of growing size, 40 to 10,000 members (rods + cables); each solver's
 // largest size is set below. Every Newton row uses a fresh sparse workspace per solve
 // (keep_symbolic_analysis off); BM_CandidateAnalysisReuse compares that with the kept one.
@@ -25,8 +25,8 @@
 //                  live before it, kB (every allocation counted: bench/heap_counter.h; exact
 //                  and repeatable, unlike the resident set size)
 //   allocations    heap allocations made by that solve
-//   warm_start_steps  newton_warm_start_*, newton_default and newton_gauss_seidel only: the DR
-//                  steps (block Gauss-Seidel sweeps for newton_gauss_seidel) of its warm start,
+//   warm_start_steps  newton_warm_start_*, newton_default and newton_dr_warm_start only: the DR
+//                  steps (block Gauss-Seidel sweeps for newton_default) of its warm start,
 //                  from the solver's message (not in solver_iterations, which counts Newton steps)
 // After the run, growth exponents (least-squares slopes of log y against log members) are printed
 // for each solver: ns_per_iter, us_per_equil and heap_peak_kb (1: linear in the structure's size).
@@ -105,11 +105,11 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
     *tolerance = options.residual_tolerance;
     return std::make_unique<NewtonSolver>(options);
   }
-  if (name == "newton_gauss_seidel") {
-    // The defaults with the block Gauss-Seidel warm start (warm_start_method) instead of DR:
-    // symmetric sweeps over the stages, the unvisited ones carried along, to 0.03 N.
+  if (name == "newton_dr_warm_start") {
+    // The defaults with the DR warm start (warm_start_method; the default before session 9)
+    // instead of the block Gauss-Seidel sweeps, to 0.03 N.
     NewtonSolverOptions options{.max_iterations = 2000,
-                                .warm_start_method = NewtonWarmStartMethod::kBlockGaussSeidel,
+                                .warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation,
                                 .compute_stability = false,
                                 .keep_symbolic_analysis = false};
     *tolerance = options.residual_tolerance;
@@ -139,7 +139,9 @@ std::unique_ptr<EquilibriumSolver> MakeSolver(const std::string& name, double* t
     options.globalization = NewtonGlobalization::kLineSearch;
   }
   if (warm) {
+    // DR warm starts, as measured before the block Gauss-Seidel sweeps became the default.
     options.warm_start = NewtonWarmStart::kOn;
+    options.warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation;
     options.warm_start_residual = WarmStartResidual(name);
   }
   // "…_floor": the damping may fall tenfold after a very good step (instead of threefold).
@@ -201,7 +203,7 @@ void BM_Tower(benchmark::State& state, const std::string& solver_name) {
   state.counters["heap_peak_kb"] = heap_peak_kb;
   state.counters["allocations"] = allocations;
   if (solver_name.rfind("newton_warm_start", 0) == 0 || solver_name == "newton_default" ||
-      solver_name == "newton_gauss_seidel" ||
+      solver_name == "newton_dr_warm_start" ||
       solver_name == "newton_corotational_model" || solver_name == "newton_corotational_cg") {
     // The warm start's DR steps, as the solver's message reports them.
     const std::size_t at = check.message.find(" after ");
@@ -246,7 +248,7 @@ BENCHMARK_CAPTURE(BM_Tower, newton_trust_region, std::string("newton_trust_regio
 BENCHMARK_CAPTURE(BM_Tower, newton_inertia_corrected, std::string("newton_inertia_corrected"))
     ->Apply(Sizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_default, std::string("newton_default"))->Apply(AllSizes);
-BENCHMARK_CAPTURE(BM_Tower, newton_gauss_seidel, std::string("newton_gauss_seidel"))
+BENCHMARK_CAPTURE(BM_Tower, newton_dr_warm_start, std::string("newton_dr_warm_start"))
     ->Apply(AllSizes);
 BENCHMARK_CAPTURE(BM_Tower, newton_corotational_model, std::string("newton_corotational_model"))
     ->Apply(AllSizes);

@@ -48,7 +48,7 @@ struct SolverArgs {
   // in N (> 0: on, DR to that residual; the default residual is 0.03 N)
   std::string newton_warm_start = "auto";
   // Newton: what the warm start runs, "dynamic_relaxation" or "block_gauss_seidel"
-  std::string newton_warm_start_method = "dynamic_relaxation";
+  std::string newton_warm_start_method = "block_gauss_seidel";
 };
 
 struct ObjectiveArgs {

@@ -89,14 +89,15 @@ void AddSolverOptions(CLI::App* app, tensegrity::cli::SolverArgs* args) {
       ->check(kFinite)
       ->capture_default_str();
   app->add_option("--newton-warm-start", args->newton_warm_start,
-                  "Newton: dynamic relaxation first, to 0.03 N, then Newton: auto (structures above "
-                  "60 free coordinates, where it is faster), off, on, or a residual force in N "
-                  "(on, DR to that residual)")
+                  "Newton: a warm start first (--newton-warm-start-method), to 0.03 N, then "
+                  "Newton: auto (structures above 60 free coordinates, where it is faster), off, "
+                  "on, or a residual force in N (on, to that residual)")
       ->capture_default_str();
   app->add_option("--newton-warm-start-method", args->newton_warm_start_method,
-                  "Newton: what the warm start runs: dynamic_relaxation, or block_gauss_seidel "
-                  "(sweeps over blocks of rods that carry the rest along; faster on tall "
-                  "structures, slower on small ones)")
+                  "Newton: what the warm start runs: block_gauss_seidel (sweeps over blocks of "
+                  "rods that carry the rest along; their number does not grow with the "
+                  "structure) or dynamic_relaxation (faster on towers of ~100-250 members, "
+                  "far slower on tall ones)")
       ->capture_default_str();
 }
 

@@ -133,13 +133,16 @@ struct NewtonSolverOptions {
   double warm_start_residual = 0.03;
   // Cap on the warm start's DR steps (reaching it is no failure: Newton starts from there); >= 1.
   int warm_start_max_iterations = 100000;
-  // What the warm start runs (NewtonWarmStartMethod). kBlockGaussSeidel: each sweep costs
-  // O(#rods + #cables) and the sweeps needed do not grow with a tower's height (9 to 0.03 N at
-  // every size; DR's steps grow like the height), so the 10,000-member tower takes ~150 instead
-  // of ~500 ms CPU, but each sweep costs ~185 DR steps: slower on towers below ~500 members
-  // (112 members: ~0.9 against ~0.35 ms), so DR stays the default (BENCHMARKS.md, branch
-  // newton-gs9). The same tolerance warm_start_residual ends either.
-  NewtonWarmStartMethod warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation;
+  // What the warm start runs (NewtonWarmStartMethod). kBlockGaussSeidel (the default): each
+  // sweep costs O(#rods + #cables) and the sweeps needed do not grow with a tower's height (9 to
+  // 0.03 N at every size; DR's steps grow like the height), so the 10,000-member tower takes
+  // ~150 instead of ~500 ms CPU and the growth exponent is 1.24 instead of 1.55; a six-strut-per-
+  // stage tower of 3,012 members 0.16 instead of 5.2 s. Each sweep costs ~185 DR steps, so on
+  // towers of ~100-250 members it is slower by up to ~1 ms (112 members: ~0.9 against ~0.35 ms;
+  // 3-strut stages of 1,506 members 15.6 against 12.6 ms). kDynamicRelaxation was the default
+  // before (BENCHMARKS.md, branch newton-gs9 and session 9). The same tolerance
+  // warm_start_residual ends either.
+  NewtonWarmStartMethod warm_start_method = NewtonWarmStartMethod::kBlockGaussSeidel;
   // Cap on the block Gauss-Seidel warm start's symmetric sweeps (reaching it is no failure;
   // the sweeps are not cut by the solve's time limit, so this bounds them); >= 1.
   int warm_start_max_sweeps = 20;

@@ -429,7 +429,7 @@ PY
   SolveNewtonWarmStartRunsDrFirstAndReachesTheSameEquilibrium)
     python3 -c "import json; json.dump({'forces': [5.0 + 1.5 * i for i in range(24)]}, open('f.json','w'))"
     expect_status 0 "$bin" solve --solver newton --forces f.json --out auto.json
-    expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start 0.5 --out warm.json
+    expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start 0.5 --newton-warm-start-method dynamic_relaxation --out warm.json
     expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start off --out off.json
     python3 - <<'PY' || fail "--newton-warm-start did not run DR first or changed the equilibrium"
 import json
@@ -439,17 +439,18 @@ assert a["converged"] and w["converged"] and o["converged"]
 assert "warm-start" not in a["message"] and "warm-start" not in o["message"], a["message"]
 assert a["cable_lengths"] == o["cable_lengths"] and a["iterations"] == o["iterations"]
 assert " DR warm-start steps" in w["message"], w["message"]
+assert w["solver"]["options"]["warm_start_method"] == "dynamic_relaxation"
 assert w["solver"]["options"]["warm_start"] == "on" and w["solver"]["options"]["warm_start_residual"] == 0.5
 assert a["solver"]["options"]["warm_start"] == "auto" and o["solver"]["options"]["warm_start"] == "off"
 assert max(abs(x - y) for x, y in zip(a["cable_lengths"], w["cable_lengths"])) < 1e-8
 PY
-    expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start on --newton-warm-start-method block_gauss_seidel --out gs.json
-    python3 - <<'PY' || fail "--newton-warm-start-method block_gauss_seidel did not sweep first or changed the equilibrium"
+    expect_status 0 "$bin" solve --solver newton --forces f.json --newton-warm-start on --out gs.json
+    python3 - <<'PY' || fail "the default warm start (block_gauss_seidel) did not sweep first or changed the equilibrium"
 import json
 a = json.load(open("auto.json")); g = json.load(open("gs.json"))
 assert g["converged"] and " block Gauss-Seidel warm-start sweeps" in g["message"], g["message"]
 assert g["solver"]["options"]["warm_start_method"] == "block_gauss_seidel"
-assert a["solver"]["options"]["warm_start_method"] == "dynamic_relaxation"
+assert a["solver"]["options"]["warm_start_method"] == "block_gauss_seidel"
 assert max(abs(x - y) for x, y in zip(a["cable_lengths"], g["cable_lengths"])) < 1e-8
 PY
     expect_status 2 "$bin" solve --solver newton --newton-warm-start-method gauss --out x.json

@@ -35,7 +35,7 @@ NewtonSolverOptions EveryNewtonField() {
           .warm_start = NewtonWarmStart::kOn,
           .warm_start_residual = 0.5,
           .warm_start_max_iterations = 1234,
-          .warm_start_method = NewtonWarmStartMethod::kBlockGaussSeidel,
+          .warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation,
           .warm_start_max_sweeps = 17,
           .stability_tolerance = 1e-9,
           .compute_stability = false,

@@ -183,7 +183,8 @@ TEST(NewtonSolver, InertiaCorrectedAndWarmStartedSolvesReachTheLineSearchEquilib
   const NewtonSolver line_search({.globalization = NewtonGlobalization::kLineSearch});
   const NewtonSolver corrected({.globalization = NewtonGlobalization::kInertiaCorrected});
   const NewtonSolver warm({.globalization = NewtonGlobalization::kLineSearch,
-                           .warm_start = NewtonWarmStart::kOn, .warm_start_residual = 1.0});
+                           .warm_start = NewtonWarmStart::kOn, .warm_start_residual = 1.0,
+                           .warm_start_method = NewtonWarmStartMethod::kDynamicRelaxation});
   std::mt19937 rng(11);
   for (int trial = 0; trial < 10; ++trial) {
     const Eigen::VectorXd forces = RandomForces(&rng, 24);
@@ -202,8 +203,9 @@ TEST(NewtonSolver, InertiaCorrectedAndWarmStartedSolvesReachTheLineSearchEquilib
   }
 }
 
-// The automatic warm start runs DR first on structures above dense_max_dimension free
-// coordinates only: a 5-stage tower (134), not the six-strut ball (24); off: never.
+// The automatic warm start (block Gauss-Seidel sweeps by default) runs first on structures above
+// dense_max_dimension free coordinates only: a 5-stage tower (134), not the six-strut ball (24);
+// off: never.
 TEST(NewtonSolver, WarmStartsAutomaticallyAboveTheDenseSizeOnly) {
   const Structure tower = PrismTower({.num_stages = 5, .num_struts = 4});
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(tower.num_cables());
@@ -211,7 +213,8 @@ TEST(NewtonSolver, WarmStartsAutomaticallyAboveTheDenseSizeOnly) {
   const EquilibriumResult off = NewtonSolver({.warm_start = NewtonWarmStart::kOff}).Solve(tower, zero);
   ASSERT_TRUE(automatic.converged()) << automatic.BriefReport();
   ASSERT_TRUE(off.converged()) << off.BriefReport();
-  EXPECT_NE(automatic.message.find("DR warm-start steps"), std::string::npos) << automatic.message;
+  EXPECT_NE(automatic.message.find("block Gauss-Seidel warm-start sweeps"), std::string::npos)
+      << automatic.message;
   EXPECT_EQ(off.message.find("warm-start"), std::string::npos) << off.message;
   EXPECT_LT(automatic.iterations, off.iterations);
   EXPECT_LT((automatic.cable_lengths - off.cable_lengths).cwiseAbs().maxCoeff(), 1e-8);
