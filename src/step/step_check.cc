@@ -239,7 +239,8 @@ class RampSystem {
           // Contracting, but too slowly to reach the tolerance within the iterations left (a
           // steep predictor's chord, twofold an iteration from far off): the chord's factor is
           // refreshed here, else the step would be rejected and halved although its corrector
-          // converges (on seed4.json 2,226 such rejections in 400 sample ramps, none left).
+          // converges (one step_benchmark run of seed4.json: 2,226 such failures of 35,162
+          // corrector calls, none left).
           AddHessian(out);
           if (!out->positive_definite) return -1;
           chord_ = out->llt;
