@@ -751,6 +751,26 @@ Eigen::VectorXd GroundedSensitivity::Gradient(const PositionFunction& function) 
   return -(state_->length_gradients.transpose() * adjoint);
 }
 
+Positions GroundedSensitivity::PositionDerivative(const Eigen::VectorXd& direction) const {
+  const Structure& structure = state_->structure;
+  if (direction.size() != structure.num_cables()) {
+    throw std::invalid_argument("grounded sensitivity: direction has " +
+                                std::to_string(direction.size()) + " entries; must have " +
+                                std::to_string(structure.num_cables()) + " (one per cable)");
+  }
+  if (!nonsingular_) {
+    return Positions::Constant(3, structure.num_nodes(), std::numeric_limits<double>::quiet_NaN());
+  }
+  const Eigen::VectorXd reduced = -state_->ldlt.solve(state_->length_gradients * direction);
+  const Eigen::VectorXd step = state_->z * reduced;
+  Positions motion(3, structure.num_nodes());
+  for (int i = 0; i < structure.num_nodes(); ++i) {
+    motion.col(i) =
+        state_->tangent->NodeJacobian(structure, i) * step.segment<5>(5 * structure.RodOfNode(i));
+  }
+  return motion;
+}
+
 // ---- Viability -------------------------------------------------------------------------------------
 
 bool ViabilityOptions::IsValid(std::string* why) const {

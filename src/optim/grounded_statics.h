@@ -193,6 +193,12 @@ class GroundedSensitivity {
   double residual() const { return residual_; }
   // dφ/dF, one entry per cable; NaN when !nonsingular().
   Eigen::VectorXd Gradient(const PositionFunction& function) const;
+  // The equilibrium's node motion (3 × #nodes, ground frame) per unit of the actuation moving
+  // along `direction` (one entry per cable, N): dx = J Z da, (Zᵀ H_L Z) da = −Σ_c direction_c
+  // Zᵀ ∇_q l_c (J: the nodes' Jacobian of the rod coordinates). The ramp's tangent dx/dλ for
+  // direction = F − F_start. NaN when !nonsingular(). Throws std::invalid_argument for a direction
+  // of the wrong size.
+  Positions PositionDerivative(const Eigen::VectorXd& direction) const;
 
  private:
   struct State;

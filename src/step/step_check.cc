@@ -1283,6 +1283,35 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     result.tipping_positions = hi.positions;
   };
 
+  // The tangent dx/dλ at an accepted point (ground frame, m per unit λ): the implicit-function
+  // tangent of the grounded statics (GroundedSensitivity::PositionDerivative along F − F_start,
+  // from the null-space Hessian Zᵀ H_L Z); false where that Hessian is singular (a fold).
+  auto tangent = [&](const Point& point, Positions* out) {
+    const GroundedSensitivity sensitivity(structure, start_actuation + point.lambda * delta,
+                                          point.positions, support_nodes, contact);
+    if (!sensitivity.nonsingular()) return false;
+    *out = sensitivity.PositionDerivative(delta);
+    return out->allFinite();
+  };
+  auto largest_node_norm = [](const Positions& t) { return t.colwise().norm().maxCoeff(); };
+  // The step-sequence-independent snap test (the file comment; FollowRamp's): a step from `a` to
+  // `b` is consistent with one smooth branch when the shapes predicted from both ends along their
+  // tangents to the middle λ agree within snap_distance / 2 (the trapezoid rule: O(h³) on a
+  // smooth branch, about the jump when the corrector landed on another branch), and, when it moved
+  // more than snap_distance, b's tangent predicts at least a quarter of the motion a's does (the
+  // fold's approach, where the tangent grows along the jump's direction).
+  auto consistent = [&](const Point& a, const Positions& ta, const Point& b, const Positions& tb,
+                        double move) {
+    const double half = 0.5 * (b.lambda - a.lambda);
+    const double mismatch =
+        AlignedMaxDistance(a.positions + half * ta, b.positions - half * tb);
+    if (!(mismatch <= 0.5 * options.snap_distance)) return false;
+    if (move > options.snap_distance && largest_node_norm(tb) < 0.25 * largest_node_norm(ta)) {
+      return false;
+    }
+    return true;
+  };
+
   Point current;
   if (!solve(0.0, start_positions, &current)) {
     result.message = "the state before the step has no stable grounded equilibrium near the start";
@@ -1291,35 +1320,37 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
   }
   record(current);
   note_crossing(current, current, false);
-  // The rate of shape change per unit λ (m), from a probe at min_step.
-  double rate = kNaN;
-  {
-    Point probe;
-    if (solve(std::min(1.0, options.min_step), current.positions, &probe)) {
-      rate = AlignedMaxDistance(probe.positions, current.positions) / probe.lambda;
-    }
+  Positions current_tangent;
+  if (!tangent(current, &current_tangent)) {
+    result.message = "the state before the step is at a fold (singular grounded Hessian)";
+    FinishRamp(current.lambda, current.positions, current.evaluation, &result);
+    return result;
   }
+  // A trial point at λ from the current point: converged, stable, with a tangent, and consistent
+  // with the current point (the test above).
+  auto try_step = [&](double lambda, Point* trial, Positions* trial_tangent) {
+    if (!solve(lambda, current.positions, trial)) return false;
+    if (!tangent(*trial, trial_tangent)) return false;
+    const double move = AlignedMaxDistance(trial->positions, current.positions);
+    return consistent(current, current_tangent, *trial, *trial_tangent, move);
+  };
+  auto accept = [&](Point* trial, Positions* trial_tangent) {
+    ++result.steps;
+    record(*trial);
+    note_crossing(current, *trial, false);
+    current = std::move(*trial);
+    current_tangent = std::move(*trial_tangent);
+  };
+  const double smallest_step = options.min_step / 4096;
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
     const double step = std::min(h, 1.0 - current.lambda);
     const double lambda = (1.0 - current.lambda <= h) ? 1.0 : current.lambda + step;
     Point trial;
-    bool accepted = solve(lambda, current.positions, &trial);
-    double move = kNaN;
-    if (accepted) {
-      move = AlignedMaxDistance(trial.positions, current.positions);
-      const double allowed = std::isfinite(rate)
-                                 ? options.max_correction_ratio * 2 * rate * step + options.corrector_floor
-                                 : options.corrector_floor;
-      accepted = move <= allowed;
-    }
-    if (accepted) {
-      ++result.steps;
-      record(trial);
-      note_crossing(current, trial, false);
-      rate = std::max(move / step, std::isfinite(rate) ? 0.5 * rate : 0.0);
-      current = std::move(trial);
+    Positions trial_tangent;
+    if (try_step(lambda, &trial, &trial_tangent)) {
+      accept(&trial, &trial_tangent);
       h = std::min(2 * h, options.max_step);
       continue;
     }
@@ -1328,12 +1359,44 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
       h = std::max(0.5 * step, options.min_step);
       continue;
     }
-    // The branch ends within min_step: the robot settles where a solve just past the end lands.
-    const double past = std::min(1.0, current.lambda + 2 * options.min_step);
+    // The branch ends within min_step. The end is located by bisection in λ with the steps'
+    // corrector and test (each accepted point a path point) until the path's predicted move to
+    // the bracket's far end is under snap_distance / 2, or the bracket is min_step / 4096 wide;
+    // the robot lands at the bracket's end: a fold's jump stays finite as the bracket shrinks, a
+    // continuous (steep) path's landing is within snap_distance and is followed on.
+    double far = lambda;
+    while (far - current.lambda > smallest_step &&
+           (far - current.lambda) * largest_node_norm(current_tangent) >=
+               0.5 * options.snap_distance) {
+      const double mid = 0.5 * (current.lambda + far);
+      if (try_step(mid, &trial, &trial_tangent)) {
+        accept(&trial, &trial_tangent);
+      } else {
+        ++result.rejected_steps;
+        far = mid;
+      }
+    }
+    // Newton from the branch's end may fail there (a near-singular Hessian along the jump): the
+    // landing is then tried at twice the distance, up to 2 min_step past the end (main's landing).
     Point landed;
-    if (!solve(past, current.positions, &landed)) {
+    bool found = false;
+    for (double d = far - current.lambda;; d *= 2) {
+      const double at = std::min(1.0, current.lambda + d);
+      if (solve(at, current.positions, &landed)) {
+        found = true;
+        break;
+      }
+      if (at >= 1.0 || d >= 2 * options.min_step) break;
+    }
+    if (!found) {
       result.message = "the path ends at fraction " + Fmt(current.lambda) +
                        " and no stable grounded equilibrium was found just past it";
+      break;
+    }
+    Positions landed_tangent;
+    if (!tangent(landed, &landed_tangent)) {
+      result.message = "the path lands at fraction " + Fmt(landed.lambda) +
+                       " on a fold (singular grounded Hessian)";
       break;
     }
     record(landed);
@@ -1347,18 +1410,12 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
       result.max_jump = std::max(result.max_jump, jump);
       note_crossing(current, landed, true);
     } else {
+      ++result.continued_branch_ends;
       note_crossing(current, landed, false);
     }
     ++result.steps;
-    rate = kNaN;
-    {
-      Point probe;
-      if (landed.lambda < 1 &&
-          solve(std::min(1.0, landed.lambda + options.min_step), landed.positions, &probe)) {
-        rate = AlignedMaxDistance(probe.positions, landed.positions) / (probe.lambda - landed.lambda);
-      }
-    }
     current = std::move(landed);
+    current_tangent = std::move(landed_tangent);
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
   }
   FinishRamp(current.lambda, current.positions, current.evaluation, &result);
