@@ -1320,26 +1320,68 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
   }
   record(current);
   note_crossing(current, current, false);
+  // A state folded through the ground plane (GroundReactions::below_ground: the CoM or a node
+  // under it, the structure hanging from its support nodes) is outside the grounded model: its
+  // down direction (DownDirection) flips with the CoM's side, and corrector solves a millionth
+  // apart in λ land up to a metre apart, so no tangent means anything there. The ramp reaches such
+  // states only past a snap (the fall through the ground is one, found by the test above); from
+  // them it carries the state on to λ = 1 with main's test: a step is accepted when its move is
+  // within the last step's rate (× 2 max_correction_ratio, + corrector_floor; the first rate from
+  // a probe at min_step), and a branch end's landing is 2 min_step past it.
+  auto below_ground = [&](const Point& point) {
+    return ComputeGroundReactions(structure, start_actuation + point.lambda * delta,
+                                  point.positions, support_nodes, contact)
+        .below_ground;
+  };
+  bool current_below = below_ground(current);
   Positions current_tangent;
-  if (!tangent(current, &current_tangent)) {
+  if (!current_below && !tangent(current, &current_tangent)) {
     result.message = "the state before the step is at a fold (singular grounded Hessian)";
     FinishRamp(current.lambda, current.positions, current.evaluation, &result);
     return result;
   }
-  // A trial point at λ from the current point: converged, stable, with a tangent, and consistent
-  // with the current point (the test above).
+  double rate = kNaN;  // below ground only
+  auto probe_rate = [&] {
+    rate = kNaN;
+    Point probe;
+    if (current.lambda < 1 &&
+        solve(std::min(1.0, current.lambda + options.min_step), current.positions, &probe)) {
+      rate = AlignedMaxDistance(probe.positions, current.positions) / (probe.lambda - current.lambda);
+    }
+  };
+  if (current_below) probe_rate();
+  // A trial point at λ from the current point: converged, stable, with a tangent (above ground),
+  // and consistent with the current point (the test above; below ground main's rate test).
+  double trial_move = kNaN;
   auto try_step = [&](double lambda, Point* trial, Positions* trial_tangent) {
     if (!solve(lambda, current.positions, trial)) return false;
+    trial_move = AlignedMaxDistance(trial->positions, current.positions);
+    if (current_below) {
+      const double step = lambda - current.lambda;
+      const double allowed = std::isfinite(rate) ? options.max_correction_ratio * 2 * rate * step +
+                                                       options.corrector_floor
+                                                 : options.corrector_floor;
+      if (!(trial_move <= allowed)) return false;
+      if (!below_ground(*trial) && !tangent(*trial, trial_tangent)) return false;
+      return true;
+    }
     if (!tangent(*trial, trial_tangent)) return false;
-    const double move = AlignedMaxDistance(trial->positions, current.positions);
-    return consistent(current, current_tangent, *trial, *trial_tangent, move);
+    return consistent(current, current_tangent, *trial, *trial_tangent, trial_move);
   };
   auto accept = [&](Point* trial, Positions* trial_tangent) {
     ++result.steps;
     record(*trial);
     note_crossing(current, *trial, false);
+    const double step = trial->lambda - current.lambda;
+    const bool was_below = current_below;
     current = std::move(*trial);
     current_tangent = std::move(*trial_tangent);
+    current_below = below_ground(current);
+    if (current_below && was_below) {
+      rate = std::max(trial_move / step, std::isfinite(rate) ? 0.5 * rate : 0.0);
+    } else if (current_below) {
+      probe_rate();
+    }
   };
   const double smallest_step = options.min_step / 4096;
   double h = std::min(options.initial_step, options.max_step);
@@ -1364,8 +1406,8 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     // the bracket's far end is under snap_distance / 2, or the bracket is min_step / 4096 wide;
     // the robot lands at the bracket's end: a fold's jump stays finite as the bracket shrinks, a
     // continuous (steep) path's landing is within snap_distance and is followed on.
-    double far = lambda;
-    while (far - current.lambda > smallest_step &&
+    double far = current_below ? std::min(1.0, current.lambda + 2 * options.min_step) : lambda;
+    while (!current_below && far - current.lambda > smallest_step &&
            (far - current.lambda) * largest_node_norm(current_tangent) >=
                0.5 * options.snap_distance) {
       const double mid = 0.5 * (current.lambda + far);
@@ -1394,7 +1436,8 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
       break;
     }
     Positions landed_tangent;
-    if (!tangent(landed, &landed_tangent)) {
+    const bool landed_below = below_ground(landed);
+    if (!landed_below && !tangent(landed, &landed_tangent)) {
       result.message = "the path lands at fraction " + Fmt(landed.lambda) +
                        " on a fold (singular grounded Hessian)";
       break;
@@ -1416,6 +1459,8 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     ++result.steps;
     current = std::move(landed);
     current_tangent = std::move(landed_tangent);
+    current_below = landed_below;
+    if (current_below) probe_rate();
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
   }
   FinishRamp(current.lambda, current.positions, current.evaluation, &result);
