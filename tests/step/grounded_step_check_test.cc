@@ -6,6 +6,9 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <tuple>
+#include <utility>
+#include <vector>
 
 #include "formfind/evaluation.h"
 #include "formfind/landing.h"
@@ -26,6 +29,19 @@ Eigen::VectorXd PaperStyleForces() {
   return f;
 }
 constexpr int kFace = 5;
+
+// The weightless fold answer of step_check_test.cc (LN_COBYLA 2000 seed 9: a 42 mm snap-through at
+// λ 0.9985 of the weightless ramp).
+Eigen::VectorXd FoldForces() {
+  Eigen::VectorXd f(24);
+  f << 14.187018998507956, 43.3273090041974, 21.78295622452223, 0.13126756621748012,
+      0.31016238077822966, 22.64864391487792, 43.84132301884233, 1.1200834534601274,
+      0.04999484332263627, 43.624738342920026, 44.98662913042278, 44.50714647676789,
+      44.72372461609002, 0.2891845516159571, 3.473710006385125, 0.26243633835432095,
+      44.5015373510798, 0.5369876999777351, 0.4531942811141337, 0.4266494689681477,
+      44.48098405194136, 2.623910152837066, 0.9114584344136035, 42.96606339894648;
+  return f;
+}
 
 Structure HeavyBall(double rod_mass) {
   MassModel masses;
@@ -197,6 +213,81 @@ TEST(GroundedStabilityMargin, AlongTheGroundedRampEqualsTheMarginAtColdGroundedS
   const RampResult free = FollowRamp(weightless, zero, octahedron, forces, OnFace());
   EXPECT_GT(std::abs(free.min_stability_margin - path.min_stability_margin),
             1e-3 * free.min_stability_margin);
+}
+
+// The ramp with several step settings (initial_step, max_step, min_step): ramp-wide steps, fine
+// steps, a coarse min_step, a small first step.
+std::vector<RampResult> RampsWithSeveralStepSettings(const Structure& ball,
+                                                     const Eigen::VectorXd& forces) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Positions start = GroundedSolve(ball, zero);
+  std::vector<RampResult> ramps;
+  for (const auto& [first, largest, smallest] :
+       {std::tuple{0.25, 0.5, 1e-4}, {1.0, 1.0, 1e-4}, {0.05, 0.05, 1e-5}, {0.5, 1.0, 1e-3},
+        {0.01, 0.02, 1e-4}}) {
+    RampOptions o;
+    o.initial_step = first;
+    o.max_step = largest;
+    o.min_step = smallest;
+    ramps.push_back(FollowGroundedRamp(ball, zero, start, forces, ClosedFaceNodes(ball, kFace),
+                                       GroundContact::kSliding, OnFace(), o));
+  }
+  return ramps;
+}
+
+// Main's test (a step accepted within the last step's rate) called the 0.5 / 1 / 0.001 ramp a
+// 2.2 mm snap at λ 0.9453; every setting now finds the 0.496 m fold at 0.9473.
+TEST(FollowGroundedRamp, FoldIsOneSnapThroughAtTheSameFractionWhateverTheStepSizes) {
+  for (const auto& [mass, forces, fold, jump] :
+       {std::tuple{0.5, PaperStyleForces(), 0.94736, 0.4962}, {0.3, FoldForces(), 0.98698, 0.3316}}) {
+    SCOPED_TRACE(mass);
+    for (const RampResult& r : RampsWithSeveralStepSettings(HeavyBall(mass), forces)) {
+      ASSERT_TRUE(r.completed) << r.message;
+      ASSERT_EQ(r.snaps.size(), 1u) << r.message;
+      EXPECT_NEAR(r.fold_fraction, fold, 2e-4);
+      EXPECT_NEAR(r.max_jump, jump, 1e-3);
+    }
+  }
+}
+
+TEST(FollowGroundedRamp, PathWithoutAFoldIsSmoothWhateverTheStepSizes) {
+  const Structure ball = HeavyBall(0.3);
+  const std::vector<RampResult> ramps = RampsWithSeveralStepSettings(ball, PaperStyleForces());
+  for (const RampResult& r : ramps) {
+    ASSERT_TRUE(r.completed) << r.message;
+    EXPECT_TRUE(r.smooth) << r.message;
+    EXPECT_EQ(r.continued_branch_ends, 0);
+    EXPECT_NEAR(r.tipping_fraction, ramps[0].tipping_fraction, 1e-6);
+    EXPECT_LT(AlignedMaxDistance(r.end_positions, ramps[0].end_positions), 1e-6);
+  }
+}
+
+// The ramp's tangent dx/dλ (GroundedSensitivity::PositionDerivative along the forces) against a
+// central difference of two grounded solves 1e-6 apart in λ, on the way up to the folds of the two
+// steps above (the robot still standing).
+TEST(GroundedSensitivity, RampTangentIsTheCentralDifferenceOfTwoCorrectedPoints) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  for (const auto& [mass, forces] : {std::pair{0.05, FoldForces()}, {0.5, PaperStyleForces()}}) {
+    const Structure ball = HeavyBall(mass);
+    const std::array<int, 3> nodes = ClosedFaceNodes(ball, kFace);
+    Positions at = GroundedSolve(ball, zero);
+    for (double lambda : {0.3, 0.6, 0.9, 0.94}) {
+      at = GroundedSolve(ball, lambda * forces, at);
+      const GroundedSensitivity sensitivity(ball, lambda * forces, at, nodes, GroundContact::kSliding);
+      ASSERT_TRUE(sensitivity.nonsingular());
+      const Positions tangent = sensitivity.PositionDerivative(forces);
+      const double e = 1e-6;
+      const Positions difference = (GroundedSolve(ball, (lambda + e) * forces, at) -
+                                    GroundedSolve(ball, (lambda - e) * forces, at)) / (2 * e);
+      EXPECT_LT((tangent - difference).colwise().norm().maxCoeff(),
+                1e-6 * difference.colwise().norm().maxCoeff())
+          << "mass " << mass << " kg, λ " << lambda;
+    }
+  }
+  const Structure ball = HeavyBall(0.3);
+  const GroundedSensitivity s(ball, zero, GroundedSolve(ball, zero), ClosedFaceNodes(ball, kFace),
+                              GroundContact::kSliding);
+  EXPECT_THROW(s.PositionDerivative(Eigen::VectorXd::Zero(23)), std::invalid_argument);
 }
 
 TEST(GroundedStabilityMargin, BadSupportNodesAreRefused) {
