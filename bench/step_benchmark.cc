@@ -8,6 +8,7 @@
 // Usage: step_benchmark [--repeats N] [--samples S] [--actuator-error D] [--forces FILE ...]
 //                       [--fine-reference [--fine-factor F] [--fine-candidate G ...]]
 //                       [--growth [--ntrt FILE ...] [--ntrt-length-scale M]] [--flag-matrix]
+//                       [--grounded]
 //   --fine-reference: also follow every sample's ramp refined F times (default 100;
 //   FineSampleRamp) and F/10 times, and print how many samples the plain and the warm-started
 //   ramps (and the F/10 one, and each candidate refinement G) get other flags or scores (beyond
@@ -18,6 +19,8 @@
 //   for each pair how many samples get another smooth or valid flag (FlagMatrix).
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
 //   steps below. Prints one line per step and the timing table (one thread, CPU time).
+//   --grounded: instead, the checks under gravity (GroundedStudy), with --flag-matrix the
+//   samples' plain ramps against ramps refined 10 and 30 times.
 //   --growth: instead, both checks (robustness warm-started and plain) against structure size:
 //   the ball, prism towers of 3 and 4 struts with 1-4 stages, and the NTRT files given.
 // CI smoke run: step_benchmark --repeats 2 --samples 10
@@ -285,11 +288,91 @@ void FlagMatrix(const StepChecker& robust, const Eigen::VectorXd& forces,
   }
 }
 
+// --grounded: the checks under gravity (FollowGroundedRamp) on face 5 of the ball with rods of
+// 0.05, 0.3 and 0.5 kg, for the built-in steps "evolution seed 1" and "LN_COBYLA 2000 seed 9":
+// the reachability check and the sampled check (thread CPU time, medians), the nominal ramp's
+// verdict, and, with --flag-matrix, the samples' plain ramps against ramps refined 10 and 30 times.
+void GroundedStudy(int repeats, int samples, double actuator_error, bool flag_matrix) {
+  const std::vector<std::pair<std::string, Eigen::VectorXd>> steps = BuiltInSteps();
+  std::printf("%-28s %5s %9s %9s %6s %6s %5s %9s %8s %6s\n", "step", "rod_kg", "reach_ms",
+              "robust_ms", "steps", "rej", "snaps", "fold", "jump_m", "valid");
+  for (const std::string& name : {std::string("evolution seed 1 (-0.035 m)"),
+                                  std::string("LN_COBYLA 2000 seed 9")}) {
+    const Eigen::VectorXd* forces = nullptr;
+    for (const auto& [n, f] : steps) {
+      if (n == name) forces = &f;
+    }
+    for (double mass : {0.05, 0.3, 0.5}) {
+      MassModel masses;
+      masses.gravity = Eigen::Vector3d(0, 0, -9.81);
+      const Structure ball = SixStrutBall({.rod_mass = mass}).WithMassModel(masses);
+      StepCheckOptions options;
+      options.evaluation.support_face = 5;
+      options.check_robustness = false;
+      const StepChecker reach(ball, options);
+      options.check_standing = false;
+      options.check_reachability = false;
+      options.check_robustness = true;
+      options.robustness = {.actuator_error = actuator_error, .samples = samples};
+      options.robustness.warm_start = false;
+      const StepChecker robust(ball, options);
+      // The answer: the nominal ramp's end.
+      const RampResult path =
+          FollowGroundedRamp(ball, reach.start_actuation(), reach.start_positions(), *forces,
+                             ClosedFaceNodes(ball, 5), GroundContact::kSliding,
+                             options.evaluation, reach.options().ramp);
+      std::vector<double> reach_s, robust_s;
+      StepReport r, rr;
+      for (int k = 0; k < repeats; ++k) {
+        const double t0 = Clock::now();
+        r = reach.Check(*forces, path.end_positions);
+        reach_s.push_back(Seconds(t0));
+      }
+      for (int k = 0; k < std::max(1, repeats / 10); ++k) {
+        const double t0 = Clock::now();
+        rr = robust.Check(*forces, path.end_positions);
+        robust_s.push_back(Seconds(t0));
+      }
+      std::printf("%-28s %5.2f %9.3f %9.2f %6d %6d %5d %9.6f %8.4f %6.3f\n", name.c_str(), mass,
+                  1e3 * Median(reach_s), 1e3 * Median(robust_s), r.path_steps,
+                  r.path_rejected_steps, r.snaps, r.fold_fraction, r.snap_jump,
+                  rr.robust_valid_fraction);
+      if (flag_matrix && samples > 0) {
+        const std::vector<double> factors = {1, 10, 30};
+        std::vector<std::vector<RobustSample>> runs;
+        for (double f : factors) {
+          runs.push_back(f == 1 ? robust.RobustSamples(*forces, path.end_positions, false)
+                                : robust.RobustSamples(*forces, path.end_positions,
+                                                       FineSampleRamp(robust.options().ramp, f)));
+        }
+        int smooth[3] = {0, 0, 0}, differ[3] = {0, 0, 0};  // plain-x10, plain-x30, x10-x30
+        double fold_spread = 0;
+        for (std::size_t i = 0; i < runs[0].size(); ++i) {
+          for (int a = 0; a < 3; ++a) smooth[a] += runs[a][i].smooth;
+          auto d = [&](int a, int b) {
+            return runs[a][i].smooth != runs[b][i].smooth || runs[a][i].valid != runs[b][i].valid;
+          };
+          differ[0] += d(0, 1);
+          differ[1] += d(0, 2);
+          differ[2] += d(1, 2);
+          if (!runs[0][i].smooth && !runs[2][i].smooth) {
+            fold_spread = std::max(fold_spread,
+                                   std::abs(runs[0][i].fold_fraction - runs[2][i].fold_fraction));
+          }
+        }
+        std::printf("    flags: smooth plain/x10/x30 %d/%d/%d; differ plain-x10 %d, plain-x30 %d, "
+                    "x10-x30 %d; largest fold-fraction difference plain-x30 %.2e\n",
+                    smooth[0], smooth[1], smooth[2], differ[0], differ[1], differ[2], fold_spread);
+      }
+    }
+  }
+}
+
 int Main(int argc, char** argv) {
   int repeats = 20, samples = 200;
   double actuator_error = 2.0;
   std::vector<std::string> files, ntrt_files;
-  bool growth = false, fine_reference = false, flag_matrix = false;
+  bool growth = false, fine_reference = false, flag_matrix = false, grounded = false;
   double ntrt_scale = 1.0, fine_factor = 100.0;
   std::vector<double> fine_candidates;
   for (int i = 1; i < argc; ++i) {
@@ -316,6 +399,8 @@ int Main(int argc, char** argv) {
       files.push_back(next());
     else if (arg == "--growth")
       growth = true;
+    else if (arg == "--grounded")
+      grounded = true;
     else if (arg == "--ntrt")
       ntrt_files.push_back(next());
     else if (arg == "--ntrt-length-scale")
@@ -324,6 +409,10 @@ int Main(int argc, char** argv) {
       throw std::invalid_argument("unknown argument " + arg);
   }
   if (repeats < 1 || samples < 0) throw std::invalid_argument("--repeats >= 1, --samples >= 0");
+  if (grounded) {
+    GroundedStudy(repeats, samples, actuator_error, flag_matrix);
+    return 0;
+  }
   const Structure ball = SixStrutBall();
   if (growth) {
     std::printf("%-24s %5s %6s %6s %9s %9s %9s %9s %6s %5s %6s %s\n", "structure", "rods", "cables",
