@@ -190,15 +190,22 @@ RampResult FollowRamp(const Structure& structure, const Eigen::VectorXd& start_a
                       const EvaluationOptions& evaluation = {}, const RampOptions& options = {});
 
 // The same ramp under gravity, standing on `support_nodes` (optim/grounded_statics.h): natural
-// continuation in λ with the grounded Newton solver as the corrector from the previous point, a
-// step accepted when it converges to a stable equilibrium no further from the previous one than
-// the last step's rate predicts (× max_correction_ratio, + corrector_floor; a first probe at
-// min_step gives the first rate), halved otherwise; a branch end within min_step is a snap when
-// the shape just past it is more than snap_distance away. The tipping point is found by the
-// Illinois false position on λ. Positions are in the ground frame. Each accepted point is stable
-// (the null-space Hessian's pivots are positive); its margin is GroundedStabilityMargin
-// (optim/grounded_statics.h) when options.compute_margin. Throws as FollowRamp, and for bad
-// support nodes.
+// continuation in λ with the grounded Newton solver as the corrector from the previous point, and
+// FollowRamp's step-sequence-independent snap test with the grounded tangent dx/dλ (the implicit
+// function theorem on the null-space equations: GroundedSensitivity::PositionDerivative along
+// F − F_start): a step is accepted when it converges to a stable equilibrium whose shapes predicted
+// from both ends to the middle λ agree within snap_distance / 2 and whose end's tangent predicts at
+// least a quarter of its start's motion when it moved more than snap_distance, halved otherwise; a
+// branch end (a failure at min_step) is located by bisection in λ until the predicted move to the
+// bracket's end is under snap_distance / 2 (or it is min_step / 4096 wide), and the robot lands at
+// the bracket's end: a snap when the landing is more than snap_distance away (a fold's jump stays
+// finite as the bracket shrinks), else a continued branch end. States folded through the ground
+// (GroundReactions::below_ground, outside the grounded model) are carried on to λ = 1 with main's
+// older test (the last step's rate × max_correction_ratio + corrector_floor; landing 2 min_step past
+// a branch end). The tipping point is found by the Illinois false position on λ. Positions are in
+// the ground frame. Each accepted point is stable (the null-space Hessian's pivots are positive);
+// its margin is GroundedStabilityMargin (optim/grounded_statics.h) when options.compute_margin.
+// Throws as FollowRamp, and for bad support nodes.
 RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd& start_actuation,
                               const Positions& start_positions, const Eigen::VectorXd& actuation,
                               const std::array<int, 3>& support_nodes, GroundContact contact,
