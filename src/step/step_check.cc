@@ -1300,11 +1300,13 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
   // smooth branch, about the jump when the corrector landed on another branch), and, when it moved
   // more than snap_distance, b's tangent predicts at least a quarter of the motion a's does (the
   // fold's approach, where the tangent grows along the jump's direction).
+  double last_mismatch = 0;  // of the last step tested
   auto consistent = [&](const Point& a, const Positions& ta, const Point& b, const Positions& tb,
                         double move) {
     const double half = 0.5 * (b.lambda - a.lambda);
     const double mismatch =
         AlignedMaxDistance(a.positions + half * ta, b.positions - half * tb);
+    last_mismatch = mismatch;
     if (!(mismatch <= 0.5 * options.snap_distance)) return false;
     if (move > options.snap_distance && largest_node_norm(tb) < 0.25 * largest_node_norm(ta)) {
       return false;
@@ -1320,18 +1322,24 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
   }
   record(current);
   note_crossing(current, current, false);
-  // A state folded through the ground plane (GroundReactions::below_ground: the CoM or a node
-  // under it, the structure hanging from its support nodes) is outside the grounded model: its
-  // down direction (DownDirection) flips with the CoM's side, and corrector solves a millionth
-  // apart in λ land up to a metre apart, so no tangent means anything there. The ramp reaches such
-  // states only past a snap (the fall through the ground is one, found by the test above); from
-  // them it carries the state on to λ = 1 with main's test: a step is accepted when its move is
-  // within the last step's rate (× 2 max_correction_ratio, + corrector_floor; the first rate from
-  // a probe at min_step), and a branch end's landing is 2 min_step past it.
+  // A state folded through the ground plane (the CoM or a node under it, the structure hanging
+  // from its support nodes: GroundReactions::below_ground) is outside what the grounded model
+  // describes, and there its equilibria are not followed smoothly: grounded solves 1e-6 apart in λ
+  // from the same point land up to a metre apart (forward and backward differences disagree by
+  // 1e6 m per unit λ on the fold steps of the tests), so no tangent test means anything there. The
+  // ramp reaches such states only past a snap (the fall through the ground is one, found by the
+  // test above); from them it carries the state on to λ = 1 with main's test: a step is accepted
+  // when its move is within the last step's rate (× 2 max_correction_ratio, + corrector_floor; the
+  // first rate from a probe at min_step), and a branch end's landing is 2 min_step past it.
   auto below_ground = [&](const Point& point) {
-    return ComputeGroundReactions(structure, start_actuation + point.lambda * delta,
-                                  point.positions, support_nodes, contact)
-        .below_ground;
+    const Eigen::Vector3d down = DownDirection(structure, point.positions, support_nodes);
+    const Eigen::Vector3d anchor = point.positions.col(support_nodes[0]);
+    if (!(-down.dot(CenterOfMass(structure, point.positions) - anchor) > 0)) return true;
+    for (int i = 0; i < structure.num_nodes(); ++i) {
+      if (i == support_nodes[0] || i == support_nodes[1] || i == support_nodes[2]) continue;
+      if (-down.dot(point.positions.col(i) - anchor) < -1e-9) return true;
+    }
+    return false;
   };
   bool current_below = below_ground(current);
   Positions current_tangent;
@@ -1392,8 +1400,12 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     Point trial;
     Positions trial_tangent;
     if (try_step(lambda, &trial, &trial_tangent)) {
+      const bool tested = !current_below;
       accept(&trial, &trial_tangent);
-      h = std::min(2 * h, options.max_step);
+      // A doubled step whose mismatch the cubic rate (8 x) puts over the tolerance is not doubled.
+      if (!tested || 8 * last_mismatch <= 0.5 * options.snap_distance) {
+        h = std::min(2 * h, options.max_step);
+      }
       continue;
     }
     ++result.rejected_steps;
