@@ -879,6 +879,17 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     return distance - std::min((1 - kSlackAim) * distance, distance * distance);
   };
 
+  // The plain corrector's acceptance: the corrected point near the point predicted from the
+  // current one (`predicted`: its node positions).
+  auto near_predicted = [&](const Linearisation& corrected, const Positions& predicted) {
+    const double predicted_move = LargestNodeMove(predicted, current.lin.positions);
+    const double allowed = options.max_correction_ratio * predicted_move + options.corrector_floor;
+    // The corrector's gauge may pin another coordinate than the predictor's (the spin pin goes
+    // to whichever rod the spin moves most): compare shapes, rigid motions aside.
+    return LargestNodeMove(corrected.positions, predicted) <= allowed ||
+           AlignedMaxDistance(corrected.positions, predicted) <= allowed;
+  };
+
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
   PathState trial;
@@ -900,26 +911,16 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       predicted_positions = NodePositions(structure, predicted);
     }
     const double lambda = to_end ? 1.0 : current.lambda + step;
-    // The plain corrector's acceptance: the corrected point near the predicted one.
-    auto near_prediction = [&](const Linearisation& corrected) {
-      const double predicted_move = LargestNodeMove(predicted_positions, current.lin.positions);
-      const double allowed =
-          options.max_correction_ratio * predicted_move + options.corrector_floor;
-      // The corrector's gauge may pin another coordinate than the predictor's (the spin pin goes
-      // to whichever rod the spin moves most): compare shapes, rigid motions aside.
-      return LargestNodeMove(corrected.positions, predicted_positions) <= allowed ||
-             AlignedMaxDistance(corrected.positions, predicted_positions) <= allowed;
-    };
     int used = -1;
     bool accepted = false;
     if (const WarmPoint* warm = warm_at(lambda)) {
       used = system.CorrectWithFactor(lambda, warm->configuration, warm->factor, warm->pattern,
                                       tol, max_it, &trial.lin);
-      accepted = used >= 0 && near_prediction(trial.lin);
+      accepted = used >= 0 && near_predicted(trial.lin, predicted_positions);
     }
     if (!accepted) {
       used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
-      accepted = used >= 0 && near_prediction(trial.lin);
+      accepted = used >= 0 && near_predicted(trial.lin, predicted_positions);
     }
     // The step must be consistent with one smooth branch (inconsistency): else the corrector may
     // have landed past a fold on another branch (a steep predictor moves far, and so may the
@@ -1106,12 +1107,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
             const int used_mid = system.Correct(mid, guess, tol, max_it, &trial.lin);
             bool on_path = false;
             if (used_mid >= 0) {
-              const double allowed =
-                  options.max_correction_ratio *
-                      LargestNodeMove(guess_positions, current.lin.positions) +
-                  options.corrector_floor;
-              if (LargestNodeMove(trial.lin.positions, guess_positions) <= allowed ||
-                  AlignedMaxDistance(trial.lin.positions, guess_positions) <= allowed) {
+              if (near_predicted(trial.lin, guess_positions)) {
                 trial.lambda = mid;
                 trial.tangent = system.Tangent(trial.lin);
                 on_path = inconsistency(current, trial) <= hermite_tolerance &&
@@ -1346,6 +1342,7 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
   // smooth branch, about the jump when the corrector landed on another branch), and, when it moved
   // more than snap_distance, b's tangent predicts at least a quarter of the motion a's does (the
   // fold's approach, where the tangent grows along the jump's direction).
+  const double hermite_tolerance = kHermiteFraction * options.snap_distance;
   double last_mismatch = 0;  // of the last step tested
   auto consistent = [&](const Point& a, const Positions& ta, const Point& b, const Positions& tb,
                         double move) {
@@ -1353,8 +1350,9 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
     const double mismatch =
         AlignedMaxDistance(a.positions + half * ta, b.positions - half * tb);
     last_mismatch = mismatch;
-    if (!(mismatch <= 0.5 * options.snap_distance)) return false;
-    if (move > options.snap_distance && largest_node_norm(tb) < 0.25 * largest_node_norm(ta)) {
+    if (!(mismatch <= hermite_tolerance)) return false;
+    if (move > options.snap_distance &&
+        largest_node_norm(tb) < kTangentDrop * largest_node_norm(ta)) {
       return false;
     }
     return true;
@@ -1437,7 +1435,7 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
       probe_rate();
     }
   };
-  const double smallest_step = options.min_step / 4096;
+  const double smallest_step = kSmallestResolvingStep * options.min_step;
   double h = std::min(options.initial_step, options.max_step);
   constexpr int kMaxSteps = 100000;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
@@ -1449,7 +1447,7 @@ RampResult FollowGroundedRamp(const Structure& structure, const Eigen::VectorXd&
       const bool tested = !current_below;
       accept(&trial, &trial_tangent);
       // A doubled step whose mismatch the cubic rate (8 x) puts over the tolerance is not doubled.
-      if (!tested || 8 * last_mismatch <= 0.5 * options.snap_distance) {
+      if (!tested || 8 * last_mismatch <= hermite_tolerance) {
         h = std::min(2 * h, options.max_step);
       }
       continue;
