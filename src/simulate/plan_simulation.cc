@@ -203,13 +203,7 @@ PlanSimulationResult SimulatePlan(const Structure& structure, const PlanSimulati
   PlanSimulationResult result;
   result.planned_steps = static_cast<int>(input.steps.size());
   result.plan = input.steps;
-  result.max_penetration = options.max_penetration;
-  if (std::isnan(result.max_penetration)) {
-    result.max_penetration = std::numeric_limits<double>::infinity();
-    for (const Rod& rod : structure.rods()) {
-      result.max_penetration = std::min(result.max_penetration, rod.radius);
-    }
-  }
+  result.max_penetration = PenetrationLimit(structure, options.max_penetration);
   // A simulated step's contacts against the limit, into the overall ones.
   auto note_contacts = [&](SimulatedStep* step) {
     step->contacts_hold = step->max_ground_penetration <= result.max_penetration &&

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <numeric>
 #include <set>
@@ -189,6 +190,13 @@ std::string StepSimulationResult::BriefReport() const {
 bool RestsOnlyOn(const std::vector<int>& contact_nodes, const std::array<int, 3>& face) {
   return std::set<int>(contact_nodes.begin(), contact_nodes.end()) ==
          std::set<int>(face.begin(), face.end());
+}
+
+double PenetrationLimit(const Structure& structure, double max_penetration) {
+  if (!std::isnan(max_penetration)) return max_penetration;
+  double limit = std::numeric_limits<double>::infinity();
+  for (const Rod& rod : structure.rods()) limit = std::min(limit, rod.radius);
+  return limit;
 }
 
 StepSimulationResult SimulateStep(const Structure& structure, const Eigen::VectorXd& start_actuation,

@@ -157,6 +157,11 @@ struct StepSimulationResult {
 // four or more contacts, rests on no face).
 bool RestsOnlyOn(const std::vector<int>& contact_nodes, const std::array<int, 3>& face);
 
+// The deepest MuJoCo contact (m) a simulation of `structure` is trusted with: `max_penetration`,
+// or where that is NaN the thinnest rod's radius (a rod sunk deeper than that is inside the
+// ground or another rod). The limit of `--verify dynamics` and of the plan simulation.
+double PenetrationLimit(const Structure& structure, double max_penetration);
+
 // Simulates one step of `structure` standing on closed face `support_face` (index into
 // structure.closed_faces()): actuation from `start_actuation` to `step_actuation` (N, one per
 // cable each). Throws std::invalid_argument for invalid options, actuation (ValidateActuation),

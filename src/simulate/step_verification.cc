@@ -227,11 +227,7 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
                             ? s.tipped && Sorted(s.touchdown_face_nodes) == p.quasi_static_rest_nodes
                             : out.landing_holds;
   out.viability_holds = p.viability.viable == out.standing_at_rest;
-  out.max_penetration = options.max_penetration;
-  if (std::isnan(out.max_penetration)) {
-    out.max_penetration = std::numeric_limits<double>::infinity();
-    for (const Rod& rod : structure.rods()) out.max_penetration = std::min(out.max_penetration, rod.radius);
-  }
+  out.max_penetration = PenetrationLimit(structure, options.max_penetration);
   out.contacts_hold = s.max_ground_penetration <= out.max_penetration &&
                       s.max_rod_penetration <= out.max_penetration;
 
