@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include "formfind/internal/format.h"
+#include "formfind/statics.h"
 #include "optim/rod_coordinates.h"
 
 namespace tensegrity {
@@ -345,10 +346,9 @@ BlockGaussSeidelResult RelaxByBlockGaussSeidel(const Structure& structure,
         const double length = d.norm();
         if (!(length > 0)) continue;
         const Cable& cable = structure.cable(l.cable);
-        const double stretch = length - cable.rest_length;
-        const double tension = actuation[l.cable] + cable.stiffness * std::max(stretch, 0.0);
+        const double tension = CableTension(cable, length, actuation[l.cable]);
         const Eigen::Vector3d n = d / length;
-        const double axial = stretch > 0 ? cable.stiffness : 0.0;
+        const double axial = length > cable.rest_length ? cable.stiffness : 0.0;
         Eigen::Matrix3d kc = (axial - tension / length) * n * n.transpose();
         kc.diagonal().array() += tension / length;
         const Eigen::Vector3d gc = tension * n;
