@@ -1735,8 +1735,21 @@ class SampleRunner {
     out.max_jump = path.max_jump;
     out.fold_fraction = path.fold_fraction;
     out.warm_landings = path.warm_landings;
+    // The stroke over the ramp's accepted points (RampResult's per-cable extremes); a NaN bound
+    // (that side unbounded) compares false.
+    if (path.cable_min_length.size() == cables && !checker_.stroke_cables().empty()) {
+      out.min_cable_length = kInf;
+      out.max_cable_length = -kInf;
+      for (const int c : checker_.stroke_cables()) {
+        out.min_cable_length = std::min(out.min_cable_length, path.cable_min_length[c]);
+        out.max_cable_length = std::max(out.max_cable_length, path.cable_max_length[c]);
+      }
+    }
+    const bool within_stroke =
+        !(out.min_cable_length < o.min_cable_length) && !(out.max_cable_length > o.max_cable_length);
     out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
-                (!o.check_standing || path.min_node_height >= checker_.min_node_height());
+                (!o.check_standing || path.min_node_height >= checker_.min_node_height()) &&
+                within_stroke;
     return out;
   }
 
@@ -2245,8 +2258,9 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
       if (!(report.robust_valid_fraction >= r.min_valid_fraction)) {
         report.failures.push_back(
             "robustness: " + std::to_string(valid) + " of " + std::to_string(r.samples) +
-            " error samples stay valid (the others snap or bring rods together on their ramps); "
-            "must be at least " + Fmt(100 * r.min_valid_fraction) + " %");
+            " error samples stay valid (the others snap, bring rods together or leave the "
+            "stroke on their ramps); must be at least " +
+            Fmt(100 * r.min_valid_fraction) + " %");
       }
     }
   }

@@ -246,7 +246,7 @@ struct RobustnessOptions {
   // Samples of the sampled check, each re-solved along the ramp; >= 0 (0: bound only).
   int samples = 200;
   // The step fails unless at least this fraction of the samples stays valid (no snap-through on
-  // its ramp, rods clear, completed): a step whose error box holds a fold is not robust, whatever
+  // its ramp, rods clear, standing, within the stroke when one is set, completed): a step whose error box holds a fold is not robust, whatever
   // its p95 (which counts a snapped sample's end score); in [0, 1].
   double min_valid_fraction = 0.95;
   // Seed of the samples; sample i depends only on (seed, i).
@@ -290,8 +290,9 @@ struct StepCheckOptions {
   double min_rod_gap = 0.0;
   // The actuators' stroke, m: every cable of stroke_cables (empty: every cable) is at least
   // min_cable_length and at most max_cable_length long at the answer and, with the reachability
-  // check, at every accepted point of the ramp. NaN: that side unbounded; else finite and > 0,
-  // min <= max. stroke_cables also selects the cables of StepReport's cable stroke fields.
+  // check, at every accepted point of the ramp; a robustness sample whose ramp leaves it is not
+  // valid (RobustSample::valid). NaN: that side unbounded; else finite and > 0, min <= max.
+  // stroke_cables also selects the cables of StepReport's cable stroke fields.
   double min_cable_length = std::numeric_limits<double>::quiet_NaN();
   double max_cable_length = std::numeric_limits<double>::quiet_NaN();
   std::vector<int> stroke_cables;
@@ -378,7 +379,8 @@ struct StepReport {
   int robust_samples = 0;
   double robust_p95 = std::numeric_limits<double>::quiet_NaN();     // 95th percentile, m
   // The 95th percentile with every invalid sample (a snap on its ramp, rods too close, a node
-  // under the support plane, a ramp that did not complete) counted as +infinity: a robot that
+  // under the support plane, a stroke cable outside the stroke, a ramp that did not complete)
+  // counted as +infinity: a robot that
   // snaps or lands on its rods has not taken the step, m.
   double robust_valid_p95 = std::numeric_limits<double>::quiet_NaN();
   double robust_median = std::numeric_limits<double>::quiet_NaN();  // m
@@ -426,11 +428,18 @@ struct RobustSample {
   // The score at the ramp's end, m; +infinity when the ramp did not complete.
   double score = std::numeric_limits<double>::infinity();
   bool smooth = false;     // no snap-through on the ramp (and completed)
-  bool valid = false;      // smooth, rods clear and standing along it
+  // Smooth, rods clear, standing and (when StepCheckOptions sets a stroke) every stroke cable
+  // within the stroke at every accepted point along it.
+  bool valid = false;
   bool same_edge = false;  // ends scored over the answer's (face, edge)
   double max_jump = 0;     // the ramp's largest snap, m (0: none; RampResult::max_jump)
   double fold_fraction = std::numeric_limits<double>::quiet_NaN();  // its first fold's λ
   int warm_landings = 0;   // RampResult::warm_landings of its ramp
+  // The shortest and longest stroke cable (StepCheckOptions::stroke_cables, every cable when
+  // empty) over the ramp's accepted points, m; NaN when the ramp did not complete or there are
+  // no cables.
+  double min_cable_length = std::numeric_limits<double>::quiet_NaN();
+  double max_cable_length = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct RampStartState;  // step_check.cc
@@ -474,6 +483,8 @@ class StepChecker {
   const Positions& start_positions() const { return start_positions_; }
   // The node height the standing checks require, m (options' value, or the largest rod radius).
   double min_node_height() const { return min_node_height_; }
+  // The cables the stroke bounds apply to: options' stroke_cables, or every cable when empty.
+  const std::vector<int>& stroke_cables() const { return stroke_cables_; }
   // The ramps' shared corrected start (opaque, step_check.cc); null with gravity or when it failed.
   const RampStartState* ramp_start() const { return ramp_start_.get(); }
 

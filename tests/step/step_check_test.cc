@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -577,6 +578,60 @@ void ExpectWarmSamplesEqualPlainRamps(const Eigen::VectorXd& forces, int samples
     EXPECT_EQ(plain[i].warm_landings, 0) << "sample " << i;
     if (warm_landed) *warm_landed += warm[i].warm_landings > 0;
   }
+}
+
+// A stroke that the nominal ramp may meet but some error samples' ramps leave: those samples are
+// not valid, with the same ramps (the same scores and cable extremes as without a stroke); the
+// others keep their flags. The bounds are the samples' own lower and upper quartiles of their
+// shortest and longest cable, so each side rules some samples out.
+TEST(StepCheck, SamplesWhoseRampsLeaveTheStrokeAreNotValid) {
+  const Eigen::VectorXd forces = PaperStyleForces();
+  const Positions answer = Solve(forces);
+  StepCheckOptions options;
+  options.robustness.actuator_error = 2.0;
+  options.robustness.stiffness_error = 0.02;
+  options.robustness.rest_length_error = 0.002;
+  options.robustness.samples = 16;
+  options.robustness.seed = 5;
+  const std::vector<RobustSample> free =
+      StepChecker(Ball(), options).RobustSamples(forces, answer, true);
+  std::vector<double> shortest, longest;
+  for (const RobustSample& s : free) {
+    ASSERT_TRUE(std::isfinite(s.score));
+    ASSERT_TRUE(s.valid);
+    // Every cable (no stroke_cables): the extremes bracket the ramp's end within its cables.
+    ASSERT_TRUE(std::isfinite(s.min_cable_length) && std::isfinite(s.max_cable_length));
+    EXPECT_GT(s.min_cable_length, 0.3);
+    EXPECT_LT(s.max_cable_length, 0.5);
+    shortest.push_back(s.min_cable_length);
+    longest.push_back(s.max_cable_length);
+  }
+  std::sort(shortest.begin(), shortest.end());
+  std::sort(longest.begin(), longest.end());
+  options.min_cable_length = shortest[4];
+  options.max_cable_length = longest[11];
+  const StepChecker bounded(Ball(), options);
+  const std::vector<RobustSample> checked = bounded.RobustSamples(forces, answer, true);
+  ASSERT_EQ(checked.size(), free.size());
+  int too_short = 0, too_long = 0, valid = 0;
+  for (std::size_t i = 0; i < free.size(); ++i) {
+    EXPECT_EQ(checked[i].score, free[i].score) << "sample " << i;
+    EXPECT_EQ(checked[i].min_cable_length, free[i].min_cable_length) << "sample " << i;
+    EXPECT_EQ(checked[i].max_cable_length, free[i].max_cable_length) << "sample " << i;
+    const bool is_short = free[i].min_cable_length < shortest[4];
+    const bool is_long = free[i].max_cable_length > longest[11];
+    too_short += is_short;
+    too_long += is_long;
+    EXPECT_EQ(checked[i].valid, !is_short && !is_long) << "sample " << i;
+    valid += checked[i].valid;
+  }
+  EXPECT_EQ(too_short, 4);
+  EXPECT_EQ(too_long, 4);
+  // The step check counts them: the valid fraction and the robustness failure.
+  const StepReport r = bounded.Check(forces, answer);
+  EXPECT_EQ(r.robust_valid_fraction, valid / 16.0);
+  EXPECT_LT(valid, 15);
+  EXPECT_NE(r.Reason().find("leave the stroke on their ramps"), std::string::npos) << r.Reason();
 }
 
 TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnASmoothAnswer) {
