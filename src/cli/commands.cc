@@ -476,6 +476,12 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   if (!args.verify.empty() && args.verify != "dynamics") {
     throw std::invalid_argument("--verify '" + args.verify + "': must be dynamics");
   }
+  if (args.max_penetration && args.verify.empty()) {
+    throw std::invalid_argument("--max-penetration " +
+                                internal::FormatNumber(*args.max_penetration, 6) +
+                                " m: applies only with --verify dynamics");
+  }
+  const double max_penetration = MaxPenetrationArg(args.max_penetration);
   if (!args.verify.empty() && !HasDynamicsVerification()) {
     throw std::runtime_error("--verify dynamics needs MuJoCo: apt-get install libmujoco-dev, then "
                              "configure with -DTENSEGRITY_WITH_MUJOCO=ON");
@@ -637,7 +643,7 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
       run.document["verification"]["dynamics"] = VerifyDynamicsJson(
           *simulated, answer_checker.start_actuation(), run.problem.FullActuation(best.forces),
           best.evaluation.face, weightless ? best.equilibrium.positions : Positions(),
-          answer_checker.start_positions(), mass_note, &passed, &brief);
+          answer_checker.start_positions(), mass_note, max_penetration, &passed, &brief);
       run.simulated_mass = simulated->total_mass();
       run.verification_passed = passed;
       if (!quiet) std::cerr << "verification of the answer: " << brief << "\n";
@@ -802,6 +808,10 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "dynamics: simulate the answer in MuJoCo (gravity: the model's, else 9.81; "
                   "ground, rod contact) and report whether the statics' predictions hold (tips, "
                   "edge, landing face, standing at rest); exit 3 when they do not");
+  app->add_option("--max-penetration", args->max_penetration,
+                  "--verify dynamics: the deepest MuJoCo contact (rod into ground or rod), m, "
+                  "the simulation is trusted with; deeper fails the verification (default: the "
+                  "thinnest rod's radius)");
   app->add_option("--min-cable-length", args->min_cable_length,
                   "actuator stroke: shortest cable, m (at the answer and, with the step checks, "
                   "all along the ramp from the state before the step)");

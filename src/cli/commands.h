@@ -120,6 +120,9 @@ struct SearchArgs {
   // "dynamics": simulate the answer in MuJoCo and compare with the statics' predictions
   // (simulate/step_verification.h); empty: no verification.
   std::string verify;
+  // --verify dynamics: the deepest MuJoCo contact trusted, m (finite, > 0); unset: the thinnest
+  // rod's radius (DynamicsVerificationOptions::max_penetration).
+  std::optional<double> max_penetration;
   std::string out;
 };
 

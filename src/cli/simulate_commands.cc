@@ -1,6 +1,8 @@
 #include "cli/simulate_commands.h"
 
+#include <cmath>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
@@ -175,9 +177,11 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
     throw std::invalid_argument("--plan " + args.plan + ": planned for model '" + plan_model +
                                 "'; --model is '" + args.model.spec + "' (must be the same)");
   }
+  const double max_penetration = MaxPenetrationArg(args.max_penetration);
   const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
   const PlanSimulationInput input = PlanInputFromJson(plan, args.plan, *structure);
   PlanSimulationOptions options;
+  options.max_penetration = max_penetration;
   options.step = StepOptionsOf(args, *structure);
   options.relax_time = args.relax_time;
   options.hold_at_tipping = !args.no_hold;
@@ -267,7 +271,8 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
       {"final_error_m", JsonNumber(r.final_error)},
       {"step_length_m", JsonNumber(step_length)},
       {"within_one_step", r.final_error <= step_length},
-      // The contact limit (the thinnest rod's radius) and the deepest contacts over the steps.
+      // The contact limit (--max-penetration, else the thinnest rod's radius) and the deepest
+      // contacts over the steps.
       {"max_penetration_m", JsonNumber(r.max_penetration)},
       {"max_rod_penetration_m", r.max_rod_penetration},
       {"max_ground_penetration_m", r.max_ground_penetration},
@@ -320,6 +325,10 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
   sim->add_flag("--replan", s.replan,
                 "--plan: replan from the simulated face, CoM and heading after every step "
                 "(closed loop; needs the plan's --library file)");
+  sim->add_option("--max-penetration", s.max_penetration,
+                  "--plan: the deepest MuJoCo contact (rod into ground or rod), m, a step's path "
+                  "is trusted with; deeper fails the step's contacts_hold (default: the "
+                  "thinnest rod's radius)");
   sim->add_flag("--no-hold", s.no_hold,
                 "--plan: ramp on to each step's forces instead of holding them at the tipping point");
   sim->add_option("--out", s.out, "result JSON file (written atomically)")->required();
@@ -346,11 +355,13 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   if (!args.plan.empty()) return RunSimulatePlan(args, quiet, command_line);
   // The plan's settings mean nothing for one step: refused rather than ignored.
   const SimulateArgs defaults;
-  if (args.replan || args.no_hold ||
+  if (args.replan || args.no_hold || args.max_penetration ||
       !(args.relax_time == defaults.relax_time)) {  // NaN included
-    const std::string which = args.replan    ? "--replan"
-                              : args.no_hold ? "--no-hold"
-                                             : "--relax-time " + internal::FormatNumber(args.relax_time, 6);
+    const std::string which =
+        args.replan            ? "--replan"
+        : args.no_hold         ? "--no-hold"
+        : args.max_penetration ? "--max-penetration " + internal::FormatNumber(*args.max_penetration, 6) + " m"
+                               : "--relax-time " + internal::FormatNumber(args.relax_time, 6);
     throw std::invalid_argument(which + ": applies only with --plan (a plan's steps); "
                                 "without --plan simulate runs one step");
   }
@@ -411,6 +422,16 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
 #endif
 }
 
+double MaxPenetrationArg(const std::optional<double>& value) {
+  if (!value) return std::numeric_limits<double>::quiet_NaN();
+  if (!(std::isfinite(*value) && *value > 0)) {
+    throw std::invalid_argument("--max-penetration " + internal::FormatNumber(*value, 6) +
+                                " m: must be finite and > 0 (the deepest MuJoCo contact the "
+                                "simulation is trusted with; default the thinnest rod's radius)");
+  }
+  return *value;
+}
+
 bool HasDynamicsVerification() {
 #ifdef TENSEGRITY_WITH_MUJOCO
   return true;
@@ -464,6 +485,7 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
                         [[maybe_unused]] const Positions& step_positions,
                         [[maybe_unused]] const Positions& start_positions,
                         [[maybe_unused]] const std::string& mass_note,
+                        [[maybe_unused]] double max_penetration,
                         [[maybe_unused]] bool* passed, [[maybe_unused]] std::string* brief) {
 #ifndef TENSEGRITY_WITH_MUJOCO
   NeedsMujoco("--verify dynamics");
@@ -473,6 +495,7 @@ json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
   options.simulation.ground_friction = structure.mass_model().ground_friction;
   options.simulation.start_positions = start_positions;
   options.step_positions = step_positions;
+  options.max_penetration = max_penetration;
   const DynamicsVerification v =
       VerifyStepDynamics(structure, start_forces, forces, support_face, options);
   const DynamicsPrediction& p = v.prediction;

@@ -35,6 +35,9 @@ struct SimulateArgs {
   double relax_time = 0.2;  // s, --plan: PlanSimulationOptions::relax_time
   bool no_hold = false;     // --plan: PlanSimulationOptions::hold_at_tipping off
   bool replan = false;      // --plan: replan from the simulated state after every step
+  // --plan: the deepest MuJoCo contact trusted, m (PlanSimulationOptions::max_penetration);
+  // unset: the thinnest rod's radius.
+  std::optional<double> max_penetration;
   std::string out;
 };
 
@@ -67,17 +70,25 @@ int RunExport(const ExportArgs& args, bool quiet);
 // Whether this build can verify dynamics (MuJoCo at configure time).
 bool HasDynamicsVerification();
 
+// The --max-penetration flag's value (m) as the simulations' max_penetration: NaN when unset (the
+// thinnest rod's radius, simulate::PenetrationLimit). Throws std::invalid_argument naming the
+// flag and the value unless it is finite and > 0.
+double MaxPenetrationArg(const std::optional<double>& value);
+
 // `search --verify dynamics`: the step `forces` from `start_forces` (N, one per cable) on closed
 // face `support_face`, its predictions against a MuJoCo simulation (simulate/step_verification.h).
 // `step_positions`: the weightless equilibrium of `forces` (3 × #nodes) or empty; `start_positions`
 // the start's or empty. Returns the result's `verification.dynamics` object (docs/results.md);
 // *passed says whether the verification passed, *brief is one line for stderr. `mass_note`
 // (VerificationMasses' sentence; empty: none) is the result's `mass_note` and ends the brief.
-// Throws std::runtime_error without MuJoCo.
+// `max_penetration`: DynamicsVerificationOptions::max_penetration (m; NaN: the thinnest rod's
+// radius); the result's `max_penetration_m` is the limit used. Throws std::runtime_error without
+// MuJoCo.
 nlohmann::json VerifyDynamicsJson(const Structure& structure, const Eigen::VectorXd& start_forces,
                                   const Eigen::VectorXd& forces, int support_face,
                                   const Positions& step_positions, const Positions& start_positions,
-                                  const std::string& mass_note, bool* passed, std::string* brief);
+                                  const std::string& mass_note, double max_penetration,
+                                  bool* passed, std::string* brief);
 
 // The structure `search --verify dynamics` simulates for `structure` loaded from `model`, and in
 // *note a sentence saying which masses (empty with gravity: the model's own, as searched). A

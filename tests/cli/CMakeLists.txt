@@ -37,6 +37,7 @@ if(TARGET Tensegrity::simulate)
     SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndicesAndPlanSettingsWithoutAPlan
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure
     SearchVerifyDynamicsSimulatesTheAnswerAndSaysWhichPredictionsHold
+    SearchVerifyDynamicsJudgesTheContactsByTheGivenPenetrationLimitAndRefusesBadOnes
     ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)
 endif()
 foreach(case ${cli_cases})
@@ -51,7 +52,8 @@ set(locomotion_cases StepLibraryThenPlanWritesStepsWithMappedForces PlanToGoalAt
     PlanRefusesNonFiniteGoalWithoutWritingOutput)
 if(TARGET Tensegrity::simulate)
   list(APPEND locomotion_cases SimulatePlanLandsEveryStepAndDrawsTheFigure
-       SimulateRefusesBadPlanWithoutOverwritingOutput)
+       SimulateRefusesBadPlanWithoutOverwritingOutput
+       SimulatePlanJudgesTheContactsByTheGivenPenetrationLimit)
 endif()
 foreach(case ${locomotion_cases})
   add_test(NAME Cli.Locomotion.${case}

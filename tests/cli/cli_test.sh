@@ -486,7 +486,7 @@ PY
     done
     [ ! -e sim.json ] || fail "wrote a result"
     # The plan's settings without a plan were ignored silently.
-    for flag in "--relax-time nan" "--relax-time 1" "--replan" "--no-hold"; do
+    for flag in "--relax-time nan" "--relax-time 1" "--replan" "--no-hold" "--max-penetration 0.01"; do
       # shellcheck disable=SC2086
       expect_status 2 "$bin" simulate --forces zero $flag --out sim.json
       expect_err "applies only with --plan"
@@ -512,6 +512,33 @@ PY
         > /dev/null 2> err.txt || fail "figure script failed"
       [ -s fig.png ] || fail "no figure"
     fi
+    ;;
+  SearchVerifyDynamicsJudgesTheContactsByTheGivenPenetrationLimitAndRefusesBadOnes)
+    # The answer of seed 2 stands as the paper's robot (its deepest contact 0.17 mm): within
+    # 5 cm it passes, within 0.01 mm its contacts are not trusted (exit 3); the limit is recorded.
+    expect_status 0 "$bin" search --generations 1 --samples 6 --seed 2 --no-step-checks \
+      --verify dynamics --max-penetration 0.05 --quiet --out loose.json
+    expect_status 3 "$bin" search --generations 1 --samples 6 --seed 2 --no-step-checks \
+      --verify dynamics --max-penetration 1e-5 --quiet --out tight.json
+    python3 - <<'PY' || fail "the contact limit is not the one given"
+import json
+a = json.load(open("loose.json"))["verification"]["dynamics"]
+b = json.load(open("tight.json"))["verification"]["dynamics"]
+deepest = a["simulation"]["max_ground_penetration_m"]
+assert 1e-5 < deepest < 0.05 and b["simulation"]["max_ground_penetration_m"] == deepest, deepest
+assert a["max_penetration_m"] == 0.05 and a["contacts_hold"] is True and a["passed"] is True, a
+assert b["max_penetration_m"] == 1e-5 and b["contacts_hold"] is False and b["passed"] is False, b
+assert any("more than 1e-05 m" in f for f in b["failures"]), b["failures"]
+PY
+    echo previous > r.json
+    for value in 0 -0.001 nan inf; do
+      expect_status 2 "$bin" search --generations 1 --samples 6 --verify dynamics \
+        --max-penetration $value --out r.json
+      expect_err "max-penetration $value m: must be finite and > 0"
+    done
+    expect_status 2 "$bin" search --generations 1 --samples 6 --max-penetration 0.01 --out r.json
+    expect_err "max-penetration 0.01 m: applies only with --verify dynamics"
+    [ "$(cat r.json)" = previous ] || fail "r.json overwritten on bad input"
     ;;
   SearchVerifyDynamicsSimulatesTheAnswerAndSaysWhichPredictionsHold)
     # Light rods (0.2 kg): the weightless answer (+5 cm) stands, as every prediction says.

@@ -84,6 +84,37 @@ PY
       [ -s plan.png ] || fail "no figure"
     fi
     ;;
+  SimulatePlanJudgesTheContactsByTheGivenPenetrationLimit)
+    expect_status 0 "$bin" plan --model six-strut --library "$library" --goal 0.44,0.07 \
+      --out plan.json
+    # 0.3 kg rods sink under a millimetre: within 1 cm every step's contacts hold, within
+    # 0.1 mm they do not (exit 3, though every step lands as planned).
+    expect_status 0 "$bin" simulate --plan plan.json --rod-mass 0.3 --max-penetration 0.01 \
+      --quiet --out loose.json
+    expect_status 3 "$bin" simulate --plan plan.json --rod-mass 0.3 --max-penetration 1e-4 \
+      --quiet --out tight.json
+    python3 - <<'PY' || fail "the contact limit is not the one given"
+import json
+a = json.load(open("loose.json"))["plan_simulation"]
+b = json.load(open("tight.json"))["plan_simulation"]
+deepest = max(a["max_ground_penetration_m"], a["max_rod_penetration_m"])
+assert 1e-4 < deepest < 0.01, deepest
+assert a["max_penetration_m"] == 0.01 and a["contacts_hold"] is True, a
+assert a["steps_beyond_penetration"] == 0
+assert b["max_penetration_m"] == 1e-4 and b["contacts_hold"] is False, b
+assert b["landed_as_planned"] == b["planned_steps"] > 0
+assert b["steps_beyond_penetration"] == sum(
+    max(s["max_ground_penetration_m"], s["max_rod_penetration_m"]) > 1e-4 for s in b["steps"]) > 0
+assert all(s["contacts_hold"] == (max(s["max_ground_penetration_m"], s["max_rod_penetration_m"]) <= 1e-4)
+           for s in b["steps"])
+PY
+    echo previous > sim.json
+    for value in 0 -1 nan inf; do
+      expect_status 2 "$bin" simulate --plan plan.json --max-penetration $value --out sim.json
+      expect_err "max-penetration $value m: must be finite and > 0"
+    done
+    [ "$(cat sim.json)" = previous ] || fail "sim.json overwritten"
+    ;;
   SimulateRefusesBadPlanWithoutOverwritingOutput)
     echo previous > sim.json
     echo '{"steps": 3}' > bad.json
