@@ -180,9 +180,15 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
   const double max_penetration = MaxPenetrationArg(args.max_penetration);
   const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
   const PlanSimulationInput input = PlanInputFromJson(plan, args.plan, *structure);
+  // The masses simulated: as for --verify dynamics (a weightless six-strut without masses is the
+  // paper's robot), said before the simulation.
+  std::string mass_note;
+  const std::shared_ptr<const Structure> simulated =
+      VerificationMasses(args.model, structure, &mass_note);
+  if (!quiet && !mass_note.empty()) std::cerr << "simulate --plan: " << mass_note << "\n";
   PlanSimulationOptions options;
   options.max_penetration = max_penetration;
-  options.step = StepOptionsOf(args, *structure);
+  options.step = StepOptionsOf(args, *simulated);
   options.relax_time = args.relax_time;
   options.hold_at_tipping = !args.no_hold;
   std::optional<LocomotionSetup> setup;
@@ -216,7 +222,7 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
       return true;
     };
   }
-  const PlanSimulationResult r = SimulatePlan(*structure, input, options);
+  const PlanSimulationResult r = SimulatePlan(*simulated, input, options);
   const double step_length = plan.value("longest_roll", std::nan(""));
   json steps = json::array();
   for (std::size_t k = 0; k < r.steps.size(); ++k) {
@@ -252,6 +258,7 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
       r.planned_steps > 0 ? static_cast<double>(r.landed_as_planned) / r.planned_steps : 1.0;
   json document = {{"version", TENSEGRITY_VERSION}, {"command", command_line}};
   document["model"] = ModelRecordJson(*structure, args.model.spec);
+  document["mass_note"] = mass_note;
   document["plan_file"] = args.plan;
   document["plan"] = plan;
   document["options"] = options.step;  // simulate/json.h
@@ -279,6 +286,7 @@ int RunSimulatePlan(const SimulateArgs& args, bool quiet, const std::string& com
       {"contacts_hold", r.contacts_hold},
       {"steps_beyond_penetration", r.steps_beyond_penetration},
       {"simulated_time_s", r.simulated_time},
+      {"total_mass_kg", simulated->total_mass()},
       {"wall_time_s", JsonNumber(r.wall_time_s)},
       {"steps", steps},
       {"com_path", path}};
@@ -368,7 +376,13 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   const std::shared_ptr<const Structure> structure = LoadModelArgs(args.model);
   const Eigen::VectorXd step = ForcesArg(args.forces, *structure);
   const Eigen::VectorXd start = ForcesArg(args.from, *structure);
-  StepSimulationOptions options = StepOptionsOf(args, *structure);
+  // The masses simulated: as for --verify dynamics (a weightless six-strut without masses is the
+  // paper's robot), said before the simulation; the weightless prediction is the model's.
+  std::string mass_note;
+  const std::shared_ptr<const Structure> simulated =
+      VerificationMasses(args.model, structure, &mass_note);
+  if (!quiet && !mass_note.empty()) std::cerr << "simulate: " << mass_note << "\n";
+  StepSimulationOptions options = StepOptionsOf(args, *simulated);
   if (args.predicted_face) {
     std::array<int, 3> nodes{};
     std::stringstream stream(*args.predicted_face);
@@ -400,9 +414,10 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   } else if (evaluation) {
     face = evaluation->face;
   }
-  const StepSimulationResult result = SimulateStep(*structure, start, step, face, options);
+  const StepSimulationResult result = SimulateStep(*simulated, start, step, face, options);
   json document = {{"version", TENSEGRITY_VERSION}, {"command", command_line}};
   document["model"] = ModelRecordJson(*structure, args.model.spec);
+  document["mass_note"] = mass_note;
   document["forces"] = JsonVector(step);
   document["start_forces"] = JsonVector(start);
   document["options"] = options;  // simulate/json.h: every field of StepSimulationOptions
@@ -415,7 +430,8 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
         {"edge_nodes", {f.nodes[evaluation->edge], f.nodes[(evaluation->edge + 1) % 3]}},
         {"tips", evaluation->score < 0}};
   }
-  document["simulation"] = StepSimulationRecordJson(*structure, result);  // simulate/json.h
+  document["simulation"] = StepSimulationRecordJson(*simulated, result);  // simulate/json.h
+  document["simulation"]["total_mass_kg"] = simulated->total_mass();
   WriteFileAtomically(args.out, DumpJson(document));
   if (!quiet) std::cerr << "simulate: " << result.BriefReport() << "; wrote " << args.out << "\n";
   return result.termination == StepSimulationTermination::kAtRest ? 0 : 3;
@@ -459,6 +475,8 @@ std::shared_ptr<const Structure> VerificationMasses(const ModelArgs& model,
     Structure physical = ApplyRobotPreset(*structure, robot.name);
     MassModel masses = physical.mass_model();
     masses.gravity = Eigen::Vector3d::Zero();  // weightless as searched: its masses only
+    // The preset gives the masses; the ground friction stays the model's (--ground-friction).
+    masses.ground_friction = structure->mass_model().ground_friction;
     physical = physical.WithMassModel(masses);
     *note = "the model is weightless and gives no masses: simulated as the paper's robot, " +
             robot.name + "'s estimated masses (rods " + internal::FormatNumber(robot.rod_mass, 4) +

@@ -62,7 +62,8 @@ struct SimulateCommands {
 void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
                          void (*add_model_options)(CLI::App*, ModelArgs*));
 
-// Exit status as RunSolve's: 0 at rest, 3 not at rest / unstable / start not at rest (the file
+// The masses simulated are VerificationMasses' (the note on stderr and as the result's
+// `mass_note`). Exit status as RunSolve's: 0 at rest, 3 not at rest / unstable / start not at rest (the file
 // says which), 2 bad input (std::invalid_argument), 1 other failures.
 int RunSimulate(const SimulateArgs& args, bool quiet, const std::string& command_line);
 int RunExport(const ExportArgs& args, bool quiet);
@@ -90,7 +91,8 @@ nlohmann::json VerifyDynamicsJson(const Structure& structure, const Eigen::Vecto
                                   const std::string& mass_note, double max_penetration,
                                   bool* passed, std::string* brief);
 
-// The structure `search --verify dynamics` simulates for `structure` loaded from `model`, and in
+// The structure `search --verify dynamics` and `simulate` (one step or --plan) simulate for
+// `structure` loaded from `model`, and in
 // *note a sentence saying which masses (empty with gravity: the model's own, as searched). A
 // weightless model is simulated under Earth's gravity with the masses the user gave (--robot,
 // --rod-mass, --end-cap-mass, --actuator-mass); with none, the six-strut is simulated as the

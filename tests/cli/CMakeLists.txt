@@ -36,6 +36,7 @@ if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndicesAndPlanSettingsWithoutAPlan
     SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure
+    SimulateWithoutMassesSimulatesThePapersRobotAsVerifyDynamicsAndSaysWhichMasses
     SearchVerifyDynamicsSimulatesTheAnswerAndSaysWhichPredictionsHold
     SearchVerifyDynamicsJudgesTheContactsByTheGivenPenetrationLimitAndRefusesBadOnes
     ExportMjcfWritesTendonsAndActuatorsAndRefusesOtherFormats)

@@ -493,6 +493,31 @@ PY
     done
     [ ! -e sim.json ] || fail "wrote a result"
     ;;
+  SimulateWithoutMassesSimulatesThePapersRobotAsVerifyDynamicsAndSaysWhichMasses)
+    # The weightless six-strut without masses: six-strut-berkeley's estimated masses (1.569 kg),
+    # said before the simulation, as `search --verify dynamics` does; the ground friction given
+    # stays. Masses given (--rod-mass 1: the model's 1 kg rods) are simulated as given.
+    expect_status 0 "$bin" simulate --model six-strut --forces zero --ramp-time 0.5 \
+      --time-limit 3 --ground-friction 0.4 --out paper.json
+    expect_err "simulate: the model is weightless and gives no masses: simulated as the paper's robot, six-strut-berkeley's estimated masses"
+    expect_status 0 "$bin" simulate --model six-strut --forces zero --ramp-time 0.5 \
+      --time-limit 3 --rod-mass 1 --out heavy.json
+    expect_err "simulate: the model is weightless: simulated with the masses given (6 kg in all)"
+    python3 - <<'PY' || fail "the simulated masses are not the paper's robot's or the given ones"
+import json
+p, h = json.load(open("paper.json")), json.load(open("heavy.json"))
+assert abs(p["simulation"]["total_mass_kg"] - 1.569) < 1e-9, p["simulation"]["total_mass_kg"]
+assert "six-strut-berkeley" in p["mass_note"] and "not the model's 1 kg rods" in p["mass_note"]
+# End caps 0.02 kg and half of each node's two 0.04 kg actuators, at every node.
+assert all(abs(m - 0.1) < 1e-12 for m in p["options"]["node_masses"]), p["options"]["node_masses"]
+assert p["options"]["ground_friction"] == 0.4 and p["options"]["gravity"] == 9.81
+assert p["model"]["rod_masses"] == [1.0] * 6, "the model record is the model as loaded"
+assert h["simulation"]["total_mass_kg"] == 6 and h["options"]["node_masses"] == []
+assert h["mass_note"].startswith("the model is weightless: simulated with the masses given (6 kg")
+for d in (p, h):
+    assert d["simulation"]["termination"] == "at_rest" and d["simulation"]["tipped"] is False
+PY
+    ;;
   SimulateTipsOverTheWeightlessScoresEdgeAndDrawsTheFigure)
     expect_status 0 "$bin" simulate --model six-strut --forces "$data/simulate/tipping_forces.json" \
       --ramp-time 0.5 --time-limit 15 --quiet --out sim.json
@@ -506,6 +531,8 @@ assert s["tipped"] is True and s["tipping_edge"] == sorted(p["edge_nodes"]), (s[
 assert 0 < s["tipping_time_s"] < s["rest_time_s"]
 assert len(s["samples"]) > 10 and len(s["samples"][0]["nodes"]) == 12
 assert s["max_rod_penetration_m"] < 3.5e-3
+# No masses given: simulated as the paper's robot (as --verify dynamics).
+assert abs(s["total_mass_kg"] - 1.569) < 1e-9 and "six-strut-berkeley" in d["mass_note"]
 PY
     if /usr/bin/python3 -c "import matplotlib" 2>/dev/null; then
       /usr/bin/python3 "$data/../../scripts/simulation_figure.py" sim.json --out fig --no-gif \

@@ -100,6 +100,10 @@ b = json.load(open("tight.json"))["plan_simulation"]
 deepest = max(a["max_ground_penetration_m"], a["max_rod_penetration_m"])
 assert 1e-4 < deepest < 0.01, deepest
 assert a["max_penetration_m"] == 0.01 and a["contacts_hold"] is True, a
+# The masses simulated: the given ones, said as for --verify dynamics.
+assert abs(a["total_mass_kg"] - 1.8) < 1e-12
+assert json.load(open("loose.json"))["mass_note"].startswith(
+    "the model is weightless: simulated with the masses given (1.8 kg")
 assert a["steps_beyond_penetration"] == 0
 assert b["max_penetration_m"] == 1e-4 and b["contacts_hold"] is False, b
 assert b["landed_as_planned"] == b["planned_steps"] > 0
