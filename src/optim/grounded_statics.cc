@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <set>
 #include <sstream>
 #include <stdexcept>
@@ -699,9 +700,12 @@ struct GroundedSensitivity::State {
   Structure structure;
   Eigen::MatrixXd z;                 // null-space basis
   Eigen::MatrixXd length_gradients;  // Zᵀ ∇_q l_c, one column per cable
+  Eigen::MatrixXd hessian;           // Zᵀ H_L Z
   Eigen::LDLT<Eigen::MatrixXd> ldlt;
   std::unique_ptr<TangentSpace> tangent;
   Positions positions;
+  std::once_flag stability_once;     // stability: StabilityOf(hessian), on first use
+  Stability stability = Stability::kNotComputed;
 };
 
 GroundedSensitivity::GroundedSensitivity(const Structure& structure, const Eigen::VectorXd& actuation,
@@ -722,8 +726,8 @@ GroundedSensitivity::GroundedSensitivity(const Structure& structure, const Eigen
                                 SupportLabel(support_nodes) + ")");
   }
   state_->z = NullSpace(structure, configuration, f, ground);
-  const Eigen::MatrixXd h = NullSpaceHessian(structure, actuation, configuration, f, state_->z);
-  stability_ = StabilityOf(h, 1e-10);
+  const Eigen::MatrixXd& h = state_->hessian =
+      NullSpaceHessian(structure, actuation, configuration, f, state_->z);
   state_->ldlt.compute(h);
   const Eigen::VectorXd pivots = state_->ldlt.vectorD();
   nonsingular_ = state_->ldlt.info() == Eigen::Success && pivots.size() > 0 &&
@@ -739,6 +743,12 @@ GroundedSensitivity::GroundedSensitivity(const Structure& structure, const Eigen
 }
 
 GroundedSensitivity::~GroundedSensitivity() = default;
+
+Stability GroundedSensitivity::stability() const {
+  std::call_once(state_->stability_once,
+                 [this] { state_->stability = StabilityOf(state_->hessian, 1e-10); });
+  return state_->stability;
+}
 
 Eigen::VectorXd GroundedSensitivity::Gradient(const PositionFunction& function) const {
   const int cables = state_->structure.num_cables();

@@ -189,7 +189,9 @@ class GroundedSensitivity {
   GroundedSensitivity& operator=(const GroundedSensitivity&) = delete;
 
   bool nonsingular() const { return nonsingular_; }
-  Stability stability() const { return stability_; }
+  // By the null-space Hessian's eigenvalues, computed on the first call (thread-safe): the
+  // gradients and the ramp's tangent do not need them.
+  Stability stability() const;
   double residual() const { return residual_; }
   // dφ/dF, one entry per cable; NaN when !nonsingular().
   Eigen::VectorXd Gradient(const PositionFunction& function) const;
@@ -204,7 +206,6 @@ class GroundedSensitivity {
   struct State;
   std::unique_ptr<State> state_;
   bool nonsingular_ = false;
-  Stability stability_ = Stability::kNotComputed;
   double residual_ = std::numeric_limits<double>::quiet_NaN();
 };
 

@@ -5,6 +5,7 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
@@ -205,6 +206,38 @@ TEST(GroundedSensitivity, ScoreGradientMatchesCentralFiniteDifferences) {
           << ToString(contact) << " edge " << edge << "\nadjoint " << gradient.transpose() << "\nfd " << fd.transpose();
     }
   }
+}
+
+// The stability (computed on first use) is the grounded solver's own verdict on the same
+// null-space Hessian, the same when first asked from two threads at once, and asking for it
+// changes no gradient or tangent bit.
+TEST(GroundedSensitivity, StabilityOnFirstUseIsTheSolversAndLeavesTheDerivativesUnchanged) {
+  const Structure ball = Ball(0.3);
+  const GroundedStaticsOptions options = OnFace(ball, 0, 1e-11);
+  const GroundedNewtonSolver solver(options);
+  SolveOptions start;
+  start.start = ExpandedOctahedron(ball);
+  const Eigen::VectorXd forces = SomeForces(4);
+  const EquilibriumResult r = solver.Solve(ball, forces, start);
+  ASSERT_TRUE(r.converged()) << r.message;
+  ASSERT_EQ(r.stability, Stability::kStable);
+  const GroundedSensitivity asked(ball, forces, r.positions, options.support_nodes,
+                                  GroundContact::kSliding);
+  const GroundedSensitivity unasked(ball, forces, r.positions, options.support_nodes,
+                                    GroundContact::kSliding);
+  Stability first = Stability::kNotComputed, second = Stability::kNotComputed;
+  std::thread other([&] { second = asked.stability(); });
+  first = asked.stability();
+  other.join();
+  EXPECT_EQ(first, r.stability);
+  EXPECT_EQ(second, r.stability);
+  const EdgeDistanceFunction phi(0, 1);
+  const Eigen::VectorXd a = asked.Gradient(phi), b = unasked.Gradient(phi);
+  EXPECT_TRUE(a.allFinite());
+  EXPECT_EQ(a, b);
+  const Positions ta = asked.PositionDerivative(forces), tb = unasked.PositionDerivative(forces);
+  EXPECT_TRUE(ta.allFinite());
+  EXPECT_EQ(ta, tb);
 }
 
 TEST(GroundedSensitivity, ScoreGradientWithPointMassesMatchesPositionFiniteDifferences) {
