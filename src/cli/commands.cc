@@ -801,7 +801,8 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
       ->capture_default_str();
   app->add_option("--min-robust-valid-fraction", args->min_robust_valid_fraction,
                   "robustness: the answer's step fails unless at least this fraction of its "
-                  "samples stays valid (no snap, rods clear on its ramp), in [0, 1]")
+                  "samples stays valid (no snap, rods clear, within the stroke on its ramp), in "
+                  "[0, 1]")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app->add_option("--verify", args->verify,
@@ -814,7 +815,8 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                   "thinnest rod's radius)");
   app->add_option("--min-cable-length", args->min_cable_length,
                   "actuator stroke: shortest cable, m (at the answer and, with the step checks, "
-                  "all along the ramp from the state before the step)");
+                  "all along the ramp from the state before the step and the robustness "
+                  "samples' ramps)");
   app->add_option("--max-cable-length", args->max_cable_length,
                   "actuator stroke: longest cable, m (at the answer and along the ramp)");
 }
