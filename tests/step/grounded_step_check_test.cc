@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -126,6 +127,45 @@ TEST(GroundedStepCheck, LightPaperStyleStepLandsOnThePredictedFaceAndIsViable) {
   EXPECT_EQ(r.viability_nodes, rolled.rest_nodes);
   EXPECT_GE(rolled.faces_passed, 1);
   EXPECT_NE(r.viability_nodes, landing.landing_nodes);
+}
+
+// Under gravity too, an error sample whose grounded ramp leaves the stroke is not valid: the
+// same ramps (scores and cable extremes as without a stroke), the bounds the samples' own lower
+// and upper quartiles of their shortest and longest cable.
+TEST(GroundedStepCheck, SamplesWhoseGroundedRampsLeaveTheStrokeAreNotValid) {
+  const Structure ball = HeavyBall(0.1);
+  const Eigen::VectorXd forces = PaperStyleForces();
+  StepCheckOptions options;
+  options.evaluation = OnFace();
+  options.robustness.actuator_error = 2.0;
+  options.robustness.samples = 16;
+  const StepChecker free_checker(ball, options);
+  const Positions answer = GroundedSolve(ball, forces, free_checker.start_positions());
+  const std::vector<RobustSample> free = free_checker.RobustSamples(forces, answer, false);
+  std::vector<double> shortest, longest;
+  for (const RobustSample& s : free) {
+    ASSERT_TRUE(std::isfinite(s.min_cable_length) && std::isfinite(s.max_cable_length));
+    shortest.push_back(s.min_cable_length);
+    longest.push_back(s.max_cable_length);
+  }
+  std::sort(shortest.begin(), shortest.end());
+  std::sort(longest.begin(), longest.end());
+  options.min_cable_length = shortest[4];
+  options.max_cable_length = longest[11];
+  const std::vector<RobustSample> checked =
+      StepChecker(ball, options).RobustSamples(forces, answer, false);
+  ASSERT_EQ(checked.size(), free.size());
+  int too_short = 0, too_long = 0;
+  for (std::size_t i = 0; i < free.size(); ++i) {
+    EXPECT_EQ(checked[i].score, free[i].score) << "sample " << i;
+    const bool is_short = free[i].min_cable_length < shortest[4];
+    const bool is_long = free[i].max_cable_length > longest[11];
+    too_short += is_short;
+    too_long += is_long;
+    EXPECT_EQ(checked[i].valid, free[i].valid && !is_short && !is_long) << "sample " << i;
+  }
+  EXPECT_EQ(too_short, 4);
+  EXPECT_EQ(too_long, 4);
 }
 
 // The MuJoCo finding: paper-style shapes stand on the face they land on only up to about
