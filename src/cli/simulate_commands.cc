@@ -366,10 +366,11 @@ int RunSimulate([[maybe_unused]] const SimulateArgs& args, [[maybe_unused]] bool
   if (args.replan || args.no_hold || args.max_penetration ||
       !(args.relax_time == defaults.relax_time)) {  // NaN included
     const std::string which =
-        args.replan            ? "--replan"
-        : args.no_hold         ? "--no-hold"
-        : args.max_penetration ? "--max-penetration " + internal::FormatNumber(*args.max_penetration, 6) + " m"
-                               : "--relax-time " + internal::FormatNumber(args.relax_time, 6);
+        args.replan    ? "--replan"
+        : args.no_hold ? "--no-hold"
+        : args.max_penetration
+            ? "--max-penetration " + internal::FormatNumber(*args.max_penetration, 6) + " m"
+            : "--relax-time " + internal::FormatNumber(args.relax_time, 6);
     throw std::invalid_argument(which + ": applies only with --plan (a plan's steps); "
                                 "without --plan simulate runs one step");
   }

@@ -63,8 +63,8 @@ void AddSimulateCommands(CLI::App* app, SimulateCommands* commands,
                          void (*add_model_options)(CLI::App*, ModelArgs*));
 
 // The masses simulated are VerificationMasses' (the note on stderr and as the result's
-// `mass_note`). Exit status as RunSolve's: 0 at rest, 3 not at rest / unstable / start not at rest (the file
-// says which), 2 bad input (std::invalid_argument), 1 other failures.
+// `mass_note`). Exit status as RunSolve's: 0 at rest, 3 not at rest / unstable / start not at
+// rest (the file says which), 2 bad input (std::invalid_argument), 1 other failures.
 int RunSimulate(const SimulateArgs& args, bool quiet, const std::string& command_line);
 int RunExport(const ExportArgs& args, bool quiet);
 

@@ -1745,8 +1745,8 @@ class SampleRunner {
         out.max_cable_length = std::max(out.max_cable_length, path.cable_max_length[c]);
       }
     }
-    const bool within_stroke =
-        !(out.min_cable_length < o.min_cable_length) && !(out.max_cable_length > o.max_cable_length);
+    const bool within_stroke = !(out.min_cable_length < o.min_cable_length) &&
+                               !(out.max_cable_length > o.max_cable_length);
     out.valid = path.smooth && (o.min_rod_gap == -kInf || path.min_rod_gap >= o.min_rod_gap) &&
                 (!o.check_standing || path.min_node_height >= checker_.min_node_height()) &&
                 within_stroke;

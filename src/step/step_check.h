@@ -246,8 +246,9 @@ struct RobustnessOptions {
   // Samples of the sampled check, each re-solved along the ramp; >= 0 (0: bound only).
   int samples = 200;
   // The step fails unless at least this fraction of the samples stays valid (no snap-through on
-  // its ramp, rods clear, standing, within the stroke when one is set, completed): a step whose error box holds a fold is not robust, whatever
-  // its p95 (which counts a snapped sample's end score); in [0, 1].
+  // its ramp, rods clear, standing, within the stroke when one is set, completed): a step whose
+  // error box holds a fold is not robust, whatever its p95 (which counts a snapped sample's end
+  // score); in [0, 1].
   double min_valid_fraction = 0.95;
   // Seed of the samples; sample i depends only on (seed, i).
   std::uint64_t seed = 1;
