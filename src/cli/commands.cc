@@ -488,10 +488,32 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   run.problem = BuildProblem(grounded_args, run.structure, run.solver);
   // The step checks: on every candidate for `search` (unless --no-step-checks), and for the
   // answer's report in both `search` and `reproduce` (which keeps the paper's setting).
-  const StepChecker answer_checker(*run.structure, StepOptions(grounded_args, *run.structure, true));
+  // A weightless model: the landing's viability under the masses `--verify dynamics` simulates
+  // (when they are a robot's), on every candidate as the other checks.
+  std::string landing_note;
+  std::optional<LandingMasses> landing;
+  if (!args.no_landing_check) {
+    landing = LandingCheckMasses(args.model, run.structure, &landing_note);
+  } else if (!run.structure->mass_model().has_gravity()) {
+    landing_note = "off (--no-landing-check)";
+  }
+  if (!quiet && landing) {
+    std::cerr << "step checks: the landing's viability on "
+              << landing->description << " ("
+              << internal::FormatNumber(WithLandingMasses(*run.structure, *landing).total_mass(), 4)
+              << " kg in all; --no-landing-check: off)\n";
+  } else if (!quiet && !landing_note.empty()) {
+    std::cerr << "step checks: the landing's viability is not checked: " << landing_note << "\n";
+  }
+  auto step_options = [&](bool for_answer) {
+    StepCheckOptions options = StepOptions(grounded_args, *run.structure, for_answer);
+    options.landing = landing;
+    options.landing_note = landing_note;
+    return options;
+  };
+  const StepChecker answer_checker(*run.structure, step_options(true));
   if (check_candidates && !args.no_step_checks) {
-    run.problem.step_checker = std::make_shared<const StepChecker>(
-        *run.structure, StepOptions(grounded_args, *run.structure, false));
+    run.problem.step_checker = std::make_shared<const StepChecker>(*run.structure, step_options(false));
   }
   {
     std::string why;
@@ -733,6 +755,10 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
                 "do not require the equilibrium to be the one a slow ramp of the forces reaches");
   app->add_flag("--no-robustness-check", args->no_robustness_check,
                 "no robustness bound or samples");
+  app->add_flag("--no-landing-check", args->no_landing_check,
+                "a weightless model: do not check that the step lands and stands under the "
+                "robot's masses (those --verify dynamics simulates; with gravity the model's own "
+                "are always checked)");
   app->add_option("--min-node-height", args->min_node_height,
                   "standing: every node off the support face this far above its plane, m "
                   "(default: the rod radius)");

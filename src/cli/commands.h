@@ -97,6 +97,8 @@ struct SearchArgs {
   bool no_standing_check = false;
   bool no_reachability_check = false;
   bool no_robustness_check = false;
+  // A weightless model: no landing viability under the robot's masses (LandingCheckMasses).
+  bool no_landing_check = false;
   std::optional<double> min_node_height;  // m; default the rod radius
   std::string from;                    // a previous result: the state before the step
   // N per cable; unset: 2 N with --objective robust, else 0.

@@ -457,6 +457,29 @@ std::shared_ptr<const Structure> VerificationMasses(const ModelArgs& model,
   return structure;
 }
 
+std::optional<LandingMasses> LandingCheckMasses(const ModelArgs& model,
+                                                std::shared_ptr<const Structure> structure,
+                                                std::string* note) {
+  note->clear();
+  if (structure->mass_model().has_gravity()) return std::nullopt;
+  const bool masses_given = !model.robot.empty() || model.rod_mass || model.end_cap_mass ||
+                            model.actuator_mass;
+  if (!masses_given && model.spec != "six-strut") {
+    *note = "the model is weightless and gives no masses (its rods' " +
+            internal::FormatNumber(structure->rod(0).mass, 4) +
+            " kg is a dynamic-relaxation parameter, no robot's); --robot, --rod-mass, "
+            "--end-cap-mass or --actuator-mass give the masses to land with";
+    return std::nullopt;
+  }
+  std::string unused;
+  const std::shared_ptr<const Structure> robot = VerificationMasses(model, structure, &unused);
+  const double gravity = GravityOf(*robot);
+  const std::string description =
+      (masses_given ? std::string("the masses given") : "six-strut-berkeley's estimated masses") +
+      " under " + internal::FormatNumber(gravity, 4) + " m/s^2, as --verify dynamics simulates";
+  return LandingMassesOf(*robot, gravity, description);
+}
+
 json VerifyDynamicsJson([[maybe_unused]] const Structure& structure,
                         [[maybe_unused]] const Eigen::VectorXd& start_forces,
                         [[maybe_unused]] const Eigen::VectorXd& forces,

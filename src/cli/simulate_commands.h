@@ -11,6 +11,7 @@
 
 #include "cli/commands.h"
 #include "formfind/structure.h"
+#include "step/step_check.h"
 
 namespace CLI {
 class App;
@@ -90,5 +91,16 @@ nlohmann::json VerifyDynamicsJson(const Structure& structure, const Eigen::Vecto
 std::shared_ptr<const Structure> VerificationMasses(const ModelArgs& model,
                                                     std::shared_ptr<const Structure> structure,
                                                     std::string* note);
+
+// The masses the step checks of a weightless `search` (and `reproduce`'s answer) check the
+// landing's viability with (StepCheckOptions::landing): the ones `--verify dynamics` simulates
+// (VerificationMasses) under the same gravity, where they are a robot's: the masses the user gave
+// (--robot, --rod-mass, --end-cap-mass, --actuator-mass) or, for the six-strut with none, the
+// paper's robot's (six-strut-berkeley's estimates). None for a model with gravity (its own are
+// the landing's) and none for another weightless model without given masses (its rods' 1 kg is
+// Table 1's nodal mass, no robot's): *note then says why the landing is not checked.
+std::optional<LandingMasses> LandingCheckMasses(const ModelArgs& model,
+                                                std::shared_ptr<const Structure> structure,
+                                                std::string* note);
 
 }  // namespace tensegrity::cli

@@ -11,6 +11,6 @@ set(simulate_sources
   step_verification.cc)
 tensegrity_add_library(simulate
   SOURCES ${simulate_sources}
-  PUBLIC_DEPS Tensegrity::formfind Tensegrity::optim Tensegrity::locomotion
+  PUBLIC_DEPS Tensegrity::formfind Tensegrity::optim Tensegrity::step Tensegrity::locomotion
   PRIVATE_DEPS mujoco::mujoco)
 target_compile_definitions(tensegrity_simulate PUBLIC TENSEGRITY_WITH_MUJOCO)

@@ -109,9 +109,6 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
   DynamicsVerification out;
   out.support_face = support_face;
   DynamicsPrediction& p = out.prediction;
-  const std::array<int, 3> support = ClosedFaceNodes(structure, support_face);
-  EvaluationOptions on_face;
-  on_face.support_face = support_face;
 
   // The simulation's physics as a mass model: the gravity-aware statics use the same.
   StepSimulationOptions simulation = options.simulation;
@@ -124,79 +121,17 @@ DynamicsVerification VerifyStepDynamics(const Structure& structure,
   heavy_masses.ground_friction = simulation.ground_friction;
   const Structure heavy = structure.WithMassModel(heavy_masses);
 
-  // Weightless.
+  // The predictions (step/landing_prediction.h), from the step's weightless equilibrium.
   Positions weightless_shape = options.step_positions;
   if (weightless_shape.size() == 0) {
     const EquilibriumResult eq = DynamicRelaxation({.time_step = 0.02}).Solve(weightless, step_actuation);
     weightless_shape = eq.positions;
   }
-  const Evaluation weightless_evaluation = Evaluate(weightless, weightless_shape, on_face);
-  p.weightless_score = weightless_evaluation.score;
-  p.weightless_edge = weightless_evaluation.edge;
-  p.weightless_tips = weightless_evaluation.score < 0;
-
-  // Gravity-aware (only with gravity: with g = 0 the grounded statics is the weightless one).
-  Positions grounded_shape;
-  if (heavy.mass_model().has_gravity()) {
-    const GroundedNewtonSolver solver({.support_nodes = support,
-                                       .residual_tolerance = options.viability.residual_tolerance,
-                                       .max_iterations = options.viability.max_iterations});
-    SolveOptions solve;
-    solve.start = weightless_shape;
-    const EquilibriumResult eq = solver.Solve(heavy, step_actuation, solve);
-    if (eq.converged()) {
-      // A structure too soft for its weight can fold through the ground plane (the grounded
-      // statics has contact at the support nodes only): flagged when its CoM sinks below half
-      // its weightless height above the face. (A node under the plane beyond the tipping edge is
-      // not that: it is where a tipping robot lands.)
-      const Positions placed = PlaceOnGround(heavy, weightless_shape, support);
-      const double weightless_height =
-          ComputeGroundReactions(heavy, step_actuation, placed, support, GroundContact::kSliding).com_height;
-      const double height =
-          ComputeGroundReactions(heavy, step_actuation, eq.positions, support, GroundContact::kSliding)
-              .com_height;
-      p.gravity_folds = !(height >= 0.5 * weightless_height);
-      const Evaluation e = Evaluate(heavy, eq.positions, on_face);
-      p.gravity_computed = true;
-      p.gravity_score = e.score;
-      p.gravity_edge = e.edge;
-      p.gravity_tips = e.score < 0;
-      grounded_shape = eq.positions;
-    } else {
-      p.gravity_message = std::string(ToString(eq.termination)) + ": " + eq.message;
-    }
-  }
-
-  // Edge, landing and viability from the tipping shape: the grounded one unless it did not
-  // converge or folded through the ground (its nodes under the plane, its CoM below it: no shape
-  // a robot has when it starts to tip), then the weightless one.
-  const bool grounded = p.gravity_computed && !p.gravity_folds;
-  const bool tips = grounded ? p.gravity_tips : p.weightless_tips;
-  const int edge = grounded ? p.gravity_edge : p.weightless_edge;
-  const Positions& tipping_shape = options.tipping_positions.size() != 0 ? options.tipping_positions
-                                   : grounded                            ? grounded_shape
-                                                                         : weightless_shape;
-  Positions rest_shape = tipping_shape;
-  if (tips) {
-    p.edge = EdgeNodes(structure, support_face, edge);
-    p.landing = PredictLanding(heavy, tipping_shape, support_face, edge);
-    p.quasi_static_rest_nodes = Sorted(p.landing->landing_nodes);
-    p.momentum_rest_nodes = p.quasi_static_rest_nodes;
-    rest_shape = p.landing->landed_positions;
-    if (simulation.gravity > 0) {
-      MomentumLandingOptions momentum = options.momentum;
-      momentum.gravity = simulation.gravity;
-      p.momentum_landing = PredictMomentumLanding(
-          heavy, tipping_shape, structure.closed_faces()[support_face].nodes, edge, momentum);
-      p.momentum_rest_nodes = p.momentum_landing->rest_nodes;
-      rest_shape = p.momentum_landing->rest_positions;
-    }
-  } else {
-    p.quasi_static_rest_nodes = Sorted(support);
-    p.momentum_rest_nodes = p.quasi_static_rest_nodes;
-  }
-  p.rest_nodes = p.momentum_rest_nodes;
-  p.viability = CheckViability(heavy, step_actuation, rest_shape, p.rest_nodes, options.viability);
+  DynamicsPredictionOptions predict;
+  predict.viability = options.viability;
+  predict.momentum = options.momentum;
+  predict.tipping_positions = options.tipping_positions;
+  out.prediction = PredictStepDynamics(heavy, step_actuation, weightless_shape, support_face, predict);
 
   // The simulation.
   simulation.predicted_face = p.rest_nodes;

@@ -21,7 +21,9 @@
 //   viability   the grounded statics on the rest triangle with the step's actuation held
 //               (CheckViability): the robot stands there;
 // The predicted edge and the landing come from the gravity-aware shape when the grounded solve
-// converged, else from the weightless one (or from a given tipping shape).
+// converged, else from the weightless one (or from a given tipping shape). The predictions are
+// PredictStepDynamics (step/landing_prediction.h), which the weightless step check's viability
+// (StepCheckOptions::landing) calls too.
 //
 // In the simulation the robot "stands at rest" when it came to rest with at most one closed face
 // on the ground and its centre of mass at least min_rest_height_ratio × its height at the start
@@ -40,6 +42,7 @@
 #include "formfind/structure.h"
 #include "optim/grounded_statics.h"
 #include "simulate/step_simulation.h"
+#include "step/landing_prediction.h"
 
 namespace tensegrity {
 
@@ -67,33 +70,8 @@ struct DynamicsVerificationOptions {
   bool IsValid(std::string* why) const;
 };
 
-// What the statics predict for the step.
-struct DynamicsPrediction {
-  double weightless_score = std::numeric_limits<double>::quiet_NaN();  // m, on the support face
-  int weightless_edge = -1;                                            // 0..2 of the face
-  bool weightless_tips = false;                                        // score < 0
-  bool gravity_computed = false;  // the grounded solve converged (else the next four are unset)
-  // Its CoM sank below half its weightless height above the face: the grounded shape folded
-  // through the ground (contact at the support nodes only), and its score means little.
-  bool gravity_folds = false;
-  double gravity_score = std::numeric_limits<double>::quiet_NaN();  // m
-  int gravity_edge = -1;
-  bool gravity_tips = false;
-  std::string gravity_message;  // the grounded solve's message when it did not converge
-  // The edge it tips over (two node indices, sorted; -1: predicted not to tip).
-  std::array<int, 2> edge{-1, -1};
-  // The quasi-static rigid roll about that edge (set when predicted to tip): the touchdown.
-  std::optional<LandingPrediction> landing;
-  // Its landing triangle as a rest prediction (sorted; the support face when it does not tip).
-  std::array<int, 3> quasi_static_rest_nodes{-1, -1, -1};
-  // The momentum-aware roll (set when predicted to tip under a gravity > 0) and the triangle it
-  // rests on (sorted; the quasi-static one without it).
-  std::optional<MomentumLandingPrediction> momentum_landing;
-  std::array<int, 3> momentum_rest_nodes{-1, -1, -1};
-  // The triangle it rests on: momentum_rest_nodes (sorted).
-  std::array<int, 3> rest_nodes{-1, -1, -1};
-  ViabilityReport viability;  // on rest_nodes (the momentum roll's shape there) with the step's actuation
-};
+// What the statics predict for the step: DynamicsPrediction (step/landing_prediction.h, the
+// predictions the weightless step check's viability shares).
 
 struct DynamicsVerification {
   int support_face = -1;

@@ -107,6 +107,17 @@ void from_json(const json& j, RobustnessOptions& o) {
   ReadField(j, "warm_start", &o.warm_start);
 }
 
+void to_json(json& j, const LandingMasses& o) {
+  j = {{"rod_masses", o.rod_masses}, {"mass_model", o.mass_model}, {"description", o.description}};
+}
+
+void from_json(const json& j, LandingMasses& o) {
+  internal::RequireObject(j, "landing masses");
+  ReadField(j, "rod_masses", &o.rod_masses);
+  ReadObject(j, "mass_model", &o.mass_model);
+  ReadField(j, "description", &o.description);
+}
+
 void to_json(json& j, const StepCheckOptions& o) {
   j = {{"evaluation", o.evaluation},
        {"check_standing", o.check_standing},
@@ -123,7 +134,9 @@ void to_json(json& j, const StepCheckOptions& o) {
        {"check_robustness", o.check_robustness},
        {"robustness", o.robustness},
        {"ground_contact", ToString(o.ground_contact)},
-       {"viability", o.viability}};
+       {"viability", o.viability},
+       {"landing", o.landing ? json(*o.landing) : json(nullptr)},
+       {"landing_note", o.landing_note}};
 }
 
 void from_json(const json& j, StepCheckOptions& o) {
@@ -144,6 +157,16 @@ void from_json(const json& j, StepCheckOptions& o) {
   ReadObject(j, "robustness", &o.robustness);
   internal::ReadEnum(j, "ground_contact", &o.ground_contact, &GroundContactFromString);
   ReadObject(j, "viability", &o.viability);
+  if (const auto it = j.find("landing"); it != j.end()) {
+    if (it->is_null()) {
+      o.landing.reset();
+    } else {
+      LandingMasses masses = o.landing.value_or(LandingMasses{});
+      ReadObject(j, "landing", &masses);
+      o.landing = std::move(masses);
+    }
+  }
+  ReadField(j, "landing_note", &o.landing_note);
 }
 
 void to_json(json& j, const StepReport& o) {
@@ -208,6 +231,11 @@ void to_json(json& j, const StepReport& o) {
        {"viable", o.viable},
        {"viability_nodes", std::vector<int>(o.viability_nodes.begin(), o.viability_nodes.end())},
        {"viability_message", o.viability_message},
+       {"viability_masses", o.viability_masses},
+       {"viability_total_mass", JsonNumber(o.viability_total_mass)},
+       {"viability_gravity", JsonNumber(o.viability_gravity)},
+       {"viability_from_gravity_shape", o.viability_from_gravity_shape},
+       {"viability_note", o.viability_note},
        {"wall_time_s", JsonNumber(o.wall_time_s)}};
 }
 
@@ -284,6 +312,11 @@ void from_json(const json& j, StepReport& o) {
   }
   std::copy(nodes.begin(), nodes.end(), o.viability_nodes.begin());
   ReadField(j, "viability_message", &o.viability_message);
+  ReadField(j, "viability_masses", &o.viability_masses);
+  ReadField(j, "viability_total_mass", &o.viability_total_mass);
+  ReadField(j, "viability_gravity", &o.viability_gravity);
+  ReadField(j, "viability_from_gravity_shape", &o.viability_from_gravity_shape);
+  ReadField(j, "viability_note", &o.viability_note);
   ReadField(j, "wall_time_s", &o.wall_time_s);
 }
 
@@ -357,11 +390,20 @@ json StepReportJson(const StepReport& r) {
         {"min_length_over_rest", JsonNumber(r.path_min_length_over_rest)},
         {"max_length_over_rest", JsonNumber(r.path_max_length_over_rest)}};
   }
-  if (r.viability_checked) {  // with gravity only
+  // With gravity, or weightless under the landing masses; a weightless check without them
+  // says why not ("note").
+  if (r.viability_checked) {
     out["checks"]["viability"] = true;
     out["viability"] = {{"viable", r.viable},
                         {"nodes", std::vector<int>(r.viability_nodes.begin(), r.viability_nodes.end())},
-                        {"message", r.viability_message}};
+                        {"message", r.viability_message},
+                        {"masses", r.viability_masses},
+                        {"total_mass", JsonNumber(r.viability_total_mass)},
+                        {"gravity", JsonNumber(r.viability_gravity)},
+                        {"from_gravity_shape", r.viability_from_gravity_shape}};
+  } else if (!r.viability_note.empty()) {
+    out["checks"]["viability"] = false;
+    out["viability"] = {{"viable", nullptr}, {"note", r.viability_note}};
   }
   return out;
 }
@@ -380,7 +422,10 @@ json StepCheckOptionsJson(const StepCheckOptions& o, double min_node_height) {
               {"actuator_error", o.robustness.actuator_error},
               {"stiffness_error", o.robustness.stiffness_error},
               {"rest_length_error", o.robustness.rest_length_error},
-              {"robust_samples", o.robustness.samples}};
+              {"robust_samples", o.robustness.samples},
+              {"landing", o.landing.has_value()},
+              {"landing_masses", o.landing ? json(o.landing->description) : json(nullptr)},
+              {"landing_note", o.landing_note}};
   if (o.robustness.samples > 0) out["robust_seed"] = o.robustness.seed;
   return out;
 }

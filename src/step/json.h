@@ -17,6 +17,8 @@ void to_json(nlohmann::json& j, const StepStart& start);
 void from_json(const nlohmann::json& j, StepStart& start);
 void to_json(nlohmann::json& j, const RobustnessOptions& options);
 void from_json(const nlohmann::json& j, RobustnessOptions& options);
+void to_json(nlohmann::json& j, const LandingMasses& masses);
+void from_json(const nlohmann::json& j, LandingMasses& masses);
 void to_json(nlohmann::json& j, const StepCheckOptions& options);
 void from_json(const nlohmann::json& j, StepCheckOptions& options);
 void to_json(nlohmann::json& j, const StepReport& report);
@@ -29,7 +31,10 @@ nlohmann::json StepReportJson(const StepReport& report);
 
 // The options of the step checks (for a result's record of how it was made): which checks ran,
 // `min_node_height` (m, the checker's resolved value; NaN as null), the tolerances, whether the
-// ramp starts from a given state, and the robustness errors and sample count; the samples' seed
+// ramp starts from a given state, the robustness errors and sample count, whether a weightless
+// structure's landing is checked under landing masses ("landing"; with gravity the viability is
+// always checked, under the model's own masses), which ("landing_masses") or why not
+// ("landing_note"); the samples' seed
 // only where there are samples (so that a record of per-candidate checks does not change with
 // the run's seed).
 nlohmann::json StepCheckOptionsJson(const StepCheckOptions& options, double min_node_height);

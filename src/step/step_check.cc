@@ -14,6 +14,7 @@
 #include "formfind/internal/format.h"
 #include "formfind/statics.h"
 #include "formfind/landing.h"
+#include "step/landing_prediction.h"
 #include "optim/implicit_gradient.h"
 #include "optim/internal/shape_metric.h"
 #include "optim/newton_solver.h"
@@ -1548,6 +1549,55 @@ bool RobustnessOptions::IsValid(std::string* why) const {
   return true;
 }
 
+bool LandingMasses::IsValid(int num_rods, int num_nodes, int num_cables, std::string* why) const {
+  if (static_cast<int>(rod_masses.size()) != num_rods) {
+    if (why) {
+      *why = "step check: landing.rod_masses has " + std::to_string(rod_masses.size()) +
+             " masses; must have one per rod (" + std::to_string(num_rods) + ")";
+    }
+    return false;
+  }
+  for (size_t i = 0; i < rod_masses.size(); ++i) {
+    if (!(std::isfinite(rod_masses[i]) && rod_masses[i] > 0)) {
+      if (why) {
+        *why = "step check: landing.rod_masses[" + std::to_string(i) + "] = " + Fmt(rod_masses[i]) +
+               " kg; must be finite and > 0";
+      }
+      return false;
+    }
+  }
+  std::string model_why;
+  if (!mass_model.IsValid(num_nodes, num_cables, &model_why)) {
+    if (why) *why = "step check: landing.mass_model: " + model_why;
+    return false;
+  }
+  if (!mass_model.has_gravity()) {
+    if (why) *why = "step check: landing.mass_model.gravity = (0, 0, 0); must not be zero (the landing's)";
+    return false;
+  }
+  return true;
+}
+
+LandingMasses LandingMassesOf(const Structure& robot, double gravity, std::string description) {
+  LandingMasses masses;
+  for (const Rod& rod : robot.rods()) masses.rod_masses.push_back(rod.mass);
+  masses.mass_model = robot.mass_model();
+  masses.mass_model.gravity = Eigen::Vector3d(0, 0, -gravity);
+  masses.description = std::move(description);
+  return masses;
+}
+
+Structure WithLandingMasses(const Structure& structure, const LandingMasses& masses) {
+  std::string why;
+  if (!masses.IsValid(structure.num_rods(), structure.num_nodes(), structure.num_cables(), &why)) {
+    throw std::invalid_argument(why);
+  }
+  std::vector<Rod> rods = structure.rods();
+  for (size_t i = 0; i < rods.size(); ++i) rods[i].mass = masses.rod_masses[i];
+  return Structure(structure.node_names(), structure.initial_positions(), std::move(rods),
+                   structure.cables(), masses.mass_model);
+}
+
 bool StepCheckOptions::IsValid(std::string* why) const {
   auto bad = [&](const std::string& m) {
     if (why) *why = "step check: " + m;
@@ -1606,7 +1656,12 @@ std::string StepReport::BriefReport() const {
       os << ", path cables " << path_min_cable_length << " to " << path_max_cable_length << " m";
     }
   }
-  if (viability_checked) os << ", " << (viable ? "viable" : "not viable");
+  if (viability_checked) {
+    os << ", " << (viable ? "viable" : "not viable") << " on landing (" << viability_masses << ", "
+       << viability_total_mass << " kg)";
+  } else if (!viability_note.empty()) {
+    os << ", landing not checked: " << viability_note;
+  }
   if (robustness_checked) {
     os << ", robust bound " << robust_bound << " m, p95 " << robust_p95 << " m (" << robust_samples
        << " samples)";
@@ -1844,6 +1899,11 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
           "stands on");
     }
     if (!options_.viability.IsValid(&why)) throw std::invalid_argument("step check: " + why);
+    if (options_.landing) {
+      throw std::invalid_argument(
+          "step check: landing masses given for a structure with gravity; they are for a "
+          "weightless one (with gravity the structure's own masses are the landing's)");
+    }
     support_nodes_ = ClosedFaceNodes(structure_, *options_.evaluation.support_face);
     GroundedStaticsOptions grounded;
     grounded.support_nodes = support_nodes_;
@@ -1879,6 +1939,9 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     }
     start_positions_ = solved.positions;
   } else if (options_.start.positions.cols() == 0) {
+    if (options_.landing) {
+      landing_robot_ = std::make_shared<const Structure>(WithLandingMasses(structure_, *options_.landing));
+    }
     const NewtonSolver newton({.residual_tolerance = options_.ramp.residual_tolerance});
     const EquilibriumResult solved = newton.Solve(structure_, start_actuation_);
     if (!solved.converged()) {
@@ -1889,6 +1952,9 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     }
     start_positions_ = solved.positions;
   } else {
+    if (options_.landing) {
+      landing_robot_ = std::make_shared<const Structure>(WithLandingMasses(structure_, *options_.landing));
+    }
     CheckPositions(structure_, options_.start.positions, "step check start");
     start_positions_ = options_.start.positions;
   }
@@ -2251,32 +2317,46 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     }
   }
 
-  if (gravity_) {
-    // Viability: the face the robot comes to rest on after tipping over the answer's edge (the
-    // momentum-aware roll of the tipping-point shape, PredictMomentumLanding; the answer's shape
-    // when the ramp did not find the point), or the support face.
+  if (gravity_ || landing_robot_) {
+    // Viability (step/landing_prediction.h). With gravity: the face the robot comes to rest on
+    // after tipping over the answer's edge (the momentum-aware roll of the tipping-point shape;
+    // the answer's shape when the ramp did not find the point), or the support face. Weightless
+    // under the landing masses: the dynamics verification's prediction for the answer's
+    // equilibrium on its score's face (the momentum-aware roll of the gravity-aware shape there).
     report.viability_checked = true;
+    const Structure& robot = gravity_ ? structure_ : *landing_robot_;
+    report.viability_masses = gravity_ ? std::string("the model's own") : o.landing->description;
+    report.viability_total_mass = robot.total_mass();
+    report.viability_gravity = robot.mass_model().gravity.norm();
     try {
-      Positions landed = positions;
-      std::array<int, 3> nodes = support_nodes_;
-      if (ev.score < 0) {
-        MomentumLandingOptions momentum;
-        momentum.gravity = structure_.mass_model().gravity.norm();
-        const MomentumLandingPrediction landing = PredictMomentumLanding(
-            structure_, tipping_positions.cols() != 0 ? tipping_positions : positions,
-            structure_.closed_faces()[ev.face].nodes, ev.edge, momentum);
-        landed = landing.rest_positions;
-        nodes = landing.rest_nodes;
+      ViabilityReport viability;
+      if (gravity_) {
+        const RestPrediction rest = RestViability(
+            structure_, actuation, tipping_positions.cols() != 0 ? tipping_positions : positions,
+            ev.face, ev.score < 0 ? ev.edge : -1, MomentumLandingOptions{}, o.viability);
+        report.viability_nodes = rest.momentum_rest_nodes;
+        viability = rest.viability;
+      } else {
+        DynamicsPredictionOptions predict;
+        predict.viability = o.viability;
+        const DynamicsPrediction p =
+            PredictStepDynamics(*landing_robot_, actuation, positions, ev.face, predict);
+        report.viability_nodes = p.rest_nodes;
+        report.viability_from_gravity_shape = p.from_gravity_shape;
+        viability = p.viability;
       }
-      report.viability_nodes = nodes;
-      const ViabilityReport viability = CheckViability(structure_, actuation, landed, nodes, o.viability);
       report.viable = viability.viable;
       report.viability_message = viability.message;
     } catch (const std::invalid_argument& e) {
       report.viable = false;
       report.viability_message = std::string("no landing prediction: ") + e.what();
     }
-    if (!report.viable) report.failures.push_back("viability: " + report.viability_message);
+    if (!report.viable) {
+      report.failures.push_back("viability: " + report.viability_message +
+                                (gravity_ ? std::string() : " (landing on " + report.viability_masses + ")"));
+    }
+  } else if (!o.landing_note.empty()) {
+    report.viability_note = o.landing_note;
   }
 
   report.passed = report.failures.empty();

@@ -271,6 +271,28 @@ struct RobustnessOptions {
   }
 };
 
+// The masses a weightless structure's landing is checked with (StepCheckOptions::landing): a
+// robot's, which the weightless model (the paper's) does not have; e.g. the ones `--verify
+// dynamics` simulates.
+struct LandingMasses {
+  // One per rod, kg, finite and > 0.
+  std::vector<double> rod_masses;
+  // The robot's end caps, actuators, ground friction and gravity (not zero: the landing's).
+  MassModel mass_model;
+  // What the masses are, for the report ("six-strut-berkeley's estimated masses").
+  std::string description;
+  // The sizes fit a structure of `num_rods` rods, `num_nodes` nodes and `num_cables` cables and
+  // the values the rules (a message naming the item, value and rule otherwise).
+  bool IsValid(int num_rods, int num_nodes, int num_cables, std::string* why) const;
+};
+
+// The masses of `robot` (its rods' and its mass model) under `gravity` (m/s², along −z).
+LandingMasses LandingMassesOf(const Structure& robot, double gravity, std::string description);
+
+// `structure` with the rods' masses and the mass model of `masses`. Throws
+// std::invalid_argument when they do not fit it (LandingMasses::IsValid).
+Structure WithLandingMasses(const Structure& structure, const LandingMasses& masses);
+
 struct StepCheckOptions {
   // The score's faces and edges (as the search's objective).
   EvaluationOptions evaluation;
@@ -305,6 +327,17 @@ struct StepCheckOptions {
   // and the viability check's options.
   GroundContact ground_contact = GroundContact::kSliding;
   ViabilityOptions viability;
+  // Weightless structures: the landing's viability under these masses and their gravity, the
+  // prediction of the dynamics verification (PredictStepDynamics, step/landing_prediction.h) for
+  // the answer's equilibrium on its score's face: the rest triangle of the momentum-aware roll of
+  // the gravity-aware shape there (the weightless one when its grounded solve does not converge
+  // or folds through the ground), CheckViability on it with the step's actuation held
+  // (`viability`'s options). Empty: not checked. Must be empty with gravity (the structure's own
+  // masses are the landing's there).
+  std::optional<LandingMasses> landing;
+  // Weightless without `landing`: why the landing is not checked, for the report (empty: nothing
+  // said).
+  std::string landing_note;
 
   bool IsValid(std::string* why) const;
 };
@@ -315,7 +348,8 @@ struct StepReport {
   bool standing_checked = false;
   bool reachability_checked = false;
   bool robustness_checked = false;  // bound (and samples when robust_samples > 0)
-  bool viability_checked = false;   // with gravity only
+  // With gravity, or weightless with StepCheckOptions::landing.
+  bool viability_checked = false;
 
   // The verdict: every check that was on passed. `failures` holds one reason per failed check
   // ("standing: node 1 is 0.016 m under the plane of face 3 (needs 0.00635 m above)").
@@ -408,13 +442,27 @@ struct StepReport {
   double path_min_length_over_rest = std::numeric_limits<double>::quiet_NaN();
   double path_max_length_over_rest = std::numeric_limits<double>::quiet_NaN();
 
-  // Viability (with gravity): after the step the robot stands on the face it lands on, under its
-  // weight with the step's actuation held (CheckViability, optim/grounded_statics.h). The landing
-  // face: a rigid roll (formfind/landing.h) of the tipping-point shape over the edge of the score
-  // at the answer, when the answer's score is negative; else the support face.
+  // Viability (with gravity, or weightless with landing masses): after the step the robot stands
+  // on the face it comes to rest on, under its weight with the step's actuation held
+  // (CheckViability, optim/grounded_statics.h). The rest face: with gravity, the momentum-aware
+  // roll (formfind/landing.h) of the tipping-point shape over the edge of the score at the
+  // answer, when the answer's score is negative; weightless, PredictStepDynamics under the
+  // landing masses (step/landing_prediction.h, as the dynamics verification); else the support
+  // face.
   bool viable = false;
   std::array<int, 3> viability_nodes{-1, -1, -1};  // the triangle checked
   std::string viability_message;                   // CheckViability's ("viable" or why not)
+  // The masses it was checked with: "the model's own" with gravity, else the landing masses'
+  // description; their total (kg) and gravity (m/s²).
+  std::string viability_masses;
+  double viability_total_mass = std::numeric_limits<double>::quiet_NaN();
+  double viability_gravity = std::numeric_limits<double>::quiet_NaN();
+  // Weightless: the rolled shape was the gravity-aware equilibrium on the support face (else the
+  // weightless one: its grounded solve did not converge or folded through the ground).
+  bool viability_from_gravity_shape = false;
+  // Weightless without landing masses: why the viability is not checked (the options'
+  // landing_note; empty: nothing said).
+  std::string viability_note;
 
   double wall_time_s = std::numeric_limits<double>::quiet_NaN();
 
@@ -442,10 +490,12 @@ class StepChecker {
  public:
   // With gravity the checks run on the grounded statics on options.evaluation.support_face: the
   // start is the grounded equilibrium of the start actuation, the ramp FollowGroundedRamp, the
-  // robustness gradients GroundedSensitivity, and the viability is checked.
+  // robustness gradients GroundedSensitivity, and the viability is checked. Weightless with
+  // options.landing, the viability is checked under those masses.
   // Throws std::invalid_argument for invalid options, a start that does not fit the structure or
-  // does not converge, gravity without options.evaluation.support_face, or a stroke cable that is
-  // not a cable of the structure (or is listed twice).
+  // does not converge, gravity without options.evaluation.support_face, gravity with
+  // options.landing, landing masses that do not fit the structure, or a stroke cable that is not
+  // a cable of the structure (or is listed twice).
   StepChecker(const Structure& structure, const StepCheckOptions& options = {});
 
   // Checks the step `actuation` (one force per cable, N) whose equilibrium a solver reported at
@@ -489,6 +539,8 @@ class StepChecker {
   // Weightless: the ramp's start corrected at λ = 0 (null when that failed: each ramp then
   // reports it).
   std::shared_ptr<const RampStartState> ramp_start_;
+  // Weightless with options.landing: the structure with those masses (null otherwise).
+  std::shared_ptr<const Structure> landing_robot_;
 };
 
 // The robustness samples' plain ramp refined `factor` times, for StepChecker::RobustSamples: the

@@ -30,7 +30,7 @@ constexpr bool BraceInitializableWith(std::index_sequence<I...>) {
 // the largest N for which T{x1, ..., xN} compiles.
 template <typename T, std::size_t N = 0>
 constexpr std::size_t FieldCount() {
-  if constexpr (N < 64 && detail::BraceInitializableWith<T>(std::make_index_sequence<N + 1>{})) {
+  if constexpr (N < 96 && detail::BraceInitializableWith<T>(std::make_index_sequence<N + 1>{})) {
     return FieldCount<T, N + 1>();
   } else {
     return N;

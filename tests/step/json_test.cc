@@ -91,8 +91,21 @@ TEST(StepJson, StepCheckOptionsRoundTripWithEveryField) {
                        .ground_tolerance = 1e-6,
                        .residual_tolerance = 1e-7,
                        .max_iterations = 33};
+  LandingMasses landing;
+  landing.rod_masses = {0.2, 0.3};
+  landing.mass_model.end_cap_masses = {0.01, 0.02, 0.03, 0.04};
+  landing.mass_model.gravity = Eigen::Vector3d(0, 0, -9.5);
+  landing.description = "test masses";
+  options.landing = landing;
+  options.landing_note = "no masses";
   ExpectCompleteRoundTrip(options);
   const StepCheckOptions read = json(options).get<StepCheckOptions>();
+  ASSERT_TRUE(read.landing.has_value());
+  EXPECT_EQ(read.landing->rod_masses, landing.rod_masses);
+  EXPECT_EQ(read.landing->mass_model.end_cap_masses, landing.mass_model.end_cap_masses);
+  EXPECT_EQ(read.landing->mass_model.gravity, landing.mass_model.gravity);
+  EXPECT_EQ(read.landing->description, "test masses");
+  EXPECT_FALSE(json({{"landing", nullptr}}).get<StepCheckOptions>().landing.has_value());
   EXPECT_EQ(read.ramp.standing_face, 3);
   EXPECT_EQ(read.robustness.samples, 17);
   EXPECT_EQ(read.start.positions, options.start.positions);
@@ -161,6 +174,11 @@ TEST(StepJson, StepReportRoundTripsWithEveryField) {
   r.viable = true;
   r.viability_nodes = {2, 7, 9};
   r.viability_message = "viable";
+  r.viability_masses = "six-strut-berkeley's estimated masses";
+  r.viability_total_mass = 1.569;
+  r.viability_gravity = 9.81;
+  r.viability_from_gravity_shape = true;
+  r.viability_note = "not checked: no masses";
   r.wall_time_s = 0.25;
   // `landing` (the prediction from the tipping-point shape) is written by StepReportJson only.
   ExpectCompleteRoundTrip(r, /*unserialised_fields=*/1);
