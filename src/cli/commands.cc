@@ -489,7 +489,7 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
   // The step checks: on every candidate for `search` (unless --no-step-checks), and for the
   // answer's report in both `search` and `reproduce` (which keeps the paper's setting).
   // A weightless model: the landing's viability under the masses `--verify dynamics` simulates
-  // (when they are a robot's), on every candidate as the other checks.
+  // (when they are a robot's), in the answer's check (and so in the answer selection below).
   std::string landing_note;
   std::optional<LandingMasses> landing;
   if (!args.no_landing_check) {
@@ -501,14 +501,22 @@ SearchRun RunSearchDocument(const SearchArgs& args, bool quiet, const std::strin
     std::cerr << "step checks: the landing's viability on "
               << landing->description << " ("
               << internal::FormatNumber(WithLandingMasses(*run.structure, *landing).total_mass(), 4)
-              << " kg in all; --no-landing-check: off)\n";
+              << " kg in all) in the answer's check"
+              << (args.landing_check_candidates ? " and every candidate's" : "")
+              << " (--no-landing-check: off)\n";
   } else if (!quiet && !landing_note.empty()) {
     std::cerr << "step checks: the landing's viability is not checked: " << landing_note << "\n";
   }
   auto step_options = [&](bool for_answer) {
     StepCheckOptions options = StepOptions(grounded_args, *run.structure, for_answer);
-    options.landing = landing;
-    options.landing_note = landing_note;
+    // Per candidate only on request: those checks make a failing candidate invalid, a wall the
+    // gradient strategies run into (nlopt:LD_SLSQP robust seeds 1-5: 3 of 5 answers verified
+    // against 5 of 5 with the answer's check alone; BENCHMARKS.md, landing check).
+    const bool checked = for_answer || args.landing_check_candidates;
+    options.landing = checked ? landing : std::nullopt;
+    options.landing_note = checked || !landing ? landing_note
+                                               : "the answer's check only (--landing-check-candidates: "
+                                                 "every candidate's)";
     return options;
   };
   const StepChecker answer_checker(*run.structure, step_options(true));
@@ -756,9 +764,12 @@ void AddSearchOptions(CLI::App* app, SearchArgs* args) {
   app->add_flag("--no-robustness-check", args->no_robustness_check,
                 "no robustness bound or samples");
   app->add_flag("--no-landing-check", args->no_landing_check,
-                "a weightless model: do not check that the step lands and stands under the "
+                "a weightless model: do not check that the answer lands and stands under the "
                 "robot's masses (those --verify dynamics simulates; with gravity the model's own "
                 "are always checked)");
+  app->add_flag("--landing-check-candidates", args->landing_check_candidates,
+                "a weightless model: check the landing on every candidate, not only on the answer "
+                "and the candidates offered in its place");
   app->add_option("--min-node-height", args->min_node_height,
                   "standing: every node off the support face this far above its plane, m "
                   "(default: the rod radius)");

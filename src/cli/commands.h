@@ -99,6 +99,7 @@ struct SearchArgs {
   bool no_robustness_check = false;
   // A weightless model: no landing viability under the robot's masses (LandingCheckMasses).
   bool no_landing_check = false;
+  bool landing_check_candidates = false;  // also on every candidate (default: the answer's only)
   std::optional<double> min_node_height;  // m; default the rod radius
   std::string from;                    // a previous result: the state before the step
   // N per cable; unset: 2 N with --objective robust, else 0.
