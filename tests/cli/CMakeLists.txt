@@ -31,7 +31,8 @@ set(cli_cases
   SearchChecksTheStrokeAlongTheAnswersRampAndReportsItsExtremes
   GradientStrategyMinimisesRobustAndTippingObjectives
   AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses
-  ResumedSearchChoosesTheSameStandInAnswerAsTheUninterruptedRun)
+  ResumedSearchChoosesTheSameStandInAnswerAsTheUninterruptedRun
+  SearchChecksTheWeightlessLandingUnderTheRobotsMassesUnlessTurnedOff)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases
     SimulateRefusesAPredictedFaceThatIsNotThreeNodeIndicesAndPlanSettingsWithoutAPlan

@@ -96,8 +96,10 @@ PY
   AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses)
     # SLSQP's nominal best for seed 2 sits near a fold: 7 of 20 error samples snap, so it fails
     # the answer's check; a candidate further than a tenth of the force range from it passes.
+    # (The landing check off: under six-strut-berkeley's masses these candidates all collapse once
+    # they land, and this case is about the sampled check.)
     common=(search --strategy nlopt:LD_SLSQP --max-evaluations 300 --actuator-error 2
-            --robust-samples 20 --quiet)
+            --robust-samples 20 --no-landing-check --quiet)
     expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 2 --out a.json
     expect_status 0 "$bin" "${common[@]}" --answer-candidates 3 --seed 2 --threads 2 --out a2.json
     expect_status 3 "$bin" "${common[@]}" --answer-candidates 0 --seed 2 --out flagged.json
@@ -373,9 +375,11 @@ assert 0 < d["evaluations"] < 200000
 PY
     ;;
   InterruptedSearchResumedEqualsUninterruptedRun)
-    # The uninterrupted reference, then the same run stopped by SIGINT and resumed.
-    expect_status 0 "$bin" search --generations 60 --samples 40 --seed 7 --quiet --out full.json
-    "$bin" search --generations 60 --samples 40 --seed 7 --quiet --out r.json > out.txt 2> err.txt &
+    # The uninterrupted reference, then the same run stopped by SIGINT and resumed. (The landing
+    # check off: seed 7's best and the candidates near it collapse once they land under
+    # six-strut-berkeley's masses, exit 3; this case is about resuming.)
+    expect_status 0 "$bin" search --generations 60 --samples 40 --seed 7 --no-landing-check --quiet --out full.json
+    "$bin" search --generations 60 --samples 40 --seed 7 --no-landing-check --quiet --out r.json > out.txt 2> err.txt &
     pid=$!
     sleep 1
     kill -INT $pid
@@ -386,7 +390,7 @@ PY
     else
       [ "$status" -eq 0 ] || fail "exit status $status after SIGINT"
     fi
-    expect_status 0 "$bin" search --generations 60 --samples 40 --seed 7 --quiet --resume r.json --out resumed.json
+    expect_status 0 "$bin" search --generations 60 --samples 40 --seed 7 --no-landing-check --quiet --resume r.json --out resumed.json
     python3 - <<'PY' || fail "resumed run differs from the uninterrupted one"
 import json
 a = json.load(open("full.json")); b = json.load(open("resumed.json"))
@@ -513,6 +517,40 @@ PY
       [ -s fig.png ] || fail "no figure"
     fi
     ;;
+  SearchChecksTheWeightlessLandingUnderTheRobotsMassesUnlessTurnedOff)
+    # The weightless six-strut: the answer's landing under six-strut-berkeley's masses (those
+    # --verify dynamics simulates), said before the search and in the report; not per candidate.
+    expect_status 0 "$bin" search --generations 1 --samples 6 --seed 2 --out on.json
+    expect_err "step checks: the landing's viability on six-strut-berkeley's estimated masses"
+    expect_err "viable on landing (six-strut-berkeley's estimated masses"
+    expect_status 0 "$bin" search --generations 1 --samples 6 --seed 2 --no-landing-check --out off.json
+    expect_err "the landing's viability is not checked: off (--no-landing-check)"
+    # Another weightless model without given masses: not checked, and the report says why.
+    expect_status 0 "$bin" search --model prism:3 --generations 1 --samples 4 --seed 1 --out prism.json
+    expect_err "the landing's viability is not checked: the model is weightless and gives no masses"
+    # Given masses are the landing's.
+    expect_status 0 "$bin" search --rod-mass 0.2 --generations 1 --samples 4 --seed 1 --quiet --out light.json
+    python3 - <<'PY' || fail "landing check records malformed or wrong"
+import json
+on, off, prism, light = (json.load(open(f)) for f in ("on.json", "off.json", "prism.json", "light.json"))
+r = on["step_report"]
+assert r["checks"]["viability"] is True and r["viability"]["viable"] is True, r["viability"]
+assert r["viability"]["masses"].startswith("six-strut-berkeley's estimated masses"), r["viability"]
+assert abs(r["viability"]["total_mass"] - 1.569) < 1e-9 and r["viability"]["gravity"] == 9.81
+assert r["options"]["landing"] is True and r["options"]["landing_masses"] == r["viability"]["masses"]
+assert on["problem"]["step_checks"]["landing"] is False  # the candidates: not checked
+assert on["problem"]["step_checks"]["landing_note"].startswith("the answer's check only")
+assert off["best"]["forces"] == on["best"]["forces"]  # the same search: the answer passed both
+r = off["step_report"]
+assert r["checks"]["viability"] is False and r["viability"]["note"] == "off (--no-landing-check)"
+assert r["options"]["landing"] is False and r["options"]["landing_note"] == "off (--no-landing-check)"
+r = prism["step_report"]
+assert r["checks"]["viability"] is False and "gives no masses" in r["viability"]["note"], r
+r = light["step_report"]
+assert r["checks"]["viability"] is True and r["viability"]["masses"].startswith("the masses given")
+assert abs(r["viability"]["total_mass"] - 1.2) < 1e-9, r["viability"]
+PY
+    ;;
   SearchVerifyDynamicsSimulatesTheAnswerAndSaysWhichPredictionsHold)
     # Light rods (0.2 kg): the weightless answer (+5 cm) stands, as every prediction says.
     expect_status 0 "$bin" search --rod-mass 0.2 --generations 3 --samples 10 --seed 1 \
@@ -537,11 +575,27 @@ assert p["momentum_landing"] is None and p["momentum_rest_nodes"] == p["rest_nod
 assert p["quasi_static_rest_nodes"] == p["rest_nodes"]
 assert v["momentum_landing_holds"] is True and v["quasi_static_landing_holds"] is True
 PY
-    # 1 kg rods (given): a +4 cm weightless answer tips all the same, and folds: exit 3, the file
-    # says why.
+    # 1 kg rods (given), the landing check off: a +4 cm weightless answer tips all the same, and
+    # folds: exit 3, the file says why.
     expect_status 3 "$bin" search --rod-mass 1 --generations 1 --samples 6 --seed 2 --no-step-checks \
-      --verify dynamics --quiet --out heavy.json
+      --no-landing-check --verify dynamics --quiet --out heavy.json
     expect_err "did not pass, simulated with 6 kg"
+    # The landing check on (the default): the answer's check predicts that (its landing statics
+    # under the 6 kg find no standing equilibrium), a candidate that stands is offered instead,
+    # and MuJoCo agrees.
+    expect_status 0 "$bin" search --rod-mass 1 --generations 1 --samples 6 --seed 2 --no-step-checks \
+      --verify dynamics --quiet --out heavy_checked.json
+    python3 - <<'PY' || fail "the landing check did not replace the answer that folds"
+import json
+d, h = json.load(open("heavy_checked.json")), json.load(open("heavy.json"))
+first = d["answer_selection"]["rejected"][0]
+assert first["rank"] == 0 and first["score"] == h["best"]["score"], (first, h["best"]["score"])
+assert first["failures"][0].startswith("viability: ") and "masses given" in first["failures"][0], first
+assert d["step_report"]["passed"] is True and d["step_report"]["viability"]["viable"] is True
+assert d["step_report"]["viability"]["total_mass"] == 6
+assert d["verification"]["dynamics"]["passed"] is True
+assert d["verification"]["dynamics"]["prediction"]["viable"] is True
+PY
     # No masses given: the same answer simulated as the paper's robot (six-strut-berkeley's
     # estimated masses, 1.569 kg), said before the search: it stands, as predicted.
     expect_status 0 "$bin" search --generations 1 --samples 6 --seed 2 --no-step-checks \

@@ -9,7 +9,10 @@
 #include "formfind/dynamic_relaxation.h"
 #include "formfind/evaluation.h"
 #include "formfind/model_json.h"
+#include "formfind/robot_presets.h"
 #include "formfind/structure.h"
+#include "step/landing_answers.h"
+#include "step/step_check.h"
 
 namespace tensegrity {
 namespace {
@@ -102,6 +105,43 @@ TEST(StepVerification, GroundedShapeFoldedThroughTheGroundDoesNotPredictTheTip) 
   EXPECT_TRUE(v.touchdown_holds) << v.BriefReport();
   EXPECT_TRUE(v.weightless_holds);
   EXPECT_FALSE(v.passed);  // it folds flat after the landing (the 1 kg rods)
+}
+
+// Issue 10's weightless answers (tests/step/landing_answers.h), verified as `search --verify
+// dynamics` does: the weightless ball simulated with six-strut-berkeley's masses. The weightless
+// step check under the same masses (StepCheckOptions::landing) says what the verification's
+// prediction says, and MuJoCo agrees: seed 3's answer folds after landing, seed 1's stands.
+TEST(StepVerification, WeightlessStepCheckLandingAgreesWithThePredictionAndTheSimulation) {
+  const Structure ball = SixStrutBall();
+  Structure simulated = ApplyRobotPreset(ball, "six-strut-berkeley");
+  MassModel masses = simulated.mass_model();
+  masses.gravity.setZero();  // weightless as searched, its masses only (VerificationMasses)
+  simulated = simulated.WithMassModel(masses);
+  StepCheckOptions check;
+  check.check_robustness = false;
+  check.landing = LandingMassesOf(simulated, 9.81, "six-strut-berkeley's estimated masses");
+  const StepChecker checker(ball, check);
+  for (const bool folds : {true, false}) {
+    const Eigen::VectorXd forces =
+        folds ? step_test::FoldsOnLandingForces() : step_test::StandsOnLandingForces();
+    const Positions positions =
+        folds ? step_test::FoldsOnLandingPositions() : step_test::StandsOnLandingPositions();
+    const StepReport report = checker.Check(forces, positions);
+    DynamicsVerificationOptions options;
+    options.simulation.gravity = 9.81;
+    options.simulation.ground_friction = simulated.mass_model().ground_friction;
+    options.simulation.start_positions = checker.start_positions();
+    options.step_positions = positions;
+    const DynamicsVerification v = VerifyStepDynamics(
+        simulated, checker.start_actuation(), forces, Evaluate(ball, positions).face, options);
+    ASSERT_TRUE(v.simulation_valid) << v.simulation.message;
+    ASSERT_TRUE(report.viability_checked);
+    EXPECT_EQ(report.viable, !folds) << report.viability_message;
+    EXPECT_EQ(report.viable, v.prediction.viability.viable);
+    EXPECT_EQ(report.viability_nodes, v.prediction.rest_nodes);
+    EXPECT_EQ(v.standing_at_rest, !folds) << v.BriefReport();
+    EXPECT_EQ(v.passed, !folds) << v.BriefReport();
+  }
 }
 
 }  // namespace
