@@ -2322,7 +2322,8 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     // after tipping over the answer's edge (the momentum-aware roll of the tipping-point shape;
     // the answer's shape when the ramp did not find the point), or the support face. Weightless
     // under the landing masses: the dynamics verification's prediction for the answer's
-    // equilibrium on its score's face (the momentum-aware roll of the gravity-aware shape there).
+    // equilibrium on its score's face (the momentum-aware roll of the gravity-aware shape there,
+    // of the weightless one when that does not converge or folds through the ground).
     report.viability_checked = true;
     const Structure& robot = gravity_ ? structure_ : *landing_robot_;
     report.viability_masses = gravity_ ? std::string("the model's own") : o.landing->description;
