@@ -595,6 +595,8 @@ assert d["step_report"]["passed"] is True and d["step_report"]["viability"]["via
 assert d["step_report"]["viability"]["total_mass"] == 6
 assert d["verification"]["dynamics"]["passed"] is True
 assert d["verification"]["dynamics"]["prediction"]["viable"] is True
+# The check and the verification roll the same shape.
+assert d["step_report"]["viability"]["from_gravity_shape"] == d["verification"]["dynamics"]["prediction"]["from_gravity_shape"]
 PY
     # No masses given: the same answer simulated as the paper's robot (six-strut-berkeley's
     # estimated masses, 1.569 kg), said before the search: it stands, as predicted.
