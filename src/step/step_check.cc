@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -516,6 +517,14 @@ struct RampShortcuts {
   // Receives this ramp's landed states found by the energy-descending solve (for `landings` of
   // other ramps).
   std::vector<LandedState>* record_landings = nullptr;
+  // Once a step across a cable's slack switch (estimated along the predictor) fails, the steps
+  // approach that switch (to kTerminalAim distance² short of it) instead of halving towards it
+  // or crossing it, until a step across a slack switch is accepted or the branch ends (on the
+  // six-strut the samples' branches end where a taut cable goes slack).
+  bool approach_terminal_switch = false;
+  // The evaluation (score, face, edge) is computed at λ = 1 only (a robustness sample's result
+  // needs it nowhere else: its ramp finds no tipping point); the snaps' scores are NaN.
+  bool evaluate_end_only = false;
 };
 
 // Steps below min_step, down to this fraction of it, resolve a step whose Hermite consistency
@@ -535,6 +544,9 @@ constexpr double kSlackAim = 0.9;
 constexpr double kTangentDrop = 0.25;
 // A cable's slack switch nearer than this in λ is crossed by a step with the kink in its middle.
 constexpr double kCrossDistance = 0.01;
+// RampShortcuts::approach_terminal_switch: a step towards a slack switch `distance` ahead ends
+// this many distance² short of it (at least min_step long).
+constexpr double kTerminalAim = 2.0;
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
@@ -651,9 +663,13 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   // The start's exact margin (and margin_vector) from shortcuts.corrected_start.
   double start_margin = kNaN;
   bool have_start_margin = false;
-  auto record = [&](PathState& state) {
-    state.evaluation = Evaluate(structure, state.lin.positions, evaluation);
-    state.tangent = system.Tangent(state.lin);
+  // (tangent_known: state.tangent is already the tangent at state.lin.)
+  auto record = [&](PathState& state, bool tangent_known = false) {
+    // (A robustness sample needs the score at its end only.)
+    state.evaluation = !shortcuts.evaluate_end_only || state.lambda >= 1
+                           ? Evaluate(structure, state.lin.positions, evaluation)
+                           : Evaluation{};
+    if (!tangent_known) state.tangent = system.Tangent(state.lin);
     RampPoint point;
     point.fraction = state.lambda;
     point.score = state.evaluation.score;
@@ -891,6 +907,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   };
 
   double h = std::min(options.initial_step, options.max_step);
+  // RampShortcuts::approach_terminal_switch: a step across a slack switch failed on this branch.
+  bool terminal = false;
+  double terminal_h = 0;  // the step that failed across it
   constexpr int kMaxSteps = 100000;
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
@@ -903,9 +922,17 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // cascade of halvings (a shortened step does not double the step size).
     const double switch_at =
         FirstSlackSwitch(structure, current.lin.positions, predicted_positions) * step;
-    const bool aimed = slack_aimed(switch_at) < step;
-    if (aimed) {
-      step = slack_aimed(switch_at);
+    bool aimed = false;
+    double aim = slack_aimed(switch_at);
+    if (terminal && switch_at < step) {
+      // (A branch that seems to end at a slack switch: approached, not crossed.)
+      const double approach =
+          std::max(options.min_step, switch_at - kTerminalAim * switch_at * switch_at);
+      if (approach < step) aim = approach;
+    }
+    if (aim < step) {
+      aimed = true;
+      step = aim;
       to_end = false;
       predicted = system.Predict(current.lin, current.tangent, step);
       predicted_positions = NodePositions(structure, predicted);
@@ -958,20 +985,35 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       }
     }
     if (accepted) {
+      // (A step across a slack switch accepted: the branch goes on; the step size from before.)
+      const bool crossed =
+          terminal &&
+          FirstSlackSwitch(structure, current.lin.positions, trial.lin.positions) < kInf;
       result.corrector_iterations += used;
       ++result.steps;
-      record(trial);
+      record(trial, /*tangent_known=*/true);
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
       keep_warm(current);
       if (used <= 3 && !aimed) h = std::min(2 * h, options.max_step);
       // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
       if (!aimed && h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
+      if (crossed) {
+        terminal = false;
+        h = std::max(h, std::min(0.5 * terminal_h, options.max_step));
+      }
       continue;
     }
     ++result.rejected_steps;
     if (step > options.min_step) {
       h = std::max(0.5 * step, options.min_step);
+      if (shortcuts.approach_terminal_switch && switch_at < step && !(terminal && aimed)) {
+        // The step across a slack switch failed: the branch may end there; approach it.
+        terminal = true;
+        terminal_h = step;
+        const double approach = switch_at - kTerminalAim * switch_at * switch_at;
+        if (approach >= options.min_step) h = approach;
+      }
       continue;
     }
     // The branch ends within min_step: let the robot settle where an energy-descending solve from
@@ -1120,7 +1162,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
             }
             result.corrector_iterations += used_mid;
             ++result.steps;
-            record(trial);
+            record(trial, /*tangent_known=*/true);
             note_crossing(current, trial, false, 0);
             std::swap(current, trial);
             keep_warm(current);
@@ -1190,6 +1232,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     }
     ++result.steps;
     std::swap(current, landed);
+    terminal = false;
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
   }
 
@@ -1709,6 +1752,8 @@ class SampleRunner {
                       .record_landings = &landings_});
       have_start_ = start_.tangent != nullptr;
       shortcuts_ = {.warm = &warm_};
+      shortcuts_.approach_terminal_switch = true;
+      shortcuts_.evaluate_end_only = true;
       warm_path_ = true;
     }
   }
@@ -1718,7 +1763,13 @@ class SampleRunner {
     const StepCheckOptions& o = checker_.options();
     const int cables = checker_.structure().num_cables();
     RobustSample out;
-    const Structure perturbed = Perturbed(checker_.structure(), p);
+    // (Without stiffness and rest-length errors the sample's structure is the checker's: the
+    // same values, not built again.)
+    std::optional<Structure> rebuilt;
+    if (!p.stiffness.isZero(0) || !p.rest.isZero(0)) {
+      rebuilt.emplace(Perturbed(checker_.structure(), p));
+    }
+    const Structure& perturbed = rebuilt ? *rebuilt : checker_.structure();
     Eigen::VectorXd forces = actuation_ + p.force;
     for (int c = 0; c < cables; ++c) forces[c] = std::max(forces[c], o.robustness.force_min);
     const RampResult path =
