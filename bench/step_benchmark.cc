@@ -13,8 +13,9 @@
 //   FineSampleRamp) and F/10 times, and print how many samples the plain and the warm-started
 //   ramps (and the F/10 one, and each candidate refinement G) get other flags or scores (beyond
 //   1e-6 m) for than the refined one, with the samples where the plain or the warm-started ramp
-//   differs. Runs before the check that the warm-started samples agree with the plain ones (which
-//   stops the run).
+//   differs; stops the run when a warm-started ramp differs from the refined one on a sample where
+//   the plain ramp does not. Runs before the check that the warm-started samples agree with the
+//   plain ones (which stops the run).
 //   --flag-matrix: also the samples' plain ramps and ramps refined 10, 30, 100, 300 times, and
 //   for each pair how many samples get another smooth or valid flag (FlagMatrix).
 //   --forces FILE: a forces or search-result file (several allowed); without it, the built-in
@@ -217,7 +218,9 @@ std::string Flags(const RobustSample& s) {
 // times against factor times, and each --fine-candidate factor). Prints the counts and each sample
 // the plain or the warm-started ramp gets otherwise: S/s smooth or not, V/v valid or not, E/e same
 // edge or not, score.
-void FineReferenceStudy(const StepChecker& robust, const Eigen::VectorXd& forces,
+// Returns false (the run then fails) when a warm-started ramp differs from the refined one on a
+// sample where the plain ramp agrees with it.
+bool FineReferenceStudy(const StepChecker& robust, const Eigen::VectorXd& forces,
                         const Positions& positions, double factor,
                         const std::vector<double>& candidates) {
   constexpr double kScoreTolerance = 1e-6;
@@ -249,13 +252,16 @@ void FineReferenceStudy(const StepChecker& robust, const Eigen::VectorXd& forces
     return a.smooth != b.smooth || a.valid != b.valid || a.same_edge != b.same_edge ||
            (a.score != b.score && !(std::abs(a.score - b.score) <= kScoreTolerance));
   };
+  bool warm_as_good = true;
   for (std::size_t i = 0; i < plain.size(); ++i) {
     if (differs(plain[i], fine[i]) || differs(warm[i], fine[i])) {
       std::printf("      sample %3zu: plain %s, warm %s, fine x%g %s, fine x%g %s\n", i,
                   Flags(plain[i]).c_str(), Flags(warm[i]).c_str(), coarse_factor,
                   Flags(fine_coarse[i]).c_str(), factor, Flags(fine[i]).c_str());
+      if (differs(warm[i], fine[i]) && !differs(plain[i], fine[i])) warm_as_good = false;
     }
   }
+  return warm_as_good;
 }
 
 // --flag-matrix: the samples' plain ramps and the ramps refined 10, 30, 100 and 300 times
@@ -486,12 +492,20 @@ int Main(int argc, char** argv) {
       robust_s.push_back(Seconds(t0));
     }
     // Before the verification below (it stops the run at a disagreement).
-    if (fine_reference && samples > 0) {
-      FineReferenceStudy(robust, forces, eq.positions, fine_factor, fine_candidates);
+    if (fine_reference && samples > 0 &&
+        !FineReferenceStudy(robust, forces, eq.positions, fine_factor, fine_candidates)) {
+      std::fprintf(stderr,
+                   "%s: a warm-started sample differs from the refined ramp where the plain ramp "
+                   "agrees with it\n",
+                   name.c_str());
+      return 1;
     }
     if (flag_matrix && samples > 0) FlagMatrix(robust, forces, eq.positions);
-    // Verification of the warm-started samples: every sample's score within 1e-9 m of its plain
-    // ramp's and the same flags.
+    // Verification of the warm-started samples: every sample's score within 1e-6 m of its plain
+    // ramp's (the refined-ramp criterion; the warm-started samples take other steps than the plain
+    // ramps near slack switches and branch ends, and two equilibria each converged to the 1e-8 N
+    // residual tolerance agree to about 1e-8 N over the stiffness, ~2e-8 m on the softest sample
+    // paths) and the same flags.
     double largest_difference = 0;
     int flag_mismatches = 0;
     int snapping = 0, warm_landed = 0;  // samples whose plain ramp snaps; warm landings taken
@@ -507,14 +521,14 @@ int Main(int argc, char** argv) {
         snapping += !plain[i].smooth && std::isfinite(plain[i].score);
         warm_landed += warm[i].warm_landings > 0;
       }
-      if (!(largest_difference <= 1e-9) || flag_mismatches > 0) {
+      if (!(largest_difference <= 1e-6) || flag_mismatches > 0) {
         std::fprintf(stderr,
                      "%s: warm-started samples differ from plain ramps (largest score difference "
                      "%g m, %d samples with other flags)\n",
                      name.c_str(), largest_difference, flag_mismatches);
         return 1;
       }
-      if (rr.robust_p95 != rp.robust_p95 && !(std::abs(rr.robust_p95 - rp.robust_p95) <= 1e-9)) {
+      if (rr.robust_p95 != rp.robust_p95 && !(std::abs(rr.robust_p95 - rp.robust_p95) <= 1e-6)) {
         std::fprintf(stderr, "%s: robust p95 %g (warm) != %g (plain)\n", name.c_str(),
                      rr.robust_p95, rp.robust_p95);
         return 1;

@@ -525,6 +525,11 @@ struct RampShortcuts {
   // The evaluation (score, face, edge) is computed at λ = 1 only (a robustness sample's result
   // needs it nowhere else: its ramp finds no tipping point); the snaps' scores are NaN.
   bool evaluate_end_only = false;
+  // After an accepted step off the λ sequence of `warm` (the nominal ramp's, whose warm starts
+  // need its dyadic steps), the next step is the accepted one grown by what the cubic rate of its
+  // Hermite inconsistency allows (kCubicGrowthSafety (tolerance / error)^(1/3)), between 1 and 2
+  // times, instead of doubled when the corrector took at most 3 iterations and kept otherwise.
+  bool cubic_step_growth = false;
 };
 
 // Steps below min_step, down to this fraction of it, resolve a step whose Hermite consistency
@@ -547,6 +552,8 @@ constexpr double kCrossDistance = 0.01;
 // RampShortcuts::approach_terminal_switch: a step towards a slack switch `distance` ahead ends
 // this many distance² short of it (at least min_step long).
 constexpr double kTerminalAim = 2.0;
+// RampShortcuts::cubic_step_growth: the growth is this fraction of (tolerance / error)^(1/3).
+constexpr double kCubicGrowthSafety = 0.8;
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
@@ -995,9 +1002,17 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
       keep_warm(current);
-      if (used <= 3 && !aimed) h = std::min(2 * h, options.max_step);
-      // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
-      if (!aimed && h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
+      if (shortcuts.cubic_step_growth && !aimed && !warm_at(current.lambda)) {
+        // (Off the nominal ramp's λ sequence: grown by what the cubic rate of the inconsistency
+        // allows, whatever the corrector's iterations, up to twice.)
+        const double rate = error > 0 ? kCubicGrowthSafety * std::cbrt(hermite_tolerance / error)
+                                      : 2.0;
+        h = std::min(options.max_step, step * std::clamp(rate, 1.0, 2.0));
+      } else {
+        if (used <= 3 && !aimed) h = std::min(2 * h, options.max_step);
+        // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
+        if (!aimed && h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
+      }
       if (crossed) {
         terminal = false;
         h = std::max(h, std::min(0.5 * terminal_h, options.max_step));
@@ -1754,6 +1769,7 @@ class SampleRunner {
       shortcuts_ = {.warm = &warm_};
       shortcuts_.approach_terminal_switch = true;
       shortcuts_.evaluate_end_only = true;
+      shortcuts_.cubic_step_growth = true;
       warm_path_ = true;
     }
   }
