@@ -595,6 +595,20 @@ TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnASoftVertexAn
   ExpectWarmSamplesEqualPlainRamps(forces, 200, &snapped, 0.0, 0.0, 1);
 }
 
+TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnACrawlingAnswer) {
+  // The answer of `search --strategy nlopt:LD_SLSQP --solver newton --objective robust
+  // --max-evaluations 2000 --seed 4` on main at 3cd3ce6 (eight cables at 45 N, the rest at 0):
+  // after cables go slack its samples' ramps crawl through λ 0.91-0.98 in steps of about 1e-3,
+  // where the warm-started samples approach the slack switches at which a step failed and grow
+  // their steps at the cubic rate of the consistency test (RampShortcuts::
+  // approach_terminal_switch, cubic_step_growth) instead of the plain ramps' halving and
+  // doubling: the same equilibria and flags.
+  Eigen::VectorXd forces = Eigen::VectorXd::Zero(24);
+  for (int c : {0, 5, 7, 10, 11, 16, 19, 20}) forces[c] = 45.0;
+  int snapped = 0;
+  ExpectWarmSamplesEqualPlainRamps(forces, 24, &snapped, 0.0, 0.0, 1);
+}
+
 TEST(StepCheck, WarmStartedSamplesGiveThePlainRampsScoresAndFlagsOnAnAnswerWithAFold) {
   int snapped = 0;
   int warm_landed = 0;
