@@ -878,16 +878,15 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   // branch D away (its tangent small there) with (h/2) |t_a| ≈ D passes it. On the steps of the
   // built-in steps and seed4.json (9,448 steps moving over 1 mm) the ratio was never under 0.5.
   // `predicted`: the predictor from a at b's λ.
+  // (The rigid alignment, an SVD, last: it decides only when the tangents' test holds.)
   auto turned_away = [&](const PathState& a, const PathState& b, const Positions& predicted) {
+    if (!(LargestNodeMove(b.lin.positions, a.lin.positions) > options.snap_distance)) return false;
     const double forward = LargestNodeMove(predicted, a.lin.positions);
-    if (!(LargestNodeMove(b.lin.positions, a.lin.positions) > options.snap_distance &&
-          AlignedMaxDistance(b.lin.positions, a.lin.positions) > options.snap_distance)) {
-      return false;
-    }
     const double backward = LargestNodeMove(
         NodePositions(structure, system.Predict(b.lin, b.tangent, a.lambda - b.lambda)),
         b.lin.positions);
-    return !(backward >= kTangentDrop * forward);
+    if (backward >= kTangentDrop * forward) return false;
+    return AlignedMaxDistance(b.lin.positions, a.lin.positions) > options.snap_distance;
   };
   // The step towards a cable's slack switch `distance` ahead in λ (its estimate along the
   // predictor, off by about 0.15 distance² on the built-in steps), kInf when there is none. The
