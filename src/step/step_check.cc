@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -14,6 +15,7 @@
 #include "formfind/internal/format.h"
 #include "formfind/statics.h"
 #include "formfind/landing.h"
+#include "step/landing_prediction.h"
 #include "optim/implicit_gradient.h"
 #include "optim/internal/shape_metric.h"
 #include "optim/newton_solver.h"
@@ -516,6 +518,19 @@ struct RampShortcuts {
   // Receives this ramp's landed states found by the energy-descending solve (for `landings` of
   // other ramps).
   std::vector<LandedState>* record_landings = nullptr;
+  // Once a step across a cable's slack switch (estimated along the predictor) fails, the steps
+  // approach that switch (to kTerminalAim distance² short of it) instead of halving towards it
+  // or crossing it, until a step across a slack switch is accepted or the branch ends (on the
+  // six-strut the samples' branches end where a taut cable goes slack).
+  bool approach_terminal_switch = false;
+  // The evaluation (score, face, edge) is computed at λ = 1 only (a robustness sample's result
+  // needs it nowhere else: its ramp finds no tipping point); the snaps' scores are NaN.
+  bool evaluate_end_only = false;
+  // After an accepted step off the λ sequence of `warm` (the nominal ramp's, whose warm starts
+  // need its dyadic steps), the next step is the accepted one grown by what the cubic rate of its
+  // Hermite inconsistency allows (kCubicGrowthSafety (tolerance / error)^(1/3)), between 1 and 2
+  // times, instead of doubled when the corrector took at most 3 iterations and kept otherwise.
+  bool cubic_step_growth = false;
 };
 
 // Steps below min_step, down to this fraction of it, resolve a step whose Hermite consistency
@@ -535,6 +550,11 @@ constexpr double kSlackAim = 0.9;
 constexpr double kTangentDrop = 0.25;
 // A cable's slack switch nearer than this in λ is crossed by a step with the kink in its middle.
 constexpr double kCrossDistance = 0.01;
+// RampShortcuts::approach_terminal_switch: a step towards a slack switch `distance` ahead ends
+// this many distance² short of it (at least min_step long).
+constexpr double kTerminalAim = 2.0;
+// RampShortcuts::cubic_step_growth: the growth is this fraction of (tolerance / error)^(1/3).
+constexpr double kCubicGrowthSafety = 0.8;
 // At most this many of RampShortcuts::landings are tried at one branch end.
 constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
@@ -651,9 +671,13 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   // The start's exact margin (and margin_vector) from shortcuts.corrected_start.
   double start_margin = kNaN;
   bool have_start_margin = false;
-  auto record = [&](PathState& state) {
-    state.evaluation = Evaluate(structure, state.lin.positions, evaluation);
-    state.tangent = system.Tangent(state.lin);
+  // (tangent_known: state.tangent is already the tangent at state.lin.)
+  auto record = [&](PathState& state, bool tangent_known = false) {
+    // (A robustness sample needs the score at its end only.)
+    state.evaluation = !shortcuts.evaluate_end_only || state.lambda >= 1
+                           ? Evaluate(structure, state.lin.positions, evaluation)
+                           : Evaluation{};
+    if (!tangent_known) state.tangent = system.Tangent(state.lin);
     RampPoint point;
     point.fraction = state.lambda;
     point.score = state.evaluation.score;
@@ -855,16 +879,15 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   // branch D away (its tangent small there) with (h/2) |t_a| ≈ D passes it. On the steps of the
   // built-in steps and seed4.json (9,448 steps moving over 1 mm) the ratio was never under 0.5.
   // `predicted`: the predictor from a at b's λ.
+  // (The rigid alignment, an SVD, last: it decides only when the tangents' test holds.)
   auto turned_away = [&](const PathState& a, const PathState& b, const Positions& predicted) {
+    if (!(LargestNodeMove(b.lin.positions, a.lin.positions) > options.snap_distance)) return false;
     const double forward = LargestNodeMove(predicted, a.lin.positions);
-    if (!(LargestNodeMove(b.lin.positions, a.lin.positions) > options.snap_distance &&
-          AlignedMaxDistance(b.lin.positions, a.lin.positions) > options.snap_distance)) {
-      return false;
-    }
     const double backward = LargestNodeMove(
         NodePositions(structure, system.Predict(b.lin, b.tangent, a.lambda - b.lambda)),
         b.lin.positions);
-    return !(backward >= kTangentDrop * forward);
+    if (backward >= kTangentDrop * forward) return false;
+    return AlignedMaxDistance(b.lin.positions, a.lin.positions) > options.snap_distance;
   };
   // The step towards a cable's slack switch `distance` ahead in λ (its estimate along the
   // predictor, off by about 0.15 distance² on the built-in steps), kInf when there is none. The
@@ -891,6 +914,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   };
 
   double h = std::min(options.initial_step, options.max_step);
+  // RampShortcuts::approach_terminal_switch: a step across a slack switch failed on this branch.
+  bool terminal = false;
+  double terminal_h = 0;  // the step that failed across it
   constexpr int kMaxSteps = 100000;
   PathState trial;
   for (int guard = 0; current.lambda < 1 && guard < kMaxSteps; ++guard) {
@@ -903,9 +929,17 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     // cascade of halvings (a shortened step does not double the step size).
     const double switch_at =
         FirstSlackSwitch(structure, current.lin.positions, predicted_positions) * step;
-    const bool aimed = slack_aimed(switch_at) < step;
-    if (aimed) {
-      step = slack_aimed(switch_at);
+    bool aimed = false;
+    double aim = slack_aimed(switch_at);
+    if (terminal && switch_at < step) {
+      // (A branch that seems to end at a slack switch: approached, not crossed.)
+      const double approach =
+          std::max(options.min_step, switch_at - kTerminalAim * switch_at * switch_at);
+      if (approach < step) aim = approach;
+    }
+    if (aim < step) {
+      aimed = true;
+      step = aim;
       to_end = false;
       predicted = system.Predict(current.lin, current.tangent, step);
       predicted_positions = NodePositions(structure, predicted);
@@ -958,20 +992,43 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       }
     }
     if (accepted) {
+      // (A step across a slack switch accepted: the branch goes on; the step size from before.)
+      const bool crossed =
+          terminal &&
+          FirstSlackSwitch(structure, current.lin.positions, trial.lin.positions) < kInf;
       result.corrector_iterations += used;
       ++result.steps;
-      record(trial);
+      record(trial, /*tangent_known=*/true);
       note_crossing(current, trial, false, 0);
       std::swap(current, trial);
       keep_warm(current);
-      if (used <= 3 && !aimed) h = std::min(2 * h, options.max_step);
-      // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
-      if (!aimed && h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
+      if (shortcuts.cubic_step_growth && !aimed && !warm_at(current.lambda)) {
+        // (Off the nominal ramp's λ sequence: grown by what the cubic rate of the inconsistency
+        // allows, whatever the corrector's iterations, up to twice.)
+        const double rate = error > 0 ? kCubicGrowthSafety * std::cbrt(hermite_tolerance / error)
+                                      : 2.0;
+        h = std::min(options.max_step, step * std::clamp(rate, 1.0, 2.0));
+      } else {
+        if (used <= 3 && !aimed) h = std::min(2 * h, options.max_step);
+        // (A doubled step whose inconsistency the cubic rate puts over the tolerance is not.)
+        if (!aimed && h > step && error * std::pow(h / step, 3) > hermite_tolerance) h = step;
+      }
+      if (crossed) {
+        terminal = false;
+        h = std::max(h, std::min(0.5 * terminal_h, options.max_step));
+      }
       continue;
     }
     ++result.rejected_steps;
     if (step > options.min_step) {
       h = std::max(0.5 * step, options.min_step);
+      if (shortcuts.approach_terminal_switch && switch_at < step && !(terminal && aimed)) {
+        // The step across a slack switch failed: the branch may end there; approach it.
+        terminal = true;
+        terminal_h = step;
+        const double approach = switch_at - kTerminalAim * switch_at * switch_at;
+        if (approach >= options.min_step) h = approach;
+      }
       continue;
     }
     // The branch ends within min_step: let the robot settle where an energy-descending solve from
@@ -1120,7 +1177,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
             }
             result.corrector_iterations += used_mid;
             ++result.steps;
-            record(trial);
+            record(trial, /*tangent_known=*/true);
             note_crossing(current, trial, false, 0);
             std::swap(current, trial);
             keep_warm(current);
@@ -1190,6 +1247,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     }
     ++result.steps;
     std::swap(current, landed);
+    terminal = false;
     h = std::max(options.min_step, std::min(options.initial_step, options.max_step) / 16);
   }
 
@@ -1548,6 +1606,55 @@ bool RobustnessOptions::IsValid(std::string* why) const {
   return true;
 }
 
+bool LandingMasses::IsValid(int num_rods, int num_nodes, int num_cables, std::string* why) const {
+  if (static_cast<int>(rod_masses.size()) != num_rods) {
+    if (why) {
+      *why = "step check: landing.rod_masses has " + std::to_string(rod_masses.size()) +
+             " masses; must have one per rod (" + std::to_string(num_rods) + ")";
+    }
+    return false;
+  }
+  for (size_t i = 0; i < rod_masses.size(); ++i) {
+    if (!(std::isfinite(rod_masses[i]) && rod_masses[i] > 0)) {
+      if (why) {
+        *why = "step check: landing.rod_masses[" + std::to_string(i) + "] = " + Fmt(rod_masses[i]) +
+               " kg; must be finite and > 0";
+      }
+      return false;
+    }
+  }
+  std::string model_why;
+  if (!mass_model.IsValid(num_nodes, num_cables, &model_why)) {
+    if (why) *why = "step check: landing.mass_model: " + model_why;
+    return false;
+  }
+  if (!mass_model.has_gravity()) {
+    if (why) *why = "step check: landing.mass_model.gravity = (0, 0, 0); must not be zero (the landing's)";
+    return false;
+  }
+  return true;
+}
+
+LandingMasses LandingMassesOf(const Structure& robot, double gravity, std::string description) {
+  LandingMasses masses;
+  for (const Rod& rod : robot.rods()) masses.rod_masses.push_back(rod.mass);
+  masses.mass_model = robot.mass_model();
+  masses.mass_model.gravity = Eigen::Vector3d(0, 0, -gravity);
+  masses.description = std::move(description);
+  return masses;
+}
+
+Structure WithLandingMasses(const Structure& structure, const LandingMasses& masses) {
+  std::string why;
+  if (!masses.IsValid(structure.num_rods(), structure.num_nodes(), structure.num_cables(), &why)) {
+    throw std::invalid_argument(why);
+  }
+  std::vector<Rod> rods = structure.rods();
+  for (size_t i = 0; i < rods.size(); ++i) rods[i].mass = masses.rod_masses[i];
+  return Structure(structure.node_names(), structure.initial_positions(), std::move(rods),
+                   structure.cables(), masses.mass_model);
+}
+
 bool StepCheckOptions::IsValid(std::string* why) const {
   auto bad = [&](const std::string& m) {
     if (why) *why = "step check: " + m;
@@ -1606,7 +1713,12 @@ std::string StepReport::BriefReport() const {
       os << ", path cables " << path_min_cable_length << " to " << path_max_cable_length << " m";
     }
   }
-  if (viability_checked) os << ", " << (viable ? "viable" : "not viable");
+  if (viability_checked) {
+    os << ", " << (viable ? "viable" : "not viable") << " on landing (" << viability_masses << ", "
+       << viability_total_mass << " kg)";
+  } else if (!viability_note.empty()) {
+    os << ", landing not checked: " << viability_note;
+  }
   if (robustness_checked) {
     os << ", robust bound " << robust_bound << " m, p95 " << robust_p95 << " m (" << robust_samples
        << " samples)";
@@ -1709,6 +1821,9 @@ class SampleRunner {
                       .record_landings = &landings_});
       have_start_ = start_.tangent != nullptr;
       shortcuts_ = {.warm = &warm_};
+      shortcuts_.approach_terminal_switch = true;
+      shortcuts_.evaluate_end_only = true;
+      shortcuts_.cubic_step_growth = true;
       warm_path_ = true;
     }
   }
@@ -1718,7 +1833,13 @@ class SampleRunner {
     const StepCheckOptions& o = checker_.options();
     const int cables = checker_.structure().num_cables();
     RobustSample out;
-    const Structure perturbed = Perturbed(checker_.structure(), p);
+    // (Without stiffness and rest-length errors the sample's structure is the checker's: the
+    // same values, not built again.)
+    std::optional<Structure> rebuilt;
+    if (!p.stiffness.isZero(0) || !p.rest.isZero(0)) {
+      rebuilt.emplace(Perturbed(checker_.structure(), p));
+    }
+    const Structure& perturbed = rebuilt ? *rebuilt : checker_.structure();
     Eigen::VectorXd forces = actuation_ + p.force;
     for (int c = 0; c < cables; ++c) forces[c] = std::max(forces[c], o.robustness.force_min);
     const RampResult path =
@@ -1857,6 +1978,11 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
           "stands on");
     }
     if (!options_.viability.IsValid(&why)) throw std::invalid_argument("step check: " + why);
+    if (options_.landing) {
+      throw std::invalid_argument(
+          "step check: landing masses given for a structure with gravity; they are for a "
+          "weightless one (with gravity the structure's own masses are the landing's)");
+    }
     support_nodes_ = ClosedFaceNodes(structure_, *options_.evaluation.support_face);
     GroundedStaticsOptions grounded;
     grounded.support_nodes = support_nodes_;
@@ -1892,6 +2018,9 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     }
     start_positions_ = solved.positions;
   } else if (options_.start.positions.cols() == 0) {
+    if (options_.landing) {
+      landing_robot_ = std::make_shared<const Structure>(WithLandingMasses(structure_, *options_.landing));
+    }
     const NewtonSolver newton({.residual_tolerance = options_.ramp.residual_tolerance});
     const EquilibriumResult solved = newton.Solve(structure_, start_actuation_);
     if (!solved.converged()) {
@@ -1902,6 +2031,9 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     }
     start_positions_ = solved.positions;
   } else {
+    if (options_.landing) {
+      landing_robot_ = std::make_shared<const Structure>(WithLandingMasses(structure_, *options_.landing));
+    }
     CheckPositions(structure_, options_.start.positions, "step check start");
     start_positions_ = options_.start.positions;
   }
@@ -2265,32 +2397,47 @@ StepReport StepChecker::Check(const Eigen::VectorXd& actuation, const Positions&
     }
   }
 
-  if (gravity_) {
-    // Viability: the face the robot comes to rest on after tipping over the answer's edge (the
-    // momentum-aware roll of the tipping-point shape, PredictMomentumLanding; the answer's shape
-    // when the ramp did not find the point), or the support face.
+  if (gravity_ || landing_robot_) {
+    // Viability (step/landing_prediction.h). With gravity: the face the robot comes to rest on
+    // after tipping over the answer's edge (the momentum-aware roll of the tipping-point shape;
+    // the answer's shape when the ramp did not find the point), or the support face. Weightless
+    // under the landing masses: the dynamics verification's prediction for the answer's
+    // equilibrium on its score's face (the momentum-aware roll of the gravity-aware shape there,
+    // of the weightless one when that does not converge or folds through the ground).
     report.viability_checked = true;
+    const Structure& robot = gravity_ ? structure_ : *landing_robot_;
+    report.viability_masses = gravity_ ? std::string("the model's own") : o.landing->description;
+    report.viability_total_mass = robot.total_mass();
+    report.viability_gravity = robot.mass_model().gravity.norm();
     try {
-      Positions landed = positions;
-      std::array<int, 3> nodes = support_nodes_;
-      if (ev.score < 0) {
-        MomentumLandingOptions momentum;
-        momentum.gravity = structure_.mass_model().gravity.norm();
-        const MomentumLandingPrediction landing = PredictMomentumLanding(
-            structure_, tipping_positions.cols() != 0 ? tipping_positions : positions,
-            structure_.closed_faces()[ev.face].nodes, ev.edge, momentum);
-        landed = landing.rest_positions;
-        nodes = landing.rest_nodes;
+      ViabilityReport viability;
+      if (gravity_) {
+        const RestPrediction rest = RestViability(
+            structure_, actuation, tipping_positions.cols() != 0 ? tipping_positions : positions,
+            ev.face, ev.score < 0 ? ev.edge : -1, MomentumLandingOptions{}, o.viability);
+        report.viability_nodes = rest.momentum_rest_nodes;
+        viability = rest.viability;
+      } else {
+        DynamicsPredictionOptions predict;
+        predict.viability = o.viability;
+        const DynamicsPrediction p =
+            PredictStepDynamics(*landing_robot_, actuation, positions, ev.face, predict);
+        report.viability_nodes = p.rest_nodes;
+        report.viability_from_gravity_shape = p.from_gravity_shape;
+        viability = p.viability;
       }
-      report.viability_nodes = nodes;
-      const ViabilityReport viability = CheckViability(structure_, actuation, landed, nodes, o.viability);
       report.viable = viability.viable;
       report.viability_message = viability.message;
     } catch (const std::invalid_argument& e) {
       report.viable = false;
       report.viability_message = std::string("no landing prediction: ") + e.what();
     }
-    if (!report.viable) report.failures.push_back("viability: " + report.viability_message);
+    if (!report.viable) {
+      report.failures.push_back("viability: " + report.viability_message +
+                                (gravity_ ? std::string() : " (landing on " + report.viability_masses + ")"));
+    }
+  } else if (!o.landing_note.empty()) {
+    report.viability_note = o.landing_note;
   }
 
   report.passed = report.failures.empty();
