@@ -33,6 +33,11 @@ if(TENSEGRITY_BUILD_TESTS)
     elseif(name STREQUAL "strategy_benchmark")
       add_test(NAME BenchSmoke.${name}
                COMMAND ${name} --budget 40 --seeds 1 --out ${CMAKE_CURRENT_BINARY_DIR}/strategy_smoke)
+      # The answers' step checks: robustness samples and the landing under the robot's masses.
+      add_test(NAME BenchSmoke.${name}_step_checks
+               COMMAND ${name} --budget 40 --seeds 1 --strategies evolution --step-checks
+                       --out ${CMAKE_CURRENT_BINARY_DIR}/strategy_smoke_step_checks)
+      set_tests_properties(BenchSmoke.${name}_step_checks PROPERTIES TIMEOUT 120 LABELS bench_smoke)
     elseif(name STREQUAL "mujoco_benchmark")
       # Run in the build tree: MuJoCo writes MUJOCO_LOG.TXT into the working directory if a
       # message ever escapes the benchmark's handlers. 77: built without MuJoCo (skipped).

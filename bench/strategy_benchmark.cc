@@ -24,7 +24,11 @@
 // --step-checks: every candidate must pass the executable-step checks (standing, reachability
 //   along the ramp from the expanded octahedron); each answer's robust score (95th percentile of
 //   200 ramps with uniform actuator errors of +-1, 2, 3 N) is reported per strategy, and the same
-//   percentile with every invalid sample (a snap, rods too close) counted as +inf ("valid p95").
+//   percentile with every invalid sample (a snap, rods too close) counted as +inf ("valid p95"),
+//   and whether the answer lands and stands: the landing's viability under the paper robot's
+//   masses (six-strut-berkeley's estimates under 9.81 m/s^2, what `search --verify dynamics`
+//   simulates and `search` checks by default; step/landing_prediction.h), per strategy the
+//   number of answers predicted to fold after they land.
 // --objective robust: every strategy minimises the scenario form of the robust score (the worst
 //   of the nominal forces and K fixed corners of the +-D box, default D = 2 N, K = 8, exact
 //   gradients); the curves and the solves to the targets are then of the robust value.
@@ -65,6 +69,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "formfind/robot_presets.h"
 #include "formfind/structure.h"
 #include "optim/equilibrium_solvers.h"
 #include "search/strategy_registry.h"
@@ -282,6 +287,10 @@ struct Run {
   std::vector<int> rejected = std::vector<int>(kRejections, 0);
   // The answer's sampled check at Args::actuator_error (with --step-checks): valid fraction.
   double robust_valid_fraction = std::numeric_limits<double>::quiet_NaN();
+  // The answer's landing (with --step-checks): 1 predicted to land and stand, 0 to fold, -1 not
+  // checked (no answer, or its step check could not predict one: landing_message says why).
+  int lands = -1;
+  std::string landing_message;
   // --polish-solves: the strategy's answer's objective before the polish.
   double polish_from = std::numeric_limits<double>::quiet_NaN();
 };
@@ -376,6 +385,12 @@ int Main(int argc, char** argv) {
                                                     .rest_length_error = args.rest_length_error,
                                                     .samples = 200}}));
   }
+  // The answer's landing under the paper robot's masses (as `search` checks a weightless answer).
+  const StepChecker landing_checker(
+      *structure,
+      StepCheckOptions{.check_robustness = false,
+                       .landing = LandingMassesOf(ApplyRobotPreset(*structure, "six-strut-berkeley"),
+                                                  9.81, "six-strut-berkeley's estimated masses")});
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
 
@@ -453,6 +468,13 @@ int Main(int argc, char** argv) {
             run.robust_valid_fraction = report.robust_valid_fraction;
           }
         }
+        if (r.found()) {
+          const StepReport landing = landing_checker.Check(problem.FullActuation(r.best.forces),
+                                                           r.best.equilibrium.positions);
+          run.lands = landing.viability_checked ? (landing.viable ? 1 : 0) : -1;
+          run.landing_message = landing.viability_checked ? landing.viability_message
+                                                          : landing.viability_note;
+        }
       }
       const std::vector<double>& curve = r.best_score_after_evaluation;
       for (double target : args.targets) {
@@ -529,6 +551,9 @@ int Main(int argc, char** argv) {
                                 {"objective_value", Number(r.best.objective_value)},
                                 {"scenario_solves", r.scenario_solves},
                                 {"robust_valid_fraction_at_D", Number(run.robust_valid_fraction)},
+                                {"lands_and_stands", run.lands < 0 ? nlohmann::json(nullptr)
+                                                                   : nlohmann::json(run.lands == 1)},
+                                {"landing_message", run.landing_message},
                                 {"objective_before_polish", Number(run.polish_from)}});
   }
 
@@ -615,14 +640,16 @@ int Main(int argc, char** argv) {
   rejection_table << "\n| strategy | candidates | invalid";
   for (const char* name : kRejectionNames) rejection_table << " | " << name;
   rejection_table << " | answers with > 5 % invalid samples at D = "
-                  << Fixed(args.actuator_error, 1)
-                  << " N |\n|---|---|---";
+                  << Fixed(args.actuator_error, 1) << " N";
+  if (args.step_checks) rejection_table << " | answers predicted to fold on landing (1.569 kg)";
+  rejection_table << " |\n|---|---|---";
   for (int k = 0; k <= kRejections; ++k) rejection_table << "|---";
+  if (args.step_checks) rejection_table << "|---";
   rejection_table << "|\n";
   for (const std::string& name : strategies) {
     long candidates = 0, invalid = 0;
     std::vector<long> rejected(kRejections, 0);
-    int answers = 0, fragile = 0;
+    int answers = 0, fragile = 0, landed = 0, folds = 0;
     for (const Run& run : runs) {
       if (run.strategy != name) continue;
       candidates += run.candidates;
@@ -631,6 +658,10 @@ int Main(int argc, char** argv) {
       if (!std::isnan(run.robust_valid_fraction)) {
         ++answers;
         fragile += run.robust_valid_fraction < 0.95 ? 1 : 0;
+      }
+      if (run.lands >= 0) {
+        ++landed;
+        folds += run.lands == 0 ? 1 : 0;
       }
     }
     const double total = std::max<long>(1, candidates);
@@ -641,7 +672,13 @@ int Main(int argc, char** argv) {
     }
     const std::string fragile_text =
         answers > 0 ? std::to_string(fragile) + "/" + std::to_string(answers) : std::string("-");
-    rejection_table << " | " << fragile_text << " |\n";
+    rejection_table << " | " << fragile_text;
+    if (args.step_checks) {
+      rejection_table << " | "
+                      << (landed > 0 ? std::to_string(folds) + "/" + std::to_string(landed)
+                                     : std::string("-"));
+    }
+    rejection_table << " |\n";
   }
   std::ofstream(args.out + "/summary.json") << document.dump(2) << "\n";
   std::cout << table.str();
