@@ -32,6 +32,7 @@ set(cli_cases
   GradientStrategyMinimisesRobustAndTippingObjectives
   AnswerFailingItsSampledCheckIsReplacedByTheBestCandidateThatPasses
   ResumedSearchChoosesTheSameStandInAnswerAsTheUninterruptedRun
+  SearchChecksTheLandingOfEveryCandidateOnRequestAndThenFindsAStandingAnswer
   SearchChecksTheWeightlessLandingUnderTheRobotsMassesUnlessTurnedOff)
 if(TARGET Tensegrity::simulate)
   list(APPEND cli_cases

@@ -544,6 +544,24 @@ PY
       [ -s fig.png ] || fail "no figure"
     fi
     ;;
+  SearchChecksTheLandingOfEveryCandidateOnRequestAndThenFindsAStandingAnswer)
+    # Evolution seed 4: its best and the candidates checked in its place are all predicted to
+    # fold once they land (exit 3, flagged); with --landing-check-candidates such candidates are
+    # invalid during the search, which then ends on one that lands and stands.
+    expect_status 3 "$bin" search --seed 4 --quiet --out answer_only.json
+    expect_status 0 "$bin" search --seed 4 --landing-check-candidates --quiet --out every.json
+    python3 - <<'PY' || fail "per-candidate landing check records malformed or wrong"
+import json
+a, e = (json.load(open(f)) for f in ("answer_only.json", "every.json"))
+assert a["problem"]["step_checks"]["landing"] is False
+assert a["step_report"]["passed"] is False
+assert any(f.startswith("viability:") for f in a["step_report"]["failures"]), a["step_report"]["failures"]
+assert e["problem"]["step_checks"]["landing"] is True, e["problem"]["step_checks"]
+assert e["step_report"]["passed"] is True and e["step_report"]["viability"]["viable"] is True
+assert e["step_report"]["score"] < 0  # a step: it tips
+assert e["invalid"] > a["invalid"], (e["invalid"], a["invalid"])  # the folding candidates
+PY
+    ;;
   SearchChecksTheWeightlessLandingUnderTheRobotsMassesUnlessTurnedOff)
     # The weightless six-strut: the answer's landing under six-strut-berkeley's masses (those
     # --verify dynamics simulates), said before the search and in the report; not per candidate.
