@@ -2018,9 +2018,6 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     }
     start_positions_ = solved.positions;
   } else if (options_.start.positions.cols() == 0) {
-    if (options_.landing) {
-      landing_robot_ = std::make_shared<const Structure>(WithLandingMasses(structure_, *options_.landing));
-    }
     const NewtonSolver newton({.residual_tolerance = options_.ramp.residual_tolerance});
     const EquilibriumResult solved = newton.Solve(structure_, start_actuation_);
     if (!solved.converged()) {
@@ -2031,11 +2028,13 @@ StepChecker::StepChecker(const Structure& structure, const StepCheckOptions& opt
     }
     start_positions_ = solved.positions;
   } else {
-    if (options_.landing) {
-      landing_robot_ = std::make_shared<const Structure>(WithLandingMasses(structure_, *options_.landing));
-    }
     CheckPositions(structure_, options_.start.positions, "step check start");
     start_positions_ = options_.start.positions;
+  }
+  // A weightless structure's landing is checked on the robot the landing masses make (with
+  // gravity they are refused above).
+  if (options_.landing) {
+    landing_robot_ = std::make_shared<const Structure>(WithLandingMasses(structure_, *options_.landing));
   }
   if (!gravity_ && (options_.check_reachability || options_.check_robustness)) {
     const RampSystem system(structure_, start_actuation_, start_actuation_);
