@@ -457,13 +457,19 @@ bool HasDynamicsVerification() {
 #endif
 }
 
+namespace {
+// The user gave the robot's masses (a preset or any of the mass flags).
+bool MassesGiven(const ModelArgs& model) {
+  return !model.robot.empty() || model.rod_mass || model.end_cap_mass || model.actuator_mass;
+}
+}  // namespace
+
 std::shared_ptr<const Structure> VerificationMasses(const ModelArgs& model,
                                                     std::shared_ptr<const Structure> structure,
                                                     std::string* note) {
   note->clear();
   if (structure->mass_model().has_gravity()) return structure;
-  const bool masses_given = !model.robot.empty() || model.rod_mass || model.end_cap_mass ||
-                            model.actuator_mass;
+  const bool masses_given = MassesGiven(model);
   const std::string gravity = internal::FormatNumber(GravityOf(*structure), 4) + " m/s^2";
   const std::string where = " (docs/masses-and-gravity.md)";
   if (masses_given) {
@@ -502,8 +508,7 @@ std::optional<LandingMasses> LandingCheckMasses(const ModelArgs& model,
                                                 std::string* note) {
   note->clear();
   if (structure->mass_model().has_gravity()) return std::nullopt;
-  const bool masses_given = !model.robot.empty() || model.rod_mass || model.end_cap_mass ||
-                            model.actuator_mass;
+  const bool masses_given = MassesGiven(model);
   if (!masses_given && model.spec != "six-strut") {
     *note = "the model is weightless and gives no masses (its rods' " +
             internal::FormatNumber(structure->rod(0).mass, 4) +
