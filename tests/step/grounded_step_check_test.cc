@@ -16,12 +16,14 @@
 #include "optim/grounded_statics.h"
 #include "optim/newton_solver.h"
 #include "step/step_check.h"
+#include "step/ramp_stroke.h"
 #include "step/step_forces.h"
 
 namespace tensegrity {
 namespace {
 
 using step_test::FoldForces;
+using step_test::ExpectStrokeIsTheLengthsAtTheRecordedPoints;
 using step_test::PaperStyleForces;
 
 constexpr int kFace = 5;
@@ -78,21 +80,7 @@ TEST(FollowGroundedRamp, EndsAtTheColdGroundedSolveAndTipsWhereItsScoreIsZeroEar
   EXPECT_LT(path.tipping_fraction, free.tipping_fraction);
   for (const RampPoint& p : path.points) EXPECT_GT(p.rod_gap, 0);
   // The stroke on the ground: each cable's extremes over the recorded points, by brute force.
-  ASSERT_EQ(path.cable_min_length.size(), 24);
-  for (int c = 0; c < 24; ++c) {
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    double lo_at = std::nan(""), hi_at = std::nan("");
-    for (const RampPoint& p : path.points) {
-      const double length =
-          (p.positions.col(ball.cable(c).node_a) - p.positions.col(ball.cable(c).node_b)).norm();
-      if (length < lo) lo = length, lo_at = p.fraction;
-      if (length > hi) hi = length, hi_at = p.fraction;
-    }
-    EXPECT_NEAR(path.cable_min_length[c], lo, 1e-15) << "cable " << c;
-    EXPECT_NEAR(path.cable_max_length[c], hi, 1e-15) << "cable " << c;
-    EXPECT_EQ(path.cable_min_length_fraction[c], lo_at) << "cable " << c;
-    EXPECT_EQ(path.cable_max_length_fraction[c], hi_at) << "cable " << c;
-  }
+  ExpectStrokeIsTheLengthsAtTheRecordedPoints(ball, path);
 }
 
 TEST(GroundedStepCheck, LightPaperStyleStepLandsOnThePredictedFaceAndIsViable) {

@@ -18,11 +18,13 @@
 #include "formfind/landing.h"
 #include "formfind/statics.h"
 #include "optim/newton_solver.h"
+#include "step/ramp_stroke.h"
 #include "step/step_forces.h"
 
 namespace tensegrity {
 namespace {
 
+using step_test::ExpectStrokeIsTheLengthsAtTheRecordedPoints;
 using step_test::FoldForces;
 using step_test::PaperStyleForces;
 
@@ -50,41 +52,6 @@ Eigen::VectorXd TwoBranchForces() {
       44.994980008336555, 0.014091017504278859, 0.00853388426659531, 2.942754964602387e-10,
       6.366717273805671e-09, 6.561988579303468, 24.038366905885493, 44.99998602551126;
   return f;
-}
-
-// The ramp's stroke by brute force at its recorded points: each cable's length |x_b − x_a| at
-// every point, its shortest and longest (the first point attaining each) against RampResult's and
-// each point's own extremes.
-void ExpectStrokeIsTheLengthsAtTheRecordedPoints(const Structure& structure, const RampResult& path) {
-  const int cables = structure.num_cables();
-  ASSERT_FALSE(path.points.empty());
-  ASSERT_EQ(path.cable_min_length.size(), cables);
-  for (int c = 0; c < cables; ++c) {
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    double lo_at = std::nan(""), hi_at = std::nan("");
-    for (const RampPoint& p : path.points) {
-      ASSERT_EQ(p.positions.cols(), structure.num_nodes());
-      const Cable& cable = structure.cable(c);
-      const double length = (p.positions.col(cable.node_a) - p.positions.col(cable.node_b)).norm();
-      if (length < lo) lo = length, lo_at = p.fraction;
-      if (length > hi) hi = length, hi_at = p.fraction;
-    }
-    EXPECT_NEAR(path.cable_min_length[c], lo, 1e-15) << "cable " << c;
-    EXPECT_NEAR(path.cable_max_length[c], hi, 1e-15) << "cable " << c;
-    EXPECT_EQ(path.cable_min_length_fraction[c], lo_at) << "cable " << c;
-    EXPECT_EQ(path.cable_max_length_fraction[c], hi_at) << "cable " << c;
-  }
-  for (const RampPoint& p : path.points) {
-    Eigen::VectorXd lengths(cables);
-    for (int c = 0; c < cables; ++c) {
-      const Cable& cable = structure.cable(c);
-      lengths[c] = (p.positions.col(cable.node_a) - p.positions.col(cable.node_b)).norm();
-    }
-    EXPECT_NEAR(p.min_cable_length, lengths.minCoeff(), 1e-15) << "at " << p.fraction;
-    EXPECT_NEAR(p.max_cable_length, lengths.maxCoeff(), 1e-15) << "at " << p.fraction;
-    EXPECT_NEAR(lengths[p.min_cable], lengths.minCoeff(), 1e-15) << "at " << p.fraction;
-    EXPECT_NEAR(lengths[p.max_cable], lengths.maxCoeff(), 1e-15) << "at " << p.fraction;
-  }
 }
 
 TEST(Standing, ExpandedOctahedronStandsOnEveryClosedFace) {
