@@ -62,6 +62,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -385,12 +386,16 @@ int Main(int argc, char** argv) {
                                                     .rest_length_error = args.rest_length_error,
                                                     .samples = 200}}));
   }
-  // The answer's landing under the paper robot's masses (as `search` checks a weightless answer).
-  const StepChecker landing_checker(
-      *structure,
-      StepCheckOptions{.check_robustness = false,
-                       .landing = LandingMassesOf(ApplyRobotPreset(*structure, "six-strut-berkeley"),
-                                                  9.81, "six-strut-berkeley's estimated masses")});
+  // With --step-checks: the answer's landing under the paper robot's masses (as `search` checks a
+  // weightless answer).
+  std::optional<StepChecker> landing_checker;
+  if (args.step_checks) {
+    landing_checker.emplace(
+        *structure,
+        StepCheckOptions{.check_robustness = false,
+                         .landing = LandingMassesOf(ApplyRobotPreset(*structure, "six-strut-berkeley"),
+                                                    9.81, "six-strut-berkeley's estimated masses")});
+  }
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument(why);
 
@@ -469,7 +474,7 @@ int Main(int argc, char** argv) {
           }
         }
         if (r.found()) {
-          const StepReport landing = landing_checker.Check(problem.FullActuation(r.best.forces),
+          const StepReport landing = landing_checker->Check(problem.FullActuation(r.best.forces),
                                                            r.best.equilibrium.positions);
           run.lands = landing.viability_checked ? (landing.viable ? 1 : 0) : -1;
           run.landing_message = landing.viability_checked ? landing.viability_message
