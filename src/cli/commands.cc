@@ -84,10 +84,8 @@ Structure WithMasses(Structure structure, const ModelArgs& args) {
     if (!(*args.rod_mass > 0)) {
       throw std::invalid_argument("--rod-mass = " + std::to_string(*args.rod_mass) + " kg; must be > 0");
     }
-    std::vector<Rod> rods = structure.rods();
-    for (Rod& rod : rods) rod.mass = *args.rod_mass;
-    structure = Structure(structure.node_names(), structure.initial_positions(), rods,
-                          structure.cables(), structure.mass_model());
+    structure = structure.WithMasses(std::vector<double>(structure.num_rods(), *args.rod_mass),
+                                     structure.mass_model());
   }
   MassModel m = structure.mass_model();
   if (args.end_cap_mass) m.end_cap_masses.assign(structure.num_nodes(), *args.end_cap_mass);

@@ -35,15 +35,13 @@ RobotPreset GetRobotPreset(const std::string& name) {
 
 Structure ApplyRobotPreset(const Structure& structure, const std::string& name) {
   const RobotPreset preset = GetRobotPreset(name);
-  std::vector<Rod> rods = structure.rods();
-  for (Rod& rod : rods) rod.mass = preset.rod_mass;
   MassModel mass_model;
   mass_model.end_cap_masses.assign(structure.num_nodes(), preset.end_cap_mass);
   mass_model.actuator_masses.assign(structure.num_cables(), preset.actuator_mass);
   mass_model.gravity = preset.gravity;
   mass_model.ground_friction = preset.ground_friction;
-  return Structure(structure.node_names(), structure.initial_positions(), std::move(rods),
-                   structure.cables(), std::move(mass_model));
+  return structure.WithMasses(std::vector<double>(structure.num_rods(), preset.rod_mass),
+                              std::move(mass_model));
 }
 
 }  // namespace tensegrity

@@ -274,6 +274,17 @@ Structure Structure::WithMassModel(MassModel mass_model) const {
   return Structure(names_, initial_positions_, rods_, cables_, std::move(mass_model));
 }
 
+Structure Structure::WithMasses(const std::vector<double>& rod_masses, MassModel mass_model) const {
+  if (rod_masses.size() != rods_.size()) {
+    throw std::invalid_argument("structure: " + std::to_string(rod_masses.size()) +
+                                " rod masses for " + std::to_string(rods_.size()) +
+                                " rods; must be one per rod");
+  }
+  std::vector<Rod> rods = rods_;
+  for (std::size_t r = 0; r < rods.size(); ++r) rods[r].mass = rod_masses[r];
+  return Structure(names_, initial_positions_, std::move(rods), cables_, std::move(mass_model));
+}
+
 Eigen::VectorXd NodeMasses(const Structure& structure) {
   Eigen::VectorXd masses = Eigen::VectorXd::Zero(structure.num_nodes());
   for (const Rod& rod : structure.rods()) {

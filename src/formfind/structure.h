@@ -115,6 +115,9 @@ class Structure {
   const MassModel& mass_model() const { return mass_model_; }
   // The same structure with another mass model (validated as by the constructor).
   Structure WithMassModel(MassModel mass_model) const;
+  // The same structure with these rod masses (kg, one per rod) and mass model (validated as by
+  // the constructor). Throws std::invalid_argument when rod_masses has not one entry per rod.
+  Structure WithMasses(const std::vector<double>& rod_masses, MassModel mass_model) const;
 
  private:
   void Validate() const;

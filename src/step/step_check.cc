@@ -1649,10 +1649,7 @@ Structure WithLandingMasses(const Structure& structure, const LandingMasses& mas
   if (!masses.IsValid(structure.num_rods(), structure.num_nodes(), structure.num_cables(), &why)) {
     throw std::invalid_argument(why);
   }
-  std::vector<Rod> rods = structure.rods();
-  for (size_t i = 0; i < rods.size(); ++i) rods[i].mass = masses.rod_masses[i];
-  return Structure(structure.node_names(), structure.initial_positions(), std::move(rods),
-                   structure.cables(), masses.mass_model);
+  return structure.WithMasses(masses.rod_masses, masses.mass_model);
 }
 
 bool StepCheckOptions::IsValid(std::string* why) const {

@@ -53,6 +53,26 @@ TEST(MassModel, NodeMassesSumToTotalMassAndSplitRodsAndActuators) {
   EXPECT_NEAR(heavy.total_mass(), 6 * 0.5 + 12 * 0.02 + 24 * 0.04, 1e-13);
 }
 
+TEST(MassModel, WithMassesSetsEachRodsMassAndTheModelAndRefusesAWrongCount) {
+  const Structure ball = SixStrutBall();
+  MassModel m;
+  m.end_cap_masses.assign(12, 0.02);
+  const std::vector<double> rods = {0.1, 0.2, 0.3, 0.4, 0.5, 0.6};
+  const Structure heavy = ball.WithMasses(rods, m);
+  for (int r = 0; r < 6; ++r) {
+    EXPECT_EQ(heavy.rod(r).mass, rods[r]) << r;
+    EXPECT_EQ(heavy.rod(r).length, ball.rod(r).length) << r;
+  }
+  EXPECT_EQ(heavy.initial_positions(), ball.initial_positions());
+  EXPECT_NEAR(heavy.total_mass(), 2.1 + 12 * 0.02, 1e-13);
+  try {
+    ball.WithMasses({0.1, 0.2}, m);
+    FAIL() << "two rod masses for six rods accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("2 rod masses for 6 rods"), std::string::npos) << e.what();
+  }
+}
+
 TEST(MassModel, CenterOfMassIncludesPointMasses) {
   const Structure ball = SixStrutBall();
   MassModel m;
