@@ -41,6 +41,7 @@ void to_json(json& j, const RampOptions& o) {
        {"max_step", JsonNumber(o.max_step)},
        {"min_step", JsonNumber(o.min_step)},
        {"residual_tolerance", JsonNumber(o.residual_tolerance)},
+       {"path_residual_tolerance", JsonNumber(o.path_residual_tolerance)},
        {"max_corrector_iterations", o.max_corrector_iterations},
        {"max_correction_ratio", JsonNumber(o.max_correction_ratio)},
        {"corrector_floor", JsonNumber(o.corrector_floor)},
@@ -59,6 +60,7 @@ void from_json(const json& j, RampOptions& o) {
   ReadField(j, "max_step", &o.max_step);
   ReadField(j, "min_step", &o.min_step);
   ReadField(j, "residual_tolerance", &o.residual_tolerance);
+  ReadField(j, "path_residual_tolerance", &o.path_residual_tolerance);
   ReadField(j, "max_corrector_iterations", &o.max_corrector_iterations);
   ReadField(j, "max_correction_ratio", &o.max_correction_ratio);
   ReadField(j, "corrector_floor", &o.corrector_floor);

@@ -259,13 +259,15 @@ class RampSystem {
     return -1;
   }
 
-  // Chord iterations at λ from `start` with a factor from elsewhere (`factor`, of a tangent space
-  // with the reduced pattern `pattern`: a nearby structure's equilibrium at the same λ), while they
-  // contract the residual at least twofold; on success `out` is linearised at the converged point
-  // as in Correct. Returns the iterations, or −1 (no contraction, another pattern, not stable).
-  int CorrectWithFactor(double lambda, const RodConfiguration& start,
-                        const Eigen::LLT<Eigen::MatrixXd>& factor, const std::vector<int>& pattern,
-                        double tolerance, int max_iterations, Linearisation* out) const {
+  // Chord iterations at λ from `start` with the inverse of a reduced Hessian from elsewhere
+  // (`inverse`, of a tangent space with the reduced pattern `pattern`: a nearby structure's
+  // equilibrium at a nearby λ), while they contract the residual at least twofold; on success
+  // `out` is linearised at the converged point as in Correct. Returns the iterations, or −1 (no
+  // contraction, another pattern, not stable). (An explicit inverse: a warm point's chord serves
+  // every sample, and its product is 8 times faster than the two triangular solves at n = 24.)
+  int CorrectWithInverse(double lambda, const RodConfiguration& start,
+                         const Eigen::MatrixXd& inverse, const std::vector<int>& pattern,
+                         double tolerance, int max_iterations, Linearisation* out) const {
     Gradient(lambda, start, out);
     if (!std::isfinite(out->residual) || out->tangent->reduced_index() != pattern) return -1;
     double last_residual = out->residual;
@@ -276,9 +278,7 @@ class RampSystem {
       }
       if (iteration == max_iterations) break;
       Eigen::VectorXd& step = step_;
-      step = out->gradient;
-      factor.solveInPlace(step);
-      step = -step;
+      step.noalias() = -inverse * out->gradient;
       if (!step.allFinite()) return -1;
       Eigen::VectorXd& expanded = expanded_;
       out->tangent->Expand(step, &expanded);
@@ -411,6 +411,12 @@ bool RampOptions::IsValid(std::string* why) const {
   if (!(std::isfinite(residual_tolerance) && residual_tolerance > 0)) {
     return bad("residual_tolerance = " + Fmt(residual_tolerance) + " N; must be finite and > 0");
   }
+  if (!(path_residual_tolerance == 0 ||
+        (path_residual_tolerance >= residual_tolerance && path_residual_tolerance <= 1e-3))) {
+    return bad("path_residual_tolerance = " + Fmt(path_residual_tolerance) +
+               " N; must be 0 or in [residual_tolerance, 1e-3] = [" + Fmt(residual_tolerance) +
+               ", 0.001]");
+  }
   if (max_corrector_iterations < 1) {
     return bad("max_corrector_iterations = " + std::to_string(max_corrector_iterations) +
                "; must be >= 1");
@@ -460,13 +466,14 @@ void FinishRamp(double lambda, const Positions& positions, const Evaluation& eva
 namespace {
 
 // An accepted point of a followed ramp (before any snap), kept to warm-start the ramps of nearby
-// structures (the robustness samples) at the same λ: the configuration and the factor of the
+// structures (the robustness samples) at the same λ: the configuration and the inverse of the
 // reduced Hessian in the reduced pattern of its tangent space.
 struct WarmPoint {
   double lambda = 0;
   RodConfiguration configuration;
-  Eigen::LLT<Eigen::MatrixXd> factor;
+  Eigen::MatrixXd inverse;
   std::vector<int> pattern;
+  std::vector<char> taut;  // each cable's stretch > 0 there (TautCables)
 };
 
 // A state a ramp landed on after a snap (just past its branch's end), offered to the ramps of
@@ -531,6 +538,16 @@ struct RampShortcuts {
   // Hermite inconsistency allows (kCubicGrowthSafety (tolerance / error)^(1/3)), between 1 and 2
   // times, instead of doubled when the corrector took at most 3 iterations and kept otherwise.
   bool cubic_step_growth = false;
+  // The first step is the one `warm`'s ramp first accepted (its rejected first tries are not made
+  // again: the sampled ramps of the built-in robust answers rejected the same first step as the
+  // nominal ramp in 366 of 404 cases).
+  bool warm_initial_step = false;
+  // At a λ without a point of `warm` (or where its chord iterations fail), the chord iterations
+  // first run from the predictor with the factor of the point of `warm` nearest in λ, within this
+  // distance, whose cables are taut and slack as at the predictor (E is smooth between slack
+  // switches: a factor across one does not contract), before the plain corrector (which
+  // factorises at the predictor); 0: none.
+  double near_warm_distance = 0;
 };
 
 // Steps below min_step, down to this fraction of it, resolve a step whose Hermite consistency
@@ -560,6 +577,16 @@ constexpr int kMaxWarmLandingTries = 4;
 // The Newton steps of the energy-descending landing within which it counts as short (no warm
 // landing tried).
 constexpr int kShortLandingSteps = 6;
+
+// Whether each cable is taut (length > rest length) at `positions`, into `taut` (resized).
+void TautCables(const Structure& structure, const Positions& positions, std::vector<char>* taut) {
+  taut->resize(structure.num_cables());
+  for (int c = 0; c < structure.num_cables(); ++c) {
+    const Cable& cable = structure.cable(c);
+    (*taut)[c] =
+        (positions.col(cable.node_b) - positions.col(cable.node_a)).norm() > cable.rest_length;
+  }
+}
 
 // The first fraction θ of the straight way from shape `a` to shape `b` at which a cable's stretch
 // (length − rest length) changes sign, interpolated linearly; kInf when none does. Where one does,
@@ -665,6 +692,9 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   const RampSystem system(structure, start_actuation, actuation);
   RampResult result;
   const double tol = options.residual_tolerance;
+  // (The steps' and the bisection's points before λ = 1.)
+  const double path_tol =
+      options.path_residual_tolerance > 0 ? options.path_residual_tolerance : tol;
   const int max_it = options.max_corrector_iterations;
 
   Eigen::VectorXd margin_vector;  // the margin's eigenvector at the previous point
@@ -753,10 +783,14 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   }
   auto keep_warm = [&](const PathState& state) {
     if (!shortcuts.record_warm || !result.snaps.empty() || !state.lin.positive_definite) return;
-    shortcuts.record_warm->push_back({.lambda = state.lambda,
-                                      .configuration = state.lin.configuration,
-                                      .factor = state.lin.llt,
-                                      .pattern = state.lin.tangent->reduced_index()});
+    WarmPoint point{.lambda = state.lambda,
+                    .configuration = state.lin.configuration,
+                    .inverse = state.lin.llt.solve(
+                        Eigen::MatrixXd::Identity(state.lin.hessian.rows(), state.lin.hessian.cols())),
+                    .pattern = state.lin.tangent->reduced_index(),
+                    .taut = {}};
+    TautCables(structure, state.lin.positions, &point.taut);
+    shortcuts.record_warm->push_back(std::move(point));
   };
   // The nominal ramp's point at this λ, if any (where this path keeps the nominal one's step
   // sequence, rejected steps included; a warm start is only a start: its point is accepted by the
@@ -914,6 +948,23 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   };
 
   double h = std::min(options.initial_step, options.max_step);
+  if (shortcuts.warm_initial_step && shortcuts.warm && shortcuts.warm->size() >= 2 &&
+      (*shortcuts.warm)[0].lambda == 0) {
+    h = (*shortcuts.warm)[1].lambda;
+  }
+  // The nearest point of `warm` to λ other than at λ itself, within near_warm_distance, whose
+  // cables are taut and slack as `taut` says (RampShortcuts::near_warm_distance); null if none.
+  auto near_warm = [&](double lambda, const std::vector<char>& taut) -> const WarmPoint* {
+    if (!shortcuts.warm || !(shortcuts.near_warm_distance > 0)) return nullptr;
+    const WarmPoint* nearest = nullptr;
+    for (const WarmPoint& w : *shortcuts.warm) {
+      const double distance = std::abs(w.lambda - lambda);
+      if (w.lambda == lambda || distance > shortcuts.near_warm_distance || w.taut != taut) continue;
+      if (!nearest || distance < std::abs(nearest->lambda - lambda)) nearest = &w;
+    }
+    return nearest;
+  };
+  std::vector<char> predicted_taut;  // scratch of near_warm's callers
   // RampShortcuts::approach_terminal_switch: a step across a slack switch failed on this branch.
   bool terminal = false;
   double terminal_h = 0;  // the step that failed across it
@@ -945,15 +996,24 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
       predicted_positions = NodePositions(structure, predicted);
     }
     const double lambda = to_end ? 1.0 : current.lambda + step;
+    const double step_tol = lambda >= 1 ? tol : path_tol;
     int used = -1;
     bool accepted = false;
     if (const WarmPoint* warm = warm_at(lambda)) {
-      used = system.CorrectWithFactor(lambda, warm->configuration, warm->factor, warm->pattern,
-                                      tol, max_it, &trial.lin);
+      used = system.CorrectWithInverse(lambda, warm->configuration, warm->inverse, warm->pattern,
+                                      step_tol, max_it, &trial.lin);
       accepted = used >= 0 && near_predicted(trial.lin, predicted_positions);
     }
+    if (!accepted && shortcuts.near_warm_distance > 0) {
+      TautCables(structure, predicted_positions, &predicted_taut);
+      if (const WarmPoint* warm = near_warm(lambda, predicted_taut)) {
+        used = system.CorrectWithInverse(lambda, predicted, warm->inverse, warm->pattern, step_tol,
+                                        max_it, &trial.lin);
+        accepted = used >= 0 && near_predicted(trial.lin, predicted_positions);
+      }
+    }
     if (!accepted) {
-      used = system.Correct(lambda, predicted, tol, max_it, &trial.lin);
+      used = system.Correct(lambda, predicted, step_tol, max_it, &trial.lin);
       accepted = used >= 0 && near_predicted(trial.lin, predicted_positions);
     }
     // The step must be consistent with one smooth branch (inconsistency): else the corrector may
@@ -1161,7 +1221,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
             const RodConfiguration guess =
                 system.Predict(current.lin, current.tangent, mid - current.lambda);
             const Positions guess_positions = NodePositions(structure, guess);
-            const int used_mid = system.Correct(mid, guess, tol, max_it, &trial.lin);
+            const int used_mid = system.Correct(mid, guess, path_tol, max_it, &trial.lin);
             bool on_path = false;
             if (used_mid >= 0) {
               if (near_predicted(trial.lin, guess_positions)) {
@@ -1786,6 +1846,17 @@ std::vector<Perturbation> DrawPerturbations(const RobustnessOptions& r, int cabl
   return perturbations;
 }
 
+// The robustness samples' RampOptions::path_residual_tolerance when unset, in residual_tolerance
+// (1e-5 N at the default 1e-8 N; at most 1e-3 N): −8 % of the check's time on the built-in
+// robust answers.
+constexpr double kSamplePathTolerance = 1000;
+double SamplePathTolerance(const RampOptions& ramp) {
+  if (ramp.path_residual_tolerance > 0) return ramp.path_residual_tolerance;
+  return std::min(1e-3, kSamplePathTolerance * ramp.residual_tolerance);
+}
+// RampShortcuts::near_warm_distance of the warm-started samples.
+constexpr double kNearWarmDistance = 0.05;
+
 // The perturbed ramps of one step from the checker's state before the step: the plain ramp of
 // every sample, or (warm_start, weightless) each warm-started from the nominal ramp with the
 // same options (RampShortcuts), which is followed once here.
@@ -1809,6 +1880,7 @@ class SampleRunner {
       ramp_.max_step = 1.0;
     }
     ramp_.record_points = false;
+    if (!ramp) ramp_.path_residual_tolerance = SamplePathTolerance(ramp_);
     if (warm_start && !gravity_ && !ramp) {
       FollowRampImpl(checker.structure(), checker.start_actuation(), checker.start_positions(),
                      actuation, o.evaluation, ramp_,
@@ -1821,6 +1893,8 @@ class SampleRunner {
       shortcuts_.approach_terminal_switch = true;
       shortcuts_.evaluate_end_only = true;
       shortcuts_.cubic_step_growth = true;
+      shortcuts_.warm_initial_step = true;
+      shortcuts_.near_warm_distance = kNearWarmDistance;
       warm_path_ = true;
     }
   }
@@ -2475,6 +2549,7 @@ RampOptions FineSampleRamp(const RampOptions& ramp, double factor) {
   fine.max_step = 1.0 / factor;
   fine.min_step = ramp.min_step / factor;
   fine.corrector_floor = ramp.corrector_floor / factor;
+  fine.path_residual_tolerance = SamplePathTolerance(ramp);
   return fine;
 }
 

@@ -89,6 +89,15 @@ struct RampOptions {
   double min_step = 1e-4;
   // The corrector's convergence: largest residual nodal force (MaxResidualForce), N; > 0.
   double residual_tolerance = 1e-8;
+  // The corrector's convergence at the path's points before its end (the steps and the branch
+  // ends' bisection), N; 0: residual_tolerance; else in [residual_tolerance, 1e-3]. The start,
+  // the end (λ = 1), the tipping point and the landings after a snap keep residual_tolerance. A
+  // point converged to r sits about r / (stability margin) from the equilibrium (1e-5 N at the
+  // softest built-in answer's 4.5 N/m: 2 µm, against the 100 µm of corrector_floor and the
+  // 500 µm of the steps' consistency test); the weightless robustness samples' ramps use
+  // 1000 residual_tolerance (at most 1e-3 N) when this is 0 (StepChecker, FineSampleRamp). The
+  // grounded ramp (FollowGroundedRamp) takes residual_tolerance everywhere.
+  double path_residual_tolerance = 0;
   // Newton corrector iterations before a step is rejected and halved; >= 1.
   int max_corrector_iterations = 8;
   // A step is rejected when the corrector moves a node further than this fraction of the
@@ -558,7 +567,8 @@ class StepChecker {
 // The robustness samples' plain ramp refined `factor` times, for StepChecker::RobustSamples: the
 // initial step max(ramp.initial_step, 0.5), the largest step 1, ramp.min_step and
 // ramp.corrector_floor (the acceptance's absolute allowance) each divided by factor; the
-// tolerances, the correction ratio and the snap distance as in ramp. Throws
+// tolerances, the correction ratio and the snap distance as in ramp (path_residual_tolerance, when
+// 0, the samples': 1000 residual_tolerance, at most 1e-3 N). Throws
 // std::invalid_argument unless factor is finite and >= 1.
 RampOptions FineSampleRamp(const RampOptions& ramp, double factor);
 

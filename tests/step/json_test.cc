@@ -20,6 +20,7 @@ RampOptions EveryRampField() {
           .max_step = 0.4,
           .min_step = 2e-4,
           .residual_tolerance = 1e-7,
+          .path_residual_tolerance = 3e-6,
           .max_corrector_iterations = 5,
           .max_correction_ratio = 0.8,
           .corrector_floor = 2e-4,

@@ -120,6 +120,48 @@ TEST(FollowRamp, AgreesWithColdSolvesWhereThePathHasNoFold) {
   }
 }
 
+TEST(FollowRamp, PathResidualToleranceIsZeroOrBetweenTheResidualToleranceAndAMillinewton) {
+  for (double fine : {0.0, 1e-8, 1e-5, 1e-3}) {
+    RampOptions o;
+    o.path_residual_tolerance = fine;
+    std::string why;
+    EXPECT_TRUE(o.IsValid(&why)) << fine << ": " << why;
+  }
+  for (double bad : {1e-9, -1e-5, 2e-3, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    RampOptions o;
+    o.path_residual_tolerance = bad;
+    std::string why;
+    EXPECT_FALSE(o.IsValid(&why)) << bad;
+    EXPECT_NE(why.find("path_residual_tolerance = "), std::string::npos) << why;
+    EXPECT_NE(why.find("[residual_tolerance, 1e-3]"), std::string::npos) << why;
+  }
+}
+
+// The path's points converged to a looser tolerance (the robustness samples' 1e-5 N) change
+// neither the path's verdicts nor, beyond the end's own tolerance, where it ends and tips.
+TEST(FollowRamp, LooserPathToleranceEndsAndTipsWhereTheTightOneDoes) {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
+  const Positions octahedron = Solve(zero);
+  for (const Eigen::VectorXd& forces : {PaperStyleForces(), TwoBranchForces()}) {
+    const RampResult tight = FollowRamp(Ball(), zero, octahedron, forces);
+    RampOptions loose_options;
+    loose_options.path_residual_tolerance = 1e-5;
+    const RampResult loose = FollowRamp(Ball(), zero, octahedron, forces, {}, loose_options);
+    ASSERT_TRUE(tight.completed) << tight.message;
+    ASSERT_TRUE(loose.completed) << loose.message;
+    EXPECT_EQ(loose.smooth, tight.smooth);
+    EXPECT_EQ(loose.snaps.size(), tight.snaps.size());
+    // Both ends converged to 1e-8 N: within 1e-8 N over the softest stiffness (> 1 N/m).
+    EXPECT_LT(AlignedMaxDistance(loose.end_positions, tight.end_positions), 1e-8);
+    EXPECT_NEAR(loose.end_evaluation.score, tight.end_evaluation.score, 1e-8);
+    EXPECT_EQ(std::isnan(loose.tipping_fraction), std::isnan(tight.tipping_fraction));
+    if (!std::isnan(tight.tipping_fraction)) {
+      EXPECT_NEAR(loose.tipping_fraction, tight.tipping_fraction, 1e-6);
+    }
+    EXPECT_NEAR(loose.min_rod_gap, tight.min_rod_gap, 1e-4);
+  }
+}
+
 TEST(FollowRamp, TippingPointIsWhereAColdSolveScoresZeroWithItsSlope) {
   const Eigen::VectorXd zero = Eigen::VectorXd::Zero(24);
   const Eigen::VectorXd forces = PaperStyleForces();
@@ -690,6 +732,11 @@ TEST(StepCheck, FineSampleRampDividesTheStepsAndTheCorrectorFloorAndRefusesAFact
   EXPECT_DOUBLE_EQ(fine.corrector_floor, 1e-6);
   EXPECT_EQ(fine.residual_tolerance, base.residual_tolerance);
   EXPECT_EQ(fine.snap_distance, base.snap_distance);
+  // The samples' path tolerance (1000 residual_tolerance) unless the ramp sets one.
+  EXPECT_DOUBLE_EQ(fine.path_residual_tolerance, 1e-5);
+  RampOptions given;
+  given.path_residual_tolerance = 2e-7;
+  EXPECT_EQ(FineSampleRamp(given, 10.0).path_residual_tolerance, 2e-7);
   std::string why;
   EXPECT_TRUE(fine.IsValid(&why)) << why;
   for (double bad : {0.5, 0.0, -2.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
