@@ -474,6 +474,9 @@ struct WarmPoint {
   Eigen::MatrixXd inverse;
   std::vector<int> pattern;
   std::vector<char> taut;  // each cable's stretch > 0 there (TautCables)
+  // The λ its ramp tried first from here, and the λ of its next accepted point (NaN: none).
+  double first_try = std::numeric_limits<double>::quiet_NaN();
+  double next = std::numeric_limits<double>::quiet_NaN();
 };
 
 // A state a ramp landed on after a snap (just past its branch's end), offered to the ramps of
@@ -538,10 +541,11 @@ struct RampShortcuts {
   // Hermite inconsistency allows (kCubicGrowthSafety (tolerance / error)^(1/3)), between 1 and 2
   // times, instead of doubled when the corrector took at most 3 iterations and kept otherwise.
   bool cubic_step_growth = false;
-  // The first step is the one `warm`'s ramp first accepted (its rejected first tries are not made
-  // again: the sampled ramps of the built-in robust answers rejected the same first step as the
-  // nominal ramp in 366 of 404 cases).
-  bool warm_initial_step = false;
+  // From a point of `warm` whose ramp rejected its first try from there, a step as long as that
+  // try or longer is the one that ramp accepted instead (its rejected tries are not made again:
+  // the sampled ramps of the built-in robust answers rejected the same first step as the nominal
+  // ramp in 366 of 404 cases).
+  bool skip_warm_rejections = false;
   // At a λ without a point of `warm` (or where its chord iterations fail), the chord iterations
   // first run from the predictor with the factor of the point of `warm` nearest in λ, within this
   // distance, whose cables are taut and slack as at the predictor (E is smooth between slack
@@ -790,6 +794,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
                     .pattern = state.lin.tangent->reduced_index(),
                     .taut = {}};
     TautCables(structure, state.lin.positions, &point.taut);
+    if (!shortcuts.record_warm->empty()) shortcuts.record_warm->back().next = state.lambda;
     shortcuts.record_warm->push_back(std::move(point));
   };
   // The nominal ramp's point at this λ, if any (where this path keeps the nominal one's step
@@ -948,10 +953,15 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   };
 
   double h = std::min(options.initial_step, options.max_step);
-  if (shortcuts.warm_initial_step && shortcuts.warm && shortcuts.warm->size() >= 2 &&
-      (*shortcuts.warm)[0].lambda == 0) {
-    h = (*shortcuts.warm)[1].lambda;
-  }
+  // RampShortcuts::skip_warm_rejections: the step from the current point, h, shortened to the
+  // accepted one of `warm`'s ramp where that ramp rejected a try at least as long from here.
+  auto skip_warm_rejections = [&] {
+    if (!shortcuts.skip_warm_rejections) return;
+    const WarmPoint* here = warm_at(current.lambda);
+    if (!here || !(here->next < here->first_try)) return;
+    if (current.lambda + h >= here->first_try) h = here->next - current.lambda;
+  };
+  skip_warm_rejections();
   // The nearest point of `warm` to λ other than at λ itself, within near_warm_distance, whose
   // cables are taut and slack as `taut` says (RampShortcuts::near_warm_distance); null if none.
   auto near_warm = [&](double lambda, const std::vector<char>& taut) -> const WarmPoint* {
@@ -997,6 +1007,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
     }
     const double lambda = to_end ? 1.0 : current.lambda + step;
     const double step_tol = lambda >= 1 ? tol : path_tol;
+    if (shortcuts.record_warm && !shortcuts.record_warm->empty() &&
+        shortcuts.record_warm->back().lambda == current.lambda &&
+        std::isnan(shortcuts.record_warm->back().first_try)) {
+      shortcuts.record_warm->back().first_try = lambda;
+    }
     int used = -1;
     bool accepted = false;
     if (const WarmPoint* warm = warm_at(lambda)) {
@@ -1077,6 +1092,7 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
         terminal = false;
         h = std::max(h, std::min(0.5 * terminal_h, options.max_step));
       }
+      skip_warm_rejections();
       continue;
     }
     ++result.rejected_steps;
@@ -1893,7 +1909,7 @@ class SampleRunner {
       shortcuts_.approach_terminal_switch = true;
       shortcuts_.evaluate_end_only = true;
       shortcuts_.cubic_step_growth = true;
-      shortcuts_.warm_initial_step = true;
+      shortcuts_.skip_warm_rejections = true;
       shortcuts_.near_warm_distance = kNearWarmDistance;
       warm_path_ = true;
     }
