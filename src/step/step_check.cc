@@ -543,8 +543,8 @@ struct RampShortcuts {
   bool cubic_step_growth = false;
   // From a point of `warm` whose ramp rejected its first try from there, a step as long as that
   // try or longer is the one that ramp accepted instead (its rejected tries are not made again:
-  // the sampled ramps of the built-in robust answers rejected the same first step as the nominal
-  // ramp in 366 of 404 cases).
+  // on the robust answers of seeds 2 and 3, whose nominal ramps reject their first step, 366 of
+  // 404 sample ramps rejected it too).
   bool skip_warm_rejections = false;
   // At a λ without a point of `warm` (or where its chord iterations fail), the chord iterations
   // first run from the predictor with the factor of the point of `warm` nearest in λ, within this

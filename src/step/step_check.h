@@ -93,7 +93,7 @@ struct RampOptions {
   // ends' bisection), N; 0: residual_tolerance; else in [residual_tolerance, 1e-3]. The start,
   // the end (λ = 1), the tipping point and the landings after a snap keep residual_tolerance. A
   // point converged to r sits about r / (stability margin) from the equilibrium (1e-5 N at the
-  // softest built-in answer's 4.5 N/m: 2 µm, against the 100 µm of corrector_floor and the
+  // softest built-in answer's 4.6 N/m: 2 µm, against the 100 µm of corrector_floor and the
   // 500 µm of the steps' consistency test); the weightless robustness samples' ramps use
   // 1000 residual_tolerance (at most 1e-3 N) when this is 0 (StepChecker, FineSampleRamp). The
   // grounded ramp (FollowGroundedRamp) takes residual_tolerance everywhere.
