@@ -547,7 +547,7 @@ struct RampShortcuts {
   // 404 sample ramps rejected it too).
   bool skip_warm_rejections = false;
   // At a λ without a point of `warm` (or where its chord iterations fail), the chord iterations
-  // first run from the predictor with the factor of the point of `warm` nearest in λ, within this
+  // first run from the predictor with the inverse of the point of `warm` nearest in λ, within this
   // distance, whose cables are taut and slack as at the predictor (E is smooth between slack
   // switches: a factor across one does not contract), before the plain corrector (which
   // factorises at the predictor); 0: none.
@@ -1863,12 +1863,13 @@ std::vector<Perturbation> DrawPerturbations(const RobustnessOptions& r, int cabl
 }
 
 // The robustness samples' RampOptions::path_residual_tolerance when unset, in residual_tolerance
-// (1e-5 N at the default 1e-8 N; at most 1e-3 N): −8 % of the check's time on the built-in
-// robust answers.
+// (1e-5 N at the default 1e-8 N; at most 1e-3 N, and 0, residual_tolerance itself, when that is
+// looser): −8 % of the check's time on the built-in robust answers.
 constexpr double kSamplePathTolerance = 1000;
 double SamplePathTolerance(const RampOptions& ramp) {
   if (ramp.path_residual_tolerance > 0) return ramp.path_residual_tolerance;
-  return std::min(1e-3, kSamplePathTolerance * ramp.residual_tolerance);
+  const double loose = std::min(1e-3, kSamplePathTolerance * ramp.residual_tolerance);
+  return loose >= ramp.residual_tolerance ? loose : 0.0;
 }
 // RampShortcuts::near_warm_distance of the warm-started samples.
 constexpr double kNearWarmDistance = 0.05;

@@ -95,7 +95,8 @@ struct RampOptions {
   // point converged to r sits about r / (stability margin) from the equilibrium (1e-5 N at the
   // softest built-in answer's 4.6 N/m: 2 µm, against the 100 µm of corrector_floor and the
   // 500 µm of the steps' consistency test); the weightless robustness samples' ramps use
-  // 1000 residual_tolerance (at most 1e-3 N) when this is 0 (StepChecker, FineSampleRamp). The
+  // 1000 residual_tolerance (at most 1e-3 N; residual_tolerance above that) when this is 0
+  // (StepChecker, FineSampleRamp). The
   // grounded ramp (FollowGroundedRamp) takes residual_tolerance everywhere.
   double path_residual_tolerance = 0;
   // Newton corrector iterations before a step is rejected and halved; >= 1.

@@ -737,7 +737,15 @@ TEST(StepCheck, FineSampleRampDividesTheStepsAndTheCorrectorFloorAndRefusesAFact
   RampOptions given;
   given.path_residual_tolerance = 2e-7;
   EXPECT_EQ(FineSampleRamp(given, 10.0).path_residual_tolerance, 2e-7);
+  // A residual tolerance looser than a millinewton is the path's too (still valid options).
   std::string why;
+  RampOptions coarse;
+  coarse.residual_tolerance = 2e-3;
+  const RampOptions coarse_fine = FineSampleRamp(coarse, 10.0);
+  EXPECT_EQ(coarse_fine.path_residual_tolerance, 0.0);
+  EXPECT_TRUE(coarse_fine.IsValid(&why)) << why;
+  coarse.residual_tolerance = 5e-6;  // 1000 x: capped at 1e-3 N
+  EXPECT_DOUBLE_EQ(FineSampleRamp(coarse, 10.0).path_residual_tolerance, 1e-3);
   EXPECT_TRUE(fine.IsValid(&why)) << why;
   for (double bad : {0.5, 0.0, -2.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
     try {
