@@ -474,9 +474,8 @@ struct WarmPoint {
   Eigen::MatrixXd inverse;
   std::vector<int> pattern;
   std::vector<char> taut;  // each cable's stretch > 0 there (TautCables)
-  // The λ its ramp tried first from here, and the λ of its next accepted point (NaN: none).
+  // The λ its ramp tried first from here (NaN: none; its next accepted point is the next one).
   double first_try = std::numeric_limits<double>::quiet_NaN();
-  double next = std::numeric_limits<double>::quiet_NaN();
 };
 
 // A state a ramp landed on after a snap (just past its branch's end), offered to the ramps of
@@ -584,11 +583,10 @@ constexpr int kShortLandingSteps = 6;
 
 // Whether each cable is taut (length > rest length) at `positions`, into `taut` (resized).
 void TautCables(const Structure& structure, const Positions& positions, std::vector<char>* taut) {
+  const Eigen::VectorXd lengths = CableLengths(structure, positions);
   taut->resize(structure.num_cables());
   for (int c = 0; c < structure.num_cables(); ++c) {
-    const Cable& cable = structure.cable(c);
-    (*taut)[c] =
-        (positions.col(cable.node_b) - positions.col(cable.node_a)).norm() > cable.rest_length;
+    (*taut)[c] = lengths[c] > structure.cable(c).rest_length;
   }
 }
 
@@ -794,7 +792,6 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
                     .pattern = state.lin.tangent->reduced_index(),
                     .taut = {}};
     TautCables(structure, state.lin.positions, &point.taut);
-    if (!shortcuts.record_warm->empty()) shortcuts.record_warm->back().next = state.lambda;
     shortcuts.record_warm->push_back(std::move(point));
   };
   // The nominal ramp's point at this λ, if any (where this path keeps the nominal one's step
@@ -958,8 +955,11 @@ RampResult FollowRampImpl(const Structure& structure, const Eigen::VectorXd& sta
   auto skip_warm_rejections = [&] {
     if (!shortcuts.skip_warm_rejections) return;
     const WarmPoint* here = warm_at(current.lambda);
-    if (!here || !(here->next < here->first_try)) return;
-    if (current.lambda + h >= here->first_try) h = here->next - current.lambda;
+    if (!here || here + 1 == shortcuts.warm->data() + shortcuts.warm->size()) return;
+    const double next = (here + 1)->lambda;  // its ramp's next accepted point
+    if (next < here->first_try && current.lambda + h >= here->first_try) {
+      h = next - current.lambda;
+    }
   };
   skip_warm_rejections();
   // The nearest point of `warm` to λ other than at λ itself, within near_warm_distance, whose
